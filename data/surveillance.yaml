@@ -1,0 +1,23 @@
+# The surveillance case study of Ulusoy, Marrazzo, Oikonomopoulos, Hunter and
+# Belta (ICRA 2013), Fig. 1.
+#
+# RECONSTRUCTION: the paper does not publish the coordinates of its testbed.
+# These coordinates were reconstructed so that the paper's reported figures are
+# reproduced (worst-case distance 9.632 m in the paper, 9.631 m here; Run 1 about
+# 3 m). Lengths in metres, the testbed floor is 5 m x 4 m.
+name: surveillance
+units: m
+boundary: [[0, 0], [5, 0], [5, 4], [0, 4]]
+robot: {radius: 0.20, safety_margin: 0.05}
+initial_region: r5
+mission: "base & X(((!base U rwd1) | ((!base U rwd2) & (!base U rwd3))) & ((!dmg1 U base) | (!dmg2 U base)))"
+regions:
+  - {id: r1, polygon: [[0.35, 1.85], [0.85, 1.85], [0.85, 2.35], [0.35, 2.35]], properties: [rwd1, rwd2]}
+  - {id: r2, polygon: [[2.25, 1.70], [2.75, 1.70], [2.75, 2.20], [2.25, 2.20]], properties: [rwd2, rwd3, dmg1]}
+  - {id: r3, polygon: [[4.25, 1.22], [4.75, 1.22], [4.75, 1.72], [4.25, 1.72]], properties: [rwd3]}
+  - {id: r4, polygon: [[3.95, 3.05], [4.45, 3.05], [4.45, 3.55], [3.95, 3.55]], properties: [rwd2, dmg2]}
+  - {id: r5, circle: {center: [0.60, 0.60], radius: 0.28}, properties: [base]}
+obstacles:
+  - {id: o1, polygon: [[2.20, 2.35], [2.80, 2.35], [2.80, 4.00], [2.20, 4.00]], height: 0.5}
+  - {id: o2, polygon: [[2.20, 0.80], [2.80, 0.80], [2.80, 1.55], [2.20, 1.55]], height: 0.5}
+colors: {rwd1: green, rwd2: cyan, rwd3: blue, dmg1: red, dmg2: yellow, base: gray}

@@ -1,0 +1,1061 @@
+"""The deterministic finite state automaton of an scLTL mission (paper, Def. III.2).
+
+Def. III.2 of Ulusoy et al. (ICRA 2013) is a deterministic FSA
+``A = (Q_A, q_A^init, Sigma_A, delta_A, F_A)`` that "recognizes all and only
+the finite words that satisfy" the scLTL formula; the paper obtained it from
+scheck2.  This module builds the same object in pure Python + numpy with the
+standard co-safe construction: the DFA of the **informative good prefixes**
+(Kupferman & Vardi, "Model checking of safety properties", 2001).
+
+Construction
+------------
+1. The formula is put in negation normal form and checked to be
+   syntactically co-safe (:mod:`quadlab.scltl`).
+2. States are formulas: the obligation left after reading a prefix.  Reading
+   a letter *progresses* a formula (``prog(a U b) = prog(b) | prog(a) & (a U
+   b)``, ``prog(F a) = prog(a) | F a``, ``prog(X a) = a``, literals become
+   ``true``/``false``).  Formulas are kept canonical: a Boolean combination is
+   a set of cubes (DNF) over interned temporal obligations and literals, with
+   ``true``/``false`` absorption, idempotence, subsumption (``x | x & y =
+   x``) and ``p & !p = false``.  This is the canonical form of a monotone
+   Boolean function, so the reachable state set is finite.  Progression is
+   memoised and only reads the propositions a state actually looks at.
+3. The state ``true`` is accepting and absorbing, ``false`` is the rejecting
+   sink; the result is complete.  It is minimised by Moore partition
+   refinement (vectorised with numpy) and renumbered in BFS order from the
+   initial state (state 0) over the letters in alphabet order.
+
+A finite word is accepted iff it is an informative prefix of the formula;
+an infinite word satisfies the formula iff one of its prefixes is accepted.
+The ``tight`` acceptance mode additionally accepts as soon as acceptance is
+inevitable, whatever letters come next (:func:`make_tight`).
+
+Alphabets
+---------
+``'singleton'`` (default): one letter ``{p}`` per proposition, which is what
+the transition system of Def. III.1 emits (each state satisfies exactly one
+property).  ``'powerset'``: all ``2^|props|`` letters, ordered by binary
+counting with ``props[0]`` as the lowest bit.  Atoms of the formula that are
+not in ``props`` are always false.
+
+Examples
+--------
+>>> A = fsa_from_formula("F (a & F b)")
+>>> A.states, A.props, A.accepting
+(3, ('a', 'b'), frozenset({2}))
+>>> A.accepts(["b", "a", "a", "b"]), A.accepts(["b", "a"])
+(True, False)
+>>> print(format_table(A))                                  # doctest: +NORMALIZE_WHITESPACE
+FSA for F (a & F b)  [informative acceptance, singleton alphabet, 3 states]
+state    a  b   formula
+> 0      1  0   F (a & F b)
+  1      1  2   F b
+* 2      2  2   true
+(> initial, * accepting, x rejecting sink)
+"""
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, replace
+from functools import cached_property
+
+import numpy as np
+
+from . import scltl
+from .scltl import Formula
+
+__all__ = [
+    "FSA",
+    "AcceptanceComparison",
+    "fsa_from_formula",
+    "minimize",
+    "make_tight",
+    "distinguishing_word",
+    "equivalent",
+    "acceptance_difference",
+    "powerset_letters",
+    "to_dot",
+    "to_hoa",
+    "to_json",
+    "format_table",
+]
+
+ALPHABETS = ("singleton", "powerset")
+ACCEPTANCE_MODES = ("informative", "tight")
+#: Largest number of propositions accepted for the powerset alphabet (2^16 letters).
+MAX_POWERSET_PROPS = 16
+
+
+# ==========================================================================
+# The automaton
+# ==========================================================================
+@dataclass(frozen=True)
+class FSA:
+    """A complete deterministic finite state automaton (paper, Def. III.2).
+
+    Attributes
+    ----------
+    states : int
+        Number of states; states are ``0 .. states-1``.
+    initial : int
+        The initial state (0 for automata built here).
+    props : tuple of str
+        Atomic propositions ``Pi``.
+    alphabet : tuple of frozenset of str
+        The letters ``Sigma_A`` (sets of true propositions), in column order.
+    delta : numpy.ndarray of int, shape (states, len(alphabet))
+        ``delta[q, j]`` is the successor of ``q`` on ``alphabet[j]``
+        (read-only).
+    accepting : frozenset of int
+        ``F_A``.
+    formula : str
+        The formula the automaton was built from.
+    acceptance : str
+        ``'informative'`` or ``'tight'``.
+    labels : tuple of str
+        Progressed formula (remaining obligation) of each state, for display.
+
+    Examples
+    --------
+    >>> A = fsa_from_formula("!b U a", props=["a", "b", "c"])
+    >>> A.alphabet
+    (frozenset({'a'}), frozenset({'b'}), frozenset({'c'}))
+    >>> A.delta.tolist(), A.sink
+    ([[1, 2, 0], [1, 1, 1], [2, 2, 2]], 2)
+    >>> A.run(["c", "c", "a"]), A.step(0, {"b"}), A.letter_index("c")
+    ([0, 0, 0, 1], 2, 2)
+    """
+
+    states: int
+    initial: int
+    props: tuple[str, ...]
+    alphabet: tuple[frozenset[str], ...]
+    delta: np.ndarray
+    accepting: frozenset[int]
+    formula: str
+    acceptance: str
+    labels: tuple[str, ...]
+
+    def __post_init__(self):
+        delta = np.array(self.delta, dtype=np.int64, copy=True)
+        if delta.size == 0:
+            delta = delta.reshape(self.states, len(self.alphabet))
+        set_ = object.__setattr__
+        set_(self, "props", tuple(self.props))
+        set_(self, "alphabet", tuple(frozenset(a) for a in self.alphabet))
+        set_(self, "accepting", frozenset(int(q) for q in self.accepting))
+        set_(self, "labels", tuple(self.labels))
+        if delta.shape != (self.states, len(self.alphabet)):
+            raise ValueError(f"delta has shape {delta.shape}, expected "
+                             f"{(self.states, len(self.alphabet))}")
+        if delta.size and (delta.min() < 0 or delta.max() >= self.states):
+            raise ValueError("delta contains a state outside 0..states-1")
+        if not 0 <= self.initial < self.states:
+            raise ValueError(f"initial state {self.initial} outside 0..{self.states - 1}")
+        if any(not 0 <= q < self.states for q in self.accepting):
+            raise ValueError("accepting contains a state outside 0..states-1")
+        if len(self.labels) != self.states:
+            raise ValueError("labels must have one entry per state")
+        if self.acceptance not in ACCEPTANCE_MODES:
+            raise ValueError(f"acceptance must be one of {ACCEPTANCE_MODES}")
+        delta.setflags(write=False)
+        set_(self, "delta", delta)
+
+    # dataclass equality would compare the numpy array ambiguously
+    def __eq__(self, other):
+        if not isinstance(other, FSA):
+            return NotImplemented
+        return (self.states == other.states and self.initial == other.initial
+                and self.props == other.props and self.alphabet == other.alphabet
+                and self.accepting == other.accepting and self.formula == other.formula
+                and self.acceptance == other.acceptance and self.labels == other.labels
+                and np.array_equal(self.delta, other.delta))
+
+    def __hash__(self):
+        return hash((self.states, self.initial, self.props, self.alphabet, self.accepting,
+                     self.formula, self.acceptance, self.delta.tobytes()))
+
+    def __repr__(self):
+        return (f"FSA(formula={self.formula!r}, states={self.states}, "
+                f"accepting={sorted(self.accepting)}, props={self.props!r}, "
+                f"alphabet={self.alphabet_kind!r} ({len(self.alphabet)} letters), "
+                f"acceptance={self.acceptance!r})")
+
+    # -- letters -------------------------------------------------------------
+    @cached_property
+    def _letter_map(self) -> dict[frozenset[str], int]:
+        return {a: j for j, a in enumerate(self.alphabet)}
+
+    @cached_property
+    def alphabet_kind(self) -> str:
+        """``'singleton'``, ``'powerset'`` or ``'custom'`` (how ``alphabet`` was made)."""
+        if self.alphabet == tuple(frozenset((p,)) for p in self.props):
+            return "singleton"
+        if self.alphabet == powerset_letters(self.props):
+            return "powerset"
+        return "custom"
+
+    def letter_index(self, letter: str | Iterable[str]) -> int:
+        """Column of ``letter`` in ``delta``.
+
+        Parameters
+        ----------
+        letter : frozenset, set or other collection of str, or str
+            The set of true propositions; a single proposition name stands for
+            the singleton letter ``{name}``.
+
+        Raises
+        ------
+        ValueError
+            If the letter is not in the alphabet.
+
+        Examples
+        --------
+        >>> A = fsa_from_formula("F a", props=["a", "b"], alphabet="powerset")
+        >>> A.letter_index(set()), A.letter_index("a"), A.letter_index({"a", "b"})
+        (0, 1, 3)
+        """
+        key = _as_letter(letter)
+        try:
+            return self._letter_map[key]
+        except KeyError:
+            pass
+        shown = "{" + ", ".join(sorted(key)) + "}"
+        unknown = sorted(key - set(self.props))
+        if unknown:
+            why = f"unknown proposition(s) {', '.join(unknown)} (props: {', '.join(self.props)})"
+        elif self.alphabet_kind == "singleton":
+            why = "the singleton alphabet has exactly one true proposition per letter"
+        else:
+            why = "not one of the automaton's letters"
+        raise ValueError(f"letter {shown} is not in the alphabet: {why}")
+
+    def letter_text(self, j: int) -> str:
+        """Short display form of letter ``j`` (``a`` for a singleton, ``{a,b}``)."""
+        a = self.alphabet[j]
+        if self.alphabet_kind == "singleton":
+            return next(iter(a))
+        return "{" + ",".join(p for p in self.props if p in a) + "}"
+
+    # -- running -------------------------------------------------------------
+    def step(self, q: int, letter: str | Iterable[str]) -> int:
+        """``delta_A(q, letter)``."""
+        if not 0 <= q < self.states:
+            raise ValueError(f"state {q} outside 0..{self.states - 1}")
+        return int(self.delta[q, self.letter_index(letter)])
+
+    def run(self, word: Iterable) -> list[int]:
+        """The run ``q^0 .. q^{l+1}`` on ``word = w^0 .. w^l`` (starts at ``initial``)."""
+        if isinstance(word, str):
+            raise TypeError("a word is a sequence of letters, not a string")
+        q = self.initial
+        run = [q]
+        for a in word:
+            q = int(self.delta[q, self.letter_index(a)])
+            run.append(q)
+        return run
+
+    def accepts(self, word: Iterable) -> bool:
+        """Whether the run on ``word`` ends in an accepting state."""
+        return self.run(word)[-1] in self.accepting
+
+    def is_accepting(self, q: int) -> bool:
+        """Whether ``q`` is in ``F_A``."""
+        return q in self.accepting
+
+    @cached_property
+    def sink(self) -> int | None:
+        """The rejecting sink (non-accepting, every letter loops), or ``None``."""
+        loops = np.all(self.delta == np.arange(self.states)[:, None], axis=1)
+        for q in np.nonzero(loops)[0]:
+            if int(q) not in self.accepting:
+                return int(q)
+        return None
+
+
+def _as_letter(letter) -> frozenset[str]:
+    if isinstance(letter, str):
+        return frozenset((letter,))
+    if isinstance(letter, frozenset):
+        return letter
+    try:
+        return frozenset(letter)
+    except TypeError:
+        raise TypeError(f"a letter is a set of propositions or a proposition name, "
+                        f"got {letter!r}") from None
+
+
+def powerset_letters(props: Sequence[str]) -> tuple[frozenset[str], ...]:
+    """All ``2^n`` letters over ``props``; letter ``j`` contains ``props[i]`` iff bit ``i`` of ``j``.
+
+    Examples
+    --------
+    >>> [sorted(a) for a in powerset_letters(["a", "b"])]
+    [[], ['a'], ['b'], ['a', 'b']]
+    """
+    props = tuple(props)
+    return tuple(frozenset(p for i, p in enumerate(props) if j >> i & 1)
+                 for j in range(1 << len(props)))
+
+
+# ==========================================================================
+# Formula progression over a canonical DNF
+# ==========================================================================
+# A DNF is a frozenset of cubes; a cube is a frozenset of obligation ids.
+_Dnf = frozenset
+_TRUE: _Dnf = frozenset({frozenset()})
+_FALSE: _Dnf = frozenset()
+_LIT, _NEXT, _EVENTUALLY, _UNTIL = "lit", "X", "F", "U"
+
+
+def _absorb(cubes) -> _Dnf:
+    """Drop duplicate cubes and cubes that contain a smaller one (``x | x&y = x``)."""
+    if len(cubes) <= 1:
+        return frozenset(cubes)
+    kept: list[frozenset] = []
+    for c in sorted(set(cubes), key=len):
+        if not any(k <= c for k in kept):
+            kept.append(c)
+    return frozenset(kept)
+
+
+class _Progression:
+    """Interned obligations and memoised progression for one construction.
+
+    Obligations are literals ``p``/``!p`` and the temporal formulas ``X d``,
+    ``F d`` and ``d1 U d2`` whose operands ``d`` are themselves canonical
+    DNFs; each gets an integer id.  ``support[id]`` is the bitmask of the
+    propositions that progressing the obligation reads (``X`` reads none), so
+    progression can be memoised on the letter restricted to it.
+    """
+
+    def __init__(self, props: Sequence[str]):
+        self.bit = {p: 1 << i for i, p in enumerate(props)}
+        self.ids: dict[tuple, int] = {}
+        self.kind: list[str] = []
+        self.data: list = []
+        self.support: list[int] = []
+        self.unit: list[_Dnf] = []
+        self.complement: dict[int, int] = {}
+        self._prog: dict[tuple[_Dnf, int], _Dnf] = {}
+        self._prog_atom: dict[tuple[int, int], _Dnf] = {}
+        self._and: dict[tuple[_Dnf, _Dnf], _Dnf] = {}
+        self._dnf_support: dict[_Dnf, int] = {}
+        self._text: dict[int, str] = {}
+
+    # -- building --------------------------------------------------------------
+    def obligation(self, key: tuple, kind: str, data, support: int) -> _Dnf:
+        aid = self.ids.get(key)
+        if aid is None:
+            aid = len(self.kind)
+            self.ids[key] = aid
+            self.kind.append(kind)
+            self.data.append(data)
+            self.support.append(support)
+            self.unit.append(frozenset({frozenset({aid})}))
+            if kind == _LIT:
+                other = self.ids.get((_LIT, key[1], not key[2]))
+                if other is not None:
+                    self.complement[aid] = other
+                    self.complement[other] = aid
+        return self.unit[aid]
+
+    def literal(self, name: str, positive: bool) -> _Dnf:
+        bit = self.bit.get(name)
+        if bit is None:                       # not a proposition: always false
+            return _FALSE if positive else _TRUE
+        return self.obligation((_LIT, name, positive), _LIT, (bit, positive), bit)
+
+    def convert(self, f: Formula) -> _Dnf:
+        """Canonical DNF of a co-safe NNF formula."""
+        op = f.op
+        if op == scltl.TRUE:
+            return _TRUE
+        if op == scltl.FALSE:
+            return _FALSE
+        if op == scltl.ATOM:
+            return self.literal(f.name, True)
+        if op == scltl.NOT:
+            return self.literal(f.args[0].name, False)
+        if op == scltl.AND:
+            return self.and_(self.convert(f.args[0]), self.convert(f.args[1]))
+        if op == scltl.OR:
+            return self.or_(self.convert(f.args[0]), self.convert(f.args[1]))
+        if op == scltl.NEXT:
+            d = self.convert(f.args[0])
+            return d and self.obligation((_NEXT, d), _NEXT, d, 0)
+        if op == scltl.EVENTUALLY:
+            d = self.convert(f.args[0])
+            return d and self.obligation((_EVENTUALLY, d), _EVENTUALLY, d, self.dnf_support(d))
+        if op == scltl.UNTIL:
+            a, b = self.convert(f.args[0]), self.convert(f.args[1])
+            support = self.dnf_support(a) | self.dnf_support(b)
+            return b and self.obligation((_UNTIL, a, b), _UNTIL, (a, b), support)
+        raise ValueError(f"operator {op!r} is not allowed in a co-safe NNF formula")
+
+    # -- Boolean operations ------------------------------------------------------
+    def consistent(self, cube) -> bool:
+        comp = self.complement
+        return not comp or not any(comp.get(x) in cube for x in cube)
+
+    def or_(self, d1: _Dnf, d2: _Dnf) -> _Dnf:
+        if not d1 or d2 == _TRUE:
+            return d2
+        if not d2 or d1 == _TRUE:
+            return d1
+        if frozenset() in d1 or frozenset() in d2:
+            return _TRUE
+        return _absorb(d1 | d2)
+
+    def and_(self, d1: _Dnf, d2: _Dnf) -> _Dnf:
+        if not d1 or not d2:
+            return _FALSE
+        if d1 == _TRUE:
+            return d2
+        if d2 == _TRUE:
+            return d1
+        key = (d1, d2)
+        r = self._and.get(key)
+        if r is None:
+            cubes = [c for c1 in d1 for c2 in d2 if self.consistent(c := c1 | c2)]
+            r = self._and[key] = _absorb(cubes)
+        return r
+
+    def dnf_support(self, d: _Dnf) -> int:
+        s = self._dnf_support.get(d)
+        if s is None:
+            s = 0
+            for cube in d:
+                for a in cube:
+                    s |= self.support[a]
+            self._dnf_support[d] = s
+        return s
+
+    # -- progression ---------------------------------------------------------------
+    def progress(self, d: _Dnf, mask: int) -> _Dnf:
+        """Progress ``d`` through the letter whose true propositions are ``mask``."""
+        mask &= self.dnf_support(d)
+        key = (d, mask)
+        r = self._prog.get(key)
+        if r is not None:
+            return r
+        r = _FALSE
+        for cube in d:
+            part = self._progress_cube(cube, mask)
+            if part == _TRUE:
+                r = _TRUE
+                break
+            r = self.or_(r, part)
+        self._prog[key] = r
+        return r
+
+    def _progress_cube(self, cube, mask: int) -> _Dnf:
+        base: set[int] = set()            # union of the single-cube results
+        multi = []
+        for a in cube:
+            p = self.progress_obligation(a, mask)
+            if not p:
+                return _FALSE
+            if len(p) == 1:
+                base.update(next(iter(p)))
+            else:
+                multi.append(p)
+        if not self.consistent(base):
+            return _FALSE
+        r = frozenset({frozenset(base)})
+        for p in multi:
+            r = self.and_(r, p)
+            if not r:
+                break
+        return r
+
+    def progress_obligation(self, a: int, mask: int) -> _Dnf:
+        kind = self.kind[a]
+        if kind == _LIT:
+            bit, positive = self.data[a]
+            return _TRUE if bool(mask & bit) == positive else _FALSE
+        if kind == _NEXT:
+            return self.data[a]
+        mask &= self.support[a]
+        key = (a, mask)
+        r = self._prog_atom.get(key)
+        if r is None:
+            if kind == _EVENTUALLY:
+                r = self.or_(self.progress(self.data[a], mask), self.unit[a])
+            else:
+                left, right = self.data[a]
+                r = self.or_(self.progress(right, mask),
+                             self.and_(self.progress(left, mask), self.unit[a]))
+            self._prog_atom[key] = r
+        return r
+
+    # -- display ---------------------------------------------------------------------
+    def text(self, d: _Dnf, min_prec: int = 0) -> str:
+        """scLTL text of a DNF (parses back with :func:`quadlab.scltl.parse`)."""
+        if d == _TRUE:
+            return "true"
+        if not d:
+            return "false"
+        cubes = sorted(sorted((self.kind[a] != _LIT, self.obligation_text(a)) for a in c)
+                       for c in d)
+        cubes = [[text for _, text in c] for c in cubes]
+        if len(cubes) > 1:
+            prec = 1
+        elif len(cubes[0]) > 1:
+            prec = 2
+        else:
+            prec = {_LIT: 4, _NEXT: 4, _EVENTUALLY: 4, _UNTIL: 3}[self.kind[next(iter(next(iter(d))))]]
+        s = " | ".join(" & ".join(c) for c in cubes)
+        return f"({s})" if prec < min_prec else s
+
+    def obligation_text(self, a: int) -> str:
+        s = self._text.get(a)
+        if s is None:
+            kind, data = self.kind[a], self.data[a]
+            if kind == _LIT:
+                name = next(p for p, b in self.bit.items() if b == data[0])
+                s = name if data[1] else "!" + name
+            elif kind in (_NEXT, _EVENTUALLY):
+                s = f"{kind} {self.text(data, 4)}"
+            else:
+                s = f"{self.text(data[0], 4)} U {self.text(data[1], 3)}"
+            self._text[a] = s
+        return s
+
+
+def _explore(prog: _Progression, init: _Dnf, masks: list[int], powerset: bool):
+    """Reachable progression DFA in BFS order: (states as DNFs, delta rows)."""
+    index = {init: 0}
+    states = [init]
+    rows = []
+    letters = np.arange(len(masks), dtype=np.int64) if powerset else None
+    i = 0
+    while i < len(states):
+        d = states[i]
+        support = prog.dnf_support(d)
+
+        def target(m: int) -> int:
+            nd = prog.progress(d, m)
+            t = index.get(nd)
+            if t is None:
+                t = index[nd] = len(states)
+                states.append(nd)
+            return t
+
+        if powerset:
+            # the successor depends only on letter & support: one progression per submask
+            lut = np.zeros(support + 1, dtype=np.int64)
+            sub = support
+            while True:
+                lut[sub] = target(sub)
+                if sub == 0:
+                    break
+                sub = (sub - 1) & support
+            rows.append(lut[letters & support])
+        else:
+            cache: dict[int, int] = {}
+            row = []
+            for m in masks:
+                k = m & support
+                t = cache.get(k)
+                if t is None:
+                    t = cache[k] = target(k)
+                row.append(t)
+            rows.append(row)
+        i += 1
+    delta = np.array(rows, dtype=np.int64).reshape(len(states), len(masks))
+    return states, delta
+
+
+# ==========================================================================
+# Builder, minimisation, tight acceptance
+# ==========================================================================
+def fsa_from_formula(formula: str | Formula, props: Iterable[str] | None = None,
+                     alphabet: str = "singleton", acceptance: str = "informative", *,
+                     minimal: bool = True) -> FSA:
+    """Build the deterministic FSA of an scLTL formula (Def. III.2).
+
+    Parameters
+    ----------
+    formula : str or Formula
+        The mission; it must be syntactically co-safe after negation normal
+        form.
+    props : iterable of str, optional
+        The propositions ``Pi`` (e.g. the environment's properties).  Default:
+        the formula's atoms in order of first appearance.  Atoms not in
+        ``props`` are always false.
+    alphabet : {'singleton', 'powerset'}
+        One letter ``{p}`` per proposition (what the transition system emits),
+        or all subsets of ``props``.
+    acceptance : {'informative', 'tight'}
+        Accept the informative good prefixes, or also accept as soon as
+        acceptance is inevitable (see :func:`make_tight`).
+    minimal : bool
+        Minimise (default).  ``False`` returns the reachable progression
+        automaton itself, one state per distinct progressed formula.
+
+    Returns
+    -------
+    FSA
+        Complete, with initial state 0 and states in BFS order.
+
+    Raises
+    ------
+    FormulaError, NotCoSafeError
+        For a malformed or not co-safe formula.
+    ValueError
+        For bad ``props``/``alphabet``/``acceptance``.
+
+    Examples
+    --------
+    >>> A = fsa_from_formula("X (a | b)", alphabet="powerset")
+    >>> A.states, [sorted(a) for a in A.alphabet], A.sink
+    (4, [[], ['a'], ['b'], ['a', 'b']], 2)
+    >>> fsa_from_formula("X (a | b)", acceptance="tight").states   # singleton: any word satisfies it
+    1
+    """
+    if alphabet not in ALPHABETS:
+        raise ValueError(f"alphabet must be one of {ALPHABETS}, got {alphabet!r}")
+    if acceptance not in ACCEPTANCE_MODES:
+        raise ValueError(f"acceptance must be one of {ACCEPTANCE_MODES}, got {acceptance!r}")
+    text = formula if isinstance(formula, str) else str(formula)
+    normal = scltl.check_co_safe(formula)
+    props = scltl.atoms(normal) if props is None else tuple(props)
+    if len(set(props)) != len(props) or not all(isinstance(p, str) and p for p in props):
+        raise ValueError(f"props must be distinct non-empty strings, got {props!r}")
+
+    if alphabet == "powerset":
+        if len(props) > MAX_POWERSET_PROPS:
+            raise ValueError(f"the powerset alphabet over {len(props)} propositions has "
+                             f"2^{len(props)} letters (limit 2^{MAX_POWERSET_PROPS}); "
+                             f"use the singleton alphabet")
+        letters = powerset_letters(props)
+        masks = list(range(len(letters)))
+    else:
+        letters = tuple(frozenset((p,)) for p in props)
+        masks = [1 << i for i in range(len(props))]
+
+    prog = _Progression(props)
+    states, delta = _explore(prog, prog.convert(normal), masks, alphabet == "powerset")
+    accepting = frozenset(q for q, d in enumerate(states) if d == _TRUE)
+    fsa = FSA(len(states), 0, props, letters, delta, accepting, text, "informative",
+              tuple(prog.text(d) for d in states))
+    if acceptance == "tight":
+        return make_tight(fsa)
+    return minimize(fsa) if minimal else fsa
+
+
+def _bfs_order(delta: np.ndarray, initial: int) -> tuple[list[int], np.ndarray]:
+    """States reachable from ``initial`` in BFS order, and old -> new index (-1: unreachable)."""
+    new = np.full(delta.shape[0], -1, dtype=np.int64)
+    new[initial] = 0
+    order = [initial]
+    rows = delta.tolist()
+    i = 0
+    while i < len(order):
+        for t in rows[order[i]]:
+            if new[t] < 0:
+                new[t] = len(order)
+                order.append(t)
+        i += 1
+    return order, new
+
+
+def _moore(delta: np.ndarray, accepting: np.ndarray) -> np.ndarray:
+    """Moore partition refinement: class of each state of a complete DFA."""
+    cls = accepting.astype(np.int64)
+    count = len(np.unique(cls))
+    while True:
+        signature = np.column_stack([cls, cls[delta]])
+        _, refined = np.unique(signature, axis=0, return_inverse=True)
+        refined = refined.reshape(-1)
+        new_count = int(refined.max()) + 1 if refined.size else 0
+        if new_count == count:
+            return refined
+        cls, count = refined, new_count
+
+
+def minimize(fsa: FSA) -> FSA:
+    """The minimal equivalent complete DFA, states renumbered in BFS order.
+
+    Unreachable states are dropped, equivalent ones merged (Moore partition
+    refinement); a merged state keeps the shortest label of its members
+    (the earliest in BFS order among equally short ones).
+
+    Examples
+    --------
+    >>> A = fsa_from_formula("F a | X F a", props=["a", "b"], minimal=False)
+    >>> A.labels
+    ('F a | X F a', 'true', 'F a')
+    >>> minimize(A).labels
+    ('F a', 'true')
+    """
+    order, new = _bfs_order(fsa.delta, fsa.initial)
+    order_arr = np.array(order, dtype=np.int64)
+    delta = new[fsa.delta[order_arr]]                     # reachable part, BFS numbering
+    acc = np.array([q in fsa.accepting for q in order], dtype=bool)
+    cls = _moore(delta, acc)
+    n = int(cls.max()) + 1
+    first = np.full(n, -1, dtype=np.int64)                # earliest member of each class
+    label = [""] * n                                      # shortest label in each class
+    for q in range(len(order) - 1, -1, -1):
+        c = cls[q]
+        first[c] = q
+        text = fsa.labels[order[q]]
+        if not label[c] or len(text) <= len(label[c]):
+            label[c] = text
+    quotient = cls[delta[first]]
+    order2, new2 = _bfs_order(quotient, int(cls[0]))
+    order2_arr = np.array(order2, dtype=np.int64)
+    return replace(
+        fsa,
+        states=n,
+        initial=0,
+        delta=new2[quotient[order2_arr]],
+        accepting=frozenset(i for i, c in enumerate(order2) if acc[first[c]]),
+        labels=tuple(label[c] for c in order2),
+    )
+
+
+def make_tight(fsa: FSA) -> FSA:
+    """Also accept as soon as acceptance is inevitable.
+
+    A state is *inevitable* if every infinite path from it over the alphabet
+    meets an accepting state: the complement of the greatest set of
+    non-accepting states each having a successor in the set.  Inevitable
+    states become absorbing and accepting, then the automaton is minimised.
+    Infinite words are accepted exactly as before; finite prefixes possibly
+    earlier.
+
+    Examples
+    --------
+    >>> A = fsa_from_formula("X (a | b)")          # singleton letters {a}, {b}
+    >>> A.accepts(["a"]), make_tight(A).accepts(["a"])
+    (False, True)
+    """
+    n = fsa.states
+    acc = np.zeros(n, dtype=bool)
+    acc[list(fsa.accepting)] = True
+    if fsa.delta.shape[1] == 0:                        # no letters, no infinite paths
+        inevitable = acc
+    else:
+        avoid = ~acc
+        while True:
+            keep = avoid & avoid[fsa.delta].any(axis=1)
+            if np.array_equal(keep, avoid):
+                break
+            avoid = keep
+        inevitable = ~avoid
+    idx = np.nonzero(inevitable)[0]
+    delta = fsa.delta.copy()
+    delta[idx] = idx[:, None]
+    labels = tuple("true" if inevitable[q] else s for q, s in enumerate(fsa.labels))
+    return minimize(replace(fsa, delta=delta, accepting=frozenset(idx.tolist()),
+                            acceptance="tight", labels=labels))
+
+
+def distinguishing_word(a: FSA, b: FSA) -> tuple[frozenset[str], ...] | None:
+    """A shortest word accepted by exactly one of ``a`` and ``b`` (``None``: equivalent).
+
+    Breadth-first search of the product automaton; both must have the same
+    alphabet.
+
+    Examples
+    --------
+    >>> distinguishing_word(fsa_from_formula("F a"), fsa_from_formula("F a", minimal=False))
+    >>> distinguishing_word(fsa_from_formula("F a", ["a", "b"]), fsa_from_formula("X a", ["a", "b"]))
+    (frozenset({'a'}),)
+    """
+    if a.alphabet != b.alphabet:
+        raise ValueError("the automata have different alphabets")
+    start = (a.initial, b.initial)
+    parent: dict[tuple[int, int], tuple | None] = {start: None}
+    queue = deque([start])
+    while queue:
+        p, q = pair = queue.popleft()
+        if (p in a.accepting) != (q in b.accepting):
+            word = []
+            while parent[pair] is not None:
+                pair, j = parent[pair]
+                word.append(a.alphabet[j])
+            return tuple(reversed(word))
+        for j in range(len(a.alphabet)):
+            nxt = (int(a.delta[p, j]), int(b.delta[q, j]))
+            if nxt not in parent:
+                parent[nxt] = (pair, j)
+                queue.append(nxt)
+    return None
+
+
+def equivalent(a: FSA, b: FSA) -> bool:
+    """Whether ``a`` and ``b`` accept the same finite words."""
+    return distinguishing_word(a, b) is None
+
+
+@dataclass(frozen=True)
+class AcceptanceComparison:
+    """Result of :func:`acceptance_difference`.
+
+    Attributes
+    ----------
+    differ : bool
+        Whether tight acceptance accepts some prefix earlier.
+    word : tuple of frozenset or None
+        A shortest word accepted by the tight automaton but not (yet) by the
+        informative one.
+    pending : str or None
+        The informative automaton's remaining obligation after ``word``.
+    informative, tight : FSA
+        The two automata.
+    """
+
+    differ: bool
+    word: tuple[frozenset[str], ...] | None
+    pending: str | None
+    informative: FSA
+    tight: FSA
+
+
+def acceptance_difference(formula: str | Formula, props: Iterable[str] | None = None,
+                          alphabet: str = "singleton") -> AcceptanceComparison:
+    """Compare informative and tight acceptance for a formula and alphabet.
+
+    Examples
+    --------
+    >>> r = acceptance_difference("a & X (a | b)")   # singleton: some letter a or b comes next
+    >>> r.differ, r.word, r.pending
+    (True, (frozenset({'a'}),), 'a | b')
+    >>> acceptance_difference("a & X (a | b)", alphabet="powerset").differ   # the empty letter may
+    False
+    """
+    info = fsa_from_formula(formula, props, alphabet, "informative")
+    tight = make_tight(info)
+    start = (info.initial, tight.initial)
+    parent: dict[tuple[int, int], tuple | None] = {start: None}
+    queue = deque([start])
+    while queue:
+        p, q = pair = queue.popleft()
+        if q in tight.accepting:
+            if p in info.accepting:
+                continue                              # both accept from here on
+            word = []
+            while parent[pair] is not None:
+                pair, j = parent[pair]
+                word.append(info.alphabet[j])
+            return AcceptanceComparison(True, tuple(reversed(word)), info.labels[p], info, tight)
+        for j in range(len(info.alphabet)):
+            nxt = (int(info.delta[p, j]), int(tight.delta[q, j]))
+            if nxt not in parent:
+                parent[nxt] = (pair, j)
+                queue.append(nxt)
+    return AcceptanceComparison(False, None, None, info, tight)
+
+
+# ==========================================================================
+# Exports
+# ==========================================================================
+def _guard(fsa: FSA, letters: Sequence[int]) -> str:
+    """Boolean guard over ``props`` that holds exactly on the given letters."""
+    k = len(fsa.alphabet)
+    if len(letters) == k:
+        return "true"
+    kind = fsa.alphabet_kind
+    if kind == "singleton":                  # letters are mutually exclusive
+        names = [fsa.letter_text(j) for j in letters]
+        missing = [fsa.letter_text(j) for j in range(k) if j not in set(letters)]
+        if len(missing) < len(names) and len(missing) == 1:
+            return "!" + missing[0]
+        if len(missing) < len(names) - 1:
+            return "!(" + " | ".join(missing) + ")"
+        return " | ".join(names)
+    if kind == "powerset":
+        cubes = _cover(frozenset(letters), list(range(len(fsa.props))))
+        return " | ".join(" & ".join((fsa.props[v] if val else "!" + fsa.props[v])
+                                     for v, val in c) or "true" for c in cubes)
+    return " | ".join(fsa.letter_text(j) for j in letters)
+
+
+def _cover(masks: frozenset[int], bits: list[int]) -> list[list[tuple[int, bool]]]:
+    """Cubes covering a set of full assignments (Shannon expansion, merging don't-cares)."""
+    if not masks:
+        return []
+    if len(masks) == 1 << len(bits):
+        return [[]]
+    v, rest = bits[0], bits[1:]
+    b = 1 << v
+    ones = frozenset(m & ~b for m in masks if m & b)
+    zeros = frozenset(m for m in masks if not m & b)
+    if ones == zeros:
+        return _cover(zeros, rest)
+    return ([[(v, True)] + c for c in _cover(ones, rest)]
+            + [[(v, False)] + c for c in _cover(zeros, rest)])
+
+
+def _edges(fsa: FSA, q: int) -> list[tuple[int, list[int]]]:
+    """Edges leaving ``q`` as ``(target, [letter indices])``, in letter order."""
+    groups: dict[int, list[int]] = {}
+    for j, t in enumerate(fsa.delta[q].tolist()):
+        groups.setdefault(t, []).append(j)
+    return list(groups.items())
+
+
+def _escape(s: str) -> str:
+    return s.replace("\\", "\\\\").replace('"', '\\"').replace("\n", " ")
+
+
+def _quote(s: str) -> str:
+    return '"' + _escape(s) + '"'
+
+
+def to_dot(fsa: FSA) -> str:
+    """Graphviz DOT text: double circles accept, the sink is dashed, edges carry guards.
+
+    Examples
+    --------
+    >>> print(to_dot(fsa_from_formula("F a", ["a", "b"])))
+    digraph FSA {
+      rankdir=LR;
+      label="F a  (informative)";
+      labelloc=t;
+      node [shape=circle];
+      __start [shape=point, label=""];
+      __start -> q0;
+      q0 [label="0\\nF a"];
+      q1 [label="1\\ntrue", shape=doublecircle];
+      q0 -> q1 [label="a"];
+      q0 -> q0 [label="b"];
+      q1 -> q1 [label="true"];
+    }
+    """
+    lines = ["digraph FSA {", "  rankdir=LR;",
+             f"  label={_quote(f'{fsa.formula}  ({fsa.acceptance})')};", "  labelloc=t;",
+             "  node [shape=circle];", '  __start [shape=point, label=""];',
+             f"  __start -> q{fsa.initial};"]
+    sink = fsa.sink
+    for q in range(fsa.states):
+        attrs = [f'label="{q}\\n{_escape(fsa.labels[q])}"']
+        if q in fsa.accepting:
+            attrs.append("shape=doublecircle")
+        if q == sink:
+            attrs.append("style=dashed")
+        lines.append(f"  q{q} [{', '.join(attrs)}];")
+    for q in range(fsa.states):
+        for t, js in _edges(fsa, q):
+            lines.append(f"  q{q} -> q{t} [label={_quote(_guard(fsa, js))}];")
+    lines.append("}")
+    return "\n".join(lines)
+
+
+def to_hoa(fsa: FSA) -> str:
+    """Hanoi Omega-Automata (v1) text, readable by Spot and Owl.
+
+    Finite-word acceptance follows the usual convention for co-safe
+    automata: Büchi acceptance (``Inf(0)``) with the accepting states marked
+    ``{0}``; they are absorbing (self-loops), so an infinite word is accepted
+    iff one of its prefixes is.  There is one explicit edge per state and
+    letter, labelled by the letter's full minterm over the AP indices
+    (``props`` order).  With the singleton alphabet the automaton is
+    incomplete over ``2^AP`` (only singleton letters have edges).
+
+    Examples
+    --------
+    >>> print(to_hoa(fsa_from_formula("F a", ["a", "b"])))
+    HOA: v1
+    name: "F a"
+    tool: "quadlab"
+    States: 2
+    Start: 0
+    AP: 2 "a" "b"
+    acc-name: Buchi
+    Acceptance: 1 Inf(0)
+    properties: trans-labels explicit-labels state-acc deterministic
+    --BODY--
+    State: 0 "F a"
+    [0&!1] 1
+    [!0&1] 0
+    State: 1 "true" {0}
+    [0&!1] 1
+    [!0&1] 1
+    --END--
+    """
+    n_ap = len(fsa.props)
+    index = {p: i for i, p in enumerate(fsa.props)}
+    labels = []
+    for a in fsa.alphabet:
+        if n_ap == 0:
+            labels.append("t")
+        else:
+            labels.append("&".join(str(i) if p in a else f"!{i}" for p, i in index.items()))
+    props = ["trans-labels", "explicit-labels", "state-acc", "deterministic"]
+    if fsa.alphabet_kind == "powerset":
+        props.append("complete")
+    out = ["HOA: v1", f"name: {_quote(fsa.formula)}", 'tool: "quadlab"',
+           f"States: {fsa.states}", f"Start: {fsa.initial}",
+           f"AP: {n_ap}" + "".join(" " + _quote(p) for p in fsa.props),
+           "acc-name: Buchi", "Acceptance: 1 Inf(0)",
+           "properties: " + " ".join(props), "--BODY--"]
+    for q in range(fsa.states):
+        mark = " {0}" if q in fsa.accepting else ""
+        out.append(f"State: {q} {_quote(fsa.labels[q])}{mark}")
+        for j, t in enumerate(fsa.delta[q].tolist()):
+            out.append(f"[{labels[j]}] {t}")
+    out.append("--END--")
+    return "\n".join(out)
+
+
+def to_json(fsa: FSA) -> dict:
+    """Plain-data form: one transition per state and letter of the alphabet.
+
+    Examples
+    --------
+    >>> to_json(fsa_from_formula("F a"))
+    {'states': 2, 'initial': 0, 'accepting': [1], 'props': ['a'], 'transitions': [{'from': 0, 'letter': ['a'], 'to': 1}, {'from': 1, 'letter': ['a'], 'to': 1}]}
+    """
+    letters = [[p for p in fsa.props if p in a] for a in fsa.alphabet]
+    return {
+        "states": fsa.states,
+        "initial": fsa.initial,
+        "accepting": sorted(fsa.accepting),
+        "props": list(fsa.props),
+        "transitions": [{"from": q, "letter": list(letters[j]), "to": int(t)}
+                        for q in range(fsa.states)
+                        for j, t in enumerate(fsa.delta[q].tolist())],
+    }
+
+
+def format_table(fsa: FSA, max_columns: int = 16) -> str:
+    """A transition table for the terminal.
+
+    One column per letter when there are at most ``max_columns`` letters,
+    otherwise one line per state listing ``guard -> target``.  Markers:
+    ``>`` initial, ``*`` accepting, ``x`` rejecting sink.
+    """
+    kind = fsa.alphabet_kind
+    head = (f"FSA for {fsa.formula}  [{fsa.acceptance} acceptance, {kind} alphabet, "
+            f"{fsa.states} state{'s' if fsa.states != 1 else ''}]")
+    sink = fsa.sink
+
+    def name(q: int) -> str:
+        mark = ">" if q == fsa.initial else " "
+        mark += "*" if q in fsa.accepting else ("x" if q == sink else " ")
+        return f"{mark} {q}"
+
+    names = [name(q) for q in range(fsa.states)]
+    w0 = max([len("state")] + [len(s) for s in names])
+    lines = [head]
+    if len(fsa.alphabet) <= max_columns:
+        cols = [fsa.letter_text(j) for j in range(len(fsa.alphabet))]
+        width = [max(len(c), len(str(fsa.states - 1))) for c in cols]
+        lines.append("  ".join(["state".ljust(w0)] + [c.rjust(w) for c, w in zip(cols, width)]
+                               + [" formula"]))
+        for q in range(fsa.states):
+            cells = [str(t).rjust(w) for t, w in zip(fsa.delta[q].tolist(), width)]
+            lines.append("  ".join([names[q].ljust(w0)] + cells + [" " + fsa.labels[q]]))
+    else:
+        for q in range(fsa.states):
+            lines.append(f"{names[q].ljust(w0)}  {fsa.labels[q]}")
+            for t, js in _edges(fsa, q):
+                lines.append(f"{'':{w0}}    {_guard(fsa, js)} -> {t}")
+    lines.append("(> initial, * accepting, x rejecting sink)")
+    return "\n".join(lines)

@@ -1,0 +1,487 @@
+"""The environment graph ``E = (Q_E, delta_E, w_E)`` of the paper (Sec. III-A).
+
+For every pair of regions ``(r_i, r_j)`` the quadrotor is a point in the
+configuration space ``C_ij``: every obstacle and every region other than ``r_i``
+and ``r_j`` is grown by the axis-aligned square of half-side
+``h = radius + safety_margin`` (an exact Minkowski sum), the boundary is shrunk by
+the same square, and ``r_i``, ``r_j`` shrink to their centres.  The visibility
+graph ``V_ij`` joins its nodes (the two centres and the vertices of the grown
+shapes that lie in the free space) when they see each other through the closed
+free space.  ``(r_i, r_j)`` is an edge of ``E`` iff ``V_ij`` connects the two
+centres; its weight is the shortest path length and the edge keeps the path.
+
+Two implementations live here:
+
+* :func:`configuration_space` and :func:`visibility_graph` build ``C_ij`` and the
+  full ``V_ij`` of one pair straightforwardly with shapely, for pictures and as
+  the reference; :func:`environment_graph_reference` runs them for every pair.
+* :func:`environment_graph` computes the same weights for all pairs at once: it
+  classifies every candidate segment once against every grown shape (numpy
+  clipping for convex shapes, shapely for the others), keeps only segments that
+  are tangent at their polygon vertices (a shortest path bends only there, so the
+  lengths are those of ``V_ij``), and runs one compiled Dijkstra per pair on the
+  segments whose blocking shapes are only ``r_i`` or ``r_j``.
+
+Examples
+--------
+>>> from quadlab import load_environment, environment_graph
+>>> E = environment_graph(load_environment("data/surveillance.yaml"))
+>>> round(E["r1"]["r5"]["weight"], 4)
+1.5
+>>> E.number_of_edges()
+10
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import networkx as nx
+import numpy as np
+import shapely
+from shapely.geometry import LineString, MultiPoint, Point, Polygon
+from shapely.ops import unary_union
+
+from .environment import Environment
+
+__all__ = [
+    "ConfigurationSpace",
+    "configuration_space",
+    "edge_path",
+    "environment_graph",
+    "environment_graph_reference",
+    "erode_square",
+    "grow_square",
+    "path_length",
+    "visibility_graph",
+]
+
+#: Penetration (m) below which a segment that grazes a grown shape still counts
+#: as lying in the closed free space (sliding along a grown edge is allowed).
+TOLERANCE = 1e-9
+
+
+# --------------------------------------------------------------------------- geometry
+
+
+def _corners(h: float) -> np.ndarray:
+    return np.array([[-h, -h], [h, -h], [h, h], [-h, h]])
+
+
+def _is_convex(poly: Polygon) -> bool:
+    return not poly.interiors and poly.convex_hull.area - poly.area <= 1e-12 * max(1.0, poly.area)
+
+
+def grow_square(poly: Polygon, h: float):
+    """Exact Minkowski sum of ``poly`` with the square ``[-h, h]^2``.
+
+    For a convex polygon this is the convex hull of its vertices moved to the
+    four corners; for a non-convex one, the union of the polygon with each edge
+    swept by the square.
+
+    Examples
+    --------
+    >>> from shapely.geometry import box
+    >>> grow_square(box(0, 0, 1, 1), 0.5).bounds
+    (-0.5, -0.5, 1.5, 1.5)
+    """
+    if h <= 0:
+        return poly
+    coords = np.asarray(poly.exterior.coords)[:-1]
+    corners = _corners(h)
+    if _is_convex(poly):
+        return MultiPoint((coords[:, None, :] + corners[None]).reshape(-1, 2)).convex_hull
+    pieces = [poly]
+    for ring in [poly.exterior, *poly.interiors]:
+        pts = np.asarray(ring.coords)
+        for a, b in zip(pts[:-1], pts[1:]):
+            pieces.append(MultiPoint(np.vstack([a + corners, b + corners])).convex_hull)
+    return shapely.set_precision(unary_union(pieces), 0.0).normalize()
+
+
+def erode_square(poly: Polygon, h: float):
+    """The boundary shrunk by the square: points whose square of half-side ``h``
+    fits inside ``poly`` (may be empty or have several parts)."""
+    if h <= 0:
+        return poly
+    corners = _corners(h)
+    swept = []
+    for ring in [poly.exterior, *poly.interiors]:
+        pts = np.asarray(ring.coords)
+        for a, b in zip(pts[:-1], pts[1:]):
+            swept.append(MultiPoint(np.vstack([a + corners, b + corners])).convex_hull)
+    return poly.difference(unary_union(swept))
+
+
+def _polygons(geom) -> list[Polygon]:
+    if geom.is_empty:
+        return []
+    if isinstance(geom, Polygon):
+        return [geom]
+    return [g for g in getattr(geom, "geoms", []) if isinstance(g, Polygon) and not g.is_empty]
+
+
+def path_length(path) -> float:
+    """Euclidean length of a polyline given as a sequence of (x, y)."""
+    p = np.asarray(path, dtype=float)
+    return float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum()) if len(p) > 1 else 0.0
+
+
+# --------------------------------------------------------------------------- one pair, straightforwardly
+
+
+@dataclass(frozen=True)
+class ConfigurationSpace:
+    """The configuration space ``C_ij`` of the pair ``(r_i, r_j)`` (Sec. III-A)."""
+
+    pair: tuple[str, str]
+    start: tuple[float, float]
+    goal: tuple[float, float]
+    inflation: float
+    boundary: object  # shrunk boundary (shapely geometry)
+    obstacles: tuple  # grown obstacles
+    regions: tuple  # grown regions other than r_i, r_j, as (id, geometry)
+    free: object  # closed free space
+
+    def nodes(self) -> list[tuple[float, float]]:
+        """Nodes of ``V_ij``: the two centres, then every vertex of the grown
+        shapes and of the shrunk boundary that lies in the free space."""
+        pts: list[tuple[float, float]] = [self.start, self.goal]
+        shapes = [*self.obstacles, *(g for _, g in self.regions), self.boundary]
+        for shape in shapes:
+            for poly in _polygons(shape):
+                for ring in [poly.exterior, *poly.interiors]:
+                    pts.extend((float(x), float(y)) for x, y in list(ring.coords)[:-1])
+        uniq = list(dict.fromkeys(pts))
+        shapely.prepare(self.free)
+        keep = shapely.covers(self.free, shapely.points(uniq[2:])) if len(uniq) > 2 else []
+        return uniq[:2] + [p for p, k in zip(uniq[2:], keep) if k]
+
+
+def configuration_space(env: Environment, ri: str, rj: str) -> ConfigurationSpace:
+    """Build ``C_ij`` for the pair of region ids ``(ri, rj)``.
+
+    Examples
+    --------
+    >>> from quadlab import load_environment
+    >>> cs = configuration_space(load_environment("data/surveillance.yaml"), "r1", "r5")
+    >>> cs.start, cs.goal
+    ((0.6, 2.1), (0.6, 0.6))
+    """
+    a, b = env.region(ri), env.region(rj)
+    h = env.robot.inflation
+    boundary = erode_square(env.boundary, h)
+    obstacles = tuple(grow_square(o.polygon, h) for o in env.obstacles)
+    regions = tuple((r.id, grow_square(r.polygon, h)) for r in env.regions if r.id not in (ri, rj))
+    free = boundary.difference(unary_union([*obstacles, *(g for _, g in regions)])) if (obstacles or regions) else boundary
+    return ConfigurationSpace((ri, rj), a.center, b.center, h, boundary, obstacles, regions, free)
+
+
+def visibility_graph(cspace: ConfigurationSpace) -> nx.Graph:
+    """The full visibility graph ``V_ij`` of a configuration space.
+
+    Nodes are (x, y) tuples with a ``pos`` attribute; ``cspace.start`` and
+    ``cspace.goal`` are among them.  An edge joins two nodes whose segment lies
+    in the closed free space (checked with shapely ``covers``); its ``weight`` is
+    the Euclidean length.
+    """
+    nodes = cspace.nodes()
+    G = nx.Graph()
+    for p in nodes:
+        G.add_node(p, pos=p)
+    if len(nodes) < 2:
+        return G
+    free = cspace.free
+    shapely.prepare(free)
+    pairs = list(itertools.combinations(range(len(nodes)), 2))
+    lines = shapely.linestrings([[nodes[u], nodes[v]] for u, v in pairs])
+    ok = shapely.covers(free, lines)
+    for (u, v), good in zip(pairs, ok):
+        if good:
+            pu, pv = nodes[u], nodes[v]
+            G.add_edge(pu, pv, weight=float(np.hypot(pu[0] - pv[0], pu[1] - pv[1])))
+    return G
+
+
+def environment_graph_reference(env: Environment, pairs=None) -> nx.Graph:
+    """``E`` built pair by pair from :func:`configuration_space` and the full
+    :func:`visibility_graph` (the straightforward construction of the paper).
+
+    Slow but plain; the tests compare :func:`environment_graph` against it and
+    the benchmark measures both.  ``pairs`` restricts it to some pairs.
+    """
+    E = _empty_graph(env)
+    ids = env.region_ids
+    todo = pairs if pairs is not None else list(itertools.combinations(ids, 2))
+    missing = []
+    for ri, rj in todo:
+        cs = configuration_space(env, ri, rj)
+        V = visibility_graph(cs)
+        try:
+            path = nx.dijkstra_path(V, cs.start, cs.goal, weight="weight")
+        except nx.NetworkXNoPath:
+            missing.append((ri, rj))
+            continue
+        E.add_edge(ri, rj, weight=path_length(path), path=tuple(path), start=ri)
+    E.graph["missing"] = missing
+    return E
+
+
+# --------------------------------------------------------------------------- all pairs, fast
+
+
+def _empty_graph(env: Environment) -> nx.Graph:
+    E = nx.Graph(environment=env.name, inflation=env.robot.inflation, regions=env.region_ids)
+    for r in env.regions:
+        E.add_node(r.id, center=r.center, properties=r.properties)
+    return E
+
+
+class _Shape:
+    """A grown shape prepared for fast tests: half-planes if convex, else shapely."""
+
+    def __init__(self, geom):
+        self.geom = geom
+        polys = _polygons(geom)
+        self.convex = len(polys) == 1 and _is_convex(polys[0])
+        if self.convex:
+            poly = shapely.geometry.polygon.orient(polys[0], 1.0)
+            pts = np.asarray(poly.exterior.coords)
+            a, b = pts[:-1], pts[1:]
+            d = b - a
+            length = np.hypot(d[:, 0], d[:, 1])
+            keep = length > 1e-15
+            a, d, length = a[keep], d[keep], length[keep]
+            # outward normal of a counter-clockwise ring
+            self.normals = np.column_stack([d[:, 1], -d[:, 0]]) / length[:, None]
+            self.offsets = np.einsum("ij,ij->i", self.normals, a)
+        else:
+            shapely.prepare(geom)
+        self.bounds = np.asarray(geom.bounds)
+
+
+def _points_inside(shape: _Shape, pts: np.ndarray) -> np.ndarray:
+    """Which points lie in the shape's interior, deeper than the tolerance."""
+    if shape.convex:
+        return np.all(pts @ shape.normals.T < shape.offsets - TOLERANCE, axis=1)
+    return shapely.contains_properly(shape.geom, shapely.points(pts))
+
+
+def _segments_enter(shape: _Shape, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Which segments a->b enter the shape's interior (deeper than the tolerance)."""
+    out = np.zeros(len(a), dtype=bool)
+    lo = np.minimum(a, b)
+    hi = np.maximum(a, b)
+    bx = shape.bounds
+    cand = np.nonzero(
+        (hi[:, 0] > bx[0] + TOLERANCE) & (lo[:, 0] < bx[2] - TOLERANCE) & (hi[:, 1] > bx[1] + TOLERANCE) & (lo[:, 1] < bx[3] - TOLERANCE)
+    )[0]
+    if not len(cand):
+        return out
+    ca, cb = a[cand], b[cand]
+    if not shape.convex:
+        lines = shapely.linestrings(np.stack([ca, cb], axis=1))
+        out[cand] = shapely.crosses(shape.geom, lines) | shapely.contains(shape.geom, lines)
+        return out
+    d = cb - ca
+    den = d @ shape.normals.T  # (m, e)
+    num = shape.offsets - TOLERANCE - ca @ shape.normals.T  # need t * den < num
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = num / den
+    t_hi = np.min(np.where(den > 1e-15, ratio, np.inf), axis=1, initial=1.0)
+    t_lo = np.max(np.where(den < -1e-15, ratio, -np.inf), axis=1, initial=0.0)
+    parallel_out = np.any((np.abs(den) <= 1e-15) & (num <= 0), axis=1)
+    out[cand] = (t_lo < t_hi) & ~parallel_out
+    return out
+
+
+def _ring_nodes(geom):
+    """Vertices of every ring of a geometry with their ring neighbours."""
+    for poly in _polygons(geom):
+        for ring in [poly.exterior, *poly.interiors]:
+            pts = np.asarray(ring.coords)[:-1]
+            n = len(pts)
+            for k in range(n):
+                yield pts[k], pts[k - 1], pts[(k + 1) % n]
+
+
+def environment_graph(env: Environment) -> nx.Graph:
+    """The environment graph ``E`` of the paper, Sec. III-A.
+
+    Returns
+    -------
+    networkx.Graph
+        Nodes are region ids (attribute ``center``); an edge ``(r_i, r_j)`` exists
+        iff the quadrotor can fly between the two centres in ``C_ij``.  Edge
+        attributes: ``weight`` (shortest path length, m), ``path`` (the polyline,
+        a tuple of (x, y) from ``start`` to the other end) and ``start``.  Graph
+        attributes: ``environment``, ``inflation``, ``regions`` (file order) and
+        ``missing`` (pairs with no path).
+
+    Examples
+    --------
+    >>> from quadlab import load_environment
+    >>> E = environment_graph(load_environment("data/surveillance.yaml"))
+    >>> round(E["r1"]["r2"]["weight"], 3)
+    1.906
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    h = env.robot.inflation
+    n_regions = len(env.regions)
+    boundary = erode_square(env.boundary, h)
+    obstacle_shapes = [_Shape(grow_square(o.polygon, h)) for o in env.obstacles]
+    region_shapes = [_Shape(grow_square(r.polygon, h)) for r in env.regions]
+
+    # Nodes: centres first (index k is region k), then vertices with their owner
+    # (region index, or -1 for obstacles and the boundary) and ring neighbours.
+    coords = [r.center for r in env.regions]
+    owner = [-2] * n_regions
+    prev_pts = [(np.nan, np.nan)] * n_regions
+    next_pts = [(np.nan, np.nan)] * n_regions
+    sources = [(s.geom, -1) for s in obstacle_shapes] + [(s.geom, k) for k, s in enumerate(region_shapes)] + [(boundary, -1)]
+    for geom, who in sources:
+        for p, q, r in _ring_nodes(geom):
+            coords.append(tuple(p))
+            owner.append(who)
+            prev_pts.append(tuple(q))
+            next_pts.append(tuple(r))
+    P = np.asarray(coords, dtype=float)
+    owner = np.asarray(owner)
+    prev_pts = np.asarray(prev_pts, dtype=float)
+    next_pts = np.asarray(next_pts, dtype=float)
+    n_nodes = len(P)
+    is_vertex = owner != -2
+
+    # Node classification: outside the shrunk boundary or inside a grown obstacle
+    # means never usable; inside grown regions records which ones.
+    shapely.prepare(boundary)
+    usable = shapely.covers(boundary, shapely.points(P)) if not boundary.is_empty else np.zeros(n_nodes, bool)
+    for s in obstacle_shapes:
+        usable &= ~_points_inside(s, P)
+    node_in_region = np.zeros((n_nodes, n_regions), dtype=bool)
+    for k, s in enumerate(region_shapes):
+        node_in_region[:, k] = _points_inside(s, P)
+        node_in_region[owner == k, k] = False
+    node_in_region[np.arange(n_regions), np.arange(n_regions)] = False  # a centre lies in its own grown region
+    blockers_per_node = node_in_region.sum(axis=1)
+    usable &= blockers_per_node <= 2
+
+    # Candidate segments between usable nodes, tangent at polygon vertices.
+    cand = np.nonzero(usable)[0]
+    iu, iv = np.triu_indices(len(cand), k=1)
+    u, v = cand[iu], cand[iv]
+    u, v = _tangent(P, prev_pts, next_pts, is_vertex, u, v)
+    u, v = _tangent(P, prev_pts, next_pts, is_vertex, v, u)
+    # the owner of a vertex never blocks its own segments; centres never join each other
+    # except as the two ends of a pair.
+    a, b = P[u], P[v]
+    nonzero = np.hypot(*(b - a).T) > 1e-12
+    u, v, a, b = u[nonzero], v[nonzero], a[nonzero], b[nonzero]
+
+    blocked = np.zeros(len(u), dtype=bool)
+    if not _single_convex(boundary):
+        lines = shapely.linestrings(np.stack([a, b], axis=1))
+        blocked |= ~shapely.covers(boundary, lines)
+    for s in obstacle_shapes:
+        live = ~blocked
+        blocked[live] = _segments_enter(s, a[live], b[live])
+    keep = ~blocked
+    u, v, a, b = u[keep], v[keep], a[keep], b[keep]
+    seg_in_region = np.zeros((len(u), n_regions), dtype=bool)
+    for k, s in enumerate(region_shapes):
+        seg_in_region[:, k] = _segments_enter(s, a, b)
+    # a segment is only ever used in pairs that remove every region it enters and
+    # every region its end nodes lie in
+    need = seg_in_region | node_in_region[u] | node_in_region[v]
+    for ends in (u, v):
+        is_center = ends < n_regions
+        need[is_center, ends[is_center]] = True  # a centre is only a node for its own pair
+    counts = need.sum(axis=1)
+    keep = counts <= 2
+    u, v, need, counts = u[keep], v[keep], need[keep], counts[keep]
+    own_u, own_v = owner[u], owner[v]
+    w = np.hypot(*(P[v] - P[u]).T)
+
+    # group segments by the set of regions they need removed
+    first = np.where(counts >= 1, np.argmax(need, axis=1), -1)
+    rev = need[:, ::-1]
+    second = np.where(counts == 2, n_regions - 1 - np.argmax(rev, axis=1), -1)
+    base = counts == 0
+    single: list[np.ndarray] = [np.zeros(0, dtype=int)] * n_regions
+    order1 = np.nonzero(counts == 1)[0]
+    if len(order1):
+        srt = order1[np.argsort(first[order1], kind="stable")]
+        keys, starts = np.unique(first[srt], return_index=True)
+        for key, chunk in zip(keys, np.split(srt, starts[1:])):
+            single[key] = chunk
+    double: dict[tuple[int, int], np.ndarray] = {}
+    order2 = np.nonzero(counts == 2)[0]
+    if len(order2):
+        keys2 = first[order2] * n_regions + second[order2]
+        perm = np.argsort(keys2, kind="stable")
+        srt = order2[perm]
+        ks, starts = np.unique(keys2[perm], return_index=True)
+        for key, chunk in zip(ks, np.split(srt, starts[1:])):
+            double[(int(key) // n_regions, int(key) % n_regions)] = chunk
+    base_idx = np.nonzero(base)[0]
+
+    E = _empty_graph(env)
+    missing = []
+    ids = env.region_ids
+    for i, j in itertools.combinations(range(n_regions), 2):
+        idx = np.concatenate([base_idx, single[i], single[j], double.get((i, j), np.zeros(0, dtype=int))])
+        # vertices of the grown r_i and r_j are not nodes of V_ij
+        ok = (own_u[idx] != i) & (own_u[idx] != j) & (own_v[idx] != i) & (own_v[idx] != j)
+        idx = idx[ok]
+        if not len(idx):
+            missing.append((ids[i], ids[j]))
+            continue
+        graph = coo_matrix((w[idx], (u[idx], v[idx])), shape=(n_nodes, n_nodes)).tocsr()
+        dist, pred = dijkstra(graph, directed=False, indices=i, return_predecessors=True)
+        if not np.isfinite(dist[j]):
+            missing.append((ids[i], ids[j]))
+            continue
+        chain = [j]
+        while chain[-1] != i:
+            chain.append(int(pred[chain[-1]]))
+        path = tuple((float(P[k, 0]), float(P[k, 1])) for k in reversed(chain))
+        E.add_edge(ids[i], ids[j], weight=float(dist[j]), path=path, start=ids[i])
+    E.graph["missing"] = missing
+    return E
+
+
+def _single_convex(geom) -> bool:
+    polys = _polygons(geom)
+    return len(polys) == 1 and _is_convex(polys[0])
+
+
+def _tangent(P, prev_pts, next_pts, is_vertex, u, v):
+    """Keep segments u->v that are tangent at u when u is a polygon vertex: the
+    two ring neighbours of u are not strictly on opposite sides of the line uv."""
+    d = P[v] - P[u]
+    e1 = prev_pts[u] - P[u]
+    e2 = next_pts[u] - P[u]
+    c1 = d[:, 0] * e1[:, 1] - d[:, 1] * e1[:, 0]
+    c2 = d[:, 0] * e2[:, 1] - d[:, 1] * e2[:, 0]
+    scale = np.hypot(d[:, 0], d[:, 1]) * 1e-12
+    opposite = ((c1 > scale) & (c2 < -scale)) | ((c1 < -scale) & (c2 > scale))
+    keep = ~(is_vertex[u] & opposite)
+    return u[keep], v[keep]
+
+
+def edge_path(E: nx.Graph, a: str, b: str) -> tuple[tuple[float, float], ...]:
+    """The path polyline of edge ``(a, b)`` of ``E``, oriented from ``a`` to ``b``.
+
+    Examples
+    --------
+    >>> from quadlab import load_environment
+    >>> E = environment_graph(load_environment("data/surveillance.yaml"))
+    >>> edge_path(E, "r5", "r1")
+    ((0.6, 0.6), (0.6, 2.1))
+    """
+    data = E.edges[a, b]
+    path = data["path"]
+    return path if data["start"] == a else tuple(reversed(path))
