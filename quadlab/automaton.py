@@ -45,12 +45,12 @@ Examples
 (3, ('a', 'b'), frozenset({2}))
 >>> A.accepts(["b", "a", "a", "b"]), A.accepts(["b", "a"])
 (True, False)
->>> print(format_table(A))                                  # doctest: +NORMALIZE_WHITESPACE
+>>> print(format_table(A))
 FSA for F (a & F b)  [informative acceptance, singleton alphabet, 3 states]
-state    a  b   formula
-> 0      1  0   F (a & F b)
-  1      1  2   F b
-* 2      2  2   true
+state  a  b   formula
+>  0   1  0   F (a & F b)
+   1   1  2   F (a & F b) | F b
+ * 2   2  2   true
 (> initial, * accepting, x rejecting sink)
 """
 from __future__ import annotations
@@ -307,15 +307,26 @@ _Dnf = frozenset
 _TRUE: _Dnf = frozenset({frozenset()})
 _FALSE: _Dnf = frozenset()
 _LIT, _NEXT, _EVENTUALLY, _UNTIL = "lit", "X", "F", "U"
+_LEAF_VAR = 1 << 30           # variable index of MTBDD leaves (below every proposition)
 
 
 def _absorb(cubes) -> _Dnf:
     """Drop duplicate cubes and cubes that contain a smaller one (``x | x&y = x``)."""
     if len(cubes) <= 1:
         return frozenset(cubes)
+    unique = set(cubes)
+    if len(unique) == 1 or len({len(c) for c in unique}) == 1:
+        return frozenset(unique)                # equal sizes: no proper containment
     kept: list[frozenset] = []
-    for c in sorted(set(cubes), key=len):
-        if not any(k <= c for k in kept):
+    for c in sorted(unique, key=len):
+        n = len(c)
+        for k in kept:
+            if len(k) >= n:
+                kept.append(c)
+                break
+            if k <= c:
+                break
+        else:
             kept.append(c)
     return frozenset(kept)
 
@@ -342,6 +353,8 @@ class _Progression:
         self._prog_atom: dict[tuple[int, int], _Dnf] = {}
         self._and: dict[tuple[_Dnf, _Dnf], _Dnf] = {}
         self._dnf_support: dict[_Dnf, int] = {}
+        self._order: dict[frozenset, tuple[int, ...]] = {}
+        self._init_bdd()
         self._text: dict[int, str] = {}
 
     # -- building --------------------------------------------------------------
@@ -440,20 +453,20 @@ class _Progression:
         r = self._prog.get(key)
         if r is not None:
             return r
-        r = _FALSE
+        cubes: list[frozenset] = []
         for cube in d:
             part = self._progress_cube(cube, mask)
             if part == _TRUE:
-                r = _TRUE
-                break
-            r = self.or_(r, part)
-        self._prog[key] = r
+                self._prog[key] = _TRUE
+                return _TRUE
+            cubes.extend(part)
+        r = self._prog[key] = _absorb(cubes)
         return r
 
     def _progress_cube(self, cube, mask: int) -> _Dnf:
         base: set[int] = set()            # union of the single-cube results
         multi = []
-        for a in cube:
+        for a in self._ordered(cube):
             p = self.progress_obligation(a, mask)
             if not p:
                 return _FALSE
@@ -469,6 +482,13 @@ class _Progression:
             if not r:
                 break
         return r
+
+    def _ordered(self, cube) -> tuple[int, ...]:
+        """The cube's obligations, literals first (they decide ``false`` cheaply)."""
+        t = self._order.get(cube)
+        if t is None:
+            t = self._order[cube] = tuple(sorted(cube, key=lambda a: self.kind[a] != _LIT))
+        return t
 
     def progress_obligation(self, a: int, mask: int) -> _Dnf:
         kind = self.kind[a]
@@ -490,24 +510,169 @@ class _Progression:
             self._prog_atom[key] = r
         return r
 
+    # -- symbolic step for the powerset alphabet ------------------------------------
+    # The successor of a state as a function of the letter is a multi-terminal
+    # BDD: internal nodes test proposition ``var`` (index into props, smallest
+    # at the root), leaves are successor DNFs.  Node 0 is the ``false`` leaf and
+    # node 1 the ``true`` leaf.
+    def _init_bdd(self):
+        self.b_var: list[int] = []
+        self.b_lo: list[int] = []
+        self.b_hi: list[int] = []
+        self.b_leaf: list[_Dnf | None] = []
+        self._b_unique: dict[tuple, int] = {}
+        self._b_and: dict[tuple[int, int], int] = {}
+        self._b_or: dict[tuple[int, int], int] = {}
+        self._b_step: dict[int, int] = {}
+        self._b_step_dnf: dict[_Dnf, int] = {}
+        self.leaf(_FALSE)
+        self.leaf(_TRUE)
+
+    def leaf(self, d: _Dnf) -> int:
+        key = ("leaf", d)
+        n = self._b_unique.get(key)
+        if n is None:
+            n = self._b_unique[key] = len(self.b_var)
+            self.b_var.append(_LEAF_VAR)
+            self.b_lo.append(-1)
+            self.b_hi.append(-1)
+            self.b_leaf.append(d)
+        return n
+
+    def node(self, var: int, lo: int, hi: int) -> int:
+        if lo == hi:
+            return lo
+        key = (var, lo, hi)
+        n = self._b_unique.get(key)
+        if n is None:
+            n = self._b_unique[key] = len(self.b_var)
+            self.b_var.append(var)
+            self.b_lo.append(lo)
+            self.b_hi.append(hi)
+            self.b_leaf.append(None)
+        return n
+
+    def _apply(self, x: int, y: int, conj: bool) -> int:
+        absorbing, neutral = (0, 1) if conj else (1, 0)
+        if x == absorbing or y == absorbing:
+            return absorbing
+        if x == neutral or x == y:
+            return y
+        if y == neutral:
+            return x
+        if x > y:
+            x, y = y, x
+        memo = self._b_and if conj else self._b_or
+        r = memo.get((x, y))
+        if r is None:
+            vx, vy = self.b_var[x], self.b_var[y]
+            if vx == _LEAF_VAR and vy == _LEAF_VAR:
+                op = self.and_ if conj else self.or_
+                r = self.leaf(op(self.b_leaf[x], self.b_leaf[y]))
+            else:
+                v = min(vx, vy)
+                x0, x1 = (self.b_lo[x], self.b_hi[x]) if vx == v else (x, x)
+                y0, y1 = (self.b_lo[y], self.b_hi[y]) if vy == v else (y, y)
+                r = self.node(v, self._apply(x0, y0, conj), self._apply(x1, y1, conj))
+            memo[(x, y)] = r
+        return r
+
+    def step(self, d: _Dnf) -> int:
+        """MTBDD of ``letter -> progress(d, letter)``."""
+        r = self._b_step_dnf.get(d)
+        if r is None:
+            r = 0
+            for cube in d:
+                c = 1
+                for a in self._ordered(cube):
+                    c = self._apply(c, self._step_obligation(a), True)
+                    if c == 0:
+                        break
+                r = self._apply(r, c, False)
+                if r == 1:
+                    break
+            self._b_step_dnf[d] = r
+        return r
+
+    def _step_obligation(self, a: int) -> int:
+        r = self._b_step.get(a)
+        if r is None:
+            kind, data = self.kind[a], self.data[a]
+            if kind == _LIT:
+                bit, positive = data
+                var = bit.bit_length() - 1
+                r = self.node(var, 0, 1) if positive else self.node(var, 1, 0)
+            elif kind == _NEXT:
+                r = self.leaf(data)
+            elif kind == _EVENTUALLY:
+                r = self._apply(self.step(data), self.leaf(self.unit[a]), False)
+            else:
+                left, right = data
+                r = self._apply(self.step(right),
+                                self._apply(self.step(left), self.leaf(self.unit[a]), True),
+                                False)
+            self._b_step[a] = r
+        return r
+
+    def powerset_row(self, d: _Dnf, n_props: int, target) -> np.ndarray:
+        """Successor index for every powerset letter (letter ``j`` has prop ``i`` iff bit ``i``).
+
+        The row, viewed as an array of shape ``(2,) * n_props`` (axis 0 is the
+        highest bit), is filled block by block while descending the MTBDD.
+        """
+        row = np.empty(1 << n_props, dtype=np.int64)
+
+        def fill(n: int, view: np.ndarray, axes: list[int]):
+            var = self.b_var[n]
+            if var == _LEAF_VAR:
+                view[...] = target(self.b_leaf[n])
+                return
+            a = axes.index(var)
+            rest = axes[:a] + axes[a + 1:]
+            head = (slice(None),) * a
+            fill(self.b_lo[n], view[head + (0, ...)], rest)
+            fill(self.b_hi[n], view[head + (1, ...)], rest)
+
+        fill(self.step(d), row.reshape((2,) * n_props), list(range(n_props - 1, -1, -1)))
+        return row
+
     # -- display ---------------------------------------------------------------------
     def text(self, d: _Dnf, min_prec: int = 0) -> str:
-        """scLTL text of a DNF (parses back with :func:`quadlab.scltl.parse`)."""
-        if d == _TRUE:
-            return "true"
-        if not d:
-            return "false"
-        cubes = sorted(sorted((self.kind[a] != _LIT, self.obligation_text(a)) for a in c)
-                       for c in d)
-        cubes = [[text for _, text in c] for c in cubes]
-        if len(cubes) > 1:
-            prec = 1
-        elif len(cubes[0]) > 1:
-            prec = 2
-        else:
-            prec = {_LIT: 4, _NEXT: 4, _EVENTUALLY: 4, _UNTIL: 3}[self.kind[next(iter(next(iter(d))))]]
-        s = " | ".join(" & ".join(c) for c in cubes)
-        return f"({s})" if prec < min_prec else s
+        """scLTL text of a DNF, factored for reading (parses back with :func:`scltl.parse`)."""
+        text, prec = self._factor([frozenset(c) for c in d])
+        return f"({text})" if prec < min_prec else text
+
+    def _factor(self, cubes: list[frozenset]) -> tuple[str, int]:
+        """Quick algebraic factoring of a set of cubes: ``(text, precedence)``."""
+        if not cubes:
+            return "false", 5
+        if frozenset() in cubes:
+            return "true", 5
+        order = lambda a: (self.kind[a] != _LIT, self.obligation_text(a))  # noqa: E731
+        if len(cubes) == 1:
+            (cube,) = cubes
+            parts = [self.obligation_text(a) for a in sorted(cube, key=order)]
+            if len(parts) > 1:
+                return " & ".join(parts), 2
+            return parts[0], (3 if self.kind[next(iter(cube))] == _UNTIL else 4)
+        common = frozenset.intersection(*cubes)
+        if common:
+            rest, _ = self._factor(_absorb([c - common for c in cubes]))
+            parts = [self.obligation_text(a) for a in sorted(common, key=order)]
+            return " & ".join(parts + [f"({rest})"]), 2
+        counts: dict[int, int] = {}
+        for c in cubes:
+            for a in c:
+                counts[a] = counts.get(a, 0) + 1
+        best = min(counts, key=lambda a: (-counts[a], order(a)))
+        if counts[best] < 2:
+            texts = sorted(self._factor([c])[0] for c in cubes)
+            return " | ".join(texts), 1
+        inner = [c for c in cubes if best in c]
+        others = [c for c in cubes if best not in c]
+        with_best, _ = self._factor([c for c in inner])
+        texts = [with_best] + ([self._factor(others)[0]] if others else [])
+        return " | ".join(texts), 1
 
     def obligation_text(self, a: int) -> str:
         s = self._text.get(a)
@@ -525,42 +690,34 @@ class _Progression:
 
 
 def _explore(prog: _Progression, init: _Dnf, masks: list[int], powerset: bool):
-    """Reachable progression DFA in BFS order: (states as DNFs, delta rows)."""
+    """Reachable progression DFA: (states as DNFs, delta rows), initial state 0."""
     index = {init: 0}
     states = [init]
     rows = []
-    letters = np.arange(len(masks), dtype=np.int64) if powerset else None
+    n_props = len(prog.bit)
+
+    def target(nd: _Dnf) -> int:
+        t = index.get(nd)
+        if t is None:
+            t = index[nd] = len(states)
+            states.append(nd)
+        return t
+
     i = 0
     while i < len(states):
         d = states[i]
-        support = prog.dnf_support(d)
-
-        def target(m: int) -> int:
-            nd = prog.progress(d, m)
-            t = index.get(nd)
-            if t is None:
-                t = index[nd] = len(states)
-                states.append(nd)
-            return t
-
         if powerset:
-            # the successor depends only on letter & support: one progression per submask
-            lut = np.zeros(support + 1, dtype=np.int64)
-            sub = support
-            while True:
-                lut[sub] = target(sub)
-                if sub == 0:
-                    break
-                sub = (sub - 1) & support
-            rows.append(lut[letters & support])
+            rows.append(prog.powerset_row(d, n_props, target))
         else:
+            # the successor depends only on the letter restricted to the support
+            support = prog.dnf_support(d)
             cache: dict[int, int] = {}
             row = []
             for m in masks:
                 k = m & support
                 t = cache.get(k)
                 if t is None:
-                    t = cache[k] = target(k)
+                    t = cache[k] = target(prog.progress(d, k))
                 row.append(t)
             rows.append(row)
         i += 1
@@ -663,17 +820,21 @@ def _bfs_order(delta: np.ndarray, initial: int) -> tuple[list[int], np.ndarray]:
 
 
 def _moore(delta: np.ndarray, accepting: np.ndarray) -> np.ndarray:
-    """Moore partition refinement: class of each state of a complete DFA."""
-    cls = accepting.astype(np.int64)
+    """Moore partition refinement: class of each state of a complete DFA.
+
+    Each round splits classes by the signature ``(class, class of each
+    successor)``; rows are compared exactly through their bytes.
+    """
+    cls = accepting.astype(np.int32)
     count = len(np.unique(cls))
     while True:
-        signature = np.column_stack([cls, cls[delta]])
-        _, refined = np.unique(signature, axis=0, return_inverse=True)
-        refined = refined.reshape(-1)
-        new_count = int(refined.max()) + 1 if refined.size else 0
-        if new_count == count:
-            return refined
-        cls, count = refined, new_count
+        signature = np.ascontiguousarray(np.column_stack([cls, cls[delta]]), dtype=np.int32)
+        ids: dict[bytes, int] = {}
+        refined = np.fromiter((ids.setdefault(row.tobytes(), len(ids)) for row in signature),
+                              dtype=np.int32, count=len(signature))
+        if len(ids) == count:
+            return refined.astype(np.int64)
+        cls, count = refined, len(ids)
 
 
 def minimize(fsa: FSA) -> FSA:

@@ -182,7 +182,10 @@ def cmd_synthesize(args) -> int:
     print(f"value iteration: {s.policy.iterations} iterations")
     if s.policy.realizable:
         print(f"worst-case distance J* = {s.policy.worst_case:.3f} m")
-        print(f"first action: {s.first_action[0]} -> {s.first_action[1]}")
+        if s.first_action is None:
+            print("the mission is accepted at the start: nothing to fly")
+        else:
+            print(f"first action: {s.first_action[0]} -> {s.first_action[1]}")
     else:
         print("no policy guarantees the mission (J* = infinity); the environment can defeat every policy:")
         print(s.witness().describe())

@@ -154,9 +154,54 @@ class ConfigurationSpace:
                 for ring in [poly.exterior, *poly.interiors]:
                     pts.extend((float(x), float(y)) for x, y in list(ring.coords)[:-1])
         uniq = list(dict.fromkeys(pts))
-        shapely.prepare(self.free)
-        keep = shapely.covers(self.free, shapely.points(uniq[2:])) if len(uniq) > 2 else []
+        keep = self.covers(shapely.points(uniq[2:])) if len(uniq) > 2 else []
         return uniq[:2] + [p for p, k in zip(uniq[2:], keep) if k]
+
+    def covers(self, geoms) -> np.ndarray:
+        """Which of the points or segments lie in the closed free space: in the
+        shrunk boundary and in the interior of no grown shape.
+
+        ``free`` is a regularised polygon difference, which drops the
+        zero-width corridors where two grown shapes (or a grown shape and the
+        shrunk boundary) touch along an edge, as with a gap of exactly ``2 h``.
+        Those are in the closed free space too, and they lie on the seams where
+        two of the shapes' boundaries meet, so a geometry that ``free`` does
+        not cover but that meets a seam is checked shape by shape.
+        """
+        geoms = np.asarray(geoms, dtype=object)
+        shapely.prepare(self.free)
+        ok = shapely.covers(self.free, geoms)
+        rest = np.nonzero(~ok)[0]
+        seams = self._seams() if len(rest) else None
+        if seams is not None:
+            rest = rest[shapely.intersects(seams, geoms[rest])]
+            shapely.prepare(self.boundary)
+            rest = rest[shapely.covers(self.boundary, geoms[rest])]
+            shapes = np.asarray([*self.obstacles, *(g for _, g in self.regions)], dtype=object)
+            good = np.ones(len(rest), dtype=bool)
+            if len(rest) and len(shapes):
+                li, si = shapely.STRtree(shapes).query(geoms[rest], predicate="intersects")
+                enters = shapely.relate_pattern(shapes[si], geoms[rest][li], "T********")  # interiors meet
+                good[li[enters]] = False
+            ok[rest] = good
+        return ok
+
+    def _seams(self):
+        """Where the boundaries of two grown shapes, or of a grown shape and the
+        shrunk boundary, meet (prepared), or None if nowhere."""
+        shapes = [*self.obstacles, *(g for _, g in self.regions), self.boundary]
+        rings = np.asarray([shapely.boundary(g) for g in shapes if not g.is_empty], dtype=object)
+        if len(rings) < 2:
+            return None
+        a, b = shapely.STRtree(rings).query(rings, predicate="intersects")
+        keep = a < b
+        if not keep.any():
+            return None
+        seams = shapely.union_all(shapely.intersection(rings[a[keep]], rings[b[keep]]))
+        if seams.is_empty:
+            return None
+        shapely.prepare(seams)
+        return seams
 
 
 def configuration_space(env: Environment, ri: str, rj: str) -> ConfigurationSpace:
@@ -183,8 +228,8 @@ def visibility_graph(cspace: ConfigurationSpace) -> nx.Graph:
 
     Nodes are (x, y) tuples with a ``pos`` attribute; ``cspace.start`` and
     ``cspace.goal`` are among them.  An edge joins two nodes whose segment lies
-    in the closed free space (checked with shapely ``covers``); its ``weight`` is
-    the Euclidean length.
+    in the closed free space (checked with shapely ``covers``, see
+    :meth:`ConfigurationSpace.covers`); its ``weight`` is the Euclidean length.
     """
     nodes = cspace.nodes()
     G = nx.Graph()
@@ -192,11 +237,9 @@ def visibility_graph(cspace: ConfigurationSpace) -> nx.Graph:
         G.add_node(p, pos=p)
     if len(nodes) < 2:
         return G
-    free = cspace.free
-    shapely.prepare(free)
     pairs = list(itertools.combinations(range(len(nodes)), 2))
     lines = shapely.linestrings([[nodes[u], nodes[v]] for u, v in pairs])
-    ok = shapely.covers(free, lines)
+    ok = cspace.covers(lines)
     for (u, v), good in zip(pairs, ok):
         if good:
             pu, pv = nodes[u], nodes[v]

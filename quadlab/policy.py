@@ -109,6 +109,12 @@ def _greedy(P: ProductAutomaton, J: np.ndarray):
 def value_iteration(P: ProductAutomaton, thr: float = 0.0, max_iterations: int | None = None) -> Policy:
     """The paper's value iteration on ``P`` (Sec. III-B), vectorised.
 
+    Each sweep computes ``J^k`` from ``J^{k-1}`` for every state (Jacobi
+    updates, as the paper writes it).  A state whose successors all kept their
+    value in the previous sweep keeps its value too, so after the first sweep
+    only the states with a changed successor are recomputed: the iterates, the
+    policy and the number of sweeps are those of the plain algorithm.
+
     Parameters
     ----------
     P : ProductAutomaton
@@ -119,27 +125,63 @@ def value_iteration(P: ProductAutomaton, thr: float = 0.0, max_iterations: int |
     max_iterations : int, optional
         Safety bound (default ``|Q_P| + 1``).
     """
+    from .product import _ranges
+
     final = P.final
+    init = P.initial
     V = np.where(final, 0.0, np.inf)
     limit = max_iterations if max_iterations is not None else P.number_of_states + 1
     history = []
-    choice = np.full(P.number_of_states, -1, dtype=np.int64)
-    k = 0
-    init = P.initial
-    while k < limit:
-        k += 1
-        best, choice = _greedy(P, _slot_costs(P, V))
-        best[final] = 0.0
-        both_inf = np.isinf(best) & np.isinf(V)
-        with np.errstate(invalid="ignore"):
-            diff = np.where(both_inf, 0.0, np.abs(best - V))
-        change = float(diff.max()) if len(diff) else 0.0
-        V = best
+
+    def record(change):
         history.append((change, float(V[init].max()) if len(init) else float("inf")))
-        if change <= thr:
-            break
+
+    # sweep 1 over everything
+    J = _slot_costs(P, V)
+    best, choice = _greedy(P, J)
+    best[final] = 0.0
+    diff = _change(best, V)
+    changed = np.flatnonzero(diff > 0)
+    V = best
+    k = 1
+    record(float(diff.max()) if len(diff) else 0.0)
+    if limit > 1 and history[-1][0] > thr:
+        slot_state = np.repeat(np.arange(P.number_of_states), np.diff(P.slot_ptr))
+        entry_slot = np.repeat(np.arange(len(P.slot_weight)), np.diff(P.succ_ptr))
+        order = np.argsort(P.succ, kind="stable")
+        rev_slot = entry_slot[order]
+        rev_ptr = np.searchsorted(P.succ[order], np.arange(P.number_of_states + 1))
+        while k < limit:
+            k += 1
+            # slots with a successor that changed, and their states
+            slots = np.unique(rev_slot[_ranges(rev_ptr[changed], rev_ptr[changed + 1] - rev_ptr[changed])])
+            cnt = P.succ_ptr[slots + 1] - P.succ_ptr[slots]
+            vals = V[P.succ[_ranges(P.succ_ptr[slots], cnt)]]
+            J[slots] = P.slot_weight[slots] + np.maximum.reduceat(vals, np.cumsum(cnt) - cnt)
+            states = np.unique(slot_state[slots])
+            states = states[~final[states]]
+            scnt = P.slot_ptr[states + 1] - P.slot_ptr[states]
+            sidx = _ranges(P.slot_ptr[states], scnt)
+            js = J[sidx]
+            starts = np.cumsum(scnt) - scnt
+            m = np.minimum.reduceat(js, starts) if len(js) else np.zeros(0)
+            cand = np.flatnonzero(js <= np.repeat(m, scnt) + TIE)
+            choice[states] = sidx[cand[np.searchsorted(cand, starts)]] if len(states) else choice[states]
+            d = _change(m, V[states])
+            changed = states[d > 0]
+            V[states] = m
+            record(float(d.max()) if len(d) else 0.0)
+            if history[-1][0] <= thr:
+                break
     choice[final] = -1
     return Policy(P, V, choice, iterations=k, history=tuple(history), method="value iteration")
+
+
+def _change(new: np.ndarray, old: np.ndarray) -> np.ndarray:
+    """``|new - old|`` with ``inf - inf`` counted as no change."""
+    both_inf = np.isinf(new) & np.isinf(old)
+    with np.errstate(invalid="ignore"):
+        return np.where(both_inf, 0.0, np.abs(new - old))
 
 
 def solve_exact(P: ProductAutomaton) -> Policy:

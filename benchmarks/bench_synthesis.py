@@ -1,0 +1,155 @@
+"""Benchmark of the synthesis core: automaton, product, value iteration, exact solver.
+
+Synthetic nondeterministic transition systems: an n x n grid of square regions
+(4-neighbour moves of 1 m), each region showing 2 or 3 properties chosen by the
+environment, with a few goal regions that always show their goal property.
+Formula families over the goals g1..gk:
+
+  sequence     F(g1 & F(g2 & ... F gk))
+  conjunction  F g1 & F g2 & ... & F gk
+  avoid        (!d U g1) & (!d U g2) & ...     (d may show up at a fifth of the regions)
+
+The baseline is the straightforward dict-of-networkx product and value
+iteration of quadlab.reference, measured in the same run on the same inputs.
+
+    .venv/bin/python benchmarks/bench_synthesis.py            # full table
+    .venv/bin/python benchmarks/bench_synthesis.py --quick    # small sizes only
+
+Also times the whole synthesis of the paper's case study (after import).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import networkx as nx
+import numpy as np
+
+from quadlab import synthesize
+from quadlab.automaton import fsa_from_formula
+from quadlab.environment import environment_from_dict
+from quadlab.policy import solve_exact, value_iteration
+from quadlab.product import product
+from quadlab.reference import product_networkx, value_iteration_networkx
+from quadlab.transition_system import transition_system
+
+
+def grid_world(n: int, goals: int, seed: int = 0):
+    """An n x n grid of regions and its environment graph (no geometry needed)."""
+    rng = np.random.default_rng(seed)
+    pool = ["a", "b", "c"]
+    regions = []
+    goal_cells = set(rng.choice(np.arange(1, n * n), size=goals, replace=False).tolist())
+    goal_names = {cell: f"g{k + 1}" for k, cell in enumerate(sorted(goal_cells))}
+    for k in range(n * n):
+        x, y = k % n, k // n
+        if k == 0:
+            props = ["base"]
+        elif k in goal_names:
+            props = [goal_names[k]]
+        else:
+            props = list(rng.choice(pool, size=int(rng.integers(2, 4)), replace=False))
+            if rng.random() < 0.2:  # the hazard d may show up at a fifth of the regions
+                props[-1] = "d"
+        regions.append({"id": f"c{k}", "polygon": [[x + 0.3, y + 0.3], [x + 0.7, y + 0.3], [x + 0.7, y + 0.7], [x + 0.3, y + 0.7]], "properties": props})
+    env = environment_from_dict(
+        {"name": f"grid{n}", "boundary": [[0, 0], [n, 0], [n, n], [0, n]], "robot": {"radius": 0.05, "safety_margin": 0.0},
+         "initial_region": "c0", "regions": regions},
+        source=f"<grid {n}x{n}>",
+    )
+    E = nx.Graph()
+    for k in range(n * n):
+        E.add_node(f"c{k}")
+    for k in range(n * n):
+        x, y = k % n, k // n
+        if x + 1 < n:
+            E.add_edge(f"c{k}", f"c{k + 1}", weight=1.0)
+        if y + 1 < n:
+            E.add_edge(f"c{k}", f"c{k + n}", weight=1.0)
+    return env, E
+
+
+def family(name: str, k: int) -> str:
+    g = [f"g{i + 1}" for i in range(k)]
+    if name == "sequence":
+        f = f"F {g[-1]}"
+        for p in reversed(g[:-1]):
+            f = f"F ({p} & {f})"
+        return f
+    if name == "conjunction":
+        return " & ".join(f"F {p}" for p in g)
+    if name == "avoid":
+        return " & ".join(f"(!d U {p})" for p in g)
+    raise ValueError(name)
+
+
+def best_of(fn, repeats=3):
+    best, out = float("inf"), None
+    for _ in range(repeats):
+        t = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t)
+    return best, out
+
+
+def measure(n, fam, k, baseline_limit):
+    env, E = grid_world(n, goals=k)
+    T = transition_system(env, E)
+    formula = family(fam, k)
+    t_aut, A = best_of(lambda: fsa_from_formula(formula, props=env.properties))
+    reps = 3 if n <= 40 else 1
+    t_prod, P = best_of(lambda: product(T, A), reps)
+    t_vi, vi = best_of(lambda: value_iteration(P), reps)
+    t_ex, ex = best_of(lambda: solve_exact(P), 1)
+    fin = np.isfinite(vi.values)
+    agree = bool((fin == np.isfinite(ex.values)).all() and np.allclose(vi.values[fin], ex.values[fin], atol=1e-9))
+    row = {
+        "n": n, "family": fam, "k": k, "A": A.states, "P_states": P.number_of_states, "P_trans": P.number_of_transitions,
+        "t_aut": t_aut, "t_prod": t_prod, "t_vi": t_vi, "t_exact": t_ex, "iters": vi.iterations, "J": vi.worst_case, "agree": agree,
+        "t_base": None,
+    }
+    if P.number_of_transitions <= baseline_limit:
+        t0 = time.perf_counter()
+        G = product_networkx(T, A)
+        V, _, _ = value_iteration_networkx(G)
+        row["t_base"] = time.perf_counter() - t0
+        init = [P.state(int(q)) for q in P.initial]
+        assert abs(max(V[q] for q in init) - vi.worst_case) < 1e-9 or not np.isfinite(vi.worst_case)
+    return row
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--baseline-limit", type=float, default=2e5, help="largest product (transitions) the baseline is run on")
+    args = ap.parse_args()
+
+    synthesize("data/surveillance.yaml")  # warm up lazy imports
+    t, s = best_of(lambda: synthesize("data/surveillance.yaml"), 5)
+    print(f"paper case study, whole synthesis after import: {t * 1000:.1f} ms (best of 5); J* = {s.policy.worst_case:.3f} m")
+    print()
+
+    # grid sides chosen so the products land near 1e4, 1e5 and 1e6 transitions
+    cases = [(8, "sequence", 3), (24, "sequence", 3), (100, "sequence", 3),
+             (8, "conjunction", 3), (24, "conjunction", 3), (70, "conjunction", 3),
+             (8, "avoid", 3), (26, "avoid", 3), (80, "avoid", 3)]
+    if args.quick:
+        cases = [c for c in cases if c[0] <= 26]
+    hdr = f"{'family':<12}{'grid':>6}{'|A|':>5}{'|Q_P|':>9}{'|d_P|':>10}{'aut ms':>8}{'prod s':>9}{'VI s':>8}{'iters':>6}{'exact s':>9}{'base s':>9}{'ratio':>8}{'J*':>8}  agree"
+    print(hdr)
+    print("-" * len(hdr))
+    for n, fam, k in cases:
+        r = measure(n, fam, k, args.baseline_limit)
+        fast = r["t_prod"] + r["t_vi"]
+        base = f"{r['t_base']:.2f}" if r["t_base"] is not None else "-"
+        ratio = f"{r['t_base'] / fast:.0f}x" if r["t_base"] is not None else "-"
+        print(f"{fam:<12}{n:>4}^2{r['A']:>5}{r['P_states']:>9}{r['P_trans']:>10}{r['t_aut'] * 1000:>8.1f}{r['t_prod']:>9.3f}{r['t_vi']:>8.3f}"
+              f"{r['iters']:>6}{r['t_exact']:>9.3f}{base:>9}{ratio:>8}{r['J']:>8.1f}  {r['agree']}")
+    print()
+    print("prod = product construction, VI = value iteration (the paper's algorithm), exact = Dijkstra-like solver,")
+    print("base = dict-of-networkx product + value iteration (quadlab.reference); ratio = base / (prod + VI).")
+
+
+if __name__ == "__main__":
+    main()

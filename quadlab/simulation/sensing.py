@@ -1,0 +1,235 @@
+"""Sensing: motion capture, a Kalman filter for position and velocity, and the IMU.
+
+The paper's ground station gets the quadrotor's position from an Optitrack
+system and estimates position and velocity with a linear Kalman filter; the
+onboard board measures attitude (Sec. IV).  Here:
+
+* :class:`MotionCapture` samples the true position at its rate, adds Gaussian
+  noise, delays samples by a whole number of periods and loses some
+  (dropouts).  It outputs the last delivered sample with its time stamp and a
+  sequence number.
+* :class:`PositionKalmanFilter` fuses those samples per axis (constant velocity
+  or constant acceleration model) and outputs the estimate predicted to the
+  current time.
+* :class:`Imu` outputs the true roll/pitch/yaw and their rates, optionally with
+  white noise.
+
+Random draws come from tables generated once from a seed and indexed by the
+sample number, so runs are deterministic and the Drake context holds all of
+the state.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from .config import ImuConfig, MocapConfig
+
+__all__ = ["Imu", "MotionCapture", "PositionKalmanFilter"]
+
+#: layout of a motion capture sample: time taken, x, y, z, sequence number
+SAMPLE_SIZE = 5
+
+
+def _table_length(max_time: float, rate: float) -> int:
+    return int(math.ceil(max_time * rate)) + 2
+
+
+class MotionCapture(LeafSystem):
+    """Noisy, delayed, lossy position samples at a fixed rate.
+
+    Parameters
+    ----------
+    config : MocapConfig
+    initial_position : (3,) array
+        Seeds the output (the sample "delivered" before the first tick).
+    max_time : float
+        Longest simulation the noise table covers (it wraps around after).
+
+    Input ports
+    -----------
+    state : 12-vector, the true plant state.
+
+    Output ports
+    ------------
+    sample : 5-vector ``(t_taken, x, y, z, sequence)``; the sequence number
+        increases by one with every delivered sample, so a consumer can tell a
+        held (dropped) sample from a new one.
+    """
+
+    def __init__(self, config: MocapConfig, initial_position, max_time: float = 300.0):
+        super().__init__()
+        self.config = config
+        self._period = 1.0 / config.rate
+        self._delay = config.latency_samples
+        n = _table_length(max_time, config.rate)
+        rng = np.random.default_rng(config.seed)
+        self._noise = rng.normal(0.0, 1.0, size=(n, 3)) * config.noise_std
+        self._lost = rng.random(n) < config.dropout
+        self._n = n
+        self._state_port = self.DeclareVectorInputPort("state", 12)
+        p0 = np.asarray(initial_position, dtype=float)
+        self._delivered = self.DeclareDiscreteState(np.array([0.0, *p0, 0.0]))
+        # pending samples, oldest first: (t, x, y, z, valid)
+        pending = np.tile([0.0, *p0, 0.0], self._delay) if self._delay else np.zeros(0)
+        self._pending = self.DeclareDiscreteState(pending) if self._delay else None
+        self.DeclareStateOutputPort("sample", self._delivered)
+        self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
+
+    def _update(self, context, discrete_state):
+        t = context.get_time()
+        k = int(round(t / self._period)) % self._n
+        x = self._state_port.Eval(context)
+        n = self._noise[k]
+        new = (t, x[0] + n[0], x[1] + n[1], x[2] + n[2], 0.0 if self._lost[k] else 1.0)
+        if self._delay:
+            buf = discrete_state.get_mutable_vector(self._pending).get_mutable_value()
+            out = buf[:SAMPLE_SIZE].copy()
+            buf[:-SAMPLE_SIZE] = buf[SAMPLE_SIZE:]
+            buf[-SAMPLE_SIZE:] = new
+        else:
+            out = new
+        if out[4] > 0.5:
+            d = discrete_state.get_mutable_vector(self._delivered).get_mutable_value()
+            d[:] = (out[0], out[1], out[2], out[3], d[4] + 1.0)
+
+
+def _cv_model(dt: float, q: float):
+    F = np.array([[1.0, dt], [0.0, 1.0]])
+    Q = q * np.array([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]])
+    return F, Q
+
+
+def _ca_model(dt: float, q: float):
+    F = np.array([[1.0, dt, dt * dt / 2], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
+    Q = q * np.array([
+        [dt**5 / 20, dt**4 / 8, dt**3 / 6],
+        [dt**4 / 8, dt**3 / 3, dt**2 / 2],
+        [dt**3 / 6, dt**2 / 2, dt],
+    ])
+    return F, Q
+
+
+class PositionKalmanFilter(LeafSystem):
+    """Linear Kalman filter for position and velocity from motion capture samples.
+
+    The three axes are independent and share the same model, noise and
+    measurement times, so they share one covariance matrix ``P`` (n x n, n = 2
+    for 'cv', 3 for 'ca') and the state is an n x 3 matrix (one column per
+    axis).  The filter runs at the motion capture rate; when a sample with a
+    new sequence number is present it predicts to the sample's time stamp and
+    updates, otherwise it skips the update.  The output is the estimate
+    predicted from its time stamp to the current time.
+
+    Input ports
+    -----------
+    sample : 5-vector from :class:`MotionCapture`.
+
+    Output ports
+    ------------
+    estimate : 6-vector, position (3) and velocity (3) at the context time.
+    """
+
+    def __init__(self, config: MocapConfig, initial_position):
+        super().__init__()
+        self.config = config
+        self._model = _cv_model if config.model == "cv" else _ca_model
+        n = 2 if config.model == "cv" else 3
+        self._n = n
+        self._q = config.process_noise
+        self._r = max(config.noise_std, 1e-5) ** 2
+        X0 = np.zeros((n, 3))
+        X0[0] = np.asarray(initial_position, dtype=float)
+        P0 = np.diag([self._r, 1e-4, 1e-2][:n])
+        self._x = self.DeclareDiscreteState(X0.ravel())
+        self._P = self.DeclareDiscreteState(P0.ravel())
+        self._meta = self.DeclareDiscreteState(np.array([0.0, 0.0]))  # time stamp, last sequence
+        self._sample_port = self.DeclareVectorInputPort("sample", 5)
+        self.DeclareVectorOutputPort("estimate", BasicVector(6), self._calc_estimate,
+                                     {self.time_ticket(), self.xd_ticket()})
+        self.DeclarePeriodicDiscreteUpdateEvent(1.0 / config.rate, 0.0, self._update)
+
+    def _update(self, context, discrete_state):
+        meta = context.get_discrete_state(self._meta).get_value()
+        z = self._sample_port.Eval(context)
+        if z[4] <= meta[1]:
+            return  # no new sample (dropped or delayed): skip the update
+        n = self._n
+        X = context.get_discrete_state(self._x).get_value().reshape(n, 3)
+        P = context.get_discrete_state(self._P).get_value().reshape(n, n)
+        F, Q = self._model(max(z[0] - meta[0], 0.0), self._q)
+        X = F @ X
+        P = F @ P @ F.T + Q
+        S = P[0, 0] + self._r
+        K = P[:, 0] / S
+        X = X + np.outer(K, z[1:4] - X[0])
+        P = P - np.outer(K, P[0])
+        discrete_state.get_mutable_vector(self._x).SetFromVector(X.ravel())
+        discrete_state.get_mutable_vector(self._P).SetFromVector(P.ravel())
+        discrete_state.get_mutable_vector(self._meta).SetFromVector((z[0], z[4]))
+
+    def _calc_estimate(self, context, output):
+        t_est = context.get_discrete_state(self._meta).get_value()[0]
+        X = context.get_discrete_state(self._x).get_value()
+        dt = context.get_time() - t_est
+        out = output.get_mutable_value()
+        if self._n == 2:
+            out[:3] = X[:3] + dt * X[3:6]
+            out[3:] = X[3:6]
+        else:
+            out[:3] = X[:3] + dt * X[3:6] + 0.5 * dt * dt * X[6:9]
+            out[3:] = X[3:6] + dt * X[6:9]
+
+
+class Imu(LeafSystem):
+    """The onboard attitude sensing: true roll/pitch/yaw and rates plus noise.
+
+    Parameters
+    ----------
+    config : ImuConfig
+    max_time : float
+        Longest simulation the noise table covers (it wraps around after).
+
+    Input ports
+    -----------
+    state : 12-vector, the true plant state.
+
+    Output ports
+    ------------
+    attitude : 6-vector, roll, pitch, yaw (rad) and their rates (rad/s).
+
+    Without noise the output is the true attitude (no events are declared).
+    With noise a fresh draw is held for each period ``1 / config.rate``.
+    """
+
+    def __init__(self, config: ImuConfig, max_time: float = 300.0):
+        super().__init__()
+        self.config = config
+        self._state_port = self.DeclareVectorInputPort("state", 12)
+        self._noisy = config.noisy
+        if self._noisy:
+            self._period = 1.0 / config.rate
+            n = _table_length(max_time, config.rate)
+            rng = np.random.default_rng(config.seed)
+            scale = np.array([config.angle_noise_std] * 3 + [config.rate_noise_std] * 3)
+            self._table = rng.normal(0.0, 1.0, size=(n, 6)) * scale
+            self._n = n
+            self._noise = self.DeclareDiscreteState(6)
+            self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
+        self.DeclareVectorOutputPort("attitude", BasicVector(6), self._calc_attitude,
+                                     {self.all_input_ports_ticket(), self.xd_ticket()})
+
+    def _update(self, context, discrete_state):
+        k = int(round(context.get_time() / self._period)) % self._n
+        discrete_state.get_mutable_vector(self._noise).SetFromVector(self._table[k])
+
+    def _calc_attitude(self, context, output):
+        x = self._state_port.Eval(context)
+        out = output.get_mutable_value()
+        out[:3] = x[3:6]
+        out[3:] = x[9:12]
+        if self._noisy:
+            out += context.get_discrete_state(self._noise).get_value()

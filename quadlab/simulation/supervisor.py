@@ -1,0 +1,223 @@
+"""The supervisor: runs the control automaton in the loop (paper Sec. III-B, IV-B).
+
+:class:`Supervisor` takes off at the initial region, then repeats: fly the
+commanded path; on arrival (estimated position within a tolerance of the
+region centre and nearly at rest) hover for the sensing time; read the
+property the projector shows there; step the control automaton with it; fly
+the path of ``E`` to the region it returns.  When the automaton accepts, the
+quadrotor lands (or hovers) at the last region and the simulation ends.  A
+maximum simulation time and a maximum distance from the setpoint guard
+against runs that never end or get out of control.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
+
+from ..environment_graph import edge_path
+from .trajectory import FlightPlan, check_profile, hold_plan, path_plan, vertical_plan
+
+__all__ = ["MissionStatus", "Supervisor"]
+
+
+@dataclass(frozen=True)
+class MissionStatus:
+    """The supervisor's state (immutable; each update makes a new one).
+
+    Attributes
+    ----------
+    phase : str
+        'takeoff', 'fly', 'hover', 'land', 'final' (hold after acceptance) or 'end'.
+    target : str
+        Region being flown to or hovered over.
+    plan : FlightPlan
+        Current flight plan.
+    hover_since : float
+        Time the current hover began (nan when not hovering).
+    visit : int
+        Number of sensing requests made so far (the projector handles each once).
+    regions, observations : tuple of str
+        Regions sensed so far (the initial first) and what was observed there.
+    events : tuple of (time, kind, detail)
+        'takeoff', 'path', 'arrive', 'sense', 'accepted', 'end', 'failure'.
+    accepted : bool
+    failure : str or None
+    """
+
+    phase: str
+    target: str
+    plan: FlightPlan
+    hover_since: float = math.nan
+    visit: int = 0
+    regions: tuple = ()
+    observations: tuple = ()
+    events: tuple = ()
+    accepted: bool = False
+    failure: str | None = None
+
+    def __deepcopy__(self, memo):
+        return self
+
+    def event(self, t: float, kind: str, detail: str = "") -> "MissionStatus":
+        return replace(self, events=self.events + ((float(t), kind, detail),))
+
+    def times(self, kind: str) -> list[float]:
+        return [t for t, k, _ in self.events if k == kind]
+
+
+class Supervisor(LeafSystem):
+    """Runs the control automaton: decides when to sense and where to fly next.
+
+    Parameters
+    ----------
+    env : Environment
+    E : networkx.Graph, the environment graph (paths on edge attribute ``path``).
+    ca : control automaton (``initial_region``, ``step``, ``accepted``).
+    altitude : float
+        Flight altitude (m).
+    cruise_speed, max_acceleration : float
+        Profile of the horizontal paths (m/s, m/s^2).
+    climb_speed : float
+        Vertical speed of take-off and landing (m/s).
+    hover_time : float
+        Time over a region centre, at rest, before sensing (s).
+    tolerance, rest_speed : float
+        Arrival test: estimated position within ``tolerance`` (m) of the centre
+        at altitude and speed below ``rest_speed`` (m/s).
+    land : bool
+        Land at the last region after acceptance (else hover there).
+    final_hold : float
+        Time to hold after landing or at the final hover before ending (s).
+    max_time : float
+        Simulation time after which the run ends with a timeout failure (s).
+    abort_distance : float
+        The run is aborted if the estimate is farther than this from the
+        setpoint (m).
+    rate : float
+        Update rate (Hz).
+
+    Input ports
+    -----------
+    estimate : 6-vector (position, velocity).
+    properties : n_regions-vector from the projector.
+    acknowledged_visit : 1-vector from the projector.
+
+    Output ports
+    ------------
+    plan : abstract FlightPlan (to the trajectory generator).
+    sensing : 2-vector ``(region index or -1, visit number)`` (to the projector).
+    """
+
+    def __init__(self, env, E, ca, *, altitude: float = 1.0, cruise_speed: float = 0.5,
+                 max_acceleration: float = 0.5, climb_speed: float = 0.3, hover_time: float = 1.0,
+                 tolerance: float = 0.05, rest_speed: float = 0.05, land: bool = True, final_hold: float = 1.0,
+                 max_time: float = 300.0, abort_distance: float = 0.5, rate: float = 50.0, property_names=None):
+        super().__init__()
+        check_profile(cruise_speed, max_acceleration)
+        check_profile(climb_speed, max_acceleration, "climb")
+        self.env, self.E, self.ca = env, E, ca
+        self.altitude = altitude
+        self.cruise_speed, self.max_acceleration, self.climb_speed = cruise_speed, max_acceleration, climb_speed
+        self.hover_time, self.tolerance, self.rest_speed = hover_time, tolerance, rest_speed
+        self.land, self.final_hold = land, final_hold
+        self.max_time, self.abort_distance = max_time, abort_distance
+        self._ids = env.region_ids
+        self._props = property_names or env.properties
+        start = ca.initial_region
+        cx, cy = env.region(start).center
+        takeoff = vertical_plan((cx, cy), 0.0, altitude, 0.0, climb_speed, max_acceleration)
+        initial = MissionStatus("takeoff", start, takeoff).event(0.0, "takeoff", start)
+        self._status = self.DeclareAbstractState(AbstractValue.Make(initial))
+        self._estimate_port = self.DeclareVectorInputPort("estimate", 6)
+        self._properties_port = self.DeclareVectorInputPort("properties", len(self._ids))
+        self._ack_port = self.DeclareVectorInputPort("acknowledged_visit", 1)
+        ticket = {self.abstract_state_ticket(self._status)}
+        self.DeclareAbstractOutputPort("plan", lambda: AbstractValue.Make(takeoff), self._calc_plan, ticket)
+        self.DeclareVectorOutputPort("sensing", BasicVector(2), self._calc_sensing, ticket)
+        self.DeclarePeriodicUnrestrictedUpdateEvent(1.0 / rate, 0.0, self._update)
+
+    # ------------------------------------------------------------------ outputs
+    def status(self, context) -> MissionStatus:
+        return context.get_abstract_state(self._status).get_value()
+
+    def _calc_plan(self, context, output):
+        output.set_value(self.status(context).plan)
+
+    def _calc_sensing(self, context, output):
+        s = self.status(context)
+        region = self._ids.index(s.target) if s.phase == "hover" else -1
+        output.SetFromVector((region, s.visit))
+
+    # ------------------------------------------------------------------ update
+    def _update(self, context, state):
+        t = context.get_time()
+        s = self.status(context)
+        est = self._estimate_port.Eval(context)
+        new = self._step(t, s, est, context)
+        if new is not s:
+            state.get_mutable_abstract_state(self._status).set_value(new)
+        if new.phase == "end":
+            return EventStatus.ReachedTermination(self, new.failure or "mission over")
+        return EventStatus.Succeeded()
+
+    def _arrived(self, t: float, s: MissionStatus, est) -> bool:
+        x, y, z = s.plan.target
+        d = math.sqrt((est[0] - x) ** 2 + (est[1] - y) ** 2 + (est[2] - z) ** 2)
+        speed = math.sqrt(est[3] ** 2 + est[4] ** 2 + est[5] ** 2)
+        return t >= s.plan.t_end and d <= self.tolerance and speed <= self.rest_speed
+
+    def _fail(self, t: float, s: MissionStatus, message: str) -> MissionStatus:
+        return replace(s.event(t, "failure", message), phase="end", failure=message)
+
+    def _step(self, t: float, s: MissionStatus, est, context) -> MissionStatus:
+        if s.phase == "end":
+            return s
+        setpoint = s.plan.evaluate(t)
+        off = math.sqrt(sum((est[k] - setpoint[k]) ** 2 for k in range(3)))
+        if off > self.abort_distance:
+            return self._fail(t, s, f"aborted: {off:.2f} m from the setpoint at t = {t:.1f} s "
+                                    f"(limit {self.abort_distance:.2f} m)")
+        if t >= self.max_time and not s.accepted:
+            return self._fail(t, s, f"timeout: mission not accepted after {self.max_time:g} s")
+
+        if s.phase in ("takeoff", "fly"):
+            if self._arrived(t, s, est):
+                s = replace(s.event(t, "arrive", s.target), phase="hover", hover_since=t, visit=s.visit + 1)
+            return s
+        if s.phase == "hover":
+            if not self._arrived(t, s, est):
+                return replace(s, hover_since=t)  # pushed off: hover time starts again
+            ack = self._ack_port.Eval(context)[0]
+            if t - s.hover_since < self.hover_time - 1e-9 or ack < s.visit:
+                return s
+            return self._sense(t, s, context)
+        if s.phase in ("land", "final"):
+            if t >= s.plan.t_end + self.final_hold:
+                return replace(s.event(t, "end", s.phase), phase="end")
+            return s
+        raise AssertionError(f"unknown phase {s.phase!r}")
+
+    def _sense(self, t: float, s: MissionStatus, context) -> MissionStatus:
+        region = s.target
+        shown = self._properties_port.Eval(context)
+        prop = self._props[int(round(shown[self._ids.index(region)]))]
+        nxt = self.ca.step(region, prop)
+        s = replace(s.event(t, "sense", f"{region}:{prop}"), regions=s.regions + (region,),
+                    observations=s.observations + (prop,), hover_since=math.nan)
+        if nxt is None or self.ca.accepted:
+            s = replace(s.event(t, "accepted", region), accepted=True)
+            x, y, z = s.plan.target
+            if self.land:
+                plan = vertical_plan((x, y), z, 0.0, t, self.climb_speed, self.max_acceleration)
+                return replace(s, phase="land", plan=plan)
+            return replace(s, phase="final", plan=hold_plan((x, y, z), t))
+        if not self.E.has_edge(region, nxt):
+            return self._fail(t, s, f"no path from {region} to {nxt} in the environment graph")
+        path = edge_path(self.E, region, nxt)
+        plan = path_plan(path, self.altitude, t, self.cruise_speed, self.max_acceleration)
+        return replace(s.event(t, "path", f"{region}->{nxt}"), phase="fly", target=nxt, plan=plan)
