@@ -73,7 +73,7 @@ __all__ = [
     "make_tight",
     "distinguishing_word",
     "equivalent",
-    "acceptance_difference",
+    "compare_acceptance",
     "powerset_letters",
     "to_dot",
     "to_hoa",
@@ -138,7 +138,10 @@ class FSA:
     labels: tuple[str, ...]
 
     def __post_init__(self):
-        delta = np.array(self.delta, dtype=np.int64, copy=True)
+        delta = self.delta
+        if not (isinstance(delta, np.ndarray) and delta.dtype == np.int64
+                and not delta.flags.writeable):
+            delta = np.array(delta, dtype=np.int64)     # private, then frozen below
         if delta.size == 0:
             delta = delta.reshape(self.states, len(self.alphabet))
         set_ = object.__setattr__
@@ -614,13 +617,14 @@ class _Progression:
             self._b_step[a] = r
         return r
 
-    def powerset_row(self, d: _Dnf, n_props: int, target) -> np.ndarray:
-        """Successor index for every powerset letter (letter ``j`` has prop ``i`` iff bit ``i``).
+    def powerset_row(self, d: _Dnf, row: np.ndarray, target) -> None:
+        """Write the successor of ``d`` on every powerset letter into ``row``.
 
-        The row, viewed as an array of shape ``(2,) * n_props`` (axis 0 is the
+        Letter ``j`` contains ``props[i]`` iff bit ``i`` of ``j`` is set.  The
+        row, viewed as an array of shape ``(2,) * n_props`` (axis 0 is the
         highest bit), is filled block by block while descending the MTBDD.
         """
-        row = np.empty(1 << n_props, dtype=np.int64)
+        n_props = len(self.bit)
 
         def fill(n: int, view: np.ndarray, axes: list[int]):
             var = self.b_var[n]
@@ -634,7 +638,6 @@ class _Progression:
             fill(self.b_hi[n], view[head + (1, ...)], rest)
 
         fill(self.step(d), row.reshape((2,) * n_props), list(range(n_props - 1, -1, -1)))
-        return row
 
     # -- display ---------------------------------------------------------------------
     def text(self, d: _Dnf, min_prec: int = 0) -> str:
@@ -690,11 +693,10 @@ class _Progression:
 
 
 def _explore(prog: _Progression, init: _Dnf, masks: list[int], powerset: bool):
-    """Reachable progression DFA: (states as DNFs, delta rows), initial state 0."""
+    """Reachable progression DFA: (states as DNFs, delta), initial state 0."""
     index = {init: 0}
     states = [init]
-    rows = []
-    n_props = len(prog.bit)
+    delta = np.empty((16, len(masks)), dtype=np.int64)    # grown by doubling
 
     def target(nd: _Dnf) -> int:
         t = index.get(nd)
@@ -705,24 +707,23 @@ def _explore(prog: _Progression, init: _Dnf, masks: list[int], powerset: bool):
 
     i = 0
     while i < len(states):
+        if i == len(delta):
+            delta = np.concatenate([delta, np.empty_like(delta)])
         d = states[i]
         if powerset:
-            rows.append(prog.powerset_row(d, n_props, target))
+            prog.powerset_row(d, delta[i], target)
         else:
             # the successor depends only on the letter restricted to the support
             support = prog.dnf_support(d)
             cache: dict[int, int] = {}
-            row = []
-            for m in masks:
+            for j, m in enumerate(masks):
                 k = m & support
                 t = cache.get(k)
                 if t is None:
                     t = cache[k] = target(prog.progress(d, k))
-                row.append(t)
-            rows.append(row)
+                delta[i, j] = t
         i += 1
-    delta = np.array(rows, dtype=np.int64).reshape(len(states), len(masks))
-    return states, delta
+    return states, delta[:len(states)]
 
 
 # ==========================================================================
@@ -796,27 +797,46 @@ def fsa_from_formula(formula: str | Formula, props: Iterable[str] | None = None,
     prog = _Progression(props)
     states, delta = _explore(prog, prog.convert(normal), masks, alphabet == "powerset")
     accepting = frozenset(q for q, d in enumerate(states) if d == _TRUE)
-    fsa = FSA(len(states), 0, props, letters, delta, accepting, text, "informative",
-              tuple(prog.text(d) for d in states))
+    labels = tuple(prog.text(d) for d in states)
+    del prog, states                        # free the progression tables before minimising
+    fsa = FSA(len(labels), 0, props, letters, _frozen(delta), accepting, text, "informative",
+              labels)
+    del delta
     if acceptance == "tight":
         return make_tight(fsa)
-    return minimize(fsa) if minimal else fsa
+    return _minimize(fsa) if minimal else _renumber(fsa)    # all states are reachable
 
 
-def _bfs_order(delta: np.ndarray, initial: int) -> tuple[list[int], np.ndarray]:
-    """States reachable from ``initial`` in BFS order, and old -> new index (-1: unreachable)."""
+def _frozen(a: np.ndarray) -> np.ndarray:
+    """Mark a freshly computed int64 array read-only so :class:`FSA` can keep it uncopied."""
+    a = np.ascontiguousarray(a, dtype=np.int64)
+    a.setflags(write=False)
+    return a
+
+
+def _bfs_order(delta: np.ndarray, initial: int) -> tuple[np.ndarray, np.ndarray]:
+    """States reachable from ``initial`` in BFS order, and old -> new index (-1: unreachable).
+
+    BFS visits successors in letter order; it is computed level by level (a
+    level's new states appear in the order of their first occurrence among
+    the successors of the previous level, which is exactly queue order).
+    """
     new = np.full(delta.shape[0], -1, dtype=np.int64)
     new[initial] = 0
-    order = [initial]
-    rows = delta.tolist()
-    i = 0
-    while i < len(order):
-        for t in rows[order[i]]:
-            if new[t] < 0:
-                new[t] = len(order)
-                order.append(t)
-        i += 1
-    return order, new
+    frontier = np.array([initial], dtype=np.int64)
+    levels = [frontier]
+    count = 1
+    while True:
+        succ = delta[frontier].ravel()
+        succ = succ[new[succ] < 0]
+        if not succ.size:
+            break
+        _, first = np.unique(succ, return_index=True)
+        frontier = succ[np.sort(first)]
+        new[frontier] = np.arange(count, count + frontier.size)
+        count += frontier.size
+        levels.append(frontier)
+    return np.concatenate(levels), new
 
 
 def _moore(delta: np.ndarray, accepting: np.ndarray) -> np.ndarray:
@@ -828,7 +848,9 @@ def _moore(delta: np.ndarray, accepting: np.ndarray) -> np.ndarray:
     cls = accepting.astype(np.int32)
     count = len(np.unique(cls))
     while True:
-        signature = np.ascontiguousarray(np.column_stack([cls, cls[delta]]), dtype=np.int32)
+        signature = np.empty((delta.shape[0], delta.shape[1] + 1), dtype=np.int32)
+        signature[:, 0] = cls
+        np.take(cls, delta, out=signature[:, 1:], mode="clip")
         ids: dict[bytes, int] = {}
         refined = np.fromiter((ids.setdefault(row.tobytes(), len(ids)) for row in signature),
                               dtype=np.int32, count=len(signature))
@@ -852,30 +874,44 @@ def minimize(fsa: FSA) -> FSA:
     >>> minimize(A).labels
     ('F a', 'true')
     """
-    order, new = _bfs_order(fsa.delta, fsa.initial)
-    order_arr = np.array(order, dtype=np.int64)
-    delta = new[fsa.delta[order_arr]]                     # reachable part, BFS numbering
-    acc = np.array([q in fsa.accepting for q in order], dtype=bool)
-    cls = _moore(delta, acc)
+    return _minimize(_renumber(fsa))
+
+
+def _minimize(fsa: FSA) -> FSA:
+    """:func:`minimize` for an automaton whose states are all reachable."""
+    acc = np.zeros(fsa.states, dtype=bool)
+    acc[list(fsa.accepting)] = True
+    cls = _moore(fsa.delta, acc)
     n = int(cls.max()) + 1
+    if n == fsa.states:                                   # already minimal
+        return _renumber(fsa)
     first = np.full(n, -1, dtype=np.int64)                # earliest member of each class
     label = [""] * n                                      # shortest label in each class
-    for q in range(len(order) - 1, -1, -1):
-        c = cls[q]
+    for q in range(fsa.states - 1, -1, -1):
+        c = int(cls[q])
         first[c] = q
-        text = fsa.labels[order[q]]
+        text = fsa.labels[q]
         if not label[c] or len(text) <= len(label[c]):
             label[c] = text
-    quotient = cls[delta[first]]
-    order2, new2 = _bfs_order(quotient, int(cls[0]))
-    order2_arr = np.array(order2, dtype=np.int64)
+    quotient = replace(fsa, states=n, initial=int(cls[fsa.initial]),
+                       delta=_frozen(cls[fsa.delta[first]]),
+                       accepting=frozenset(c for c in range(n) if acc[first[c]]),
+                       labels=tuple(label))
+    return _renumber(quotient)
+
+
+def _renumber(fsa: FSA) -> FSA:
+    """The reachable part of ``fsa`` with states in BFS order (initial state 0)."""
+    order, new = _bfs_order(fsa.delta, fsa.initial)
+    if len(order) == fsa.states and np.array_equal(order, np.arange(fsa.states)):
+        return fsa                                        # already in BFS order
     return replace(
         fsa,
-        states=n,
+        states=len(order),
         initial=0,
-        delta=new2[quotient[order2_arr]],
-        accepting=frozenset(i for i, c in enumerate(order2) if acc[first[c]]),
-        labels=tuple(label[c] for c in order2),
+        delta=_frozen(new[fsa.delta[order]]),
+        accepting=frozenset(int(new[q]) for q in fsa.accepting if new[q] >= 0),
+        labels=tuple(fsa.labels[q] for q in order.tolist()),
     )
 
 
@@ -912,8 +948,8 @@ def make_tight(fsa: FSA) -> FSA:
     delta = fsa.delta.copy()
     delta[idx] = idx[:, None]
     labels = tuple("true" if inevitable[q] else s for q, s in enumerate(fsa.labels))
-    return minimize(replace(fsa, delta=delta, accepting=frozenset(idx.tolist()),
-                            acceptance="tight", labels=labels))
+    return minimize(replace(fsa, delta=_frozen(delta), accepting=frozenset(idx.tolist()),
+                           acceptance="tight", labels=labels))
 
 
 def distinguishing_word(a: FSA, b: FSA) -> tuple[frozenset[str], ...] | None:
@@ -956,7 +992,7 @@ def equivalent(a: FSA, b: FSA) -> bool:
 
 @dataclass(frozen=True)
 class AcceptanceComparison:
-    """Result of :func:`acceptance_difference`.
+    """Result of :func:`compare_acceptance`.
 
     Attributes
     ----------
@@ -977,17 +1013,36 @@ class AcceptanceComparison:
     informative: FSA
     tight: FSA
 
+    def summary(self) -> str:
+        """One line for humans.
 
-def acceptance_difference(formula: str | Formula, props: Iterable[str] | None = None,
+        Examples
+        --------
+        >>> print(compare_acceptance("a & X (a | b)").summary())
+        tight acceptance accepts earlier: after a it has accepted, while the informative automaton still waits for a | b
+        """
+        if not self.differ:
+            return "informative and tight acceptance coincide for this alphabet"
+        fsa = self.informative
+        if self.word:
+            letters = ", ".join(fsa.letter_text(fsa.letter_index(a)) for a in self.word)
+            after = f"after {letters}"
+        else:
+            after = "on the empty word"
+        return (f"tight acceptance accepts earlier: {after} it has accepted, "
+                f"while the informative automaton still waits for {self.pending}")
+
+
+def compare_acceptance(formula: str | Formula, props: Iterable[str] | None = None,
                           alphabet: str = "singleton") -> AcceptanceComparison:
     """Compare informative and tight acceptance for a formula and alphabet.
 
     Examples
     --------
-    >>> r = acceptance_difference("a & X (a | b)")   # singleton: some letter a or b comes next
+    >>> r = compare_acceptance("a & X (a | b)")   # singleton: some letter a or b comes next
     >>> r.differ, r.word, r.pending
     (True, (frozenset({'a'}),), 'a | b')
-    >>> acceptance_difference("a & X (a | b)", alphabet="powerset").differ   # the empty letter may
+    >>> compare_acceptance("a & X (a | b)", alphabet="powerset").differ   # the empty letter may
     False
     """
     info = fsa_from_formula(formula, props, alphabet, "informative")

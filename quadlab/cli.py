@@ -271,7 +271,7 @@ def cmd_simulate(args) -> int:
         from .control_automaton import _write_atomically
 
         _write_atomically(args.html, res.html)
-    out = res.to_json()
+    out = res.to_dict()
     if args.json:
         print(json.dumps(out, indent=2))
     else:
@@ -283,10 +283,11 @@ def cmd_simulate(args) -> int:
 
 
 def cmd_mission(args) -> int:
-    from .mission import run_mission
+    from .case_study import run_case_study
 
-    run_mission(args.env, args.out, controllers=args.controllers.split(","))
-    return 0
+    summary = run_case_study(args.env, args.out, controllers=[c.strip() for c in args.controllers.split(",") if c.strip()])
+    failed = [r for r in summary["runs"] if not r["accepted"] or r.get("failures")]
+    return 1 if failed else 0
 
 
 # --------------------------------------------------------------------------- parser

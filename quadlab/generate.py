@@ -113,6 +113,10 @@ def city_dict(
         raise ValueError(f"n_regions must be at least 1, got {n_regions}")
     if not properties:
         raise ValueError("properties: the pool must not be empty")
+    if not 0.0 <= jitter < 1.0:
+        raise ValueError(f"jitter must be in [0, 1), got {jitter}")
+    if not 0.0 < region_size < street_width:
+        raise ValueError(f"region_size must be positive and less than street_width, got {region_size} and {street_width}")
     if n_blocks is None:
         n_blocks = int(np.clip(round(0.6 * n_regions), 20, 60))
     rows, cols, count = _grid_shape(n_blocks)
@@ -231,7 +235,8 @@ def city(
     Raises
     ------
     ValueError
-        If the streets have fewer slots than ``n_regions``.
+        If the streets have fewer slots than ``n_regions``, or for sizes that
+        make no sense (``jitter`` outside [0, 1), regions wider than streets).
 
     Examples
     --------
@@ -420,8 +425,9 @@ def random_environment(
         polygons, L, U or T shapes, axis-aligned or rotated.  An obstacle that
         finds no room is skipped.
     n_regions : int, optional
-        Regions (default 2 to 5): rectangles, rotated squares and circles;
-        ``r1`` is the base and the initial region.
+        Regions to try to place (default 2 to 5): rectangles, rotated squares
+        and circles; ``r1`` is the base and the initial region.  Regions that
+        find no room are skipped once two are placed.
     extent : float
         The floor is ``[0, extent]^2`` (or an L-shaped part of it).
     robot_radius, safety_margin : float

@@ -150,30 +150,73 @@ def plot_configuration_space(env, ri, rj, ax=None, show_visibility=True):
 
 
 def plot_environment_graph(env, E, ax=None, weights=True):
-    """Fig. 2: the environment graph over the map, each edge drawn as its path
-    with its weight."""
-    ax = plot_environment(env, ax=ax, title=False, legend=False, inflation=True)
+    """Fig. 2: the environment graph.
+
+    With no ``ax`` the figure has two panels: the paths of every edge over the
+    configuration-space map, and ``E`` as a graph (nodes at the region centres,
+    one arc per edge) labelled with the weights ``w_E``.  Given an
+    ``ax`` (or a pair of axes) it draws into it.
+    """
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        _, (ax_paths, ax_graph) = plt.subplots(1, 2, figsize=(13, 5.2))
+    elif isinstance(ax, (list, tuple, np.ndarray)):
+        ax_paths, ax_graph = ax
+    else:
+        ax_paths, ax_graph = None, ax
     cmap = __import__("matplotlib").colormaps["tab10"]
-    for k, (u, v, d) in enumerate(E.edges(data=True)):
-        p = np.asarray(d["path"])
-        ax.plot(p[:, 0], p[:, 1], "-", color=cmap(k % 10), linewidth=1.6, alpha=0.9, zorder=5)
+    edges = list(E.edges(data=True))
+    if ax_paths is not None:
+        plot_environment(env, ax=ax_paths, title=False, legend=False, inflation=True)
+        for k, (u, v, d) in enumerate(edges):
+            p = np.asarray(d["path"])
+            ax_paths.plot(p[:, 0], p[:, 1], "-", color=cmap(k % 10), linewidth=1.6, alpha=0.9, zorder=5)
+        ax_paths.set_title("shortest paths in the configuration spaces C_ij", fontsize=10)
+    plot_environment(env, ax=ax_graph, title=False, legend=False)
+    for k, (u, v, d) in enumerate(edges):
+        a, b = np.asarray(E.nodes[u]["center"]), np.asarray(E.nodes[v]["center"])
+        # a gentle arc, so chords that line up with others stay apart
+        d_ab = b - a
+        perp = np.array([-d_ab[1], d_ab[0]])
+        ctrl = a + 0.5 * d_ab + 0.12 * perp
+        t = np.linspace(0, 1, 40)[:, None]
+        arc = (1 - t) ** 2 * a + 2 * (1 - t) * t * ctrl + t**2 * b
+        ax_graph.plot(arc[:, 0], arc[:, 1], "-", color=cmap(k % 10), linewidth=1.8, zorder=5)
         if weights:
-            m = len(p) // 2
-            mid = (p[m - 1] + p[m]) / 2 if len(p) % 2 == 0 else p[m]
-            ax.annotate(f"{d['weight']:.3f}", mid, fontsize=8, color=cmap(k % 10), ha="center",
-                        bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.8), zorder=7)
-    ax.set_title(f"{env.name}: environment graph E, {E.number_of_edges()} edges (Fig. 2)")
-    return ax
+            mid = arc[len(arc) // 2]
+            ax_graph.annotate(f"{d['weight']:.3f}", mid, fontsize=8, color=cmap(k % 10), ha="center", va="center",
+                              bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.9), zorder=7)
+    ax_graph.set_title(f"E: {E.number_of_edges()} edges weighted by w_E (m)", fontsize=10)
+    ax_graph.figure.suptitle(f"{env.name}: environment graph (Fig. 2)")
+    return ax_graph
 
 
 def plot_runs(env, runs, ax=None, labels=None):
-    """Fig. 4: flown horizontal trajectories (arrays of x, y) over the map."""
-    ax = plot_environment(env, ax=ax, title=False, legend=False, inflation=True)
+    """Fig. 4: flown horizontal trajectories (arrays of x, y) over the map, one
+    panel per run (or all on ``ax`` when given)."""
+    import matplotlib.pyplot as plt
+
+    runs = [np.asarray(xy) for xy in runs]
+    labels = labels or [f"run {k + 1}" for k in range(len(runs))]
+    if ax is None:
+        n = max(1, len(runs))
+        cols = min(n, 3)
+        rows = math.ceil(n / cols)
+        fig, axes = plt.subplots(rows, cols, figsize=(5.2 * cols, 4.6 * rows), squeeze=False)
+        axes = axes.ravel()
+        for extra in axes[n:]:
+            extra.axis("off")
+        for k, xy in enumerate(runs):
+            plot_environment(env, ax=axes[k], title=False, legend=False, inflation=True)
+            axes[k].plot(xy[:, 0], xy[:, 1], color="tab:blue", linewidth=1.5, zorder=8)
+            axes[k].set_title(labels[k], fontsize=9)
+        fig.suptitle(f"{env.name}: flown trajectories of the centre of mass (Fig. 4)")
+        return axes[0]
+    plot_environment(env, ax=ax, title=False, legend=False, inflation=True)
     cmap = __import__("matplotlib").colormaps["tab10"]
     for k, xy in enumerate(runs):
-        xy = np.asarray(xy)
-        label = labels[k] if labels else f"run {k + 1}"
-        ax.plot(xy[:, 0], xy[:, 1], color=cmap(k % 10), linewidth=1.5, label=label, zorder=8)
+        ax.plot(xy[:, 0], xy[:, 1], color=cmap(k % 10), linewidth=1.5, label=labels[k], zorder=8)
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=9)
     ax.set_title(f"{env.name}: flown trajectories (Fig. 4)")
     return ax

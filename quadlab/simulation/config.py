@@ -51,12 +51,14 @@ class MocapConfig:
         held and the filter skips the update.
     seed : int
         Seed of the noise and dropout draws (deterministic runs).
-    model : {'cv', 'ca'}
-        Kalman filter motion model per axis: constant velocity or constant
-        acceleration (white-noise jerk).
-    process_noise : float
-        Spectral density of the filter's white acceleration ('cv', m^2/s^3) or
-        jerk ('ca', m^2/s^5) noise.
+    model : {'ca', 'cv'}
+        Kalman filter motion model per axis, driven by the setpoint's
+        acceleration as a known input: 'ca' adds a constant residual
+        acceleration (white-noise jerk) to the state, 'cv' models the residual
+        acceleration as white noise.
+    process_noise : float or None
+        Spectral density of the filter's white residual jerk ('ca', m^2/s^5) or
+        acceleration ('cv', m^2/s^3); None picks 0.1 for 'ca', 0.003 for 'cv'.
     """
 
     rate: float = 120.0
@@ -64,17 +66,19 @@ class MocapConfig:
     latency: float = 0.0
     dropout: float = 0.0
     seed: int = 0
-    model: str = "cv"
-    process_noise: float = 10.0
+    model: str = "ca"
+    process_noise: float | None = None
 
     def __post_init__(self):
         check_number("mocap.rate", self.rate, minimum=1.0, maximum=10000.0)
         check_number("mocap.noise_std", self.noise_std, minimum=0.0, maximum=0.5)
         check_number("mocap.latency", self.latency, minimum=0.0, maximum=1.0)
         check_number("mocap.dropout", self.dropout, minimum=0.0, maximum=0.99)
-        check_number("mocap.process_noise", self.process_noise, minimum=0.0, strict=True)
         if self.model not in ("cv", "ca"):
-            raise ValueError(f"mocap.model must be 'cv' or 'ca', got {self.model!r}")
+            raise ValueError(f"mocap.model must be 'ca' or 'cv', got {self.model!r}")
+        if self.process_noise is None:
+            object.__setattr__(self, "process_noise", 0.1 if self.model == "ca" else 0.003)
+        check_number("mocap.process_noise", self.process_noise, minimum=0.0, strict=True)
         if not isinstance(self.seed, int):
             raise ValueError(f"mocap.seed must be an int, got {self.seed!r}")
 

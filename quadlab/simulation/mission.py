@@ -211,7 +211,7 @@ def simulate(env, E, ca, *, observe: Sequence[str] | None = None, adversary: boo
              max_time: float = 300.0, abort_distance: float = 0.5, gains: PidGains | LqrWeights | None = None,
              control_rate: float = 200.0, supervisor_rate: float = 50.0, log_rate: float = 100.0,
              integrator: str = "runge_kutta3", accuracy: float = 1e-4, record_html: bool = False,
-             meshcat=None) -> SimulationResult:
+             meshcat=None, realtime_rate: float = 0.0) -> SimulationResult:
     """Fly a mission in Drake: the control automaton in the loop with the quadrotor.
 
     Parameters
@@ -264,6 +264,10 @@ def simulate(env, E, ca, *, observe: Sequence[str] | None = None, adversary: boo
         Record the flight in meshcat and return ``StaticHtml()`` in ``html``.
     meshcat : pydrake.geometry.Meshcat, optional
         Draw into this meshcat (live; with ``record_html`` also recorded).
+        Without it and without ``record_html`` nothing is drawn (fastest).
+    realtime_rate : float
+        Pace the simulation at this multiple of real time (0: as fast as
+        possible), e.g. 1.0 to watch a live meshcat.
 
     Returns
     -------
@@ -281,7 +285,7 @@ def simulate(env, E, ca, *, observe: Sequence[str] | None = None, adversary: boo
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import LogVectorOutput
 
-    from .quadrotor import QuadrotorWithDisturbance, quadrotor_parameters
+    from .quadrotor import QuadrotorWithDisturbance, ThrustAcceleration, quadrotor_parameters
 
     # ---------------------------------------------------------------- checks
     if controller not in CONTROLLERS:
@@ -296,6 +300,7 @@ def simulate(env, E, ca, *, observe: Sequence[str] | None = None, adversary: boo
     check_number("abort_distance", abort_distance, minimum=0.0, strict=True)
     check_number("log_rate", log_rate, minimum=1.0, maximum=10000.0)
     check_number("supervisor_rate", supervisor_rate, minimum=1.0, maximum=1000.0)
+    check_number("realtime_rate", realtime_rate, minimum=0.0, maximum=1000.0)
     if not isinstance(mocap, MocapConfig):
         raise ValueError("mocap must be a MocapConfig")
     if not isinstance(imu, ImuConfig):
@@ -310,14 +315,8 @@ def simulate(env, E, ca, *, observe: Sequence[str] | None = None, adversary: boo
     start = ca.initial_region
     if start not in env.region_ids:
         raise ValueError(f"the control automaton starts at unknown region {start!r}")
-    initial_shown = None
     if mode == "scripted":
-        route = dry_run(env, E, ca, observe)
-        initial_shown = [r.properties[0] for r in env.regions]
-        for k, (region, obs) in enumerate(zip(route, observe)):
-            i = env.region_ids.index(region)
-            if route.index(region) == k:  # show the first scripted observation from the start
-                initial_shown[i] = obs
+        dry_run(env, E, ca, observe)
     ca.reset()
 
     # ---------------------------------------------------------------- diagram
@@ -342,18 +341,21 @@ def simulate(env, E, ca, *, observe: Sequence[str] | None = None, adversary: boo
         climb_speed=climb_speed, hover_time=hover_time, tolerance=tolerance, rest_speed=rest_speed, land=land,
         max_time=max_time, abort_distance=abort_distance, rate=supervisor_rate))
     projector = builder.AddNamedSystem("projector", Projector(
-        env, mode, observations=observe or (), seed=seed, ca=ca, initial=initial_shown, rate=supervisor_rate))
+        env, mode, observations=observe or (), seed=seed, ca=ca, rate=supervisor_rate))
     trajectory = builder.AddNamedSystem("trajectory", TrajectoryGenerator(hold_plan(p0)))
     if controller == "pid":
         ctrl = PidController(params, gains or PidGains(), rate=control_rate)
     else:
-        ctrl = LqrController(drake_plant if gust is None else QuadrotorPlant(), params, gains or LqrWeights(),
-                             rate=control_rate)
+        ctrl = LqrController(drake_plant, params, gains or LqrWeights(), rate=control_rate)
     ctrl = builder.AddNamedSystem("controller", ctrl)
 
     builder.Connect(state_port, mocap_block.get_input_port())
     builder.Connect(state_port, imu_block.get_input_port())
-    builder.Connect(mocap_block.get_output_port(), kf.get_input_port())
+    builder.Connect(mocap_block.get_output_port(), kf.GetInputPort("sample"))
+    thrust_acc = builder.AddNamedSystem("thrust_acceleration", ThrustAcceleration(params))
+    builder.Connect(ctrl.get_output_port(), thrust_acc.GetInputPort("propeller_force"))
+    builder.Connect(imu_block.get_output_port(), thrust_acc.GetInputPort("attitude"))
+    builder.Connect(thrust_acc.get_output_port(), kf.GetInputPort("acceleration"))
     builder.Connect(kf.get_output_port(), ctrl.GetInputPort("estimate"))
     builder.Connect(imu_block.get_output_port(), ctrl.GetInputPort("attitude"))
     builder.Connect(trajectory.get_output_port(), ctrl.GetInputPort("setpoint"))
@@ -372,7 +374,7 @@ def simulate(env, E, ca, *, observe: Sequence[str] | None = None, adversary: boo
     visualizer = flight_painter = None
     if meshcat is not None or record_html:
         meshcat, visualizer, flight_painter = _add_meshcat(builder, meshcat, env, params, plant, projector,
-                                                           supervisor, initial_shown, record_html)
+                                                           supervisor, record_html)
 
     diagram = builder.Build()
     simulator = Simulator(diagram)
@@ -382,12 +384,14 @@ def simulate(env, E, ca, *, observe: Sequence[str] | None = None, adversary: boo
     integ = simulator.get_mutable_integrator()
     if not integ.get_fixed_step_mode():
         integ.set_target_accuracy(accuracy)
-    simulator.set_publish_every_time_step(False)
 
     # ---------------------------------------------------------------- run
     failures: list[str] = []
     if visualizer is not None and record_html:
+        meshcat.DeleteRecording()
         visualizer.StartRecording(False)
+    if realtime_rate:
+        simulator.set_target_realtime_rate(realtime_rate)
     simulator.Initialize()
     wall0 = time.perf_counter()
     try:
@@ -435,7 +439,7 @@ def _gust_source(gust: Gust):
     return source
 
 
-def _add_meshcat(builder, meshcat, env, params, plant, projector, supervisor, initial_shown, record):
+def _add_meshcat(builder, meshcat, env, params, plant, projector, supervisor, record):
     from pydrake.geometry import MeshcatParams, MeshcatVisualizer, MeshcatVisualizerParams, Meshcat, SceneGraph
 
     from .quadrotor import QuadrotorGeometrySource
@@ -445,18 +449,15 @@ def _add_meshcat(builder, meshcat, env, params, plant, projector, supervisor, in
         mp = MeshcatParams()
         mp.host, mp.port = "localhost", 0
         meshcat = Meshcat(mp)
-    shown = dict(zip(env.region_ids, initial_shown)) if initial_shown else None
-    draw_environment(meshcat, env, shown)
+    draw_environment(meshcat, env)
     scene_graph = builder.AddSystem(SceneGraph())
     geometry = builder.AddNamedSystem("quadrotor_geometry", QuadrotorGeometrySource(scene_graph, params))
     builder.Connect(plant.get_output_port(0), geometry.get_input_port())
     builder.Connect(geometry.get_output_port(), scene_graph.get_source_pose_port(geometry.source_id))
     vis_params = MeshcatVisualizerParams()
-    vis_params.prefix = "quadlab/vehicle"
+    vis_params.prefix = "vehicle"
     visualizer = MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat, vis_params)
-    frame = vis_params.publish_period
-    colours = builder.AddNamedSystem("region_colors", RegionColorPainter(meshcat, env, recording=record,
-                                                                         frame_period=frame))
+    colours = builder.AddNamedSystem("region_colors", RegionColorPainter(meshcat, env, recording=record))
     builder.Connect(projector.GetOutputPort("properties"), colours.get_input_port())
     painter = builder.AddNamedSystem("flight_painter", FlightPainter(meshcat, recording=record))
     builder.Connect(supervisor.GetOutputPort("plan"), painter.GetInputPort("plan"))
@@ -487,7 +488,9 @@ def _figures(env, E, status, t, X, est, sp, failures) -> dict:
 
     xy = pos[:, :2]
     track = LineString(xy) if len(xy) > 1 else Point(xy[0])
-    clearance = min((float(track.distance(o.polygon)) for o in env.obstacles), default=math.inf)
+    distances = {o.id: float(track.distance(o.polygon)) for o in env.obstacles}
+    nearest = min(distances, key=distances.get) if distances else None
+    clearance = distances[nearest] if distances else math.inf
     boundary_clearance = float(track.distance(env.boundary.exterior)) if env.boundary.covers(track) else 0.0
     visited = set(regions) if status.accepted else set(regions) | {status.target}
     entered = [r.id for r in env.regions if r.id not in visited and track.intersects(r.polygon)]
@@ -497,9 +500,9 @@ def _figures(env, E, status, t, X, est, sp, failures) -> dict:
     if not status.accepted and not any(f.startswith(("timeout", "aborted")) for f in failures):
         failures.append("mission not accepted")
     if clearance < radius:
-        failures.append(f"clearance violated: {clearance:.2f} m < radius {radius:.2f} m")
+        failures.append(f"clearance violated: {clearance:.3f} m < radius {radius:.2f} m (obstacle {nearest})")
     if boundary_clearance < radius:
-        failures.append(f"boundary clearance violated: {boundary_clearance:.2f} m < radius {radius:.2f} m")
+        failures.append(f"boundary clearance violated: {boundary_clearance:.3f} m < radius {radius:.2f} m")
     if entered:
         failures.append(f"entered other regions: {', '.join(entered)}")
     if np.any(~np.isfinite(X)):

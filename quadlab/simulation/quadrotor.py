@@ -24,6 +24,7 @@ __all__ = [
     "QuadrotorGeometrySource",
     "QuadrotorParameters",
     "QuadrotorWithDisturbance",
+    "ThrustAcceleration",
     "quadrotor_parameters",
 ]
 
@@ -90,9 +91,9 @@ class QuadrotorWithDisturbance(LeafSystem):
     def __init__(self, params: QuadrotorParameters):
         super().__init__()
         self.params = params
-        self._I = np.array(params.I, dtype=float)
-        self._I_inv = np.linalg.inv(self._I)
-        self._mixer = params.mixer
+        I = np.array(params.I, dtype=float)
+        self._I_rows = tuple(tuple(float(v) for v in row) for row in I)
+        self._I_inv_rows = tuple(tuple(float(v) for v in row) for row in np.linalg.inv(I))
         self._u_port = self.DeclareVectorInputPort("propeller_force", 4)
         self._f_port = self.DeclareVectorInputPort("external_force", 3)
         self.DeclareContinuousState(12)
@@ -107,37 +108,45 @@ class QuadrotorWithDisturbance(LeafSystem):
         f_ext = self._f_port.Eval(context)
         derivatives.get_mutable_vector().SetFromVector(self.derivatives(x, u, f_ext))
 
-    def derivatives(self, x: np.ndarray, u: np.ndarray, f_ext=(0.0, 0.0, 0.0)) -> np.ndarray:
-        """State derivative for state ``x``, rotor input ``u`` and external force."""
+    def derivatives(self, x, u, f_ext=(0.0, 0.0, 0.0)) -> np.ndarray:
+        """State derivative for state ``x``, rotor input ``u`` and external force.
+
+        Plain scalar arithmetic on purpose: it runs at every integrator stage
+        and numpy calls on 3-vectors would dominate.
+        """
         p = self.params
         r, pt, y = x[3], x[4], x[5]
         rd, pd, yd = x[9], x[10], x[11]
-        R = RollPitchYaw(r, pt, y).ToRotationMatrix().matrix()
-        thrust, *moment = self._mixer @ u
-        acc = (R[:, 2] * thrust + np.asarray(f_ext, dtype=float)) / p.m
-        acc[2] -= p.g
-        # Angular velocity in the world (N) from the roll-pitch-yaw rates.
         sr, cr = math.sin(r), math.cos(r)
         sp, cp = math.sin(pt), math.cos(pt)
         sy, cy = math.sin(y), math.cos(y)
-        w_N = np.array([cy * cp * rd - sy * pd, sy * cp * rd + cy * pd, -sp * rd + yd])
-        w_B = R.T @ w_N
-        alpha_B = self._I_inv @ (np.asarray(moment) - np.cross(w_B, self._I @ w_B))
-        alpha_N = R @ alpha_B
-        # w_N = Rz(y) N(p) rpyDt, so rpyDDt = N^-1 Rz^T (alpha_N - d/dt(Rz N) rpyDt).
-        Mdot_rpyDt = np.array([
-            (-sy * cp * yd - cy * sp * pd) * rd - cy * yd * pd,
-            (cy * cp * yd - sy * sp * pd) * rd - sy * yd * pd,
-            -cp * pd * rd,
-        ])
-        b = alpha_N - Mdot_rpyDt
-        bz = np.array([cy * b[0] + sy * b[1], -sy * b[0] + cy * b[1], b[2]])
-        rpy_dd = np.array([bz[0] / cp, bz[1], bz[2] + sp / cp * bz[0]])
-        out = np.empty(12)
-        out[:6] = x[6:]
-        out[6:9] = acc
-        out[9:] = rpy_dd
-        return out
+        # R = Rz(yaw) Ry(pitch) Rx(roll), by rows
+        R = ((cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr),
+             (sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr),
+             (-sp, cp * sr, cp * cr))
+        kF, kM, L = p.kF, p.kM, p.L
+        thrust = kF * (u[0] + u[1] + u[2] + u[3])
+        M = (L * kF * (u[1] - u[3]), L * kF * (u[2] - u[0]), kM * (u[0] - u[1] + u[2] - u[3]))
+        m = p.m
+        acc = ((R[0][2] * thrust + f_ext[0]) / m, (R[1][2] * thrust + f_ext[1]) / m,
+               (R[2][2] * thrust + f_ext[2]) / m - p.g)
+        # angular velocity in the world from the roll-pitch-yaw rates, then in the body
+        wN = (cy * cp * rd - sy * pd, sy * cp * rd + cy * pd, -sp * rd + yd)
+        wB = tuple(R[0][k] * wN[0] + R[1][k] * wN[1] + R[2][k] * wN[2] for k in range(3))
+        I, Iinv = self._I_rows, self._I_inv_rows
+        Iw = tuple(I[k][0] * wB[0] + I[k][1] * wB[1] + I[k][2] * wB[2] for k in range(3))
+        rhs = (M[0] - (wB[1] * Iw[2] - wB[2] * Iw[1]),
+               M[1] - (wB[2] * Iw[0] - wB[0] * Iw[2]),
+               M[2] - (wB[0] * Iw[1] - wB[1] * Iw[0]))
+        aB = tuple(Iinv[k][0] * rhs[0] + Iinv[k][1] * rhs[1] + Iinv[k][2] * rhs[2] for k in range(3))
+        aN = tuple(R[k][0] * aB[0] + R[k][1] * aB[1] + R[k][2] * aB[2] for k in range(3))
+        # w_N = Rz(yaw) N(pitch) rpyDt, so rpyDDt = N^-1 Rz^T (alpha_N - d/dt(Rz N) rpyDt)
+        b0 = aN[0] - ((-sy * cp * yd - cy * sp * pd) * rd - cy * yd * pd)
+        b1 = aN[1] - ((cy * cp * yd - sy * sp * pd) * rd - sy * yd * pd)
+        b2 = aN[2] + cp * pd * rd
+        bz0, bz1 = cy * b0 + sy * b1, -sy * b0 + cy * b1
+        return np.array([x[6], x[7], x[8], x[9], x[10], x[11], acc[0], acc[1], acc[2],
+                         bz0 / cp, bz1, b2 + sp / cp * bz0])
 
 
 class QuadrotorGeometrySource(LeafSystem):
@@ -191,3 +200,37 @@ def _pose_value():
     from pydrake.common.value import AbstractValue
 
     return AbstractValue.Make(FramePoseVector())
+
+
+class ThrustAcceleration(LeafSystem):
+    """The acceleration a rotor command produces at the measured attitude.
+
+    ``a = R(roll, pitch, yaw) [0, 0, kF sum(u)] / m - g e_z``: QuadrotorPlant's
+    translational model without disturbances.  The position filter uses it as
+    its known input, so it only has to estimate what the model does not know
+    (gusts, attitude errors).
+
+    Input ports
+    -----------
+    propeller_force : 4-vector, the rotor command being applied.
+    attitude : 6-vector, roll, pitch, yaw and rates (IMU).
+
+    Output ports
+    ------------
+    acceleration : 3-vector (m/s^2, world frame).
+    """
+
+    def __init__(self, params: QuadrotorParameters):
+        super().__init__()
+        self._k = params.kF / params.m
+        self._g = params.g
+        self._u_port = self.DeclareVectorInputPort("propeller_force", 4)
+        self._att_port = self.DeclareVectorInputPort("attitude", 6)
+        self.DeclareVectorOutputPort("acceleration", BasicVector(3), self._calc)
+
+    def _calc(self, context, output):
+        u = self._u_port.Eval(context)
+        r, p, y = self._att_port.Eval(context)[:3]
+        a = self._k * (u[0] + u[1] + u[2] + u[3])
+        cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
+        output.SetFromVector((a * (cy * sp * cr + sy * sr), a * (sy * sp * cr - cy * sr), a * cp * cr - self._g))

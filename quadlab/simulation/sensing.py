@@ -9,8 +9,9 @@ onboard board measures attitude (Sec. IV).  Here:
   (dropouts).  It outputs the last delivered sample with its time stamp and a
   sequence number.
 * :class:`PositionKalmanFilter` fuses those samples per axis (constant velocity
-  or constant acceleration model) and outputs the estimate predicted to the
-  current time.
+  or constant acceleration model, driven by the setpoint's acceleration as a
+  known input, so that it estimates the motion relative to the plan as in the
+  paper) and outputs the estimate predicted to the current time.
 * :class:`Imu` outputs the true roll/pitch/yaw and their rates, optionally with
   white noise.
 
@@ -116,6 +117,13 @@ def _ca_model(dt: float, q: float):
 class PositionKalmanFilter(LeafSystem):
     """Linear Kalman filter for position and velocity from motion capture samples.
 
+    Per axis the model is ``p' = v, v' = a_in + a_res`` where ``a_in`` is a
+    known input (the setpoint's acceleration) and ``a_res`` the residual
+    acceleration (tracking transients, gusts): white noise for the 'cv' model,
+    a state driven by white jerk for the 'ca' model.  Without the input the
+    filter would have to explain every planned acceleration as noise and
+    either lag or pass the measurement noise on to the velocity.
+
     The three axes are independent and share the same model, noise and
     measurement times, so they share one covariance matrix ``P`` (n x n, n = 2
     for 'cv', 3 for 'ca') and the state is an n x 3 matrix (one column per
@@ -127,6 +135,7 @@ class PositionKalmanFilter(LeafSystem):
     Input ports
     -----------
     sample : 5-vector from :class:`MotionCapture`.
+    acceleration : 3-vector, the known acceleration input (held between updates).
 
     Output ports
     ------------
@@ -148,8 +157,9 @@ class PositionKalmanFilter(LeafSystem):
         self._P = self.DeclareDiscreteState(P0.ravel())
         self._meta = self.DeclareDiscreteState(np.array([0.0, 0.0]))  # time stamp, last sequence
         self._sample_port = self.DeclareVectorInputPort("sample", 5)
+        self._accel_port = self.DeclareVectorInputPort("acceleration", 3)
         self.DeclareVectorOutputPort("estimate", BasicVector(6), self._calc_estimate,
-                                     {self.time_ticket(), self.xd_ticket()})
+                                     {self.time_ticket(), self.xd_ticket(), self._accel_port.ticket()})
         self.DeclarePeriodicDiscreteUpdateEvent(1.0 / config.rate, 0.0, self._update)
 
     def _update(self, context, discrete_state):
@@ -160,8 +170,12 @@ class PositionKalmanFilter(LeafSystem):
         n = self._n
         X = context.get_discrete_state(self._x).get_value().reshape(n, 3)
         P = context.get_discrete_state(self._P).get_value().reshape(n, n)
-        F, Q = self._model(max(z[0] - meta[0], 0.0), self._q)
+        dt = max(z[0] - meta[0], 0.0)
+        F, Q = self._model(dt, self._q)
+        a_in = self._accel_port.Eval(context)
         X = F @ X
+        X[0] += 0.5 * dt * dt * a_in
+        X[1] += dt * a_in
         P = F @ P @ F.T + Q
         S = P[0, 0] + self._r
         K = P[:, 0] / S
@@ -175,13 +189,12 @@ class PositionKalmanFilter(LeafSystem):
         t_est = context.get_discrete_state(self._meta).get_value()[0]
         X = context.get_discrete_state(self._x).get_value()
         dt = context.get_time() - t_est
+        a = self._accel_port.Eval(context)
+        if self._n == 3:
+            a = a + X[6:9]
         out = output.get_mutable_value()
-        if self._n == 2:
-            out[:3] = X[:3] + dt * X[3:6]
-            out[3:] = X[3:6]
-        else:
-            out[:3] = X[:3] + dt * X[3:6] + 0.5 * dt * dt * X[6:9]
-            out[3:] = X[3:6] + dt * X[6:9]
+        out[:3] = X[:3] + dt * X[3:6] + 0.5 * dt * dt * a
+        out[3:] = X[3:6] + dt * a
 
 
 class Imu(LeafSystem):

@@ -10,10 +10,13 @@ This module draws the rest:
   projector currently shows;
 * :class:`FlightPainter`: each commanded path as a line and the flown trail.
 
-When meshcat is recording, every change is also written into the animation
-at the simulation time: colours as ``material.color`` keys (with a key holding
-the old colour one frame earlier, so the change is a step and not a blend),
-new lines as ``visible`` keys (hidden until they appear).
+Each region is drawn once per property it may show, in that property's
+colour, and only the copy of the property it currently shows is visible.
+When meshcat is recording, every change is also written into the animation at
+the simulation time as ``visible`` keys: a colour change is a sharp step (an
+animated ``material.color`` would blend between keys and renders the colour
+differently from the initial material), and new lines stay hidden until they
+appear.
 """
 
 from __future__ import annotations
@@ -42,7 +45,11 @@ def polygon_mesh(polygon, z: float = 0.0):
             ids.append(verts.setdefault((round(x, 9), round(y, 9)), len(verts)))
         faces.append(ids)
     V = np.array([[x, y, z] for x, y in verts], dtype=float).T
-    return V, np.array(faces, dtype=np.int32).T
+    F = np.array(faces, dtype=np.int32)
+    a, b, c = V[:2, F[:, 0]], V[:2, F[:, 1]], V[:2, F[:, 2]]
+    clockwise = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]) < 0
+    F[clockwise] = F[clockwise][:, ::-1]  # normals up
+    return V, F.T
 
 
 def prism_mesh(polygon, height: float):
@@ -67,38 +74,49 @@ def _rgba(color, alpha: float = 1.0) -> Rgba:
     return Rgba(r, g, b, alpha)
 
 
-def region_path(region_id: str, prefix: str = PREFIX) -> str:
-    return f"{prefix}/regions/{region_id}"
+def region_path(region_id: str, prop: str, prefix: str = PREFIX) -> str:
+    """Meshcat path of the copy of a region drawn in the colour of ``prop``."""
+    return f"{prefix}/regions/{region_id}/{prop}"
 
 
-def draw_environment(meshcat, env, shown: dict[str, str] | None = None, prefix: str = PREFIX) -> None:
-    """Draw the static map: boundary, regions (coloured by ``shown``), obstacles."""
+def draw_environment(meshcat, env, shown: dict[str, str] | None = None, prefix: str = PREFIX,
+                     set_camera: bool = True) -> None:
+    """Draw the static map: boundary, regions (coloured by ``shown``, default
+    each region's first property), obstacles; hide the grid and look at the map."""
     shown = shown or {r.id: r.properties[0] for r in env.regions}
     meshcat.Delete(prefix)
+    if set_camera:
+        meshcat.SetProperty("/Grid", "visible", False)
+        meshcat.SetProperty("/Axes", "visible", False)
+        x0, y0, x1, y1 = env.boundary.bounds
+        size = max(x1 - x0, y1 - y0)
+        cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
+        meshcat.SetCameraPose(np.array([cx, cy - 1.1 * size, 0.9 * size]), np.array([cx, cy, 0.0]))
     ring = np.asarray(env.boundary.exterior.coords)
     meshcat.SetLine(f"{prefix}/boundary", np.c_[ring, np.zeros(len(ring))].T, 3.0, Rgba(0.1, 0.1, 0.1, 1))
     V, F = polygon_mesh(env.boundary, -0.002)
     meshcat.SetTriangleMesh(f"{prefix}/floor", V, F, Rgba(0.95, 0.95, 0.95, 1.0))
     for r in env.regions:
         V, F = polygon_mesh(r.polygon, REGION_HEIGHT)
-        meshcat.SetTriangleMesh(region_path(r.id, prefix), V, F, _rgba(env.color(shown[r.id])))
+        for p in r.properties:
+            path = region_path(r.id, p, prefix)
+            meshcat.SetTriangleMesh(path, V, F, _rgba(env.color(p)))
+            meshcat.SetProperty(path, "visible", p == shown[r.id])
     for o in env.obstacles:
         V, F = prism_mesh(o.polygon, o.height)
         meshcat.SetTriangleMesh(f"{prefix}/obstacles/{o.id}", V, F, Rgba(0.35, 0.3, 0.25, 0.9))
 
 
 class RegionColorPainter(LeafSystem):
-    """Colours the regions in meshcat by the property each one shows.
+    """Shows each region in meshcat in the colour of the property it shows.
 
     Parameters
     ----------
     meshcat : pydrake.geometry.Meshcat
+        With the map drawn by :func:`draw_environment`.
     env : Environment
     recording : bool
-        Also write colour keys into meshcat's recording.
-    frame_period : float
-        Recording frame period (s): the old colour is keyed one frame before
-        a change.
+        Also write the changes into meshcat's recording.
     rate : float
         Publish rate (Hz).
 
@@ -107,36 +125,34 @@ class RegionColorPainter(LeafSystem):
     properties : n_regions-vector of indices into ``env.properties``.
     """
 
-    def __init__(self, meshcat, env, *, recording: bool = False, frame_period: float = 1 / 64, rate: float = 32.0,
-                 prefix: str = PREFIX):
+    def __init__(self, meshcat, env, *, recording: bool = False, rate: float = 32.0, prefix: str = PREFIX):
         super().__init__()
         self._meshcat, self._env, self._prefix = meshcat, env, prefix
-        self._recording, self._frame = recording, frame_period
+        self._recording = recording
         self._props = env.properties
         self._painted: list[int] | None = None
         self._port = self.DeclareVectorInputPort("properties", len(env.regions))
         self.DeclarePeriodicPublishEvent(1.0 / rate, 0.0, self._publish)
 
-    def _set(self, region_id: str, prop_index: int, t: float):
-        rgb = list(to_rgb(self._env.color(self._props[prop_index])))
-        path = region_path(region_id, self._prefix) + "/<object>"
+    def _show(self, region, prop: str, visible: bool, t: float):
+        path = region_path(region.id, prop, self._prefix)
         if self._recording:
-            self._meshcat.SetProperty(path, "material.color", rgb, time_in_recording=t)
+            self._meshcat.SetProperty(path, "visible", visible, time_in_recording=t)
         else:
-            self._meshcat.SetProperty(path, "material.color", rgb)
+            self._meshcat.SetProperty(path, "visible", visible)
 
     def _publish(self, context):
         t = context.get_time()
         shown = [int(round(v)) for v in self._port.Eval(context)]
         if self._painted is None:
             for r, k in zip(self._env.regions, shown):
-                self._set(r.id, k, t)
+                for p in r.properties:
+                    self._show(r, p, p == self._props[k], t)
         else:
             for r, old, new in zip(self._env.regions, self._painted, shown):
                 if new != old:
-                    if self._recording:
-                        self._set(r.id, old, max(t - self._frame, 0.0))
-                    self._set(r.id, new, t)
+                    self._show(r, self._props[old], False, t)
+                    self._show(r, self._props[new], True, t)
         self._painted = shown
 
 

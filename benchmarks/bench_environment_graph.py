@@ -1,0 +1,163 @@
+"""Benchmark of the environment graph construction (paper, Sec. III-A).
+
+City-like environments from :func:`quadlab.generate.city` (blocks as obstacles,
+square regions in the streets) with 10 to 100 regions and 20 to 60 obstacles.
+For each one it times
+
+* ``environment_graph``, the fast all-pairs build (best of ``--repeat`` runs), and
+* ``environment_graph_reference``, the straightforward build that constructs
+  ``C_ij`` and the full visibility graph ``V_ij`` with shapely for every pair,
+  measured in the same run.  It is too slow for all pairs at large n: it is run
+  once on a deterministic random sample of ``--baseline-pairs`` pairs and its
+  time scaled to all pairs (marked ``~``); at n = 10 it runs on all pairs.
+
+and checks that the fast weights equal the baseline on the pairs it ran.
+
+    .venv/bin/python benchmarks/bench_environment_graph.py
+    .venv/bin/python benchmarks/bench_environment_graph.py --sizes 10,25,50 --baseline-pairs 10
+
+Goal (from the issue): 50 regions with 20 obstacles in under 2 s on a 2-core
+machine, and at least 10x faster than the straightforward build.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import math
+import os
+import random
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from quadlab.environment_graph import environment_graph, environment_graph_reference  # noqa: E402
+from quadlab.generate import city  # noqa: E402
+
+#: (regions, obstacles) per size; the key figure is 50 regions with 20 obstacles.
+CONFIGS = {10: [20], 25: [30], 50: [20, 40], 100: [60]}
+KEY = (50, 20)
+GOAL_SECONDS = 2.0
+GOAL_RATIO = 10.0
+
+
+def best_of(fn, repeat):
+    best, result = math.inf, None
+    for _ in range(repeat):
+        t = time.perf_counter()
+        result = fn()
+        best = min(best, time.perf_counter() - t)
+    return best, result
+
+
+def run(n, n_obstacles, k_pairs, repeat, seed):
+    env = city(n, n_blocks=n_obstacles, seed=seed)
+    assert len(env.obstacles) == n_obstacles
+    fast_t, E = best_of(lambda: environment_graph(env), repeat)
+    pairs = list(itertools.combinations(env.region_ids, 2))
+    full = n <= 10 or k_pairs >= len(pairs)
+    sample = pairs if full else random.Random(f"{seed}-{n}-{n_obstacles}").sample(pairs, k_pairs)
+    t = time.perf_counter()
+    R = environment_graph_reference(env, pairs=sample)
+    ref_sample_t = time.perf_counter() - t
+    ref_t = ref_sample_t * len(pairs) / len(sample)
+    worst = 0.0
+    for a, b in sample:
+        if E.has_edge(a, b) != R.has_edge(a, b):
+            raise AssertionError(f"{env.name}: fast and baseline disagree on whether ({a}, {b}) is an edge")
+        if R.has_edge(a, b):
+            worst = max(worst, abs(E[a][b]["weight"] - R[a][b]["weight"]))
+    if worst > 1e-9:
+        raise AssertionError(f"{env.name}: fast and baseline weights differ by {worst:.3g}")
+    return {
+        "n": n,
+        "obstacles": n_obstacles,
+        "pairs": len(pairs),
+        "edges": E.number_of_edges(),
+        "fast": fast_t,
+        "ref": ref_t,
+        "ref_measured": full,
+        "sample": len(sample),
+        "ref_sample": ref_sample_t,
+        "worst": worst,
+    }
+
+
+def exponent(rows, key, obstacles=None):
+    """Least-squares slope of log(time) against log(n)."""
+    pts = [(math.log(r["n"]), math.log(r[key])) for r in rows if obstacles is None or r["obstacles"] == obstacles]
+    if len({x for x, _ in pts}) < 2:
+        return float("nan")
+    mx = sum(x for x, _ in pts) / len(pts)
+    my = sum(y for _, y in pts) / len(pts)
+    return sum((x - mx) * (y - my) for x, y in pts) / sum((x - mx) ** 2 for x, _ in pts)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--sizes", default="10,25,50,100", help="region counts, from %s (default all)" % sorted(CONFIGS))
+    ap.add_argument("--baseline-pairs", type=int, default=20, metavar="K", help="pairs the baseline runs on for n > 10 (default 20)")
+    ap.add_argument("--repeat", type=int, default=3, help="runs of the fast build, best taken (default 3)")
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args(argv)
+    sizes = [int(s) for s in args.sizes.split(",") if s.strip()]
+    for n in sizes:
+        if n not in CONFIGS:
+            ap.error(f"--sizes: no configuration for {n} regions (have {', '.join(map(str, sorted(CONFIGS)))})")
+
+    load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
+    print(f"environment graph benchmark: city(n, n_blocks, seed={args.seed}); {os.cpu_count()} cores, load {load[0]:.2f}")
+    print(f"fast: best of {args.repeat}; baseline: one run, on all pairs at n = 10, else on {args.baseline_pairs} sampled pairs scaled to all (~)")
+    print()
+    header = f"{'n':>4} {'obst':>4} {'pairs':>6} {'edges':>6} {'fast (s)':>9} {'baseline (s)':>13} {'ratio':>8} {'exp fast':>8} {'exp base':>8}  check"
+    print(header)
+    print("-" * len(header))
+    warm = city(4, n_blocks=(1, 2), seed=args.seed)  # imports (scipy, ...) and caches out of the timings
+    environment_graph(warm)
+    environment_graph_reference(warm)
+    rows = []
+    prev = None
+    for n in sizes:
+        for m in CONFIGS[n]:
+            r = run(n, m, args.baseline_pairs, args.repeat, args.seed)
+            rows.append(r)
+            # local growth exponent against the previous size (the first config of it)
+            if prev is not None and prev["n"] != n:
+                ef = math.log(r["fast"] / prev["fast"]) / math.log(n / prev["n"])
+                eb = math.log(r["ref"] / prev["ref"]) / math.log(n / prev["n"])
+                exps = f"{ef:8.2f} {eb:8.2f}"
+            else:
+                exps = f"{'':>8} {'':>8}"
+            if prev is None or prev["n"] != n:
+                prev = r
+            mark = " " if r["ref_measured"] else "~"
+            check = f"{r['sample']} pairs, max |dw| {r['worst']:.1e}"
+            print(
+                f"{r['n']:4d} {r['obstacles']:4d} {r['pairs']:6d} {r['edges']:6d} {r['fast']:9.3f} {mark}{r['ref']:12.2f}"
+                f" {r['ref'] / r['fast']:7.0f}x {exps}  {check}",
+                flush=True,
+            )
+    print()
+    if len({r["n"] for r in rows}) >= 2:
+        print(
+            f"growth with n (least-squares log-log slope over all rows): fast {exponent(rows, 'fast'):.2f}, "
+            f"baseline {exponent(rows, 'ref'):.2f}  (number of pairs grows as n^2)"
+        )
+    print("exp fast / exp base: local slope of log(time) against log(n) from the previous size")
+    print("~ baseline extrapolated: measured time on the sampled pairs x pairs / sample")
+    key = [r for r in rows if (r["n"], r["obstacles"]) == KEY]
+    if key:
+        r = key[0]
+        ok = r["fast"] < GOAL_SECONDS and r["ref"] / r["fast"] >= GOAL_RATIO
+        print(
+            f"goal {KEY[0]} regions / {KEY[1]} obstacles: fast {r['fast']:.3f} s (< {GOAL_SECONDS:g} s), "
+            f"{r['ref'] / r['fast']:.0f}x the baseline (>= {GOAL_RATIO:g}x): {'MET' if ok else 'MISSED'}"
+        )
+        return 0 if ok else 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

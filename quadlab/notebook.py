@@ -1,0 +1,131 @@
+"""Small display helpers for the notebooks in ``notebooks/``.
+
+Nothing here computes anything about the paper; it only shows results:
+
+* :class:`Table`: rows as an HTML table in Jupyter and as aligned text elsewhere
+  (no pandas needed);
+* :func:`meshcat_iframe`: a self-contained meshcat page (``Meshcat.StaticHtml()``)
+  embedded inline as an ``<iframe srcdoc=...>`` inside a ``<div>``;
+* :func:`data_file`: the path of a file in the repository's ``data/`` folder,
+  found from the working directory (a notebook runs in ``notebooks/``).
+
+Examples
+--------
+>>> t = Table([{"region": "r1", "distance": 1.5}], caption="one row")
+>>> print(t)
+one row
+region  distance
+r1         1.500
+>>> "<iframe srcdoc=" in meshcat_iframe("<html>&</html>").data
+True
+"""
+
+from __future__ import annotations
+
+import html as _html
+import math
+from pathlib import Path
+from typing import Any, Iterable, Sequence
+
+__all__ = ["Table", "data_file", "meshcat_iframe"]
+
+
+def _cell(value: Any, floatfmt: str) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, float):
+        return "inf" if math.isinf(value) else floatfmt.format(value)
+    if isinstance(value, (tuple, list)):
+        return ", ".join(_cell(v, floatfmt) for v in value)
+    if isinstance(value, (set, frozenset)):
+        return "{" + ", ".join(sorted(_cell(v, floatfmt) for v in value)) + "}"
+    return str(value)
+
+
+class Table:
+    """Rows shown as a table: HTML in a notebook, aligned text in ``print``.
+
+    Parameters
+    ----------
+    rows : iterable of mappings or of sequences
+    columns : column names; default: the keys of the first mapping row.
+    caption : optional title.
+    floatfmt : format of float cells (default 3 decimals).
+    """
+
+    def __init__(self, rows: Iterable, columns: Sequence[str] | None = None, caption: str | None = None,
+                 floatfmt: str = "{:.3f}"):
+        rows = list(rows)
+        if columns is None:
+            columns = list(rows[0].keys()) if rows and isinstance(rows[0], dict) else []
+        self.columns = list(columns)
+        self.rows = [[r.get(c) for c in self.columns] if isinstance(r, dict) else list(r) for r in rows]
+        self.caption = caption
+        self.floatfmt = floatfmt
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def _text_cells(self):
+        return [[_cell(v, self.floatfmt) for v in row] for row in self.rows]
+
+    def __str__(self) -> str:
+        cells = self._text_cells()
+        widths = [max([len(str(c))] + [len(row[k]) for row in cells if k < len(row)]) for k, c in enumerate(self.columns)]
+        numeric = [all(isinstance(r[k], (int, float)) and not isinstance(r[k], bool) for r in self.rows if k < len(r) and r[k] is not None)
+                   for k in range(len(self.columns))]
+
+        def line(values):
+            return "  ".join(v.rjust(w) if numeric[k] else v.ljust(w) for k, (v, w) in enumerate(zip(values, widths))).rstrip()
+
+        out = [self.caption] if self.caption else []
+        out.append(line([str(c) for c in self.columns]))
+        out.extend(line(row) for row in cells)
+        return "\n".join(out)
+
+    __repr__ = __str__
+
+    def _repr_html_(self) -> str:
+        esc = _html.escape
+        parts = ['<table style="border-collapse:collapse">']
+        if self.caption:
+            parts.append(f'<caption style="text-align:left;font-weight:bold">{esc(self.caption)}</caption>')
+        parts.append("<thead><tr>" + "".join(f'<th style="padding:2px 8px">{esc(str(c))}</th>' for c in self.columns) + "</tr></thead><tbody>")
+        for raw, row in zip(self.rows, self._text_cells()):
+            tds = []
+            for v, text in zip(raw, row):
+                align = "right" if isinstance(v, (int, float)) and not isinstance(v, bool) else "left"
+                tds.append(f'<td style="padding:2px 8px;text-align:{align}">{esc(text)}</td>')
+            parts.append("<tr>" + "".join(tds) + "</tr>")
+        parts.append("</tbody></table>")
+        return "".join(parts)
+
+
+def meshcat_iframe(page: str, height: int = 480):
+    """Embed a self-contained meshcat page (``meshcat.StaticHtml()``) inline.
+
+    The page is HTML-escaped into the ``srcdoc`` of an ``<iframe>`` inside a
+    ``<div>``, so it plays without a running meshcat server (and without the
+    warning a bare iframe gives).
+    """
+    from IPython.display import HTML
+
+    doc = _html.escape(page, quote=True)
+    return HTML(
+        f'<div style="width:100%;height:{int(height)}px">'
+        f'<iframe srcdoc="{doc}" style="width:100%;height:100%;border:1px solid #ccc" '
+        f'sandbox="allow-scripts allow-same-origin"></iframe></div>'
+    )
+
+
+def data_file(name: str) -> Path:
+    """``data/<name>`` of the repository: looked up from the working directory
+    upwards, then next to the installed package."""
+    here = Path.cwd().resolve()
+    for d in (here, *here.parents, Path(__file__).resolve().parents[1]):
+        p = d / "data" / name
+        if p.exists():
+            return p
+    raise FileNotFoundError(f"data/{name} not found from {here} or next to the quadlab package")

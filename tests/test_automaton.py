@@ -1,0 +1,521 @@
+"""Tests for quadlab.automaton: the FSA of Def. III.2 and its construction."""
+from __future__ import annotations
+
+import json
+import re
+from collections import deque
+from functools import lru_cache
+
+import numpy as np
+import pydot
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from quadlab.automaton import (
+    FSA,
+    compare_acceptance,
+    distinguishing_word,
+    equivalent,
+    format_table,
+    fsa_from_formula,
+    make_tight,
+    minimize,
+    powerset_letters,
+    to_dot,
+    to_hoa,
+    to_json,
+)
+from quadlab.scltl import NotCoSafeError, evaluate_lasso, parse, parse_scltl
+
+PAPER = ("base & X(((!base U rwd1) | ((!base U rwd2) & (!base U rwd3))) & "
+         "((!dmg1 U base) | (!dmg2 U base)))")
+PAPER_PROPS = ["rwd1", "rwd2", "rwd3", "dmg1", "dmg2", "base"]
+
+
+# ==========================================================================
+# Independent helpers (deliberately not using the module's own algorithms)
+# ==========================================================================
+def product_equivalent(x: FSA, y: FSA, px: int | None = None, py: int | None = None) -> bool:
+    """Language equivalence of x (from px) and y (from py) by product BFS."""
+    assert x.alphabet == y.alphabet
+    start = (x.initial if px is None else px, y.initial if py is None else py)
+    seen, queue = {start}, deque([start])
+    while queue:
+        p, q = queue.popleft()
+        if (p in x.accepting) != (q in y.accepting):
+            return False
+        for j in range(len(x.alphabet)):
+            nxt = (int(x.delta[p, j]), int(y.delta[q, j]))
+            if nxt not in seen:
+                seen.add(nxt)
+                queue.append(nxt)
+    return True
+
+
+def equivalent_state_pairs(fsa: FSA) -> list[tuple[int, int]]:
+    """Pairs of distinct equivalent states (table-filling algorithm)."""
+    n = fsa.states
+    acc = [q in fsa.accepting for q in range(n)]
+    dist = [[acc[p] != acc[q] for q in range(n)] for p in range(n)]
+    changed = True
+    while changed:
+        changed = False
+        for p in range(n):
+            for q in range(p + 1, n):
+                if not dist[p][q] and any(dist[int(fsa.delta[p, j])][int(fsa.delta[q, j])]
+                                          for j in range(len(fsa.alphabet))):
+                    dist[p][q] = dist[q][p] = True
+                    changed = True
+    return [(p, q) for p in range(n) for q in range(p + 1, n) if not dist[p][q]]
+
+
+def is_bfs_numbered(fsa: FSA) -> bool:
+    order, seen = [fsa.initial], {fsa.initial}
+    i = 0
+    while i < len(order):
+        for t in fsa.delta[order[i]].tolist():
+            if t not in seen:
+                seen.add(t)
+                order.append(t)
+        i += 1
+    return order == list(range(fsa.states))
+
+
+@lru_cache(maxsize=None)
+def build(formula: str, alphabet: str, minimal: bool = True, props=("a", "b", "c")) -> FSA:
+    return fsa_from_formula(formula, props=props, alphabet=alphabet, minimal=minimal)
+
+
+# ==========================================================================
+# The paper's mission (Example II.1, formula (1))
+# ==========================================================================
+@pytest.fixture(scope="module")
+def paper():
+    return fsa_from_formula(PAPER, props=PAPER_PROPS)
+
+
+def test_paper_formula_builds_minimal(paper):
+    assert paper.props == tuple(PAPER_PROPS)
+    assert paper.alphabet == tuple(frozenset({p}) for p in PAPER_PROPS)
+    assert paper.delta.shape == (paper.states, 6) and paper.initial == 0
+    # initial, sink, accept, and (reward status x damage status) after the first base:
+    # rewards {none, rwd2, rwd3, done} x damages {none, dmg1, dmg2} = 12
+    assert paper.states == 15
+    assert equivalent_state_pairs(paper) == []
+    assert paper.sink is not None and len(paper.accepting) == 1
+    assert is_bfs_numbered(paper)
+    unminimised = fsa_from_formula(PAPER, props=PAPER_PROPS, minimal=False)
+    assert product_equivalent(paper, unminimised)
+
+
+@pytest.mark.parametrize("word, accepted", [
+    (["base", "rwd1", "base"], True),
+    (["base", "rwd1"], False),
+    (["base", "rwd2", "dmg1", "rwd3", "base"], True),
+    (["base", "rwd2", "dmg1", "rwd2", "dmg2", "base"], False),
+    (["base", "rwd2", "rwd3", "base"], True),
+    (["base", "rwd3", "rwd3", "rwd2", "base"], True),
+    (["base", "rwd2", "base"], False),
+    (["base", "rwd2", "rwd2", "base"], False),
+    (["base", "rwd1", "dmg1", "dmg1", "base"], True),
+    (["base", "dmg2", "rwd1", "dmg2", "base"], True),
+    (["base", "rwd1", "dmg1", "dmg2", "base"], False),
+    (["base", "base"], False),
+    (["rwd1", "base"], False),
+    ([], False),
+    (["base", "rwd1", "base", "dmg1", "dmg2"], True),          # accepting is absorbing
+])
+def test_paper_formula_words(paper, word, accepted):
+    assert paper.accepts(word) is accepted
+    assert paper.accepts([frozenset({x}) for x in word]) is accepted
+
+
+def test_paper_formula_sink_and_runs(paper):
+    run = paper.run(["base", "rwd2", "dmg1", "rwd2", "dmg2"])
+    assert len(run) == 6 and run[0] == 0
+    assert run[-1] == paper.sink and run[-2] != paper.sink
+    assert paper.run(["rwd1"])[-1] == paper.sink
+    (acc,) = paper.accepting
+    assert (paper.delta[acc] == acc).all() and (paper.delta[paper.sink] == paper.sink).all()
+
+
+def test_paper_labels_are_the_residual_formulas(paper):
+    """Each state's label, as a formula, has exactly the state's residual language."""
+    for q in range(paper.states):
+        residual = fsa_from_formula(paper.labels[q], props=PAPER_PROPS)
+        assert product_equivalent(paper, residual, px=q), (q, paper.labels[q])
+
+
+def test_paper_formula_powerset_agrees_on_singleton_letters(paper):
+    power = fsa_from_formula(PAPER, props=PAPER_PROPS, alphabet="powerset")
+    assert len(power.alphabet) == 64 and power.alphabet == powerset_letters(PAPER_PROPS)
+    assert equivalent_state_pairs(power) == []
+    cols = [power.letter_index(p) for p in PAPER_PROPS]
+    restricted = FSA(power.states, 0, power.props, paper.alphabet, power.delta[:, cols],
+                     power.accepting, PAPER, "informative", power.labels)
+    assert product_equivalent(paper, restricted)
+
+
+# ==========================================================================
+# The FSA data structure
+# ==========================================================================
+def test_fsa_api_basics():
+    A = fsa_from_formula("!b U a", props=["a", "b", "c"])
+    assert isinstance(A, FSA) and A.formula == "!b U a" and A.acceptance == "informative"
+    assert A.delta.dtype.kind == "i" and not A.delta.flags.writeable
+    assert A.letter_index("c") == A.letter_index({"c"}) == A.letter_index(frozenset({"c"})) == 2
+    assert A.step(0, "a") in A.accepting and A.is_accepting(A.step(0, "a"))
+    assert A.step(0, "b") == A.sink and not A.is_accepting(A.sink)
+    assert A.run([]) == [0] and not A.accepts([])
+    assert A.accepts(["c", "c", "a"]) and not A.accepts(["c", "b", "a"])
+    assert A.labels[0] == "!b U a" and A.labels[A.sink] == "false"
+    assert A == fsa_from_formula("!b U a", props=["a", "b", "c"])      # deterministic
+    assert hash(A) == hash(fsa_from_formula("!b U a", props=["a", "b", "c"]))
+    assert "states=3" in repr(A)
+
+
+@pytest.mark.parametrize("letter, fragment", [
+    ({"zzz"}, "unknown proposition(s) zzz"),
+    ("zzz", "unknown proposition(s) zzz"),
+    (frozenset(), "exactly one true proposition"),
+    ({"a", "b"}, "exactly one true proposition"),
+])
+def test_letter_index_errors(letter, fragment):
+    A = fsa_from_formula("F a", props=["a", "b"])
+    with pytest.raises(ValueError, match=re.escape(fragment)):
+        A.letter_index(letter)
+    with pytest.raises(ValueError):
+        A.accepts(["a", letter])
+
+
+def test_letter_index_powerset_and_type_errors():
+    A = fsa_from_formula("F a", props=["a", "b"], alphabet="powerset")
+    assert [A.letter_index(x) for x in (set(), "a", {"b"}, ("a", "b"))] == [0, 1, 2, 3]
+    with pytest.raises(ValueError, match="unknown proposition"):
+        A.letter_index({"a", "q"})
+    with pytest.raises(TypeError):
+        A.letter_index(3)
+    with pytest.raises(TypeError):
+        A.run("ab")
+    with pytest.raises(ValueError):
+        A.step(7, "a")
+
+
+def test_default_props_and_formula_objects():
+    A = fsa_from_formula("F (b & X a) U c")
+    assert A.props == ("b", "a", "c")
+    assert A == fsa_from_formula("F (b & X a) U c", props=["b", "a", "c"])
+    assert fsa_from_formula(parse("F a & F b")).formula == "F a & F b"
+    assert equivalent(fsa_from_formula(parse_scltl("!G !a"), props=["a"]),
+                      fsa_from_formula("F a", props=["a"]))
+
+
+def test_atoms_outside_props_are_false():
+    A = fsa_from_formula("F a | F z", props=["a", "b"])
+    assert equivalent(A, fsa_from_formula("F a", props=["a", "b"]))
+    B = fsa_from_formula("!z U a", props=["a", "b"])
+    assert equivalent(B, fsa_from_formula("F a", props=["a", "b"]))
+    C = fsa_from_formula("F z", props=["a"])
+    assert C.states == 1 and C.sink == 0 and not C.accepting
+
+
+def test_bad_arguments():
+    with pytest.raises(NotCoSafeError):
+        fsa_from_formula("G a")
+    with pytest.raises(ValueError, match="alphabet"):
+        fsa_from_formula("F a", alphabet="letters")
+    with pytest.raises(ValueError, match="acceptance"):
+        fsa_from_formula("F a", acceptance="eager")
+    with pytest.raises(ValueError, match="distinct"):
+        fsa_from_formula("F a", props=["a", "a"])
+    with pytest.raises(ValueError, match="powerset"):
+        fsa_from_formula("F a", props=[f"p{i}" for i in range(17)], alphabet="powerset")
+    with pytest.raises(ValueError):
+        FSA(2, 0, ("a",), (frozenset("a"),), np.array([[0], [5]]), frozenset(), "", "informative",
+            ("x", "y"))
+
+
+def test_constants_and_degenerate_alphabets():
+    T = fsa_from_formula("true")
+    assert T.states == 1 and T.accepting == {0} and T.delta.shape == (1, 0) and T.accepts([])
+    F = fsa_from_formula("false", props=["a"])
+    assert F.states == 1 and F.sink == 0
+    P = fsa_from_formula("X true", props=[], alphabet="powerset")
+    assert P.alphabet == (frozenset(),) and P.states == 2 and P.accepts([set()])
+
+
+def test_families_have_the_expected_sizes():
+    for n in range(1, 6):
+        seq = "F (" + " & F (".join(f"p{i}" for i in range(1, n + 1)) + ")" * n
+        conj = " & ".join(f"F p{i}" for i in range(1, n + 1))
+        for alphabet in ("singleton", "powerset"):
+            assert fsa_from_formula(seq, alphabet=alphabet).states == n + 1
+            assert fsa_from_formula(conj, alphabet=alphabet).states == 2 ** n
+
+
+# ==========================================================================
+# Cross-check against the direct semantics (the key test)
+# ==========================================================================
+PROPS = ("a", "b", "c")
+
+
+def co_safe_formulas():
+    """Random formula text whose negation normal form is syntactically co-safe.
+
+    A random co-safe tree (literals, ``&``, ``|``, ``U``, ``X``, ``F``) is
+    rendered with random disguises that only negation normal form removes:
+    double negations, ``->``, and negated duals written with ``G`` and ``R``
+    (e.g. ``F a`` may come out as ``!(G !a)``).
+    """
+    leaf = st.sampled_from([("lit", p, True) for p in PROPS] * 2
+                           + [("lit", p, False) for p in PROPS] + [("true",), ("false",)])
+    tree = st.recursive(
+        leaf,
+        lambda ch: st.one_of(st.tuples(st.sampled_from(["&", "|", "U"]), ch, ch),
+                             st.tuples(st.sampled_from(["X", "F"]), ch)),
+        max_leaves=12,
+    )
+
+    def render(args) -> str:
+        node, rnd = args
+
+        def pos(n) -> str:
+            if rnd.random() < 0.15:
+                return f"!({neg(n)})"
+            op = n[0]
+            if op == "lit":
+                return n[1] if n[2] else f"!{n[1]}"
+            if op in ("true", "false"):
+                return op
+            if op in ("X", "F"):
+                return f"{op} ({pos(n[1])})"
+            if op == "|" and rnd.random() < 0.3:
+                return f"(({neg(n[1])}) -> {pos(n[2])})"
+            return f"({pos(n[1])}) {op} ({pos(n[2])})"
+
+        def neg(n) -> str:                      # a formula equivalent to !n
+            if rnd.random() < 0.15:
+                return f"!({pos(n)})"
+            op = n[0]
+            if op == "lit":
+                return f"!{n[1]}" if n[2] else n[1]
+            if op in ("true", "false"):
+                return "false" if op == "true" else "true"
+            if op == "X":
+                return f"X ({neg(n[1])})"
+            if op == "F":
+                return f"G ({neg(n[1])})"
+            if op == "U":
+                return f"({neg(n[1])}) R ({neg(n[2])})"
+            if op == "&" and rnd.random() < 0.3:
+                return f"(({pos(n[1])}) -> {neg(n[2])})"
+            dual = "|" if op == "&" else "&"
+            return f"({neg(n[1])}) {dual} ({neg(n[2])})"
+
+        return pos(node)
+
+    return st.tuples(tree, st.randoms(use_true_random=False)).map(render)
+
+
+def lasso_words(alphabet: str):
+    if alphabet == "powerset":
+        letter = st.frozensets(st.sampled_from(PROPS))
+    else:
+        letter = st.sampled_from(PROPS).map(lambda p: frozenset({p}))
+    return st.tuples(st.lists(letter, max_size=4), st.lists(letter, min_size=1, max_size=4))
+
+
+SETTINGS = settings(max_examples=250, deadline=None,
+                    suppress_health_check=[HealthCheck.too_slow, HealthCheck.large_base_example])
+
+
+@pytest.mark.parametrize("alphabet", ["singleton", "powerset"])
+def test_cross_check_with_lasso_semantics(alphabet):
+    @SETTINGS
+    @given(co_safe_formulas(), lasso_words(alphabet))
+    def check(text, lasso):
+        prefix, loop = lasso
+        A = build(text, alphabet)
+        T = make_tight(A)
+        k = A.states + 1                       # enough loop copies to reach acceptance
+        word = list(prefix) + list(loop) * k
+        expected = evaluate_lasso(text, prefix, loop)
+        assert (A.run(word)[-1] in A.accepting) is expected, (text, prefix, loop)
+        # tight: same verdict on the infinite word, and it accepts a superset of prefixes
+        assert (T.run(word)[-1] in T.accepting) is expected
+        run_a, run_t = A.run(word), T.run(word)
+        for qa, qt in zip(run_a, run_t):
+            assert qa not in A.accepting or qt in T.accepting
+
+    check()
+
+
+@pytest.mark.parametrize("alphabet", ["singleton", "powerset"])
+def test_minimisation(alphabet):
+    @settings(max_examples=120, deadline=None,
+              suppress_health_check=[HealthCheck.too_slow, HealthCheck.large_base_example])
+    @given(co_safe_formulas())
+    def check(text):
+        full = build(text, alphabet, minimal=False)
+        small = build(text, alphabet)
+        assert product_equivalent(full, small)
+        assert distinguishing_word(full, small) is None
+        assert equivalent_state_pairs(small) == []
+        assert small.states <= full.states
+        assert is_bfs_numbered(small) and is_bfs_numbered(full)
+        assert minimize(full) == small
+        # complete, accepting states absorbing, at most one rejecting sink
+        for q in small.accepting:
+            assert (small.delta[q] == q).all()
+        sinks = [q for q in range(small.states) if q not in small.accepting
+                 and (small.delta[q] == q).all()]
+        assert sinks == ([] if small.sink is None else [small.sink])
+
+    check()
+
+
+def test_distinguishing_word():
+    a = fsa_from_formula("F a", props=["a", "b"])
+    b = fsa_from_formula("X a", props=["a", "b"])
+    w = distinguishing_word(a, b)
+    assert w == (frozenset({"a"}),) and a.accepts(w) != b.accepts(w)
+    with pytest.raises(ValueError):
+        distinguishing_word(a, fsa_from_formula("F a", props=["a"]))
+
+
+# ==========================================================================
+# Tight acceptance
+# ==========================================================================
+def test_tight_accepts_inevitable_prefixes():
+    r = compare_acceptance("a & X (a | b)")
+    assert r.differ and r.word == (frozenset({"a"}),) and r.pending == "a | b"
+    assert r.tight.accepts(["a"]) and not r.informative.accepts(["a"])
+    assert r.informative.accepts(["a", "b"])
+    assert r.tight.acceptance == "tight" and r.tight.states == 3
+    # with the powerset alphabet the empty letter can still come: no difference
+    p = compare_acceptance("a & X (a | b)", alphabet="powerset")
+    assert not p.differ and p.word is None and equivalent(p.informative, p.tight)
+    # a formula that is satisfied by every singleton word is accepted at once
+    assert fsa_from_formula("X (a | b)", acceptance="tight").accepts([])
+
+
+@pytest.mark.parametrize("formula, props, alphabet", [
+    ("F a", None, "singleton"),
+    ("a U b", None, "singleton"),
+    (PAPER, PAPER_PROPS, "singleton"),
+    ("F (a & X (b | c))", ["a", "b", "c"], "singleton"),
+    ("X (a | !a)", ["a", "b"], "powerset"),
+    ("X X (a | b | c)", ["a", "b", "c"], "singleton"),
+])
+def test_compare_acceptance_word_is_shortest(formula, props, alphabet):
+    r = compare_acceptance(formula, props, alphabet)
+    assert make_tight(r.tight) == r.tight                       # idempotent
+    assert fsa_from_formula(formula, props, alphabet, "tight") == r.tight
+    if not r.differ:
+        assert equivalent(r.informative, r.tight)
+        return
+    w = r.word
+    assert r.tight.accepts(w) and not r.informative.accepts(w)
+    assert not any(r.tight.accepts(w[:i]) and not r.informative.accepts(w[:i])
+                   for i in range(len(w)))
+    assert r.pending == r.informative.labels[r.informative.run(w)[-1]]
+
+
+def test_tight_differs_on_examples():
+    assert compare_acceptance("F (a & X (a | b | c))", ["a", "b", "c"]).word == (frozenset("a"),)
+    assert not compare_acceptance("F (a & X (b | c))", ["a", "b", "c"]).differ
+    assert compare_acceptance("X X (a | b | c)", ["a", "b", "c"]).word == ()
+    assert compare_acceptance("X (a | !a)", ["a", "b"], "powerset").word == ()
+    assert not compare_acceptance("a U b").differ
+    assert not compare_acceptance(PAPER, PAPER_PROPS).differ
+
+
+# ==========================================================================
+# Exports
+# ==========================================================================
+def test_to_json_shape(paper):
+    data = to_json(paper)
+    assert list(data) == ["states", "initial", "accepting", "props", "transitions"]
+    assert data["states"] == 15 and data["initial"] == 0
+    assert data["accepting"] == sorted(paper.accepting) and data["props"] == PAPER_PROPS
+    assert len(data["transitions"]) == 15 * 6
+    for t in data["transitions"]:
+        assert set(t) == {"from", "letter", "to"}
+        assert paper.delta[t["from"], paper.letter_index(set(t["letter"]))] == t["to"]
+    assert json.loads(json.dumps(data)) == data
+    power = to_json(fsa_from_formula("a U b", alphabet="powerset"))
+    assert [t["letter"] for t in power["transitions"][:4]] == [[], ["a"], ["b"], ["a", "b"]]
+
+
+def _check_dot(fsa: FSA):
+    (graph,) = pydot.graph_from_dot_data(to_dot(fsa))
+    nodes = {n.get_name(): n for n in graph.get_nodes() if n.get_name().startswith("q")}
+    assert set(nodes) == {f"q{q}" for q in range(fsa.states)}
+    for q in fsa.accepting:
+        assert nodes[f"q{q}"].get_shape() == "doublecircle"
+    edges = [e for e in graph.get_edges() if e.get_source() != "__start"]
+    pairs = {(q, int(t)) for q in range(fsa.states) for t in fsa.delta[q]}
+    assert len(edges) == len(pairs)
+    for e in edges:
+        q, t = int(e.get_source()[1:]), int(e.get_destination()[1:])
+        guard = e.get_label().strip('"')
+        for j, letter in enumerate(fsa.alphabet):
+            # a guard is a propositional formula: evaluate it on the single letter
+            holds = evaluate_lasso(guard, [], [letter])
+            assert holds == (fsa.delta[q, j] == t), (guard, letter)
+    start = [e for e in graph.get_edges() if e.get_source() == "__start"]
+    assert len(start) == 1 and start[0].get_destination() == f"q{fsa.initial}"
+
+
+@pytest.mark.filterwarnings("ignore::DeprecationWarning")   # pydot's use of pyparsing
+def test_to_dot_parses(paper):
+    _check_dot(paper)
+    _check_dot(fsa_from_formula(PAPER, props=PAPER_PROPS, alphabet="powerset"))
+    _check_dot(fsa_from_formula("F a & (!b U c)", alphabet="powerset"))
+    _check_dot(fsa_from_formula("a U b", acceptance="tight"))
+
+
+def _check_hoa(fsa: FSA):
+    text = to_hoa(fsa)
+    head, body = text.split("--BODY--\n")
+    assert body.endswith("--END--")
+    header = dict(line.split(": ", 1) for line in head.strip().split("\n"))
+    assert header["HOA"] == "v1"
+    assert header["States"] == str(fsa.states) and header["Start"] == str(fsa.initial)
+    assert header["acc-name"] == "Buchi" and header["Acceptance"] == "1 Inf(0)"
+    assert header["AP"] == f"{len(fsa.props)} " + " ".join(f'"{p}"' for p in fsa.props)
+    assert {"trans-labels", "explicit-labels", "state-acc", "deterministic"} <= \
+        set(header["properties"].split())
+    states = re.findall(r"^State: (\d+) \"[^\"]*\"( \{0\})?$", body, re.M)
+    assert [int(q) for q, _ in states] == list(range(fsa.states))
+    assert {int(q) for q, mark in states if mark} == set(fsa.accepting)
+    edges = re.findall(r"^\[([^\]]*)\] (\d+)$", body, re.M)
+    assert len(edges) == fsa.states * len(fsa.alphabet)
+    k = len(fsa.props)
+    for i, (label, target) in enumerate(edges):
+        q, j = divmod(i, len(fsa.alphabet))
+        lits = label.split("&")
+        assert len(lits) == k and int(target) == fsa.delta[q, j]
+        true_props = {fsa.props[int(x)] for x in lits if not x.startswith("!")}
+        assert true_props == fsa.alphabet[j]
+        if q in fsa.accepting:
+            assert int(target) == q                             # absorbing
+
+
+def test_to_hoa_structure(paper):
+    _check_hoa(paper)
+    _check_hoa(fsa_from_formula("a U b", alphabet="powerset"))
+    assert "complete" in to_hoa(fsa_from_formula("a U b", alphabet="powerset"))
+    assert "complete" not in to_hoa(paper)
+
+
+def test_format_table(paper):
+    table = format_table(paper)
+    lines = table.split("\n")
+    assert len(lines) == 15 + 3
+    assert "rwd1" in lines[1] and lines[2].startswith(">")
+    assert any(line.lstrip().startswith(f"* {q}") for q in paper.accepting for line in lines)
+    assert any(line.lstrip().startswith(f"x {paper.sink}") for line in lines)
+    big = format_table(fsa_from_formula(PAPER, props=PAPER_PROPS, alphabet="powerset"))
+    assert "->" in big and "{" not in big.split("\n")[1]
