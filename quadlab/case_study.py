@@ -108,7 +108,8 @@ def run_case_study(env_path=None, out_dir="out", controllers=("pid", "lqr"), pro
             record = ci == 0
             res = simulate(env, s.graph, s.control_automaton, observe=spec.get("observe"), adversary=spec.get("adversary", False),
                            controller=controller, record_html=record)
-            row = {"run": name, "controller": controller, **res.to_dict()}
+            row = {"run": name, "controller": controller, **res.to_dict(),
+                   "events": [[round(float(t), 3), kind, detail] for t, kind, detail in res.events]}
             results.append(row)
             if record and res.html:
                 (out / f"{name}.html").write_text(res.html, encoding="utf-8")

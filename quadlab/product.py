@@ -26,7 +26,7 @@ Examples
 >>> A = fsa_from_formula(env.mission, props=env.properties)
 >>> P = product(T, A)
 >>> P.state(P.initial[0])
-(('r5', 'base'), 1)
+(('r5', 'base'), 2)
 """
 
 from __future__ import annotations

@@ -1,0 +1,324 @@
+"""Tests of the Drake low level (quadlab.simulation): blocks and closed-loop missions.
+
+The missions use a scripted stand-in for the control automaton (``RouteAutomaton``
+below) until the real one from ``quadlab.control_automaton`` is wired in.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pydrake = pytest.importorskip("pydrake")
+
+from quadlab import environment_graph, load_environment  # noqa: E402
+from quadlab.simulation import (  # noqa: E402
+    FlightPlan,
+    Gust,
+    ImuConfig,
+    MocapConfig,
+    MotionCapture,
+    PositionKalmanFilter,
+    QuadrotorWithDisturbance,
+    dry_run,
+    quadrotor_parameters,
+    simulate,
+)
+
+pytestmark = pytest.mark.drake
+
+ROOT = Path(__file__).resolve().parents[1]
+RUN1 = ["base", "rwd1", "base"]
+RUN2 = ["base", "rwd2", "dmg1", "rwd3", "base"]
+ROUTE1 = ["r5", "r1", "r5"]
+ROUTE2 = ["r5", "r1", "r2", "r3", "r5"]
+#: a gust across the narrowest passage (under obstacle o2, 0.25 m from it), towards it
+GUST_TIME = 28.0
+
+
+class RouteAutomaton:
+    """Minimal stand-in for the control automaton of the surveillance mission.
+
+    A table of the paper's policy on the branches the tests visit: leave the
+    base for r1, then go on until back at the base, which accepts.
+    """
+
+    NEXT = {("r5", "base"): "r1", ("r1", "rwd1"): "r5", ("r1", "rwd2"): "r2", ("r2", "dmg1"): "r3",
+            ("r2", "rwd2"): "r3", ("r2", "rwd3"): "r5", ("r3", "rwd3"): "r5"}
+    WORST = {"r5": "base", "r1": "rwd2", "r2": "dmg1", "r3": "rwd3"}
+
+    def __init__(self, env):
+        self.env = env
+        self.initial_region = "r5"
+        self.reset()
+
+    def reset(self):
+        self.accepted = False
+        self._left = False
+
+    def possible_observations(self, region):
+        return self.env.region(region).properties
+
+    def worst_observation(self, region):
+        return self.WORST[region]
+
+    def step(self, region, observation):
+        if observation not in self.env.region(region).properties:
+            raise ValueError(f"region {region} cannot show {observation!r}")
+        if region == "r5" and self._left:
+            self.accepted = True
+            return None
+        self._left = True
+        return self.NEXT[(region, observation)]
+
+
+@pytest.fixture(scope="module")
+def env():
+    return load_environment(ROOT / "data" / "surveillance.yaml")
+
+
+@pytest.fixture(scope="module")
+def E(env):
+    return environment_graph(env)
+
+
+_cache: dict = {}
+
+
+def run(env, E, observe, controller="pid", **kw):
+    """simulate() with results cached across tests (keyed by the arguments)."""
+    key = (tuple(observe), controller, repr(sorted(kw.items())))
+    if key not in _cache:
+        _cache[key] = simulate(env, E, RouteAutomaton(env), observe=observe, controller=controller, **kw)
+    return _cache[key]
+
+
+def assert_clean(result, env, E, route):
+    assert result.regions == route
+    assert result.accepted
+    assert result.failures == []
+    assert result.entered_other_regions == []
+    assert result.min_obstacle_clearance >= env.robot.radius
+    assert result.min_boundary_clearance >= env.robot.radius
+    planned = sum(E.edges[a, b]["weight"] for a, b in zip(route[:-1], route[1:]))
+    assert result.planned_distance == pytest.approx(planned)
+    assert abs(result.flown_distance - planned) <= 0.05 * planned
+
+
+# --------------------------------------------------------------------------- blocks
+
+
+def test_import_quadlab_does_not_import_drake():
+    code = ("import sys, quadlab, quadlab.simulation; from quadlab.simulation import MocapConfig, Gust; "
+            "print('pydrake' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True)
+    assert out.stdout.strip() == "False"
+
+
+def test_disturbance_plant_matches_quadrotor_plant():
+    from pydrake.examples import QuadrotorPlant
+
+    plant = QuadrotorPlant()
+    mine = QuadrotorWithDisturbance(quadrotor_parameters(plant))
+    ctx, mctx = plant.CreateDefaultContext(), mine.CreateDefaultContext()
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        x = rng.normal(size=12)
+        x[3:6] = rng.uniform(-1.3, 1.3, 3)
+        u = rng.uniform(0.0, 4.0, 4)
+        ctx.SetContinuousState(x)
+        plant.get_input_port(0).FixValue(ctx, u)
+        mctx.SetContinuousState(x)
+        mine.GetInputPort("propeller_force").FixValue(mctx, u)
+        mine.GetInputPort("external_force").FixValue(mctx, np.zeros(3))
+        expected = plant.EvalTimeDerivatives(ctx).CopyToVector()
+        np.testing.assert_allclose(mine.EvalTimeDerivatives(mctx).CopyToVector(), expected, rtol=1e-10, atol=1e-10)
+    # an external force adds f/m to the linear acceleration and nothing else
+    f = np.array([0.3, -0.2, 0.1])
+    mine.GetInputPort("external_force").FixValue(mctx, f)
+    d = mine.EvalTimeDerivatives(mctx).CopyToVector()
+    np.testing.assert_allclose(d[6:9] - expected[6:9], f / plant.m(), atol=1e-12)
+    np.testing.assert_allclose(d[9:], expected[9:], atol=1e-12)
+
+
+def test_flight_plan_is_a_trapezoid_stopping_at_vertices():
+    pts = [(0, 0, 1), (2, 0, 1), (2, 0.1, 1)]  # a long and a short (triangular) move
+    plan = FlightPlan(pts, t_start=1.0, speed=0.5, acceleration=0.5)
+    t = np.arange(0.0, plan.t_end + 1.0, 0.002)
+    S = np.array([plan.evaluate(tk) for tk in t])
+    speed = np.linalg.norm(S[:, 3:6], axis=1)
+    acc = np.linalg.norm(S[:, 6:9], axis=1)
+    assert speed.max() <= 0.5 + 1e-12 and speed.max() > 0.49
+    assert acc.max() <= 0.5 + 1e-12
+    np.testing.assert_allclose(S[0, :3], pts[0])
+    np.testing.assert_allclose(S[-1, :3], pts[-1])
+    assert speed[-1] == 0 and acc[-1] == 0
+    # at rest at the middle vertex; first move: 1 s ramp, 3 s cruise, 1 s ramp
+    np.testing.assert_allclose(plan.evaluate(6.0)[:6], [2, 0, 1, 0, 0, 0], atol=1e-12)
+    assert plan.t_end == pytest.approx(6.0 + 2 * math.sqrt(0.1 / 0.5))
+    # integrating velocity gives the position
+    np.testing.assert_allclose(np.cumsum(S[:-1, 3:6], axis=0)[-1] * 0.002, np.subtract(pts[-1], pts[0]), atol=2e-3)
+
+
+@pytest.mark.parametrize("speed, accel", [(0, 0.5), (-1, 0.5), (math.inf, 0.5), (50, 0.5), (0.5, 0), (0.5, 100),
+                                          (float("nan"), 0.5)])
+def test_bad_speed_profiles_are_rejected(env, E, speed, accel):
+    with pytest.raises(ValueError, match="speed|acceleration"):
+        simulate(env, E, RouteAutomaton(env), observe=RUN1, cruise_speed=speed, max_acceleration=accel)
+
+
+def test_bad_inputs_give_one_line_value_errors(env, E):
+    ca = RouteAutomaton(env)
+    cases = [
+        (dict(controller="mpc"), "unknown controller"),
+        (dict(observe=["base", "dmg2", "base"]), "cannot be shown at region r1"),
+        (dict(observe=["base", "rwd1"]), "ran out"),
+        (dict(observe=RUN1 + ["base"]), "accepted after 3"),
+        (dict(observe=RUN1, adversary=True), "only one of"),
+        (dict(observe=RUN1, altitude=-1.0), "altitude"),
+    ]
+    for kw, message in cases:
+        kw.setdefault("observe", RUN1)
+        with pytest.raises(ValueError, match=message) as info:
+            simulate(env, E, ca, **kw)
+        assert "\n" not in str(info.value)
+    for make in (lambda: MocapConfig(dropout=1.5), lambda: MocapConfig(model="ukf"),
+                 lambda: Gust(1.0, -1.0, (1, 0)), lambda: Gust(1.0, 1.0, (1,)), lambda: ImuConfig(rate=0)):
+        with pytest.raises(ValueError):
+            make()
+
+
+def test_dry_run_predicts_the_route(env, E):
+    assert dry_run(env, E, RouteAutomaton(env), RUN2) == ROUTE2
+
+
+def test_kalman_filter_tracks_noisy_samples():
+    """Mocap + filter alone on a known motion: the estimate is sub-millimetre
+    at rest and the velocity is right while moving at constant acceleration."""
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource, TrajectorySource
+    from pydrake.trajectories import PiecewisePolynomial
+
+    config = MocapConfig(noise_std=0.0005, dropout=0.1, seed=3)
+    a = np.array([0.2, -0.1, 0.0])
+    times = np.linspace(0.0, 4.0, 81)
+    pos = np.array([0.5 * a * t * t + [1.0, 2.0, 1.0] for t in times]).T
+    vel = np.array([a * t for t in times]).T
+    state = np.zeros((12, len(times)))
+    state[:3], state[6:9] = pos, vel
+    b = DiagramBuilder()
+    truth = b.AddSystem(TrajectorySource(PiecewisePolynomial.CubicHermite(times, state, np.r_[vel, np.zeros((9, len(times)))])))
+    mocap = b.AddSystem(MotionCapture(config, pos[:, 0], max_time=5.0))
+    kf = b.AddSystem(PositionKalmanFilter(config, pos[:, 0]))
+    acc = b.AddSystem(ConstantVectorSource(a))
+    b.Connect(truth.get_output_port(), mocap.get_input_port())
+    b.Connect(mocap.get_output_port(), kf.GetInputPort("sample"))
+    b.Connect(acc.get_output_port(), kf.GetInputPort("acceleration"))
+    d = b.Build()
+    sim = Simulator(d)
+    sim.AdvanceTo(4.0)
+    est = kf.get_output_port().Eval(kf.GetMyContextFromRoot(sim.get_context()))
+    np.testing.assert_allclose(est[:3], pos[:, -1], atol=2e-3)
+    np.testing.assert_allclose(est[3:], vel[:, -1], atol=2e-2)
+
+
+# --------------------------------------------------------------------------- missions
+
+
+@pytest.mark.parametrize("controller", ["pid", "lqr"])
+@pytest.mark.parametrize("observe, route", [(RUN1, ROUTE1), (RUN2, ROUTE2)], ids=["run1", "run2"])
+def test_paper_runs(env, E, controller, observe, route):
+    r = run(env, E, observe, controller)
+    assert_clean(r, env, E, route)
+    assert r.observations == observe
+    assert r.max_tracking_error < 0.05
+    assert r.controller == controller
+    assert len(r.t) == len(r.position) == len(r.estimate) == len(r.setpoint) > 100
+    kinds = [k for _, k, _ in r.events]
+    assert kinds[0] == "takeoff" and "accepted" in kinds and kinds[-1] == "end"
+
+
+def test_result_json_has_the_summary_keys(env, E):
+    r = run(env, E, RUN1)
+    d = json.loads(r.to_json())
+    for key in ("regions", "observations", "accepted", "planned_distance", "flown_distance", "max_tracking_error",
+                "min_obstacle_clearance", "entered_other_regions", "sim_time", "wall_time", "failures"):
+        assert key in d
+    assert "t" not in d and "position" not in d and "html" not in d
+    assert d["regions"] == ROUTE1 and d["success"] is True
+
+
+def test_runs_are_deterministic(env, E):
+    a = run(env, E, RUN1, mocap=MocapConfig(noise_std=0.002, dropout=0.1, seed=5))
+    b = simulate(env, E, RouteAutomaton(env), observe=RUN1, mocap=MocapConfig(noise_std=0.002, dropout=0.1, seed=5))
+    np.testing.assert_array_equal(a.position, b.position)
+
+
+@pytest.mark.parametrize("controller", ["pid", "lqr"])
+@pytest.mark.parametrize("fault", ["dropout", "noise", "latency", "gust"])
+def test_faults_are_survived_and_reported(env, E, controller, fault):
+    kw = {
+        "dropout": dict(mocap=MocapConfig(dropout=0.1)),
+        "noise": dict(mocap=MocapConfig(noise_std=0.002)),
+        "latency": dict(mocap=MocapConfig(latency=0.02)),
+        "gust": dict(gust=Gust(GUST_TIME, 1.0, (0.0, 0.3))),
+    }[fault]
+    r = run(env, E, RUN2, controller, **kw)
+    assert_clean(r, env, E, ROUTE2)
+    assert math.isfinite(r.max_tracking_error) and r.max_tracking_error < 0.05
+    if fault == "gust":  # the gust visibly pushes the quadrotor towards o2
+        clean = run(env, E, RUN2, controller)
+        assert r.max_tracking_error > 2 * clean.max_tracking_error
+        assert r.min_obstacle_clearance < clean.min_obstacle_clearance - 0.01
+
+
+def test_a_huge_gust_is_reported_as_a_failure(env, E):
+    r = run(env, E, RUN2, gust=Gust(GUST_TIME, 1.0, (0.0, 4.0)))
+    assert not r.success
+    assert any(f.startswith("clearance violated") and "o2" in f for f in r.failures)
+    assert r.min_obstacle_clearance < env.robot.radius
+
+
+def test_a_gust_that_throws_it_off_course_aborts(env, E):
+    r = run(env, E, RUN2, gust=Gust(12.0, 1.0, (0.0, 8.0)))
+    assert not r.accepted and not r.success
+    assert any(f.startswith("aborted") for f in r.failures)
+    assert r.regions == ["r5", "r1"]
+
+
+def test_timeout_is_a_failure(env, E):
+    r = simulate(env, E, RouteAutomaton(env), observe=RUN2, max_time=12.0)
+    assert not r.accepted
+    assert any(f.startswith("timeout") for f in r.failures)
+    assert r.sim_time == pytest.approx(12.0, abs=0.05)
+
+
+def test_adversarial_projector_gives_the_worst_case_run(env, E):
+    r = simulate(env, E, RouteAutomaton(env), adversary=True, controller="lqr")
+    assert r.regions == ROUTE2 and r.observations == RUN2 and r.success
+
+
+def test_random_projector_is_seeded(env, E):
+    routes = set()
+    for seed in (0, 2):
+        r = simulate(env, E, RouteAutomaton(env), random_seed=seed, land=False)
+        assert r.success
+        for region, prop in zip(r.regions, r.observations):
+            assert prop in env.region(region).properties
+        routes.add(tuple(r.regions))
+    assert len(routes) == 2  # these two seeds draw different properties at r2
+
+
+def test_meshcat_recording(env, E):
+    r = simulate(env, E, RouteAutomaton(env), observe=RUN1, record_html=True)
+    assert r.success
+    assert r.html is not None and "<html" in r.html[:1000].lower()
+    assert len(r.html) > 100_000
+    assert r.flown_distance == pytest.approx(run(env, E, RUN1).flown_distance, abs=1e-6)
