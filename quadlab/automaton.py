@@ -18,12 +18,19 @@ Construction
    a set of cubes (DNF) over interned temporal obligations and literals, with
    ``true``/``false`` absorption, idempotence, subsumption (``x | x & y =
    x``) and ``p & !p = false``.  This is the canonical form of a monotone
-   Boolean function, so the reachable state set is finite.  Progression is
-   memoised and only reads the propositions a state actually looks at.
+   Boolean function (``p`` and ``!p`` counting as separate variables), so
+   the reachable state set is finite.  Progression is memoised and only
+   reads the propositions a state actually looks at; for the powerset
+   alphabet a state's successor function is built once as a multi-terminal
+   BDD over the letter's propositions and expanded into the table row block
+   by block, instead of progressing every one of the ``2^|props|`` letters.
 3. The state ``true`` is accepting and absorbing, ``false`` is the rejecting
    sink; the result is complete.  It is minimised by Moore partition
    refinement (vectorised with numpy) and renumbered in BFS order from the
    initial state (state 0) over the letters in alphabet order.
+
+Each state's label is its obligation as scLTL text, with redundant parts
+dropped for display (e.g. ``F (a & F b) | F b`` is shown as ``F b``).
 
 A finite word is accepted iff it is an informative prefix of the formula;
 an infinite word satisfies the formula iff one of its prefixes is accepted.
@@ -49,7 +56,7 @@ Examples
 FSA for F (a & F b)  [informative acceptance, singleton alphabet, 3 states]
 state  a  b   formula
 >  0   1  0   F (a & F b)
-   1   1  2   F (a & F b) | F b
+   1   1  2   F b
  * 2   2  2   true
 (> initial, * accepting, x rejecting sink)
 """
@@ -139,12 +146,18 @@ class FSA:
 
     def __post_init__(self):
         delta = self.delta
+        # keep an array only if nobody can write to it (built here, frozen, owning its data)
         if not (isinstance(delta, np.ndarray) and delta.dtype == np.int64
-                and not delta.flags.writeable):
-            delta = np.array(delta, dtype=np.int64)     # private, then frozen below
+                and not delta.flags.writeable and delta.base is None):
+            delta = np.asarray(delta)
+            if delta.size and not np.issubdtype(delta.dtype, np.integer):
+                raise ValueError(f"delta must be an integer array, got dtype {delta.dtype}")
+            delta = np.array(delta, dtype=np.int64)     # private copy, frozen below
         if delta.size == 0:
             delta = delta.reshape(self.states, len(self.alphabet))
         set_ = object.__setattr__
+        set_(self, "states", int(self.states))
+        set_(self, "initial", int(self.initial))
         set_(self, "props", tuple(self.props))
         set_(self, "alphabet", tuple(frozenset(a) for a in self.alphabet))
         set_(self, "accepting", frozenset(int(q) for q in self.accepting))
@@ -359,6 +372,7 @@ class _Progression:
         self._order: dict[frozenset, tuple[int, ...]] = {}
         self._init_bdd()
         self._text: dict[int, str] = {}
+        self._entail: dict[tuple[int, int], bool] = {}
 
     # -- building --------------------------------------------------------------
     def obligation(self, key: tuple, kind: str, data, support: int) -> _Dnf:
@@ -641,9 +655,72 @@ class _Progression:
 
     # -- display ---------------------------------------------------------------------
     def text(self, d: _Dnf, min_prec: int = 0) -> str:
-        """scLTL text of a DNF, factored for reading (parses back with :func:`scltl.parse`)."""
-        text, prec = self._factor([frozenset(c) for c in d])
+        """scLTL text of a DNF for reading (parses back with :func:`scltl.parse`).
+
+        Redundant parts are dropped first (``F (a & F b) | F b`` is shown as
+        ``F b``), then common factors are pulled out.  Only the text is
+        simplified, never the state itself.
+        """
+        text, prec = self._factor(self._display_cubes(d))
         return f"({text})" if prec < min_prec else text
+
+    # -- entailment, for display only ------------------------------------------
+    # ``x |= y`` is decided by sufficient syntactic rules that also preserve
+    # informative prefixes (every informative prefix of x is one of y):
+    #   x |= F e      if x |= e, or x = F d / X d with d |= F e, or x = a U b with b |= F e
+    #   x |= a U b    if x |= b, or x = a1 U b1 with a1 |= a and b1 |= b
+    #   X d |= X e    if d |= e
+    def _entails(self, x: int, y: int) -> bool:
+        if x == y:
+            return True
+        key = (x, y)
+        r = self._entail.get(key)
+        if r is None:
+            kx, ky = self.kind[x], self.kind[y]
+            if ky == _EVENTUALLY:
+                r = (self._dnf_entails(self.unit[x], self.data[y])
+                     or (kx in (_EVENTUALLY, _NEXT) and self._dnf_entails(self.data[x], self.unit[y]))
+                     or (kx == _UNTIL and self._dnf_entails(self.data[x][1], self.unit[y])))
+            elif ky == _UNTIL:
+                a, b = self.data[y]
+                r = (self._dnf_entails(self.unit[x], b)
+                     or (kx == _UNTIL and self._dnf_entails(self.data[x][0], a)
+                         and self._dnf_entails(self.data[x][1], b)))
+            elif ky == _NEXT:
+                r = kx == _NEXT and self._dnf_entails(self.data[x], self.data[y])
+            else:
+                r = False
+            self._entail[key] = r
+        return r
+
+    def _cube_entails(self, c1, c2) -> bool:
+        return all(any(self._entails(x, y) for x in c1) for y in c2)
+
+    def _dnf_entails(self, d: _Dnf, e: _Dnf) -> bool:
+        if not d or e == _TRUE:
+            return True
+        if not e or d == _TRUE:
+            return False
+        return all(any(self._cube_entails(c, c2) for c2 in e) for c in d)
+
+    def _display_cubes(self, d: _Dnf) -> list[frozenset]:
+        """Cubes of ``d`` without entailed conjuncts and without entailing disjuncts."""
+        akey = lambda a: (self.kind[a] != _LIT, self.obligation_text(a))  # noqa: E731
+
+        def reduce(c: frozenset) -> frozenset:
+            if len(c) < 2:
+                return c
+            return frozenset(y for y in c if not any(
+                x != y and self._entails(x, y) and (not self._entails(y, x) or akey(x) < akey(y))
+                for x in c))
+
+        cubes = list(_absorb([reduce(c) for c in d]))
+        if len(cubes) < 2:
+            return cubes
+        ckey = {c: (len(c), sorted(akey(a) for a in c)) for c in cubes}
+        return [c for c in cubes if not any(
+            o != c and self._cube_entails(c, o) and (not self._cube_entails(o, c) or ckey[o] < ckey[c])
+            for o in cubes)]
 
     def _factor(self, cubes: list[frozenset]) -> tuple[str, int]:
         """Quick algebraic factoring of a set of cubes: ``(text, precedence)``."""
@@ -751,7 +828,8 @@ def fsa_from_formula(formula: str | Formula, props: Iterable[str] | None = None,
         acceptance is inevitable (see :func:`make_tight`).
     minimal : bool
         Minimise (default).  ``False`` returns the reachable progression
-        automaton itself, one state per distinct progressed formula.
+        automaton itself, one state per distinct progressed formula (tight
+        automata are always minimised).
 
     Returns
     -------
@@ -809,7 +887,8 @@ def fsa_from_formula(formula: str | Formula, props: Iterable[str] | None = None,
 
 def _frozen(a: np.ndarray) -> np.ndarray:
     """Mark a freshly computed int64 array read-only so :class:`FSA` can keep it uncopied."""
-    a = np.ascontiguousarray(a, dtype=np.int64)
+    if a.base is not None or a.dtype != np.int64 or not a.flags.c_contiguous:
+        a = np.array(a, dtype=np.int64)
     a.setflags(write=False)
     return a
 
@@ -869,8 +948,8 @@ def minimize(fsa: FSA) -> FSA:
     Examples
     --------
     >>> A = fsa_from_formula("F a | X F a", props=["a", "b"], minimal=False)
-    >>> A.labels
-    ('F a | X F a', 'true', 'F a')
+    >>> A.states, A.labels           # labels are simplified for display: X F a |= F a
+    (3, ('F a', 'true', 'F a'))
     >>> minimize(A).labels
     ('F a', 'true')
     """
@@ -1174,6 +1253,11 @@ def to_hoa(fsa: FSA) -> str:
     (``props`` order).  With the singleton alphabet the automaton is
     incomplete over ``2^AP`` (only singleton letters have edges).
 
+    Raises
+    ------
+    ValueError
+        If an accepting state is not absorbing (never for automata built here).
+
     Examples
     --------
     >>> print(to_hoa(fsa_from_formula("F a", ["a", "b"])))
@@ -1195,6 +1279,10 @@ def to_hoa(fsa: FSA) -> str:
     [!0&1] 1
     --END--
     """
+    for q in fsa.accepting:
+        if not (fsa.delta[q] == q).all():
+            raise ValueError(f"accepting state {q} is not absorbing: the Büchi reading of "
+                             f"the HOA output would not match finite-word acceptance")
     n_ap = len(fsa.props)
     index = {p: i for i, p in enumerate(fsa.props)}
     labels = []
@@ -1269,6 +1357,7 @@ def format_table(fsa: FSA, max_columns: int = 16) -> str:
             cells = [str(t).rjust(w) for t, w in zip(fsa.delta[q].tolist(), width)]
             lines.append("  ".join([names[q].ljust(w0)] + cells + [" " + fsa.labels[q]]))
     else:
+        lines.append(f"{'state'.ljust(w0)}  formula, then one line per successor: guard -> state")
         for q in range(fsa.states):
             lines.append(f"{names[q].ljust(w0)}  {fsa.labels[q]}")
             for t, js in _edges(fsa, q):

@@ -1,6 +1,7 @@
 """Tests for quadlab.automaton: the FSA of Def. III.2 and its construction."""
 from __future__ import annotations
 
+import doctest
 import json
 import re
 from collections import deque
@@ -12,6 +13,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+import quadlab.automaton
 from quadlab.automaton import (
     FSA,
     compare_acceptance,
@@ -326,7 +328,7 @@ def lasso_words(alphabet: str):
     return st.tuples(st.lists(letter, max_size=4), st.lists(letter, min_size=1, max_size=4))
 
 
-SETTINGS = settings(max_examples=250, deadline=None,
+SETTINGS = settings(max_examples=400, deadline=None,
                     suppress_health_check=[HealthCheck.too_slow, HealthCheck.large_base_example])
 
 
@@ -510,6 +512,13 @@ def test_to_hoa_structure(paper):
     assert "complete" not in to_hoa(paper)
 
 
+def test_to_hoa_needs_absorbing_accepting_states():
+    A = FSA(2, 0, ("a",), (frozenset("a"),), np.array([[1], [0]]), frozenset({1}), "x",
+            "informative", ("x", "y"))
+    with pytest.raises(ValueError, match="absorbing"):
+        to_hoa(A)
+
+
 def test_format_table(paper):
     table = format_table(paper)
     lines = table.split("\n")
@@ -519,3 +528,8 @@ def test_format_table(paper):
     assert any(line.lstrip().startswith(f"x {paper.sink}") for line in lines)
     big = format_table(fsa_from_formula(PAPER, props=PAPER_PROPS, alphabet="powerset"))
     assert "->" in big and "{" not in big.split("\n")[1]
+
+
+def test_docstring_examples():
+    result = doctest.testmod(quadlab.automaton, optionflags=doctest.ELLIPSIS)
+    assert result.attempted > 20 and result.failed == 0

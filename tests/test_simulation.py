@@ -1,7 +1,7 @@
 """Tests of the Drake low level (quadlab.simulation): blocks and closed-loop missions.
 
-The missions use a scripted stand-in for the control automaton (``RouteAutomaton``
-below) until the real one from ``quadlab.control_automaton`` is wired in.
+The missions fly the control automaton synthesised for the paper's mission
+(``quadlab.synthesize``), as ``quadlab mission`` does.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ import pytest
 
 pydrake = pytest.importorskip("pydrake")
 
-from quadlab import environment_graph, load_environment  # noqa: E402
+from quadlab import ControlAutomaton, environment_graph, load_environment, synthesize  # noqa: E402
 from quadlab.simulation import (  # noqa: E402
     FlightPlan,
     Gust,
@@ -42,40 +42,18 @@ ROUTE2 = ["r5", "r1", "r2", "r3", "r5"]
 GUST_TIME = 28.0
 
 
-class RouteAutomaton:
-    """Minimal stand-in for the control automaton of the surveillance mission.
+def control_automaton(env):
+    """A fresh control automaton (Def. III.4) of the paper's mission on ``env``."""
+    return ControlAutomaton(_policy(env))
 
-    A table of the paper's policy on the branches the tests visit: leave the
-    base for r1, then go on until back at the base, which accepts.
-    """
 
-    NEXT = {("r5", "base"): "r1", ("r1", "rwd1"): "r5", ("r1", "rwd2"): "r2", ("r2", "dmg1"): "r3",
-            ("r2", "rwd2"): "r3", ("r2", "rwd3"): "r5", ("r3", "rwd3"): "r5"}
-    WORST = {"r5": "base", "r1": "rwd2", "r2": "dmg1", "r3": "rwd3"}
+_policies: dict = {}
 
-    def __init__(self, env):
-        self.env = env
-        self.initial_region = "r5"
-        self.reset()
 
-    def reset(self):
-        self.accepted = False
-        self._left = False
-
-    def possible_observations(self, region):
-        return self.env.region(region).properties
-
-    def worst_observation(self, region):
-        return self.WORST[region]
-
-    def step(self, region, observation):
-        if observation not in self.env.region(region).properties:
-            raise ValueError(f"region {region} cannot show {observation!r}")
-        if region == "r5" and self._left:
-            self.accepted = True
-            return None
-        self._left = True
-        return self.NEXT[(region, observation)]
+def _policy(env):
+    if env.name not in _policies:
+        _policies[env.name] = synthesize(env).policy
+    return _policies[env.name]
 
 
 @pytest.fixture(scope="module")
@@ -95,7 +73,7 @@ def run(env, E, observe, controller="pid", **kw):
     """simulate() with results cached across tests (keyed by the arguments)."""
     key = (tuple(observe), controller, repr(sorted(kw.items())))
     if key not in _cache:
-        _cache[key] = simulate(env, E, RouteAutomaton(env), observe=observe, controller=controller, **kw)
+        _cache[key] = simulate(env, E, control_automaton(env), observe=observe, controller=controller, **kw)
     return _cache[key]
 
 
@@ -147,6 +125,18 @@ def test_disturbance_plant_matches_quadrotor_plant():
     np.testing.assert_allclose(d[9:], expected[9:], atol=1e-12)
 
 
+def test_lqr_gain_comes_from_drake():
+    """With Drake's own weights the gain is that of StabilizingLQRController."""
+    from pydrake.examples import QuadrotorPlant, StabilizingLQRController
+
+    from quadlab.simulation import LqrWeights
+    from quadlab.simulation.control import lqr_gain
+
+    plant = QuadrotorPlant()
+    K = lqr_gain(plant, quadrotor_parameters(plant), LqrWeights(position=10, attitude=10, velocity=1, rate=1, input=1))
+    np.testing.assert_allclose(K, -StabilizingLQRController(plant, np.zeros(3)).D(), atol=1e-6)
+
+
 def test_flight_plan_is_a_trapezoid_stopping_at_vertices():
     pts = [(0, 0, 1), (2, 0, 1), (2, 0.1, 1)]  # a long and a short (triangular) move
     plan = FlightPlan(pts, t_start=1.0, speed=0.5, acceleration=0.5)
@@ -170,11 +160,11 @@ def test_flight_plan_is_a_trapezoid_stopping_at_vertices():
                                           (float("nan"), 0.5)])
 def test_bad_speed_profiles_are_rejected(env, E, speed, accel):
     with pytest.raises(ValueError, match="speed|acceleration"):
-        simulate(env, E, RouteAutomaton(env), observe=RUN1, cruise_speed=speed, max_acceleration=accel)
+        simulate(env, E, control_automaton(env), observe=RUN1, cruise_speed=speed, max_acceleration=accel)
 
 
 def test_bad_inputs_give_one_line_value_errors(env, E):
-    ca = RouteAutomaton(env)
+    ca = control_automaton(env)
     cases = [
         (dict(controller="mpc"), "unknown controller"),
         (dict(observe=["base", "dmg2", "base"]), "cannot be shown at region r1"),
@@ -195,7 +185,7 @@ def test_bad_inputs_give_one_line_value_errors(env, E):
 
 
 def test_dry_run_predicts_the_route(env, E):
-    assert dry_run(env, E, RouteAutomaton(env), RUN2) == ROUTE2
+    assert dry_run(env, E, control_automaton(env), RUN2) == ROUTE2
 
 
 def test_kalman_filter_tracks_noisy_samples():
@@ -257,7 +247,7 @@ def test_result_json_has_the_summary_keys(env, E):
 
 def test_runs_are_deterministic(env, E):
     a = run(env, E, RUN1, mocap=MocapConfig(noise_std=0.002, dropout=0.1, seed=5))
-    b = simulate(env, E, RouteAutomaton(env), observe=RUN1, mocap=MocapConfig(noise_std=0.002, dropout=0.1, seed=5))
+    b = simulate(env, E, control_automaton(env), observe=RUN1, mocap=MocapConfig(noise_std=0.002, dropout=0.1, seed=5))
     np.testing.assert_array_equal(a.position, b.position)
 
 
@@ -279,6 +269,13 @@ def test_faults_are_survived_and_reported(env, E, controller, fault):
         assert r.min_obstacle_clearance < clean.min_obstacle_clearance - 0.01
 
 
+@pytest.mark.parametrize("controller", ["pid", "lqr"])
+def test_imu_noise_is_tolerated(env, E, controller):
+    r = run(env, E, RUN1, controller, imu=ImuConfig(angle_noise_std=0.005, rate_noise_std=0.05))
+    assert_clean(r, env, E, ROUTE1)
+    assert r.max_tracking_error < 0.05
+
+
 def test_a_huge_gust_is_reported_as_a_failure(env, E):
     r = run(env, E, RUN2, gust=Gust(GUST_TIME, 1.0, (0.0, 4.0)))
     assert not r.success
@@ -294,21 +291,23 @@ def test_a_gust_that_throws_it_off_course_aborts(env, E):
 
 
 def test_timeout_is_a_failure(env, E):
-    r = simulate(env, E, RouteAutomaton(env), observe=RUN2, max_time=12.0)
+    r = simulate(env, E, control_automaton(env), observe=RUN2, max_time=12.0)
     assert not r.accepted
     assert any(f.startswith("timeout") for f in r.failures)
     assert r.sim_time == pytest.approx(12.0, abs=0.05)
 
 
 def test_adversarial_projector_gives_the_worst_case_run(env, E):
-    r = simulate(env, E, RouteAutomaton(env), adversary=True, controller="lqr")
-    assert r.regions == ROUTE2 and r.observations == RUN2 and r.success
+    r = simulate(env, E, control_automaton(env), adversary=True, controller="lqr")
+    # at r2 rwd2 and dmg1 are equally bad for the policy; the adversary takes the first
+    assert r.regions == ROUTE2 and r.observations == ["base", "rwd2", "rwd2", "rwd3", "base"] and r.success
+    assert r.planned_distance == pytest.approx(_policy(env).worst_case, abs=1e-9)
 
 
 def test_random_projector_is_seeded(env, E):
     routes = set()
     for seed in (0, 2):
-        r = simulate(env, E, RouteAutomaton(env), random_seed=seed, land=False)
+        r = simulate(env, E, control_automaton(env), random_seed=seed, land=False)
         assert r.success
         for region, prop in zip(r.regions, r.observations):
             assert prop in env.region(region).properties
@@ -316,8 +315,19 @@ def test_random_projector_is_seeded(env, E):
     assert len(routes) == 2  # these two seeds draw different properties at r2
 
 
+def test_live_meshcat(env, E):
+    from pydrake.geometry import Meshcat, MeshcatParams
+
+    params = MeshcatParams()
+    params.host, params.port = "localhost", 0
+    meshcat = Meshcat(params)
+    r = simulate(env, E, control_automaton(env), observe=RUN1, meshcat=meshcat)
+    assert r.success and r.html is None
+    assert meshcat.HasPath("/quadlab/regions/r1/rwd1") and meshcat.HasPath("/quadlab/trail/0")
+
+
 def test_meshcat_recording(env, E):
-    r = simulate(env, E, RouteAutomaton(env), observe=RUN1, record_html=True)
+    r = simulate(env, E, control_automaton(env), observe=RUN1, record_html=True)
     assert r.success
     assert r.html is not None and "<html" in r.html[:1000].lower()
     assert len(r.html) > 100_000

@@ -30,6 +30,7 @@ _LAZY = {
     "QuadrotorWithDisturbance": "quadrotor",
     "QuadrotorGeometrySource": "quadrotor",
     "QuadrotorParameters": "quadrotor",
+    "ThrustAcceleration": "quadrotor",
     "quadrotor_parameters": "quadrotor",
     "PidController": "control",
     "LqrController": "control",

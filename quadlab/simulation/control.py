@@ -40,8 +40,10 @@ from .quadrotor import QuadrotorParameters
 __all__ = ["CONTROLLERS", "LqrController", "PidController", "thrust_and_attitude"]
 
 CONTROLLERS = ("pid", "lqr")
-#: The fewest upward thrust a command may ask for, as a fraction of the weight.
+#: The least upward thrust a command may ask for, as a fraction of the weight.
 MIN_THRUST_FRACTION = 0.1
+#: Tilt limit of the LQR's feed-forward attitude (rad).
+FEEDFORWARD_MAX_TILT = 0.6
 
 
 def thrust_and_attitude(acc, yaw: float, params: QuadrotorParameters, max_tilt: float):
@@ -72,6 +74,13 @@ def thrust_and_attitude(acc, yaw: float, params: QuadrotorParameters, max_tilt: 
     return np.array([fx, fy, fz]), roll, pitch
 
 
+def _body_z(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """Third column of ``R = Rz(yaw) Ry(pitch) Rx(roll)``: the thrust direction."""
+    cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    return np.array([cy * sp * cr + sy * sr, sy * sp * cr - cy * sr, cp * cr])
+
+
 def _wrap(angle: float) -> float:
     return (angle + math.pi) % (2 * math.pi) - math.pi
 
@@ -100,8 +109,7 @@ class _RotorController(LeafSystem):
 
     def _update(self, context, discrete_state):
         u = self.control(context, discrete_state)
-        np.clip(u, 0.0, self._u_max, out=u)
-        discrete_state.get_mutable_vector(self._u).SetFromVector(u)
+        discrete_state.get_mutable_vector(self._u).SetFromVector(np.minimum(np.maximum(u, 0.0), self._u_max))
 
     def control(self, context, discrete_state) -> np.ndarray:  # pragma: no cover - abstract
         raise NotImplementedError
@@ -139,15 +147,14 @@ class PidController(_RotorController):
         e_p = sp[:3] - est[:3]
         e_v = sp[3:6] - est[3:6]
         integral = context.get_discrete_state(self._integral).get_value() + e_p * self.period
-        np.clip(integral, -g.integral_limit, g.integral_limit, out=integral)
+        lim = g.integral_limit
+        integral = np.minimum(np.maximum(integral, -lim), lim)
         discrete_state.get_mutable_vector(self._integral).SetFromVector(integral)
         acc = sp[6:9] + self._kp * e_p + self._kd * e_v + self._ki * integral
         # outer loop -> desired thrust vector and attitude through the model
         roll, pitch, yaw = att[0], att[1], att[2]
         f, roll_d, pitch_d = thrust_and_attitude(acc, sp[9], self.params, g.max_tilt)
-        cr, sr, cp, sp_, cy, sy = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch), math.cos(yaw), math.sin(yaw)
-        body_z = (cy * sp_ * cr + sy * sr, sy * sp_ * cr - cy * sr, cp * cr)
-        thrust = max(f[0] * body_z[0] + f[1] * body_z[1] + f[2] * body_z[2], 0.0)
+        thrust = max(float(f @ _body_z(roll, pitch, yaw)), 0.0)  # the part of f the rotors can give now
         # inner loop -> body torques
         alpha = np.array([
             g.kp_att * (roll_d - roll) - g.kd_att * att[3],
@@ -189,7 +196,7 @@ class LqrController(_RotorController):
         est = self._estimate_port.Eval(context)
         att = self._attitude_port.Eval(context)
         sp = self._setpoint_port.Eval(context)
-        f, roll_d, pitch_d = thrust_and_attitude(sp[6:9], sp[9], self.params, 0.6)
+        f, roll_d, pitch_d = thrust_and_attitude(sp[6:9], sp[9], self.params, FEEDFORWARD_MAX_TILT)
         thrust = math.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2])
         err = np.empty(12)
         err[0:3] = est[:3] - sp[:3]

@@ -2,13 +2,19 @@
 
 The Drake diagram (one block, one job)::
 
-    Supervisor --plan--> TrajectoryGenerator --setpoint--> Controller --u--> Quadrotor
-        ^  |sensing                                          ^    ^            |
-        |  v                                       estimate  |    | attitude   | state
-    Projector                     PositionKalmanFilter <-- MotionCapture <-----+
-        (properties)                                               Imu <-------+
+                  plan                  setpoint            u
+    Supervisor ---------> Trajectory ------------> Controller ----+---> Quadrotor --+ state
+      |    ^ ^            Generator                  ^    ^       |                 |
+      |    | | estimate                     estimate |    | attitude                |
+      |    | +------------------------ PositionKalman-+    +------ Imu <-------------+
+      |    |                           Filter <-- MotionCapture <-------------------+
+      |    | properties                  ^ acceleration
+      v    |                             +--- ThrustAcceleration <-- u, attitude
+    Projector (sensing request / acknowledged visit)
 
-Without a gust the quadrotor is Drake's ``QuadrotorPlant``; with one it is
+Rates: controller 200 Hz, motion capture and filter 120 Hz, supervisor and
+projector 50 Hz, logs 100 Hz (all configurable); the quadrotor is continuous.
+Without a gust it is Drake's ``QuadrotorPlant``; with one it is
 :class:`~quadlab.simulation.quadrotor.QuadrotorWithDisturbance` (the same
 equations plus an external force) fed by a piecewise-constant force source.
 """
@@ -22,7 +28,6 @@ from dataclasses import dataclass, field
 from typing import Sequence
 
 import numpy as np
-import shapely
 from shapely.geometry import LineString, Point
 
 from .config import Gust, ImuConfig, LqrWeights, MocapConfig, PidGains, check_number
@@ -30,13 +35,13 @@ from .control import CONTROLLERS, LqrController, PidController
 from .projector import Projector
 from .sensing import Imu, MotionCapture, PositionKalmanFilter
 from .supervisor import Supervisor
-from .trajectory import MAX_ACCELERATION, TrajectoryGenerator, check_profile, hold_plan
+from .trajectory import TrajectoryGenerator, check_profile, hold_plan
 
 __all__ = ["SimulationResult", "dry_run", "simulate"]
 
 #: Highest flight altitude accepted (m).
 MAX_ALTITUDE = 20.0
-#: Fastest climb and landing speed (m/s).
+#: Default take-off and landing speed (m/s).
 CLIMB_SPEED = 0.3
 
 
@@ -279,13 +284,7 @@ def simulate(env, E, ca, *, observe: Sequence[str] | None = None, adversary: boo
         Unknown controller, bad speeds or altitude, observations a region
         cannot show (or too few / too many), a mode given twice.
     """
-    # Imported here so that `import quadlab.simulation` stays cheap.
-    from pydrake.examples import QuadrotorPlant
     from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
-    from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import LogVectorOutput
-
-    from .quadrotor import QuadrotorWithDisturbance, ThrustAcceleration, quadrotor_parameters
 
     # ---------------------------------------------------------------- checks
     if controller not in CONTROLLERS:
@@ -319,96 +318,51 @@ def simulate(env, E, ca, *, observe: Sequence[str] | None = None, adversary: boo
         dry_run(env, E, ca, observe)
     ca.reset()
 
-    # ---------------------------------------------------------------- diagram
-    builder = DiagramBuilder()
-    drake_plant = QuadrotorPlant()
-    params = quadrotor_parameters(drake_plant)
-    cx, cy = env.region(start).center
-    p0 = np.array([cx, cy, 0.0])
-    if gust is None:
-        plant = builder.AddSystem(drake_plant)
-    else:
-        plant = builder.AddSystem(QuadrotorWithDisturbance(params))
-        builder.Connect(builder.AddSystem(_gust_source(gust)).get_output_port(), plant.GetInputPort("external_force"))
-    plant.set_name("quadrotor")
-    state_port = plant.get_output_port(0)
+    loop = _build_loop(env, E, ca, mode=mode, seed=seed, observe=observe, controller=controller, mocap=mocap,
+                       imu=imu, gust=gust, gains=gains, control_rate=control_rate, supervisor_rate=supervisor_rate,
+                       log_rate=log_rate, max_time=max_time, draw=meshcat is not None or record_html,
+                       meshcat=meshcat, record=record_html,
+                       supervisor_options=dict(altitude=altitude, cruise_speed=cruise_speed,
+                                               max_acceleration=max_acceleration, climb_speed=climb_speed,
+                                               hover_time=hover_time, tolerance=tolerance, rest_speed=rest_speed,
+                                               land=land, max_time=max_time, abort_distance=abort_distance,
+                                               rate=supervisor_rate))
 
-    mocap_block = builder.AddNamedSystem("mocap", MotionCapture(mocap, p0, max_time + 1.0))
-    kf = builder.AddNamedSystem("kalman_filter", PositionKalmanFilter(mocap, p0))
-    imu_block = builder.AddNamedSystem("imu", Imu(imu, max_time + 1.0))
-    supervisor = builder.AddNamedSystem("supervisor", Supervisor(
-        env, E, ca, altitude=altitude, cruise_speed=cruise_speed, max_acceleration=max_acceleration,
-        climb_speed=climb_speed, hover_time=hover_time, tolerance=tolerance, rest_speed=rest_speed, land=land,
-        max_time=max_time, abort_distance=abort_distance, rate=supervisor_rate))
-    projector = builder.AddNamedSystem("projector", Projector(
-        env, mode, observations=observe or (), seed=seed, ca=ca, rate=supervisor_rate))
-    trajectory = builder.AddNamedSystem("trajectory", TrajectoryGenerator(hold_plan(p0)))
-    if controller == "pid":
-        ctrl = PidController(params, gains or PidGains(), rate=control_rate)
-    else:
-        ctrl = LqrController(drake_plant, params, gains or LqrWeights(), rate=control_rate)
-    ctrl = builder.AddNamedSystem("controller", ctrl)
-
-    builder.Connect(state_port, mocap_block.get_input_port())
-    builder.Connect(state_port, imu_block.get_input_port())
-    builder.Connect(mocap_block.get_output_port(), kf.GetInputPort("sample"))
-    thrust_acc = builder.AddNamedSystem("thrust_acceleration", ThrustAcceleration(params))
-    builder.Connect(ctrl.get_output_port(), thrust_acc.GetInputPort("propeller_force"))
-    builder.Connect(imu_block.get_output_port(), thrust_acc.GetInputPort("attitude"))
-    builder.Connect(thrust_acc.get_output_port(), kf.GetInputPort("acceleration"))
-    builder.Connect(kf.get_output_port(), ctrl.GetInputPort("estimate"))
-    builder.Connect(imu_block.get_output_port(), ctrl.GetInputPort("attitude"))
-    builder.Connect(trajectory.get_output_port(), ctrl.GetInputPort("setpoint"))
-    builder.Connect(ctrl.get_output_port(), plant.get_input_port(0))
-    builder.Connect(supervisor.GetOutputPort("plan"), trajectory.get_input_port())
-    builder.Connect(kf.get_output_port(), supervisor.GetInputPort("estimate"))
-    builder.Connect(projector.GetOutputPort("properties"), supervisor.GetInputPort("properties"))
-    builder.Connect(projector.GetOutputPort("acknowledged_visit"), supervisor.GetInputPort("acknowledged_visit"))
-    builder.Connect(supervisor.GetOutputPort("sensing"), projector.get_input_port())
-
-    period = 1.0 / log_rate
-    log_state = LogVectorOutput(state_port, builder, period)
-    log_est = LogVectorOutput(kf.get_output_port(), builder, period)
-    log_sp = LogVectorOutput(trajectory.get_output_port(), builder, period)
-
-    visualizer = flight_painter = None
-    if meshcat is not None or record_html:
-        meshcat, visualizer, flight_painter = _add_meshcat(builder, meshcat, env, params, plant, projector,
-                                                           supervisor, record_html)
-
-    diagram = builder.Build()
-    simulator = Simulator(diagram)
+    simulator = Simulator(loop.diagram)
     root = simulator.get_mutable_context()
-    plant.GetMyMutableContextFromRoot(root).SetContinuousState(np.r_[p0, np.zeros(9)])
-    ResetIntegratorFromFlags(simulator, integrator, 1.0 / control_rate)
+    loop.plant.GetMyMutableContextFromRoot(root).SetContinuousState(np.r_[loop.start, np.zeros(9)])
+    try:
+        ResetIntegratorFromFlags(simulator, integrator, 1.0 / control_rate)
+    except RuntimeError:
+        raise ValueError(f"unknown integrator {integrator!r} (e.g. runge_kutta2, runge_kutta3)") from None
     integ = simulator.get_mutable_integrator()
     if not integ.get_fixed_step_mode():
         integ.set_target_accuracy(accuracy)
+    if realtime_rate:
+        simulator.set_target_realtime_rate(realtime_rate)
 
     # ---------------------------------------------------------------- run
     failures: list[str] = []
-    if visualizer is not None and record_html:
-        meshcat.DeleteRecording()
-        visualizer.StartRecording(False)
-    if realtime_rate:
-        simulator.set_target_realtime_rate(realtime_rate)
+    if loop.record:
+        loop.meshcat.DeleteRecording()
+        loop.visualizer.StartRecording(False)
     simulator.Initialize()
     wall0 = time.perf_counter()
     try:
-        simulator.AdvanceTo(max_time + 2.0 / supervisor_rate)
+        simulator.AdvanceTo(max_time + 2.0 / supervisor_rate)  # the supervisor ends it earlier
     except RuntimeError as exc:  # integrator failure on a runaway state
         failures.append(f"simulation failed: {str(exc).splitlines()[0]}")
     wall_time = time.perf_counter() - wall0
     sim_time = root.get_time()
     html = None
-    if visualizer is not None:
-        flight_painter.flush(sim_time)
-        if record_html:
-            visualizer.StopRecording()
-            visualizer.PublishRecording()
-            html = meshcat.StaticHtml()
+    if loop.visualizer is not None:
+        loop.flight_painter.flush(sim_time)
+        if loop.record:
+            loop.visualizer.StopRecording()
+            loop.visualizer.PublishRecording()
+            html = loop.meshcat.StaticHtml()
 
-    status = supervisor.status(supervisor.GetMyContextFromRoot(root))
+    status = loop.supervisor.status(loop.supervisor.GetMyContextFromRoot(root))
     if status.failure:
         failures.append(status.failure)
     elif status.phase != "end" and not failures:
@@ -418,12 +372,100 @@ def simulate(env, E, ca, *, observe: Sequence[str] | None = None, adversary: boo
         log = logger.FindLog(root)
         return log.sample_times(), log.data().T
 
-    t, X = series(log_state)
-    _, est = series(log_est)
-    _, sp = series(log_sp)
+    t, X = series(loop.log_state)
+    _, est = series(loop.log_estimate)
+    _, sp = series(loop.log_setpoint)
     result = _figures(env, E, status, t, X, est, sp, failures)
     result.update(sim_time=sim_time, wall_time=wall_time, controller=controller, html=html)
     return SimulationResult(**result)
+
+
+@dataclass
+class _Loop:
+    """The built closed loop and the handles :func:`simulate` needs."""
+
+    diagram: object
+    plant: object
+    supervisor: Supervisor
+    start: np.ndarray
+    log_state: object
+    log_estimate: object
+    log_setpoint: object
+    meshcat: object = None
+    visualizer: object = None
+    flight_painter: object = None
+    record: bool = False
+
+
+def _build_loop(env, E, ca, *, mode, seed, observe, controller, mocap, imu, gust, gains, control_rate,
+                supervisor_rate, log_rate, max_time, draw, meshcat, record, supervisor_options) -> _Loop:
+    """Assemble the Drake diagram of the closed loop (see the module docstring)."""
+    from pydrake.examples import QuadrotorPlant
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import LogVectorOutput
+
+    from .quadrotor import QuadrotorWithDisturbance, ThrustAcceleration, quadrotor_parameters
+
+    builder = DiagramBuilder()
+    drake_plant = QuadrotorPlant()
+    params = quadrotor_parameters(drake_plant)
+    cx, cy = env.region(ca.initial_region).center
+    p0 = np.array([cx, cy, 0.0])  # on the ground at the initial region
+    if gust is None:
+        plant = builder.AddSystem(drake_plant)
+    else:
+        plant = builder.AddSystem(QuadrotorWithDisturbance(params))
+        builder.Connect(builder.AddSystem(_gust_source(gust)).get_output_port(), plant.GetInputPort("external_force"))
+    plant.set_name("quadrotor")
+    state = plant.get_output_port(0)
+
+    add = builder.AddNamedSystem
+    mocap_block = add("mocap", MotionCapture(mocap, p0, max_time + 1.0))
+    kf = add("kalman_filter", PositionKalmanFilter(mocap, p0))
+    imu_block = add("imu", Imu(imu, max_time + 1.0))
+    supervisor = add("supervisor", Supervisor(env, E, ca, **supervisor_options))
+    projector = add("projector", Projector(env, mode, observations=observe or (), seed=seed, ca=ca,
+                                           rate=supervisor_rate))
+    trajectory = add("trajectory", TrajectoryGenerator(hold_plan(p0)))
+    if controller == "pid":
+        ctrl = add("controller", PidController(params, gains or PidGains(), rate=control_rate))
+    else:
+        ctrl = add("controller", LqrController(drake_plant, params, gains or LqrWeights(), rate=control_rate))
+    thrust_acc = add("thrust_acceleration", ThrustAcceleration(params))
+
+    connect = builder.Connect
+    # sensing
+    connect(state, mocap_block.get_input_port())
+    connect(state, imu_block.get_input_port())
+    connect(mocap_block.get_output_port(), kf.GetInputPort("sample"))
+    connect(ctrl.get_output_port(), thrust_acc.GetInputPort("propeller_force"))
+    connect(imu_block.get_output_port(), thrust_acc.GetInputPort("attitude"))
+    connect(thrust_acc.get_output_port(), kf.GetInputPort("acceleration"))
+    # control
+    connect(kf.get_output_port(), ctrl.GetInputPort("estimate"))
+    connect(imu_block.get_output_port(), ctrl.GetInputPort("attitude"))
+    connect(trajectory.get_output_port(), ctrl.GetInputPort("setpoint"))
+    connect(ctrl.get_output_port(), plant.get_input_port(0))
+    # mission
+    connect(supervisor.GetOutputPort("plan"), trajectory.get_input_port())
+    connect(kf.get_output_port(), supervisor.GetInputPort("estimate"))
+    connect(projector.GetOutputPort("properties"), supervisor.GetInputPort("properties"))
+    connect(projector.GetOutputPort("acknowledged_visit"), supervisor.GetInputPort("acknowledged_visit"))
+    connect(supervisor.GetOutputPort("sensing"), projector.get_input_port())
+
+    period = 1.0 / log_rate
+    loop = _Loop(
+        diagram=None, plant=plant, supervisor=supervisor, start=p0,
+        log_state=LogVectorOutput(state, builder, period),
+        log_estimate=LogVectorOutput(kf.get_output_port(), builder, period),
+        log_setpoint=LogVectorOutput(trajectory.get_output_port(), builder, period),
+        record=record,
+    )
+    if draw:
+        loop.meshcat, loop.visualizer, loop.flight_painter = _add_meshcat(builder, meshcat, env, params, plant,
+                                                                          projector, supervisor, record)
+    loop.diagram = builder.Build()
+    return loop
 
 
 def _gust_source(gust: Gust):

@@ -149,6 +149,7 @@ class PositionKalmanFilter(LeafSystem):
         n = 2 if config.model == "cv" else 3
         self._n = n
         self._q = config.process_noise
+        self._models: dict[int, tuple] = {}
         self._r = max(config.noise_std, 1e-5) ** 2
         X0 = np.zeros((n, 3))
         X0[0] = np.asarray(initial_position, dtype=float)
@@ -171,12 +172,12 @@ class PositionKalmanFilter(LeafSystem):
         X = context.get_discrete_state(self._x).get_value().reshape(n, 3)
         P = context.get_discrete_state(self._P).get_value().reshape(n, n)
         dt = max(z[0] - meta[0], 0.0)
-        F, Q = self._model(dt, self._q)
+        F, FT, Q = self._transition(dt)
         a_in = self._accel_port.Eval(context)
         X = F @ X
         X[0] += 0.5 * dt * dt * a_in
         X[1] += dt * a_in
-        P = F @ P @ F.T + Q
+        P = F @ P @ FT + Q
         S = P[0, 0] + self._r
         K = P[:, 0] / S
         X = X + np.outer(K, z[1:4] - X[0])
@@ -184,6 +185,17 @@ class PositionKalmanFilter(LeafSystem):
         discrete_state.get_mutable_vector(self._x).SetFromVector(X.ravel())
         discrete_state.get_mutable_vector(self._P).SetFromVector(P.ravel())
         discrete_state.get_mutable_vector(self._meta).SetFromVector((z[0], z[4]))
+
+    def _transition(self, dt: float):
+        """F, F^T and Q for a step of ``dt`` (memoised: steps are whole sample periods)."""
+        key = round(dt * 1e9)
+        hit = self._models.get(key)
+        if hit is None:
+            F, Q = self._model(dt, self._q)
+            hit = (F, F.T.copy(), Q)
+            if len(self._models) < 64:
+                self._models[key] = hit
+        return hit
 
     def _calc_estimate(self, context, output):
         t_est = context.get_discrete_state(self._meta).get_value()[0]

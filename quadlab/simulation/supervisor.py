@@ -15,7 +15,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
-import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
@@ -116,7 +115,7 @@ class Supervisor(LeafSystem):
     def __init__(self, env, E, ca, *, altitude: float = 1.0, cruise_speed: float = 0.5,
                  max_acceleration: float = 0.5, climb_speed: float = 0.3, hover_time: float = 1.0,
                  tolerance: float = 0.05, rest_speed: float = 0.05, land: bool = True, final_hold: float = 1.0,
-                 max_time: float = 300.0, abort_distance: float = 0.5, rate: float = 50.0, property_names=None):
+                 max_time: float = 300.0, abort_distance: float = 0.5, rate: float = 50.0):
         super().__init__()
         check_profile(cruise_speed, max_acceleration)
         check_profile(climb_speed, max_acceleration, "climb")
@@ -127,7 +126,7 @@ class Supervisor(LeafSystem):
         self.land, self.final_hold = land, final_hold
         self.max_time, self.abort_distance = max_time, abort_distance
         self._ids = env.region_ids
-        self._props = property_names or env.properties
+        self._props = env.properties
         start = ca.initial_region
         cx, cy = env.region(start).center
         takeoff = vertical_plan((cx, cy), 0.0, altitude, 0.0, climb_speed, max_acceleration)
@@ -182,7 +181,9 @@ class Supervisor(LeafSystem):
         if off > self.abort_distance:
             return self._fail(t, s, f"aborted: {off:.2f} m from the setpoint at t = {t:.1f} s "
                                     f"(limit {self.abort_distance:.2f} m)")
-        if t >= self.max_time and not s.accepted:
+        if t >= self.max_time:
+            if s.accepted:  # landing or final hover cut short: the mission itself is done
+                return replace(s.event(t, "end", "max_time"), phase="end")
             return self._fail(t, s, f"timeout: mission not accepted after {self.max_time:g} s")
 
         if s.phase in ("takeoff", "fly"):

@@ -1,0 +1,108 @@
+"""Speed of the closed-loop Drake simulation (quadlab.simulation).
+
+Flies the paper's long run (Run 2: r5 -> r1 -> r2 -> r3 -> r5, the worst case of
+the optimal policy) with each controller and prints simulated seconds per
+wall-clock second of the closed loop (``SimulationResult.wall_time`` covers
+``Simulator.AdvanceTo`` only; building the diagram is listed separately).
+Goal: at least 20x faster than real time.
+
+Usage::
+
+    .venv/bin/python benchmarks/bench_simulation.py [--repeat N] [--extra]
+
+``--extra`` adds rows for a run with a gust (the Python disturbance plant), the
+constant-velocity filter and a meshcat recording.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from pathlib import Path
+
+from quadlab import environment_graph, load_environment
+from quadlab.simulation import Gust, MocapConfig, simulate
+
+ROOT = Path(__file__).resolve().parents[1]
+RUN2 = ["base", "rwd2", "dmg1", "rwd3", "base"]
+ROUTE2 = ["r5", "r1", "r2", "r3", "r5"]
+GOAL = 20.0
+
+
+class ScriptedRoute:
+    """A control automaton stand-in that flies a fixed route and accepts at its end."""
+
+    def __init__(self, route):
+        self.route = list(route)
+        self.initial_region = self.route[0]
+        self.reset()
+
+    def reset(self):
+        self.k = 0
+        self.accepted = False
+
+    def step(self, region, observation):
+        self.k += 1
+        if self.k == len(self.route):
+            self.accepted = True
+            return None
+        return self.route[self.k]
+
+    def worst_observation(self, region):  # not used with scripted observations
+        raise NotImplementedError
+
+    def possible_observations(self, region):
+        raise NotImplementedError
+
+
+def measure(env, E, repeat: int, **kw):
+    rows = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        r = simulate(env, E, ScriptedRoute(ROUTE2), observe=RUN2, **kw)
+        total = time.perf_counter() - t0
+        assert r.regions == ROUTE2, r.failures
+        rows.append((r.sim_time, r.wall_time, total - r.wall_time, r))
+    return rows
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--extra", action="store_true", help="also time a gust, the 'cv' filter and recording")
+    args = parser.parse_args(argv)
+
+    env = load_environment(ROOT / "data" / "surveillance.yaml")
+    E = environment_graph(env)
+    cases = [("pid", {}), ("lqr", {})]
+    if args.extra:
+        cases += [
+            ("pid + gust", dict(gust=Gust(28.0, 1.0, (0.0, 0.3)))),
+            ("lqr + gust", dict(controller="lqr", gust=Gust(28.0, 1.0, (0.0, 0.3)))),
+            ("pid + cv filter", dict(mocap=MocapConfig(model="cv"))),
+            ("pid + recording", dict(record_html=True)),
+        ]
+    print(f"Run 2 route {' -> '.join(ROUTE2)}, {args.repeat} repeats, goal >= {GOAL:.0f}x real time")
+    header = f"{'case':18s} {'sim [s]':>8s} {'wall best':>10s} {'wall median':>12s} {'x real time':>12s} {'build [s]':>10s}  ok"
+    print(header)
+    print("-" * len(header))
+    worst = float("inf")
+    for name, kw in cases:
+        kw = dict(kw)
+        kw.setdefault("controller", name.split()[0])
+        rows = measure(env, E, args.repeat, **kw)
+        sim = rows[0][0]
+        walls = [w for _, w, _, _ in rows]
+        build = statistics.median(b for _, _, b, _ in rows)
+        best = min(walls)
+        factor = sim / best
+        if name in ("pid", "lqr"):
+            worst = min(worst, factor)
+        ok = "yes" if factor >= GOAL else "NO"
+        print(f"{name:18s} {sim:8.2f} {best:10.3f} {statistics.median(walls):12.3f} {factor:12.1f} {build:10.3f}  {ok}")
+    print(f"\nslowest controller: {worst:.1f}x real time ({'meets' if worst >= GOAL else 'misses'} the {GOAL:.0f}x goal)")
+
+
+if __name__ == "__main__":
+    main()
