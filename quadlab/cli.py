@@ -129,17 +129,10 @@ def cmd_automaton(args) -> int:
 
 
 def _report_modes(formula, fsa):
+    """Say whether the tight automaton accepts earlier than the informative one."""
     from .automaton import compare_acceptance
 
-    try:
-        report = compare_acceptance(formula, props=fsa.props, alphabet="powerset" if len(fsa.alphabet) > len(fsa.props) else "singleton")
-    except Exception:  # pragma: no cover - the report is a courtesy
-        return
-    text = getattr(report, "summary", None)
-    if callable(text):
-        print(text())
-    elif text:
-        print(text)
+    print(compare_acceptance(formula, props=fsa.props, alphabet=fsa.alphabet_kind).summary())
 
 
 # --------------------------------------------------------------------------- synthesize
@@ -174,6 +167,8 @@ def cmd_synthesize(args) -> int:
         print(json.dumps(s.summary(), indent=2))
         return 0
     sz = s.sizes()
+    if s.acceptance == "tight":
+        _report_modes(s.formula, s.fsa)
     print(f"mission: {s.formula}")
     print(f"acceptance: {s.acceptance}")
     print(f"T: {sz['ts']['states']} states, {sz['ts']['transitions']} transitions")

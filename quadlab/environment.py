@@ -367,16 +367,16 @@ class _Validator:
     def mapping(self, data, where, required, optional):
         if not isinstance(data, dict):
             self.fail(where or "(top level)", f"expected a mapping, got {_kind(data)}")
-        for key in required:
-            if key not in data:
-                self.fail(f"{where}.{key}" if where else key, "missing required key")
         allowed = set(required) | set(optional)
-        for key in data:
+        for key in data:  # unknown keys first: a misspelt key is named as such
             if key not in allowed:
                 self.fail(
                     f"{where}.{key}" if where else str(key),
                     f"unknown key (allowed: {', '.join(sorted(allowed))})",
                 )
+        for key in required:
+            if key not in data:
+                self.fail(f"{where}.{key}" if where else key, "missing required key")
 
     def string(self, value, where):
         if not isinstance(value, str) or not value.strip():

@@ -6,8 +6,17 @@ Nothing here computes anything about the paper; it only shows results:
   (no pandas needed);
 * :func:`meshcat_iframe`: a self-contained meshcat page (``Meshcat.StaticHtml()``)
   embedded inline as an ``<iframe srcdoc=...>`` inside a ``<div>``;
+* :func:`show_in`: replace what an ``ipywidgets.Output`` shows (text, figures,
+  tables) by setting its ``outputs`` from the kernel;
 * :func:`data_file`: the path of a file in the repository's ``data/`` folder,
   found from the working directory (a notebook runs in ``notebooks/``).
+
+Why :func:`show_in` and not ``with out: ...``: capturing output into an Output
+widget while a cell runs makes nbclient (``jupyter nbconvert --execute``)
+answer the kernel on the shell channel from its IOPub task, which races with its
+own wait for the cell's reply and can stall the run until the cell timeout
+(jupyter/nbclient#312). Setting the widget's outputs from the kernel side shows
+the same thing in Jupyter and never touches that path.
 
 Examples
 --------
@@ -27,10 +36,10 @@ import math
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
-__all__ = ["Table", "data_file", "meshcat_iframe"]
+__all__ = ["Table", "data_file", "meshcat_iframe", "show_in"]
 
 
-def _cell(value: Any, floatfmt: str) -> str:
+def _cell(value: Any, floatfmt: str, nested: bool = False) -> str:
     if value is None:
         return ""
     if isinstance(value, bool):
@@ -38,7 +47,8 @@ def _cell(value: Any, floatfmt: str) -> str:
     if isinstance(value, float):
         return "inf" if math.isinf(value) else floatfmt.format(value)
     if isinstance(value, (tuple, list)):
-        return ", ".join(_cell(v, floatfmt) for v in value)
+        text = ", ".join(_cell(v, floatfmt, nested=True) for v in value)
+        return f"({text})" if nested else text
     if isinstance(value, (set, frozenset)):
         return "{" + ", ".join(sorted(_cell(v, floatfmt) for v in value)) + "}"
     return str(value)
@@ -115,9 +125,29 @@ def meshcat_iframe(page: str, height: int = 480):
     doc = _html.escape(page, quote=True)
     return HTML(
         f'<div style="width:100%;height:{int(height)}px">'
-        f'<iframe srcdoc="{doc}" style="width:100%;height:100%;border:1px solid #ccc" '
-        f'sandbox="allow-scripts allow-same-origin"></iframe></div>'
+        f'<iframe srcdoc="{doc}" style="width:100%;height:100%;border:1px solid #ccc"></iframe></div>'
     )
+
+
+def show_in(out, *items, clear: bool = True) -> None:
+    """Show ``items`` in the ``ipywidgets.Output`` ``out`` (replacing what it
+    showed unless ``clear`` is false).
+
+    Strings are shown as text; matplotlib figures as images (and closed, so the
+    inline backend does not show them a second time); anything else through its
+    rich display (e.g. a :class:`Table`).
+    """
+    if clear:
+        out.outputs = ()
+    for item in items:
+        if isinstance(item, str):
+            out.append_stdout(item if item.endswith("\n") else item + "\n")
+            continue
+        out.append_display_data(item)
+        if type(item).__name__ == "Figure" and type(item).__module__.startswith("matplotlib"):
+            import matplotlib.pyplot as plt
+
+            plt.close(item)
 
 
 def data_file(name: str) -> Path:

@@ -234,6 +234,9 @@ def plot_value_iteration(policy, exact=None, ax=None):
         ax.plot(k[~finite], np.zeros((~finite).sum()), "x", color="gray", label="J^k = inf")
     if exact is not None and math.isfinite(exact):
         ax.axhline(exact, color="tab:red", linestyle="--", label=f"exact solver: {exact:.3f} m")
+    from matplotlib.ticker import MaxNLocator
+
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_xlabel("iteration k")
     ax.set_ylabel("worst-case distance (m)")
     ax.legend(fontsize=8)
@@ -274,5 +277,5 @@ def save_figure(ax, path) -> None:
 
     fig = ax.figure
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
+    fig.savefig(path, dpi=130, bbox_inches="tight")
     plt.close(fig)

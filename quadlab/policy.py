@@ -54,7 +54,8 @@ class Policy:
     values : ``J(q, mu(q))`` per product state (``inf`` where no policy
         guarantees the mission from ``q``).
     slot : the chosen action slot per state (``-1`` for final states and states
-        without actions).
+        without actions; where ``J = inf`` every action is as bad and the first
+        one is kept).
     iterations : the number of value-iteration sweeps (0 for the exact solver).
     history : per sweep, ``(max change, worst cost over the initial states)``.
     """

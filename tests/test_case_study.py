@@ -86,3 +86,49 @@ def test_meshcat_animation_renders_and_shows_the_projector(mission, tmp_path):
     assert _colour_pixels(before, green) > 100
     assert _colour_pixels(after, green) < _colour_pixels(before, green) / 10
     assert np.abs(before - after).max(axis=2).astype(bool).sum() > 500  # the quadrotor moved
+
+
+def _cli(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_simulate_command_json(capsys, tmp_path):
+    html = tmp_path / "run1.html"
+    code, out, err = _cli(capsys, "simulate", "data/surveillance.yaml", "--observe", "base,rwd1,base", "--controller", "lqr",
+                          "--html", str(html), "--json")
+    assert code == 0, err
+    data = json.loads(out)
+    for key in ["regions", "observations", "accepted", "planned_distance", "flown_distance", "max_tracking_error",
+                "min_obstacle_clearance", "entered_other_regions", "sim_time", "wall_time"]:
+        assert key in data
+    assert data["regions"] == ["r5", "r1", "r5"] and data["accepted"]
+    assert data["planned_distance"] == pytest.approx(3.0)
+    assert data["max_tracking_error"] < 0.05
+    assert html.stat().st_size > 100_000
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--observe", "base,dmg1"], "cannot be shown at region r1"),
+        (["--observe", "base,rwd2"], "ran out"),
+        (["--observe", "base,rwd1,base", "--speed", "-1"], "speed"),
+        (["--observe", "base,rwd1,base", "--speed", "50"], "speed"),
+        (["--observe", "base,rwd1,base", "--gust", "1,2,3"], "--gust"),
+        (["--observe", "base,rwd1,base", "--dropout", "1.5"], "dropout"),
+    ],
+)
+def test_simulate_bad_input_is_status_2(capsys, argv, message):
+    code, out, err = _cli(capsys, "simulate", "data/surveillance.yaml", *argv)
+    assert code == 2
+    assert message in err
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_simulate_unknown_controller(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["simulate", "data/surveillance.yaml", "--observe", "base,rwd1,base", "--controller", "mpc"])
+    assert exc.value.code == 2
+    assert "invalid choice: 'mpc'" in capsys.readouterr().err
