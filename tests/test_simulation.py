@@ -332,3 +332,12 @@ def test_meshcat_recording(env, E):
     assert r.html is not None and "<html" in r.html[:1000].lower()
     assert len(r.html) > 100_000
     assert r.flown_distance == pytest.approx(run(env, E, RUN1).flown_distance, abs=1e-6)
+
+
+@pytest.mark.parametrize("controller", ["pid", "lqr"])
+def test_hover_survives_centimetre_noise(env, E, controller):
+    # the hover is not restarted by estimate noise (hysteresis on the distance)
+    r = simulate(env, E, control_automaton(env), observe=RUN1, controller=controller,
+                 mocap=MocapConfig(noise_std=0.01, dropout=0.2, seed=3))
+    assert r.success, r.failures
+    assert r.sim_time < 25.0  # the noise-free run takes 19.9 s

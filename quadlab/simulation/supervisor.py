@@ -164,11 +164,13 @@ class Supervisor(LeafSystem):
             return EventStatus.ReachedTermination(self, new.failure or "mission over")
         return EventStatus.Succeeded()
 
-    def _arrived(self, t: float, s: MissionStatus, est) -> bool:
+    def _distance(self, s: MissionStatus, est) -> float:
         x, y, z = s.plan.target
-        d = math.sqrt((est[0] - x) ** 2 + (est[1] - y) ** 2 + (est[2] - z) ** 2)
+        return math.sqrt((est[0] - x) ** 2 + (est[1] - y) ** 2 + (est[2] - z) ** 2)
+
+    def _arrived(self, t: float, s: MissionStatus, est) -> bool:
         speed = math.sqrt(est[3] ** 2 + est[4] ** 2 + est[5] ** 2)
-        return t >= s.plan.t_end and d <= self.tolerance and speed <= self.rest_speed
+        return t >= s.plan.t_end and self._distance(s, est) <= self.tolerance and speed <= self.rest_speed
 
     def _fail(self, t: float, s: MissionStatus, message: str) -> MissionStatus:
         return replace(s.event(t, "failure", message), phase="end", failure=message)
@@ -191,8 +193,10 @@ class Supervisor(LeafSystem):
                 s = replace(s.event(t, "arrive", s.target), phase="hover", hover_since=t, visit=s.visit + 1)
             return s
         if s.phase == "hover":
-            if not self._arrived(t, s, est):
-                return replace(s, hover_since=t)  # pushed off: hover time starts again
+            # pushed off: the hover time starts again.  Hysteresis: once arrived, only
+            # leaving twice the tolerance counts, so estimate noise does not restart it.
+            if self._distance(s, est) > 2.0 * self.tolerance:
+                return replace(s, hover_since=t)
             ack = self._ack_port.Eval(context)[0]
             if t - s.hover_since < self.hover_time - 1e-9 or ack < s.visit:
                 return s
