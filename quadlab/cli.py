@@ -143,7 +143,7 @@ def _synthesize(args):
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", UnknownAtomsWarning)
-        s = synthesize(args.env, args.formula, acceptance=getattr(args, "acceptance", "informative"), strict=getattr(args, "strict", False))
+        s = synthesize(args.env, args.formula, acceptance=args.acceptance, alphabet=args.alphabet, strict=args.strict)
     for w in caught:
         if issubclass(w.category, UnknownAtomsWarning):
             print(f"warning: {w.message}", file=sys.stderr)
@@ -310,6 +310,8 @@ def build_parser() -> argparse.ArgumentParser:
         q.add_argument("env")
         q.add_argument("--formula", help="scLTL mission (default: the file's 'mission')")
         q.add_argument("--acceptance", choices=["informative", "tight"], default="informative")
+        q.add_argument("--alphabet", choices=["singleton", "powerset"], default="singleton",
+                       help="letters of the automaton (the policy is the same; powerset is larger)")
         q.add_argument("--strict", action="store_true", help="unknown propositions are an error, not a warning")
 
     s = sub.add_parser("synthesize", help="the optimal satisfying policy (value iteration on T x A)")

@@ -131,3 +131,12 @@ def test_run_bad_observations(capsys):
     assert code == 2 and "ran out at r2" in err
     code, _, err = run(capsys, "run", PAPER, "--observe", "base,rwd1,base,base")
     assert code == 2 and "left over" in err
+
+
+def test_powerset_alphabet_gives_the_same_policy(capsys):
+    _, single, _ = run(capsys, "synthesize", PAPER, "--json")
+    _, power, _ = run(capsys, "synthesize", PAPER, "--json", "--alphabet", "powerset")
+    a, b = json.loads(single), json.loads(power)
+    assert b["worst_case_distance"] == pytest.approx(a["worst_case_distance"], abs=1e-9)
+    assert b["first_action"] == a["first_action"]
+    assert b["sizes"]["fsa"]["transitions"] == b["sizes"]["fsa"]["states"] * 2**6
