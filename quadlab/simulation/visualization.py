@@ -91,7 +91,8 @@ def draw_environment(meshcat, env, shown: dict[str, str] | None = None, prefix: 
         x0, y0, x1, y1 = env.boundary.bounds
         size = max(x1 - x0, y1 - y0)
         cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
-        meshcat.SetCameraPose(np.array([cx, cy - 1.1 * size, 0.9 * size]), np.array([cx, cy, 0.0]))
+        # from the south and high enough that the obstacles hide no region
+        meshcat.SetCameraPose(np.array([cx, cy - 0.55 * size, 0.95 * size]), np.array([cx, cy, 0.0]))
     ring = np.asarray(env.boundary.exterior.coords)
     meshcat.SetLine(f"{prefix}/boundary", np.c_[ring, np.zeros(len(ring))].T, 3.0, Rgba(0.1, 0.1, 0.1, 1))
     V, F = polygon_mesh(env.boundary, -0.002)
