@@ -244,12 +244,13 @@ def plot_value_iteration(policy, exact=None, ax=None):
     return ax
 
 
-def plot_automaton(fsa, ax=None):
-    """The automaton as a drawn graph (accepting states double-circled; one
-    arrow per pair of states, labelled with its letters)."""
+def plot_automaton(fsa, ax=None, sink_edges=False):
+    """The automaton as a drawn graph: one arrow per pair of states, labelled
+    with its letters; self-loops, and unless ``sink_edges`` the arrows into the
+    rejecting sink, are left out to keep it readable."""
     import networkx as nx
 
-    ax = _axes(ax, figsize=(7, 5))
+    ax = _axes(ax, figsize=(11, 6))
     G = nx.DiGraph()
     labels: dict = {}
     for q in range(fsa.states):
@@ -258,15 +259,27 @@ def plot_automaton(fsa, ax=None):
             q2 = int(fsa.delta[q, a])
             labels.setdefault((q, q2), []).append(",".join(sorted(letter)) or "{}")
             G.add_edge(q, q2)
-    pos = nx.shell_layout(G) if fsa.states > 2 else nx.spring_layout(G, seed=1)
+    # layers by distance from the initial state, left to right; the accepting
+    # and rejecting sinks in a last layer of their own
+    depth = nx.single_source_shortest_path_length(G, fsa.initial)
+    last = max(depth.values(), default=0) + 1
+    for q in G.nodes:
+        if q == fsa.sink or (q in fsa.accepting and all(int(fsa.delta[q, a]) == q for a in range(len(fsa.alphabet)))):
+            depth[q] = last
+        G.nodes[q]["layer"] = depth.get(q, last)
+    pos = nx.multipartite_layout(G, subset_key="layer")
     colors = ["tab:green" if q in fsa.accepting else ("0.6" if q == fsa.sink else "tab:blue") for q in G.nodes]
     nx.draw_networkx_nodes(G, pos, ax=ax, node_color=colors, node_size=600)
     nx.draw_networkx_labels(G, pos, ax=ax, font_color="white")
-    edges = [e for e in G.edges if e[0] != e[1]]
-    nx.draw_networkx_edges(G, pos, edgelist=edges, ax=ax, arrows=True, connectionstyle="arc3,rad=0.15", node_size=600)
-    text = {e: "\n".join(labels[e]) if len(labels[e]) < 4 else f"{len(labels[e])} letters" for e in edges}
-    nx.draw_networkx_edge_labels(G, pos, edge_labels=text, ax=ax, font_size=7, connectionstyle="arc3,rad=0.15")
-    ax.set_title(f"automaton: {fsa.states} states (green accepting, gray rejecting sink, initial {fsa.initial})", fontsize=9)
+    edges = [e for e in G.edges if e[0] != e[1] and (sink_edges or e[1] != fsa.sink)]
+    nx.draw_networkx_edges(G, pos, edgelist=edges, ax=ax, arrows=True, connectionstyle="arc3,rad=0.12", node_size=600,
+                           edge_color="0.45", width=0.8)
+    text = {e: "\n".join(labels[e]) if len(labels[e]) < 3 else f"{len(labels[e])} letters" for e in edges}
+    nx.draw_networkx_edge_labels(G, pos, edge_labels=text, ax=ax, font_size=6, connectionstyle="arc3,rad=0.12",
+                                 bbox=dict(boxstyle="round,pad=0.1", fc="white", ec="none", alpha=0.7))
+    ax.set_title(f"automaton: {fsa.states} states, left to right by distance from the initial state {fsa.initial} "
+                 f"(green accepting, gray rejecting sink; self-loops{'' if sink_edges else ' and arrows into the sink'} not drawn)",
+                 fontsize=9)
     ax.axis("off")
     return ax
 
