@@ -94,7 +94,13 @@ def run_case_study(env_path=None, out_dir="out", controllers=("pid", "lqr"), pro
     export_json(s.control_automaton, out / "policy.json")
     export_python(s.control_automaton, out / "policy.py")
 
+    import logging
+
     from .simulation import simulate
+
+    # each recorded run starts its own meshcat server; the animations are saved
+    # as files, so the servers' "listening at ..." lines are only noise here
+    logging.getLogger("drake").setLevel(logging.WARNING)
 
     runs = {name: spec for name, spec in PAPER_RUNS.items() if env.name == "surveillance" or name == "adversary"}
     results = []
