@@ -341,3 +341,17 @@ def test_hover_survives_centimetre_noise(env, E, controller):
                  mocap=MocapConfig(noise_std=0.01, dropout=0.2, seed=3))
     assert r.success, r.failures
     assert r.sim_time < 25.0  # the noise-free run takes 19.9 s
+
+
+def test_result_carries_the_motion_capture_samples(env, E):
+    cfg = MocapConfig(noise_std=0.005, dropout=0.1, seed=7)
+    r = run(env, E, RUN1, mocap=cfg)
+    received = len(r.measurement) / (r.sim_time * cfg.rate)
+    assert 0.85 < received < 0.95  # 10% of the samples are lost
+    assert np.all(np.diff(r.measurement_t) > 0)
+    truth = np.column_stack([np.interp(r.measurement_t, r.t, r.position[:, k]) for k in range(3)])
+    per_axis = (r.measurement - truth).std(axis=0)
+    assert np.allclose(per_axis, cfg.noise_std, rtol=0.15)
+    # the filter is better than the raw samples
+    assert np.sqrt(((r.estimate - r.position) ** 2).sum(1).mean()) < np.sqrt(((r.measurement - truth) ** 2).sum(1).mean())
+    assert r.velocity_estimate.shape == r.estimate.shape

@@ -85,9 +85,12 @@ class SimulationResult:
     controller : str
     events : list of (time, kind, detail)
         The supervisor's log (take-off, paths, arrivals, sensing, acceptance).
-    t, position, estimate, setpoint : ndarray
+    t, position, estimate, setpoint, velocity_estimate : ndarray
         Time series at ``log_rate``: times (n,), true position (n, 3), estimated
-        position (n, 3), setpoint position (n, 3).
+        position (n, 3), setpoint position (n, 3), estimated velocity (n, 3).
+    measurement_t, measurement : ndarray
+        The motion-capture samples the filter received: the times they were
+        taken (k,) and the measured positions (k, 3); lost samples are absent.
     html : str or None
         Self-contained meshcat page of the recording (``record_html=True``).
     """
@@ -110,6 +113,9 @@ class SimulationResult:
     position: np.ndarray = field(default=None, repr=False)
     estimate: np.ndarray = field(default=None, repr=False)
     setpoint: np.ndarray = field(default=None, repr=False)
+    velocity_estimate: np.ndarray = field(default=None, repr=False)
+    measurement_t: np.ndarray = field(default=None, repr=False)
+    measurement: np.ndarray = field(default=None, repr=False)
     html: str | None = field(default=None, repr=False)
 
     SUMMARY_KEYS = ("regions", "observations", "accepted", "success", "planned_distance", "flown_distance",
@@ -376,7 +382,10 @@ def simulate(env, E, ca, *, observe: Sequence[str] | None = None, adversary: boo
     _, est = series(loop.log_estimate)
     _, sp = series(loop.log_setpoint)
     result = _figures(env, E, status, t, X, est, sp, failures)
-    result.update(sim_time=sim_time, wall_time=wall_time, controller=controller, html=html)
+    _, samples = series(loop.log_mocap)  # (t_taken, x, y, z, sequence), held between samples
+    fresh = np.r_[True, np.diff(samples[:, 4]) > 0] & (samples[:, 4] > 0) if len(samples) else np.zeros(0, bool)
+    result.update(sim_time=sim_time, wall_time=wall_time, controller=controller, html=html,
+                  velocity_estimate=est[:, 3:6], measurement_t=samples[fresh, 0], measurement=samples[fresh, 1:4])
     return SimulationResult(**result)
 
 
@@ -391,6 +400,7 @@ class _Loop:
     log_state: object
     log_estimate: object
     log_setpoint: object
+    log_mocap: object
     meshcat: object = None
     visualizer: object = None
     flight_painter: object = None
@@ -459,6 +469,7 @@ def _build_loop(env, E, ca, *, mode, seed, observe, controller, mocap, imu, gust
         log_state=LogVectorOutput(state, builder, period),
         log_estimate=LogVectorOutput(kf.get_output_port(), builder, period),
         log_setpoint=LogVectorOutput(trajectory.get_output_port(), builder, period),
+        log_mocap=LogVectorOutput(mocap_block.get_output_port(), builder, 1.0 / mocap.rate),
         record=record,
     )
     if draw:
