@@ -49,7 +49,7 @@ def _observations(text: str) -> list[str]:
 
 def cmd_graph(args) -> int:
     from .environment import load_environment
-    from .environment_graph import environment_graph
+    from .environment_graph import edge_path, environment_graph
 
     env = load_environment(args.env)
     E = environment_graph(env)
@@ -59,8 +59,6 @@ def cmd_graph(args) -> int:
         edges = []
         for u, v in _edges_in_file_order(env, E):
             d = E.edges[u, v]
-            from .environment_graph import edge_path
-
             edges.append({"u": u, "v": v, "weight": round(d["weight"], 9), "path": [list(p) for p in edge_path(E, u, v)]})
         out = {
             "environment": env.name,
@@ -75,8 +73,6 @@ def cmd_graph(args) -> int:
           f"inflation h = {env.robot.inflation:.3f} m")
     print(f"{'u':>6} {'v':>6} {'weight (m)':>11}  path")
     for u, v in _edges_in_file_order(env, E):
-        from .environment_graph import edge_path
-
         path = edge_path(E, u, v)
         pts = " -> ".join(f"({x:.2f}, {y:.2f})" for x, y in path)
         print(f"{u:>6} {v:>6} {E.edges[u, v]['weight']:>11.4f}  {pts}")

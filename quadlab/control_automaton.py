@@ -285,11 +285,9 @@ def export_python(C: ControlAutomaton, path: str | Path | None = None) -> str:
     t = C.table()
     trans = {0: t["initial"]["on_observation"]}
     out = {0: None}
-    where = {0: t["initial_region"]}
     for row in t["states"]:
         trans[row["id"]] = row["on_observation"]
         out[row["id"]] = row["next_region"]
-        where[row["id"]] = row["next_region"]
     src = f'''"""Control automaton exported by quadlab (Def. III.4 of Ulusoy et al., ICRA 2013).
 
 Mission: {C.product.fsa.formula}
@@ -303,10 +301,8 @@ region to fly to next, or None when the mission is accepted. ``reset()`` starts 
 INITIAL_REGION = {t["initial_region"]!r}
 # state -> observation -> next state
 TRANSITIONS = {trans!r}
-# state -> region to fly to (None: mission accepted)
+# state -> region to fly to, where the next observation is expected (None: mission accepted)
 OUTPUT = {out!r}
-# state -> region where the next observation is expected
-EXPECTED_REGION = {where!r}
 
 _state = 0
 
@@ -318,9 +314,9 @@ def reset():
 
 def next_region(region, observation):
     global _state
-    if OUTPUT.get(_state, "") is None and _state != 0:
+    if _state != 0 and OUTPUT[_state] is None:
         raise ValueError("the mission is already accepted; call reset()")
-    expected = EXPECTED_REGION[_state]
+    expected = INITIAL_REGION if _state == 0 else OUTPUT[_state]
     if region != expected:
         raise ValueError(f"expected an observation at {{expected}}, got one at {{region}}")
     options = TRANSITIONS[_state]

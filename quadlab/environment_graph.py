@@ -418,8 +418,7 @@ def environment_graph(env: Environment) -> nx.Graph:
     u, v = cand[iu], cand[iv]
     u, v = _tangent(P, prev_pts, next_pts, is_vertex, u, v)
     u, v = _tangent(P, prev_pts, next_pts, is_vertex, v, u)
-    # the owner of a vertex never blocks its own segments; centres never join each other
-    # except as the two ends of a pair.
+    # drop zero-length segments (coincident vertices of different shapes)
     a, b = P[u], P[v]
     nonzero = np.hypot(*(b - a).T) > 1e-12
     u, v, a, b = u[nonzero], v[nonzero], a[nonzero], b[nonzero]
