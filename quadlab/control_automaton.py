@@ -55,7 +55,7 @@ class ControlAutomaton:
         self.policy = policy
         self.product = P = policy.product
         self.ts = P.ts
-        self.initial_region = self.ts.regions[self.ts.state_region[self.ts.state_index[self.ts.initial[0]]]] if self.ts.initial else None
+        self.initial_region = self.ts.initial[0][0] if self.ts.initial else None
         self._init_by_ts = {int(P.state_ts[k]): int(k) for k in P.initial}
         self.reset()
 
@@ -231,11 +231,9 @@ def verify(C: ControlAutomaton, fsa=None, weight=None, max_runs: int = 1_000_000
         for prop in C.possible_observations(region):
             if runs >= max_runs:
                 return
-            saved = (C.state, C.distance)
-            C.state = state_c
-            nxt = C.step(region, prop)
-            q_c2 = C.state
-            C.state, C.distance = saved
+            q_c2 = C.delta(state_c, (region, prop))
+            action = C.output(q_c2)
+            nxt = None if action is None else action[1]
             qa2 = fsa.step(qa, frozenset({prop}))
             w2 = word + [(region, prop)]
             key = (region, prop, qa2)

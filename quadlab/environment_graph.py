@@ -73,6 +73,18 @@ def _is_convex(poly: Polygon) -> bool:
     return not poly.interiors and poly.convex_hull.area - poly.area <= 1e-12 * max(1.0, poly.area)
 
 
+def _swept_edges(poly: Polygon, h: float) -> list:
+    """Each edge of every ring of ``poly`` swept by the square of half-side ``h``
+    (the convex hull of the edge's ends moved to the four corners)."""
+    corners = _corners(h)
+    pieces = []
+    for ring in [poly.exterior, *poly.interiors]:
+        pts = np.asarray(ring.coords)
+        for a, b in zip(pts[:-1], pts[1:]):
+            pieces.append(MultiPoint(np.vstack([a + corners, b + corners])).convex_hull)
+    return pieces
+
+
 def grow_square(poly: Polygon, h: float):
     """Exact Minkowski sum of ``poly`` with the square ``[-h, h]^2``.
 
@@ -88,16 +100,10 @@ def grow_square(poly: Polygon, h: float):
     """
     if h <= 0:
         return poly
-    coords = np.asarray(poly.exterior.coords)[:-1]
-    corners = _corners(h)
     if _is_convex(poly):
-        return MultiPoint((coords[:, None, :] + corners[None]).reshape(-1, 2)).convex_hull
-    pieces = [poly]
-    for ring in [poly.exterior, *poly.interiors]:
-        pts = np.asarray(ring.coords)
-        for a, b in zip(pts[:-1], pts[1:]):
-            pieces.append(MultiPoint(np.vstack([a + corners, b + corners])).convex_hull)
-    return shapely.set_precision(unary_union(pieces), 0.0).normalize()
+        coords = np.asarray(poly.exterior.coords)[:-1]
+        return MultiPoint((coords[:, None, :] + _corners(h)[None]).reshape(-1, 2)).convex_hull
+    return shapely.set_precision(unary_union([poly, *_swept_edges(poly, h)]), 0.0).normalize()
 
 
 def erode_square(poly: Polygon, h: float):
@@ -105,13 +111,7 @@ def erode_square(poly: Polygon, h: float):
     fits inside ``poly`` (may be empty or have several parts)."""
     if h <= 0:
         return poly
-    corners = _corners(h)
-    swept = []
-    for ring in [poly.exterior, *poly.interiors]:
-        pts = np.asarray(ring.coords)
-        for a, b in zip(pts[:-1], pts[1:]):
-            swept.append(MultiPoint(np.vstack([a + corners, b + corners])).convex_hull)
-    return poly.difference(unary_union(swept))
+    return poly.difference(unary_union(_swept_edges(poly, h)))
 
 
 def _polygons(geom) -> list[Polygon]:

@@ -91,6 +91,16 @@ def _slot_costs(P: ProductAutomaton, V: np.ndarray) -> np.ndarray:
     return P.slot_weight + worst
 
 
+def _reverse_index(P: ProductAutomaton):
+    """``slot_state`` (the state of each slot) and, per state ``q``, the slots that
+    have ``q`` as a successor: ``rev_slot[rev_ptr[q]:rev_ptr[q + 1]]``."""
+    slot_state = np.repeat(np.arange(P.number_of_states), np.diff(P.slot_ptr))
+    entry_slot = np.repeat(np.arange(len(P.slot_weight)), np.diff(P.succ_ptr))
+    order = np.argsort(P.succ, kind="stable")
+    rev_ptr = np.searchsorted(P.succ[order], np.arange(P.number_of_states + 1))
+    return slot_state, entry_slot[order], rev_ptr
+
+
 def _greedy(P: ProductAutomaton, J: np.ndarray):
     """Per state the minimum slot cost and the first slot within ``TIE`` of it."""
     n = P.number_of_states
@@ -147,11 +157,7 @@ def value_iteration(P: ProductAutomaton, thr: float = 0.0, max_iterations: int |
     k = 1
     record(float(diff.max()) if len(diff) else 0.0)
     if limit > 1 and history[-1][0] > thr:
-        slot_state = np.repeat(np.arange(P.number_of_states), np.diff(P.slot_ptr))
-        entry_slot = np.repeat(np.arange(len(P.slot_weight)), np.diff(P.succ_ptr))
-        order = np.argsort(P.succ, kind="stable")
-        rev_slot = entry_slot[order]
-        rev_ptr = np.searchsorted(P.succ[order], np.arange(P.number_of_states + 1))
+        slot_state, rev_slot, rev_ptr = _reverse_index(P)
         while k < limit:
             k += 1
             # slots with a successor that changed, and their states
@@ -195,13 +201,8 @@ def solve_exact(P: ProductAutomaton) -> Policy:
     available slot.  Requires positive weights.
     """
     n = P.number_of_states
-    n_slots = len(P.slot_weight)
-    slot_state = np.repeat(np.arange(n), np.diff(P.slot_ptr))
+    slot_state, rev_slots, rev_ptr = _reverse_index(P)
     pending = np.diff(P.succ_ptr).astype(np.int64)
-    entry_slot = np.repeat(np.arange(n_slots), np.diff(P.succ_ptr))
-    order = np.argsort(P.succ, kind="stable")
-    rev_slots = entry_slot[order]
-    rev_ptr = np.searchsorted(P.succ[order], np.arange(n + 1))
     rev_slots_l = rev_slots.tolist()
     rev_ptr_l = rev_ptr.tolist()
     weight = P.slot_weight.tolist()
