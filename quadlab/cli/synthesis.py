@@ -1,0 +1,137 @@
+"""``quadlab automaton``, ``synthesize`` and ``run``: A (Def. III.2), the policy
+(Sec. III-B) and the control automaton C (Def. III.4)."""
+
+from __future__ import annotations
+
+import json
+
+from ._common import UsageError, check_writable, mission_args, parse_observations, parse_props, synthesize_from_args
+
+
+def register(sub) -> None:
+    a = sub.add_parser("automaton", help="the minimal automaton of an scLTL formula")
+    a.add_argument("formula")
+    a.add_argument("--props", help="comma-separated propositions (default: the formula's atoms)")
+    a.add_argument("--alphabet", choices=["singleton", "powerset"], default="singleton")
+    a.add_argument("--acceptance", choices=["informative", "tight"], default="informative")
+    a.add_argument("--format", choices=["table", "dot", "hoa", "json"], default="table")
+    a.set_defaults(func=cmd_automaton)
+
+    s = sub.add_parser("synthesize", help="the optimal satisfying policy (value iteration on T x A)")
+    mission_args(s)
+    s.add_argument("--json", action="store_true")
+    s.add_argument("--export-matlab", metavar="FILE.m")
+    s.add_argument("--export-json", metavar="FILE.json")
+    s.add_argument("--export-python", metavar="FILE.py")
+    s.set_defaults(func=cmd_synthesize)
+
+    r = sub.add_parser("run", help="run the control automaton on observations")
+    mission_args(r)
+    grp = r.add_mutually_exclusive_group(required=True)
+    grp.add_argument("--observe", help="properties observed at each visited region, the initial first")
+    grp.add_argument("--adversary", action="store_true", help="the environment picks the worst property")
+    r.add_argument("--json", action="store_true")
+    r.set_defaults(func=cmd_run)
+
+
+def cmd_automaton(args) -> int:
+    from ..automaton import fsa_from_formula, format_table, to_dot, to_hoa, to_json
+
+    fsa = fsa_from_formula(args.formula, props=parse_props(args.props), alphabet=args.alphabet, acceptance=args.acceptance)
+    if args.format == "json":
+        print(json.dumps(to_json(fsa), indent=2))
+    elif args.format == "dot":
+        print(to_dot(fsa), end="")
+    elif args.format == "hoa":
+        print(to_hoa(fsa), end="")
+    else:
+        print(format_table(fsa))
+        _report_modes(args.formula, fsa)
+    return 0
+
+
+def _report_modes(formula, fsa):
+    """Say whether the tight automaton accepts earlier than the informative one."""
+    from ..automaton import compare_acceptance
+
+    print(compare_acceptance(formula, props=fsa.props, alphabet=fsa.alphabet_kind).summary())
+
+
+def cmd_synthesize(args) -> int:
+    from ..control_automaton import export_json, export_matlab, export_python
+
+    s = synthesize_from_args(args)
+    for path in (args.export_matlab, args.export_json, args.export_python):
+        if path:
+            check_writable(path)
+    if args.export_matlab:
+        export_matlab(s.control_automaton, args.export_matlab)
+    if args.export_json:
+        export_json(s.control_automaton, args.export_json)
+    if args.export_python:
+        export_python(s.control_automaton, args.export_python)
+    if args.json:
+        print(json.dumps(s.summary(), indent=2))
+        return 0
+    sz = s.sizes()
+    if s.acceptance == "tight":
+        _report_modes(s.formula, s.fsa)
+    print(f"mission: {s.formula}")
+    print(f"acceptance: {s.acceptance}")
+    print(f"T: {sz['ts']['states']} states, {sz['ts']['transitions']} transitions")
+    print(f"A: {sz['fsa']['states']} states, {sz['fsa']['transitions']} transitions")
+    print(f"P: {sz['product']['states']} states, {sz['product']['transitions']} transitions")
+    print(f"value iteration: {s.policy.iterations} iterations")
+    if s.policy.realizable:
+        print(f"worst-case distance J* = {s.policy.worst_case:.3f} m")
+        if s.first_action is None:
+            print("the mission is accepted at the start: nothing to fly")
+        else:
+            print(f"first action: {s.first_action[0]} -> {s.first_action[1]}")
+    else:
+        print("no policy guarantees the mission (J* = infinity); the environment can defeat every policy:")
+        print(s.witness().describe())
+    for path, what in ((args.export_matlab, "Matlab function"), (args.export_json, "JSON"), (args.export_python, "Python module")):
+        if path:
+            print(f"{what} written to {path}")
+    return 0
+
+
+def cmd_run(args) -> int:
+    s = synthesize_from_args(args)
+    C = s.control_automaton
+    if not s.policy.realizable:
+        raise UsageError("no policy guarantees this mission (J* = infinity); see 'quadlab synthesize' for the witness")
+    C.reset()
+    regions, observations = [C.initial_region], []
+    queue = parse_observations(args.observe) if args.observe else None
+    region = C.initial_region
+    while True:
+        if queue is not None:
+            if not queue:
+                raise UsageError(
+                    f"--observe: the observations ran out at {region} before the mission was accepted "
+                    f"(visited {' -> '.join(regions)})"
+                )
+            obs = queue.pop(0)
+        else:
+            obs = C.worst_observation(region)
+        try:
+            nxt = C.step(region, obs)
+        except ValueError as exc:
+            raise UsageError(f"--observe: observation {len(observations) + 1} ({obs!r} at {region}): {exc}") from None
+        observations.append(obs)
+        if nxt is None:
+            break
+        regions.append(nxt)
+        region = nxt
+    if queue:
+        raise UsageError(f"--observe: the mission was accepted after {len(observations)} observations; {len(queue)} left over ({','.join(queue)})")
+    out = {"regions": regions, "observations": observations, "distance": round(C.distance, 9), "accepted": C.accepted}
+    if args.json:
+        print(json.dumps(out, indent=2))
+    else:
+        for k, (r, o) in enumerate(zip(regions, observations)):
+            print(f"{k:>3}  at {r:<6} observe {o}")
+        print(f"route: {' -> '.join(regions)}   distance {C.distance:.3f} m   accepted: {C.accepted}")
+    return 0
