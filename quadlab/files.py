@@ -30,10 +30,12 @@ import os
 import tempfile
 from pathlib import Path
 
+from .errors import InputError
+
 __all__ = ["OutputError", "atomic_path", "check_output_path", "write_bytes", "write_text"]
 
 
-class OutputError(ValueError):
+class OutputError(InputError):
     """A file cannot be written where asked; the message names it."""
 
 
