@@ -21,6 +21,13 @@ Examples
 ('rwd2', 'rwd3', 'dmg1')
 >>> env.satisfaction[:2]
 (('r1', 'rwd1'), ('r1', 'rwd2'))
+>>> env.model, env.region("r2").kind
+('nondeterministic', 'adversarial')
+>>> p = load_environment("data/surveillance_probabilistic.yaml")
+>>> p.model, p.region("r1").kind, p.region("r1").probabilities
+('mdp', 'probabilistic', (Fraction(7, 10), Fraction(3, 10)))
+>>> p.region("r1").probability("rwd1"), p.region("r3").kind
+(Fraction(7, 10), 'deterministic')
 """
 
 from __future__ import annotations
@@ -28,6 +35,7 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass, field
+from fractions import Fraction
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
@@ -35,7 +43,11 @@ import shapely
 from shapely.geometry import Point, Polygon
 from shapely.geometry.polygon import orient
 
+from .errors import InputError
+
 __all__ = [
+    "MODELS",
+    "REGION_KINDS",
     "Environment",
     "EnvironmentFileError",
     "Obstacle",
@@ -48,6 +60,11 @@ __all__ = [
 PROPERTY_NAME = re.compile(r"[a-z][a-z0-9_]*\Z")
 ID_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_\-]*\Z")
 RESERVED = {"true", "false"}
+#: The kinds of region (:attr:`Region.kind`) and of environment (:attr:`Environment.model`).
+REGION_KINDS = ("deterministic", "probabilistic", "adversarial")
+MODELS = ("nondeterministic", "mdp", "game")
+#: How far from 1 the probabilities of one region may sum.
+PROBABILITY_SUM_TOLERANCE = Fraction(1, 10**9)
 #: Number of segments of the polygon that stands for a circular region
 #: (a regular polygon circumscribing the circle, so it is never smaller).
 CIRCLE_SEGMENTS = 48
@@ -62,8 +79,8 @@ DEFAULT_COLORS = {
 }
 
 
-class EnvironmentFileError(ValueError):
-    """Bad environment input; the message names the file and the field.
+class EnvironmentFileError(InputError):
+    """Bad environment input; the one-line message names the file and the field.
 
     Examples
     --------
@@ -102,7 +119,18 @@ class Region:
     ``polygon`` is the region's area; a circular region keeps its exact
     ``circle`` (centre, radius) and a circumscribed polygon for geometry.
     ``center`` is where the quadrotor senses the property: the centroid of a
-    polygon, the centre of a circle.
+    polygon, the centre of a circle.  ``properties`` is the support, in the
+    order written; ``probabilities`` is aligned with it for a region written
+    as a mapping, and ``None`` for one written as a list.
+
+    Examples
+    --------
+    >>> from shapely.geometry import box
+    >>> r = Region("r1", box(0, 0, 1, 1), ("a", "b"), (0.5, 0.5), probabilities=(Fraction(1, 3), Fraction(2, 3)))
+    >>> r.kind, r.probability("b"), r.probability("c")
+    ('probabilistic', Fraction(2, 3), Fraction(0, 1))
+    >>> Region("r2", box(0, 0, 1, 1), ("a",), (0.5, 0.5)).probability("a")
+    Fraction(1, 1)
     """
 
     id: str
@@ -110,6 +138,32 @@ class Region:
     properties: tuple[str, ...]
     center: tuple[float, float]
     circle: tuple[tuple[float, float], float] | None = None
+    probabilities: tuple[Fraction, ...] | None = None
+
+    @property
+    def kind(self) -> str:
+        """``"probabilistic"`` (a mapping of two or more properties),
+        ``"adversarial"`` (a list of two or more) or ``"deterministic"``."""
+        if len(self.properties) < 2:
+            return "deterministic"
+        return "adversarial" if self.probabilities is None else "probabilistic"
+
+    def probability(self, prop: str) -> Fraction:
+        """The probability that the region shows ``prop`` at a visit.
+
+        0 for a property outside the support; 1 for the one property of a
+        deterministic region.  An adversarial region has no probabilities: a
+        ``ValueError`` says so.
+        """
+        if prop not in self.properties:
+            return Fraction(0)
+        if self.probabilities is None:
+            if len(self.properties) == 1:
+                return Fraction(1)
+            raise ValueError(
+                f"region {self.id!r} is adversarial (its properties are a list): it has no probabilities"
+            )
+        return self.probabilities[self.properties.index(prop)]
 
 
 @dataclass(frozen=True)
@@ -165,6 +219,16 @@ class Environment:
     def satisfaction(self) -> tuple[tuple[str, str], ...]:
         """The relation ``~`` as (region, property) pairs, in file order."""
         return tuple((r.id, p) for r in self.regions for p in r.properties)
+
+    @property
+    def model(self) -> str:
+        """What the file describes, whatever the objective: ``"nondeterministic"``
+        when no region is probabilistic (an all-deterministic file included),
+        ``"mdp"`` when some are and none is adversarial, ``"game"`` otherwise."""
+        kinds = {r.kind for r in self.regions}
+        if "probabilistic" not in kinds:
+            return "nondeterministic"
+        return "game" if "adversarial" in kinds else "mdp"
 
     def region(self, region_id: str) -> Region:
         """The region with this id (``KeyError`` naming the known ids otherwise)."""
@@ -256,20 +320,8 @@ def environment_from_dict(data: Any, source: str = "<memory>") -> Environment:
             rad = v.number(cd["radius"], f"{where}.circle.radius", minimum=0.0, strict=True)
             poly = circle_polygon(center, rad)
             circle = (center, rad)
-        props = rd["properties"]
-        if not isinstance(props, list) or not props:
-            v.fail(f"{where}.properties", "expected a non-empty list of property names")
-        seen_props: list[str] = []
-        for m, p in enumerate(props):
-            pw = f"{where}.properties[{m}]"
-            if not isinstance(p, str) or not PROPERTY_NAME.match(p):
-                v.fail(pw, f"property names are [a-z][a-z0-9_]*, got {p!r}")
-            if p in RESERVED:
-                v.fail(pw, f"{p!r} is reserved in formulas and cannot name a property")
-            if p in seen_props:
-                v.fail(pw, f"property {p!r} listed twice")
-            seen_props.append(p)
-        regions.append(Region(rid, poly, tuple(seen_props), center, circle))
+        props, probs = v.properties(rd["properties"], f"{where}.properties", rid)
+        regions.append(Region(rid, poly, props, center, circle, probs))
 
     obstacles: list[Obstacle] = []
     obstacles_data = data.get("obstacles") or []
@@ -377,6 +429,57 @@ class _Validator:
         for key in required:
             if key not in data:
                 self.fail(f"{where}.{key}" if where else key, "missing required key")
+
+    def properties(self, value, where, rid):
+        """(support, probabilities or None) of a region's ``properties``."""
+        if isinstance(value, dict):
+            if not value:
+                self.fail(where, f"region {rid!r}: expected property names, as a list or a mapping to probabilities")
+            names = []
+            probs = []
+            for p, q in value.items():
+                names.append(self.property_name(p, f"{where}.{p}", names))
+                probs.append(self.probability(q, f"{where}.{p}", rid))
+            total = sum(probs)
+            if abs(total - 1) > PROBABILITY_SUM_TOLERANCE:
+                self.fail(where, f"region {rid!r}: the probabilities sum to {float(total):.12g}, not 1")
+            return tuple(names), tuple(probs)
+        if not isinstance(value, list) or not value:
+            self.fail(where, "expected a non-empty list of property names, or a mapping property -> probability")
+        names = []
+        for m, p in enumerate(value):
+            names.append(self.property_name(p, f"{where}[{m}]", names))
+        return tuple(names), None
+
+    def property_name(self, p, where, seen):
+        if not isinstance(p, str) or not PROPERTY_NAME.match(p):
+            self.fail(where, f"property names are [a-z][a-z0-9_]*, got {p!r}")
+        if p in RESERVED:
+            self.fail(where, f"{p!r} is reserved in formulas and cannot name a property")
+        if p in seen:
+            self.fail(where, f"property {p!r} listed twice")
+        return p
+
+    def probability(self, value, where, rid) -> Fraction:
+        """An exact probability in (0, 1] from a number or a decimal/fraction string."""
+        q = None
+        if isinstance(value, bool):
+            q = None
+        elif isinstance(value, int):
+            q = Fraction(value)
+        elif isinstance(value, float):
+            # the shortest decimal that reads back as this float: 0.7 -> 7/10
+            q = Fraction(repr(value)) if math.isfinite(value) else None
+        elif isinstance(value, str) and len(value) <= 1000:
+            try:
+                q = Fraction(value.strip())
+            except (ValueError, ZeroDivisionError):
+                q = None
+        if q is None:
+            self.fail(where, f"region {rid!r}: expected a probability (a number or a string such as \"1/3\"), got {_kind(value)}")
+        if not 0 < q <= 1:
+            self.fail(where, f"region {rid!r}: a probability must be in (0, 1], got {value}")
+        return q
 
     def string(self, value, where):
         if not isinstance(value, str) or not value.strip():
