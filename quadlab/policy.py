@@ -32,11 +32,14 @@ Examples
 from __future__ import annotations
 
 import heapq
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from .errors import InputError
 from .product import ProductAutomaton
+from .structure import TransitionStructure, ranges
 
 __all__ = ["Policy", "Witness", "solve_exact", "value_iteration", "witness"]
 
@@ -83,48 +86,56 @@ class Policy:
         return None if s < 0 else self.product.action(s)
 
 
-def _slot_costs(P: ProductAutomaton, V: np.ndarray) -> np.ndarray:
-    """``J(q, a)`` for every slot given state values ``V``."""
-    if len(P.slot_weight) == 0:
-        return np.zeros(0)
-    worst = np.maximum.reduceat(V[P.succ], P.succ_ptr[:-1])  # every slot has a successor
-    return P.slot_weight + worst
+def _set_worst(P: TransitionStructure, V: np.ndarray, sets: np.ndarray | None = None) -> np.ndarray:
+    """``max_{q' in set} V(q')`` for every successor set (or for ``sets``)."""
+    if sets is None:
+        if P.number_of_sets == 0:
+            return np.zeros(0)
+        return np.maximum.reduceat(V[P.set_succ], P.set_ptr[:-1])  # every set has a member
+    size = P.set_size[sets]
+    vals = V[P.set_succ[ranges(P.set_ptr[sets], size)]]
+    return np.maximum.reduceat(vals, np.cumsum(size) - size) if len(vals) else np.zeros(0)
 
 
-def _reverse_index(P: ProductAutomaton):
-    """``slot_state`` (the state of each slot) and, per state ``q``, the slots that
-    have ``q`` as a successor: ``rev_slot[rev_ptr[q]:rev_ptr[q + 1]]``."""
-    slot_state = np.repeat(np.arange(P.number_of_states), np.diff(P.slot_ptr))
-    entry_slot = np.repeat(np.arange(len(P.slot_weight)), np.diff(P.succ_ptr))
-    order = np.argsort(P.succ, kind="stable")
-    rev_ptr = np.searchsorted(P.succ[order], np.arange(P.number_of_states + 1))
-    return slot_state, entry_slot[order], rev_ptr
-
-
-def _greedy(P: ProductAutomaton, J: np.ndarray):
-    """Per state the minimum slot cost and the first slot within ``TIE`` of it."""
-    n = P.number_of_states
-    counts = np.diff(P.slot_ptr)
-    has = counts > 0
-    best = np.full(n, np.inf)
-    choice = np.full(n, -1, dtype=np.int64)
-    if len(J):
-        starts = P.slot_ptr[:-1][has]
-        best[has] = np.minimum.reduceat(J, starts)
-        per_slot_best = np.repeat(best, counts)
-        cand = np.flatnonzero(J <= per_slot_best + TIE)
-        choice[has] = cand[np.searchsorted(cand, starts)]
+def _greedy(P: TransitionStructure, G: np.ndarray, states: np.ndarray):
+    """For each of ``states``: the minimum slot cost ``J(q, a) = w + G[set]`` and the
+    first slot within ``TIE`` of it (``inf`` and -1 for a state without slots)."""
+    scnt = P.slot_ptr[states + 1] - P.slot_ptr[states]  # number of slots of each state
+    best = np.full(len(states), np.inf)
+    choice = np.full(len(states), -1, dtype=np.int64)
+    has = scnt > 0
+    if not has.any():
+        return best, choice
+    states, scnt = states[has], scnt[has]
+    sidx = ranges(P.slot_ptr[states], scnt)  # their slots, state after state
+    js = P.slot_weight[sidx] + G[P.slot_set[sidx]]  # J(q, a) of each of those slots
+    starts = np.cumsum(scnt) - scnt  # where each state's slots start in sidx / js
+    m = np.minimum.reduceat(js, starts)
+    cand = np.flatnonzero(js <= np.repeat(m, scnt) + TIE)  # slots that tie with the best
+    best[has] = m
+    choice[has] = sidx[cand[np.searchsorted(cand, starts)]]  # the first of them per state
     return best, choice
+
+
+def _check_iteration_args(thr, max_iterations) -> None:
+    if isinstance(thr, bool) or not isinstance(thr, (int, float, np.integer, np.floating)) or not math.isfinite(thr) or thr < 0:
+        raise InputError(f"thr must be a finite number >= 0, got {thr!r}")
+    if max_iterations is not None and (
+        isinstance(max_iterations, bool) or not isinstance(max_iterations, (int, np.integer)) or max_iterations < 1
+    ):
+        raise InputError(f"max_iterations must be a whole number >= 1, got {max_iterations!r}")
 
 
 def value_iteration(P: ProductAutomaton, thr: float = 0.0, max_iterations: int | None = None) -> Policy:
     """The paper's value iteration on ``P`` (Sec. III-B), vectorised.
 
     Each sweep computes ``J^k`` from ``J^{k-1}`` for every state (Jacobi
-    updates, as the paper writes it).  A state whose successors all kept their
-    value in the previous sweep keeps its value too, so after the first sweep
-    only the states with a changed successor are recomputed: the iterates, the
-    policy and the number of sweeps are those of the plain algorithm.
+    updates, as the paper writes it).  The worst successor value is computed
+    once per successor set (slots share them).  A state none of whose slots
+    leads to a set with a changed member keeps its value too, so after the
+    first sweep only the states with a changed successor are recomputed: the
+    iterates, the policy and the number of sweeps are those of the plain
+    algorithm.
 
     Parameters
     ----------
@@ -135,21 +146,26 @@ def value_iteration(P: ProductAutomaton, thr: float = 0.0, max_iterations: int |
         sweeps, so the default 0 stops at the exact fixed point.
     max_iterations : int, optional
         Safety bound (default ``|Q_P| + 1``).
-    """
-    from .product import _ranges
 
+    Raises
+    ------
+    InputError
+        ``thr`` not a finite number >= 0, or ``max_iterations`` not a whole number >= 1.
+    """
+    _check_iteration_args(thr, max_iterations)
     final = P.final
     init = P.initial
+    n = P.number_of_states
     V = np.where(final, 0.0, np.inf)
-    limit = max_iterations if max_iterations is not None else P.number_of_states + 1
+    limit = max_iterations if max_iterations is not None else n + 1
     history = []
 
     def record(change):
         history.append((change, float(V[init].max()) if len(init) else float("inf")))
 
     # sweep 1 over everything
-    J = _slot_costs(P, V)
-    best, choice = _greedy(P, J)
+    G = _set_worst(P, V)
+    best, choice = _greedy(P, G, np.arange(n))
     best[final] = 0.0
     diff = _change(best, V)
     changed = np.flatnonzero(diff > 0)
@@ -157,23 +173,19 @@ def value_iteration(P: ProductAutomaton, thr: float = 0.0, max_iterations: int |
     k = 1
     record(float(diff.max()) if len(diff) else 0.0)
     if limit > 1 and history[-1][0] > thr:
-        slot_state, rev_slot, rev_ptr = _reverse_index(P)
+        set_of, set_of_ptr = P.set_members_of()  # per state, the sets that contain it
         while k < limit:
             k += 1
-            # slots with a successor that changed, and their states
-            slots = np.unique(rev_slot[_ranges(rev_ptr[changed], rev_ptr[changed + 1] - rev_ptr[changed])])
-            cnt = P.succ_ptr[slots + 1] - P.succ_ptr[slots]
-            vals = V[P.succ[_ranges(P.succ_ptr[slots], cnt)]]
-            J[slots] = P.slot_weight[slots] + np.maximum.reduceat(vals, np.cumsum(cnt) - cnt)
-            states = np.unique(slot_state[slots])
+            # the sets with a member that changed, their new worst values, and the
+            # (non-final) states with a slot into one of them
+            sets = np.unique(set_of[ranges(set_of_ptr[changed], set_of_ptr[changed + 1] - set_of_ptr[changed])])
+            G[sets] = _set_worst(P, V, sets)
+            touched = np.zeros(P.number_of_sets, dtype=bool)
+            touched[sets] = True
+            states = np.unique(P.slot_state[touched[P.slot_set]])
             states = states[~final[states]]
-            scnt = P.slot_ptr[states + 1] - P.slot_ptr[states]
-            sidx = _ranges(P.slot_ptr[states], scnt)
-            js = J[sidx]
-            starts = np.cumsum(scnt) - scnt
-            m = np.minimum.reduceat(js, starts) if len(js) else np.zeros(0)
-            cand = np.flatnonzero(js <= np.repeat(m, scnt) + TIE)
-            choice[states] = sidx[cand[np.searchsorted(cand, starts)]] if len(states) else choice[states]
+            m, c = _greedy(P, G, states)
+            choice[states] = c
             d = _change(m, V[states])
             changed = states[d > 0]
             V[states] = m
@@ -195,25 +207,24 @@ def solve_exact(P: ProductAutomaton) -> Policy:
     """Exact min-max reachability values by a Dijkstra-like algorithm.
 
     States are settled in increasing order of cost, starting from the final
-    states at 0.  An action slot becomes available once every one of its
-    successors is settled; its cost is then its weight plus the cost of the
-    successor settled last (the largest).  A state is settled by its cheapest
-    available slot.  Requires positive weights.
+    states at 0.  A successor set is settled once every one of its members is;
+    its worst value is that of the member settled last (the largest).  Every
+    slot into it then becomes available, at its weight plus that value; a state
+    is settled by its cheapest available slot.  Requires positive weights.
     """
     n = P.number_of_states
-    slot_state, rev_slots, rev_ptr = _reverse_index(P)
-    pending = np.diff(P.succ_ptr).astype(np.int64)
-    rev_slots_l = rev_slots.tolist()
-    rev_ptr_l = rev_ptr.tolist()
+    set_of, set_of_ptr = P.set_members_of()
+    set_slots, set_slots_ptr = P.slots_of_set()
+    set_of_l, set_of_ptr_l = set_of.tolist(), set_of_ptr.tolist()
+    set_slots_l, set_slots_ptr_l = set_slots.tolist(), set_slots_ptr.tolist()
+    pending = P.set_size.tolist()  # members of each set not settled yet
     weight = P.slot_weight.tolist()
-    slot_state_l = slot_state.tolist()
-    pending_l = pending.tolist()
-    final = P.final
+    slot_state = P.slot_state.tolist()
 
     value = [float("inf")] * n
     chosen = [-1] * n
     done = [False] * n
-    heap = [(0.0, -1, int(q)) for q in np.flatnonzero(final)]
+    heap = [(0.0, -1, int(q)) for q in np.flatnonzero(P.final)]
     heapq.heapify(heap)
     while heap:
         v, s, q = heapq.heappop(heap)
@@ -222,13 +233,14 @@ def solve_exact(P: ProductAutomaton) -> Policy:
         done[q] = True
         value[q] = v
         chosen[q] = s
-        for e in range(rev_ptr_l[q], rev_ptr_l[q + 1]):
-            slot = rev_slots_l[e]
-            pending_l[slot] -= 1
-            if pending_l[slot] == 0:
-                src = slot_state_l[slot]
-                if not done[src]:
-                    heapq.heappush(heap, (v + weight[slot], slot, src))
+        for e in range(set_of_ptr_l[q], set_of_ptr_l[q + 1]):
+            j = set_of_l[e]
+            pending[j] -= 1
+            if pending[j] == 0:
+                for slot in set_slots_l[set_slots_ptr_l[j] : set_slots_ptr_l[j + 1]]:
+                    src = slot_state[slot]
+                    if not done[src]:
+                        heapq.heappush(heap, (v + weight[slot], slot, src))
     return Policy(P, np.array(value), np.array(chosen, dtype=np.int64), iterations=0, method="exact (Dijkstra-like)")
 
 

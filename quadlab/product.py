@@ -8,15 +8,20 @@ reachable from the initial states ``Q_P^init = {(q_T, delta_A(q_A^init,
 L_T(q_T))) | q_T in Q_T^init}`` is built; the final states are those whose
 automaton component is accepting.
 
-The product is stored flat, in numpy arrays, so that the value iteration of
-:mod:`quadlab.policy` is a handful of vectorised reductions:
+:func:`product` is one construction for every model: it reads ``T`` only as a
+:class:`quadlab.structure.TransitionStructure` (slots, successor sets and,
+where there are any, probabilities) with a letter per state, so the paper's
+nondeterministic ``T``, the probabilistic one and a team's ``T`` give their
+products through the same code.  ``P`` is itself such a structure (its
+attributes ``slot_ptr``, ``slot_action``, ``slot_weight``, ``succ_ptr``,
+``succ``, ``succ_prob``, ...), with ``state_ts`` and ``state_fsa`` (the two
+components of each state), ``initial`` and ``initial_prob`` (``Q_P^init`` and
+the probability of each; NaN where the environment chooses; None for a
+nondeterministic model) and ``final`` (``F_P`` as a mask).
 
-* ``state_ts``, ``state_fsa``: the components of each product state;
-* ``slot_ptr``: the actions ``alpha_P(q)`` of state ``q`` are the *slots*
-  ``slot_ptr[q] .. slot_ptr[q+1]-1``, each with ``slot_action`` (an index into
-  ``T.actions``) and ``slot_weight``;
-* ``succ_ptr``, ``succ``: ``Post(q, a)`` of slot ``s`` is
-  ``succ[succ_ptr[s]:succ_ptr[s+1]]``.
+The successors of a product slot depend only on the successor set of the
+``T`` slot (for the paper: the target region) and on ``q_A``, so ``P`` keeps one
+successor set per such pair, shared by all slots that lead to it.
 
 Examples
 --------
@@ -27,6 +32,8 @@ Examples
 >>> P = product(T, A)
 >>> P.state(P.initial[0])
 (('r5', 'base'), 2)
+>>> P.number_of_states, P.number_of_transitions
+(60, 409)
 """
 
 from __future__ import annotations
@@ -36,34 +43,30 @@ from dataclasses import dataclass, field
 import networkx as nx
 import numpy as np
 
-from .transition_system import TransitionSystem
+from .structure import INDEX, TransitionStructure, ranges
 
 __all__ = ["ProductAutomaton", "product"]
 
+#: Largest number of (T state, automaton state) pairs that get a dense index
+#: array (one int32 per pair, 200 MB at the limit); beyond it, a sorted index.
+DENSE_KEYS = 50_000_000
 
-@dataclass(frozen=True)
-class ProductAutomaton:
+#: Frontier states are expanded in chunks of about this many slots, so that the
+#: per-slot temporaries stay bounded.
+CHUNK_SLOTS = 1 << 21
+
+
+@dataclass(frozen=True, eq=False, kw_only=True)
+class ProductAutomaton(TransitionStructure):
     """``P = (Q_P, Q_P^init, A_P, alpha_P, delta_P, Pi_P, L_P, w_P, F_P)`` (Def. III.3)."""
 
-    ts: TransitionSystem
+    ts: object  # the transition system T (a TransitionStructure with states and actions)
     fsa: object  # quadlab.automaton.FSA
-    state_ts: np.ndarray = field(repr=False)
-    state_fsa: np.ndarray = field(repr=False)
+    state_ts: np.ndarray = field(repr=False)  # the T state of each product state
+    state_fsa: np.ndarray = field(repr=False)  # the automaton state of each product state
     initial: np.ndarray = field(repr=False)  # Q_P^init (indices)
+    initial_prob: np.ndarray | None = field(default=None, repr=False)
     final: np.ndarray = field(repr=False)  # F_P as a boolean mask
-    slot_ptr: np.ndarray = field(repr=False)
-    slot_action: np.ndarray = field(repr=False)
-    slot_weight: np.ndarray = field(repr=False)
-    succ_ptr: np.ndarray = field(repr=False)
-    succ: np.ndarray = field(repr=False)
-
-    @property
-    def number_of_states(self) -> int:
-        return len(self.state_ts)
-
-    @property
-    def number_of_transitions(self) -> int:
-        return len(self.succ)
 
     def state(self, k: int):
         """Product state ``k`` as ``((region, property), automaton state)``."""
@@ -77,17 +80,13 @@ class ProductAutomaton:
             raise KeyError(f"{q} is not a reachable state of the product")
         return int(hits[0])
 
-    def slots(self, k: int) -> range:
-        """The action slots of state ``k`` (``alpha_P``)."""
-        return range(int(self.slot_ptr[k]), int(self.slot_ptr[k + 1]))
-
     def action(self, slot: int) -> tuple[str, str]:
         """The action ``(r_i, r_j)`` of a slot."""
-        return self.ts.actions[self.slot_action[slot]]
+        return self.ts.action(self.slot_action[slot])
 
     def post(self, slot: int) -> np.ndarray:
         """``Post(q, a)`` for the slot's state and action."""
-        return self.succ[self.succ_ptr[slot] : self.succ_ptr[slot + 1]]
+        return self.successors(slot)
 
     def to_networkx(self) -> nx.MultiDiGraph:
         """``P`` as a networkx multigraph: nodes ``((region, property), q_A)``,
@@ -103,44 +102,37 @@ class ProductAutomaton:
         return G
 
 
-def _ranges(starts: np.ndarray, counts: np.ndarray) -> np.ndarray:
-    """Concatenation of ``arange(s, s + c)`` for each start and count."""
-    total = int(counts.sum())
-    if total == 0:
-        return np.zeros(0, dtype=np.int64)
-    offsets = np.cumsum(counts) - counts
-    return np.repeat(starts - offsets, counts) + np.arange(total)
-
-
 class _KeyIndex:
-    """Maps integer keys to consecutive indices in order of first insertion."""
+    """Maps integer keys in ``[0, universe)`` to consecutive ids in order of first insertion.
+
+    A dense array of ``universe`` entries when that is at most ``DENSE_KEYS``,
+    otherwise a sorted key array searched with ``searchsorted``.
+    """
 
     def __init__(self, universe: int):
-        self.dense = np.full(universe, -1, dtype=np.int64) if universe <= 50_000_000 else None
+        self.dense = np.full(universe, -1, dtype=INDEX) if universe <= DENSE_KEYS else None
         self.sorted_keys = np.zeros(0, dtype=np.int64)
-        self.sorted_ids = np.zeros(0, dtype=np.int64)
+        self.sorted_ids = np.zeros(0, dtype=INDEX)
         self.size = 0
 
     def lookup(self, keys: np.ndarray) -> np.ndarray:
         if self.dense is not None:
             return self.dense[keys]
-        pos = np.searchsorted(self.sorted_keys, keys)
-        pos = np.minimum(pos, max(len(self.sorted_keys) - 1, 0))
-        found = len(self.sorted_keys) > 0
-        out = np.full(len(keys), -1, dtype=np.int64)
-        if found:
+        out = np.full(len(keys), -1, dtype=INDEX)
+        if len(self.sorted_keys):
+            pos = np.minimum(np.searchsorted(self.sorted_keys, keys), len(self.sorted_keys) - 1)
             hit = self.sorted_keys[pos] == keys
             out[hit] = self.sorted_ids[pos[hit]]
         return out
 
     def add_new(self, keys: np.ndarray) -> np.ndarray:
-        """Insert the keys not yet known (first-occurrence order); return all ids."""
+        """Insert the keys not yet known (first-occurrence order); return the ids of all."""
         ids = self.lookup(keys)
         unknown = ids < 0
         if unknown.any():
             uk, first = np.unique(keys[unknown], return_index=True)
             new_keys = uk[np.argsort(first, kind="stable")]
-            new_ids = np.arange(self.size, self.size + len(new_keys))
+            new_ids = np.arange(self.size, self.size + len(new_keys), dtype=INDEX)
             self.size += len(new_keys)
             if self.dense is not None:
                 self.dense[new_keys] = new_ids
@@ -153,70 +145,103 @@ class _KeyIndex:
         return ids
 
 
-def product(ts: TransitionSystem, fsa) -> ProductAutomaton:
+def product(ts, fsa) -> ProductAutomaton:
     """The reachable part of ``T x A`` (Def. III.3), built breadth first.
 
+    ``ts`` is any :class:`~quadlab.structure.TransitionStructure` with
+    ``state_letters`` (the letter ``L_T`` of each state), ``initial_index`` and
+    ``initial_prob``; ``fsa`` any automaton with ``states``, ``delta``,
+    ``letter_index``, ``initial`` and ``accepting``.
+
     States are numbered in the order they are discovered (initial states first,
-    in the order of ``Q_T^init``); slots follow the order of ``T``'s actions, so
-    ties between actions fall to the earlier target region in the file.
+    in the order of ``Q_T^init``; then the successors of each state in index
+    order, slot by slot); slots follow the order of ``T``'s slots, so ties
+    between actions fall to the earlier target region in the file.
     """
     n_fsa = int(fsa.states)
-    delta = np.asarray(fsa.delta, dtype=np.int64)
-    letter = np.array([fsa.letter_index(frozenset({ts.props[p]})) for p in ts.state_label], dtype=np.int64)
+    delta = np.asarray(fsa.delta, dtype=INDEX)
+    letter = np.array([fsa.letter_index(L) for L in ts.state_letters], dtype=np.int64)  # per T state
     accepting = np.zeros(n_fsa, dtype=bool)
     accepting[list(fsa.accepting)] = True
 
-    region_size = np.array([len(s) for s in ts.region_states], dtype=np.int64)
-    region_start = np.concatenate([[0], np.cumsum(region_size)[:-1]]).astype(np.int64)
-    region_flat = np.concatenate(ts.region_states).astype(np.int64) if ts.region_states else np.zeros(0, np.int64)
-    act_ptr = ts.region_action_ptr
-
-    index = _KeyIndex(len(ts.states) * n_fsa)
-    init_t = np.array([ts.state_index[q] for q in ts.initial], dtype=np.int64)
-    init_a = delta[fsa.initial, letter[init_t]] if len(init_t) else np.zeros(0, np.int64)
-    initial = index.add_new(init_t * n_fsa + init_a)
-    order = np.argsort(initial)
-    ft, fa = init_t[order], init_a[order]
-    state_ts, state_fsa = [ft], [fa]
-    slot_action, slot_weight, slot_count, succ_parts, succ_count = [], [], [], [], []
+    states = _KeyIndex(ts.number_of_states * n_fsa)  # product state (t, q) has key t * n_fsa + q
+    set_id = np.full(ts.number_of_sets * n_fsa, -1, dtype=INDEX)  # product set (T set j, q) -> its id
+    init_t = np.asarray(ts.initial_index, dtype=np.int64)
+    init_a = delta[fsa.initial, letter[init_t]].astype(np.int64)
+    initial = states.add_new(init_t * n_fsa + init_a)
+    first = np.unique(initial, return_index=True)[1]
+    # the frontier (ft, fa): T and automaton components of the states found last, in id order
+    ft, fa = init_t[first], init_a[first]
+    comp_t, comp_a = [ft], [fa]  # the components of every state, in id order
+    slot_count, slot_action, slot_weight, slot_set = [], [], [], []
+    members, sizes, probs = [], [], []  # the product successor sets, in id order
 
     while len(ft):
-        # expand the frontier (the states discovered last, in index order)
-        reg = ts.state_region[ft]
-        n_act = act_ptr[reg + 1] - act_ptr[reg]
-        acts = _ranges(act_ptr[reg], n_act)
-        tgt = ts.action_target[acts]
-        n_succ = region_size[tgt]
-        st = region_flat[_ranges(region_start[tgt], n_succ)]
-        sa = delta[np.repeat(np.repeat(fa, n_act), n_succ), letter[st]]
-        before = index.size
-        ids = index.add_new(st * n_fsa + sa)
-        slot_action.append(acts)
-        slot_weight.append(ts.action_weight[acts])
-        slot_count.append(n_act)
-        succ_parts.append(ids)
-        succ_count.append(n_succ)
-        new = np.arange(before, index.size)
-        order = np.argsort(ids, kind="stable")
-        first_pos = order[np.searchsorted(ids[order], new)]
-        ft, fa = st[first_pos], sa[first_pos]
-        state_ts.append(ft)
-        state_fsa.append(fa)
+        deg_all = ts.slot_ptr[ft + 1] - ts.slot_ptr[ft]  # number of slots of each frontier state
+        cuts = np.searchsorted(np.cumsum(deg_all), np.arange(CHUNK_SLOTS, int(deg_all.sum()), CHUNK_SLOTS))
+        found_t, found_a = [], []
+        for t, a, deg in zip(np.split(ft, cuts), np.split(fa, cuts), np.split(deg_all, cuts)):
+            t_slots = ranges(ts.slot_ptr[t], deg)  # per new product slot: the T slot it copies
+            key = ts.slot_set[t_slots].astype(np.int64) * n_fsa + np.repeat(a, deg)  # its set (T set, q_A)
+            fresh = set_id[key] < 0
+            if fresh.any():
+                # the product sets used for the first time, in order of first use,
+                # and their members (t2, q2) in the order of the T set
+                uk, pos = np.unique(key[fresh], return_index=True)
+                uk = uk[np.argsort(pos, kind="stable")]
+                j, q = uk // n_fsa, uk % n_fsa
+                size = ts.set_ptr[j + 1] - ts.set_ptr[j]
+                where = ranges(ts.set_ptr[j], size)  # positions in T's set_succ
+                t2 = ts.set_succ[where].astype(np.int64)
+                q2 = delta[np.repeat(q, size), letter[t2]].astype(np.int64)
+                before = states.size
+                ids = states.add_new(t2 * n_fsa + q2)
+                new = np.flatnonzero(ids >= before)
+                firsts = new[np.unique(ids[new], return_index=True)[1]]  # first entry of each new id
+                found_t.append(t2[firsts])
+                found_a.append(q2[firsts])
+                set_id[uk] = np.arange(_count(sizes), _count(sizes) + len(uk), dtype=INDEX)
+                members.append(ids)
+                sizes.append(size)
+                if ts.set_prob is not None:
+                    probs.append(ts.set_prob[where])
+            slot_count.append(deg)
+            slot_action.append(ts.slot_action[t_slots])
+            slot_weight.append(ts.slot_weight[t_slots])
+            slot_set.append(set_id[key])
+        ft = np.concatenate(found_t) if found_t else np.zeros(0, np.int64)
+        fa = np.concatenate(found_a) if found_a else np.zeros(0, np.int64)
+        comp_t.append(ft)
+        comp_a.append(fa)
 
-    state_ts_arr = np.concatenate(state_ts)
-    state_fsa_arr = np.concatenate(state_fsa)
-    slot_count_arr = np.concatenate(slot_count) if slot_count else np.zeros(0, np.int64)
-    succ_count_arr = np.concatenate(succ_count) if succ_count else np.zeros(0, np.int64)
+    state_ts = np.concatenate(comp_t).astype(INDEX)
+    state_fsa = np.concatenate(comp_a).astype(INDEX)
+    slot_ptr = np.zeros(len(state_ts) + 1, dtype=np.int64)
+    np.cumsum(_cat(slot_count, np.int64), out=slot_ptr[1:])
+    set_ptr = np.zeros(_count(sizes) + 1, dtype=np.int64)
+    np.cumsum(_cat(sizes, np.int64), out=set_ptr[1:])
+    init_prob = None if ts.initial_prob is None else np.asarray(ts.initial_prob, dtype=float)
     return ProductAutomaton(
+        slot_ptr=slot_ptr,
+        slot_action=_cat(slot_action, INDEX),
+        slot_weight=_cat(slot_weight, float),
+        slot_set=_cat(slot_set, INDEX),
+        set_ptr=set_ptr,
+        set_succ=_cat(members, INDEX),
+        set_prob=None if ts.set_prob is None else _cat(probs, float),
         ts=ts,
         fsa=fsa,
-        state_ts=state_ts_arr,
-        state_fsa=state_fsa_arr,
-        initial=np.asarray(initial, dtype=np.int64),
-        final=accepting[state_fsa_arr],
-        slot_ptr=np.concatenate([[0], np.cumsum(slot_count_arr)]).astype(np.int64),
-        slot_action=np.concatenate(slot_action) if slot_action else np.zeros(0, np.int64),
-        slot_weight=np.concatenate(slot_weight) if slot_weight else np.zeros(0),
-        succ_ptr=np.concatenate([[0], np.cumsum(succ_count_arr)]).astype(np.int64),
-        succ=np.concatenate(succ_parts) if succ_parts else np.zeros(0, np.int64),
+        state_ts=state_ts,
+        state_fsa=state_fsa,
+        initial=np.asarray(initial, dtype=INDEX),
+        initial_prob=init_prob,
+        final=accepting[state_fsa],
     )
+
+
+def _count(parts) -> int:
+    return sum(len(p) for p in parts)
+
+
+def _cat(parts, dtype) -> np.ndarray:
+    return np.concatenate(parts).astype(dtype, copy=False) if parts else np.zeros(0, dtype=dtype)

@@ -21,8 +21,13 @@ def product_networkx(ts, fsa) -> nx.MultiDiGraph:
     """``P = T x A`` as a networkx multigraph; nodes ``((region, prop), q_A)``.
 
     Graph attributes ``initial`` and ``final`` hold the state sets; every edge has
-    ``action`` and ``weight``.
+    ``action``, ``weight`` and ``prob`` (the probability that the environment
+    shows that successor's property, NaN where an adversary chooses it, None
+    for a nondeterministic environment).
     """
+    probability = {}
+    if getattr(ts, "state_prob", None) is not None:
+        probability = dict(zip(ts.states, ts.state_prob.tolist()))
     G = nx.MultiDiGraph()
     initial = []
     for qt in ts.initial:
@@ -38,7 +43,7 @@ def product_networkx(ts, fsa) -> nx.MultiDiGraph:
             w = ts.weight(a)
             for qt2 in ts.post(qt, a):
                 q2 = (qt2, fsa.step(qa, frozenset({ts.label(qt2)})))
-                G.add_edge(q, q2, action=a, weight=w)
+                G.add_edge(q, q2, action=a, weight=w, prob=probability.get(qt2))
                 if q2 not in seen:
                     seen.add(q2)
                     queue.append(q2)

@@ -6,26 +6,33 @@ Its actions are the edges of the environment graph ``E`` (in both directions);
 the action ``(r_i, r_j)`` is enabled at every state over ``r_i`` and leads,
 nondeterministically, to every state ``(r_j, pi_j)``: the environment chooses
 which of its properties ``r_j`` shows when the quadrotor gets there.  The weight
-of the transition is ``w_E(r_i, r_j)``.
+of the transition is ``w_E(r_i, r_j)``.  Where the environment gives a
+region's properties probabilities, the successors over that region carry them
+(``state_prob``); an adversarial region's successors carry NaN.
 
-Besides the tuples of the definition, :class:`TransitionSystem` keeps an indexed
-form (numpy arrays) that the product construction works on.
+``T`` is a :class:`quadlab.structure.TransitionStructure`: state ``k`` is
+``states[k]``, its slots are the actions of its region, and the successor set
+of an action into ``r_j`` is the set of states over ``r_j`` (one set per
+region, shared by every action into it).
 
 Examples
 --------
 >>> from quadlab import load_environment, environment_graph, transition_system
 >>> env = load_environment("data/surveillance.yaml")
 >>> T = transition_system(env, environment_graph(env))
->>> len(T.states), T.initial
-(9, (('r5', 'base'),))
+>>> len(T.states), T.initial, T.number_of_transitions
+(9, (('r5', 'base'),), 62)
 >>> T.label(("r2", "dmg1"))
 'dmg1'
 >>> [q for q in T.post(("r5", "base"), ("r5", "r1"))]
 [('r1', 'rwd1'), ('r1', 'rwd2')]
+>>> T.succ_prob is None  # the paper's environment is purely nondeterministic
+True
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -33,15 +40,21 @@ import networkx as nx
 import numpy as np
 
 from .environment import Environment
+from .errors import InputError
+from .structure import INDEX, TransitionStructure, ranges
 
-__all__ = ["TransitionSystem", "transition_system"]
+__all__ = ["GraphError", "TransitionSystem", "transition_system"]
 
 State = tuple[str, str]
 Action = tuple[str, str]
 
 
-@dataclass(frozen=True)
-class TransitionSystem:
+class GraphError(InputError):
+    """An environment graph ``E`` that does not fit the environment."""
+
+
+@dataclass(frozen=True, eq=False, kw_only=True)
+class TransitionSystem(TransitionStructure):
     """``T = (Q_T, Q_T^init, A_T, alpha_T, delta_T, Pi_T, L_T, w_T)`` (Def. III.1).
 
     Attributes
@@ -49,47 +62,75 @@ class TransitionSystem:
     regions : region ids in file order (the order that breaks ties).
     states : ``Q_T``, the pairs ``(region, property)`` of ``~`` in file order.
     initial : ``Q_T^init``, the states over the initial region.
-    actions : ``A_T``, the edges of ``E`` in both directions, ordered by source
-        region, then by target region (file order).
-    weights : ``w_E`` per action.
     props : ``Pi_T``.
+    model : ``"nondeterministic"``, ``"mdp"`` or ``"game"`` (from the environment).
+    actions, weights : ``A_T`` (the edges of ``E`` in both directions, ordered by
+        source region, then by target region in file order) and ``w_E`` per action.
+
+    The indexed form: ``state_region`` / ``state_label`` (region and property
+    index per state), ``region_ptr`` (the states over region ``k`` are
+    ``region_ptr[k] .. region_ptr[k+1]-1``), ``region_action_ptr`` (the actions of
+    region ``k``), ``action_source`` / ``action_target`` / ``action_weight`` per
+    action, ``initial_index`` and ``initial_prob`` (aligned with ``initial``),
+    ``state_prob`` (probability per state of being shown when its region is
+    visited; NaN: adversarial; None: nondeterministic model).
     """
 
     regions: tuple[str, ...]
     states: tuple[State, ...]
     initial: tuple[State, ...]
-    actions: tuple[Action, ...]
-    weights: tuple[float, ...]
     props: tuple[str, ...]
-    # indexed form
-    state_region: np.ndarray = field(repr=False)  # region index of each state
-    state_label: np.ndarray = field(repr=False)  # property index of each state
-    region_states: tuple[np.ndarray, ...] = field(repr=False)  # state indices of each region
-    region_action_ptr: np.ndarray = field(repr=False)  # actions of region k: [ptr[k], ptr[k+1])
-    action_target: np.ndarray = field(repr=False)  # target region index per action
+    model: str = "nondeterministic"
+    state_region: np.ndarray = field(repr=False)
+    state_label: np.ndarray = field(repr=False)
+    region_ptr: np.ndarray = field(repr=False)
+    region_action_ptr: np.ndarray = field(repr=False)
+    action_source: np.ndarray = field(repr=False)
+    action_target: np.ndarray = field(repr=False)
     action_weight: np.ndarray = field(repr=False)
+    initial_index: np.ndarray = field(repr=False)
+    initial_prob: np.ndarray | None = field(default=None, repr=False)
+    state_prob: np.ndarray | None = field(default=None, repr=False)
 
     # ------------------------------------------------------------------ the definition
+    @cached_property
+    def actions(self) -> tuple[Action, ...]:
+        """``A_T`` as ``(r_i, r_j)`` pairs."""
+        r = self.regions
+        return tuple((r[i], r[j]) for i, j in zip(self.action_source.tolist(), self.action_target.tolist()))
+
+    @cached_property
+    def weights(self) -> tuple[float, ...]:
+        return tuple(self.action_weight.tolist())
+
+    def action(self, a: int) -> Action:
+        """Action number ``a`` as ``(r_i, r_j)``."""
+        return self.regions[self.action_source[a]], self.regions[self.action_target[a]]
+
     def label(self, q: State) -> str:
         """``L_T(q)``: the property satisfied at state ``q``."""
         return q[1]
+
+    @cached_property
+    def state_letters(self) -> tuple[frozenset, ...]:
+        """``L_T`` per state as the automaton's letter (the set of properties holding)."""
+        return tuple(frozenset({p}) for _, p in self.states)
 
     def enabled(self, q: State) -> tuple[Action, ...]:
         """``alpha_T(q)``: the actions enabled at ``q`` (those leaving its region)."""
         k = self.regions.index(q[0])
         lo, hi = self.region_action_ptr[k], self.region_action_ptr[k + 1]
-        return self.actions[lo:hi]
+        return tuple(self.action(a) for a in range(lo, hi))
 
     def post(self, q: State, a: Action) -> tuple[State, ...]:
         """The states ``T`` may reach from ``q`` under action ``a``."""
         if a not in self.enabled(q):
             raise ValueError(f"action {a} is not enabled at state {q}")
-        k = self.regions.index(a[1])
-        return tuple(self.states[s] for s in self.region_states[k])
+        return tuple(self.states[s] for s in self.region_states[self.regions.index(a[1])])
 
     def weight(self, a: Action) -> float:
         """``w_T`` of any transition under action ``a`` (= ``w_E`` of the edge)."""
-        return self.weights[self._action_index[a]]
+        return float(self.action_weight[self._action_index[a]])
 
     @cached_property
     def _action_index(self) -> dict[Action, int]:
@@ -99,6 +140,11 @@ class TransitionSystem:
     def state_index(self) -> dict[State, int]:
         return {q: k for k, q in enumerate(self.states)}
 
+    @cached_property
+    def region_states(self) -> tuple[np.ndarray, ...]:
+        """The state indices over each region."""
+        return tuple(np.arange(self.region_ptr[k], self.region_ptr[k + 1]) for k in range(len(self.regions)))
+
     @property
     def transitions(self):
         """``delta_T`` with weights: an iterator of ``(q, a, q', w)``."""
@@ -107,14 +153,6 @@ class TransitionSystem:
                 w = self.weight(a)
                 for q2 in self.post(q, a):
                     yield q, a, q2, w
-
-    @property
-    def number_of_transitions(self) -> int:
-        """``|delta_T|``: each action of region ``r_i`` counts once per state over
-        ``r_i`` and once per property its target may show."""
-        per_region = np.array([len(s) for s in self.region_states])
-        source = np.repeat(np.arange(len(self.regions)), np.diff(self.region_action_ptr))
-        return int((per_region[source] * per_region[self.action_target]).sum())
 
     def to_networkx(self) -> nx.MultiDiGraph:
         """``T`` as a networkx multigraph (edge attributes ``action``, ``weight``)."""
@@ -126,38 +164,125 @@ class TransitionSystem:
         return G
 
 
+def _region_kind(region) -> str:
+    kind = getattr(region, "kind", None)
+    if kind is not None:
+        return kind
+    probs = getattr(region, "probabilities", None)
+    if probs is not None and len(region.properties) > 1:
+        return "probabilistic"
+    return "adversarial" if len(region.properties) > 1 else "deterministic"
+
+
+def _state_probabilities(env: Environment) -> tuple[str, np.ndarray | None]:
+    """The model and, unless it is nondeterministic, each state's probability."""
+    kinds = [_region_kind(r) for r in env.regions]
+    model = getattr(env, "model", None)
+    if model is None:
+        model = "nondeterministic" if "probabilistic" not in kinds else ("game" if "adversarial" in kinds else "mdp")
+    if model == "nondeterministic":
+        return model, None
+    probs: list[float] = []
+    for r, kind in zip(env.regions, kinds):
+        if kind == "probabilistic":
+            probs.extend(float(p) for p in r.probabilities)
+        elif kind == "adversarial":
+            probs.extend([math.nan] * len(r.properties))
+        else:
+            probs.extend([1.0] * len(r.properties))
+    return model, np.array(probs, dtype=float)
+
+
+def _actions_from_graph(E: nx.Graph, regions: tuple[str, ...], rindex: dict[str, int]):
+    """``(source, target, weight)`` arrays of the actions, region by region, targets in file order."""
+    extra = [v for v in E.nodes if v not in rindex]
+    if extra:
+        raise GraphError(f"the environment graph E has a node {extra[0]!r} that is not a region of the environment")
+    adj = E.adj
+    src_parts, tgt_parts, w_parts = [], [], []
+    for k, r in enumerate(regions):
+        nbrs = adj[r] if r in adj else {}
+        if not nbrs:
+            continue
+        tgt = np.fromiter((rindex[s] for s in nbrs), dtype=np.int64, count=len(nbrs))
+        try:
+            w = np.fromiter((d["weight"] for d in nbrs.values()), dtype=float, count=len(nbrs))
+        except (KeyError, TypeError, ValueError):
+            bad = next((s for s, d in nbrs.items() if not isinstance(d.get("weight"), (int, float))), next(iter(nbrs)))
+            raise GraphError(f"the edge ({r!r}, {bad!r}) of E has no numeric 'weight'") from None
+        if (tgt == k).any():
+            raise GraphError(f"E has a self-loop at {r!r}; hovering in place is not an action")
+        good = np.isfinite(w) & (w > 0)
+        if not good.all():
+            bad = list(nbrs)[int(np.flatnonzero(~good)[0])]
+            raise GraphError(f"the edge ({r!r}, {bad!r}) of E has weight {nbrs[bad]['weight']!r}; weights must be positive and finite")
+        order = np.argsort(tgt, kind="stable")
+        src_parts.append(np.full(len(tgt), k, dtype=INDEX))
+        tgt_parts.append(tgt[order].astype(INDEX))
+        w_parts.append(w[order])
+    if not src_parts:
+        return np.zeros(0, INDEX), np.zeros(0, INDEX), np.zeros(0)
+    return np.concatenate(src_parts), np.concatenate(tgt_parts), np.concatenate(w_parts)
+
+
 def transition_system(env: Environment, E: nx.Graph) -> TransitionSystem:
-    """Build ``T`` from the environment's relation ``~`` and its graph ``E``."""
+    """Build ``T`` from the environment's relation ``~`` and its graph ``E``.
+
+    Raises
+    ------
+    GraphError
+        When ``E`` has a node that is not a region of ``env``, an edge without a
+        positive finite ``weight``, or a self-loop.
+    """
+    if not isinstance(E, nx.Graph):
+        raise GraphError(f"the environment graph E must be a networkx graph, got {type(E).__name__}")
     regions = env.region_ids
     props = env.properties
     rindex = {r: k for k, r in enumerate(regions)}
     pindex = {p: k for k, p in enumerate(props)}
-    states = env.satisfaction
-    state_region = np.array([rindex[r] for r, _ in states], dtype=np.int64)
-    state_label = np.array([pindex[p] for _, p in states], dtype=np.int64)
-    region_states = tuple(np.nonzero(state_region == k)[0] for k in range(len(regions)))
-    initial = tuple(q for q in states if q[0] == env.initial_region)
+    states = env.satisfaction  # region-major: the states over a region are consecutive
+    n_per_region = np.array([len(r.properties) for r in env.regions], dtype=np.int64)
+    region_ptr = np.zeros(len(regions) + 1, dtype=np.int64)
+    np.cumsum(n_per_region, out=region_ptr[1:])
+    state_region = np.repeat(np.arange(len(regions), dtype=INDEX), n_per_region)
+    state_label = np.array([pindex[p] for _, p in states], dtype=INDEX)
+    model, state_prob = _state_probabilities(env)
 
-    actions: list[Action] = []
-    weights: list[float] = []
-    ptr = [0]
-    for r in regions:
-        nbrs = sorted(E.neighbors(r), key=rindex.__getitem__) if r in E else []
-        for s in nbrs:
-            actions.append((r, s))
-            weights.append(float(E.edges[r, s]["weight"]))
-        ptr.append(len(actions))
+    a_src, a_tgt, a_w = _actions_from_graph(E, regions, rindex)
+    act_ptr = np.zeros(len(regions) + 1, dtype=np.int64)
+    np.cumsum(np.bincount(a_src, minlength=len(regions)), out=act_ptr[1:])
+
+    # the structure: state k owns the actions of its region; the successor set of an
+    # action is its target region's states (set j = region j)
+    reg = state_region.astype(np.int64)
+    deg = act_ptr[reg + 1] - act_ptr[reg]
+    slot_ptr = np.zeros(len(states) + 1, dtype=np.int64)
+    np.cumsum(deg, out=slot_ptr[1:])
+    slot_action = ranges(act_ptr[reg], deg, dtype=INDEX)
+
+    k0 = rindex.get(env.initial_region)
+    init_idx = np.arange(region_ptr[k0], region_ptr[k0 + 1], dtype=INDEX) if k0 is not None else np.zeros(0, INDEX)
     return TransitionSystem(
+        slot_ptr=slot_ptr,
+        slot_action=slot_action,
+        slot_weight=a_w[slot_action],
+        slot_set=a_tgt[slot_action],
+        set_ptr=region_ptr,
+        set_succ=np.arange(len(states), dtype=INDEX),
+        set_prob=state_prob,
         regions=regions,
         states=states,
-        initial=initial,
-        actions=tuple(actions),
-        weights=tuple(weights),
+        initial=tuple(states[i] for i in init_idx.tolist()),
         props=props,
+        model=model,
         state_region=state_region,
         state_label=state_label,
-        region_states=region_states,
-        region_action_ptr=np.array(ptr, dtype=np.int64),
-        action_target=np.array([rindex[s] for _, s in actions], dtype=np.int64),
-        action_weight=np.array(weights, dtype=float),
+        region_ptr=region_ptr,
+        region_action_ptr=act_ptr,
+        action_source=a_src,
+        action_target=a_tgt,
+        action_weight=a_w,
+        initial_index=init_idx,
+        initial_prob=None if state_prob is None else state_prob[init_idx],
+        state_prob=state_prob,
     )

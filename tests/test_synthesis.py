@@ -5,12 +5,14 @@ import math
 import shutil
 import subprocess
 
+import networkx as nx
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from quadlab import environment_graph, load_environment, synthesize, transition_system
+from quadlab import environment_graph, synthesize, transition_system
+from quadlab.errors import InputError
 from quadlab.automaton import fsa_from_formula
 from quadlab.control_automaton import ControlAutomaton, ObservationError, export_json, export_matlab, export_python, verify
 from quadlab.generate import city, random_environment
@@ -47,6 +49,115 @@ def test_transition_system_follows_def_III_1(paper):
     assert T.number_of_transitions == expected
     with pytest.raises(ValueError, match="not enabled"):
         T.post(("r1", "rwd1"), ("r2", "r3"))
+
+
+def test_transition_system_is_a_transition_structure(paper):
+    T = paper.ts
+    # the shared successor sets expand to exactly what post() gives, slot by slot
+    assert T.number_of_slots == sum(len(T.enabled(q)) for q in T.states)
+    for k, q in enumerate(T.states):
+        for s, a in zip(T.slots(k), T.enabled(q)):
+            assert T.action(T.slot_action[s]) == a
+            assert T.slot_weight[s] == T.weight(a)
+            expect = [T.state_index[q2] for q2 in T.post(q, a)]
+            assert T.successors(s).tolist() == expect
+            assert T.succ[T.succ_ptr[s] : T.succ_ptr[s + 1]].tolist() == expect
+    assert len(T.succ) == T.number_of_transitions == 62
+    assert T.model == "nondeterministic" and T.succ_prob is None and T.initial_prob is None
+
+
+class _Region:
+    def __init__(self, rid, props, probabilities=None, kind=None):
+        self.id, self.properties, self.probabilities = rid, tuple(props), probabilities
+        if kind is not None:
+            self.kind = kind
+
+
+class _Env:
+    """An environment with the probabilistic fields of issue 9 (duck-typed)."""
+
+    def __init__(self, regions, initial, model=None):
+        self.regions, self.initial_region = tuple(regions), initial
+        if model is not None:
+            self.model = model
+        self.region_ids = tuple(r.id for r in self.regions)
+        self.properties = tuple(dict.fromkeys(p for r in self.regions for p in r.properties))
+        self.satisfaction = tuple((r.id, p) for r in self.regions for p in r.properties)
+
+
+def _mixed_env(model=None):
+    from fractions import Fraction
+
+    regions = [
+        _Region("s", ["base"]),
+        _Region("a", ["g", "x"], (Fraction(7, 10), Fraction(3, 10))),
+        _Region("b", ["g", "x", "y"]),
+        _Region("c", ["x", "y"], (Fraction(1, 3), Fraction(2, 3))),
+    ]
+    E = nx.Graph()
+    E.add_weighted_edges_from([("s", "a", 1.0), ("s", "b", 2.0), ("a", "b", 1.5), ("b", "c", 1.0), ("a", "c", 3.0)])
+    return _Env(regions, "c", model), E
+
+
+def test_probabilities_of_T_and_P_come_from_the_environment():
+    env, E = _mixed_env()
+    T = transition_system(env, E)
+    assert T.model == "game"  # one probabilistic and one adversarial region
+    nan = math.nan
+    assert np.allclose(T.state_prob, [1.0, 0.7, 0.3, nan, nan, nan, 1 / 3, 2 / 3], equal_nan=True)
+    assert np.allclose(T.initial_prob, [1 / 3, 2 / 3]) and T.initial == (("c", "x"), ("c", "y"))
+    A = fsa_from_formula("F (g & F y)", props=T.props)
+    P = product(T, A)
+    assert np.allclose(P.initial_prob, T.initial_prob)
+    # every product successor carries the probability of its T component; they sum to 1
+    assert len(P.succ_prob) == len(P.succ) == P.number_of_transitions
+    assert np.allclose(P.succ_prob, T.state_prob[P.state_ts[P.succ]], equal_nan=True)
+    for s in range(P.number_of_slots):
+        p = P.succ_prob[P.succ_ptr[s] : P.succ_ptr[s + 1]]
+        assert np.isnan(p).all() or math.isclose(p.sum(), 1.0)
+    # the same product, edge by edge and with probabilities, as the networkx construction
+    G = product_networkx(T, A)
+    def p(x):
+        return None if x is None else "adversary" if math.isnan(x) else round(float(x), 12)
+
+    flat = {(P.state(k), P.action(s), P.state(int(k2)), p(pr))
+            for k in range(P.number_of_states) for s in P.slots(k)
+            for k2, pr in zip(P.post(s), P.probabilities(s))}
+    ref = {(q, d["action"], q2, p(d["prob"])) for q, q2, d in G.edges(data=True)}
+    assert flat == ref
+    # an MDP when no region is adversarial; nondeterministic when the model says so
+    assert transition_system(_Env(env.regions[:2] + env.regions[3:], "c"), E.subgraph(["s", "a", "c"])).model == "mdp"
+    assert transition_system(_Env(env.regions, "c", "nondeterministic"), E).succ_prob is None
+
+
+@pytest.mark.parametrize(
+    "edit, message",
+    [
+        (lambda E: E.add_edge("r1", "elsewhere", weight=1.0), "node 'elsewhere' that is not a region"),
+        (lambda E: E.edges["r1", "r2"].pop("weight"), r"edge \('r1', 'r2'\) of E has no numeric 'weight'"),
+        (lambda E: E.add_edge("r1", "r2", weight="far"), "no numeric 'weight'"),
+        (lambda E: E.add_edge("r1", "r2", weight=-1.0), "weights must be positive and finite"),
+        (lambda E: E.add_edge("r1", "r2", weight=math.nan), "weights must be positive and finite"),
+        (lambda E: E.add_edge("r1", "r1", weight=1.0), "self-loop at 'r1'"),
+    ],
+)
+def test_a_graph_that_does_not_fit_the_environment_is_refused(paper, edit, message):
+    E = paper.graph.copy()
+    edit(E)
+    with pytest.raises(InputError, match=message):
+        transition_system(paper.environment, E)
+    with pytest.raises(InputError, match="must be a networkx graph"):
+        transition_system(paper.environment, {"r1": ["r2"]})
+
+
+@pytest.mark.parametrize("kwargs", [{"thr": math.nan}, {"thr": -1.0}, {"thr": math.inf}, {"thr": "0"},
+                                    {"max_iterations": 0}, {"max_iterations": 2.5}, {"max_iterations": True}])
+def test_value_iteration_checks_its_arguments(paper, kwargs):
+    with pytest.raises(InputError, match=next(iter(kwargs))):
+        value_iteration(paper.product, **kwargs)
+    if "thr" in kwargs:
+        with pytest.raises(InputError, match="thr"):
+            synthesize(PAPER, **kwargs)
 
 
 # --------------------------------------------------------------------------- P
