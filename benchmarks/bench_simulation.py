@@ -36,23 +36,35 @@ class ScriptedRoute:
     def __init__(self, route):
         self.route = list(route)
         self.initial_region = self.route[0]
-        self.reset()
 
-    def reset(self):
-        self.k = 0
-        self.accepted = False
+    def start(self):
+        return _RouteRun(self.route)
+
+    def run(self, observations):
+        run = self.start()
+        for obs in observations:
+            run.step(run.region, obs)
+        return run
+
+
+class _RouteRun:
+    def __init__(self, route):
+        self.route, self.k, self.accepted = route, 0, False
+        self.regions = route[:1]
+
+    @property
+    def region(self):
+        return None if self.accepted else self.route[self.k]
 
     def step(self, region, observation):
         self.k += 1
         if self.k == len(self.route):
             self.accepted = True
             return None
+        self.regions.append(self.route[self.k])
         return self.route[self.k]
 
     def worst_observation(self, region):  # not used with scripted observations
-        raise NotImplementedError
-
-    def possible_observations(self, region):
         raise NotImplementedError
 
 

@@ -29,7 +29,7 @@ from .scltl import FormulaError, parse
 from .synthesis import Synthesis, synthesize
 from .transition_system import TransitionSystem, transition_system
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 __all__ = [
     "ControlAutomaton",

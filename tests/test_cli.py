@@ -126,7 +126,7 @@ def test_run_paper_runs(capsys):
 
 def test_run_bad_observations(capsys):
     code, _, err = run(capsys, "run", PAPER, "--observe", "base,dmg1")
-    assert code == 2 and "r1 cannot show 'dmg1'" in err and err.count("\n") == 1
+    assert code == 2 and "'dmg1') cannot be shown at region r1" in err and err.count("\n") == 1
     code, _, err = run(capsys, "run", PAPER, "--observe", "base,rwd2")
     assert code == 2 and "ran out at r2" in err
     code, _, err = run(capsys, "run", PAPER, "--observe", "base,rwd1,base,base")

@@ -1,23 +1,19 @@
-"""T (Def. III.1), P (Def. III.3), value iteration, the exact solver, the control
-automaton (Def. III.4), its verification and its exports."""
-
-import math
-import shutil
-import subprocess
+"""T (Def. III.1), P (Def. III.3), value iteration, the exact solver, and the
+control automaton of random missions checked exhaustively (its own tests are in
+test_control_automaton.py)."""
 
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from quadlab import environment_graph, load_environment, synthesize, transition_system
+from quadlab import environment_graph, synthesize, transition_system
 from quadlab.automaton import fsa_from_formula
-from quadlab.control_automaton import ControlAutomaton, ObservationError, export_json, export_matlab, export_python, verify
+from quadlab.control_automaton import ControlAutomaton, verify
 from quadlab.generate import city, random_environment
 from quadlab.policy import solve_exact, value_iteration, witness
 from quadlab.product import product
 from quadlab.reference import product_networkx, value_iteration_networkx
-from quadlab.scltl import evaluate_lasso
 
 PAPER = "data/surveillance.yaml"
 
@@ -110,77 +106,6 @@ def test_the_papers_worst_case(paper):
     assert min(costs.values()) == pytest.approx(J.worst_case)
 
 
-def _fly(C, observations):
-    C.reset()
-    route, region = [C.initial_region], C.initial_region
-    for obs in observations:
-        nxt = C.step(region, obs)
-        if nxt is None:
-            break
-        route.append(nxt)
-        region = nxt
-    return route
-
-
-def test_run_1_and_run_2_of_the_paper(paper):
-    C = paper.control_automaton
-    assert _fly(C, ["base", "rwd1", "base"]) == ["r5", "r1", "r5"]
-    assert C.accepted and C.distance == pytest.approx(3.0, abs=1e-9)
-    assert _fly(C, ["base", "rwd2", "dmg1", "rwd3", "base"]) == ["r5", "r1", "r2", "r3", "r5"]
-    assert C.accepted and C.distance == pytest.approx(paper.policy.worst_case, abs=1e-9)
-
-
-def test_adversary_forces_the_worst_case(paper):
-    C = paper.control_automaton
-    C.reset()
-    region = C.initial_region
-    while True:
-        obs = C.worst_observation(region)
-        region = C.step(region, obs)
-        if region is None:
-            break
-    assert C.distance == pytest.approx(paper.policy.worst_case, abs=1e-9)
-
-
-def test_control_automaton_rejects_bad_observations(paper):
-    C = paper.control_automaton
-    C.reset()
-    with pytest.raises(ObservationError, match="cannot show 'rwd1'"):
-        C.step("r5", "rwd1")
-    with pytest.raises(ObservationError, match="starts at r5"):
-        C.step("r1", "rwd1")
-    C.step("r5", "base")
-    with pytest.raises(ObservationError, match="sent the quadrotor to r1"):
-        C.step("r2", "rwd2")
-    with pytest.raises(ObservationError, match="r1 cannot show 'dmg1'"):
-        C.step("r1", "dmg1")
-
-
-def test_exhaustive_verification_of_the_paper_policy(paper):
-    v = verify(paper.control_automaton)
-    assert v.ok, v.failures
-    assert v.worst_distance == pytest.approx(paper.policy.worst_case, abs=1e-9)
-    assert [r for r, _ in v.worst_run][:4] == ["r5", "r1", "r2", "r3"]
-    # every accepted word satisfies the formula by direct evaluation (any continuation)
-    word = [frozenset({p}) for _, p in v.worst_run]
-    assert evaluate_lasso(paper.formula, word, [frozenset({"base"})])
-
-
-def test_verification_catches_a_bad_policy(paper):
-    # the same product with a policy that always flies to r4 fails the check
-    P = paper.product
-    bad = value_iteration(P)
-    slots = bad.slot.copy()
-    for k in range(P.number_of_states):
-        for s in P.slots(k):
-            if P.action(s)[1] == "r4" or (P.action(s)[0] == "r4" and P.action(s)[1] == "r2"):
-                slots[k] = s
-                break
-    object.__setattr__(bad, "slot", slots)
-    v = verify(ControlAutomaton(bad))
-    assert not v.ok
-
-
 def test_unrealizable_mission_gives_a_witness():
     s = synthesize(PAPER, "F rwd1")  # r1 may always show rwd2 instead
     assert not s.policy.realizable
@@ -195,91 +120,6 @@ def test_unrealizable_mission_gives_a_witness():
 def test_tight_acceptance_never_costs_more(paper):
     tight = synthesize(PAPER, acceptance="tight")
     assert tight.policy.worst_case <= paper.policy.worst_case + 1e-9
-
-
-# --------------------------------------------------------------------------- exports
-
-
-def _all_behaviours(C, limit=2000):
-    """Every sequence of observations the environment can produce under C."""
-    out = []
-
-    def go(state, region, obs):
-        for p in C.possible_observations(region):
-            C.state = state
-            nxt = C.step(region, p)
-            if nxt is None or len(obs) > 12:
-                out.append(obs + [p])
-            else:
-                go(C.state, nxt, obs + [p])
-
-    go(-1, C.initial_region, [])
-    C.reset()
-    return out[:limit]
-
-
-def test_exported_python_module_agrees_on_every_behaviour(paper, tmp_path):
-    C = paper.control_automaton
-    path = tmp_path / "policy.py"
-    export_python(C, path)
-    ns = {}
-    exec(compile(path.read_text(), str(path), "exec"), ns)
-    behaviours = _all_behaviours(C)
-    assert len(behaviours) == 4  # rwd1 at r1; or rwd2 at r1 and any of three at r2
-    for obs in behaviours:
-        ns["reset"]()
-        C.reset()
-        region = C.initial_region
-        for p in obs:
-            a = C.step(region, p)
-            b = ns["next_region"](region, p)
-            assert a == b
-            region = a
-            if a is None:
-                break
-    ns["reset"]()
-    with pytest.raises(ValueError, match="cannot show"):
-        ns["next_region"]("r5", "rwd1")
-
-
-def test_exported_json_has_the_reachable_automaton(paper, tmp_path):
-    data = export_json(paper.control_automaton, tmp_path / "policy.json")
-    assert data["initial_region"] == "r5"
-    assert data["worst_case_distance"] == pytest.approx(paper.policy.worst_case)
-    assert data["initial"]["on_observation"] == {"base": 1}
-    first = data["states"][0]
-    assert first["region"] == "r5" and first["next_region"] == "r1"
-    assert (tmp_path / "policy.json").exists()
-
-
-def _octave():
-    return shutil.which("octave-cli") or shutil.which("octave")
-
-
-def test_exported_matlab_function_runs_in_octave(paper, tmp_path):
-    import os
-
-    src = export_matlab(paper.control_automaton, tmp_path / "quadlab_policy.m")
-    assert src.startswith("function next = quadlab_policy(region, observation)")
-    assert "persistent state" in src
-    octave = _octave()
-    if octave is None:
-        if os.environ.get("CI") == "true":
-            pytest.fail("GNU Octave is missing in CI (.ci/run installs Debian's octave)")
-        pytest.skip("GNU Octave is not installed (apt-get install octave)")
-    script = (
-        "quadlab_policy('reset'); "
-        "a = quadlab_policy('r5', 'base'); b = quadlab_policy('r1', 'rwd2'); c = quadlab_policy('r2', 'dmg1'); "
-        "d = quadlab_policy('r3', 'rwd3'); e = quadlab_policy('r5', 'base'); "
-        "printf('%s,%s,%s,%s,[%s]\\n', a, b, c, d, e); "
-        "quadlab_policy('reset'); quadlab_policy('r5', 'base'); "
-        "try, quadlab_policy('r1', 'dmg1'); catch err, disp(err.message); end"
-    )
-    out = subprocess.run([octave, "--no-gui", "--quiet", "--eval", script], cwd=tmp_path, capture_output=True, text=True, timeout=120)
-    assert out.returncode == 0, out.stderr
-    lines = out.stdout.strip().splitlines()
-    assert lines[0] == "r1,r2,r3,r5,[]"
-    assert "cannot show dmg1" in lines[1]
 
 
 # --------------------------------------------------------------------------- random cross-checks

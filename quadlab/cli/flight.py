@@ -58,9 +58,9 @@ def cmd_simulate(args) -> int:
         cruise_speed=args.speed, record_html=bool(args.html),
     )
     if args.html and res.html:
-        from ..control_automaton import _write_atomically
+        from ..files import write_text
 
-        _write_atomically(args.html, res.html)
+        write_text(args.html, res.html)
     out = res.to_dict()
     if args.json:
         print(json.dumps(out, indent=2))

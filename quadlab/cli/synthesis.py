@@ -98,40 +98,24 @@ def cmd_synthesize(args) -> int:
 
 
 def cmd_run(args) -> int:
+    from ..control_automaton import ObservationError
+
     s = synthesize_from_args(args)
     C = s.control_automaton
     if not s.policy.realizable:
         raise UsageError("no policy guarantees this mission (J* = infinity); see 'quadlab synthesize' for the witness")
-    C.reset()
-    regions, observations = [C.initial_region], []
-    queue = parse_observations(args.observe) if args.observe else None
-    region = C.initial_region
-    while True:
-        if queue is not None:
-            if not queue:
-                raise UsageError(
-                    f"--observe: the observations ran out at {region} before the mission was accepted "
-                    f"(visited {' -> '.join(regions)})"
-                )
-            obs = queue.pop(0)
+    try:
+        if args.observe:
+            run = C.run(parse_observations(args.observe))
         else:
-            obs = C.worst_observation(region)
-        try:
-            nxt = C.step(region, obs)
-        except ValueError as exc:
-            raise UsageError(f"--observe: observation {len(observations) + 1} ({obs!r} at {region}): {exc}") from None
-        observations.append(obs)
-        if nxt is None:
-            break
-        regions.append(nxt)
-        region = nxt
-    if queue:
-        raise UsageError(f"--observe: the mission was accepted after {len(observations)} observations; {len(queue)} left over ({','.join(queue)})")
-    out = {"regions": regions, "observations": observations, "distance": round(C.distance, 9), "accepted": C.accepted}
+            run = C.run(adversary=True)
+    except ObservationError as exc:
+        raise UsageError(f"--observe: {exc}") from None
+    out = {"regions": run.regions, "observations": run.observations, "distance": round(run.distance, 9), "accepted": run.accepted}
     if args.json:
         print(json.dumps(out, indent=2))
     else:
-        for k, (r, o) in enumerate(zip(regions, observations)):
+        for k, (r, o) in enumerate(run.history):
             print(f"{k:>3}  at {r:<6} observe {o}")
-        print(f"route: {' -> '.join(regions)}   distance {C.distance:.3f} m   accepted: {C.accepted}")
+        print(f"route: {' -> '.join(run.regions)}   distance {run.distance:.3f} m   accepted: {run.accepted}")
     return 0

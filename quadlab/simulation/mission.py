@@ -165,35 +165,16 @@ def _check_route_step(env, E, region: str, nxt) -> None:
 def dry_run(env, E, ca, observations: Sequence[str]) -> list[str]:
     """Run the control automaton on scripted observations without flying.
 
-    Returns the regions sensed (the initial first).  Raises ValueError with a
-    one-line message if an observation is one its region cannot show, the
-    observations run out before acceptance, some are left over after it, or
-    the automaton asks for a move that is not an edge of ``E``.  The automaton
-    is reset before and after.
+    Returns the regions sensed (the initial first): ``ca.run(observations)``,
+    whose ObservationError (a ValueError) says in one line if an observation is
+    one its region cannot show, the observations run out before acceptance or
+    some are left over after it; a move that is not an edge of ``E`` is a
+    ValueError too.
     """
-    observations = list(observations)
-    ca.reset()
-    region = ca.initial_region
-    visited = []
-    try:
-        for k, obs in enumerate(observations):
-            props = env.region(region).properties
-            if obs not in props:
-                raise ValueError(f"observation {k + 1} ({obs!r}) cannot be shown at region {region} "
-                                 f"(it shows {', '.join(props)})")
-            visited.append(region)
-            nxt = ca.step(region, obs)
-            if nxt is None or ca.accepted:
-                if k + 1 < len(observations):
-                    raise ValueError(f"the mission is accepted after {k + 1} observations but "
-                                     f"{len(observations)} were given")
-                return visited
-            _check_route_step(env, E, region, nxt)
-            region = nxt
-        raise ValueError(f"the {len(observations)} observations ran out at region {region} "
-                         "before the mission was accepted")
-    finally:
-        ca.reset()
+    run = ca.run(list(observations))
+    for region, nxt in zip(run.regions, run.regions[1:]):
+        _check_route_step(env, E, region, nxt)
+    return list(run.regions)
 
 
 def _resolve_mode(observe, adversary, random_seed) -> tuple[str, int]:
@@ -230,14 +211,15 @@ def simulate(env, E, ca, *, observe: Sequence[str] | None = None, adversary: boo
     env : Environment
     E : networkx.Graph
         Environment graph of ``env`` (``quadlab.environment_graph``).
-    ca : control automaton
-        ``initial_region``, ``reset()``, ``step(region, observation)``,
-        ``accepted``, ``worst_observation(region)``.  It is reset first.
+    ca : ControlAutomaton
+        ``initial_region``, ``run(observations)`` and ``start()``, whose Run
+        (``region``, ``step(region, observation)``, ``accepted``,
+        ``worst_observation(region)``) the supervisor and the projector share.
     observe : list of str, optional
         Scripted observations in visit order, the initial region first (the
         paper's runs); checked beforehand with :func:`dry_run`.
     adversary : bool
-        The projector shows ``ca.worst_observation`` at every region.
+        The projector shows ``ca.worst_observation(run, region)`` at every region.
     random_seed : int, optional
         The projector chooses uniformly at random (the default, seed 0, when
         no mode is given).
@@ -322,7 +304,6 @@ def simulate(env, E, ca, *, observe: Sequence[str] | None = None, adversary: boo
         raise ValueError(f"the control automaton starts at unknown region {start!r}")
     if mode == "scripted":
         dry_run(env, E, ca, observe)
-    ca.reset()
 
     loop = _build_loop(env, E, ca, mode=mode, seed=seed, observe=observe, controller=controller, mocap=mocap,
                        imu=imu, gust=gust, gains=gains, control_rate=control_rate, supervisor_rate=supervisor_rate,
@@ -433,8 +414,9 @@ def _build_loop(env, E, ca, *, mode, seed, observe, controller, mocap, imu, gust
     mocap_block = add("mocap", MotionCapture(mocap, p0, max_time + 1.0))
     kf = add("kalman_filter", PositionKalmanFilter(mocap, p0))
     imu_block = add("imu", Imu(imu, max_time + 1.0))
-    supervisor = add("supervisor", Supervisor(env, E, ca, **supervisor_options))
-    projector = add("projector", Projector(env, mode, observations=observe or (), seed=seed, ca=ca,
+    run = ca.start()  # this flight's run of the control automaton
+    supervisor = add("supervisor", Supervisor(env, E, run, **supervisor_options))
+    projector = add("projector", Projector(env, mode, observations=observe or (), seed=seed, ca=run,
                                            rate=supervisor_rate))
     trajectory = add("trajectory", TrajectoryGenerator(hold_plan(p0)))
     if controller == "pid":

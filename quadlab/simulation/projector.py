@@ -12,7 +12,7 @@ announces that the quadrotor is about to sense it.  Modes:
     uniformly among the region's properties, from a seed (a separate draw per
     visit, so runs are deterministic);
 ``adversarial``
-    ``ca.worst_observation(region)``: the property worst for the policy.
+    ``run.worst_observation(region)``: the property worst for the policy.
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ class Projector(LeafSystem):
     observations : sequence of str, for 'scripted'
         The property shown at the k-th sensing (k = 1, 2, ...).
     seed : int, for 'random'
-    ca : control automaton, for 'adversarial' (``worst_observation``)
+    ca : a Run of the control automaton, for 'adversarial' (``worst_observation``)
     initial : sequence of str, optional
         Property each region shows at the start (default: its first one).
     rate : float

@@ -76,7 +76,7 @@ class Supervisor(LeafSystem):
     ----------
     env : Environment
     E : networkx.Graph, the environment graph (paths on edge attribute ``path``).
-    ca : control automaton (``initial_region``, ``step``, ``accepted``).
+    ca : a Run of the control automaton (``region``, ``step``, ``accepted``).
     altitude : float
         Flight altitude (m).
     cruise_speed, max_acceleration : float
@@ -127,7 +127,7 @@ class Supervisor(LeafSystem):
         self.max_time, self.abort_distance = max_time, abort_distance
         self._ids = env.region_ids
         self._props = env.properties
-        start = ca.initial_region
+        start = ca.region
         cx, cy = env.region(start).center
         takeoff = vertical_plan((cx, cy), 0.0, altitude, 0.0, climb_speed, max_acceleration)
         initial = MissionStatus("takeoff", start, takeoff).event(0.0, "takeoff", start)
