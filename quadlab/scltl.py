@@ -65,6 +65,8 @@ import re
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
+from .errors import InputError
+
 __all__ = [
     "Formula",
     "FormulaError",
@@ -78,6 +80,8 @@ __all__ = [
     "unknown_atoms",
     "evaluate_lasso",
     "letter",
+    "printable",
+    "MAX_DEPTH",
 ]
 
 # --------------------------------------------------------------------------
@@ -105,7 +109,24 @@ ATOM_RE = re.compile(r"[a-z][a-z0-9_]*")
 # --------------------------------------------------------------------------
 # Errors
 # --------------------------------------------------------------------------
-class FormulaError(ValueError):
+def printable(text: str) -> str:
+    """``text`` with every non-printable character escaped (``\\x1b``, ``\\n``, ...).
+
+    Formulas and names echoed back to a terminal go through this, so an
+    escape sequence or a line break in the input cannot act on the terminal.
+
+    Examples
+    --------
+    >>> print(printable("F a\x1b[2J & b"))
+    F a\\x1b[2J & b
+    """
+    if text.isprintable():
+        return text
+    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii")
+                   for c in text)
+
+
+class FormulaError(InputError):
     """A formula that cannot be used, with the offending source position.
 
     Parameters
@@ -137,18 +158,31 @@ class FormulaError(ValueError):
         self.position = position
         self.message = message
         self.length = max(1, length)
-        super().__init__(f"formula position {position}: {message}")
+        super().__init__(f"formula position {position}: {printable(message)}")
 
     def pretty(self) -> str:
-        """The message, the formula line and a caret under the position."""
+        """The message, the formula line and a caret under the position.
+
+        Control characters in the line are shown escaped (``\\x1b``), and the
+        caret moves with them so that it stays under the offending part.
+
+        Examples
+        --------
+        >>> print(FormulaError("F a\x1b[2J #", 8, "unexpected character '#'").pretty())
+        formula position 8: unexpected character '#'
+            F a\\x1b[2J #
+                       ^
+        """
         text = self.formula
         start = text.rfind("\n", 0, self.position) + 1
         end = text.find("\n", self.position)
         end = len(text) if end < 0 else end
-        line = text[start:end].replace("\t", " ")
-        col = self.position - start
-        width = max(1, min(self.length, len(line) - col))
-        marker = " " * col + "^" + "~" * (width - 1)
+        raw = text[start:end].replace("\t", " ")
+        col = max(0, self.position - start)
+        width = max(1, min(self.length, len(raw) - col))
+        line, before = printable(raw), len(printable(raw[:col]))
+        width = max(1, len(printable(raw[col:col + width])))
+        marker = " " * before + "^" + "~" * (width - 1)
         return f"{self}\n    {line}\n    {marker}"
 
 
@@ -220,6 +254,51 @@ class Formula:
     op_pos: int | None = field(default=None, compare=False, repr=False)
     negated_at: int | None = field(default=None, compare=False, repr=False)
 
+    # Structural hashing, equality and repr without recursion: the operands'
+    # hashes are computed when they are built, so a node's is one step away.
+    def __post_init__(self):
+        object.__setattr__(self, "_hash", hash((self.op, self.name,
+                                                tuple(a._hash for a in self.args))))
+
+    def __hash__(self) -> int:
+        return self._hash
+
+    def __reduce__(self):                 # the hash is recomputed where it is unpickled
+        return (Formula, (self.op, self.args, self.name, self.span, self.source, self.op_pos,
+                          self.negated_at))
+
+    def __eq__(self, other) -> bool:
+        if not isinstance(other, Formula):
+            return NotImplemented
+        stack = [(self, other)]
+        while stack:
+            x, y = stack.pop()
+            if x is y:
+                continue
+            if (x._hash != y._hash or x.op != y.op or x.name != y.name
+                    or len(x.args) != len(y.args)):
+                return False
+            stack.extend(zip(x.args, y.args))
+        return True
+
+    def __repr__(self) -> str:
+        out: list[str] = []
+        stack: list = [self]
+        while stack:
+            item = stack.pop()
+            if isinstance(item, str):
+                out.append(item)
+                continue
+            out.append(f"Formula(op={item.op!r}, args=(")
+            tail = [")" if len(item.args) != 1 else ",)", f", name={item.name!r})"]
+            parts: list = []
+            for k, a in enumerate(item.args):
+                if k:
+                    parts.append(", ")
+                parts.append(a)
+            stack.extend(reversed(parts + tail))
+        return "".join(out)
+
     # -- accessors ---------------------------------------------------------
     @property
     def pos(self) -> int | None:
@@ -253,10 +332,6 @@ class Formula:
         """The right operand of a binary node."""
         return self.args[1]
 
-    def is_literal(self) -> bool:
-        """True for an atom or a negated atom."""
-        return self.op == ATOM or (self.op == NOT and self.args[0].op == ATOM)
-
     def walk(self):
         """Yield the nodes in pre-order (node, then operands left to right)."""
         stack = [self]
@@ -276,27 +351,37 @@ class Formula:
         >>> parse("!a -> X(b | c)").to_string(unicode=True)
         '¬a → 𝐗 (b ∨ c)'
         """
-        sym = (lambda op: _UNICODE[op]) if unicode else (lambda op: op)
-
-        def wrap(node: Formula, min_prec: int) -> str:
-            s = show(node)
-            return f"({s})" if _PREC[node.op] < min_prec else s
-
-        def show(node: Formula) -> str:
+        sym = _UNICODE if unicode else {op: op for op in _UNICODE}
+        out: list[str] = []
+        stack: list = [(self, 0)]          # pieces to emit, last first
+        while stack:
+            item = stack.pop()
+            if isinstance(item, str):
+                out.append(item)
+                continue
+            node, min_prec = item
             op = node.op
             if op in (TRUE, FALSE):
-                return op
+                out.append(op)
+                continue
             if op == ATOM:
-                return node.name
+                out.append(node.name)
+                continue
+            parens = _PREC[op] < min_prec
+            if parens:
+                out.append("(")
+                stack.append(")")
             if op in UNARY:
-                inner = wrap(node.args[0], _PREC[NOT])
-                return sym(op) + inner if op == NOT else f"{sym(op)} {inner}"
+                out.append(sym[op] if op == NOT else sym[op] + " ")
+                stack.append((node.args[0], _PREC[NOT]))
+                continue
             a, b = node.args
             if op in (UNTIL, RELEASE, IMPLIES):        # right-associative
-                return f"{wrap(a, _PREC[op] + 1)} {sym(op)} {wrap(b, _PREC[op])}"
-            return f"{wrap(a, _PREC[op])} {sym(op)} {wrap(b, _PREC[op] + 1)}"  # left-assoc
-
-        return show(self)
+                left, right = _PREC[op] + 1, _PREC[op]
+            else:                                       # left-associative
+                left, right = _PREC[op], _PREC[op] + 1
+            stack.extend(((b, right), f" {sym[op]} ", (a, left)))
+        return "".join(out)
 
     def __str__(self) -> str:
         return self.to_string()
@@ -350,104 +435,119 @@ def _tokenize(text: str) -> list[tuple[str, str, int]]:
     return tokens
 
 
-class _Parser:
-    """Recursive descent; each rule returns ``(node, outer_start, outer_end)``.
+#: Deepest operator nesting accepted (the height of the formula tree).  Every
+#: stage is iterative, so this only bounds the cost: the automaton of ``X X ...
+#: X a`` has one state per ``X`` and labels whose total length is quadratic.
+MAX_DEPTH = 10_000
 
-    The outer extent includes parentheses around the node, so a parent's
-    span covers its operands' parentheses while each node's own span is
-    tight.
+# binding strength and associativity of the binary operators in the parser
+_BINARY_PREC = {IMPLIES: 0, OR: 1, AND: 2, UNTIL: 3, RELEASE: 3}
+_RIGHT_ASSOC = frozenset({IMPLIES, UNTIL, RELEASE})
+
+
+class _Parser:
+    """Operator-precedence parser with explicit stacks (no recursion on depth).
+
+    The grammar, from loosest to tightest binding::
+
+        implication := disjunction ['->' implication]
+        disjunction := conjunction {'|' conjunction}
+        conjunction := until {'&' until}
+        until       := unary [('U' | 'R') until]
+        unary       := ('!' | 'X' | 'F' | 'G') unary | primary
+        primary     := atom | 'true' | 'false' | '(' implication ')'
+
+    Operands are kept as ``(node, outer_start, outer_end, depth)``; the outer
+    extent includes parentheses around the node, so a parent's span covers
+    its operands' parentheses while each node's own span is tight.
     """
 
     def __init__(self, text: str):
         self.text = text
         self.tokens = _tokenize(text)
-        self.i = 0
 
-    def peek(self) -> tuple[str, str, int]:
-        return self.tokens[self.i]
-
-    def advance(self) -> tuple[str, str, int]:
-        tok = self.tokens[self.i]
-        self.i += 1
-        return tok
-
-    def error(self, message: str, tok=None) -> FormulaError:
-        kind, lexeme, pos = tok or self.peek()
+    def error(self, message: str, tok) -> FormulaError:
+        kind, lexeme, pos = tok
         return FormulaError(self.text, pos, message, length=max(1, len(lexeme)))
 
-    def node(self, op, args, start, end, op_pos, name=None) -> Formula:
-        return Formula(op, tuple(args), name, (start, end), self.text, op_pos)
+    def node(self, op, args, start, end, op_pos, depth, name=None):
+        if depth > MAX_DEPTH:
+            raise FormulaError(self.text, op_pos, f"the formula nests operators deeper than "
+                               f"{MAX_DEPTH} levels (the limit)")
+        return Formula(op, tuple(args), name, (start, end), self.text, op_pos), start, end, depth
 
     def parse(self) -> Formula:
-        if self.peek()[0] == _END:
-            raise self.error("empty formula")
-        node, _, _ = self.implication()
-        kind, lexeme, _ = self.peek()
-        if kind != _END:
-            if kind == ")":
-                raise self.error("unmatched ')'")
-            raise self.error(f"expected an operator or the end of the formula, found {lexeme!r}")
-        return node
+        tokens = self.tokens
+        if tokens[0][0] == _END:
+            raise self.error("empty formula", tokens[0])
+        operands: list[tuple] = []
+        # pending operators: ('(', pos), ('unary', op, pos) or ('binary', op, pos)
+        ops: list[tuple] = []
 
-    def implication(self):
-        left, start, end = self.disjunction()
-        if self.peek()[0] == IMPLIES:
-            op_pos = self.advance()[2]
-            right, _, end = self.implication()            # right-associative
-            return self.node(IMPLIES, (left, right), start, end, op_pos), start, end
-        return left, start, end
+        def reduce_binary():
+            _, op, op_pos = ops.pop()
+            right = operands.pop()
+            left = operands.pop()
+            operands.append(self.node(op, (left[0], right[0]), left[1], right[2], op_pos,
+                                      1 + max(left[3], right[3])))
 
-    def _left_assoc(self, op, operand):
-        left, start, end = operand()
-        while self.peek()[0] == op:
-            op_pos = self.advance()[2]
-            right, _, end = operand()
-            left = self.node(op, (left, right), start, end, op_pos)
-        return left, start, end
+        def finish_operand(item):
+            # apply the unary operators written directly in front of the operand
+            while ops and ops[-1][0] == "unary":
+                _, op, pos = ops.pop()
+                item = self.node(op, (item[0],), pos, item[2], pos, item[3] + 1)
+            operands.append(item)
 
-    def disjunction(self):
-        return self._left_assoc(OR, self.conjunction)
-
-    def conjunction(self):
-        return self._left_assoc(AND, self.until)
-
-    def until(self):
-        left, start, end = self.unary()
-        if self.peek()[0] in (UNTIL, RELEASE):
-            op, _, op_pos = self.advance()
-            right, _, end = self.until()                  # right-associative
-            return self.node(op, (left, right), start, end, op_pos), start, end
-        return left, start, end
-
-    def unary(self):
-        kind, _, pos = self.peek()
-        if kind in UNARY:
-            self.advance()
-            operand, _, end = self.unary()
-            return self.node(kind, (operand,), pos, end, pos), pos, end
-        return self.primary()
-
-    def primary(self):
-        tok = self.peek()
-        kind, lexeme, pos = tok
-        if kind in (ATOM, TRUE, FALSE):
-            self.advance()
-            end = pos + len(lexeme)
-            name = lexeme if kind == ATOM else None
-            return self.node(kind, (), pos, end, pos, name), pos, end
-        if kind == "(":
-            self.advance()
-            inner, _, _ = self.implication()
-            close = self.peek()
-            if close[0] != ")":
-                raise self.error("expected ')'")
-            self.advance()
-            return inner, pos, close[2] + 1
-        if kind == _END:
-            raise self.error("unexpected end of formula, expected a formula")
-        if kind == ")":
-            raise self.error("expected a formula before ')'")
-        raise self.error(f"expected a formula, found {lexeme!r}")
+        i = 0
+        expect_operand = True
+        while True:
+            tok = tokens[i]
+            kind, lexeme, pos = tok
+            i += 1
+            if expect_operand:
+                if kind in UNARY:
+                    ops.append(("unary", kind, pos))
+                elif kind in (ATOM, TRUE, FALSE):
+                    end = pos + len(lexeme)
+                    finish_operand(self.node(kind, (), pos, end, pos, 1,
+                                             lexeme if kind == ATOM else None))
+                    expect_operand = False
+                elif kind == "(":
+                    ops.append(("(", pos))
+                elif kind == _END:
+                    raise self.error("unexpected end of formula, expected a formula", tok)
+                elif kind == ")":
+                    raise self.error("expected a formula before ')'", tok)
+                else:
+                    raise self.error(f"expected a formula, found {lexeme!r}", tok)
+                continue
+            if kind in _BINARY_PREC:
+                prec = _BINARY_PREC[kind]
+                while ops and ops[-1][0] == "binary":
+                    top = _BINARY_PREC[ops[-1][1]]
+                    if top > prec or (top == prec and kind not in _RIGHT_ASSOC):
+                        reduce_binary()
+                    else:
+                        break
+                ops.append(("binary", kind, pos))
+                expect_operand = True
+            elif kind == ")":
+                while ops and ops[-1][0] == "binary":
+                    reduce_binary()
+                if not ops:
+                    raise self.error("unmatched ')'", tok)
+                _, open_pos = ops.pop()
+                inner = operands.pop()
+                finish_operand((inner[0], open_pos, pos + 1, inner[3]))
+            else:
+                while ops and ops[-1][0] == "binary":
+                    reduce_binary()
+                if ops:                                   # an open parenthesis
+                    raise self.error("expected ')'", tok)
+                if kind != _END:
+                    raise self.error(f"expected an operator or the end of the formula, "
+                                     f"found {lexeme!r}", tok)
+                return operands[0][0]
 
 
 def parse(text: str) -> Formula:
@@ -503,31 +603,40 @@ def nnf(formula: Formula | str) -> Formula:
     'a U b'
     """
     f = _coerce(formula)
-
-    def rebuild(node: Formula, op: str, args, neg: int | None) -> Formula:
-        return Formula(op, tuple(args), node.name, node.span, node.source, node.op_pos, neg)
-
-    def go(node: Formula, neg: int | None) -> Formula:
+    done: list[Formula] = []            # results, in post-order
+    # work items: (node, neg) to transform, or (node, neg, new_op, k) to rebuild
+    # from the last k results
+    todo: list[tuple] = [(f, None)]
+    while todo:
+        item = todo.pop()
+        if len(item) == 4:
+            node, neg, new_op, k = item
+            args = tuple(done[-k:])
+            del done[-k:]
+            done.append(Formula(new_op, args, node.name, node.span, node.source, node.op_pos,
+                                neg))
+            continue
+        node, neg = item
+        while node.op == NOT:                   # !x under neg is x under the flipped neg
+            node, neg = node.args[0], (None if neg is not None else node.op_pos)
         op = node.op
         if op in (TRUE, FALSE):
-            return rebuild(node, _DUAL[op] if neg is not None else op, (), neg)
-        if op == ATOM:
-            if neg is None:
-                return node
-            return Formula(NOT, (node,), None, node.span, node.source, neg, neg)
-        if op == NOT:
-            return go(node.args[0], None if neg is not None else node.op_pos)
-        if op == IMPLIES:                       # a -> b  ==  !a | b
+            done.append(Formula(_DUAL[op] if neg is not None else op, (), node.name,
+                                node.span, node.source, node.op_pos, neg))
+        elif op == ATOM:
+            done.append(node if neg is None else
+                        Formula(NOT, (node,), None, node.span, node.source, neg, neg))
+        elif op == IMPLIES:                     # a -> b  ==  !a | b
             a, b = node.args
             if neg is None:
-                return rebuild(node, OR, (go(a, node.op_pos), go(b, None)), None)
-            return rebuild(node, AND, (go(a, None), go(b, neg)), neg)
-        if op == NEXT:                          # X is self-dual on infinite words
-            return rebuild(node, NEXT, (go(node.args[0], neg),), neg)
-        new_op = _DUAL[op] if neg is not None else op
-        return rebuild(node, new_op, [go(a, neg) for a in node.args], neg)
-
-    return go(f, None)
+                todo.extend(((node, None, OR, 2), (b, None), (a, node.op_pos)))
+            else:
+                todo.extend(((node, neg, AND, 2), (b, neg), (a, None)))
+        else:                                   # X is self-dual on infinite words
+            new_op = _DUAL[op] if neg is not None and op != NEXT else op
+            todo.append((node, neg, new_op, len(node.args)))
+            todo.extend((a, neg) for a in reversed(node.args))
+    return done[0]
 
 
 def _violation(f: Formula, root: Formula) -> NotCoSafeError | None:
@@ -546,7 +655,7 @@ def _violation(f: Formula, root: Formula) -> NotCoSafeError | None:
             message = f"{sub!r} is not syntactically co-safe: {what} is not allowed in scLTL"
         else:
             how = ("on the left of '->'" if source[neg] in "-→"
-                   else f"under the negation")
+                   else "under the negation")
             message = (f"{sub!r} is not syntactically co-safe: {how} at position {neg} "
                        f"it becomes {what} in negation normal form")
         return NotCoSafeError(source, pos, message, subformula=sub, operator=node.op,
@@ -639,14 +748,25 @@ def unknown_atoms(formula: Formula | str, props: Iterable[str]) -> tuple[str, ..
 def letter(value: str | Iterable[str]) -> frozenset[str]:
     """Normalise a letter: a proposition name or a collection of true propositions.
 
+    Raises
+    ------
+    TypeError
+        For anything else (a number, ``None``).
+
     Examples
     --------
     >>> sorted(letter("a")), sorted(letter({"a", "b"})), letter([])
     (['a'], ['a', 'b'], frozenset())
     """
+    if isinstance(value, frozenset):
+        return value
     if isinstance(value, str):
         return frozenset((value,))
-    return frozenset(value)
+    try:
+        return frozenset(value)
+    except TypeError:
+        raise TypeError(f"a letter is a set of propositions or a proposition name, "
+                        f"got {value!r}") from None
 
 
 def evaluate_lasso(formula: Formula | str, prefix: Sequence, loop: Sequence) -> bool:
@@ -675,7 +795,7 @@ def evaluate_lasso(formula: Formula | str, prefix: Sequence, loop: Sequence) -> 
     f = _coerce(formula)
     word = [letter(x) for x in prefix] + [letter(x) for x in loop]
     if len(word) == len(prefix):
-        raise ValueError("the loop of a lasso word must not be empty")
+        raise InputError("the loop of a lasso word must not be empty")
     n, start = len(word), len(prefix)
     full = (1 << n) - 1
 
@@ -699,40 +819,44 @@ def evaluate_lasso(formula: Formula | str, prefix: Sequence, loop: Sequence) -> 
                 return z
             z = z2
 
-    memo: dict[int, int] = {}
-
-    def sat(node: Formula) -> int:
-        key = id(node)
-        if key in memo:
-            return memo[key]
+    sat: dict[int, int] = {}              # id(node) -> positions where it holds
+    stack = [(f, False)]                  # post-order: operands before the node
+    while stack:
+        node, ready = stack.pop()
+        if id(node) in sat:
+            continue
+        if not ready:
+            stack.append((node, True))
+            stack.extend((a, False) for a in node.args if id(a) not in sat)
+            continue
         op = node.op
+        x = sat[id(node.args[0])] if node.args else 0
+        y = sat[id(node.args[1])] if len(node.args) > 1 else 0
         if op == TRUE:
             s = full
         elif op == FALSE:
             s = 0
         elif op == ATOM:
-            s = sum(1 << i for i, x in enumerate(word) if node.name in x)
+            s = sum(1 << i for i, w in enumerate(word) if node.name in w)
         elif op == NOT:
-            s = full & ~sat(node.args[0])
+            s = full & ~x
         elif op == AND:
-            s = sat(node.args[0]) & sat(node.args[1])
+            s = x & y
         elif op == OR:
-            s = sat(node.args[0]) | sat(node.args[1])
+            s = x | y
         elif op == IMPLIES:
-            s = (full & ~sat(node.args[0])) | sat(node.args[1])
+            s = (full & ~x) | y
         elif op == NEXT:
-            s = nxt(sat(node.args[0]))
+            s = nxt(x)
         elif op == EVENTUALLY:
-            s = lfp_until(full, sat(node.args[0]))
+            s = lfp_until(full, x)
         elif op == ALWAYS:
-            s = gfp_release(0, sat(node.args[0]))
+            s = gfp_release(0, x)
         elif op == UNTIL:
-            s = lfp_until(sat(node.args[0]), sat(node.args[1]))
+            s = lfp_until(x, y)
         elif op == RELEASE:
-            s = gfp_release(sat(node.args[0]), sat(node.args[1]))
+            s = gfp_release(x, y)
         else:  # pragma: no cover - the parser creates no other nodes
             raise ValueError(f"unknown operator {op!r}")
-        memo[key] = s
-        return s
-
-    return bool(sat(f) & 1)
+        sat[id(node)] = s
+    return bool(sat[id(f)] & 1)

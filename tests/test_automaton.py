@@ -1,7 +1,6 @@
 """Tests for quadlab.automaton: the FSA of Def. III.2 and its construction."""
 from __future__ import annotations
 
-import doctest
 import json
 import re
 from collections import deque
@@ -13,7 +12,6 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import quadlab.automaton
 from quadlab.automaton import (
     FSA,
     compare_acceptance,
@@ -243,7 +241,7 @@ def test_constants_and_degenerate_alphabets():
     assert T.states == 1 and T.accepting == {0} and T.delta.shape == (1, 0) and T.accepts([])
     F = fsa_from_formula("false", props=["a"])
     assert F.states == 1 and F.sink == 0
-    P = fsa_from_formula("X true", props=[], alphabet="powerset")
+    P = fsa_from_formula("X true", alphabet="powerset")          # no atoms: no props
     assert P.alphabet == (frozenset(),) and P.states == 2 and P.accepts([set()])
 
 
@@ -528,8 +526,3 @@ def test_format_table(paper):
     assert any(line.lstrip().startswith(f"x {paper.sink}") for line in lines)
     big = format_table(fsa_from_formula(PAPER, props=PAPER_PROPS, alphabet="powerset"))
     assert "->" in big and "{" not in big.split("\n")[1]
-
-
-def test_docstring_examples():
-    result = doctest.testmod(quadlab.automaton, optionflags=doctest.ELLIPSIS)
-    assert result.attempted > 20 and result.failed == 0

@@ -9,7 +9,10 @@ import pytest
 
 DISCRETE = [
     "quadlab.environment", "quadlab.environment_graph", "quadlab.transition_system", "quadlab.scltl",
-    "quadlab.automaton", "quadlab.product", "quadlab.policy", "quadlab.control_automaton", "quadlab.synthesis",
+    "quadlab.automaton", "quadlab.automaton.fsa", "quadlab.automaton.obligations",
+    "quadlab.automaton.progression", "quadlab.automaton.powerset", "quadlab.automaton.labels",
+    "quadlab.automaton.construction", "quadlab.automaton.minimize", "quadlab.automaton.comparison",
+    "quadlab.automaton.exports", "quadlab.product", "quadlab.policy", "quadlab.control_automaton", "quadlab.synthesis",
     "quadlab.plotting", "quadlab.generate", "quadlab.files", "quadlab.errors",
 ]
 

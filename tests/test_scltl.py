@@ -1,13 +1,11 @@
 """Tests for quadlab.scltl: parser, NNF, co-safety check, lasso semantics."""
 from __future__ import annotations
 
-import doctest
 
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import quadlab.scltl
 from quadlab.scltl import (
     Formula,
     FormulaError,
@@ -375,7 +373,3 @@ def test_print_parse_roundtrip_and_nnf_shape(text):
             assert node.operand.op == "atom"
     assert is_co_safe(f) == all(n.op not in ("G", "R") for n in g.walk())
 
-
-def test_docstring_examples():
-    result = doctest.testmod(quadlab.scltl, optionflags=doctest.ELLIPSIS)
-    assert result.attempted > 20 and result.failed == 0

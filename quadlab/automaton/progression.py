@@ -1,0 +1,117 @@
+"""Formula progression: the successor of an obligation DNF on one letter.
+
+Reading a letter *progresses* a formula: ``prog(a U b) = prog(b) | prog(a) &
+(a U b)``, ``prog(F a) = prog(a) | F a``, ``prog(X a) = a``, and literals
+become ``true``/``false``.  Progression is memoised and only reads the
+propositions an obligation looks at (its support), so a letter is given as the
+bitmask of its true propositions restricted to that support.
+
+Progressing ``F (a & F (a & ...))`` descends through every level; past
+:data:`DEEP` nested levels the operands are progressed first in increasing id
+order (see :meth:`Obligations.below`), so the recursion stays shallow
+whatever the formula's depth.
+"""
+from __future__ import annotations
+
+from .obligations import EVENTUALLY, FALSE, LIT, NEXT, TRUE, Dnf, Obligations, absorb
+
+__all__ = ["Progression", "DEEP"]
+
+#: Nesting depth after which memoised recursions switch to operands-first order.
+DEEP = 50
+
+
+class Progression:
+    """Memoised progression over the obligations ``ob``.
+
+    Examples
+    --------
+    >>> from quadlab import scltl
+    >>> ob = Obligations(["a", "b"])
+    >>> d = ob.convert(scltl.check_co_safe("F (a & F b)"))
+    >>> prog = Progression(ob)
+    >>> prog.progress(d, 0b10) == d, prog.progress(prog.progress(d, 0b01), 0b10) == TRUE
+    (True, True)
+    """
+
+    def __init__(self, ob: Obligations):
+        self.ob = ob
+        self._dnf: dict[tuple[Dnf, int], Dnf] = {}
+        self._obligation: dict[tuple[int, int], Dnf] = {}
+        self._depth = 0
+
+    def progress(self, d: Dnf, mask: int) -> Dnf:
+        """Progress ``d`` through the letter whose true propositions are ``mask``."""
+        mask &= self.ob.dnf_support(d)
+        key = (d, mask)
+        r = self._dnf.get(key)
+        if r is not None:
+            return r
+        cubes: list[frozenset] = []
+        for cube in d:
+            part = self._progress_cube(cube, mask)
+            if part == TRUE:
+                self._dnf[key] = TRUE
+                return TRUE
+            cubes.extend(part)
+        r = self._dnf[key] = absorb(cubes)
+        return r
+
+    def _progress_cube(self, cube, mask: int) -> Dnf:
+        ob = self.ob
+        base: set[int] = set()            # union of the single-cube results
+        multi = []
+        for a in ob.ordered(cube):
+            p = self.progress_obligation(a, mask)
+            if not p:
+                return FALSE
+            if len(p) == 1:
+                base.update(next(iter(p)))
+            else:
+                multi.append(p)
+        if not ob.consistent(base):
+            return FALSE
+        r = frozenset({frozenset(base)})
+        for p in multi:
+            r = ob.and_(r, p)
+            if not r:
+                break
+        return r
+
+    def progress_obligation(self, a: int, mask: int) -> Dnf:
+        ob = self.ob
+        kind = ob.kind[a]
+        if kind == LIT:
+            bit, positive = ob.data[a]
+            return TRUE if bool(mask & bit) == positive else FALSE
+        if kind == NEXT:
+            return ob.data[a]
+        mask &= ob.support[a]
+        key = (a, mask)
+        r = self._obligation.get(key)
+        if r is None:
+            if self._depth > DEEP:
+                self._operands_first(a, mask)
+            self._depth += 1
+            try:
+                if kind == EVENTUALLY:
+                    r = ob.or_(self.progress(ob.data[a], mask), ob.unit[a])
+                else:
+                    left, right = ob.data[a]
+                    r = ob.or_(self.progress(right, mask),
+                               ob.and_(self.progress(left, mask), ob.unit[a]))
+            finally:
+                self._depth -= 1
+            self._obligation[key] = r
+        return r
+
+    def _operands_first(self, a: int, mask: int) -> None:
+        """Progress everything below ``a`` on ``mask``, innermost first."""
+        ob, depth = self.ob, self._depth
+        self._depth = 0
+        try:
+            for b in ob.below(a):
+                if ob.kind[b] not in (LIT, NEXT):
+                    self.progress_obligation(b, mask)
+        finally:
+            self._depth = depth
