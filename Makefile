@@ -1,6 +1,8 @@
 # quadlab: the two commands of the README.
 #   make run   the paper's case study end to end (figures, animations, exports in out/)
 #   make test  the whole test suite (unit tests, property tests, notebooks via nbval)
+#   make lab   JupyterLab on notebooks/ (localhost, with its token) and the project's kernel
+#   make html  the notebooks executed and exported to build/html/, widgets drawn offline
 # Each creates .venv and installs the package into it on first use.
 
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
@@ -8,7 +10,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: run test bench clean-venv
+.PHONY: run test bench lab html clean-venv
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -27,6 +29,22 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_synthesis.py
 	$(BIN)/python benchmarks/bench_automaton.py
 	$(BIN)/python benchmarks/bench_simulation.py
+
+NB_STAMP := $(VENV)/.notebook-stamp
+
+$(NB_STAMP): $(STAMP)
+	$(BIN)/python -m pip install --quiet -e '.[notebook]'
+	$(BIN)/python -m ipykernel install --sys-prefix --name python3 --display-name "Python 3 (quadlab)"
+	touch $(NB_STAMP)
+
+# The kernel spec goes into the venv (--sys-prefix), not the user's account; the
+# server listens on localhost only and keeps the token it prints in its URL.
+lab: $(NB_STAMP)
+	$(BIN)/jupyter lab --ServerApp.ip=127.0.0.1 --ServerApp.root_dir=notebooks
+
+# Pages in build/html/; the widget manager is fetched once with npm into build/html/_static/.
+html: $(NB_STAMP)
+	$(BIN)/python -m quadlab.notebook --out build/html notebooks/*.ipynb
 
 clean-venv:
 	rm -rf $(VENV)

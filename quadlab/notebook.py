@@ -8,6 +8,11 @@ Nothing here computes anything about the paper; it only shows results:
   embedded inline as an ``<iframe srcdoc=...>`` inside a ``<div>``;
 * :func:`show_in`: replace what an ``ipywidgets.Output`` shows (text, figures,
   tables) by setting its ``outputs`` from the kernel;
+* :func:`shows_errors`: wrap a widget callback so that whatever it raises is
+  shown inside the widget's ``Output`` (not only in JupyterLab's log console);
+* :func:`export_html`: execute a notebook and export it as a page whose widgets
+  render offline in their saved state (``make html``), with the widget manager
+  fetched once from the npm registry by :func:`fetch_widget_manager`;
 * :func:`data_file`: the path of a file in the repository's ``data/`` folder,
   found from the working directory (a notebook runs in ``notebooks/``).
 
@@ -31,12 +36,18 @@ True
 
 from __future__ import annotations
 
+import functools
 import html as _html
 import math
+import shutil
+import subprocess
+import sys
+import tempfile
+import traceback
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
-__all__ = ["Table", "data_file", "meshcat_iframe", "show_in"]
+__all__ = ["Table", "data_file", "export_html", "fetch_widget_manager", "meshcat_iframe", "show_in", "shows_errors"]
 
 
 def _cell(value: Any, floatfmt: str, nested: bool = False) -> str:
@@ -159,3 +170,137 @@ def data_file(name: str) -> Path:
         if p.exists():
             return p
     raise FileNotFoundError(f"data/{name} not found from {here} or next to the quadlab package")
+
+
+def shows_errors(out):
+    """Decorator for a widget callback: an exception it raises is shown in the
+    ``Output`` ``out`` and kept as ``callback.last_error`` instead of going to
+    JupyterLab's log console, where a reader never sees it.
+
+    A user error (:class:`quadlab.errors.InputError`) is shown as its one
+    line; anything else with its traceback.  The callback then returns None.
+
+    >>> class Out:                      # stands in for ipywidgets.Output
+    ...     outputs = ()
+    ...     def append_stdout(self, text): self.outputs += ({"text": text},)
+    >>> from quadlab.errors import InputError
+    >>> out = Out()
+    >>> @shows_errors(out)
+    ... def sense(value):
+    ...     raise InputError(f"region r5 cannot show {value}")
+    >>> sense(None) is None, out.outputs[0]["text"]
+    (True, 'InputError: region r5 cannot show None\\n')
+    >>> type(sense.last_error).__name__
+    'InputError'
+    """
+    from .errors import InputError
+
+    def wrap(callback):
+        @functools.wraps(callback)
+        def run(*args, **kwargs):
+            try:
+                result = callback(*args, **kwargs)
+            except Exception as err:  # noqa: BLE001  (shown to the reader, kept for the caller)
+                run.last_error = err
+                if isinstance(err, InputError) or type(err).__module__.startswith("quadlab"):
+                    text = f"{type(err).__name__}: {err}"
+                else:
+                    text = "".join(traceback.format_exception(err)).rstrip()
+                show_in(out, text)
+                return None
+            run.last_error = None
+            return result
+
+        run.last_error = None
+        return run
+
+    return wrap
+
+
+# ---------------------------------------------------------------------------- exported pages
+
+#: The widget manager that draws saved widget state in an exported page, and
+#: the AMD loader it needs; both from the npm registry, served beside the pages.
+WIDGET_MANAGER = "@jupyter-widgets/html-manager@1.0.15"
+REQUIRE_JS = "requirejs@2.3.7"
+
+
+def fetch_widget_manager(static: str | Path) -> Path:
+    """Put ``embed-amd.js`` (with its fonts) and ``require.js`` into ``static``,
+    fetched with ``npm pack`` from the registry unless they are there already.
+    Returns ``static``."""
+    from .files import OutputError, write_bytes
+
+    static = Path(static)
+    if (static / "embed-amd.js").exists() and (static / "require.js").exists():
+        return static
+    npm = shutil.which("npm")
+    if npm is None:
+        raise OutputError(f"{static}: npm is needed once to fetch {WIDGET_MANAGER} (apt-get install npm)")
+    static.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        done = subprocess.run([npm, "pack", "--silent", WIDGET_MANAGER, REQUIRE_JS], cwd=tmp,
+                              capture_output=True, text=True, timeout=300)
+        if done.returncode != 0:
+            raise OutputError(f"{static}: npm pack {WIDGET_MANAGER} failed: {done.stderr.strip().splitlines()[-1:]}")
+        import tarfile
+
+        for tgz in Path(tmp).glob("*.tgz"):
+            with tarfile.open(tgz) as tar:
+                for m in tar.getmembers():
+                    name = m.name.split("/", 1)[-1]
+                    keep = (name.startswith("dist/") and not name.endswith((".map", "embed.js", "libembed-amd.js"))
+                            and "/" not in name[5:]) or name == "require.js"
+                    if m.isfile() and keep:
+                        write_bytes(static / Path(name).name, tar.extractfile(m).read())
+    return static
+
+
+def export_html(notebook: str | Path, out_dir: str | Path, static: str = "_static", execute: bool = True,
+                timeout: int = 900) -> Path:
+    """Execute ``notebook`` (in its own folder) and write ``out_dir/<name>.html``.
+
+    The page loads its widget manager and ``require.js`` from ``out_dir/static``
+    (see :func:`fetch_widget_manager`), not from a CDN, so the widgets render
+    offline in the state the run left them in.  Returns the page's path.
+    """
+    import nbformat
+    from nbconvert import HTMLExporter
+
+    from .files import write_text
+
+    notebook, out_dir = Path(notebook), Path(out_dir)
+    fetch_widget_manager(out_dir / static)
+    nb = nbformat.read(notebook, as_version=4)
+    if execute:
+        from nbclient import NotebookClient
+
+        NotebookClient(nb, timeout=timeout, kernel_name="python3", store_widget_state=True,
+                       resources={"metadata": {"path": str(notebook.parent.resolve())}}).execute()
+    exporter = HTMLExporter(template_name="lab", widget_renderer_url=f"{static}/embed-amd.js",
+                            require_js_url=f"{static}/require.js")
+    body, _ = exporter.from_notebook_node(nb, resources={"metadata": {"name": notebook.stem}})
+    return write_text(out_dir / f"{notebook.stem}.html", body)
+
+
+def _main(argv=None) -> int:
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="python -m quadlab.notebook",
+                                 description="Execute notebooks and export pages whose widgets render offline.")
+    ap.add_argument("notebooks", nargs="+", type=Path)
+    ap.add_argument("--out", type=Path, default=Path("build/html"))
+    args = ap.parse_args(argv)
+    from .errors import InputError
+
+    try:
+        for nb in args.notebooks:
+            print(f"{nb} -> {export_html(nb, args.out)}", flush=True)
+    except InputError as err:
+        print(f"quadlab: {err}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(_main())

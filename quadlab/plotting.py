@@ -240,12 +240,12 @@ def plot_configuration_space(env, ri, rj, ax=None, show_visibility=True):
         ax.annotate(literal(name), c, xytext=(4, 4), textcoords="offset points", zorder=30, weight="bold",
                     path_effects=_halo())
     handles = [Patch(facecolor="white", edgecolor="0.4", label="free space"),
-               Patch(facecolor="0.8", edgecolor="none", label=f"grown by h = {env.robot.inflation:.2f} m\n"
-                                                              "(obstacles, other regions, boundary)"),
+               Patch(facecolor="0.8", edgecolor="none",
+                     label=f"grown by h = {env.robot.inflation:.2f} m (obstacles, other regions, boundary)"),
                Patch(facecolor="0.25", label="obstacle"),
                Line2D([], [], color="tab:blue", marker=".", linewidth=0.6, label="visibility graph"),
                Line2D([], [], color="tab:red", linewidth=2.5, label="shortest path")]
-    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
+    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=3, fontsize=8, frameon=False)
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
