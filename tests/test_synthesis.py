@@ -2,6 +2,8 @@
 control automaton of random missions checked exhaustively (its own tests are in
 test_control_automaton.py)."""
 
+import math
+
 import networkx as nx
 import numpy as np
 import pytest
