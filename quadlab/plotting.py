@@ -425,9 +425,9 @@ def automaton_engine() -> str:
 
 def _automaton_edges(fsa):
     """``{(q, q2): label}`` with all letters from ``q`` to ``q2`` merged into one guard."""
-    from .automaton import _edges, _guard
+    from .automaton.exports import edge_guards
 
-    return {(q, t): _guard(fsa, js) for q in range(fsa.states) for t, js in _edges(fsa, q)}
+    return edge_guards(fsa)
 
 
 def automaton_dot(fsa, sink_edges: bool = True, width: float = 10.0):

@@ -11,7 +11,7 @@ from collections.abc import Sequence
 from ..scltl import printable
 from .fsa import FSA
 
-__all__ = ["to_dot", "to_hoa", "to_json", "format_table"]
+__all__ = ["edge_guards", "to_dot", "to_hoa", "to_json", "format_table"]
 
 
 def _guard(fsa: FSA, letters: Sequence[int]) -> str:
@@ -57,6 +57,19 @@ def _edges(fsa: FSA, q: int) -> list[tuple[int, list[int]]]:
     for j, t in enumerate(fsa.delta[q].tolist()):
         groups.setdefault(t, []).append(j)
     return list(groups.items())
+
+
+def edge_guards(fsa: FSA) -> dict[tuple[int, int], str]:
+    """``{(q, q2): guard}``: all letters from ``q`` to ``q2`` merged into one guard.
+
+    Examples
+    --------
+    >>> from quadlab.automaton import fsa_from_formula
+    >>> g = edge_guards(fsa_from_formula("F a", props=["a", "b"]))
+    >>> sorted(g.values())
+    ['a', 'b', 'true']
+    """
+    return {(q, t): _guard(fsa, js) for q in range(fsa.states) for t, js in _edges(fsa, q)}
 
 
 def _escape(s: str) -> str:
