@@ -494,7 +494,8 @@ def verify(C: ControlAutomaton, fsa=None, weight=None, max_runs: int = 1_000_000
 
 def export_json(C: ControlAutomaton, path: str | Path | None = None) -> dict:
     """The control automaton as JSON (written to ``path`` if given)."""
-    data = {"format": "quadlab-control-automaton-1", "formula": C.product.fsa.formula, "worst_case_distance": _num(C.policy.worst_case)}
+    data = {"format": "quadlab-control-automaton-2", "formula": C.product.fsa.formula,
+            "objective": getattr(C.policy, "objective", "worst-case"), "worst_case_distance": _num(C.policy.worst_case)}
     data.update(C.table())
     if path is not None:
         write_text(path, json.dumps(data, indent=2) + "\n")

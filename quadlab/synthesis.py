@@ -8,6 +8,15 @@ Examples
 {'states': 60, 'transitions': 409}
 >>> round(s.policy.worst_case, 3), s.first_action
 (9.631, ('r5', 'r1'))
+
+With probabilities (issue 9) the same call answers three more questions:
+
+>>> m = synthesize("data/surveillance_probabilistic.yaml", objective="max-probability")
+>>> m.summary()["model"], m.summary()["probability"]
+('mdp', 1.0)
+>>> b = synthesize("data/surveillance_probabilistic.yaml", objective="budget", budget=9.631)
+>>> b.summary()["probability_within_budget"], b.summary()["budget_method"]
+(1.0, 'exact')
 """
 
 from __future__ import annotations
@@ -22,13 +31,21 @@ import networkx as nx
 from .automaton import FSA, fsa_from_formula
 from .control_automaton import ControlAutomaton
 from .environment import Environment, load_environment
+from .errors import InputError
 from .environment_graph import environment_graph
 from .policy import Policy, value_iteration, witness
 from .product import ProductAutomaton, product
 from .scltl import FormulaError, check_co_safe, parse, unknown_atoms
 from .transition_system import TransitionSystem, transition_system
 
-__all__ = ["Synthesis", "synthesize", "UnknownAtomsWarning"]
+__all__ = ["OBJECTIVES", "ObjectiveError", "Synthesis", "synthesize", "UnknownAtomsWarning"]
+
+#: The objectives of :func:`synthesize`; the paper's min-max policy is the default.
+OBJECTIVES = ("worst-case", "max-probability", "expected-distance", "budget")
+
+
+class ObjectiveError(InputError):
+    """An unknown objective, or a budget given where it does not belong (or missing)."""
 
 
 class UnknownAtomsWarning(UserWarning):
@@ -50,15 +67,33 @@ class Synthesis:
     control_automaton: ControlAutomaton  # C
     timings: dict = field(default_factory=dict)
     unknown_atoms: tuple[str, ...] = ()
+    objective: str = "worst-case"
+    #: the objective's solution (quadlab.stochastic.StochasticPolicy); for
+    #: worst-case on a probabilistic file, the min-max policy evaluated
+    stochastic: object = None
+    budget: float | None = None
 
     @property
     def first_action(self) -> tuple[str, str] | None:
-        """The action taken from the worst initial state (the start of the plan)."""
-        P = self.product
-        if not len(P.initial):
-            return None
-        worst = max(P.initial, key=lambda k: self.policy.values[k])
-        return self.policy.action(int(worst))
+        """The returned policy's first move when it does not depend on the
+        initial observation (for the worst case: from the worst initial state)."""
+        if self.objective == "worst-case":
+            P = self.product
+            if not len(P.initial):
+                return None
+            worst = max(P.initial, key=lambda k: self.policy.values[k])
+            return self.policy.action(int(worst))
+        moves = set(self.first_actions.values())
+        return moves.pop() if len(moves) == 1 else None
+
+    @property
+    def first_actions(self) -> dict:
+        """Per initial observation, the returned policy's first move (None: none)."""
+        C = self.control_automaton
+        out = {}
+        for q in C.product.initial:
+            out[C.label(int(q))[1]] = C.output(int(q))
+        return out
 
     def sizes(self) -> dict:
         return {
@@ -70,19 +105,114 @@ class Synthesis:
     def witness(self):
         return witness(self.policy)
 
+    def chooser(self, seed=None, rng=None):
+        """The sampled environment of a run, ``choose(run, region) -> observation``
+        for ``control_automaton.run``: probabilistic regions drawn from their
+        distributions, adversarial ones played by the objective's adversary
+        (for worst-case: ``ControlAutomaton.worst_observation``)."""
+        from .stochastic.control import chooser
+        from .stochastic.solve import evaluate_policy
+
+        sp = self.stochastic if self.stochastic is not None else evaluate_policy(self.product, self.policy.slot, "worst-case")
+        return chooser(sp, self.control_automaton, seed=seed, rng=rng)
+
+    def sample_run(self, seed=None, max_steps: int = 100_000):
+        """One run of the control automaton against the sampled environment (it
+        stops, unaccepted, where acceptance has probability 0)."""
+        return self.control_automaton.run(choose=self.chooser(seed), max_steps=max_steps)
+
+    @property
+    def model(self) -> str:
+        """``"nondeterministic"``, ``"mdp"`` or ``"game"``: what the file describes."""
+        return getattr(self.environment, "model", "nondeterministic")
+
+    @property
+    def probability(self) -> float:
+        """The probability of reaching acceptance under the returned policy."""
+        if self.stochastic is None:
+            return 1.0 if self.policy.realizable else 0.0
+        return float(self.stochastic.probability)
+
+    @property
+    def expected_distance(self) -> float | None:
+        """The expected distance under the returned policy (None: infinite)."""
+        if self.stochastic is None:
+            return self.policy.worst_case if self.policy.realizable else None
+        return self.stochastic.expected_distance
+
     def summary(self) -> dict:
         """The JSON summary that ``quadlab synthesize --json`` prints."""
         wc = self.policy.worst_case
+        worst = self.objective == "worst-case"
         fa = self.first_action
-        return {
+        out = {
             "formula": self.formula,
             "acceptance": self.acceptance,
             "sizes": self.sizes(),
             "worst_case_distance": round(wc, 9) if self.policy.realizable else None,
             "value_iteration_iterations": self.policy.iterations,
-            "first_action": list(fa) if fa and self.policy.realizable else None,
+            "first_action": list(fa) if fa and (self.policy.realizable or not worst) else None,
             "realizable": self.policy.realizable,
+            "objective": self.objective,
+            "model": self.model,
+            "probability": _round(self.probability),
+            "expected_distance": _round(self.expected_distance),
+            "solver_iterations": self.policy.iterations if self.stochastic is None or worst else int(self.stochastic.iterations),
         }
+        if out["first_action"] is None and not worst:
+            out["first_actions"] = {k: (list(v) if v else None) for k, v in self.first_actions.items()}
+        if self.objective == "budget":
+            B = self.stochastic.structure
+            out.update(
+                {
+                    "budget": self.budget,
+                    "probability_within_budget": out["probability"],
+                    "budget_method": B.method,
+                    "budget_resolution": B.resolution,
+                    "sizes": {**out["sizes"], "budget_product": {"states": B.number_of_states, "transitions": B.number_of_transitions}},
+                }
+            )
+        reason = getattr(self.stochastic, "reason", None)
+        if reason and not worst:
+            out["reason"] = reason
+        return out
+
+
+def _round(x):
+    return None if x is None else round(float(x), 12)
+
+
+def _solve_objective(objective, P, mu, budget, budget_resolution):
+    """The objective's solution on ``P`` and the policy its control automaton runs."""
+    from .stochastic import evaluate_policy, expected_distance, max_probability
+    from .stochastic.budget import budget_policy, budget_product
+    from .stochastic.control import objective_policy
+
+    if objective == "worst-case":
+        return evaluate_policy(P, mu.slot, "worst-case"), mu
+    if objective == "max-probability":
+        sp = max_probability(P)
+    elif objective == "expected-distance":
+        sp = expected_distance(P)
+    else:
+        sp = budget_policy(budget_product(P, budget, resolution=budget_resolution))
+    return sp, objective_policy(sp)
+
+
+def _check_objective(objective, budget, budget_resolution):
+    if objective not in OBJECTIVES:
+        raise ObjectiveError(f"--objective: {objective!r} is not one of {', '.join(OBJECTIVES)}")
+    if objective == "budget":
+        if budget is None:
+            raise ObjectiveError("--budget: the budget objective needs a distance budget D (metres)")
+        from .stochastic.budget import _check
+
+        _check(budget, budget_resolution)
+    else:
+        if budget is not None:
+            raise ObjectiveError(f"--budget: a budget applies only to --objective budget, not to {objective}")
+        if budget_resolution is not None:
+            raise ObjectiveError(f"budget_resolution: applies only to --objective budget, not to {objective}")
 
 
 def synthesize(
@@ -94,6 +224,9 @@ def synthesize(
     strict: bool = False,
     graph: nx.Graph | None = None,
     thr: float = 0.0,
+    objective: str = "worst-case",
+    budget: float | None = None,
+    budget_resolution: float | None = None,
 ) -> Synthesis:
     """Compute the optimal satisfying control policy for a mission (Prob. II.2).
 
@@ -107,6 +240,16 @@ def synthesize(
         region shows.
     graph : a precomputed environment graph ``E``.
     thr : value-iteration threshold.
+    objective : ``"worst-case"`` (the paper's min-max policy, default),
+        ``"max-probability"``, ``"expected-distance"`` or ``"budget"`` (issue 9:
+        probabilities from the file; adversarial regions play against the
+        policy).  The paper's value iteration runs for every objective, so
+        ``policy`` and ``worst_case_distance`` keep their meaning; the
+        objective's solution is ``stochastic`` and ``control_automaton`` runs it.
+    budget : the distance budget D (m) of ``objective="budget"`` (required there,
+        refused elsewhere).
+    budget_resolution : None (exact distances, default) or a resolution delta (m)
+        for the discretised budget method (edge lengths rounded up, D down).
 
     Raises
     ------
@@ -114,6 +257,7 @@ def synthesize(
         Syntax errors, formulas that are not co-safe, or (with ``strict``)
         unknown propositions; the message gives the position.
     """
+    _check_objective(objective, budget, budget_resolution)
     if not isinstance(env, Environment):
         env = load_environment(env)
     if formula is None:
@@ -140,8 +284,16 @@ def synthesize(
     t4 = time.perf_counter()
     mu = value_iteration(P, thr=thr)
     t5 = time.perf_counter()
-    C = ControlAutomaton(mu)
+    sp, run_policy = None, mu
+    if objective != "worst-case" or getattr(env, "model", "nondeterministic") != "nondeterministic":
+        sp, run_policy = _solve_objective(objective, P, mu, budget, budget_resolution)
+    t6 = time.perf_counter()
+    C = ControlAutomaton(run_policy)
     timings.update(
         {"environment_graph": t1 - t0, "transition_system": t2 - t1, "automaton": t3 - t2, "product": t4 - t3, "value_iteration": t5 - t4}
     )
-    return Synthesis(env, formula, acceptance, E, T, A, P, mu, C, timings, unknown)
+    if sp is not None:
+        timings["objective"] = t6 - t5
+    return Synthesis(
+        env, formula, acceptance, E, T, A, P, mu, C, timings, unknown, objective, sp, None if budget is None else float(budget)
+    )

@@ -60,7 +60,8 @@ def test_synthesize_json_reproduces_the_paper(capsys, tmp_path):
     code, out, _ = run(capsys, "synthesize", PAPER, "--json", "--export-matlab", str(m), "--export-json", str(j), "--export-python", str(p))
     assert code == 0
     data = json.loads(out)
-    assert set(data) == {"formula", "acceptance", "sizes", "worst_case_distance", "value_iteration_iterations", "first_action", "realizable"}
+    assert set(data) == {"formula", "acceptance", "sizes", "worst_case_distance", "value_iteration_iterations", "first_action", "realizable",
+                         "objective", "model", "probability", "expected_distance", "solver_iterations"}
     assert round(data["worst_case_distance"], 3) == 9.631
     assert data["first_action"] == ["r5", "r1"]
     assert data["realizable"] is True

@@ -41,7 +41,9 @@ def synthesize_from_args(args):
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", UnknownAtomsWarning)
-        s = synthesize(args.env, args.formula, acceptance=args.acceptance, alphabet=args.alphabet, strict=args.strict)
+        s = synthesize(args.env, args.formula, acceptance=args.acceptance, alphabet=args.alphabet, strict=args.strict,
+                       objective=getattr(args, "objective", "worst-case"), budget=getattr(args, "budget", None),
+                       budget_resolution=getattr(args, "budget_resolution", None))
     for w in caught:
         if issubclass(w.category, UnknownAtomsWarning):
             print(f"warning: {w.message}", file=sys.stderr)
@@ -56,3 +58,14 @@ def mission_args(q):
     q.add_argument("--alphabet", choices=["singleton", "powerset"], default="singleton",
                    help="letters of the automaton (the policy is the same; powerset is larger)")
     q.add_argument("--strict", action="store_true", help="unknown propositions are an error, not a warning")
+
+
+def objective_args(q):
+    """``--objective``, ``--budget`` and ``--budget-resolution`` (issue 9)."""
+    from ..synthesis import OBJECTIVES
+
+    q.add_argument("--objective", choices=OBJECTIVES, default="worst-case",
+                   help="what the policy optimises (default: the paper's worst case)")
+    q.add_argument("--budget", type=float, metavar="D", help="distance budget in metres (with --objective budget only)")
+    q.add_argument("--budget-resolution", type=float, metavar="DELTA",
+                   help="discretise distances to DELTA metres (edges rounded up, D down); default: exact")

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import json
 
-from ._common import UsageError, check_writable, mission_args, parse_observations, parse_props, synthesize_from_args
+from ._common import UsageError, check_writable, mission_args, objective_args, parse_observations, parse_props, synthesize_from_args
 
 
 def register(sub) -> None:
@@ -19,6 +19,7 @@ def register(sub) -> None:
 
     s = sub.add_parser("synthesize", help="the optimal satisfying policy (value iteration on T x A)")
     mission_args(s)
+    objective_args(s)
     s.add_argument("--json", action="store_true")
     s.add_argument("--export-matlab", metavar="FILE.m")
     s.add_argument("--export-json", metavar="FILE.json")
@@ -27,9 +28,12 @@ def register(sub) -> None:
 
     r = sub.add_parser("run", help="run the control automaton on observations")
     mission_args(r)
+    objective_args(r)
     grp = r.add_mutually_exclusive_group(required=True)
     grp.add_argument("--observe", help="properties observed at each visited region, the initial first")
     grp.add_argument("--adversary", action="store_true", help="the environment picks the worst property")
+    grp.add_argument("--sample", type=int, metavar="SEED",
+                     help="draw probabilistic regions' properties (seeded); adversarial ones play the objective's adversary")
     r.add_argument("--json", action="store_true")
     r.set_defaults(func=cmd_run)
 
@@ -91,10 +95,31 @@ def cmd_synthesize(args) -> int:
     else:
         print("no policy guarantees the mission (J* = infinity); the environment can defeat every policy:")
         print(s.witness().describe())
+    if s.objective != "worst-case" or s.model != "nondeterministic":
+        _report_objective(s)
     for path, what in ((args.export_matlab, "Matlab function"), (args.export_json, "JSON"), (args.export_python, "Python module")):
         if path:
             print(f"{what} written to {path}")
     return 0
+
+
+def _report_objective(s) -> None:
+    """The objective's figures, for the text output of ``synthesize``."""
+    d = s.summary()
+    ed = "infinite" if d["expected_distance"] is None else f"{d['expected_distance']:.3f} m"
+    print(f"objective: {d['objective']} (model: {d['model']}, {d['solver_iterations']} solver iterations)")
+    if d["objective"] == "budget":
+        res = "exact" if d["budget_resolution"] is None else f"discretised to {d['budget_resolution']} m"
+        print(f"budget D = {d['budget']} m ({res}): probability within budget {d['probability_within_budget']:.6f}")
+    print(f"probability of acceptance {d['probability']:.6f}, expected distance {ed}")
+    if "reason" in d:
+        print(d["reason"])
+    if d["objective"] != "worst-case":
+        if d["first_action"]:
+            print(f"first action: {d['first_action'][0]} -> {d['first_action'][1]}")
+        else:
+            for obs, a in d.get("first_actions", {}).items():
+                print(f"first action if the start shows {obs}: {'none' if a is None else ' -> '.join(a)}")
 
 
 def cmd_run(args) -> int:
@@ -102,7 +127,11 @@ def cmd_run(args) -> int:
 
     s = synthesize_from_args(args)
     C = s.control_automaton
-    if not s.policy.realizable:
+    if args.sample is not None:
+        run = s.sample_run(args.sample)
+        _print_run(args, run)
+        return 0
+    if not s.policy.realizable and s.objective == "worst-case":
         raise UsageError("no policy guarantees this mission (J* = infinity); see 'quadlab synthesize' for the witness")
     try:
         if args.observe:
@@ -111,6 +140,11 @@ def cmd_run(args) -> int:
             run = C.run(adversary=True)
     except ObservationError as exc:
         raise UsageError(f"--observe: {exc}") from None
+    _print_run(args, run)
+    return 0
+
+
+def _print_run(args, run) -> None:
     out = {"regions": run.regions, "observations": run.observations, "distance": round(run.distance, 9), "accepted": run.accepted}
     if args.json:
         print(json.dumps(out, indent=2))
@@ -118,4 +152,3 @@ def cmd_run(args) -> int:
         for k, (r, o) in enumerate(run.history):
             print(f"{k:>3}  at {r:<6} observe {o}")
         print(f"route: {' -> '.join(run.regions)}   distance {run.distance:.3f} m   accepted: {run.accepted}")
-    return 0
