@@ -138,7 +138,8 @@ def _adversary_pick(A: Arrays, V: np.ndarray, kind: str, slots: np.ndarray) -> n
     best = (np.minimum if kind == "probability" else np.maximum).reduceat(vs, starts)
     rep = np.repeat(best, cnt)
     with np.errstate(invalid="ignore"):
-        good = (vs == rep) | (np.abs(vs - rep) <= 1e-12 * (1 + np.abs(rep)))
+        fin = np.isfinite(rep)
+        good = (vs == rep) | (fin & (np.abs(vs - rep) <= 1e-12 * (1 + np.abs(np.where(fin, rep, 0.0)))))
     cand = np.flatnonzero(good)
     return ent[cand[np.searchsorted(cand, starts)]], best
 
@@ -178,6 +179,8 @@ def best_response(A: Arrays, choice: np.ndarray, kind: str, max_rounds: int = 10
         tol = 1e-11 * (1 + np.abs(np.where(np.isfinite(cur), cur, 0.0)))
         with np.errstate(invalid="ignore"):
             better = (best < cur - tol) if kind == "probability" else ((best > cur + tol) | (np.isinf(best) & ~np.isinf(cur)))
-        if not better.any() or rounds >= max_rounds:
+        if not better.any():
             return V, adv_choice, rounds
+        if rounds >= max_rounds:  # pragma: no cover - strict improvement terminates
+            raise RuntimeError(f"the adversary's strategy iteration did not settle in {max_rounds} rounds")
         adv_choice[adv_slots[better]] = pick[better]

@@ -139,8 +139,10 @@ def _iterate(A: Arrays, choice: np.ndarray, kind: str, allowed: np.ndarray | Non
         rounds += 1
         V, adv = _evaluate(A, choice, kind)
         choice, changed, _ = _improve(A, choice, V, kind, allowed)
-        if not changed or rounds >= max_rounds:
+        if not changed:
             return choice, V, adv, rounds
+        if rounds >= max_rounds:  # pragma: no cover - strict improvement terminates
+            raise RuntimeError(f"strategy iteration did not settle in {max_rounds} rounds")
 
 
 def _residual(A: Arrays, V: np.ndarray, kind: str, allowed: np.ndarray | None) -> float:

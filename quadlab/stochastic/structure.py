@@ -33,17 +33,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..structure import ranges
+
 __all__ = ["Arrays", "Structure", "ranges"]
-
-
-def ranges(starts: np.ndarray, counts: np.ndarray) -> np.ndarray:
-    """Concatenation of ``arange(s, s + c)`` for each start and count."""
-    counts = np.asarray(counts, dtype=np.int64)
-    total = int(counts.sum())
-    if total == 0:
-        return np.zeros(0, dtype=np.int64)
-    offsets = np.cumsum(counts) - counts
-    return np.repeat(np.asarray(starts, dtype=np.int64) - offsets, counts) + np.arange(total)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,263 @@
+"""Issue 9 solvers on hand-built and random generic structures, cross-checked
+against Storm (MDPs, exact arithmetic) and against enumerating every memoryless
+strategy pair with a dense evaluator written here (games)."""
+
+from __future__ import annotations
+
+import itertools
+import math
+from fractions import Fraction
+
+import numpy as np
+import pytest
+
+from quadlab.errors import InputError
+from quadlab.stochastic import evaluate_policy, expected_distance, max_probability
+from quadlab.stochastic.budget import budget_policy, budget_product
+from quadlab.stochastic.graph import almost_sure, prob0
+from quadlab.stochastic.structure import Arrays, Structure
+
+
+def random_structure(rng, n=8, game=False, int_weights=False, p_final=0.2, max_slots=3, max_succ=3):
+    """A random structure: loops, dead ends, several initial states, and (game)
+    adversarial slots and possibly an adversarial start."""
+    final = rng.random(n) < p_final
+    final[rng.integers(n)] = True
+    slot_ptr, w, succ_ptr, succ, prob = [0], [], [0], [], []
+    for q in range(n):
+        k = 0 if final[q] and rng.random() < 0.5 else int(rng.integers(0, max_slots + 1))
+        for _ in range(k):
+            m = int(rng.integers(1, max_succ + 1))
+            t = rng.choice(n, size=min(m, n), replace=False)
+            w.append(float(rng.integers(1, 5)) if int_weights else float(np.round(rng.uniform(0.3, 3.0), 3)))
+            succ.extend(t.tolist())
+            if game and len(t) > 1 and rng.random() < 0.5:
+                prob.extend([np.nan] * len(t))
+            else:
+                c = rng.integers(1, 10, size=len(t))
+                prob.extend(float(Fraction(int(x), int(c.sum()))) for x in c)
+            succ_ptr.append(len(succ))
+        slot_ptr.append(len(w))
+    ni = int(rng.integers(1, 3))
+    init = rng.choice(n, size=ni, replace=False)
+    if game and ni > 1 and rng.random() < 0.5:
+        ip = np.full(ni, np.nan)
+    else:
+        c = rng.integers(1, 5, size=ni)
+        ip = c / c.sum()
+    return Structure(np.array(slot_ptr), np.array(w), np.array(succ_ptr), np.array(succ, dtype=np.int64),
+                     np.array(prob), init.astype(np.int64), ip, final)
+
+
+# --------------------------------------------------------------------------- an independent evaluator
+
+
+def dense_values(S, choice, adv_entry, kind):
+    """Reachability probability or expected distance of a fixed strategy pair,
+    by dense linear algebra and a plain graph search (no quadlab code)."""
+    n = len(S.slot_ptr) - 1
+    P = np.zeros((n, n))
+    cost = np.zeros(n)
+    for q in range(n):
+        s = choice[q]
+        if S.final[q] or s < 0:
+            continue
+        lo, hi = S.succ_ptr[s], S.succ_ptr[s + 1]
+        pr = np.asarray(S.succ_prob[lo:hi], dtype=float)
+        if hi - lo > 1 and np.isnan(pr).any():
+            P[q, S.succ[adv_entry[s]]] += 1.0
+        else:
+            for e in range(lo, hi):
+                P[q, S.succ[e]] += 1.0 if hi - lo == 1 else pr[e - lo]
+        cost[q] = S.slot_weight[s]
+    edge = P > 0
+    reach = np.asarray(S.final, dtype=bool).copy()
+    while True:
+        new = reach | (edge & reach[None, :]).any(axis=1)
+        if (new == reach).all():
+            break
+        reach = new
+    if kind == "probability":
+        out = np.where(S.final, 1.0, 0.0)
+        M = np.flatnonzero(reach & ~S.final)
+        if len(M):
+            b = P[np.ix_(M, np.flatnonzero(S.final))].sum(axis=1)
+            out[M] = np.linalg.solve(np.eye(len(M)) - P[np.ix_(M, M)], b)
+        return out
+    bad = ~reach
+    while True:  # states that may reach a state that cannot reach acceptance
+        new = bad | (edge & bad[None, :]).any(axis=1)
+        new &= ~S.final
+        if (new == bad).all():
+            break
+        bad = new
+    out = np.where(S.final, 0.0, np.inf)
+    M = np.flatnonzero(~bad & ~S.final)
+    if len(M):
+        out[M] = np.linalg.solve(np.eye(len(M)) - P[np.ix_(M, M)], cost[M])
+    return out
+
+
+def start(S, V, adversary):
+    init, ip = np.asarray(S.initial), S.initial_prob
+    if ip is not None and not np.isnan(ip).any():
+        if np.isinf(V[init][ip > 0]).any():
+            return math.inf
+        return float(np.dot(ip, V[init]))
+    return float(V[init].min() if adversary == "min" else V[init].max())
+
+
+def adversarial_slots(S):
+    out = []
+    for s in range(len(S.succ_ptr) - 1):
+        lo, hi = S.succ_ptr[s], S.succ_ptr[s + 1]
+        if hi - lo > 1 and np.isnan(np.asarray(S.succ_prob[lo:hi], dtype=float)).any():
+            out.append(s)
+    return out
+
+
+def enumerate_game(S, kind):
+    """max over controller strategies of min over adversary strategies (probability),
+    or min of max (distance), at the start."""
+    n = len(S.slot_ptr) - 1
+    options = [[-1] if S.final[q] or S.slot_ptr[q] == S.slot_ptr[q + 1] else list(range(S.slot_ptr[q], S.slot_ptr[q + 1])) for q in range(n)]
+    adv = adversarial_slots(S)
+    adv_options = [list(range(S.succ_ptr[s], S.succ_ptr[s + 1])) for s in adv]
+    best = -math.inf if kind == "probability" else math.inf
+    for choice in itertools.product(*options):
+        worst = math.inf if kind == "probability" else -math.inf
+        for pick in itertools.product(*adv_options):
+            entry = np.full(len(S.succ_ptr) - 1, -1)
+            entry[adv] = pick
+            v = start(S, dense_values(S, np.array(choice), entry, kind), "min" if kind == "probability" else "max")
+            worst = min(worst, v) if kind == "probability" else max(worst, v)
+        best = max(best, worst) if kind == "probability" else min(best, worst)
+    return best
+
+
+def worst_adversary(S, choice, kind):
+    """The policy's value against its worst memoryless adversary (enumerated)."""
+    adv = adversarial_slots(S)
+    vals = []
+    for pick in itertools.product(*[list(range(S.succ_ptr[s], S.succ_ptr[s + 1])) for s in adv]):
+        entry = np.full(len(S.succ_ptr) - 1, -1)
+        entry[adv] = pick
+        vals.append(start(S, dense_values(S, choice, entry, kind), "min" if kind == "probability" else "max"))
+    return min(vals) if kind == "probability" else max(vals)
+
+
+# --------------------------------------------------------------------------- hand-built cases
+
+
+def test_ties_prefer_progress_over_a_loop():
+    # states 0 and 1: first slot to each other (the earlier region), second to final 2.
+    # "ties to the earlier slot" alone gives 0 -> 1 -> 0 ... with probability 1 "on paper"
+    S = Structure(np.array([0, 2, 4, 4]), np.array([1.0, 5.0, 1.0, 5.0]), np.array([0, 1, 2, 3, 4]),
+                  np.array([1, 2, 0, 2]), np.array([1.0, 1.0, 1.0, 1.0]), np.array([0]), np.array([1.0]),
+                  np.array([False, False, True]))
+    r = max_probability(S)
+    assert r.value == 1.0
+    assert r.slot[0] == 1 or r.slot[1] == 3
+    assert start(S, dense_values(S, r.slot, np.full(4, -1), "probability"), "min") == 1.0
+    assert expected_distance(S).value == 5.0
+
+
+def test_expected_distance_infinite_gives_the_max_probability_policy_and_a_reason():
+    # 0 -> {final 1: 0.3, trap 2: 0.7}; or 0 -> {final 1: 0.6, trap 2: 0.4}
+    S = Structure(np.array([0, 2, 2, 2]), np.array([1.0, 3.0]), np.array([0, 2, 4]), np.array([1, 2, 1, 2]),
+                  np.array([0.3, 0.7, 0.6, 0.4]), np.array([0]), np.array([1.0]), np.array([False, True, False]))
+    r = expected_distance(S)
+    assert r.expected_distance is None and "probability 1" in r.reason
+    assert r.probability == pytest.approx(0.6) and r.slot[0] == 1
+    assert prob0(Arrays.of(S)).tolist() == [False, False, True]
+    assert almost_sure(Arrays.of(S))[0].tolist() == [False, True, False]
+
+
+def test_budget_exact_and_discretised_bounds():
+    # 0 --1.4 m--> {final 1: 0.5, 0: 0.5}: within D the mission needs ceil-many tries
+    S = Structure(np.array([0, 1, 1]), np.array([1.4]), np.array([0, 2]), np.array([1, 0]),
+                  np.array([0.5, 0.5]), np.array([0]), np.array([1.0]), np.array([False, True]))
+    for D, p in ((1.3, 0.0), (1.4, 0.5), (2.8, 0.75), (4.2 - 1e-12, 0.875)):
+        assert budget_policy(budget_product(S, D)).value == pytest.approx(p)
+    # discretised: 1.4 m -> 2 units of 1 m, D = 4.2 -> 4 units: two tries only (a lower bound)
+    B = budget_product(S, 4.2, resolution=1.0)
+    assert (B.method, B.resolution) == ("discretised", 1.0)
+    assert budget_policy(B).value == pytest.approx(0.75)
+    with pytest.raises(InputError, match="budget"):
+        budget_product(S, -1)
+    with pytest.raises(InputError, match="budget_resolution"):
+        budget_product(S, 1, resolution=0)
+    with pytest.raises(InputError, match="would exceed"):
+        budget_product(S, 1000.0, max_states=50)
+
+
+def test_worst_case_policy_evaluated_against_its_own_adversaries():
+    # a game: slot 0 of state 0 is adversarial between final 1 and the trap 2
+    S = Structure(np.array([0, 2, 2, 2]), np.array([1.0, 4.0]), np.array([0, 2, 4]), np.array([1, 2, 1, 2]),
+                  np.array([np.nan, np.nan, 0.9, 0.1]), np.array([0]), np.array([1.0]), np.array([False, True, False]))
+    r = evaluate_policy(S, np.array([0, -1, -1]))
+    assert r.probability == 0.0 and r.expected_distance is None
+    mp = max_probability(S)
+    assert mp.value == pytest.approx(0.9) and mp.slot[0] == 1
+
+
+# --------------------------------------------------------------------------- against Storm (MDPs)
+
+stormpy = pytest.importorskip("stormpy")
+
+
+@pytest.mark.parametrize("seed", range(24))
+def test_random_mdps_agree_with_storm_on_all_three_objectives(seed, tmp_path):
+    from quadlab.stochastic.storm import storm_value
+
+    rng = np.random.default_rng(seed)
+    S = random_structure(rng, n=int(rng.integers(3, 13)), int_weights=True)
+    path = tmp_path / "m.prism"
+    mp = max_probability(S)
+    assert mp.value == pytest.approx(storm_value(S, path, "max-probability"), abs=1e-9)
+    # the returned policy, evaluated on its own, attains the value
+    assert start(S, dense_values(S, mp.slot, np.full(len(S.slot_weight), -1), "probability"), "min") == pytest.approx(mp.value, abs=1e-9)
+    ed = expected_distance(S)
+    ref = storm_value(S, path, "expected-distance")
+    if math.isinf(ref):
+        assert ed.expected_distance is None and ed.reason
+    else:
+        assert ed.expected_distance == pytest.approx(ref, rel=1e-9, abs=1e-9)
+        assert start(S, dense_values(S, ed.slot, np.full(len(S.slot_weight), -1), "distance"), "max") == pytest.approx(ref, rel=1e-9)
+    D = int(rng.integers(0, 10))
+    bp = budget_policy(budget_product(S, float(D)))
+    assert bp.value == pytest.approx(storm_value(S, path, "budget", budget=D), abs=1e-9)
+    assert bp.probability == bp.value
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_discretised_budget_agrees_with_storm_on_the_rounded_model(seed, tmp_path):
+    from quadlab.stochastic.storm import storm_value
+
+    rng = np.random.default_rng(100 + seed)
+    S = random_structure(rng, n=int(rng.integers(3, 10)))
+    delta, D = 0.25, float(np.round(rng.uniform(0.5, 8.0), 2))
+    units = np.ceil(S.slot_weight / delta - 1e-9)
+    B = budget_product(S, D, resolution=delta)
+    ours = budget_policy(B).value
+    assert ours == pytest.approx(storm_value(S, tmp_path / "m.prism", "budget", budget=math.floor(D / delta + 1e-9), weights=units), abs=1e-9)
+    assert ours <= budget_policy(budget_product(S, D)).value + 1e-12  # a guaranteed lower bound
+
+
+# --------------------------------------------------------------------------- games against enumeration
+
+
+@pytest.mark.parametrize("seed", range(16))
+def test_random_games_agree_with_enumerating_memoryless_strategies(seed):
+    rng = np.random.default_rng(1000 + seed)
+    S = random_structure(rng, n=int(rng.integers(3, 6)), game=True, max_slots=2, max_succ=3)
+    mp = max_probability(S)
+    assert mp.value == pytest.approx(enumerate_game(S, "probability"), abs=1e-9)
+    assert worst_adversary(S, mp.slot, "probability") == pytest.approx(mp.value, abs=1e-9)
+    ed = expected_distance(S)
+    ref = enumerate_game(S, "distance")
+    if math.isinf(ref):
+        assert ed.expected_distance is None
+    else:
+        assert ed.expected_distance == pytest.approx(ref, rel=1e-9)
+        assert worst_adversary(S, ed.slot, "distance") == pytest.approx(ref, rel=1e-9)
