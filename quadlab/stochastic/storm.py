@@ -111,7 +111,7 @@ def storm_value(S, path, objective: str, *, budget=None, weights=None, exact: bo
     model, prop = storm_model(S, path, objective, budget=budget, weights=weights, exact=exact)
     import stormpy.environments
 
-    env = stormpy.environments.exact() if exact else stormpy.environments.default()
+    env = stormpy.environments.exact() if exact else stormpy.environments.default(model)
     res = stormpy.model_checking(model, prop, only_initial_states=objective == "budget", environment=env)
     v = res.get_value(model.initial_states[0])
     try:
