@@ -59,18 +59,21 @@ def _chain_edges(A: Arrays, choice: np.ndarray, adv_choice: np.ndarray):
 
 
 def _backward(n: int, rows: np.ndarray, cols: np.ndarray, seeds: np.ndarray) -> np.ndarray:
-    """States of the chain graph that can reach ``seeds`` (a mask)."""
-    order = np.argsort(cols, kind="stable")
-    src = rows[order]
-    ptr = np.searchsorted(cols[order], np.arange(n + 1))
-    seen = seeds.copy()
-    frontier = np.flatnonzero(seen)
-    while len(frontier):
-        pre = src[ranges(ptr[frontier], ptr[frontier + 1] - ptr[frontier])]
-        pre = np.unique(pre[~seen[pre]])
-        seen[pre] = True
-        frontier = pre
-    return seen
+    """States of the chain graph that can reach ``seeds`` (a mask): a breadth-first
+    search from a virtual node ``n`` linked to the seeds, on the reversed graph."""
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import breadth_first_order
+
+    seeds_idx = np.flatnonzero(seeds)
+    if not len(seeds_idx):
+        return seeds.copy()
+    r = np.concatenate([cols, np.full(len(seeds_idx), n)])
+    c = np.concatenate([rows, seeds_idx])
+    G = sp.csr_matrix((np.ones(len(r), dtype=np.int8), (r, c)), shape=(n + 1, n + 1))
+    order = breadth_first_order(G, n, directed=True, return_predecessors=False)
+    seen = np.zeros(n + 1, dtype=bool)
+    seen[order] = True
+    return seen[:n] | seeds
 
 
 def chain_values(A: Arrays, choice: np.ndarray, adv_choice: np.ndarray, kind: str) -> np.ndarray:

@@ -133,6 +133,51 @@ def _evaluate(A: Arrays, choice: np.ndarray, kind: str):
     return V, adv
 
 
+def _heuristic_start(A: Arrays, choice: np.ndarray, kind: str, allowed: np.ndarray | None) -> np.ndarray:
+    """A first strategy close to optimal, so that strategy iteration needs few
+    exact evaluations: per state the slot with the smallest expected optimistic
+    distance to go ``w + sum p h(successor)``, where ``h`` is the shortest
+    distance to acceptance when every successor could be chosen (Dijkstra on
+    the reversed graph; for probabilities, the number of moves).  Where that
+    strategy would not reach acceptance (distance), the progress strategy
+    ``choice`` is kept; strategy iteration then only improves."""
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import dijkstra
+
+    n = A.n
+    ok = np.ones(A.n_slots, dtype=bool) if allowed is None else allowed
+    ent_ok = ok[A.entry_slot] & (A.prob > 0)
+    w = A.slot_weight if kind == "distance" else np.ones(A.n_slots)
+    finals = np.flatnonzero(A.final)
+    if not len(finals) or not A.n_slots:
+        return choice
+    # reversed graph: successor -> state, plus a virtual source n -> every final state
+    r = np.concatenate([A.succ[ent_ok], np.full(len(finals), n)])
+    c = np.concatenate([A.slot_state[A.entry_slot[ent_ok]], finals])
+    d = np.concatenate([w[A.entry_slot[ent_ok]], np.full(len(finals), 1e-300)])
+    G = sp.csr_matrix((d, (r, c)), shape=(n + 1, n + 1))
+    h = dijkstra(G, directed=True, indices=n)[:n]
+    h[A.final] = 0.0
+    big = 2 * np.nanmax(np.where(np.isfinite(h), h, 0)) + 1
+    h = np.where(np.isfinite(h), h, big)
+    Q = w + np.add.reduceat(h[A.succ] * A.prob, A.succ_ptr[:-1])
+    Q = np.where(ok, Q, np.inf)
+    best = A.per_state(Q, False, np.inf)
+    has = (np.diff(A.slot_ptr) > 0) & ~A.final
+    near = Q <= best[A.slot_state] + 1e-12 * (1 + np.abs(best[A.slot_state]))
+    cand = np.flatnonzero(near & has[A.slot_state] & np.isfinite(Q))
+    states = np.flatnonzero(has & np.isfinite(best))
+    greedy = choice.copy()
+    if len(states):
+        greedy[states] = cand[np.searchsorted(cand, A.slot_ptr[states])]
+    if kind == "probability":
+        greedy = np.where(choice < 0, choice, greedy)
+    if kind == "distance":
+        Vg, _ = _evaluate(A, greedy, kind)
+        greedy = np.where(np.isfinite(Vg) | A.final, greedy, choice)
+    return greedy
+
+
 def _iterate(A: Arrays, choice: np.ndarray, kind: str, allowed: np.ndarray | None, max_rounds: int):
     rounds = 0
     while True:
@@ -218,6 +263,8 @@ def max_probability(S, *, max_rounds: int = 100_000) -> StochasticPolicy:
     # value-0 states: any slot (their first), so that a run can go on
     z = zero & (np.diff(A.slot_ptr) > 0) & ~A.final
     choice[z] = A.slot_ptr[:-1][z]
+    if not A.adversarial.any():
+        choice = np.where(zero, choice, _heuristic_start(A, choice, "probability", None))
     choice, V, adv, rounds = _iterate(A, choice, "probability", None, max_rounds)
     choice, V, adv = _finish(A, S, "max-probability", "probability", choice, V, adv, rounds, None)
     return _policy(A, S, "max-probability", choice, V, adv, rounds, None)
@@ -245,6 +292,8 @@ def expected_distance(S, *, max_rounds: int = 100_000) -> StochasticPolicy:
 
     allowed = _stays(A, win) & win[A.slot_state]
     choice = strategy.copy()
+    if not A.adversarial.any():
+        choice = _heuristic_start(A, choice, "distance", allowed)
     choice, V, adv, rounds = _iterate(A, choice, "distance", allowed, max_rounds)
     choice, V, adv = _finish(A, S, "expected-distance", "distance", choice, V, adv, rounds, allowed)
     # outside the almost-sure states: the max-probability slot keeps a run going
@@ -266,15 +315,24 @@ def _start_almost_sure(A: Arrays, win: np.ndarray) -> bool:
 def _policy(A, S, objective, choice, V, adv, rounds, allowed) -> StochasticPolicy:
     kind = "distance" if objective == "expected-distance" else "probability"
     res = _residual(A, V, kind, allowed)
-    other = "probability" if kind == "distance" else "distance"
-    V_other, adv_other = _evaluate(A, choice, other)
-    Vp, Vd = (V, V_other) if kind == "probability" else (V_other, V)
-    p = A.start_value(Vp, "min")
-    d = A.start_value(Vd, "max")
+    # the other figure of the same policy, against its own adversary; a policy
+    # that fails with positive probability has an infinite expected distance
+    if kind == "probability":
+        p, adv_other = A.start_value(V, "min"), None
+        d = float("inf")
+        if p >= 1 - 1e-12:
+            Vd, adv_other = _evaluate(A, choice, "distance")
+            d = A.start_value(Vd, "max")
+    else:
+        d, adv_other = A.start_value(V, "max"), adv
+        if np.isfinite(d):
+            p = 1.0
+        else:
+            Vp, _ = _evaluate(A, choice, "probability")
+            p = A.start_value(Vp, "min")
     value = p if kind == "probability" else d
     return StochasticPolicy(
-        S, objective, V, choice, adv, value, p, d if np.isfinite(d) else None, rounds, res, None,
-        adv_other if kind == "probability" else adv,
+        S, objective, V, choice, adv, value, p, d if np.isfinite(d) else None, rounds, res, None, adv_other,
     )
 
 

@@ -1,0 +1,161 @@
+"""Issue 9 speed: our max-probability and expected-distance solvers against
+Storm's sparse engine on grid-world MDP products, in the same run.
+
+The model: an N x N grid; four moves (1 m each) that go where intended with
+probability 0.8 and slip sideways with 0.1 each (a move into the border stays);
+the mission "visit the pickup corner, then the goal corner" (a two-state
+automaton, so the product has 2 N^2 states); for max-probability some cells
+are traps (absorbing, the mission fails), for expected-distance there are none
+(acceptance is almost sure).  The same model is given to Storm as a PRISM
+program with variables x, y, q; Storm's time is its model checking only
+(``stormpy.model_checking``), not parsing or building; ours is the whole solver
+(graph pre-computations, strategy iteration, the policy), from the structure's
+arrays.
+
+Run::
+
+    PYTHONPATH=. .venv/bin/python benchmarks/bench_probabilistic.py            # 10^4 .. 10^6 transitions
+    PYTHONPATH=. .venv/bin/python benchmarks/bench_probabilistic.py --sizes 20 65
+
+Prints one row per (size, objective): transitions, our time, Storm's time, the
+ratio ours/Storm, and both values (they must agree to Storm's precision).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from quadlab.files import write_text
+from quadlab.stochastic import expected_distance, max_probability
+from quadlab.stochastic.structure import Structure
+
+MOVES = ((1, 0), (-1, 0), (0, 1), (0, -1))  # E, W, N, S
+
+
+def traps_of(N: int, seed: int = 0, density: float = 0.05) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    t = rng.random((N, N)) < density
+    t[0, 0] = t[0, N - 1] = t[N - 1, 0] = False  # start, pickup, goal (as [x, y])
+    return t
+
+
+def grid_structure(N: int, traps: np.ndarray | None) -> Structure:
+    """The product as a generic structure; state (q, y, x) -> (q * N + y) * N + x."""
+    n = 2 * N * N
+    idx = np.arange(n)
+    q, y, x = idx // (N * N), (idx // N) % N, idx % N
+    final = (q == 1) & (x == 0) & (y == N - 1)
+    trap = np.zeros(n, dtype=bool) if traps is None else traps[x, y]
+    live = ~final & ~trap
+    states = np.flatnonzero(live)
+    slot_state = np.repeat(states, 4)
+    move = np.tile(np.arange(4), len(states))
+    dx = np.array([m[0] for m in MOVES])[move]
+    dy = np.array([m[1] for m in MOVES])[move]
+    sx, sy, sq = x[slot_state], y[slot_state], q[slot_state]
+    outs = []
+    for ox, oy in ((dx, dy), (-dy, dx), (dy, -dx)):  # intended, slip left, slip right
+        nx_ = np.clip(sx + ox, 0, N - 1)
+        ny_ = np.clip(sy + oy, 0, N - 1)
+        nq = np.where((sq == 1) | ((nx_ == N - 1) & (ny_ == 0)), 1, 0)
+        outs.append((nq * N + ny_) * N + nx_)
+    succ = np.stack(outs, axis=1).reshape(-1)
+    prob = np.tile([0.8, 0.1, 0.1], len(slot_state))
+    counts = np.bincount(slot_state, minlength=n) if len(slot_state) else np.zeros(n, np.int64)
+    return Structure(
+        slot_ptr=np.concatenate([[0], np.cumsum(counts)]).astype(np.int64),
+        slot_weight=np.ones(len(slot_state)),
+        succ_ptr=np.arange(0, 3 * len(slot_state) + 1, 3, dtype=np.int64),
+        succ=succ.astype(np.int64),
+        succ_prob=prob,
+        initial=np.array([0]),
+        initial_prob=np.array([1.0]),
+        final=final,
+    )
+
+
+def grid_prism(N: int, traps: np.ndarray | None) -> str:
+    """The same model as a PRISM program (x, y, q)."""
+    trap_cells = [] if traps is None else [(int(a), int(b)) for a, b in zip(*np.nonzero(traps))]
+    trap = " | ".join(f"(x={a}&y={b})" for a, b in trap_cells) or "false"
+    lines = ["mdp", f"formula trap = {trap};", f"formula goal = q=1 & x=0 & y={N - 1};", "module grid",
+             f"  x : [0..{N - 1}] init 0;", f"  y : [0..{N - 1}] init 0;", "  q : [0..1] init 0;"]
+
+    def upd(ox: str, oy: str) -> str:
+        nx_ = f"min(max(x{ox},0),{N - 1})"
+        ny_ = f"min(max(y{oy},0),{N - 1})"
+        return f"(x'={nx_})&(y'={ny_})&(q'=(q=1|({nx_}={N - 1}&{ny_}=0))?1:0)"
+
+    def off(d: int) -> str:
+        return "" if d == 0 else f"{d:+d}"
+
+    for k, (dx, dy) in enumerate(MOVES):
+        parts = []
+        for (ox, oy), p in (((dx, dy), "0.8"), ((-dy, dx), "0.1"), ((dy, -dx), "0.1")):
+            parts.append(f"{p}:{upd(off(ox), off(oy))}")
+        lines.append(f"  [m{k}] !goal & !trap -> " + " + ".join(parts) + ";")
+    lines += ["endmodule", 'label "accepting" = goal;', 'rewards "distance"', "  [m0] true : 1;", "  [m1] true : 1;",
+              "  [m2] true : 1;", "  [m3] true : 1;", "endrewards"]
+    return "\n".join(lines) + "\n"
+
+
+def storm_time(text: str, prop: str, folder: Path):
+    import stormpy
+
+    path = folder / "grid.prism"
+    write_text(path, text)
+    prog = stormpy.parse_prism_program(str(path))
+    props = stormpy.parse_properties(prop, prog)
+    model = stormpy.build_model(prog, props)
+    t = time.perf_counter()
+    res = stormpy.model_checking(model, props[0])
+    dt = time.perf_counter() - t
+    return dt, float(res.get_value(model.initial_states[0])), model.nr_transitions
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[20, 65, 204], help="grid sides N (about 24 N^2 transitions)")
+    ap.add_argument("--repeat", type=int, default=3, help="best of this many runs of each solver")
+    args = ap.parse_args(argv)
+    try:
+        import stormpy  # noqa: F401
+        have_storm = True
+    except ImportError:
+        have_storm = False
+        print("stormpy is not installed: our times only")
+    print("command: PYTHONPATH=. .venv/bin/python benchmarks/bench_probabilistic.py --sizes " + " ".join(map(str, args.sizes)))
+    print(f"{'N':>4} {'objective':<18} {'transitions':>12} {'ours (s)':>9} {'Storm (s)':>9} {'ratio':>6} {'ours':>14} {'Storm':>14}")
+    with tempfile.TemporaryDirectory() as tmp:
+        for N in args.sizes:
+            for objective, traps, solver, prop in (
+                ("max-probability", traps_of(N), max_probability, 'Pmax=? [F "accepting"]'),
+                ("expected-distance", None, expected_distance, 'R{"distance"}min=? [F "accepting"]'),
+            ):
+                S = grid_structure(N, traps)
+                best, value = float("inf"), None
+                for _ in range(args.repeat):
+                    t = time.perf_counter()
+                    r = solver(S)
+                    best = min(best, time.perf_counter() - t)
+                    value = r.value
+                if have_storm:
+                    st = min(storm_time(grid_prism(N, traps), prop, Path(tmp))[0] for _ in range(1))
+                    st_runs = [storm_time(grid_prism(N, traps), prop, Path(tmp)) for _ in range(args.repeat - 1)] if args.repeat > 1 else []
+                    _, sv, _ = storm_time(grid_prism(N, traps), prop, Path(tmp))
+                    st = min([st] + [x[0] for x in st_runs])
+                    print(f"{N:>4} {objective:<18} {len(S.succ):>12} {best:>9.3f} {st:>9.3f} {best / st:>6.2f} {value:>14.9f} {sv:>14.9f}")
+                else:
+                    print(f"{N:>4} {objective:<18} {len(S.succ):>12} {best:>9.3f} {'-':>9} {'-':>6} {value:>14.9f} {'-':>14}")
+                sys.stdout.flush()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
