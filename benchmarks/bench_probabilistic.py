@@ -38,7 +38,7 @@ from quadlab.stochastic.structure import Structure
 MOVES = ((1, 0), (-1, 0), (0, 1), (0, -1))  # E, W, N, S
 
 
-def traps_of(N: int, seed: int = 0, density: float = 0.05) -> np.ndarray:
+def traps_of(N: int, seed: int = 0, density: float = 0.15) -> np.ndarray:
     rng = np.random.default_rng(seed)
     t = rng.random((N, N)) < density
     t[0, 0] = t[0, N - 1] = t[N - 1, 0] = False  # start, pickup, goal (as [x, y])
