@@ -3,7 +3,15 @@
 Synthesis on the surveillance environment (Sec. III, Example II.1), exhaustive
 verification of the policy, the exports, then Runs 1 and 2 of Sec. V and the
 adversarial worst case flown in the Drake closed loop (Sec. IV) with each
-controller.  Everything lands in one folder:
+controller.  Three separate steps:
+
+* :func:`compute_case_study` computes everything and returns a
+  :class:`CaseStudy` (no files, no prints: what a notebook calls);
+* :func:`write_case_study` writes its files into one folder, each atomically
+  (:mod:`quadlab.files`); :func:`check_case_study_folder` checks that folder
+  before any work;
+* the ``quadlab mission`` command (``quadlab.cli.mission``) prints the progress
+  and the summary table.
 
 =============================  ===============================================
 ``fig1_environment.png``       the map in the paper's colours (Fig. 1)
@@ -21,11 +29,16 @@ controller.  Everything lands in one folder:
 from __future__ import annotations
 
 import json
-import math
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
-__all__ = ["DEFAULT_ENVIRONMENT", "PAPER_RUNS", "run_case_study"]
+from .errors import InputError
+
+__all__ = [
+    "DEFAULT_ENVIRONMENT", "PAPER_RUNS", "CaseStudy", "Flight", "MissionNotRealizable",
+    "check_case_study_folder", "compute_case_study", "write_case_study",
+]
 
 DEFAULT_ENVIRONMENT = Path(__file__).resolve().parent.parent / "data" / "surveillance.yaml"
 
@@ -36,6 +49,85 @@ PAPER_RUNS = {
     "adversary": {"adversary": True, "title": "adversarial environment"},
 }
 
+#: The figures and exports :func:`write_case_study` always writes (besides
+#: ``NAME.html`` per recorded run and the figures that need flights or two regions).
+FIGURES = ("fig1_environment.png", "fig2_environment_graph.png", "configuration_space.png", "value_iteration.png",
+           "fig4_trajectories.png")
+EXPORTS = ("quadlab_policy.m", "policy.json", "policy.py")
+SUMMARY = "summary.json"
+
+
+class MissionNotRealizable(InputError):
+    """No policy guarantees the mission: nothing to export or fly.
+
+    ``details`` holds the environment's counter-strategy
+    (``Synthesis.witness().describe()``).
+    """
+
+    def __init__(self, message: str, details: str):
+        super().__init__(message)
+        self.details = details
+
+
+@dataclass
+class Flight:
+    """One closed-loop flight of the case study."""
+
+    run: str  # a key of PAPER_RUNS
+    controller: str
+    title: str
+    result: object  # quadlab.simulation.SimulationResult
+
+    @property
+    def ok(self) -> bool:
+        return bool(self.result.accepted and not self.result.failures)
+
+    def row(self) -> dict:
+        """The flight's line of ``summary.json``."""
+        res = self.result
+        return {"run": self.run, "controller": self.controller, **res.to_dict(),
+                "events": [[round(float(t), 3), kind, detail] for t, kind, detail in res.events]}
+
+
+@dataclass
+class CaseStudy:
+    """Everything the case study computes; :meth:`summary` is ``summary.json``."""
+
+    environment: object  # Environment
+    synthesis: object  # Synthesis
+    synthesis_seconds: float
+    exact_worst_case: float
+    verification: object  # Verification
+    controllers: tuple[str, ...]
+    flights: list[Flight] = field(default_factory=list)
+    #: the runs of PAPER_RUNS flown (each with every controller), in order
+    planned: list[str] = field(default_factory=list)
+    #: the runs of PAPER_RUNS not flown, with the reason
+    skipped: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def nothing_to_fly(self) -> bool:
+        """The mission is accepted in the initial state (e.g. ``true``): J* = 0."""
+        return self.synthesis.first_action is None
+
+    @property
+    def failed(self) -> list[Flight]:
+        return [f for f in self.flights if not f.ok]
+
+    def summary(self) -> dict:
+        s, check = self.synthesis, self.verification
+        return {
+            "environment": self.environment.name,
+            "formula": s.formula,
+            "synthesis": s.summary(),
+            "synthesis_ms": round(self.synthesis_seconds * 1000, 1),
+            "exact_worst_case_distance": self.exact_worst_case,
+            "verification": {"behaviours": check.runs, "all_accepted": check.all_accepted,
+                             "worst_distance": check.worst_distance},
+            "runs": [f.row() for f in self.flights],
+            "skipped_runs": dict(self.skipped),
+        }
+
 
 def _environment_path(env_path) -> Path:
     if env_path is not None:
@@ -44,119 +136,160 @@ def _environment_path(env_path) -> Path:
     return local if local.exists() else DEFAULT_ENVIRONMENT
 
 
-def run_case_study(env_path=None, out_dir="out", controllers=("pid", "lqr"), progress=print) -> dict:
-    """Run the case study; write figures, animations and exports to ``out_dir``.
+def _check_controllers(controllers) -> tuple[str, ...]:
+    from .simulation.config import CONTROLLERS
 
-    Returns the summary (also written to ``summary.json``).
+    if isinstance(controllers, str) or not controllers:
+        raise InputError(f"controllers: expected a non-empty list of {', '.join(CONTROLLERS)}, got {controllers!r}")
+    for c in controllers:
+        if c not in CONTROLLERS:
+            raise InputError(f"controllers: unknown controller {c!r}; choose from {', '.join(CONTROLLERS)}")
+    return tuple(controllers)
+
+
+def compute_case_study(env=None, controllers=("pid", "lqr"), *, record=True, max_bytes=None, max_states=None,
+                       on_progress=None) -> CaseStudy:
+    """Synthesise, verify and fly the case study; no files, no output.
+
+    Parameters
+    ----------
+    env : Environment, path, or None for the bundled surveillance case study.
+    controllers : the controllers to fly each run with (``CONTROLLERS``).
+    record : keep a meshcat animation of each run (with the first controller).
+    max_bytes, max_states : the limits of ``load_environment`` and of the
+        automaton (their defaults when None).
+    on_progress : called as ``on_progress(case_study, flight)``: once with
+        ``flight=None`` after synthesis and verification, then after each flight.
+
+    Raises
+    ------
+    MissionNotRealizable
+        No policy guarantees the mission; ``details`` is the counter-strategy.
+
+    Examples
+    --------
+    >>> cs = compute_case_study(controllers=["pid"])  # doctest: +SKIP
+    >>> round(cs.synthesis.policy.worst_case, 3), [f.result.regions for f in cs.flights][0]  # doctest: +SKIP
+    (9.631, ['r5', 'r1', 'r5'])
+    """
+    from .control_automaton import verify
+    from .environment import Environment, load_environment
+    from .policy import solve_exact
+    from .synthesis import synthesize
+
+    controllers = _check_controllers(controllers)
+    if not isinstance(env, Environment):
+        env = load_environment(_environment_path(env), **({} if max_bytes is None else {"max_bytes": max_bytes}))
+    t0 = time.perf_counter()
+    s = synthesize(env, **({} if max_states is None else {"max_states": max_states}))
+    t_syn = time.perf_counter() - t0
+    if not s.policy.realizable:
+        raise MissionNotRealizable(f"{env.source}: no policy guarantees the mission {s.formula!r} (J* = infinity); "
+                                   "nothing to export or fly. The environment's counter-strategy:",
+                                   s.witness().describe())
+    cs = CaseStudy(env, s, t_syn, solve_exact(s.product).worst_case, verify(s.control_automaton), controllers)
+    if cs.nothing_to_fly:
+        cs.skipped = {name: "the mission is accepted at the start" for name in PAPER_RUNS}
+        if on_progress is not None:
+            on_progress(cs, None)
+        return cs
+
+    import logging
+
+    from .simulation import dry_run, simulate
+
+    for name, spec in PAPER_RUNS.items():
+        if "observe" in spec:
+            if env.name != "surveillance":
+                cs.skipped[name] = f"a run of the paper's surveillance map, not of {env.name}"
+                continue
+            try:
+                dry_run(env, s.graph, s.control_automaton, spec["observe"])
+            except ValueError as exc:
+                cs.skipped[name] = f"its observations do not fit this mission: {exc}"
+                continue
+        cs.planned.append(name)
+    if on_progress is not None:
+        on_progress(cs, None)
+    # each recorded run starts its own meshcat server; the animations are kept
+    # in memory, so the servers' "listening at ..." lines are only noise here
+    logging.getLogger("drake").setLevel(logging.WARNING)
+    for name in cs.planned:
+        spec = PAPER_RUNS[name]
+        for ci, controller in enumerate(controllers):
+            res = simulate(env, s.graph, s.control_automaton, observe=spec.get("observe"),
+                           adversary=spec.get("adversary", False), controller=controller,
+                           record_html=record and ci == 0)
+            cs.flights.append(Flight(name, controller, spec["title"], res))
+            if on_progress is not None:
+                on_progress(cs, cs.flights[-1])
+    return cs
+
+
+def check_case_study_folder(out_dir) -> Path:
+    """Check, before any work, that ``out_dir`` is (or can be made) a writable
+    folder and that none of the case study's file names in it is taken by a
+    folder.
+
+    Raises :class:`quadlab.files.OutputError` naming the path.
+    """
+    from .files import check_output_folder, check_output_path
+
+    out = check_output_folder(out_dir)
+    if out.exists():
+        for name in (*FIGURES, *EXPORTS, SUMMARY, *(f"{run}.html" for run in PAPER_RUNS)):
+            check_output_path(out / name)
+    return out
+
+
+def write_case_study(cs: CaseStudy, out_dir) -> list[Path]:
+    """Write the case study's figures, animations, exports and ``summary.json``
+    into ``out_dir`` (created if needed), each file atomically.
+
+    Returns the paths written, in order.
     """
     import matplotlib
 
     matplotlib.use("Agg")
-    from .control_automaton import export_json, export_matlab, export_python, verify
-    from .environment import load_environment
-    from .plotting import plot_configuration_space, plot_environment, plot_environment_graph, plot_runs, plot_value_iteration, save_figure
-    from .policy import solve_exact
-    from .synthesis import synthesize
+    from .control_automaton import export_json, export_matlab, export_python
+    from .files import OutputError, write_text
+    from .plotting import (
+        plot_configuration_space,
+        plot_environment,
+        plot_environment_graph,
+        plot_runs,
+        plot_value_iteration,
+        save_figure,
+    )
 
-    for c in controllers:
-        if c not in ("pid", "lqr"):
-            raise ValueError(f"unknown controller {c!r}; choose pid or lqr")
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    env = load_environment(_environment_path(env_path))
+    out = check_case_study_folder(out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"{out}: cannot create the folder: {exc.strerror or exc}") from None
+    env, s = cs.environment, cs.synthesis
+    written = []
 
-    t0 = time.perf_counter()
-    s = synthesize(env)
-    t_syn = time.perf_counter() - t0
-    exact = solve_exact(s.product)
-    check = verify(s.control_automaton)
-    sz = s.sizes()
-    progress(f"[1/4] synthesis on {env.name} ({env.source}) in {t_syn * 1000:.0f} ms")
-    progress(f"      mission: {s.formula}")
-    progress(f"      T {sz['ts']['states']} states / {sz['ts']['transitions']} transitions, "
-             f"A {sz['fsa']['states']} states, P {sz['product']['states']} states / {sz['product']['transitions']} transitions")
-    if not s.policy.realizable:
-        progress("      no policy guarantees the mission; the environment's counter-strategy:")
-        progress(s.witness().describe())
-        raise ValueError(f"{env.source}: the mission is not realizable; nothing to fly")
-    progress(f"      worst-case distance J* = {s.policy.worst_case:.3f} m after {s.policy.iterations} value-iteration sweeps "
-             f"(exact solver: {exact.worst_case:.3f} m); first action {s.first_action[0]} -> {s.first_action[1]}")
-    progress(f"      exhaustive check: {check.runs} behaviours of the environment, all accepted: {check.all_accepted}, "
-             f"worst run {check.worst_distance:.3f} m")
+    def figure(name, ax):
+        save_figure(ax, out / name)
+        written.append(out / name)
 
-    progress("[2/4] figures and exports")
-    save_figure(plot_environment(env), out / "fig1_environment.png")
-    save_figure(plot_environment_graph(env, s.graph), out / "fig2_environment_graph.png")
+    figure("fig1_environment.png", plot_environment(env))
+    figure("fig2_environment_graph.png", plot_environment_graph(env, s.graph))
     ids = env.region_ids
-    save_figure(plot_configuration_space(env, ids[0], ids[1]), out / "configuration_space.png")
-    save_figure(plot_value_iteration(s.policy, exact.worst_case), out / "value_iteration.png")
-    export_matlab(s.control_automaton, out / "quadlab_policy.m")
-    export_json(s.control_automaton, out / "policy.json")
-    export_python(s.control_automaton, out / "policy.py")
-
-    import logging
-
-    from .simulation import simulate
-
-    # each recorded run starts its own meshcat server; the animations are saved
-    # as files, so the servers' "listening at ..." lines are only noise here
-    logging.getLogger("drake").setLevel(logging.WARNING)
-
-    runs = {name: spec for name, spec in PAPER_RUNS.items() if env.name == "surveillance" or name == "adversary"}
-    results = []
+    if len(ids) >= 2:
+        figure("configuration_space.png", plot_configuration_space(env, ids[0], ids[1]))
+    figure("value_iteration.png", plot_value_iteration(s.policy, cs.exact_worst_case))
+    for name, export in zip(EXPORTS, (export_matlab, export_json, export_python)):
+        export(s.control_automaton, out / name)
+        written.append(out / name)
     trajectories, labels = [], []
-    n_total = len(runs) * len(controllers)
-    k = 0
-    progress(f"[3/4] flying {n_total} missions in the Drake closed loop")
-    for name, spec in runs.items():
-        for ci, controller in enumerate(controllers):
-            k += 1
-            record = ci == 0
-            res = simulate(env, s.graph, s.control_automaton, observe=spec.get("observe"), adversary=spec.get("adversary", False),
-                           controller=controller, record_html=record)
-            row = {"run": name, "controller": controller, **res.to_dict(),
-                   "events": [[round(float(t), 3), kind, detail] for t, kind, detail in res.events]}
-            results.append(row)
-            if record and res.html:
-                (out / f"{name}.html").write_text(res.html, encoding="utf-8")
-                trajectories.append(res.position[:, :2])
-                labels.append(f"{spec['title']}: {' -> '.join(res.regions)}")
-            status = "ok" if res.accepted and not res.failures else "FAILED: " + "; ".join(res.failures)
-            progress(f"      ({k}/{n_total}) {name:<9} {controller:<3} {' -> '.join(res.regions):<26} planned {res.planned_distance:6.3f} m, "
-                     f"flown {res.flown_distance:6.3f} m, max error {res.max_tracking_error * 100:4.1f} cm, "
-                     f"clearance {res.min_obstacle_clearance:5.3f} m, {res.sim_time:5.1f} s simulated in {res.wall_time:4.2f} s  {status}")
-    save_figure(plot_runs(env, trajectories, labels=labels), out / "fig4_trajectories.png")
-
-    summary = {
-        "environment": env.name,
-        "formula": s.formula,
-        "synthesis": s.summary(),
-        "synthesis_ms": round(t_syn * 1000, 1),
-        "exact_worst_case_distance": exact.worst_case,
-        "verification": {"behaviours": check.runs, "all_accepted": check.all_accepted, "worst_distance": check.worst_distance},
-        "runs": results,
-    }
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_json_default) + "\n", encoding="utf-8")
-    progress("[4/4] summary")
-    progress(_table(results))
-    progress(f"      outputs in {out}/: " + ", ".join(sorted(p.name for p in out.iterdir())))
-    return summary
-
-
-def _json_default(x):
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    raise TypeError(type(x))
-
-
-def _table(rows) -> str:
-    head = f"{'run':<10}{'ctrl':<5}{'route':<28}{'planned':>8}{'flown':>8}{'err cm':>7}{'clear m':>8}{'sim s':>7}{'wall s':>7}{'x RT':>6}  ok"
-    lines = [head, "-" * len(head)]
-    for r in rows:
-        rt = r["sim_time"] / r["wall_time"] if r["wall_time"] else float("nan")
-        ok = "yes" if r["accepted"] and not r.get("failures") else "NO"
-        lines.append(
-            f"{r['run']:<10}{r['controller']:<5}{' -> '.join(r['regions']):<28}{r['planned_distance']:>8.3f}{r['flown_distance']:>8.3f}"
-            f"{r['max_tracking_error'] * 100:>7.2f}{r['min_obstacle_clearance']:>8.3f}{r['sim_time']:>7.1f}{r['wall_time']:>7.2f}{rt:>6.0f}  {ok}"
-        )
-    return "\n".join(lines)
+    for f in cs.flights:
+        if f.result.html:
+            written.append(write_text(out / f"{f.run}.html", f.result.html))
+            trajectories.append(f.result.position[:, :2])
+            labels.append(f"{f.title}: {' -> '.join(f.result.regions)}")
+    if trajectories:
+        figure("fig4_trajectories.png", plot_runs(env, trajectories, labels=labels))
+    written.append(write_text(out / SUMMARY, json.dumps(cs.summary(), indent=2) + "\n"))
+    return written

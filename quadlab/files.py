@@ -32,7 +32,7 @@ from pathlib import Path
 
 from .errors import InputError
 
-__all__ = ["OutputError", "atomic_path", "check_output_path", "write_bytes", "write_text"]
+__all__ = ["OutputError", "atomic_path", "check_output_folder", "check_output_path", "write_bytes", "write_text"]
 
 
 class OutputError(InputError):
@@ -61,9 +61,45 @@ def check_output_path(path: str | os.PathLike) -> Path:
         raise OutputError(f"{p}: the folder {parent} does not exist")
     if not parent.is_dir():
         raise OutputError(f"{p}: {parent} is not a folder")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise OutputError(f"{p}: the folder {parent} is not writable")
+    _check_writable_folder(p, parent)
     return p
+
+
+def check_output_folder(path: str | os.PathLike) -> Path:
+    """Check that ``path`` is a writable folder, or can be created as one
+    (with its missing parents), before any work is done.
+
+    Raises :class:`OutputError` when it is a file, or when the folder (or its
+    nearest existing ancestor) is not a writable folder.
+    """
+    p = Path(path)
+    if str(path) == "":
+        raise OutputError("'': not a folder name")
+    if p.exists():
+        if not p.is_dir():
+            raise OutputError(f"{p}: exists and is not a folder")
+        _check_writable_folder(p, p)
+        return p
+    ancestor = p.parent
+    while not ancestor.exists() and ancestor != ancestor.parent:
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise OutputError(f"{p}: {ancestor} is not a folder")
+    _check_writable_folder(p, ancestor)
+    return p
+
+
+def _check_writable_folder(p: Path, folder: Path) -> None:
+    """Create and remove a file in ``folder``: ``os.access`` says yes to root on
+    read-only pseudo file systems (``/sys``, ``/proc``), a real create does not."""
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise OutputError(f"{p}: the folder {folder} is not writable")
+    try:
+        fd, probe = tempfile.mkstemp(dir=folder, prefix=".quadlab-probe.")
+    except OSError as exc:
+        raise OutputError(f"{p}: the folder {folder} is not writable: {exc.strerror or exc}") from None
+    os.close(fd)
+    _remove(probe)
 
 
 @contextlib.contextmanager

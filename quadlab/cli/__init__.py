@@ -12,51 +12,76 @@ Sub-commands follow the paper's pipeline::
 One module per group of sub-commands; each has a ``register(sub)`` that adds its
 parsers.  Bad input (files, fields, formulas, observations) ends with status 2
 and one line on stderr.
+
+Exit status: 0 success; 1 a flight that did not accept the mission; 2 a user
+error (any :class:`quadlab.errors.InputError`, argparse errors included): the
+first line of stderr is ``quadlab: MESSAGE`` naming the file and field, the
+option or the formula position, with control characters escaped; 70 a bug in
+quadlab: the traceback and how to report it.
 """
 
 from __future__ import annotations
 
-import argparse
 import sys
+import traceback
 
-from . import flight, graph, synthesis
-from ._common import EXIT_USAGE, UsageError
+from . import flight, graph, mission, synthesis
+from ._common import EXIT_BUG, EXIT_INTERRUPTED, EXIT_USAGE, ArgumentParser, UsageError, escape_lines
 
-__all__ = ["build_parser", "main", "UsageError", "EXIT_USAGE"]
+__all__ = ["build_parser", "main", "UsageError", "EXIT_USAGE", "EXIT_BUG"]
 
-_GROUPS = (graph, synthesis, flight)
+_GROUPS = (graph, synthesis, flight, mission)
+
+BUG_REPORT = ("quadlab: this is a bug in quadlab, not a problem with your input. Please report it to the quadlab "
+              "developers with the command line, the traceback above and the input files.")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="quadlab", description="Temporal-logic missions for a quadrotor (Ulusoy et al., ICRA 2013).")
+def build_parser() -> ArgumentParser:
+    p = ArgumentParser(prog="quadlab", description="Temporal-logic missions for a quadrotor (Ulusoy et al., ICRA 2013).")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for group in _GROUPS:
         group.register(sub)
     return p
 
 
-def main(argv=None) -> int:
-    from ..environment import EnvironmentFileError
-    from ..scltl import FormulaError
+def report_input_error(exc, file=None) -> None:
+    """Print a user error: ``quadlab: `` and its first line, then any further
+    lines (a formula with a caret under the position, a counter-strategy), all
+    escaped for the terminal."""
+    file = sys.stderr if file is None else file
+    text = exc.pretty() if callable(getattr(exc, "pretty", None)) else str(exc)
+    lines = escape_lines(text) or [""]
+    details = getattr(exc, "details", None)
+    if details:
+        lines += escape_lines(details)
+    print(f"quadlab: {lines[0]}", file=file)
+    for line in lines[1:]:
+        print(line, file=file)
 
-    parser = build_parser()
-    args = parser.parse_args(argv)
+
+def main(argv=None) -> int:
+    """Run the command with ``argv`` (default: ``sys.argv[1:]``) and return its
+    exit status; it never raises."""
+    from ..errors import InputError
+
     try:
+        args = build_parser().parse_args(argv)
         return args.func(args)
-    except FormulaError as exc:
-        lines = exc.pretty().splitlines() if hasattr(exc, "pretty") else [str(exc)]
-        print(f"quadlab: {lines[0]}", file=sys.stderr)
-        for line in lines[1:]:
-            print(line, file=sys.stderr)
+    except InputError as exc:
+        report_input_error(exc)
         return EXIT_USAGE
-    except (EnvironmentFileError, UsageError) as exc:
-        print(f"quadlab: {exc}", file=sys.stderr)
-        return EXIT_USAGE
-    except ValueError as exc:
-        print(f"quadlab: {exc}", file=sys.stderr)
-        return EXIT_USAGE
-    except BrokenPipeError:  # pragma: no cover
+    except SystemExit as exc:  # --help (status 0); nothing else exits from inside
+        return exc.code if isinstance(exc.code, int) else 0
+    except BrokenPipeError:  # pragma: no cover - the reader went away (| head)
         return 0
+    except KeyboardInterrupt:
+        print("quadlab: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except Exception:
+        # a traceback may quote input too: escaped like every other message
+        print("\n".join(escape_lines(traceback.format_exc().rstrip("\n"))), file=sys.stderr)
+        print(BUG_REPORT, file=sys.stderr)
+        return EXIT_BUG
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -1,58 +1,226 @@
-"""What every sub-command shares: the user-error type, argument parsing helpers,
-the mission options and the synthesis call."""
+"""What every sub-command shares: exit codes, the user-error type, the one
+escaping helper for echoed text, argument parsing helpers, the mission and
+size options, and the synthesis call."""
 
 from __future__ import annotations
 
+import argparse
 import sys
 import warnings
-from pathlib import Path
 
-EXIT_USAGE = 2
+from ..errors import InputError
+
+EXIT_OK = 0
+EXIT_FAILED = 1  # a flight that did not accept the mission, or failed a check
+EXIT_USAGE = 2  # the user's input: a file, a field, an option, a formula
+EXIT_BUG = 70  # EX_SOFTWARE: an exception quadlab did not expect
+EXIT_INTERRUPTED = 130  # Ctrl-C
 
 
-class UsageError(Exception):
-    """A user error to report on one line with status 2."""
+class UsageError(InputError):
+    """A user error to report on one line with status 2.
+
+    ``details`` (optional) are further lines printed after the message, e.g.
+    the environment's counter-strategy when an export is refused.
+    """
+
+    def __init__(self, message: str, details: str | None = None):
+        super().__init__(message)
+        self.details = details
+
+
+# --------------------------------------------------------------------------
+# Terminal safety: the one place that escapes text echoed back to the user
+# --------------------------------------------------------------------------
+def _escape_char(ch: str) -> str:
+    o = ord(ch)
+    if ch == "\t":
+        return "\\t"
+    if ch == "\r":
+        return "\\r"
+    if ch == "\n":
+        return "\\n"
+    if o < 0x100:
+        return f"\\x{o:02x}"
+    if o < 0x10000:
+        return f"\\u{o:04x}"
+    return f"\\U{o:08x}"
+
+
+def escape(text) -> str:
+    """``text`` with every character that is not printable (controls, format
+    characters such as bidi overrides, line and paragraph separators, spaces
+    other than ' ', surrogates, unassigned code points) written as a
+    Python-style escape, so that nothing echoed back
+    (a formula, a name, a path, an option value) can drive the terminal.
+
+    Examples
+    --------
+    >>> escape("F rwd1\\x1b[2J")
+    'F rwd1\\\\x1b[2J'
+    >>> escape("r\\u00e9gion \\u2028 end")
+    'région \\\\u2028 end'
+    """
+    text = str(text)
+    if text.isprintable():  # the common case, and fast
+        return text
+    return "".join(ch if ch.isprintable() else _escape_char(ch) for ch in text)
+
+
+def escape_lines(text) -> list[str]:
+    """Split a (possibly multi-line) message into lines and escape each."""
+    return [escape(line) for line in str(text).split("\n")]
+
+
+def say(text="", file=None) -> None:
+    """Print human-readable output with :func:`escape` applied line by line."""
+    print("\n".join(escape_lines(text)), file=sys.stdout if file is None else file)
+
+
+def warn(text) -> None:
+    say(f"warning: {text}", file=sys.stderr)
+
+
+# --------------------------------------------------------------------------
+# argparse: errors are UsageErrors, reported by main() like any other
+# --------------------------------------------------------------------------
+class ArgumentParser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose errors are :class:`UsageError` (status 2,
+    first line ``quadlab: ...``) instead of a usage dump and ``sys.exit``."""
+
+    def error(self, message):
+        raise UsageError(f"{self.prog.removeprefix('quadlab ')}: {message}" if self.prog != "quadlab" else message,
+                         details=f"(see '{self.prog} --help')")
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an integer >= 1 (digits only, at most 18 of them)."""
+    t = text.strip()
+    if not t.isdigit() or len(t) > 18 or int(t) < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive whole number, got {text!r}")
+    return int(t)
 
 
 def parse_props(text: str | None) -> list[str] | None:
+    """``--props``: the comma-separated list as given (the automaton validates
+    the names); an empty entry is an error, not silently dropped."""
     if text is None:
         return None
-    props = [p.strip() for p in text.split(",") if p.strip()]
-    if not props:
-        raise UsageError("--props: give a comma-separated list of propositions")
+    props = [p.strip() for p in text.split(",")]
+    if not text.strip() or any(not p for p in props):
+        raise UsageError(f"--props: expected a comma-separated list of propositions, got {text!r}")
     return props
 
 
 def parse_observations(text: str) -> list[str]:
+    """``--observe``: one property per visited region; empty entries (and an
+    empty option) are errors."""
     obs = [p.strip() for p in text.split(",")]
-    if not obs or any(not o for o in obs):
+    if not text.strip() or any(not o for o in obs):
         raise UsageError(f"--observe: expected a comma-separated list of properties, got {text!r}")
     return obs
 
 
-def check_writable(path):
-    p = Path(path)
-    if p.parent and not p.parent.exists():
-        raise UsageError(f"{path}: the folder {p.parent} does not exist")
+def parse_choices(option: str, text: str, choices) -> list[str]:
+    """A comma-separated list of values from ``choices`` (e.g. ``--controllers``):
+    at least one, none empty, none unknown, no repeats."""
+    items = [p.strip() for p in text.split(",")]
+    if not text.strip() or any(not p for p in items):
+        raise UsageError(f"{option}: expected a comma-separated list of {', '.join(choices)}, got {text!r}")
+    for item in items:
+        if item not in choices:
+            raise UsageError(f"{option}: unknown value {item!r}; choose from {', '.join(choices)}")
+    if len(set(items)) != len(items):
+        raise UsageError(f"{option}: {text!r} names a value twice")
+    return items
 
 
-def synthesize_from_args(args):
-    from ..synthesis import UnknownAtomsWarning, synthesize
+def check_outputs(**targets) -> None:
+    """Check every requested output file (``option=path``, None when not
+    requested) before any long work; the error names the file."""
+    from ..files import check_output_path
 
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", UnknownAtomsWarning)
-        s = synthesize(args.env, args.formula, acceptance=args.acceptance, alphabet=args.alphabet, strict=args.strict)
-    for w in caught:
-        if issubclass(w.category, UnknownAtomsWarning):
-            print(f"warning: {w.message}", file=sys.stderr)
-    return s
+    for option, path in targets.items():
+        if path is None:
+            continue
+        if str(path) == "":
+            raise UsageError(f"--{option.replace('_', '-')}: expected a file name, got an empty string")
+        check_output_path(path)
 
 
-def mission_args(q):
+# --------------------------------------------------------------------------
+# The options shared by the commands that load environments / build automata
+# --------------------------------------------------------------------------
+def limit_args(q, environment: bool = True, automaton: bool = True) -> None:
+    """``--max-input-bytes`` and ``--max-states`` (default: the library's limits)."""
+    if environment:
+        q.add_argument("--max-input-bytes", type=positive_int, default=None, metavar="N",
+                       help="largest environment file read (default: 16 MiB)")
+    if automaton:
+        q.add_argument("--max-states", type=positive_int, default=None, metavar="N",
+                       help="largest automaton built, in states (default: the automaton's limit)")
+
+
+def input_limits(args) -> dict:
+    """``load_environment``'s keyword arguments from ``--max-input-bytes``."""
+    n = getattr(args, "max_input_bytes", None)
+    return {} if n is None else {"max_bytes": n}
+
+
+def state_limits(args) -> dict:
+    """``fsa_from_formula``'s (and ``synthesize``'s) keyword arguments from ``--max-states``."""
+    n = getattr(args, "max_states", None)
+    return {} if n is None else {"max_states": n}
+
+
+def automaton_args(q) -> None:
+    from ..automaton import ACCEPTANCE_MODES, ALPHABETS
+
+    q.add_argument("--acceptance", choices=ACCEPTANCE_MODES, default=ACCEPTANCE_MODES[0])
+    q.add_argument("--alphabet", choices=ALPHABETS, default=ALPHABETS[0],
+                   help="letters of the automaton (the policy is the same; powerset is larger)")
+
+
+def mission_args(q) -> None:
     """The options every command that synthesises a mission takes."""
     q.add_argument("env")
     q.add_argument("--formula", help="scLTL mission (default: the file's 'mission')")
-    q.add_argument("--acceptance", choices=["informative", "tight"], default="informative")
-    q.add_argument("--alphabet", choices=["singleton", "powerset"], default="singleton",
-                   help="letters of the automaton (the policy is the same; powerset is larger)")
+    automaton_args(q)
     q.add_argument("--strict", action="store_true", help="unknown propositions are an error, not a warning")
+    limit_args(q)
+
+
+
+def load_environment_from_args(args, path=None):
+    from ..environment import load_environment
+
+    return load_environment(args.env if path is None else path)
+
+
+def synthesize_from_args(args, env=None):
+    from ..synthesis import UnknownAtomsWarning, synthesize
+
+    if env is None:
+        env = load_environment_from_args(args)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", UnknownAtomsWarning)
+        s = synthesize(env, args.formula, acceptance=args.acceptance, alphabet=args.alphabet, strict=args.strict,
+                       **state_limits(args))
+    for w in caught:
+        if issubclass(w.category, UnknownAtomsWarning):
+            warn(w.message)
+    return s
+
+
+def size_lines(sizes: dict) -> list[str]:
+    """T, A and P in one line each (``Synthesis.sizes()``), the one place they are printed."""
+    names = {"ts": "T", "fsa": "A", "product": "P"}
+    return [f"{names[k]}: {sizes[k]['states']} states, {sizes[k]['transitions']} transitions" for k in names]
+
+
+def refuse_unrealizable(s, what: str) -> None:
+    """Raise a UsageError carrying the environment's counter-strategy."""
+    if not s.policy.realizable:
+        raise UsageError(f"no policy guarantees the mission {s.formula!r} on {s.environment.source} "
+                         f"(J* = infinity); {what}. The environment's counter-strategy:",
+                         details=s.witness().describe())

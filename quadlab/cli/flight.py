@@ -1,21 +1,22 @@
-"""``quadlab simulate`` and ``mission``: the Drake closed loop (Sec. IV) and the
-paper's case study end to end."""
+"""``quadlab simulate``: the Drake closed loop (Sec. IV)."""
 
 from __future__ import annotations
 
 import json
 
-from ._common import UsageError, check_writable, mission_args, parse_observations, synthesize_from_args
+from ._common import UsageError, check_outputs, mission_args, parse_observations, refuse_unrealizable, say, synthesize_from_args
 
 
 def register(sub) -> None:
+    from ..simulation.config import CONTROLLERS
+
     m = sub.add_parser("simulate", help="fly the mission in the Drake closed loop")
     mission_args(m)
     grp = m.add_mutually_exclusive_group(required=True)
     grp.add_argument("--observe", help="properties shown at each visit, the initial first")
     grp.add_argument("--adversary", action="store_true")
     grp.add_argument("--random", type=int, metavar="SEED")
-    m.add_argument("--controller", choices=["pid", "lqr"], default="pid")
+    m.add_argument("--controller", choices=CONTROLLERS, default=CONTROLLERS[0])
     m.add_argument("--speed", type=float, default=0.5, help="cruise speed (m/s)")
     m.add_argument("--noise", type=float, default=0.0005, help="motion-capture noise std (m)")
     m.add_argument("--dropout", type=float, default=0.0, help="motion-capture dropout probability")
@@ -24,22 +25,14 @@ def register(sub) -> None:
     m.add_argument("--json", action="store_true")
     m.set_defaults(func=cmd_simulate)
 
-    ms = sub.add_parser("mission", help="the paper's case study end to end (the main job)")
-    ms.add_argument("--env", default=None, help="environment file (default: the bundled surveillance case study)")
-    ms.add_argument("--out", default="out", help="folder for figures, animations and exports")
-    ms.add_argument("--controllers", default="pid,lqr")
-    ms.set_defaults(func=cmd_mission)
-
 
 def cmd_simulate(args) -> int:
     from ..simulation import MocapConfig, simulate
 
+    check_outputs(html=args.html)
+    observe = parse_observations(args.observe) if args.observe is not None else None
     s = synthesize_from_args(args)
-    if not s.policy.realizable:
-        raise UsageError("no policy guarantees this mission (J* = infinity); nothing to fly")
-    if args.html:
-        check_writable(args.html)
-    observe = parse_observations(args.observe) if args.observe else None
+    refuse_unrealizable(s, "nothing to fly")
     gust = None
     if args.gust:
         from ..simulation import Gust
@@ -58,23 +51,15 @@ def cmd_simulate(args) -> int:
         cruise_speed=args.speed, record_html=bool(args.html),
     )
     if args.html and res.html:
-        from ..control_automaton import _write_atomically
+        from ..files import write_text
 
-        _write_atomically(args.html, res.html)
+        write_text(args.html, res.html)
     out = res.to_dict()
     if args.json:
         print(json.dumps(out, indent=2))
     else:
-        for k, v in out.items():
-            print(f"{k:>24}: {v}")
+        lines = [f"{k:>24}: {v}" for k, v in out.items()]
         if args.html:
-            print(f"meshcat animation written to {args.html}")
+            lines.append(f"meshcat animation written to {args.html}")
+        say("\n".join(lines))
     return 0 if res.accepted and not res.failures else 1
-
-
-def cmd_mission(args) -> int:
-    from ..case_study import run_case_study
-
-    summary = run_case_study(args.env, args.out, controllers=[c.strip() for c in args.controllers.split(",") if c.strip()])
-    failed = [r for r in summary["runs"] if not r["accepted"] or r.get("failures")]
-    return 1 if failed else 0

@@ -4,22 +4,23 @@ from __future__ import annotations
 
 import json
 
-from ._common import check_writable
+from ._common import check_outputs, limit_args, load_environment_from_args, say
 
 
 def register(sub) -> None:
     g = sub.add_parser("graph", help="the environment graph E of an environment file")
     g.add_argument("env")
+    limit_args(g, automaton=False)
     g.add_argument("--json", action="store_true", help="print one JSON object")
     g.add_argument("--figure", metavar="PNG", help="write the Fig. 2 picture")
     g.set_defaults(func=cmd_graph)
 
 
 def cmd_graph(args) -> int:
-    from ..environment import load_environment
     from ..environment_graph import edge_path, environment_graph
 
-    env = load_environment(args.env)
+    check_outputs(figure=args.figure)
+    env = load_environment_from_args(args)
     E = environment_graph(env)
     if args.figure:
         _figure_graph(env, E, args.figure)
@@ -37,17 +38,18 @@ def cmd_graph(args) -> int:
         }
         print(json.dumps(out, indent=2))
         return 0
-    print(f"environment graph E of {env.name}: {len(env.regions)} regions, {E.number_of_edges()} edges, "
-          f"inflation h = {env.robot.inflation:.3f} m")
-    print(f"{'u':>6} {'v':>6} {'weight (m)':>11}  path")
+    lines = [f"environment graph E of {env.name}: {len(env.regions)} regions, {E.number_of_edges()} edges, "
+             f"inflation h = {env.robot.inflation:.3f} m",
+             f"{'u':>6} {'v':>6} {'weight (m)':>11}  path"]
     for u, v in _edges_in_file_order(env, E):
         path = edge_path(E, u, v)
         pts = " -> ".join(f"({x:.2f}, {y:.2f})" for x, y in path)
-        print(f"{u:>6} {v:>6} {E.edges[u, v]['weight']:>11.4f}  {pts}")
+        lines.append(f"{u:>6} {v:>6} {E.edges[u, v]['weight']:>11.4f}  {pts}")
     for u, v in E.graph["missing"]:
-        print(f"{u:>6} {v:>6} {'none':>11}  (no path in the configuration space)")
+        lines.append(f"{u:>6} {v:>6} {'none':>11}  (no path in the configuration space)")
     if args.figure:
-        print(f"figure written to {args.figure}")
+        lines.append(f"figure written to {args.figure}")
+    say("\n".join(lines))
     return 0
 
 
@@ -63,5 +65,4 @@ def _figure_graph(env, E, path):
     matplotlib.use("Agg")
     from ..plotting import plot_environment_graph, save_figure
 
-    check_writable(path)
     save_figure(plot_environment_graph(env, E), path)

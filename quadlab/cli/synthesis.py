@@ -5,16 +5,33 @@ from __future__ import annotations
 
 import json
 
-from ._common import UsageError, check_writable, mission_args, parse_observations, parse_props, synthesize_from_args
+from ._common import (
+    UsageError,
+    automaton_args,
+    check_outputs,
+    limit_args,
+    mission_args,
+    parse_observations,
+    parse_props,
+    refuse_unrealizable,
+    say,
+    size_lines,
+    state_limits,
+    synthesize_from_args,
+    warn,
+)
+
+#: What ``quadlab automaton --format`` prints.
+FORMATS = ("table", "dot", "hoa", "json")
 
 
 def register(sub) -> None:
     a = sub.add_parser("automaton", help="the minimal automaton of an scLTL formula")
     a.add_argument("formula")
     a.add_argument("--props", help="comma-separated propositions (default: the formula's atoms)")
-    a.add_argument("--alphabet", choices=["singleton", "powerset"], default="singleton")
-    a.add_argument("--acceptance", choices=["informative", "tight"], default="informative")
-    a.add_argument("--format", choices=["table", "dot", "hoa", "json"], default="table")
+    automaton_args(a)
+    a.add_argument("--format", choices=FORMATS, default=FORMATS[0])
+    limit_args(a, environment=False)
     a.set_defaults(func=cmd_automaton)
 
     s = sub.add_parser("synthesize", help="the optimal satisfying policy (value iteration on T x A)")
@@ -36,8 +53,16 @@ def register(sub) -> None:
 
 def cmd_automaton(args) -> int:
     from ..automaton import fsa_from_formula, format_table, to_dot, to_hoa, to_json
+    from ..scltl import check_co_safe, parse, unknown_atoms
 
-    fsa = fsa_from_formula(args.formula, props=parse_props(args.props), alphabet=args.alphabet, acceptance=args.acceptance)
+    props = parse_props(args.props)
+    fsa = fsa_from_formula(args.formula, props=props, alphabet=args.alphabet, acceptance=args.acceptance,
+                           **state_limits(args))
+    if props is not None:
+        missing = unknown_atoms(check_co_safe(parse(args.formula)), props)
+        if missing:
+            warn(f"the formula names {', '.join(missing)}, which --props does not list; "
+                 f"{'it is' if len(missing) == 1 else 'they are'} always false")
     if args.format == "json":
         print(json.dumps(to_json(fsa), indent=2))
     elif args.format == "dot":
@@ -45,7 +70,7 @@ def cmd_automaton(args) -> int:
     elif args.format == "hoa":
         print(to_hoa(fsa), end="")
     else:
-        print(format_table(fsa))
+        say(format_table(fsa))
         _report_modes(args.formula, fsa)
     return 0
 
@@ -54,57 +79,50 @@ def _report_modes(formula, fsa):
     """Say whether the tight automaton accepts earlier than the informative one."""
     from ..automaton import compare_acceptance
 
-    print(compare_acceptance(formula, props=fsa.props, alphabet=fsa.alphabet_kind).summary())
+    say(compare_acceptance(formula, props=fsa.props, alphabet=fsa.alphabet_kind).summary())
 
 
 def cmd_synthesize(args) -> int:
     from ..control_automaton import export_json, export_matlab, export_python
 
+    check_outputs(export_matlab=args.export_matlab, export_json=args.export_json, export_python=args.export_python)
+    exports = [(args.export_matlab, export_matlab, "Matlab function"), (args.export_json, export_json, "JSON"),
+               (args.export_python, export_python, "Python module")]
+    exports = [(path, fn, what) for path, fn, what in exports if path is not None]
     s = synthesize_from_args(args)
-    for path in (args.export_matlab, args.export_json, args.export_python):
-        if path:
-            check_writable(path)
-    if args.export_matlab:
-        export_matlab(s.control_automaton, args.export_matlab)
-    if args.export_json:
-        export_json(s.control_automaton, args.export_json)
-    if args.export_python:
-        export_python(s.control_automaton, args.export_python)
+    if exports:
+        refuse_unrealizable(s, "nothing exported")
+    for path, fn, _ in exports:
+        fn(s.control_automaton, path)
     if args.json:
         print(json.dumps(s.summary(), indent=2))
         return 0
-    sz = s.sizes()
+    lines = []
     if s.acceptance == "tight":
         _report_modes(s.formula, s.fsa)
-    print(f"mission: {s.formula}")
-    print(f"acceptance: {s.acceptance}")
-    print(f"T: {sz['ts']['states']} states, {sz['ts']['transitions']} transitions")
-    print(f"A: {sz['fsa']['states']} states, {sz['fsa']['transitions']} transitions")
-    print(f"P: {sz['product']['states']} states, {sz['product']['transitions']} transitions")
-    print(f"value iteration: {s.policy.iterations} iterations")
+    lines += [f"mission: {s.formula}", f"acceptance: {s.acceptance}", *size_lines(s.sizes()),
+              f"value iteration: {s.policy.iterations} iterations"]
     if s.policy.realizable:
-        print(f"worst-case distance J* = {s.policy.worst_case:.3f} m")
+        lines.append(f"worst-case distance J* = {s.policy.worst_case:.3f} m")
         if s.first_action is None:
-            print("the mission is accepted at the start: nothing to fly")
+            lines.append("the mission is accepted at the start: nothing to fly")
         else:
-            print(f"first action: {s.first_action[0]} -> {s.first_action[1]}")
+            lines.append(f"first action: {s.first_action[0]} -> {s.first_action[1]}")
     else:
-        print("no policy guarantees the mission (J* = infinity); the environment can defeat every policy:")
-        print(s.witness().describe())
-    for path, what in ((args.export_matlab, "Matlab function"), (args.export_json, "JSON"), (args.export_python, "Python module")):
-        if path:
-            print(f"{what} written to {path}")
+        lines.append("no policy guarantees the mission (J* = infinity); the environment can defeat every policy:")
+        lines.append(s.witness().describe())
+    lines += [f"{what} written to {path}" for path, _, what in exports]
+    say("\n".join(lines))
     return 0
 
 
 def cmd_run(args) -> int:
+    queue = parse_observations(args.observe) if args.observe is not None else None
     s = synthesize_from_args(args)
     C = s.control_automaton
-    if not s.policy.realizable:
-        raise UsageError("no policy guarantees this mission (J* = infinity); see 'quadlab synthesize' for the witness")
+    refuse_unrealizable(s, "nothing to run")
     C.reset()
     regions, observations = [C.initial_region], []
-    queue = parse_observations(args.observe) if args.observe else None
     region = C.initial_region
     while True:
         if queue is not None:
@@ -131,7 +149,7 @@ def cmd_run(args) -> int:
     if args.json:
         print(json.dumps(out, indent=2))
     else:
-        for k, (r, o) in enumerate(zip(regions, observations)):
-            print(f"{k:>3}  at {r:<6} observe {o}")
-        print(f"route: {' -> '.join(regions)}   distance {C.distance:.3f} m   accepted: {C.accepted}")
+        lines = [f"{k:>3}  at {r:<6} observe {o}" for k, (r, o) in enumerate(zip(regions, observations))]
+        lines.append(f"route: {' -> '.join(regions)}   distance {C.distance:.3f} m   accepted: {C.accepted}")
+        say("\n".join(lines))
     return 0

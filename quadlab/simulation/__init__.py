@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import importlib
 
-from .config import Gust, ImuConfig, LqrWeights, MocapConfig, PidGains
+from .config import CONTROLLERS, Gust, ImuConfig, LqrWeights, MocapConfig, PidGains
 
 _LAZY = {
     "simulate": "mission",
@@ -45,7 +45,7 @@ _LAZY = {
     "draw_environment": "visualization",
 }
 
-__all__ = ["Gust", "ImuConfig", "LqrWeights", "MocapConfig", "PidGains", *_LAZY]
+__all__ = ["CONTROLLERS", "Gust", "ImuConfig", "LqrWeights", "MocapConfig", "PidGains", *_LAZY]
 
 
 def __getattr__(name: str):

@@ -10,7 +10,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-__all__ = ["Gust", "ImuConfig", "LqrWeights", "MocapConfig", "PidGains", "check_number"]
+__all__ = ["CONTROLLERS", "Gust", "ImuConfig", "LqrWeights", "MocapConfig", "PidGains", "check_number"]
+
+#: The low-level controllers of the closed loop (``quadlab.simulation.control``).
+CONTROLLERS = ("pid", "lqr")
 
 
 def check_number(name: str, value, *, minimum: float | None = None, maximum: float | None = None,

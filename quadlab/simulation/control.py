@@ -34,12 +34,11 @@ from pydrake.systems.controllers import LinearQuadraticRegulator
 from pydrake.systems.framework import LeafSystem
 from pydrake.systems.primitives import Linearize
 
-from .config import LqrWeights, PidGains, check_number
+from .config import CONTROLLERS, LqrWeights, PidGains, check_number
 from .quadrotor import QuadrotorParameters
 
 __all__ = ["CONTROLLERS", "LqrController", "PidController", "thrust_and_attitude"]
 
-CONTROLLERS = ("pid", "lqr")
 #: The least upward thrust a command may ask for, as a fraction of the weight.
 MIN_THRUST_FRACTION = 0.1
 #: Tilt limit of the LQR's feed-forward attitude (rad).
