@@ -153,7 +153,7 @@ def test_run_paper_runs(cli):
 
 
 def test_run_bad_observations(cli):
-    one_line_error(cli("run", PAPER, "--observe", "base,dmg1"), "r1 cannot show 'dmg1'")
+    one_line_error(cli("run", PAPER, "--observe", "base,dmg1"), "'dmg1') cannot be shown at region r1")
     one_line_error(cli("run", PAPER, "--observe", "base,rwd2"), "ran out at r2")
     one_line_error(cli("run", PAPER, "--observe", "base,rwd1,base,base"), "left over")
 

@@ -1,23 +1,23 @@
-"""T (Def. III.1), P (Def. III.3), value iteration, the exact solver, the control
-automaton (Def. III.4), its verification and its exports."""
+"""T (Def. III.1), P (Def. III.3), value iteration, the exact solver, and the
+control automaton of random missions checked exhaustively (its own tests are in
+test_control_automaton.py)."""
 
 import math
-import shutil
-import subprocess
 
+import networkx as nx
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from quadlab import environment_graph, load_environment, synthesize, transition_system
+from quadlab import environment_graph, synthesize, transition_system
+from quadlab.errors import InputError
 from quadlab.automaton import fsa_from_formula
-from quadlab.control_automaton import ControlAutomaton, ObservationError, export_json, export_matlab, export_python, verify
+from quadlab.control_automaton import ControlAutomaton, verify
 from quadlab.generate import city, random_environment
 from quadlab.policy import solve_exact, value_iteration, witness
 from quadlab.product import product
 from quadlab.reference import product_networkx, value_iteration_networkx
-from quadlab.scltl import evaluate_lasso
 
 PAPER = "data/surveillance.yaml"
 
@@ -47,6 +47,115 @@ def test_transition_system_follows_def_III_1(paper):
     assert T.number_of_transitions == expected
     with pytest.raises(ValueError, match="not enabled"):
         T.post(("r1", "rwd1"), ("r2", "r3"))
+
+
+def test_transition_system_is_a_transition_structure(paper):
+    T = paper.ts
+    # the shared successor sets expand to exactly what post() gives, slot by slot
+    assert T.number_of_slots == sum(len(T.enabled(q)) for q in T.states)
+    for k, q in enumerate(T.states):
+        for s, a in zip(T.slots(k), T.enabled(q)):
+            assert T.action(T.slot_action[s]) == a
+            assert T.slot_weight[s] == T.weight(a)
+            expect = [T.state_index[q2] for q2 in T.post(q, a)]
+            assert T.successors(s).tolist() == expect
+            assert T.succ[T.succ_ptr[s] : T.succ_ptr[s + 1]].tolist() == expect
+    assert len(T.succ) == T.number_of_transitions == 62
+    assert T.model == "nondeterministic" and T.succ_prob is None and T.initial_prob is None
+
+
+class _Region:
+    def __init__(self, rid, props, probabilities=None, kind=None):
+        self.id, self.properties, self.probabilities = rid, tuple(props), probabilities
+        if kind is not None:
+            self.kind = kind
+
+
+class _Env:
+    """An environment with the probabilistic fields of issue 9 (duck-typed)."""
+
+    def __init__(self, regions, initial, model=None):
+        self.regions, self.initial_region = tuple(regions), initial
+        if model is not None:
+            self.model = model
+        self.region_ids = tuple(r.id for r in self.regions)
+        self.properties = tuple(dict.fromkeys(p for r in self.regions for p in r.properties))
+        self.satisfaction = tuple((r.id, p) for r in self.regions for p in r.properties)
+
+
+def _mixed_env(model=None):
+    from fractions import Fraction
+
+    regions = [
+        _Region("s", ["base"]),
+        _Region("a", ["g", "x"], (Fraction(7, 10), Fraction(3, 10))),
+        _Region("b", ["g", "x", "y"]),
+        _Region("c", ["x", "y"], (Fraction(1, 3), Fraction(2, 3))),
+    ]
+    E = nx.Graph()
+    E.add_weighted_edges_from([("s", "a", 1.0), ("s", "b", 2.0), ("a", "b", 1.5), ("b", "c", 1.0), ("a", "c", 3.0)])
+    return _Env(regions, "c", model), E
+
+
+def test_probabilities_of_T_and_P_come_from_the_environment():
+    env, E = _mixed_env()
+    T = transition_system(env, E)
+    assert T.model == "game"  # one probabilistic and one adversarial region
+    nan = math.nan
+    assert np.allclose(T.state_prob, [1.0, 0.7, 0.3, nan, nan, nan, 1 / 3, 2 / 3], equal_nan=True)
+    assert np.allclose(T.initial_prob, [1 / 3, 2 / 3]) and T.initial == (("c", "x"), ("c", "y"))
+    A = fsa_from_formula("F (g & F y)", props=T.props)
+    P = product(T, A)
+    assert np.allclose(P.initial_prob, T.initial_prob)
+    # every product successor carries the probability of its T component; they sum to 1
+    assert len(P.succ_prob) == len(P.succ) == P.number_of_transitions
+    assert np.allclose(P.succ_prob, T.state_prob[P.state_ts[P.succ]], equal_nan=True)
+    for s in range(P.number_of_slots):
+        p = P.succ_prob[P.succ_ptr[s] : P.succ_ptr[s + 1]]
+        assert np.isnan(p).all() or math.isclose(p.sum(), 1.0)
+    # the same product, edge by edge and with probabilities, as the networkx construction
+    G = product_networkx(T, A)
+    def p(x):
+        return None if x is None else "adversary" if math.isnan(x) else round(float(x), 12)
+
+    flat = {(P.state(k), P.action(s), P.state(int(k2)), p(pr))
+            for k in range(P.number_of_states) for s in P.slots(k)
+            for k2, pr in zip(P.post(s), P.probabilities(s))}
+    ref = {(q, d["action"], q2, p(d["prob"])) for q, q2, d in G.edges(data=True)}
+    assert flat == ref
+    # an MDP when no region is adversarial; nondeterministic when the model says so
+    assert transition_system(_Env(env.regions[:2] + env.regions[3:], "c"), E.subgraph(["s", "a", "c"])).model == "mdp"
+    assert transition_system(_Env(env.regions, "c", "nondeterministic"), E).succ_prob is None
+
+
+@pytest.mark.parametrize(
+    "edit, message",
+    [
+        (lambda E: E.add_edge("r1", "elsewhere", weight=1.0), "node 'elsewhere' that is not a region"),
+        (lambda E: E.edges["r1", "r2"].pop("weight"), r"edge \('r1', 'r2'\) of E has no numeric 'weight'"),
+        (lambda E: E.add_edge("r1", "r2", weight="far"), "no numeric 'weight'"),
+        (lambda E: E.add_edge("r1", "r2", weight=-1.0), "weights must be positive and finite"),
+        (lambda E: E.add_edge("r1", "r2", weight=math.nan), "weights must be positive and finite"),
+        (lambda E: E.add_edge("r1", "r1", weight=1.0), "self-loop at 'r1'"),
+    ],
+)
+def test_a_graph_that_does_not_fit_the_environment_is_refused(paper, edit, message):
+    E = paper.graph.copy()
+    edit(E)
+    with pytest.raises(InputError, match=message):
+        transition_system(paper.environment, E)
+    with pytest.raises(InputError, match="must be a networkx graph"):
+        transition_system(paper.environment, {"r1": ["r2"]})
+
+
+@pytest.mark.parametrize("kwargs", [{"thr": math.nan}, {"thr": -1.0}, {"thr": math.inf}, {"thr": "0"},
+                                    {"max_iterations": 0}, {"max_iterations": 2.5}, {"max_iterations": True}])
+def test_value_iteration_checks_its_arguments(paper, kwargs):
+    with pytest.raises(InputError, match=next(iter(kwargs))):
+        value_iteration(paper.product, **kwargs)
+    if "thr" in kwargs:
+        with pytest.raises(InputError, match="thr"):
+            synthesize(PAPER, **kwargs)
 
 
 # --------------------------------------------------------------------------- P
@@ -110,77 +219,6 @@ def test_the_papers_worst_case(paper):
     assert min(costs.values()) == pytest.approx(J.worst_case)
 
 
-def _fly(C, observations):
-    C.reset()
-    route, region = [C.initial_region], C.initial_region
-    for obs in observations:
-        nxt = C.step(region, obs)
-        if nxt is None:
-            break
-        route.append(nxt)
-        region = nxt
-    return route
-
-
-def test_run_1_and_run_2_of_the_paper(paper):
-    C = paper.control_automaton
-    assert _fly(C, ["base", "rwd1", "base"]) == ["r5", "r1", "r5"]
-    assert C.accepted and C.distance == pytest.approx(3.0, abs=1e-9)
-    assert _fly(C, ["base", "rwd2", "dmg1", "rwd3", "base"]) == ["r5", "r1", "r2", "r3", "r5"]
-    assert C.accepted and C.distance == pytest.approx(paper.policy.worst_case, abs=1e-9)
-
-
-def test_adversary_forces_the_worst_case(paper):
-    C = paper.control_automaton
-    C.reset()
-    region = C.initial_region
-    while True:
-        obs = C.worst_observation(region)
-        region = C.step(region, obs)
-        if region is None:
-            break
-    assert C.distance == pytest.approx(paper.policy.worst_case, abs=1e-9)
-
-
-def test_control_automaton_rejects_bad_observations(paper):
-    C = paper.control_automaton
-    C.reset()
-    with pytest.raises(ObservationError, match="cannot show 'rwd1'"):
-        C.step("r5", "rwd1")
-    with pytest.raises(ObservationError, match="starts at r5"):
-        C.step("r1", "rwd1")
-    C.step("r5", "base")
-    with pytest.raises(ObservationError, match="sent the quadrotor to r1"):
-        C.step("r2", "rwd2")
-    with pytest.raises(ObservationError, match="r1 cannot show 'dmg1'"):
-        C.step("r1", "dmg1")
-
-
-def test_exhaustive_verification_of_the_paper_policy(paper):
-    v = verify(paper.control_automaton)
-    assert v.ok, v.failures
-    assert v.worst_distance == pytest.approx(paper.policy.worst_case, abs=1e-9)
-    assert [r for r, _ in v.worst_run][:4] == ["r5", "r1", "r2", "r3"]
-    # every accepted word satisfies the formula by direct evaluation (any continuation)
-    word = [frozenset({p}) for _, p in v.worst_run]
-    assert evaluate_lasso(paper.formula, word, [frozenset({"base"})])
-
-
-def test_verification_catches_a_bad_policy(paper):
-    # the same product with a policy that always flies to r4 fails the check
-    P = paper.product
-    bad = value_iteration(P)
-    slots = bad.slot.copy()
-    for k in range(P.number_of_states):
-        for s in P.slots(k):
-            if P.action(s)[1] == "r4" or (P.action(s)[0] == "r4" and P.action(s)[1] == "r2"):
-                slots[k] = s
-                break
-    object.__setattr__(bad, "slot", slots)
-    v = verify(ControlAutomaton(bad))
-    assert not v.ok
-
-
 def test_unrealizable_mission_gives_a_witness():
     s = synthesize(PAPER, "F rwd1")  # r1 may always show rwd2 instead
     assert not s.policy.realizable
@@ -195,91 +233,6 @@ def test_unrealizable_mission_gives_a_witness():
 def test_tight_acceptance_never_costs_more(paper):
     tight = synthesize(PAPER, acceptance="tight")
     assert tight.policy.worst_case <= paper.policy.worst_case + 1e-9
-
-
-# --------------------------------------------------------------------------- exports
-
-
-def _all_behaviours(C, limit=2000):
-    """Every sequence of observations the environment can produce under C."""
-    out = []
-
-    def go(state, region, obs):
-        for p in C.possible_observations(region):
-            C.state = state
-            nxt = C.step(region, p)
-            if nxt is None or len(obs) > 12:
-                out.append(obs + [p])
-            else:
-                go(C.state, nxt, obs + [p])
-
-    go(-1, C.initial_region, [])
-    C.reset()
-    return out[:limit]
-
-
-def test_exported_python_module_agrees_on_every_behaviour(paper, tmp_path):
-    C = paper.control_automaton
-    path = tmp_path / "policy.py"
-    export_python(C, path)
-    ns = {}
-    exec(compile(path.read_text(), str(path), "exec"), ns)
-    behaviours = _all_behaviours(C)
-    assert len(behaviours) == 4  # rwd1 at r1; or rwd2 at r1 and any of three at r2
-    for obs in behaviours:
-        ns["reset"]()
-        C.reset()
-        region = C.initial_region
-        for p in obs:
-            a = C.step(region, p)
-            b = ns["next_region"](region, p)
-            assert a == b
-            region = a
-            if a is None:
-                break
-    ns["reset"]()
-    with pytest.raises(ValueError, match="cannot show"):
-        ns["next_region"]("r5", "rwd1")
-
-
-def test_exported_json_has_the_reachable_automaton(paper, tmp_path):
-    data = export_json(paper.control_automaton, tmp_path / "policy.json")
-    assert data["initial_region"] == "r5"
-    assert data["worst_case_distance"] == pytest.approx(paper.policy.worst_case)
-    assert data["initial"]["on_observation"] == {"base": 1}
-    first = data["states"][0]
-    assert first["region"] == "r5" and first["next_region"] == "r1"
-    assert (tmp_path / "policy.json").exists()
-
-
-def _octave():
-    return shutil.which("octave-cli") or shutil.which("octave")
-
-
-def test_exported_matlab_function_runs_in_octave(paper, tmp_path):
-    import os
-
-    src = export_matlab(paper.control_automaton, tmp_path / "quadlab_policy.m")
-    assert src.startswith("function next = quadlab_policy(region, observation)")
-    assert "persistent state" in src
-    octave = _octave()
-    if octave is None:
-        if os.environ.get("CI") == "true":
-            pytest.fail("GNU Octave is missing in CI (.ci/run installs Debian's octave)")
-        pytest.skip("GNU Octave is not installed (apt-get install octave)")
-    script = (
-        "quadlab_policy('reset'); "
-        "a = quadlab_policy('r5', 'base'); b = quadlab_policy('r1', 'rwd2'); c = quadlab_policy('r2', 'dmg1'); "
-        "d = quadlab_policy('r3', 'rwd3'); e = quadlab_policy('r5', 'base'); "
-        "printf('%s,%s,%s,%s,[%s]\\n', a, b, c, d, e); "
-        "quadlab_policy('reset'); quadlab_policy('r5', 'base'); "
-        "try, quadlab_policy('r1', 'dmg1'); catch err, disp(err.message); end"
-    )
-    out = subprocess.run([octave, "--no-gui", "--quiet", "--eval", script], cwd=tmp_path, capture_output=True, text=True, timeout=120)
-    assert out.returncode == 0, out.stderr
-    lines = out.stdout.strip().splitlines()
-    assert lines[0] == "r1,r2,r3,r5,[]"
-    assert "cannot show dmg1" in lines[1]
 
 
 # --------------------------------------------------------------------------- random cross-checks

@@ -117,39 +117,21 @@ def cmd_synthesize(args) -> int:
 
 
 def cmd_run(args) -> int:
-    queue = parse_observations(args.observe) if args.observe is not None else None
+    from ..control_automaton import ObservationError
+
+    observations = parse_observations(args.observe) if args.observe is not None else None
     s = synthesize_from_args(args)
     C = s.control_automaton
     refuse_unrealizable(s, "nothing to run")
-    C.reset()
-    regions, observations = [C.initial_region], []
-    region = C.initial_region
-    while True:
-        if queue is not None:
-            if not queue:
-                raise UsageError(
-                    f"--observe: the observations ran out at {region} before the mission was accepted "
-                    f"(visited {' -> '.join(regions)})"
-                )
-            obs = queue.pop(0)
-        else:
-            obs = C.worst_observation(region)
-        try:
-            nxt = C.step(region, obs)
-        except ValueError as exc:
-            raise UsageError(f"--observe: observation {len(observations) + 1} ({obs!r} at {region}): {exc}") from None
-        observations.append(obs)
-        if nxt is None:
-            break
-        regions.append(nxt)
-        region = nxt
-    if queue:
-        raise UsageError(f"--observe: the mission was accepted after {len(observations)} observations; {len(queue)} left over ({','.join(queue)})")
-    out = {"regions": regions, "observations": observations, "distance": round(C.distance, 9), "accepted": C.accepted}
+    try:
+        run = C.run(observations) if observations is not None else C.run(adversary=True)
+    except ObservationError as exc:
+        raise UsageError(f"--observe: {exc}") from None
+    out = {"regions": run.regions, "observations": run.observations, "distance": round(run.distance, 9), "accepted": run.accepted}
     if args.json:
         print(json.dumps(out, indent=2))
     else:
-        lines = [f"{k:>3}  at {r:<6} observe {o}" for k, (r, o) in enumerate(zip(regions, observations))]
-        lines.append(f"route: {' -> '.join(regions)}   distance {C.distance:.3f} m   accepted: {C.accepted}")
+        lines = [f"{k:>3}  at {r:<6} observe {o}" for k, (r, o) in enumerate(run.history)]
+        lines.append(f"route: {' -> '.join(run.regions)}   distance {run.distance:.3f} m   accepted: {run.accepted}")
         say("\n".join(lines))
     return 0
