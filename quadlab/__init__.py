@@ -11,7 +11,8 @@ Environment", ICRA 2013.  One module per step of the paper:
 ``scltl``, ``automaton``   missions and their automaton ``A`` (Def. III.2)
 ``product``                ``P = T x A`` (Def. III.3)
 ``policy``                 value iteration and the exact min-max solver (III-B)
-``control_automaton``      ``C`` (Def. III.4), verification and exports
+``control_automaton``      ``C`` (Def. III.4), its runs and their verification
+``exports``                ``C`` as a Matlab/Octave function, a Python module, JSON
 ``simulation``             the Drake closed loop (Sec. IV; imports pydrake)
 ``plotting``               the figures
 =========================  ====================================================

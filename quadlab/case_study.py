@@ -52,7 +52,8 @@ def run_case_study(env_path=None, out_dir="out", controllers=("pid", "lqr"), pro
     import matplotlib
 
     matplotlib.use("Agg")
-    from .control_automaton import export_json, export_matlab, export_python, verify
+    from .control_automaton import verify
+    from .exports import export_files
     from .environment import load_environment
     from .plotting import plot_configuration_space, plot_environment, plot_environment_graph, plot_runs, plot_value_iteration, save_figure
     from .policy import solve_exact
@@ -90,9 +91,7 @@ def run_case_study(env_path=None, out_dir="out", controllers=("pid", "lqr"), pro
     ids = env.region_ids
     save_figure(plot_configuration_space(env, ids[0], ids[1]), out / "configuration_space.png")
     save_figure(plot_value_iteration(s.policy, exact.worst_case), out / "value_iteration.png")
-    export_matlab(s.control_automaton, out / "quadlab_policy.m")
-    export_json(s.control_automaton, out / "policy.json")
-    export_python(s.control_automaton, out / "policy.py")
+    export_files(s.control_automaton, matlab=out / "quadlab_policy.m", json=out / "policy.json", python=out / "policy.py")
 
     import logging
 

@@ -11,9 +11,9 @@ made by ``C.start()``: ``run.step(region, observation)`` feeds the property
 sensed at the current region and returns the next region (``None`` once the
 mission is accepted); ``C.run(...)`` plays a whole run, on a list of
 observations, against the adversary or with any chooser.  :func:`verify`
-enumerates every behaviour of the environment under ``C``; :func:`export_matlab`,
-:func:`export_json` and :func:`export_python` write it out (the paper exported
-a Matlab function).
+enumerates every behaviour of the environment under ``C``.  :func:`export_matlab`,
+:func:`export_json` and :func:`export_python` (from :mod:`quadlab.exports`)
+write it out, as the paper exported a Matlab function.
 
 ``C`` reads only the product's generic arrays (``initial``, ``final``,
 ``slot_ptr``, ``slot_weight``, ``succ_ptr``, ``succ``) and the ``(region,
@@ -38,21 +38,22 @@ Examples
 
 from __future__ import annotations
 
-import json
 import math
 from collections import deque
 from dataclasses import dataclass, field
 from functools import cached_property
-from pathlib import Path
 from typing import Callable, Sequence
 
 import numpy as np
 
 from .errors import InputError
-from .files import write_text
+from .exports import UnrealizableError, export_json, export_matlab, export_python
 from .policy import TIE, Policy
 
-__all__ = ["ControlAutomaton", "ObservationError", "Run", "Verification", "export_json", "export_matlab", "export_python", "verify"]
+__all__ = [
+    "ControlAutomaton", "ObservationError", "Run", "UnrealizableError", "Verification", "export_json", "export_matlab",
+    "export_python", "verify",
+]
 
 INITIAL = -1  # q_C^init
 
@@ -487,137 +488,3 @@ def verify(C: ControlAutomaton, fsa=None, weight=None, max_runs: int = 1_000_000
             stack.append((q_c2, qa2, nxt, dist + weight(region, nxt), iter(C.possible_observations(nxt))))
     complete = all(next(frame[4], None) is None for frame in stack)  # stopped by max_runs with work left?
     return Verification(runs, not failures, worst, worst_run, bound, tuple(failures[:20]), complete)
-
-
-# --------------------------------------------------------------------------- exports
-
-
-def export_json(C: ControlAutomaton, path: str | Path | None = None) -> dict:
-    """The control automaton as JSON (written to ``path`` if given)."""
-    data = {"format": "quadlab-control-automaton-1", "formula": C.product.fsa.formula, "worst_case_distance": _num(C.policy.worst_case)}
-    data.update(C.table())
-    if path is not None:
-        write_text(path, json.dumps(data, indent=2) + "\n")
-    return data
-
-
-def _num(x: float):
-    return None if not math.isfinite(x) else round(float(x), 9)
-
-
-def export_python(C: ControlAutomaton, path: str | Path | None = None) -> str:
-    """A self-contained Python module with ``reset()`` and
-    ``next_region(region, observation)`` (no quadlab needed to run it)."""
-    t = C.table()
-    trans = {0: t["initial"]["on_observation"]}
-    out = {0: None}
-    for row in t["states"]:
-        trans[row["id"]] = row["on_observation"]
-        out[row["id"]] = row["next_region"]
-    src = f'''"""Control automaton exported by quadlab (Def. III.4 of Ulusoy et al., ICRA 2013).
-
-Mission: {C.product.fsa.formula}
-Worst-case distance: {_num(C.policy.worst_case)} m
-
-Call ``next_region(region, observation)`` with the property observed at the
-current region (the initial region {t["initial_region"]!r} first); it returns the
-region to fly to next, or None when the mission is accepted. ``reset()`` starts over.
-"""
-
-INITIAL_REGION = {t["initial_region"]!r}
-# state -> observation -> next state
-TRANSITIONS = {trans!r}
-# state -> region to fly to, where the next observation is expected (None: mission accepted)
-OUTPUT = {out!r}
-
-_state = 0
-
-
-def reset():
-    global _state
-    _state = 0
-
-
-def next_region(region, observation):
-    global _state
-    if _state != 0 and OUTPUT[_state] is None:
-        raise ValueError("the mission is already accepted; call reset()")
-    expected = INITIAL_REGION if _state == 0 else OUTPUT[_state]
-    if region != expected:
-        raise ValueError(f"expected an observation at {{expected}}, got one at {{region}}")
-    options = TRANSITIONS[_state]
-    if observation not in options:
-        raise ValueError(f"region {{region}} cannot show {{observation!r}}; it shows one of {{', '.join(options)}}")
-    _state = options[observation]
-    return OUTPUT[_state]
-'''
-    if path is not None:
-        write_text(path, src)
-    return src
-
-
-def export_matlab(C: ControlAutomaton, path: str | Path | None = None, name: str | None = None) -> str:
-    """A Matlab/Octave function ``next = NAME(region, observation)`` that keeps
-    the automaton state between calls (``NAME('reset')`` starts over), as the
-    paper exported its policy.  ``next`` is ``''`` once the mission is accepted."""
-    if name is None:
-        name = Path(path).stem if path is not None else "quadlab_policy"
-    if not name.isidentifier():
-        raise InputError(f"{name!r} is not a valid Matlab function name (use letters, digits and _)")
-    t = C.table()
-    rows = t["states"]
-    ids = [0] + [r["id"] for r in rows]
-    expected = {0: t["initial_region"]}
-    output = {0: ""}
-    trans = {0: t["initial"]["on_observation"]}
-    for r in rows:
-        expected[r["id"]] = r["next_region"] or ""
-        output[r["id"]] = r["next_region"] or ""
-        trans[r["id"]] = r["on_observation"]
-    lines = [
-        f"function next = {name}(region, observation)",
-        f"% {name.upper()} control automaton exported by quadlab (Def. III.4, Ulusoy et al., ICRA 2013).",
-        f"%   next = {name}(region, observation) returns the region to fly to next,",
-        "%   given the property observed at the current region (the initial region first);",
-        "%   it returns '' once the mission is accepted.",
-        f"%   {name}('reset') starts over.",
-        f"%   Mission: {C.product.fsa.formula}",
-        f"%   Worst-case distance: {_num(C.policy.worst_case)} m",
-        "persistent state",
-        "if isempty(state)",
-        "  state = 0;",
-        "end",
-        "if nargin == 1 && strcmp(region, 'reset')",
-        "  state = 0;",
-        "  next = '';",
-        "  return",
-        "end",
-        "switch state",
-    ]
-    for sid in ids:
-        lines.append(f"  case {sid}")
-        if sid != 0 and not trans[sid]:
-            lines.append(f"    error('{name}:accepted', 'the mission is already accepted; call {name}(''reset'')');")
-            continue
-        lines.append(f"    if ~strcmp(region, '{expected[sid]}')")
-        lines.append(f"      error('{name}:region', 'expected an observation at {expected[sid]}, got one at %s', region);")
-        lines.append("    end")
-        lines.append("    switch observation")
-        for obs, nxt in trans[sid].items():
-            lines.append(f"      case '{obs}'")
-            lines.append(f"        state = {nxt};")
-        allowed = ", ".join(trans[sid])
-        lines.append("      otherwise")
-        lines.append(f"        error('{name}:observation', 'region %s cannot show %s; it shows one of {allowed}', region, observation);")
-        lines.append("    end")
-    lines.append("end")
-    lines.append("switch state")
-    for sid in ids[1:]:
-        lines.append(f"  case {sid}")
-        lines.append(f"    next = '{output[sid]}';")
-    lines.append("end")
-    lines.append("end")
-    src = "\n".join(lines) + "\n"
-    if path is not None:
-        write_text(path, src)
-    return src

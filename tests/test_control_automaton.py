@@ -324,3 +324,231 @@ def test_exported_matlab_function_runs_in_octave(paper, tmp_path):
     lines = out.stdout.strip().splitlines()
     assert lines[0] == "r1,r2,r3,r5,[]"
     assert "cannot show dmg1" in lines[1]
+
+
+# --------------------------------------------------------------------------- hostile text in the exports
+
+SENTINEL = "SENTINEL"
+
+
+def _hostile_missions(sentinel):
+    touch = f"system('touch {sentinel}')"
+    py = f"__import__('os').system('touch {sentinel}')"
+    return [
+        "F rwd3 |\nexit",
+        f"F rwd3 |\n{touch}",
+        f"a\r{touch}\rexit",
+        f"x\n%{{\n{touch}\n%}}\n",
+        f"#{{\n{touch}\n#}}",
+        f"'); {touch}; %",
+        f'"""; {py}; """',
+        f"'''\n{py}\n'''",
+        f"a\u2028{py}\u2029{touch}",
+        f"b\x0c\x0b\x1c\x1d\x1e\x85{touch}\n{py}",
+        f"\\\n{py}\n\\",
+        "\x1b[2J\x00exit",
+        "",
+    ]
+
+
+def _with_formula(s, formula):
+    """The paper's control automaton, but with ``formula`` as its mission text."""
+    fsa = dataclasses.replace(s.fsa, formula=formula)
+    P = dataclasses.replace(s.product, fsa=fsa)
+    return ControlAutomaton(dataclasses.replace(s.policy, product=P))
+
+
+def _need_octave():
+    import os
+
+    octave = _octave()
+    if octave is None:
+        if os.environ.get("CI") == "true":
+            pytest.fail("GNU Octave is missing in CI (.ci/run installs Debian's octave)")
+        pytest.skip("GNU Octave is not installed (apt-get install octave)")
+    return octave
+
+
+def _octave_run(octave, script, cwd):
+    out = subprocess.run([octave, "--no-gui", "--quiet", "--norc", "--eval", script], cwd=cwd, capture_output=True,
+                         text=True, timeout=180)
+    assert out.returncode == 0, out.stderr
+    return out.stdout
+
+
+def test_hostile_missions_never_run_in_octave_or_python(paper, tmp_path):
+    sentinel = tmp_path / SENTINEL
+    missions = _hostile_missions(sentinel)
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        real = synthesize(PAPER, missions[0])  # a mission that parses, with a newline before 'exit'
+    bases = [real] + [paper] * (len(missions) - 1)
+    automata = [real.control_automaton] + [_with_formula(paper, m) for m in missions[1:]]
+    expected, calls = [], []
+    pycode = ["import importlib, sys", f"sys.path.insert(0, {str(tmp_path)!r})"]
+    for k, C in enumerate(automata):
+        name = f"policy_{k}"
+        src = export_matlab(C, tmp_path / f"{name}.m")
+        plain = _with_formula(bases[k], "F x")
+        assert src.count("\n") == export_matlab(plain, name=name).count("\n")  # no line added
+        assert all(" " <= ch <= "~" for line in src.splitlines() for ch in line)
+        py = export_python(C, tmp_path / f"{name}.py")
+        assert py.count("\n") == export_python(plain).count("\n")
+        assert all(" " <= ch <= "~" for line in py.splitlines() for ch in line)
+        data = export_json(C, tmp_path / f"{name}.json")
+        assert data["formula"] == missions[k]
+        history = C.run(adversary=True).history
+        expected.append("".join(f"{r}|" for r in C.run(adversary=True).regions[1:]) + "|")
+        calls.append(f"{name}('reset'); " + " ".join(f"printf('%s|', {name}({_m(r)}, {_m(o)}));" for r, o in history)
+                     + " printf('\\n');")
+        pycode.append(f"m = importlib.import_module({name!r}); m.reset(); assert m.MISSION == {missions[k]!r}, m.MISSION")
+        pycode.append(f"print(''.join((m.next_region(r, o) or '') + '|' for r, o in {history!r}))")
+    octave_out = _octave_run(_need_octave(), " ".join(calls), tmp_path)
+    assert not sentinel.exists(), "the Matlab export ran input text"
+    lines = octave_out.strip().splitlines()
+    assert lines == expected
+    out = subprocess.run([sys.executable, "-c", "\n".join(pycode)], cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert not sentinel.exists(), "the Python export ran input text"
+    assert out.stdout.strip().splitlines() == expected
+
+
+def _m(text):
+    from quadlab.exports import _matlab_string
+
+    return _matlab_string(text)
+
+
+def _hostile_names_automaton(sentinel):
+    """A control automaton whose region names are hostile: from r0 it flies to
+    ``y`` (which shows g or h), and on h on to ``x`` (which shows g); mission F g."""
+    from types import SimpleNamespace
+
+    from quadlab.automaton import fsa_from_formula
+    from quadlab.product import product
+    from quadlab.transition_system import transition_system
+
+    x = f"x'); system('touch {sentinel}'); %\n%{{\nexit"
+    y = f'y"""\u2028__import__("os").system("touch {sentinel}")\r\nK\u00fcche \\'
+    env = SimpleNamespace(region_ids=("r0", x, y), properties=("base", "g", "h"), initial_region="r0",
+                          satisfaction=(("r0", "base"), (x, "g"), (y, "g"), (y, "h")))
+    E = nx.Graph()
+    E.add_edge("r0", y, weight=1.0)
+    E.add_edge("r0", x, weight=5.0)
+    E.add_edge(y, x, weight=1.0)
+    T = transition_system(env, E)
+    P = product(T, fsa_from_formula("F g", props=env.properties))
+    return ControlAutomaton(value_iteration(P)), x, y
+
+
+def test_hostile_region_names_are_data_in_octave_and_python(tmp_path):
+    sentinel = tmp_path / SENTINEL
+    C, x, y = _hostile_names_automaton(sentinel)
+    assert C.run(["base", "h", "g"]).regions == ["r0", y, x]
+    src = export_matlab(C, tmp_path / "hostile.m")
+    assert all(" " <= ch <= "~" for line in src.splitlines() for ch in line)
+    # Octave answers with the names themselves (compared as UTF-8 bytes)
+    script = ("hostile('reset'); a = hostile('r0', 'base'); b = hostile(a, 'h'); c = hostile(b, 'g'); "
+              "printf('%d ', double(a)); printf('\\n'); printf('%d ', double(b)); printf('\\n'); printf('[%s]\\n', c); "
+              f"hostile('reset'); d = hostile('r0', 'base'); e = hostile({_m(y)}, 'g'); printf('[%s]\\n', e); "
+              "hostile('reset'); try, hostile('r0', 'h'); catch err, disp(err.message); end")
+    lines = _octave_run(_need_octave(), script, tmp_path).splitlines()
+    assert not sentinel.exists(), "the Matlab export ran a region name"
+    assert [int(v) for v in lines[0].split()] == list(y.encode("utf-8"))
+    assert [int(v) for v in lines[1].split()] == list(x.encode("utf-8"))
+    assert lines[2:5] == ["[]", "[]", "region r0 cannot show h; it shows one of base"]
+    py = export_python(C, tmp_path / "hostile.py")
+    assert all(" " <= ch <= "~" for line in py.splitlines() for ch in line)
+    code = ("import sys; sys.path.insert(0, '.'); import hostile; hostile.reset(); "
+            "a = hostile.next_region('r0', 'base'); b = hostile.next_region(a, 'h'); c = hostile.next_region(b, 'g'); "
+            "print(ascii([a, b, c]))")
+    out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert not sentinel.exists(), "the Python export ran a region name"
+    assert out.stdout.strip() == ascii([y, x, None])
+    assert export_json(C)["states"][1]["region"] == y
+
+
+def test_matlab_function_names_are_checked(paper, tmp_path):
+    from quadlab.exports import check_matlab_name
+
+    C = paper.control_automaton
+    ok = "a" + "_" * 61 + "z"
+    assert len(ok) == 63 and export_matlab(C, name=ok).startswith(f"function next = {ok}(")
+    bad = {
+        "for": "keyword", "end": "keyword", "endfunction": "keyword", "unwind_protect": "keyword",
+        "exit": "shadow", "quit": "shadow", "system": "shadow", "delete": "shadow", "eval": "shadow", "pi": "shadow",
+        "i": "shadow", "strcmp": "shadow", "ok" * 32: "at most 63", "_x": "ASCII letter", "1x": "ASCII letter",
+        "na\u00efve": "ASCII letter", "a-b": "ASCII letter", "a\nexit": "ASCII letter", "": "ASCII letter",
+        "a b": "ASCII letter",
+    }
+    for name, why in bad.items():
+        with pytest.raises(InputError, match=why) as info:
+            export_matlab(C, name=name)
+        assert "\n" not in str(info.value)
+    with pytest.raises(InputError, match="must be a string"):
+        check_matlab_name(3)
+    for path, why in (("my-policy.m", "ASCII letter"), ("exit.m", "shadow"), ("policy.txt", "must end in .m"),
+                      ("end.m", "keyword")):
+        with pytest.raises(InputError, match=why) as info:
+            export_matlab(C, tmp_path / path)
+        assert str(tmp_path / path) in str(info.value)
+    with pytest.raises(InputError, match="in a file of its name"):
+        export_matlab(C, tmp_path / "a.m", name="b")
+    for path in ("my-policy.py", "class.py", "policy.txt", "p\u00f6licy.py"):
+        with pytest.raises(InputError, match="module name|must end in .py"):
+            export_python(C, tmp_path / path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == []
+
+
+def test_reserved_matlab_names_agree_with_octave(tmp_path):
+    from quadlab.exports import MATLAB_BUILTINS, MATLAB_KEYWORDS
+
+    names = sorted(MATLAB_BUILTINS)
+    script = ("k = iskeyword(); printf('%s ', k{:}); printf('\\n'); "
+              + " ".join(f"printf('%d ', exist('{n}'));" for n in names) + " printf('\\n');")
+    lines = _octave_run(_need_octave(), script, tmp_path).splitlines()
+    assert set(lines[0].split()) <= MATLAB_KEYWORDS
+    known = dict(zip(names, (int(v) for v in lines[1].split())))
+    assert [n for n, e in known.items() if e == 0] == []  # each one is a function or variable Octave knows
+
+
+def test_unrealizable_missions_are_not_exported(tmp_path):
+    from quadlab.exports import UnrealizableError, export_files
+
+    C = synthesize(PAPER, "F rwd1").control_automaton
+    for export in (export_matlab, export_python, export_json):
+        with pytest.raises(UnrealizableError, match="not realizable .J\\* = infinity.: the environment can defeat every policy"):
+            export(C)
+    with pytest.raises(InputError, match="not realizable"):
+        export_files(C, matlab=tmp_path / "p.m", json=tmp_path / "p.json", python=tmp_path / "p.py")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_export_files_checks_everything_before_writing_and_builds_the_tables_once(paper, tmp_path):
+    from quadlab.exports import export_files
+
+    C = _with_formula(paper, paper.formula)  # a fresh machine: nothing built for it yet
+    calls = []
+    table = C.table
+    object.__setattr__(C, "table", lambda: calls.append(1) or table())
+    with pytest.raises(InputError, match="module name"):
+        export_files(C, matlab=tmp_path / "ok.m", json=tmp_path / "ok.json", python=tmp_path / "not-ok.py")
+    assert list(tmp_path.iterdir()) == []
+    written = export_files(C, matlab=tmp_path / "ok.m", json=tmp_path / "ok.json", python=tmp_path / "ok.py")
+    export_matlab(C, name="again")
+    assert [p.name for p in written] == ["ok.m", "ok.json", "ok.py"] and len(calls) == 1
+    assert (tmp_path / "ok.m").read_text() == export_matlab(C, name="ok")
+
+
+def test_exports_replace_a_planted_symlink_instead_of_following_it(paper, tmp_path):
+    victim = tmp_path / "victim.txt"
+    victim.write_text("keep me")
+    target = tmp_path / "policy.m"
+    target.symlink_to(victim)
+    export_matlab(paper.control_automaton, target)
+    assert victim.read_text() == "keep me"
+    assert not target.is_symlink() and target.read_text().startswith("function next = policy(")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["policy.m", "victim.txt"]

@@ -9,7 +9,7 @@ import pytest
 
 DISCRETE = [
     "quadlab.environment", "quadlab.environment_graph", "quadlab.transition_system", "quadlab.scltl",
-    "quadlab.automaton", "quadlab.product", "quadlab.policy", "quadlab.control_automaton", "quadlab.synthesis",
+    "quadlab.automaton", "quadlab.product", "quadlab.policy", "quadlab.control_automaton", "quadlab.exports", "quadlab.synthesis",
     "quadlab.plotting", "quadlab.generate", "quadlab.files", "quadlab.errors",
 ]
 

@@ -58,18 +58,15 @@ def _report_modes(formula, fsa):
 
 
 def cmd_synthesize(args) -> int:
-    from ..control_automaton import export_json, export_matlab, export_python
+    from ..exports import export_files
 
     s = synthesize_from_args(args)
     for path in (args.export_matlab, args.export_json, args.export_python):
         if path:
             check_writable(path)
-    if args.export_matlab:
-        export_matlab(s.control_automaton, args.export_matlab)
-    if args.export_json:
-        export_json(s.control_automaton, args.export_json)
-    if args.export_python:
-        export_python(s.control_automaton, args.export_python)
+    if args.export_matlab or args.export_json or args.export_python:
+        export_files(s.control_automaton, matlab=args.export_matlab or None, json=args.export_json or None,
+                     python=args.export_python or None)
     if args.json:
         print(json.dumps(s.summary(), indent=2))
         return 0
