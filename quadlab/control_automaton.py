@@ -15,10 +15,10 @@ enumerates every behaviour of the environment under ``C``.  :func:`export_matlab
 :func:`export_json` and :func:`export_python` (from :mod:`quadlab.exports`)
 write it out, as the paper exported a Matlab function.
 
-``C`` reads only the product's generic arrays (``initial``, ``final``,
-``slot_ptr``, ``slot_weight``, ``succ_ptr``, ``succ``) and the ``(region,
-property)`` label of each product state, so a product that carries more state
-per ``(q_T, q_A)`` works unchanged.
+``C`` reads the product only as a :class:`quadlab.structure.TransitionStructure`
+(``initial``, ``final``, ``slot_weight``, the successors of each slot) with
+the ``(region, property)`` label of each product state, so a product that
+carries more state per ``(q_T, q_A)`` works unchanged.
 
 Examples
 --------
@@ -123,12 +123,12 @@ class ControlAutomaton:
         return {r: tuple(p) for r, p in shows.items()}
 
     def _post(self, slot: int) -> np.ndarray:
-        P = self.product
-        return P.succ[P.succ_ptr[slot] : P.succ_ptr[slot + 1]]
+        """``Post`` of a slot (its shared successor set: nothing is expanded per slot)."""
+        return self.product.successors(slot)
 
     def _target(self, slot: int) -> str:
         """The region every successor of ``slot`` is over: where the action flies."""
-        return self.label(int(self.product.succ[self.product.succ_ptr[slot]]))[0]
+        return self.label(int(self._post(slot)[0]))[0]
 
     def _slot(self, q_c: int) -> int:
         if isinstance(q_c, bool) or not isinstance(q_c, (int, np.integer)) or not INITIAL <= q_c < len(self.policy.slot):

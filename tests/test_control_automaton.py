@@ -432,8 +432,10 @@ def _hostile_names_automaton(sentinel):
 
     x = f"x'); system('touch {sentinel}'); %\n%{{\nexit"
     y = f'y"""\u2028__import__("os").system("touch {sentinel}")\r\nK\u00fcche \\'
-    env = SimpleNamespace(region_ids=("r0", x, y), properties=("base", "g", "h"), initial_region="r0",
-                          satisfaction=(("r0", "base"), (x, "g"), (y, "g"), (y, "h")))
+    shows = {"r0": ("base",), x: ("g",), y: ("g", "h")}
+    env = SimpleNamespace(region_ids=tuple(shows), properties=("base", "g", "h"), initial_region="r0",
+                          regions=tuple(SimpleNamespace(id=r, properties=p, probabilities=None) for r, p in shows.items()),
+                          satisfaction=tuple((r, p) for r, ps in shows.items() for p in ps), model="nondeterministic")
     E = nx.Graph()
     E.add_edge("r0", y, weight=1.0)
     E.add_edge("r0", x, weight=5.0)
