@@ -147,7 +147,7 @@ class ControlAutomaton:
         region, prop = q_t
         if q_c == INITIAL:
             if region != self.initial_region:
-                raise ObservationError(f"the mission starts at {self.initial_region}, not at {region}")
+                raise ObservationError(f"the mission starts at {self.initial_region}, not at {region!r}")
             q = self._initial.get((region, prop))
             if q is None:
                 raise ObservationError(self._cannot_show(region, prop))
@@ -158,7 +158,7 @@ class ControlAutomaton:
             raise ObservationError(f"the policy has no move from {self.label(q_c)[0]}")
         target = self._target(slot)
         if region != target:
-            raise ObservationError(f"the policy sent the quadrotor to {target}, but it reports being at {region}")
+            raise ObservationError(f"the policy sent the quadrotor to {target}, but it reports being at {region!r}")
         for q2 in self._post(slot):
             if self.label(int(q2)) == (region, prop):
                 return int(q2)

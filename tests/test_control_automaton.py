@@ -10,6 +10,8 @@ import sys
 
 import networkx as nx
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from quadlab import synthesize
 from quadlab.control_automaton import ControlAutomaton, ObservationError, Run, export_json, export_matlab, export_python, verify
@@ -554,3 +556,23 @@ def test_exports_replace_a_planted_symlink_instead_of_following_it(paper, tmp_pa
     assert victim.read_text() == "keep me"
     assert not target.is_symlink() and target.read_text().startswith("function next = policy(")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["policy.m", "victim.txt"]
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(text=st.text(st.characters(blacklist_categories=("Cs",)), max_size=40))
+def test_any_mission_text_stays_data_in_every_export(paper, text):
+    import ast
+
+    C = _with_formula(paper, text)
+    reference = _with_formula(paper, "F x")
+    py, ref = export_python(C), export_python(reference)
+    tree, ref_tree = ast.parse(py), ast.parse(ref)
+    assert [type(n) for n in tree.body] == [type(n) for n in ref_tree.body]  # no statement added or removed
+    ns = {}
+    exec(compile(tree, "<export>", "exec"), ns)
+    assert ns["MISSION"] == text and ns["__doc__"] == ast.get_docstring(ref_tree, clean=False)
+    m = export_matlab(C).splitlines()
+    m_ref = export_matlab(reference).splitlines()
+    assert len(m) == len(m_ref) and all(" " <= ch <= "~" for line in m for ch in line)
+    assert [a == b for a, b in zip(m, m_ref)].count(False) <= 1  # only the Mission comment differs
+    assert export_json(C)["formula"] == text
