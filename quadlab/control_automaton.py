@@ -393,6 +393,12 @@ class Run:
         """``machine.worst_observation(self, region)``."""
         return self.machine.worst_observation(self, region)
 
+    def to_dict(self) -> dict:
+        """The run as plain data (no reference to the machine), e.g. to store or
+        send many sampled runs: ``regions``, ``observations``, ``distance``, ``accepted``."""
+        return {"regions": list(self.regions), "observations": list(self.observations), "distance": float(self.distance),
+                "accepted": self.accepted}
+
 
 # --------------------------------------------------------------------------- verification
 

@@ -60,6 +60,7 @@ def test_run_1_and_run_2_of_the_paper(paper):
     assert full.history == list(zip(route, RUN2)) and full.region is None
     assert full.distance == pytest.approx(run.distance, abs=1e-12)
     assert full.guaranteed == 0.0 and C.start().guaranteed == pytest.approx(paper.policy.worst_case)
+    assert full.to_dict() == {"regions": route, "observations": RUN2, "distance": full.distance, "accepted": True}
 
 
 def test_adversary_forces_the_worst_case(paper):

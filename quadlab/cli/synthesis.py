@@ -108,7 +108,8 @@ def cmd_run(args) -> int:
             run = C.run(adversary=True)
     except ObservationError as exc:
         raise UsageError(f"--observe: {exc}") from None
-    out = {"regions": run.regions, "observations": run.observations, "distance": round(run.distance, 9), "accepted": run.accepted}
+    out = run.to_dict()
+    out["distance"] = round(out["distance"], 9)
     if args.json:
         print(json.dumps(out, indent=2))
     else:
