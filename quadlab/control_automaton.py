@@ -47,13 +47,9 @@ from typing import Callable, Sequence
 import numpy as np
 
 from .errors import InputError
-from .exports import UnrealizableError, export_json, export_matlab, export_python
 from .policy import TIE, Policy
 
-__all__ = [
-    "ControlAutomaton", "ObservationError", "Run", "UnrealizableError", "Verification", "export_json", "export_matlab",
-    "export_python", "verify",
-]
+__all__ = ["ControlAutomaton", "ObservationError", "Run", "Verification", "verify"]  # and the exports, see __getattr__
 
 INITIAL = -1  # q_C^init
 
@@ -494,3 +490,16 @@ def verify(C: ControlAutomaton, fsa=None, weight=None, max_runs: int = 1_000_000
             stack.append((q_c2, qa2, nxt, dist + weight(region, nxt), iter(C.possible_observations(nxt))))
     complete = all(next(frame[4], None) is None for frame in stack)  # stopped by max_runs with work left?
     return Verification(runs, not failures, worst, worst_run, bound, tuple(failures[:20]), complete)
+
+
+_EXPORTS = ("UnrealizableError", "export_json", "export_matlab", "export_python")
+
+
+def __getattr__(name: str):
+    """The exports live in :mod:`quadlab.exports`, loaded when first asked for
+    (so that ``import quadlab`` stays light)."""
+    if name in _EXPORTS:
+        from . import exports
+
+        return getattr(exports, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
