@@ -444,6 +444,10 @@ def verify(C: ControlAutomaton, fsa=None, weight=None, max_runs: int = 1_000_000
     if isinstance(max_runs, bool) or not isinstance(max_runs, (int, np.integer)) or max_runs < 1:
         raise InputError(f"verify: max_runs must be a positive int (the number of runs to check), got {max_runs!r}")
     fsa = fsa if fsa is not None else C.product.fsa
+    if not all(hasattr(fsa, a) for a in ("initial", "step", "is_accepting")):
+        raise InputError(f"verify: fsa must be an automaton (quadlab.FSA), got {type(fsa).__name__}")
+    if weight is not None and not callable(weight):
+        raise InputError(f"verify: weight must be a callable weight(region, next_region), got {type(weight).__name__}")
     ts = C.product.ts
     weight = weight if weight is not None else (lambda a, b: ts.weight((a, b)))
     failures: list[str] = []

@@ -167,6 +167,10 @@ def test_public_entry_points_check_their_arguments(paper):
             verify(C, max_runs=bad)
     with pytest.raises(InputError, match="expected a ControlAutomaton"):
         verify(paper.policy)
+    with pytest.raises(InputError, match="fsa must be an automaton"):
+        verify(C, fsa="F a")
+    with pytest.raises(InputError, match="weight must be a callable"):
+        verify(C, weight=1.0)
 
 
 def test_unrealizable_missions_run_only_on_given_observations():
@@ -193,6 +197,9 @@ def test_exhaustive_verification_of_the_paper_policy(paper):
     # the worst run is the adversary's, and the number of runs is that of the behaviours
     assert list(v.worst_run) == paper.control_automaton.run(adversary=True).history
     assert v.runs == len(_all_behaviours(paper.control_automaton))
+    # lengths come from the weights given, independently of the product's
+    doubled = verify(paper.control_automaton, weight=lambda a, b: 2 * paper.ts.weight((a, b)))
+    assert not doubled.ok and doubled.all_accepted is False and doubled.worst_distance == pytest.approx(2 * v.worst_distance)
 
 
 def test_verification_stopped_by_max_runs_is_not_ok(paper):
