@@ -9,7 +9,25 @@ senses it when it is over the region's centre.
 
 Environments are read from YAML files (see ``data/surveillance.yaml``) by
 :func:`load_environment`, which validates every field and raises
-:class:`EnvironmentFileError` naming the file and the field on bad input.
+:class:`EnvironmentFileError`, one line naming the file and the field, on bad
+input.  The file is read by :mod:`quadlab.input_files` (a regular UTF-8 file of
+at most 16 MiB, strict YAML: no duplicate keys, ``no``/``on`` are strings,
+``1e-3`` is a number).  Names:
+
+* region and obstacle ids are ``[A-Za-z_][A-Za-z0-9_-]*``, property names
+  ``[a-z][a-z0-9_]*`` (not ``true`` or ``false``), both ASCII and at most
+  :data:`MAX_NAME_LENGTH` characters, so they are safe in formulas, file names,
+  exported programs and figure titles;
+* the environment's ``name`` is any single line of printable text of at most
+  :data:`MAX_TITLE_LENGTH` characters (it may hold ``$``: whoever draws it
+  escapes matplotlib's mathtext);
+* colours are ``#rgb``/``#rrggbb`` (with alpha), CSS colour names, matplotlib's
+  one-letter, ``tab:`` and ``C0``... names or a grey level ``"0.5"``; other
+  matplotlib colour names are checked with matplotlib, imported only then.
+
+Numbers are finite, and coordinates and lengths are at most
+:data:`MAX_COORDINATE` metres in size; a polygon has at most
+:data:`MAX_POLYGON_VERTICES` vertices.
 
 Examples
 --------
@@ -33,19 +51,32 @@ Examples
 from __future__ import annotations
 
 import math
-import re
+import os
 from dataclasses import dataclass, field
 from fractions import Fraction
-from pathlib import Path
 from typing import Any, Mapping, Sequence
 
+import numpy as np
 import shapely
-from shapely.geometry import Point, Polygon
-from shapely.geometry.polygon import orient
+from shapely.geometry import Polygon
 
-from .errors import InputError
+from .environment_fields import (
+    _CONTROL,
+    MAX_COORDINATE,
+    MAX_NAME_LENGTH,
+    MAX_POLYGON_VERTICES,
+    PROPERTY_NAME,
+    EnvironmentFileError,
+    FieldValidator,
+    field_key,
+    is_color,
+)
+from .input_files import DEFAULT_MAX_INPUT_BYTES, parse_yaml, read_text, show
 
 __all__ = [
+    "MAX_COORDINATE",
+    "MAX_NAME_LENGTH",
+    "MAX_POLYGON_VERTICES",
     "MODELS",
     "REGION_KINDS",
     "Environment",
@@ -53,18 +84,15 @@ __all__ = [
     "Obstacle",
     "Region",
     "Robot",
+    "circle_polygon",
     "environment_from_dict",
+    "is_color",
     "load_environment",
 ]
 
-PROPERTY_NAME = re.compile(r"[a-z][a-z0-9_]*\Z")
-ID_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_\-]*\Z")
-RESERVED = {"true", "false"}
 #: The kinds of region (:attr:`Region.kind`) and of environment (:attr:`Environment.model`).
 REGION_KINDS = ("deterministic", "probabilistic", "adversarial")
 MODELS = ("nondeterministic", "mdp", "game")
-#: How far from 1 the probabilities of one region may sum.
-PROBABILITY_SUM_TOLERANCE = Fraction(1, 10**9)
 #: Number of segments of the polygon that stands for a circular region
 #: (a regular polygon circumscribing the circle, so it is never smaller).
 CIRCLE_SEGMENTS = 48
@@ -77,24 +105,6 @@ DEFAULT_COLORS = {
     "dmg2": "yellow",
     "base": "gray",
 }
-
-
-class EnvironmentFileError(InputError):
-    """Bad environment input; the one-line message names the file and the field.
-
-    Examples
-    --------
-    >>> err = EnvironmentFileError("data/x.yaml", "regions[2].polygon", "polygon is self-intersecting")
-    >>> str(err)
-    'data/x.yaml: regions[2].polygon: polygon is self-intersecting'
-    """
-
-    def __init__(self, source: str, field_path: str, message: str):
-        self.source = source
-        self.field = field_path
-        self.message = message
-        where = f"{source}: {field_path}" if field_path else source
-        super().__init__(f"{where}: {message}")
 
 
 @dataclass(frozen=True)
@@ -245,33 +255,39 @@ class Environment:
 # --------------------------------------------------------------------------- loading
 
 
-def load_environment(path: str | Path) -> Environment:
+def load_environment(path: str | os.PathLike, *, max_bytes: int = DEFAULT_MAX_INPUT_BYTES) -> Environment:
     """Read and validate an environment YAML file.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A regular file of UTF-8 YAML text (a byte-order mark and CRLF line
+        endings are fine).
+    max_bytes : int
+        The largest file read (16 MiB by default; the command's
+        ``--max-input-bytes``).  Nothing beyond ``max_bytes + 1`` bytes is read.
 
     Raises
     ------
     EnvironmentFileError
-        For a missing or unreadable file, bad YAML, or any invalid field; the
-        message names the file and the field, e.g.
+        For a missing, unreadable, oversized, non-regular or non-UTF-8 file, bad
+        YAML, or any invalid field; one line naming the file and the field, e.g.
         ``data/x.yaml: regions[2].polygon: polygon is self-intersecting``.
-    """
-    import yaml
 
-    source = str(path)
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise EnvironmentFileError(source, "", "no such file") from None
-    except OSError as exc:
-        raise EnvironmentFileError(source, "", f"cannot read file: {exc.strerror or exc}") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        raise EnvironmentFileError(source, where, f"invalid YAML: {problem}") from None
-    return environment_from_dict(data, source=source)
+    Examples
+    --------
+    >>> load_environment("data/surveillance.yaml").name
+    'surveillance'
+    >>> load_environment("data/surveillance.yaml", max_bytes=100)
+    Traceback (most recent call last):
+    ...
+    quadlab.environment_fields.EnvironmentFileError: data/surveillance.yaml: the file is larger than 100 bytes, the input limit; raise it with --max-input-bytes
+    """
+    if not isinstance(path, (str, os.PathLike)):
+        raise TypeError(f"load_environment: path must be a str or os.PathLike, got {type(path).__name__}")
+    source = os.fsdecode(os.fspath(path))
+    text = read_text(path, max_bytes=max_bytes, error=EnvironmentFileError)
+    return environment_from_dict(parse_yaml(text, source, error=EnvironmentFileError), source=source)
 
 
 _TOP_REQUIRED = ("name", "boundary", "robot", "initial_region", "regions")
@@ -279,13 +295,28 @@ _TOP_OPTIONAL = ("units", "mission", "obstacles", "colors")
 
 
 def environment_from_dict(data: Any, source: str = "<memory>") -> Environment:
-    """Build an :class:`Environment` from the parsed YAML mapping, validating it."""
-    v = _Validator(source)
+    """Build an :class:`Environment` from the parsed YAML mapping, validating it.
+
+    ``source`` names the data in messages.  Fields are checked first, region by
+    region in file order; then the shapes' relations (inside the boundary, no
+    overlaps) with a spatial index, in O(n log n) for n shapes.
+
+    Examples
+    --------
+    >>> d = {"name": "one", "boundary": [[0, 0], [4, 0], [4, 4], [0, 4]], "robot": {"radius": 0.2},
+    ...      "initial_region": "a", "regions": [{"id": "a", "circle": {"center": [2, 2], "radius": 1}, "properties": ["p"]}]}
+    >>> env = environment_from_dict(d)
+    >>> env.region_ids, env.obstacles, env.model
+    (('a',), (), 'nondeterministic')
+    """
+    if not isinstance(source, str):
+        raise TypeError(f"environment_from_dict: source must be a str, got {type(source).__name__}")
+    v = FieldValidator(source)
     v.mapping(data, "", _TOP_REQUIRED, _TOP_OPTIONAL)
-    name = v.string(data["name"], "name")
+    name = v.title(data["name"], "name")
     units = data.get("units", "m")
     if units != "m":
-        v.fail("units", f"only metres ('m') are supported, got {units!r}")
+        v.fail("units", f"only metres ('m') are supported, got {show(units)}")
     boundary = v.polygon(data["boundary"], "boundary")
 
     robot_data = data["robot"]
@@ -296,9 +327,10 @@ def environment_from_dict(data: Any, source: str = "<memory>") -> Environment:
 
     regions_data = data["regions"]
     if not isinstance(regions_data, list) or not regions_data:
-        v.fail("regions", "expected a non-empty list of regions")
-    regions: list[Region] = []
+        v.fail("regions", f"expected a non-empty list of regions, got {show(regions_data)}")
     ids: dict[str, str] = {}
+    shapes: list = []  # per region: (where, vertices) of a polygon, or (center, radius) of a circle
+    supports = []
     for k, rd in enumerate(regions_data):
         where = f"regions[{k}]"
         v.mapping(rd, where, ("id", "properties"), ("polygon", "circle"))
@@ -310,23 +342,28 @@ def environment_from_dict(data: Any, source: str = "<memory>") -> Environment:
         if has_poly == has_circle:
             v.fail(where, "give exactly one of 'polygon' or 'circle'")
         if has_poly:
-            poly = v.polygon(rd["polygon"], f"{where}.polygon")
-            c = poly.centroid
-            center, circle = (float(c.x), float(c.y)), None
+            shapes.append((f"{where}.polygon", v.vertices(rd["polygon"], f"{where}.polygon")))
         else:
             cd = rd["circle"]
             v.mapping(cd, f"{where}.circle", ("center", "radius"), ())
             center = v.point(cd["center"], f"{where}.circle.center")
-            rad = v.number(cd["radius"], f"{where}.circle.radius", minimum=0.0, strict=True)
-            poly = circle_polygon(center, rad)
-            circle = (center, rad)
-        props, probs = v.properties(rd["properties"], f"{where}.properties", rid)
-        regions.append(Region(rid, poly, props, center, circle, probs))
+            shapes.append((center, v.number(cd["radius"], f"{where}.circle.radius", minimum=0.0, strict=True)))
+        supports.append((rid, *v.properties(rd["properties"], f"{where}.properties", rid)))
+    drawn = iter(v.polygons([s for s in shapes if isinstance(s[0], str)]))
+    regions: list[Region] = []
+    for (rid, props, probs), shape in zip(supports, shapes):
+        if isinstance(shape[0], str):
+            poly = next(drawn)
+            c = poly.centroid
+            regions.append(Region(rid, poly, props, (float(c.x), float(c.y)), None, probs))
+        else:
+            regions.append(Region(rid, circle_polygon(*shape), props, shape[0], shape, probs))
 
-    obstacles: list[Obstacle] = []
-    obstacles_data = data.get("obstacles") or []
+    obstacles_data = data.get("obstacles")
+    obstacles_data = [] if obstacles_data is None else obstacles_data
     if not isinstance(obstacles_data, list):
-        v.fail("obstacles", "expected a list of obstacles")
+        v.fail("obstacles", f"expected a list of obstacles, got {show(obstacles_data)}")
+    fields, heights = [], []
     for k, od in enumerate(obstacles_data):
         where = f"obstacles[{k}]"
         v.mapping(od, where, ("id", "polygon"), ("height",))
@@ -334,52 +371,38 @@ def environment_from_dict(data: Any, source: str = "<memory>") -> Environment:
         if oid in ids:
             v.fail(f"{where}.id", f"duplicate id {oid!r} (already used by {ids[oid]})")
         ids[oid] = where
-        poly = v.polygon(od["polygon"], f"{where}.polygon")
-        height = v.number(od.get("height", 0.5), f"{where}.height", minimum=0.0, strict=True)
-        obstacles.append(Obstacle(oid, poly, height))
-
-    # Relations between shapes: inside the boundary, no overlaps.
-    for k, r in enumerate(regions):
-        if not boundary.covers(r.polygon):
-            v.fail(f"regions[{k}]", f"region {r.id!r} is not inside the boundary")
-    for k, o in enumerate(obstacles):
-        if not boundary.covers(o.polygon):
-            v.fail(f"obstacles[{k}]", f"obstacle {o.id!r} is not inside the boundary")
-    for k, o in enumerate(obstacles):
-        for m in range(k):
-            if _overlap(o.polygon, obstacles[m].polygon):
-                v.fail(f"obstacles[{k}]", f"obstacle {o.id!r} overlaps obstacle {obstacles[m].id!r}")
-    for k, r in enumerate(regions):
-        for m in range(k):
-            if _overlap(r.polygon, regions[m].polygon):
-                v.fail(f"regions[{k}]", f"region {r.id!r} overlaps region {regions[m].id!r}")
-        for o in obstacles:
-            if _overlap(r.polygon, o.polygon):
-                v.fail(f"regions[{k}]", f"region {r.id!r} overlaps obstacle {o.id!r}")
-        if not Point(r.center).within(r.polygon):
-            v.fail(f"regions[{k}]", f"the centroid of region {r.id!r} lies outside it (make it convex enough to hover over)")
+        fields.append((f"{where}.polygon", v.vertices(od["polygon"], f"{where}.polygon")))
+        heights.append((oid, v.number(od.get("height", 0.5), f"{where}.height", minimum=0.0, strict=True)))
+    obstacles = [Obstacle(oid, poly, height) for (oid, height), poly in zip(heights, v.polygons(fields))]
 
     initial = data["initial_region"]
     if not isinstance(initial, str) or initial not in {r.id for r in regions}:
-        v.fail("initial_region", f"unknown region {initial!r}; regions are {', '.join(r.id for r in regions)}")
+        known = ", ".join(r.id for r in regions[:20]) + (f", ... ({len(regions)} regions)" if len(regions) > 20 else "")
+        v.fail("initial_region", f"unknown region {show(initial)}; regions are {known}")
 
     mission = data.get("mission")
-    if mission is not None and not isinstance(mission, str):
-        v.fail("mission", f"expected a formula string, got {type(mission).__name__}")
+    if isinstance(mission, bool):  # `mission: true` unquoted: the formula true
+        mission = "true" if mission else "false"
+    if mission is not None:
+        if not isinstance(mission, str):
+            v.fail("mission", f"expected a formula string, got {show(mission)}")
+        bad = _CONTROL.search(mission)
+        if bad:
+            v.fail("mission", f"control character {bad.group()!r} in the formula")
 
-    colors_data = data.get("colors") or {}
+    colors_data = data.get("colors")
+    colors_data = {} if colors_data is None else colors_data
     if not isinstance(colors_data, dict):
-        v.fail("colors", "expected a mapping property -> colour")
+        v.fail("colors", f"expected a mapping property -> colour, got {show(colors_data)}")
     colors: dict[str, str] = {}
-    import matplotlib.colors as mcolors
-
     for p, c in colors_data.items():
-        if not isinstance(p, str) or not PROPERTY_NAME.match(p):
-            v.fail(f"colors.{p}", "keys are property names")
-        if not isinstance(c, str) or not mcolors.is_color_like(c):
-            v.fail(f"colors.{p}", f"not a colour: {c!r}")
+        if not isinstance(p, str) or not PROPERTY_NAME.match(p) or len(p) > MAX_NAME_LENGTH:
+            v.fail(f"colors.{field_key(p)}", "keys are property names")
+        if not isinstance(c, str) or not is_color(c):
+            v.fail(f"colors.{p}", f"not a colour: {show(c)}")
         colors[p] = c
 
+    _check_relations(v, boundary, regions, obstacles)
     return Environment(
         name=name,
         boundary=boundary,
@@ -393,8 +416,61 @@ def environment_from_dict(data: Any, source: str = "<memory>") -> Environment:
     )
 
 
+def _check_relations(v, boundary: Polygon, regions, obstacles) -> None:
+    """Shapes inside the boundary, obstacles and regions disjoint (touching is
+    fine), each region's centre inside it.  Candidate pairs come from an
+    STRtree; the error reported is the first in file order (obstacles, then
+    each region against earlier regions, then against obstacles)."""
+    rp = np.array([r.polygon for r in regions], dtype=object)
+    op = np.array([o.polygon for o in obstacles], dtype=object)
+    shapely.prepare(boundary)
+    for polys, items, what in ((rp, regions, "region"), (op, obstacles, "obstacle")):
+        if len(polys):
+            out = np.nonzero(~shapely.covers(boundary, polys))[0]
+            if len(out):
+                k = int(out[0])
+                v.fail(f"{what}s[{k}]", f"{what} {items[k].id!r} is not inside the boundary")
+    n_o = len(op)
+    shapes = np.concatenate([op, rp]) if n_o else rp  # obstacles first: index < n_o is an obstacle
+    a, b = shapely.STRtree(shapes).query(shapes, predicate="intersects")
+    keep = a > b
+    a, b = a[keep], b[keep]
+    overlap = shapely.relate_pattern(shapes[a], shapes[b], "T********")  # the interiors meet
+    a, b = a[overlap], b[overlap]
+    oo = (a < n_o) & (b < n_o)
+    if oo.any():
+        k = int(a[oo].min())
+        m = int(b[oo & (a == k)].min())
+        v.fail(f"obstacles[{k}]", f"obstacle {obstacles[k].id!r} overlaps obstacle {obstacles[m].id!r}")
+    # region k's problems, in the order reported: an earlier region, an obstacle, its centre
+    rr = b >= n_o
+    ro = (a >= n_o) & (b < n_o)
+    centres = shapely.points(np.array([r.center for r in regions], dtype=float))
+    off = np.nonzero(~shapely.within(centres, rp))[0]
+    worst = [int(a[rr].min()) - n_o if rr.any() else None, int(a[ro].min()) - n_o if ro.any() else None,
+             int(off[0]) if len(off) else None]
+    k = min(x for x in worst + [len(regions)] if x is not None)
+    if k == len(regions):
+        return
+    r = regions[k]
+    if worst[0] == k:
+        m = int(b[rr & (a == k + n_o)].min()) - n_o
+        v.fail(f"regions[{k}]", f"region {r.id!r} overlaps region {regions[m].id!r}")
+    if worst[1] == k:
+        m = int(b[ro & (a == k + n_o)].min())
+        v.fail(f"regions[{k}]", f"region {r.id!r} overlaps obstacle {obstacles[m].id!r}")
+    v.fail(f"regions[{k}]", f"the centroid of region {r.id!r} lies outside it (make it convex enough to hover over)")
+
+
 def circle_polygon(center: Sequence[float], radius: float, segments: int = CIRCLE_SEGMENTS) -> Polygon:
-    """A regular polygon circumscribing the circle (so the circle lies inside it)."""
+    """A regular polygon circumscribing the circle (so the circle lies inside it).
+
+    Examples
+    --------
+    >>> p = circle_polygon((0, 0), 1.0)
+    >>> len(p.exterior.coords) - 1, p.area > math.pi
+    (48, True)
+    """
     r = radius / math.cos(math.pi / segments)
     cx, cy = center
     pts = [
@@ -404,133 +480,3 @@ def circle_polygon(center: Sequence[float], radius: float, segments: int = CIRCL
     return Polygon(pts)
 
 
-def _overlap(a: Polygon, b: Polygon) -> bool:
-    """Interiors intersect (touching along an edge or at a point is allowed)."""
-    return a.intersects(b) and not a.touches(b)
-
-
-class _Validator:
-    def __init__(self, source: str):
-        self.source = source
-
-    def fail(self, field_path: str, message: str):
-        raise EnvironmentFileError(self.source, field_path, message)
-
-    def mapping(self, data, where, required, optional):
-        if not isinstance(data, dict):
-            self.fail(where or "(top level)", f"expected a mapping, got {_kind(data)}")
-        allowed = set(required) | set(optional)
-        for key in data:  # unknown keys first: a misspelt key is named as such
-            if key not in allowed:
-                self.fail(
-                    f"{where}.{key}" if where else str(key),
-                    f"unknown key (allowed: {', '.join(sorted(allowed))})",
-                )
-        for key in required:
-            if key not in data:
-                self.fail(f"{where}.{key}" if where else key, "missing required key")
-
-    def properties(self, value, where, rid):
-        """(support, probabilities or None) of a region's ``properties``."""
-        if isinstance(value, dict):
-            if not value:
-                self.fail(where, f"region {rid!r}: expected property names, as a list or a mapping to probabilities")
-            names = []
-            probs = []
-            for p, q in value.items():
-                names.append(self.property_name(p, f"{where}.{p}", names))
-                probs.append(self.probability(q, f"{where}.{p}", rid))
-            total = sum(probs)
-            if abs(total - 1) > PROBABILITY_SUM_TOLERANCE:
-                self.fail(where, f"region {rid!r}: the probabilities sum to {float(total):.12g}, not 1")
-            return tuple(names), tuple(probs)
-        if not isinstance(value, list) or not value:
-            self.fail(where, "expected a non-empty list of property names, or a mapping property -> probability")
-        names = []
-        for m, p in enumerate(value):
-            names.append(self.property_name(p, f"{where}[{m}]", names))
-        return tuple(names), None
-
-    def property_name(self, p, where, seen):
-        if not isinstance(p, str) or not PROPERTY_NAME.match(p):
-            self.fail(where, f"property names are [a-z][a-z0-9_]*, got {p!r}")
-        if p in RESERVED:
-            self.fail(where, f"{p!r} is reserved in formulas and cannot name a property")
-        if p in seen:
-            self.fail(where, f"property {p!r} listed twice")
-        return p
-
-    def probability(self, value, where, rid) -> Fraction:
-        """An exact probability in (0, 1] from a number or a decimal/fraction string."""
-        q = None
-        if isinstance(value, bool):
-            q = None
-        elif isinstance(value, int):
-            q = Fraction(value)
-        elif isinstance(value, float):
-            # the shortest decimal that reads back as this float: 0.7 -> 7/10
-            q = Fraction(repr(value)) if math.isfinite(value) else None
-        elif isinstance(value, str) and len(value) <= 1000:
-            try:
-                q = Fraction(value.strip())
-            except (ValueError, ZeroDivisionError):
-                q = None
-        if q is None:
-            self.fail(where, f"region {rid!r}: expected a probability (a number or a string such as \"1/3\"), got {_kind(value)}")
-        if not 0 < q <= 1:
-            self.fail(where, f"region {rid!r}: a probability must be in (0, 1], got {value}")
-        return q
-
-    def string(self, value, where):
-        if not isinstance(value, str) or not value.strip():
-            self.fail(where, f"expected a non-empty string, got {_kind(value)}")
-        return value
-
-    def identifier(self, value, where):
-        if not isinstance(value, str) or not ID_NAME.match(value):
-            self.fail(where, f"expected an identifier such as r1 or o2, got {value!r}")
-        return value
-
-    def number(self, value, where, minimum=None, strict=False):
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            self.fail(where, f"expected a finite number, got {_kind(value)}")
-        if minimum is not None:
-            if strict and value <= minimum:
-                self.fail(where, f"must be positive, got {value}")
-            if value < minimum:
-                self.fail(where, f"must not be negative, got {value}")
-        return float(value)
-
-    def point(self, value, where):
-        if not isinstance(value, (list, tuple)) or len(value) != 2:
-            self.fail(where, f"expected a point [x, y], got {_kind(value)}")
-        return (self.number(value[0], f"{where}[0]"), self.number(value[1], f"{where}[1]"))
-
-    def polygon(self, value, where) -> Polygon:
-        if not isinstance(value, list):
-            self.fail(where, f"expected a list of [x, y] vertices, got {_kind(value)}")
-        pts = [self.point(p, f"{where}[{k}]") for k, p in enumerate(value)]
-        if len(pts) >= 2 and pts[0] == pts[-1]:
-            pts = pts[:-1]
-        if len(pts) < 3:
-            self.fail(where, f"a polygon needs at least 3 vertices, got {len(pts)}")
-        if len(set(pts)) != len(pts):
-            self.fail(where, "polygon repeats a vertex")
-        poly = Polygon(pts)
-        if poly.convex_hull.area <= 1e-12:  # collinear vertices; a bow-tie has zero signed area but is self-intersecting
-            self.fail(where, "polygon has zero area")
-        if not poly.is_valid:
-            reason = shapely.is_valid_reason(poly)
-            detail = "self-intersecting" if "Self-intersection" in reason or "Ring" in reason else reason
-            self.fail(where, f"polygon is {detail}" if detail == "self-intersecting" else f"invalid polygon: {detail}")
-        return orient(poly, 1.0)  # counter-clockwise
-
-
-def _kind(value) -> str:
-    if value is None:
-        return "nothing"
-    if isinstance(value, (list, tuple)):
-        return f"a list of {len(value)}"
-    if isinstance(value, dict):
-        return "a mapping"
-    return f"{type(value).__name__} {value!r}"
