@@ -33,7 +33,7 @@ DEFAULT_ENVIRONMENT = Path(__file__).resolve().parent.parent / "data" / "surveil
 PAPER_RUNS = {
     "run1": {"observe": ["base", "rwd1", "base"], "title": "Run 1 (Fig. 4 top)"},
     "run2": {"observe": ["base", "rwd2", "dmg1", "rwd3", "base"], "title": "Run 2 (Fig. 4 bottom)"},
-    "adversary": {"adversary": True, "title": "adversarial environment"},
+    "adversary": {"projector": "adversary", "title": "adversarial environment"},
 }
 
 
@@ -44,8 +44,11 @@ def _environment_path(env_path) -> Path:
     return local if local.exists() else DEFAULT_ENVIRONMENT
 
 
-def run_case_study(env_path=None, out_dir="out", controllers=("pid", "lqr"), progress=print) -> dict:
+def run_case_study(env_path=None, out_dir="out", controllers=("pid", "lqr"), progress=print,
+                   meshcat_host: str = "localhost") -> dict:
     """Run the case study; write figures, animations and exports to ``out_dir``.
+
+    The recordings' meshcat servers listen on ``meshcat_host``.
 
     Returns the summary (also written to ``summary.json``).
     """
@@ -96,7 +99,7 @@ def run_case_study(env_path=None, out_dir="out", controllers=("pid", "lqr"), pro
 
     import logging
 
-    from .simulation import simulate
+    from .simulation import FlightConfig, simulate
 
     # each recorded run starts its own meshcat server; the animations are saved
     # as files, so the servers' "listening at ..." lines are only noise here
@@ -112,8 +115,9 @@ def run_case_study(env_path=None, out_dir="out", controllers=("pid", "lqr"), pro
         for ci, controller in enumerate(controllers):
             k += 1
             record = ci == 0
-            res = simulate(env, s.graph, s.control_automaton, observe=spec.get("observe"), adversary=spec.get("adversary", False),
-                           controller=controller, record_html=record)
+            config = FlightConfig.from_parameters(controller=controller, projector=spec.get("projector", "observe"),
+                                                  observations=spec.get("observe", ()), record=record)
+            res = simulate(env, s.graph, s.control_automaton, config, meshcat_host=meshcat_host)
             row = {"run": name, "controller": controller, **res.to_dict(),
                    "events": [[round(float(t), 3), kind, detail] for t, kind, detail in res.events]}
             results.append(row)

@@ -18,14 +18,22 @@ import pytest
 pydrake = pytest.importorskip("pydrake")
 
 from quadlab import ControlAutomaton, environment_graph, load_environment, synthesize  # noqa: E402
+from quadlab.errors import InputError  # noqa: E402
 from quadlab.simulation import (  # noqa: E402
+    FlightConfig,
     FlightPlan,
     Gust,
     ImuConfig,
+    LoopConfig,
+    LqrWeights,
     MocapConfig,
     MotionCapture,
+    PidGains,
     PositionKalmanFilter,
+    Profile,
+    ProjectorConfig,
     QuadrotorWithDisturbance,
+    build_closed_loop,
     dry_run,
     quadrotor_parameters,
     simulate,
@@ -69,12 +77,18 @@ def E(env):
 _cache: dict = {}
 
 
+def config(observe=None, mode=None, **kw) -> FlightConfig:
+    """A FlightConfig: scripted ``observe`` (or another projector ``mode``) and fields of FlightConfig."""
+    projector = ProjectorConfig("observe", tuple(observe)) if observe is not None else ProjectorConfig(mode or "adversary")
+    return FlightConfig(projector=projector, **kw)
+
+
 def run(env, E, observe, controller="pid", **kw):
-    """simulate() with results cached across tests (keyed by the arguments)."""
-    key = (tuple(observe), controller, repr(sorted(kw.items())))
-    if key not in _cache:
-        _cache[key] = simulate(env, E, control_automaton(env), observe=observe, controller=controller, **kw)
-    return _cache[key]
+    """simulate() with results cached across tests (keyed by the configuration)."""
+    c = config(observe, controller=controller, **kw)
+    if c not in _cache:
+        _cache[c] = simulate(env, E, control_automaton(env), c)
+    return _cache[c]
 
 
 def assert_clean(result, env, E, route):
@@ -159,29 +173,105 @@ def test_flight_plan_is_a_trapezoid_stopping_at_vertices():
 @pytest.mark.parametrize("speed, accel", [(0, 0.5), (-1, 0.5), (math.inf, 0.5), (50, 0.5), (0.5, 0), (0.5, 100),
                                           (float("nan"), 0.5)])
 def test_bad_speed_profiles_are_rejected(env, E, speed, accel):
-    with pytest.raises(ValueError, match="speed|acceleration"):
-        simulate(env, E, control_automaton(env), observe=RUN1, cruise_speed=speed, max_acceleration=accel)
+    with pytest.raises(InputError, match=r"profile\.cruise_speed|max_acceleration"):
+        Profile(cruise_speed=speed, max_acceleration=accel)
 
 
-def test_bad_inputs_give_one_line_value_errors(env, E):
+def test_bad_inputs_give_one_line_input_errors(env, E):
     ca = control_automaton(env)
-    cases = [
-        (dict(controller="mpc"), "unknown controller"),
-        (dict(observe=["base", "dmg2", "base"]), "cannot be shown at region r1"),
-        (dict(observe=["base", "rwd1"]), "ran out"),
-        (dict(observe=RUN1 + ["base"]), "accepted after 3"),
-        (dict(observe=RUN1, adversary=True), "only one of"),
-        (dict(observe=RUN1, altitude=-1.0), "altitude"),
+    flights = [
+        (["base", "dmg2", "base"], "cannot be shown at region r1"),
+        (["base", "rwd1"], "ran out"),
+        (RUN1 + ["base"], "accepted after 3"),
     ]
-    for kw, message in cases:
-        kw.setdefault("observe", RUN1)
-        with pytest.raises(ValueError, match=message) as info:
-            simulate(env, E, ca, **kw)
+    for observe, message in flights:
+        with pytest.raises(InputError, match=message) as info:
+            simulate(env, E, ca, config(observe))
         assert "\n" not in str(info.value)
-    for make in (lambda: MocapConfig(dropout=1.5), lambda: MocapConfig(model="ukf"),
-                 lambda: Gust(1.0, -1.0, (1, 0)), lambda: Gust(1.0, 1.0, (1,)), lambda: ImuConfig(rate=0)):
-        with pytest.raises(ValueError):
+    with pytest.raises(InputError, match="loop.integrator: unknown integrator"):
+        simulate(env, E, ca, config(RUN1, loop=LoopConfig(integrator="leapfrog")))
+    records = [
+        (lambda: FlightConfig(controller="mpc"), "^controller must be one of pid, lqr"),
+        (lambda: FlightConfig(controller="lqr", gains=PidGains()), "^gains of the 'lqr' controller"),
+        (lambda: Profile(altitude=-1.0), r"^profile\.altitude must be > 0"),
+        (lambda: ProjectorConfig("observe"), r"^projector\.observations: the 'observe' mode needs"),
+        (lambda: ProjectorConfig("random", ("a",)), r"^projector\.observations are only for"),
+        (lambda: ProjectorConfig("oracle"), r"^projector\.mode must be one of adversary, random, sample, observe"),
+        (lambda: ProjectorConfig("observe", "base"), "not one string"),
+        (lambda: MocapConfig(dropout=1.5), r"^mocap\.dropout must be <= 0.99"),
+        (lambda: MocapConfig(model="ukf"), r"^mocap\.model"),
+        (lambda: MocapConfig(noise_std="lots"), r"^mocap\.noise_std must be a number"),
+        (lambda: Gust(1.0, -1.0, (1, 0)), r"^gust\.duration"),
+        (lambda: Gust(1.0, 1.0, (1,)), r"^gust\.force must have 2 or 3"),
+        (lambda: Gust.parse("1,2,3"), "^--gust|^gust: expected START,DURATION,FX,FY"),
+        (lambda: ImuConfig(rate=0), r"^imu\.rate"),
+        (lambda: FlightConfig(seed=-1), "^seed must be >= 0"),
+        (lambda: FlightConfig(seed=1.5), "^seed must be an integer"),
+        (lambda: FlightConfig(max_time=math.inf), "^max_time must be finite"),
+        (lambda: FlightConfig(record="yes"), "^record must be true or false"),
+        (lambda: LoopConfig(control_rate=1), r"^loop\.control_rate"),
+        (lambda: FlightConfig.from_dict({"speed": 1}), "^flight config: unknown field 'speed'"),
+        (lambda: FlightConfig.from_dict({"profile": {"cruise": 1}}), "^flight config: unknown field 'profile.cruise'"),
+        (lambda: FlightConfig.from_dict({"gust": {"start": 1}}), "^flight config: gust: "),
+        (lambda: FlightConfig.from_dict({"mocap": 3}), "^flight config: mocap must be a mapping"),
+    ]
+    for make, message in records:
+        with pytest.raises(InputError, match=message) as info:
             make()
+        assert "\n" not in str(info.value)
+
+
+def _configs():
+    yield FlightConfig()
+    yield config(RUN2, controller="lqr", gains=LqrWeights(position=50.0), seed=7, record=True, max_time=60)
+    yield FlightConfig(controller="pid", gains=PidGains(kp_xy=10), profile=Profile(cruise_speed=0.8, land=False),
+                       mocap=MocapConfig(noise_std=0.002, dropout=0.1, latency=0.01, model="cv"),
+                       imu=ImuConfig(angle_noise_std=0.01), gust=Gust(3, 1, (0.1, 0.2)),
+                       projector=ProjectorConfig("sample"), loop=LoopConfig(integrator="runge_kutta2"))
+    yield FlightConfig.from_parameters(projector="random", noise=0.0, gust="28,1,0,0.3", seed=19)
+
+
+@pytest.mark.parametrize("c", list(_configs()), ids=["default", "scripted-lqr", "everything", "row"])
+def test_flight_config_round_trips_through_plain_dicts(c):
+    d = c.to_dict()
+    assert json.loads(json.dumps(d)) == d  # plain, JSON-compatible
+    back = FlightConfig.from_dict(json.loads(json.dumps(d)))
+    assert back == c and back.to_dict() == d
+    assert hash(back) == hash(c)  # frozen all the way down
+    assert FlightConfig.from_parameters(**c.parameters(), observations=c.projector.observations,
+                                        **{k: getattr(c, k) for k in ("gains", "profile", "imu", "loop", "record",
+                                                                      "max_time")},
+                                        mocap=c.mocap) == c
+    with pytest.raises(Exception):
+        c.seed = 3  # frozen
+
+
+def test_from_dict_fills_defaults_and_checks_types():
+    c = FlightConfig.from_dict({"controller": "lqr", "gains": {"position": 20}, "mocap": {"noise_std": 0.001}})
+    assert c.gains == LqrWeights(position=20.0) and c.mocap == MocapConfig(noise_std=0.001)
+    assert c.profile == Profile() and c.projector == ProjectorConfig("adversary")
+    assert FlightConfig.from_dict({}) == FlightConfig()
+
+
+def test_the_closed_loop_diagram_is_public_and_drawable(env, E):
+    ca = control_automaton(env)
+    loop = build_closed_loop(env, E, ca, config(RUN1))
+    dot = loop.diagram.GetGraphvizString(max_depth=1)
+    for block in ("supervisor", "projector", "controller", "kalman_filter", "mocap", "quadrotor", "trajectory"):
+        assert block in dot
+    names = {loop.diagram.GetSystems()[k].get_name() for k in range(len(loop.diagram.GetSystems()))}
+    assert {"supervisor", "projector", "controller"} <= names
+
+
+def test_simulate_does_not_touch_the_callers_automaton(env, E):
+    ca = control_automaton(env)
+    ca.step("r5", "base")  # the caller's run is in progress
+    state = ca.state
+    r = run(env, E, RUN1)
+    again = simulate(env, E, ca, config(RUN1))
+    assert again.regions == r.regions == ROUTE1
+    assert ca.state == state
+    assert dry_run(env, E, ca, RUN1) == ROUTE1 and ca.state == state
 
 
 def test_dry_run_predicts_the_route(env, E):
@@ -196,7 +286,7 @@ def test_kalman_filter_tracks_noisy_samples():
     from pydrake.systems.primitives import ConstantVectorSource, TrajectorySource
     from pydrake.trajectories import PiecewisePolynomial
 
-    config = MocapConfig(noise_std=0.0005, dropout=0.1, seed=3)
+    mocap_config = MocapConfig(noise_std=0.0005, dropout=0.1)
     a = np.array([0.2, -0.1, 0.0])
     times = np.linspace(0.0, 4.0, 81)
     pos = np.array([0.5 * a * t * t + [1.0, 2.0, 1.0] for t in times]).T
@@ -205,8 +295,8 @@ def test_kalman_filter_tracks_noisy_samples():
     state[:3], state[6:9] = pos, vel
     b = DiagramBuilder()
     truth = b.AddSystem(TrajectorySource(PiecewisePolynomial.CubicHermite(times, state, np.r_[vel, np.zeros((9, len(times)))])))
-    mocap = b.AddSystem(MotionCapture(config, pos[:, 0], max_time=5.0))
-    kf = b.AddSystem(PositionKalmanFilter(config, pos[:, 0]))
+    mocap = b.AddSystem(MotionCapture(mocap_config, pos[:, 0], max_time=5.0, seed=3))
+    kf = b.AddSystem(PositionKalmanFilter(mocap_config, pos[:, 0]))
     acc = b.AddSystem(ConstantVectorSource(a))
     b.Connect(truth.get_output_port(), mocap.get_input_port())
     b.Connect(mocap.get_output_port(), kf.GetInputPort("sample"))
@@ -246,9 +336,11 @@ def test_result_json_has_the_summary_keys(env, E):
 
 
 def test_runs_are_deterministic(env, E):
-    a = run(env, E, RUN1, mocap=MocapConfig(noise_std=0.002, dropout=0.1, seed=5))
-    b = simulate(env, E, control_automaton(env), observe=RUN1, mocap=MocapConfig(noise_std=0.002, dropout=0.1, seed=5))
+    a = run(env, E, RUN1, mocap=MocapConfig(noise_std=0.002, dropout=0.1), seed=5)
+    b = simulate(env, E, control_automaton(env), config(RUN1, mocap=MocapConfig(noise_std=0.002, dropout=0.1), seed=5))
     np.testing.assert_array_equal(a.position, b.position)
+    c = run(env, E, RUN1, mocap=MocapConfig(noise_std=0.002, dropout=0.1), seed=6)
+    assert not np.array_equal(a.measurement, c.measurement)  # the seed drives the sensor noise
 
 
 @pytest.mark.parametrize("controller", ["pid", "lqr"])
@@ -291,14 +383,14 @@ def test_a_gust_that_throws_it_off_course_aborts(env, E):
 
 
 def test_timeout_is_a_failure(env, E):
-    r = simulate(env, E, control_automaton(env), observe=RUN2, max_time=12.0)
+    r = simulate(env, E, control_automaton(env), config(RUN2, max_time=12.0))
     assert not r.accepted
     assert any(f.startswith("timeout") for f in r.failures)
     assert r.sim_time == pytest.approx(12.0, abs=0.05)
 
 
 def test_adversarial_projector_gives_the_worst_case_run(env, E):
-    r = simulate(env, E, control_automaton(env), adversary=True, controller="lqr")
+    r = simulate(env, E, control_automaton(env), config(mode="adversary", controller="lqr"))
     # at r2 rwd2 and dmg1 are equally bad for the policy; the adversary takes the first
     assert r.regions == ROUTE2 and r.observations == ["base", "rwd2", "rwd2", "rwd3", "base"] and r.success
     assert r.planned_distance == pytest.approx(_policy(env).worst_case, abs=1e-9)
@@ -307,7 +399,7 @@ def test_adversarial_projector_gives_the_worst_case_run(env, E):
 def test_random_projector_is_seeded(env, E):
     routes = set()
     for seed in (0, 2):
-        r = simulate(env, E, control_automaton(env), random_seed=seed, land=False)
+        r = simulate(env, E, control_automaton(env), config(mode="random", seed=seed, profile=Profile(land=False)))
         assert r.success
         for region, prop in zip(r.regions, r.observations):
             assert prop in env.region(region).properties
@@ -321,13 +413,13 @@ def test_live_meshcat(env, E):
     params = MeshcatParams()
     params.host, params.port = "localhost", 0
     meshcat = Meshcat(params)
-    r = simulate(env, E, control_automaton(env), observe=RUN1, meshcat=meshcat)
+    r = simulate(env, E, control_automaton(env), config(RUN1), meshcat=meshcat)
     assert r.success and r.html is None
     assert meshcat.HasPath("/quadlab/regions/r1/rwd1") and meshcat.HasPath("/quadlab/trail/0")
 
 
 def test_meshcat_recording(env, E):
-    r = simulate(env, E, control_automaton(env), observe=RUN1, record_html=True)
+    r = simulate(env, E, control_automaton(env), config(RUN1, record=True))
     assert r.success
     assert r.html is not None and "<html" in r.html[:1000].lower()
     assert len(r.html) > 100_000
@@ -337,15 +429,15 @@ def test_meshcat_recording(env, E):
 @pytest.mark.parametrize("controller", ["pid", "lqr"])
 def test_hover_survives_centimetre_noise(env, E, controller):
     # the hover is not restarted by estimate noise (hysteresis on the distance)
-    r = simulate(env, E, control_automaton(env), observe=RUN1, controller=controller,
-                 mocap=MocapConfig(noise_std=0.01, dropout=0.2, seed=3))
+    r = simulate(env, E, control_automaton(env), config(RUN1, controller=controller,
+                                                        mocap=MocapConfig(noise_std=0.01, dropout=0.2), seed=3))
     assert r.success, r.failures
     assert r.sim_time < 25.0  # the noise-free run takes 19.9 s
 
 
 def test_result_carries_the_motion_capture_samples(env, E):
-    cfg = MocapConfig(noise_std=0.005, dropout=0.1, seed=7)
-    r = run(env, E, RUN1, mocap=cfg)
+    cfg = MocapConfig(noise_std=0.005, dropout=0.1)
+    r = run(env, E, RUN1, mocap=cfg, seed=7)
     received = len(r.measurement) / (r.sim_time * cfg.rate)
     assert 0.85 < received < 0.95  # 10% of the samples are lost
     assert np.all(np.diff(r.measurement_t) > 0)
@@ -355,3 +447,72 @@ def test_result_carries_the_motion_capture_samples(env, E):
     # the filter is better than the raw samples
     assert np.sqrt(((r.estimate - r.position) ** 2).sum(1).mean()) < np.sqrt(((r.measurement - truth) ** 2).sum(1).mean())
     assert r.velocity_estimate.shape == r.estimate.shape
+
+
+# --------------------------------------------------------------------------- the configuration records, the command
+
+
+@pytest.mark.parametrize("module", ["quadlab.simulation.config", "quadlab.simulation.flight_config"])
+def test_docstring_examples_run(module):
+    import doctest
+    import importlib
+
+    result = doctest.testmod(importlib.import_module(module), optionflags=doctest.ELLIPSIS)
+    assert result.failed == 0 and result.attempted > 0
+
+
+def _cli(capsys, *argv):
+    from quadlab.cli import main
+
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_simulate_command_seed_and_latency_match_the_library(env, E, capsys):
+    """``quadlab simulate`` with --seed, --noise, --dropout and --latency flies the
+    FlightConfig of those parameters: the same numbers as the library."""
+    code, out, err = _cli(capsys, "simulate", ROOT / "data" / "surveillance.yaml", "--random", "--seed", 3,
+                          "--noise", 0.002, "--dropout", 0.1, "--latency", 0.01, "--json")
+    assert code == 0, err
+    data = json.loads(out)
+    c = FlightConfig.from_parameters(projector="random", noise=0.002, dropout=0.1, latency=0.01, seed=3)
+    r = simulate(env, E, control_automaton(env), c)
+    expected = json.loads(r.to_json())
+    for key in ("regions", "observations", "planned_distance", "flown_distance", "max_tracking_error",
+                "min_obstacle_clearance", "sim_time"):
+        assert data[key] == expected[key], key
+    # --random SEED is the same as --random --seed SEED; two different seeds conflict
+    code2, out2, _ = _cli(capsys, "simulate", ROOT / "data" / "surveillance.yaml", "--random", 3, "--noise", 0.002,
+                          "--dropout", 0.1, "--latency", 0.01, "--json")
+    assert code2 == 0 and json.loads(out2)["flown_distance"] == data["flown_distance"]
+    code3, _, err3 = _cli(capsys, "simulate", ROOT / "data" / "surveillance.yaml", "--random", 3, "--seed", 4)
+    assert code3 == 2 and "give the seed once" in err3
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--latency", "-0.1"], "--latency: mocap.latency must be >= 0"),
+    (["--seed", "-2"], "--seed: seed must be >= 0"),
+    (["--gust", "1,2"], "--gust: expected START,DURATION,FX,FY"),
+    (["--max-time", "0"], "--max-time: max_time must be > 0"),
+])
+def test_simulate_command_names_the_bad_option(capsys, argv, message):
+    code, out, err = _cli(capsys, "simulate", ROOT / "data" / "surveillance.yaml", *argv)
+    assert code == 2
+    assert err.startswith(f"quadlab: {message}") and len(err.strip().splitlines()) == 1
+
+
+def test_simulate_html_is_checked_before_the_flight(capsys, tmp_path):
+    code, out, err = _cli(capsys, "simulate", ROOT / "data" / "surveillance.yaml", "--html", tmp_path)
+    assert code == 2 and "is a directory" in err
+    code, out, err = _cli(capsys, "simulate", ROOT / "data" / "surveillance.yaml", "--html", tmp_path / "no" / "x.html")
+    assert code == 2 and "does not exist" in err
+
+
+def test_meshcat_listens_on_localhost_unless_asked():
+    from quadlab.simulation import start_meshcat
+
+    meshcat = start_meshcat()
+    assert meshcat.web_url().startswith("http://localhost:")
+    with pytest.raises(InputError, match="meshcat host"):
+        start_meshcat("two words")

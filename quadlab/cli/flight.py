@@ -5,22 +5,34 @@ from __future__ import annotations
 
 import json
 
-from ._common import UsageError, check_writable, mission_args, parse_observations, synthesize_from_args
+from ._common import UsageError, mission_args, parse_observations, synthesize_from_args
 
 
 def register(sub) -> None:
+    from ..simulation.flight_config import CONTROLLERS
+
     m = sub.add_parser("simulate", help="fly the mission in the Drake closed loop")
     mission_args(m)
-    grp = m.add_mutually_exclusive_group(required=True)
+    grp = m.add_mutually_exclusive_group()
     grp.add_argument("--observe", help="properties shown at each visit, the initial first")
-    grp.add_argument("--adversary", action="store_true")
-    grp.add_argument("--random", type=int, metavar="SEED")
-    m.add_argument("--controller", choices=["pid", "lqr"], default="pid")
+    grp.add_argument("--adversary", action="store_true", help="the policy's worst case at every visit (the default)")
+    grp.add_argument("--random", type=int, nargs="?", const=-1, metavar="SEED",
+                     help="uniformly random properties (SEED: the same as --seed)")
+    grp.add_argument("--sample", type=int, nargs="?", const=-1, metavar="SEED",
+                     help="probabilistic regions draw from their probabilities, the others are adversarial "
+                          "(SEED: the same as --seed)")
+    m.add_argument("--seed", type=int, default=None,
+                   help="seed of everything random in the flight: projector draws and sensor noise (default 0)")
+    m.add_argument("--controller", choices=list(CONTROLLERS), default="pid")
     m.add_argument("--speed", type=float, default=0.5, help="cruise speed (m/s)")
     m.add_argument("--noise", type=float, default=0.0005, help="motion-capture noise std (m)")
     m.add_argument("--dropout", type=float, default=0.0, help="motion-capture dropout probability")
+    m.add_argument("--latency", type=float, default=0.0, help="motion-capture latency (s)")
     m.add_argument("--gust", metavar="START,DURATION,FX,FY", help="horizontal force pulse (s, s, N, N)")
+    m.add_argument("--max-time", type=float, default=300.0, help="simulated time limit (s)")
     m.add_argument("--html", metavar="FILE", help="write the meshcat animation")
+    m.add_argument("--meshcat-host", default="localhost",
+                   help="where the meshcat server listens (default localhost; 0.0.0.0 for every interface)")
     m.add_argument("--json", action="store_true")
     m.set_defaults(func=cmd_simulate)
 
@@ -28,39 +40,66 @@ def register(sub) -> None:
     ms.add_argument("--env", default=None, help="environment file (default: the bundled surveillance case study)")
     ms.add_argument("--out", default="out", help="folder for figures, animations and exports")
     ms.add_argument("--controllers", default="pid,lqr")
+    ms.add_argument("--meshcat-host", default="localhost", help="where the meshcat servers of the recordings listen")
     ms.set_defaults(func=cmd_mission)
 
 
-def cmd_simulate(args) -> int:
-    from ..simulation import MocapConfig, simulate
+def flight_config_from_args(args):
+    """The :class:`~quadlab.simulation.FlightConfig` of ``quadlab simulate``'s options."""
+    from ..simulation import FlightConfig, Profile
 
+    seed = args.seed
+    for option in ("random", "sample"):
+        given = getattr(args, option)
+        if given is not None and given != -1:
+            if seed is not None and seed != given:
+                raise UsageError(f"--{option} {given} and --seed {seed}: give the seed once")
+            seed = given
+    if args.observe:
+        projector, observations = "observe", parse_observations(args.observe)
+    elif args.random is not None:
+        projector, observations = "random", ()
+    elif args.sample is not None:
+        projector, observations = "sample", ()
+    else:
+        projector, observations = "adversary", ()
+    try:
+        return FlightConfig.from_parameters(
+            controller=args.controller, projector=projector, observations=observations, noise=args.noise,
+            dropout=args.dropout, latency=args.latency, gust=args.gust, seed=0 if seed is None else seed,
+            profile=Profile(cruise_speed=args.speed), max_time=args.max_time, record=bool(args.html))
+    except ValueError as exc:
+        raise UsageError(_name_the_option(str(exc))) from None
+
+
+_OPTIONS = {"mocap.noise_std": "--noise", "mocap.dropout": "--dropout", "mocap.latency": "--latency", "gust": "--gust",
+            "seed": "--seed", "max_time": "--max-time", "profile.cruise_speed": "--speed"}
+
+
+def _name_the_option(message: str) -> str:
+    """``gust: expected ...`` -> ``--gust: expected ...``; ``mocap.dropout must ...`` ->
+    ``--dropout: mocap.dropout must ...``."""
+    for field, option in _OPTIONS.items():
+        if message.startswith(field + ":"):
+            return option + message[len(field):]
+        if message.startswith(field + " ") or message.startswith(field + "."):
+            return f"{option}: {message}"
+    return message
+
+
+def cmd_simulate(args) -> int:
+    from ..files import check_output_path, write_text
+    from ..simulation import simulate
+
+    config = flight_config_from_args(args)
+    if args.html:
+        check_output_path(args.html)
     s = synthesize_from_args(args)
     if not s.policy.realizable:
         raise UsageError("no policy guarantees this mission (J* = infinity); nothing to fly")
-    if args.html:
-        check_writable(args.html)
-    observe = parse_observations(args.observe) if args.observe else None
-    gust = None
-    if args.gust:
-        from ..simulation import Gust
-
-        try:
-            vals = [float(v) for v in args.gust.split(",")]
-        except ValueError:
-            raise UsageError(f"--gust: expected START,DURATION,FX,FY, got {args.gust!r}") from None
-        if len(vals) != 4:
-            raise UsageError(f"--gust: expected START,DURATION,FX,FY, got {args.gust!r}")
-        gust = Gust(start=vals[0], duration=vals[1], force=(vals[2], vals[3], 0.0))
-    mocap = MocapConfig(noise_std=args.noise, dropout=args.dropout)
-    res = simulate(
-        s.environment, s.graph, s.control_automaton, observe=observe, adversary=args.adversary,
-        random_seed=args.random, controller=args.controller, mocap=mocap, gust=gust,
-        cruise_speed=args.speed, record_html=bool(args.html),
-    )
+    res = simulate(s.environment, s.graph, s.control_automaton, config, meshcat_host=args.meshcat_host)
     if args.html and res.html:
-        from ..control_automaton import _write_atomically
-
-        _write_atomically(args.html, res.html)
+        write_text(args.html, res.html)
     out = res.to_dict()
     if args.json:
         print(json.dumps(out, indent=2))
@@ -75,6 +114,7 @@ def cmd_simulate(args) -> int:
 def cmd_mission(args) -> int:
     from ..case_study import run_case_study
 
-    summary = run_case_study(args.env, args.out, controllers=[c.strip() for c in args.controllers.split(",") if c.strip()])
+    summary = run_case_study(args.env, args.out, controllers=[c.strip() for c in args.controllers.split(",") if c.strip()],
+                             meshcat_host=args.meshcat_host)
     failed = [r for r in summary["runs"] if not r["accepted"] or r.get("failures")]
     return 1 if failed else 0

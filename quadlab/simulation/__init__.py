@@ -1,16 +1,19 @@
 """The low level in Drake (paper Sec. IV-B): the quadrotor flying a control automaton.
 
-This is the only part of quadlab that imports pydrake.  The configuration
-records (:class:`MocapConfig`, :class:`ImuConfig`, :class:`Gust`,
-:class:`PidGains`, :class:`LqrWeights`) import without Drake; everything else
-loads pydrake on first access.
+This is the only part of quadlab that imports pydrake.  A flight's whole
+configuration is one :class:`FlightConfig` (controller, :class:`Profile`,
+:class:`MocapConfig`, :class:`ImuConfig`, :class:`Gust`, :class:`ProjectorConfig`,
+:class:`LoopConfig`, recording, time limit and seed); these records import
+without Drake, everything else loads pydrake on first access.
+:func:`build_closed_loop` gives the Drake diagram itself (``GetGraphvizString``).
 
 Examples
 --------
->>> from quadlab import load_environment, environment_graph
->>> from quadlab.simulation import simulate
->>> env = load_environment("data/surveillance.yaml")
->>> result = simulate(env, environment_graph(env), ca, observe=["base", "rwd1", "base"])  # doctest: +SKIP
+>>> from quadlab import load_environment, synthesize
+>>> from quadlab.simulation import FlightConfig, ProjectorConfig, simulate
+>>> s = synthesize(load_environment("data/surveillance.yaml"))
+>>> run1 = FlightConfig(projector=ProjectorConfig("observe", ("base", "rwd1", "base")))
+>>> result = simulate(s.environment, s.graph, s.control_automaton, run1)  # doctest: +SKIP
 >>> result.regions, result.failures  # doctest: +SKIP
 (['r5', 'r1', 'r5'], [])
 """
@@ -19,12 +22,18 @@ from __future__ import annotations
 
 import importlib
 
-from .config import Gust, ImuConfig, LqrWeights, MocapConfig, PidGains
+from .config import FlightConfigError, Gust, ImuConfig, LqrWeights, MocapConfig, PidGains
+from .flight_config import CONTROLLERS, PROJECTOR_MODES, FlightConfig, LoopConfig, Profile, ProjectorConfig
 
 _LAZY = {
     "simulate": "mission",
     "dry_run": "mission",
     "SimulationResult": "mission",
+    "ObservationsError": "mission",
+    "build_closed_loop": "loop",
+    "ClosedLoop": "loop",
+    "start_meshcat": "loop",
+    "start_run": "loop",
     "FlightPlan": "trajectory",
     "TrajectoryGenerator": "trajectory",
     "QuadrotorWithDisturbance": "quadrotor",
@@ -45,7 +54,8 @@ _LAZY = {
     "draw_environment": "visualization",
 }
 
-__all__ = ["Gust", "ImuConfig", "LqrWeights", "MocapConfig", "PidGains", *_LAZY]
+__all__ = ["CONTROLLERS", "PROJECTOR_MODES", "FlightConfig", "FlightConfigError", "Gust", "ImuConfig", "LoopConfig",
+           "LqrWeights", "MocapConfig", "PidGains", "Profile", "ProjectorConfig", *_LAZY]
 
 
 def __getattr__(name: str):

@@ -1,8 +1,11 @@
 """Plain configuration records of the simulation (no Drake import here).
 
-Every record validates itself on construction and raises :class:`ValueError`
+Every record is a frozen dataclass that validates itself on construction and
+raises :class:`FlightConfigError` (an :class:`~quadlab.errors.InputError`)
 with a one-line message naming the field, so bad input fails before a
-simulation is built.
+simulation is built.  :class:`FlightConfig` holds a flight's whole
+configuration and serialises to and from plain dicts (JSON-compatible), see
+:mod:`quadlab.simulation.flight_config`.
 """
 
 from __future__ import annotations
@@ -10,26 +13,83 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-__all__ = ["Gust", "ImuConfig", "LqrWeights", "MocapConfig", "PidGains", "check_number"]
+from ..errors import InputError
+
+__all__ = ["FlightConfigError", "Gust", "ImuConfig", "LqrWeights", "MocapConfig", "PidGains", "check_number",
+           "check_profile", "MAX_SPEED", "MAX_ACCELERATION"]
+
+#: Upper limits above which a speed or acceleration is taken as a mistake
+#: (a small indoor quadrotor tilting by about 27 degrees at 5 m/s^2).
+MAX_SPEED = 5.0
+MAX_ACCELERATION = 5.0
+
+
+class FlightConfigError(InputError):
+    """A bad simulation setting; the message names the field."""
 
 
 def check_number(name: str, value, *, minimum: float | None = None, maximum: float | None = None,
                  strict: bool = False) -> float:
-    """``value`` as a finite float within bounds, or a one-line ValueError.
+    """``value`` as a finite float within bounds, or a one-line :class:`FlightConfigError`.
 
     ``strict`` makes ``minimum`` exclusive.
+
+    Examples
+    --------
+    >>> check_number("speed", "0.5", minimum=0.0)
+    0.5
+    >>> check_number("speed", -1, minimum=0.0)
+    Traceback (most recent call last):
+    ...
+    quadlab.simulation.config.FlightConfigError: speed must be >= 0, got -1
     """
+    if isinstance(value, bool):
+        raise FlightConfigError(f"{name} must be a number, got {value!r}")
     try:
         x = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
+    except (TypeError, ValueError, OverflowError):
+        raise FlightConfigError(f"{name} must be a number, got {_short(value)}") from None
     if not math.isfinite(x):
-        raise ValueError(f"{name} must be finite, got {value!r}")
+        raise FlightConfigError(f"{name} must be finite, got {_short(value)}")
     if minimum is not None and (x <= minimum if strict else x < minimum):
-        raise ValueError(f"{name} must be {'>' if strict else '>='} {minimum:g}, got {x:g}")
+        raise FlightConfigError(f"{name} must be {'>' if strict else '>='} {minimum:g}, got {x:g}")
     if maximum is not None and x > maximum:
-        raise ValueError(f"{name} must be <= {maximum:g}, got {x:g}")
+        raise FlightConfigError(f"{name} must be <= {maximum:g}, got {x:g}")
     return x
+
+
+def _short(value) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def check_int(name: str, value, *, minimum: int = 0) -> int:
+    """``value`` as an int (not a bool, not a float) of at least ``minimum``."""
+    if isinstance(value, bool) or not isinstance(value, int):
+        try:
+            import numpy as np
+
+            if isinstance(value, np.integer):
+                value = int(value)
+            else:
+                raise TypeError
+        except TypeError:
+            raise FlightConfigError(f"{name} must be an integer, got {_short(value)}") from None
+    if value < minimum:
+        raise FlightConfigError(f"{name} must be >= {minimum}, got {value}")
+    return int(value)
+
+
+def check_profile(speed: float, acceleration: float, what: str = "cruise") -> tuple[float, float]:
+    """Validate a speed and an acceleration bound (positive, finite, not absurd)."""
+    v = check_number(f"{what}_speed", speed, minimum=0.0, maximum=MAX_SPEED, strict=True)
+    a = check_number("max_acceleration", acceleration, minimum=0.0, maximum=MAX_ACCELERATION, strict=True)
+    return v, a
+
+
+def _set_float(obj, prefix: str, name: str, **bounds) -> None:
+    """Check ``obj.name`` and store it back as a float (frozen dataclasses)."""
+    object.__setattr__(obj, name, check_number(f"{prefix}.{name}", getattr(obj, name), **bounds))
 
 
 @dataclass(frozen=True)
@@ -49,8 +109,6 @@ class MocapConfig:
     dropout : float
         Probability that a sample is lost; the last delivered sample is then
         held and the filter skips the update.
-    seed : int
-        Seed of the noise and dropout draws (deterministic runs).
     model : {'ca', 'cv'}
         Kalman filter motion model per axis, driven by the setpoint's
         acceleration as a known input: 'ca' adds a constant residual
@@ -59,28 +117,28 @@ class MocapConfig:
     process_noise : float or None
         Spectral density of the filter's white residual jerk ('ca', m^2/s^5) or
         acceleration ('cv', m^2/s^3); None picks 0.1 for 'ca', 0.003 for 'cv'.
+
+    The noise and dropout draws come from the flight's seed
+    (:attr:`FlightConfig.seed`).
     """
 
     rate: float = 120.0
     noise_std: float = 0.0005
     latency: float = 0.0
     dropout: float = 0.0
-    seed: int = 0
     model: str = "ca"
     process_noise: float | None = None
 
     def __post_init__(self):
-        check_number("mocap.rate", self.rate, minimum=1.0, maximum=10000.0)
-        check_number("mocap.noise_std", self.noise_std, minimum=0.0, maximum=0.5)
-        check_number("mocap.latency", self.latency, minimum=0.0, maximum=1.0)
-        check_number("mocap.dropout", self.dropout, minimum=0.0, maximum=0.99)
+        _set_float(self, "mocap", "rate", minimum=1.0, maximum=10000.0)
+        _set_float(self, "mocap", "noise_std", minimum=0.0, maximum=0.5)
+        _set_float(self, "mocap", "latency", minimum=0.0, maximum=1.0)
+        _set_float(self, "mocap", "dropout", minimum=0.0, maximum=0.99)
         if self.model not in ("cv", "ca"):
-            raise ValueError(f"mocap.model must be 'ca' or 'cv', got {self.model!r}")
+            raise FlightConfigError(f"mocap.model must be 'ca' or 'cv', got {_short(self.model)}")
         if self.process_noise is None:
             object.__setattr__(self, "process_noise", 0.1 if self.model == "ca" else 0.003)
-        check_number("mocap.process_noise", self.process_noise, minimum=0.0, strict=True)
-        if not isinstance(self.seed, int):
-            raise ValueError(f"mocap.seed must be an int, got {self.seed!r}")
+        _set_float(self, "mocap", "process_noise", minimum=0.0, strict=True)
 
     @property
     def latency_samples(self) -> int:
@@ -91,17 +149,16 @@ class MocapConfig:
 @dataclass(frozen=True)
 class ImuConfig:
     """Simulated onboard IMU: the true roll/pitch/yaw and their rates plus
-    optional Gaussian noise, redrawn at ``rate`` (Hz)."""
+    optional Gaussian noise, redrawn at ``rate`` (Hz) from the flight's seed."""
 
     angle_noise_std: float = 0.0  # rad
     rate_noise_std: float = 0.0  # rad/s
     rate: float = 200.0
-    seed: int = 1
 
     def __post_init__(self):
-        check_number("imu.angle_noise_std", self.angle_noise_std, minimum=0.0, maximum=0.2)
-        check_number("imu.rate_noise_std", self.rate_noise_std, minimum=0.0, maximum=2.0)
-        check_number("imu.rate", self.rate, minimum=1.0, maximum=10000.0)
+        _set_float(self, "imu", "angle_noise_std", minimum=0.0, maximum=0.2)
+        _set_float(self, "imu", "rate_noise_std", minimum=0.0, maximum=2.0)
+        _set_float(self, "imu", "rate", minimum=1.0, maximum=10000.0)
 
     @property
     def noisy(self) -> bool:
@@ -121,7 +178,7 @@ class Gust:
         Length of the pulse (s).
     force : tuple of float
         World-frame force (N), ``(fx, fy)`` for a horizontal gust or
-        ``(fx, fy, fz)``.
+        ``(fx, fy, fz)``; stored with three components.
     """
 
     start: float
@@ -129,17 +186,44 @@ class Gust:
     force: tuple[float, ...]
 
     def __post_init__(self):
-        check_number("gust.start", self.start, minimum=0.0)
-        check_number("gust.duration", self.duration, minimum=0.0, strict=True)
-        f = tuple(self.force)
+        _set_float(self, "gust", "start", minimum=0.0, maximum=36000.0)
+        _set_float(self, "gust", "duration", minimum=0.0, maximum=36000.0, strict=True)
+        try:
+            f = tuple(self.force)
+        except TypeError:
+            raise FlightConfigError(f"gust.force must be a list of 2 or 3 numbers, got {_short(self.force)}") from None
         if len(f) not in (2, 3):
-            raise ValueError(f"gust.force must have 2 or 3 components, got {len(f)}")
+            raise FlightConfigError(f"gust.force must have 2 or 3 components, got {len(f)}")
         f = tuple(check_number(f"gust.force[{k}]", c, minimum=-1000.0, maximum=1000.0) for k, c in enumerate(f))
         object.__setattr__(self, "force", f + (0.0,) * (3 - len(f)))
 
     @property
     def end(self) -> float:
         return self.start + self.duration
+
+    @classmethod
+    def parse(cls, text: str, where: str = "gust") -> "Gust":
+        """A horizontal gust from ``"START,DURATION,FX,FY"`` (the command's and the
+        campaign table's form).
+
+        >>> Gust.parse("28,1,0,0.3")
+        Gust(start=28.0, duration=1.0, force=(0.0, 0.3, 0.0))
+        """
+        try:
+            vals = [float(v) for v in str(text).split(",")]
+        except ValueError:
+            vals = []
+        if len(vals) != 4:
+            raise FlightConfigError(f"{where}: expected START,DURATION,FX,FY, got {_short(text)}")
+        try:
+            return cls(vals[0], vals[1], (vals[2], vals[3]))
+        except FlightConfigError as exc:
+            raise FlightConfigError(f"{where}: {exc}") from None
+
+    def label(self) -> str:
+        """``"start,duration,fx,fy"`` (the inverse of :meth:`parse` for a horizontal gust)."""
+        return ",".join(f"{v:g}" for v in (self.start, self.duration, *self.force[:2])) + (
+            f",{self.force[2]:g}" if self.force[2] else "")
 
 
 @dataclass(frozen=True)
@@ -169,8 +253,8 @@ class PidGains:
     def __post_init__(self):
         for name in ("kp_xy", "kd_xy", "ki_xy", "kp_z", "kd_z", "ki_z", "integral_limit", "kp_att", "kd_att",
                      "kp_yaw", "kd_yaw"):
-            check_number(f"pid.{name}", getattr(self, name), minimum=0.0)
-        check_number("pid.max_tilt", self.max_tilt, minimum=0.0, maximum=1.5, strict=True)
+            _set_float(self, "gains", name, minimum=0.0)
+        _set_float(self, "gains", "max_tilt", minimum=0.0, maximum=1.5, strict=True)
 
 
 @dataclass(frozen=True)
@@ -186,5 +270,5 @@ class LqrWeights:
 
     def __post_init__(self):
         for name in ("position", "attitude", "velocity", "rate"):
-            check_number(f"lqr.{name}", getattr(self, name), minimum=0.0)
-        check_number("lqr.input", self.input, minimum=0.0, strict=True)
+            _set_float(self, "gains", name, minimum=0.0)
+        _set_float(self, "gains", "input", minimum=0.0, strict=True)

@@ -35,11 +35,11 @@ from pydrake.systems.framework import LeafSystem
 from pydrake.systems.primitives import Linearize
 
 from .config import LqrWeights, PidGains, check_number
+from .flight_config import CONTROLLERS
 from .quadrotor import QuadrotorParameters
 
 __all__ = ["CONTROLLERS", "LqrController", "PidController", "thrust_and_attitude"]
 
-CONTROLLERS = ("pid", "lqr")
 #: The least upward thrust a command may ask for, as a fraction of the weight.
 MIN_THRUST_FRACTION = 0.1
 #: Tilt limit of the LQR's feed-forward attitude (rad).
@@ -102,10 +102,6 @@ class _RotorController(LeafSystem):
         self._u = self.DeclareDiscreteState(np.full(4, self._u_hover))
         self.DeclareStateOutputPort("propeller_force", self._u)
         self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._update)
-
-    @property
-    def max_input(self) -> float:
-        return self._u_max
 
     def _update(self, context, discrete_state):
         u = self.control(context, discrete_state)

@@ -1,22 +1,8 @@
 """Closed-loop simulation of a mission: :func:`simulate` and :class:`SimulationResult`.
 
-The Drake diagram (one block, one job)::
-
-                  plan                  setpoint            u
-    Supervisor ---------> Trajectory ------------> Controller ----+---> Quadrotor --+ state
-      |    ^ ^            Generator                  ^    ^       |                 |
-      |    | | estimate                     estimate |    | attitude                |
-      |    | +------------------------ PositionKalman-+    +------ Imu <-------------+
-      |    |                           Filter <-- MotionCapture <-------------------+
-      |    | properties                  ^ acceleration
-      v    |                             +--- ThrustAcceleration <-- u, attitude
-    Projector (sensing request / acknowledged visit)
-
-Rates: controller 200 Hz, motion capture and filter 120 Hz, supervisor and
-projector 50 Hz, logs 100 Hz (all configurable); the quadrotor is continuous.
-Without a gust it is Drake's ``QuadrotorPlant``; with one it is
-:class:`~quadlab.simulation.quadrotor.QuadrotorWithDisturbance` (the same
-equations plus an external force) fed by a piecewise-constant force source.
+:func:`simulate` builds the Drake diagram of :mod:`quadlab.simulation.loop`
+for one :class:`~quadlab.simulation.FlightConfig`, flies it, and computes the
+figures of the flight from its logs.
 """
 
 from __future__ import annotations
@@ -30,19 +16,13 @@ from typing import Sequence
 import numpy as np
 from shapely.geometry import LineString, Point
 
-from .config import Gust, ImuConfig, LqrWeights, MocapConfig, PidGains, check_number
-from .control import CONTROLLERS, LqrController, PidController
-from .projector import Projector
-from .sensing import Imu, MotionCapture, PositionKalmanFilter
-from .supervisor import Supervisor
-from .trajectory import TrajectoryGenerator, check_profile, hold_plan
+from ..environment_graph import path_length
+from ..errors import InputError
+from .config import FlightConfigError
+from .flight_config import FlightConfig
+from .loop import build_closed_loop, start_run
 
 __all__ = ["SimulationResult", "dry_run", "simulate"]
-
-#: Highest flight altitude accepted (m).
-MAX_ALTITUDE = 20.0
-#: Default take-off and landing speed (m/s).
-CLIMB_SPEED = 0.3
 
 
 @dataclass
@@ -127,11 +107,6 @@ class SimulationResult:
         """Accepted with no failure."""
         return self.accepted and not self.failures
 
-    @property
-    def real_time_factor(self) -> float:
-        """Simulated seconds per wall-clock second."""
-        return self.sim_time / self.wall_time if self.wall_time > 0 else math.inf
-
     def to_dict(self) -> dict:
         """The summary figures (no time series, no html), JSON-compatible
         (non-finite numbers become None)."""
@@ -153,76 +128,56 @@ class SimulationResult:
 # --------------------------------------------------------------------------- input checks
 
 
+class ObservationsError(InputError):
+    """Scripted observations that the mission cannot be flown with."""
+
+
 def _check_route_step(env, E, region: str, nxt) -> None:
     if nxt is None:
         return
     if nxt not in env.region_ids:
-        raise ValueError(f"the control automaton asked for unknown region {nxt!r}")
+        raise ObservationsError(f"the control automaton asked for unknown region {nxt!r}")
     if not E.has_edge(region, nxt):
-        raise ValueError(f"the control automaton asked for {region} -> {nxt}, which is not an edge of E")
+        raise ObservationsError(f"the control automaton asked for {region} -> {nxt}, which is not an edge of E")
 
 
-def dry_run(env, E, ca, observations: Sequence[str]) -> list[str]:
+def dry_run(env, E, C, observations: Sequence[str]) -> list[str]:
     """Run the control automaton on scripted observations without flying.
 
-    Returns the regions sensed (the initial first).  Raises ValueError with a
-    one-line message if an observation is one its region cannot show, the
-    observations run out before acceptance, some are left over after it, or
-    the automaton asks for a move that is not an edge of ``E``.  The automaton
-    is reset before and after.
+    Returns the regions sensed (the initial first).  Raises an
+    :class:`~quadlab.errors.InputError` with a one-line message if an
+    observation is one its region cannot show, the observations run out before
+    acceptance, some are left over after it, or the automaton asks for a move
+    that is not an edge of ``E``.  ``C`` itself is not changed (a fresh run of
+    it is stepped).
     """
     observations = list(observations)
-    ca.reset()
-    region = ca.initial_region
+    run = start_run(C)
+    region = C.initial_region
     visited = []
-    try:
-        for k, obs in enumerate(observations):
-            props = env.region(region).properties
-            if obs not in props:
-                raise ValueError(f"observation {k + 1} ({obs!r}) cannot be shown at region {region} "
-                                 f"(it shows {', '.join(props)})")
-            visited.append(region)
-            nxt = ca.step(region, obs)
-            if nxt is None or ca.accepted:
-                if k + 1 < len(observations):
-                    raise ValueError(f"the mission is accepted after {k + 1} observations but "
-                                     f"{len(observations)} were given")
-                return visited
-            _check_route_step(env, E, region, nxt)
-            region = nxt
-        raise ValueError(f"the {len(observations)} observations ran out at region {region} "
-                         "before the mission was accepted")
-    finally:
-        ca.reset()
-
-
-def _resolve_mode(observe, adversary, random_seed) -> tuple[str, int]:
-    given = sum([observe is not None, bool(adversary), random_seed is not None])
-    if given > 1:
-        raise ValueError("give only one of observe=[...], adversary=True and random_seed=...")
-    if observe is not None:
-        if isinstance(observe, str) or not all(isinstance(o, str) for o in observe):
-            raise ValueError("observe must be a list of property names")
-        return "scripted", 0
-    if adversary:
-        return "adversarial", 0
-    if random_seed is not None and not isinstance(random_seed, (int, np.integer)):
-        raise ValueError(f"random_seed must be an int, got {random_seed!r}")
-    return "random", int(random_seed or 0)
+    for k, obs in enumerate(observations):
+        props = env.region(region).properties
+        if obs not in props:
+            raise ObservationsError(f"observation {k + 1} ({obs!r}) cannot be shown at region {region} "
+                                    f"(it shows {', '.join(props)})")
+        visited.append(region)
+        nxt = run.step(region, obs)
+        if nxt is None or run.accepted:
+            if k + 1 < len(observations):
+                raise ObservationsError(f"the mission is accepted after {k + 1} observations but "
+                                        f"{len(observations)} were given")
+            return visited
+        _check_route_step(env, E, region, nxt)
+        region = nxt
+    raise ObservationsError(f"the {len(observations)} observations ran out at region {region} "
+                            "before the mission was accepted")
 
 
 # --------------------------------------------------------------------------- simulate
 
 
-def simulate(env, E, ca, *, observe: Sequence[str] | None = None, adversary: bool = False,
-             random_seed: int | None = None, controller: str = "pid", mocap: MocapConfig = MocapConfig(),
-             imu: ImuConfig = ImuConfig(), gust: Gust | None = None, cruise_speed: float = 0.5,
-             max_acceleration: float = 0.5, climb_speed: float = CLIMB_SPEED, altitude: float = 1.0,
-             hover_time: float = 1.0, tolerance: float = 0.05, rest_speed: float = 0.05, land: bool = True,
-             max_time: float = 300.0, abort_distance: float = 0.5, gains: PidGains | LqrWeights | None = None,
-             control_rate: float = 200.0, supervisor_rate: float = 50.0, log_rate: float = 100.0,
-             integrator: str = "runge_kutta3", accuracy: float = 1e-4, record_html: bool = False,
-             meshcat=None, realtime_rate: float = 0.0) -> SimulationResult:
+def simulate(env, E, C, config: FlightConfig | None = None, *, meshcat=None,
+             meshcat_host: str = "localhost") -> SimulationResult:
     """Fly a mission in Drake: the control automaton in the loop with the quadrotor.
 
     Parameters
@@ -230,55 +185,19 @@ def simulate(env, E, ca, *, observe: Sequence[str] | None = None, adversary: boo
     env : Environment
     E : networkx.Graph
         Environment graph of ``env`` (``quadlab.environment_graph``).
-    ca : control automaton
-        ``initial_region``, ``reset()``, ``step(region, observation)``,
-        ``accepted``, ``worst_observation(region)``.  It is reset first.
-    observe : list of str, optional
-        Scripted observations in visit order, the initial region first (the
-        paper's runs); checked beforehand with :func:`dry_run`.
-    adversary : bool
-        The projector shows ``ca.worst_observation`` at every region.
-    random_seed : int, optional
-        The projector chooses uniformly at random (the default, seed 0, when
-        no mode is given).
-    controller : {'pid', 'lqr'}
-    mocap : MocapConfig
-        Motion capture rate, noise, latency, dropouts and the filter model.
-    imu : ImuConfig
-    gust : Gust, optional
-        External force pulse on the quadrotor.
-    cruise_speed, max_acceleration : float
-        Horizontal speed profile (m/s, m/s^2).
-    climb_speed : float
-        Take-off and landing speed (m/s).
-    altitude : float
-        Flight altitude (m).
-    hover_time : float
-        Hover over a region centre before sensing (s).
-    tolerance, rest_speed : float
-        Arrival test on the estimate (m, m/s).
-    land : bool
-        Land after acceptance (else hover).
-    max_time : float
-        Simulation time limit (s); reaching it is a 'timeout' failure.
-    abort_distance : float
-        Abort when the estimate is farther than this from the setpoint (m).
-    gains : PidGains or LqrWeights, optional
-        Controller tuning (defaults of the chosen controller).
-    control_rate, supervisor_rate, log_rate : float
-        Rates (Hz) of the controller, the supervisor/projector, the logs.
-    integrator : str
-        Drake integrator scheme (``ResetIntegratorFromFlags``).
-    accuracy : float
-        Integrator accuracy (error-controlled schemes).
-    record_html : bool
-        Record the flight in meshcat and return ``StaticHtml()`` in ``html``.
+    C : control automaton
+        Flown from its initial state on a fresh run (``C`` itself is not
+        changed); its ``worst_observation`` plays the adversary.
+    config : FlightConfig, optional
+        The flight: controller, profile, motion capture, IMU, gust, projector,
+        rates, recording, time limit and seed (default: ``FlightConfig()``, the
+        adversary with the PID controller).  Scripted observations are checked
+        beforehand with :func:`dry_run`.
     meshcat : pydrake.geometry.Meshcat, optional
-        Draw into this meshcat (live; with ``record_html`` also recorded).
-        Without it and without ``record_html`` nothing is drawn (fastest).
-    realtime_rate : float
-        Pace the simulation at this multiple of real time (0: as fast as
-        possible), e.g. 1.0 to watch a live meshcat.
+        Draw into this (live) meshcat; with ``config.record`` also recorded.
+        Without it and without ``record`` nothing is drawn (fastest).
+    meshcat_host : str
+        Where the meshcat server a recording starts listens (localhost).
 
     Returns
     -------
@@ -286,66 +205,46 @@ def simulate(env, E, ca, *, observe: Sequence[str] | None = None, adversary: boo
 
     Raises
     ------
-    ValueError
-        Unknown controller, bad speeds or altitude, observations a region
-        cannot show (or too few / too many), a mode given twice.
+    InputError
+        Observations a region cannot show (or too few / too many), an unknown
+        integrator, a start region missing from ``env``.
+
+    Examples
+    --------
+    >>> from quadlab import load_environment, synthesize
+    >>> from quadlab.simulation import FlightConfig, ProjectorConfig, simulate
+    >>> s = synthesize(load_environment("data/surveillance.yaml"))
+    >>> run1 = FlightConfig(projector=ProjectorConfig("observe", ("base", "rwd1", "base")))
+    >>> r = simulate(s.environment, s.graph, s.control_automaton, run1)  # doctest: +SKIP
+    >>> r.regions, r.success  # doctest: +SKIP
+    (['r5', 'r1', 'r5'], True)
     """
     from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 
-    # ---------------------------------------------------------------- checks
-    if controller not in CONTROLLERS:
-        raise ValueError(f"unknown controller {controller!r}; choose one of {', '.join(CONTROLLERS)}")
-    check_profile(cruise_speed, max_acceleration)
-    check_profile(climb_speed, max_acceleration, "climb")
-    altitude = check_number("altitude", altitude, minimum=0.0, maximum=MAX_ALTITUDE, strict=True)
-    hover_time = check_number("hover_time", hover_time, minimum=0.0, maximum=60.0)
-    check_number("tolerance", tolerance, minimum=0.0, strict=True)
-    check_number("rest_speed", rest_speed, minimum=0.0, strict=True)
-    max_time = check_number("max_time", max_time, minimum=0.0, maximum=36000.0, strict=True)
-    check_number("abort_distance", abort_distance, minimum=0.0, strict=True)
-    check_number("log_rate", log_rate, minimum=1.0, maximum=10000.0)
-    check_number("supervisor_rate", supervisor_rate, minimum=1.0, maximum=1000.0)
-    check_number("realtime_rate", realtime_rate, minimum=0.0, maximum=1000.0)
-    if not isinstance(mocap, MocapConfig):
-        raise ValueError("mocap must be a MocapConfig")
-    if not isinstance(imu, ImuConfig):
-        raise ValueError("imu must be an ImuConfig")
-    if gust is not None and not isinstance(gust, Gust):
-        raise ValueError("gust must be a Gust or None")
-    if controller == "pid" and gains is not None and not isinstance(gains, PidGains):
-        raise ValueError("gains for the 'pid' controller must be PidGains")
-    if controller == "lqr" and gains is not None and not isinstance(gains, LqrWeights):
-        raise ValueError("gains for the 'lqr' controller must be LqrWeights")
-    mode, seed = _resolve_mode(observe, adversary, random_seed)
-    start = ca.initial_region
+    config = FlightConfig() if config is None else config
+    if not isinstance(config, FlightConfig):
+        raise FlightConfigError(f"config must be a FlightConfig, got {type(config).__name__}")
+    start = C.initial_region
     if start not in env.region_ids:
-        raise ValueError(f"the control automaton starts at unknown region {start!r}")
-    if mode == "scripted":
-        dry_run(env, E, ca, observe)
-    ca.reset()
+        raise ObservationsError(f"the control automaton starts at unknown region {start!r}")
+    if config.projector.mode == "observe":
+        dry_run(env, E, C, config.projector.observations)
 
-    loop = _build_loop(env, E, ca, mode=mode, seed=seed, observe=observe, controller=controller, mocap=mocap,
-                       imu=imu, gust=gust, gains=gains, control_rate=control_rate, supervisor_rate=supervisor_rate,
-                       log_rate=log_rate, max_time=max_time, draw=meshcat is not None or record_html,
-                       meshcat=meshcat, record=record_html,
-                       supervisor_options=dict(altitude=altitude, cruise_speed=cruise_speed,
-                                               max_acceleration=max_acceleration, climb_speed=climb_speed,
-                                               hover_time=hover_time, tolerance=tolerance, rest_speed=rest_speed,
-                                               land=land, max_time=max_time, abort_distance=abort_distance,
-                                               rate=supervisor_rate))
-
+    loop = build_closed_loop(env, E, C, config, meshcat=meshcat, meshcat_host=meshcat_host)
+    rates = config.loop
     simulator = Simulator(loop.diagram)
     root = simulator.get_mutable_context()
     loop.plant.GetMyMutableContextFromRoot(root).SetContinuousState(np.r_[loop.start, np.zeros(9)])
     try:
-        ResetIntegratorFromFlags(simulator, integrator, 1.0 / control_rate)
+        ResetIntegratorFromFlags(simulator, rates.integrator, 1.0 / rates.control_rate)
     except RuntimeError:
-        raise ValueError(f"unknown integrator {integrator!r} (e.g. runge_kutta2, runge_kutta3)") from None
+        raise FlightConfigError(f"loop.integrator: unknown integrator {rates.integrator!r} "
+                                "(e.g. runge_kutta2, runge_kutta3)") from None
     integ = simulator.get_mutable_integrator()
     if not integ.get_fixed_step_mode():
-        integ.set_target_accuracy(accuracy)
-    if realtime_rate:
-        simulator.set_target_realtime_rate(realtime_rate)
+        integ.set_target_accuracy(rates.accuracy)
+    if rates.realtime_rate:
+        simulator.set_target_realtime_rate(rates.realtime_rate)
 
     # ---------------------------------------------------------------- run
     failures: list[str] = []
@@ -355,7 +254,7 @@ def simulate(env, E, ca, *, observe: Sequence[str] | None = None, adversary: boo
     simulator.Initialize()
     wall0 = time.perf_counter()
     try:
-        simulator.AdvanceTo(max_time + 2.0 / supervisor_rate)  # the supervisor ends it earlier
+        simulator.AdvanceTo(config.max_time + 2.0 / rates.supervisor_rate)  # the supervisor ends it earlier
     except RuntimeError as exc:  # integrator failure on a runaway state
         failures.append(f"simulation failed: {str(exc).splitlines()[0]}")
     wall_time = time.perf_counter() - wall0
@@ -384,145 +283,12 @@ def simulate(env, E, ca, *, observe: Sequence[str] | None = None, adversary: boo
     result = _figures(env, E, status, t, X, est, sp, failures)
     _, samples = series(loop.log_mocap)  # (t_taken, x, y, z, sequence), held between samples
     fresh = np.r_[True, np.diff(samples[:, 4]) > 0] & (samples[:, 4] > 0) if len(samples) else np.zeros(0, bool)
-    result.update(sim_time=sim_time, wall_time=wall_time, controller=controller, html=html,
+    result.update(sim_time=sim_time, wall_time=wall_time, controller=config.controller, html=html,
                   velocity_estimate=est[:, 3:6], measurement_t=samples[fresh, 0], measurement=samples[fresh, 1:4])
     return SimulationResult(**result)
 
 
-@dataclass
-class _Loop:
-    """The built closed loop and the handles :func:`simulate` needs."""
-
-    diagram: object
-    plant: object
-    supervisor: Supervisor
-    start: np.ndarray
-    log_state: object
-    log_estimate: object
-    log_setpoint: object
-    log_mocap: object
-    meshcat: object = None
-    visualizer: object = None
-    flight_painter: object = None
-    record: bool = False
-
-
-def _build_loop(env, E, ca, *, mode, seed, observe, controller, mocap, imu, gust, gains, control_rate,
-                supervisor_rate, log_rate, max_time, draw, meshcat, record, supervisor_options) -> _Loop:
-    """Assemble the Drake diagram of the closed loop (see the module docstring)."""
-    from pydrake.examples import QuadrotorPlant
-    from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import LogVectorOutput
-
-    from .quadrotor import QuadrotorWithDisturbance, ThrustAcceleration, quadrotor_parameters
-
-    builder = DiagramBuilder()
-    drake_plant = QuadrotorPlant()
-    params = quadrotor_parameters(drake_plant)
-    cx, cy = env.region(ca.initial_region).center
-    p0 = np.array([cx, cy, 0.0])  # on the ground at the initial region
-    if gust is None:
-        plant = builder.AddSystem(drake_plant)
-    else:
-        plant = builder.AddSystem(QuadrotorWithDisturbance(params))
-        builder.Connect(builder.AddSystem(_gust_source(gust)).get_output_port(), plant.GetInputPort("external_force"))
-    plant.set_name("quadrotor")
-    state = plant.get_output_port(0)
-
-    add = builder.AddNamedSystem
-    mocap_block = add("mocap", MotionCapture(mocap, p0, max_time + 1.0))
-    kf = add("kalman_filter", PositionKalmanFilter(mocap, p0))
-    imu_block = add("imu", Imu(imu, max_time + 1.0))
-    supervisor = add("supervisor", Supervisor(env, E, ca, **supervisor_options))
-    projector = add("projector", Projector(env, mode, observations=observe or (), seed=seed, ca=ca,
-                                           rate=supervisor_rate))
-    trajectory = add("trajectory", TrajectoryGenerator(hold_plan(p0)))
-    if controller == "pid":
-        ctrl = add("controller", PidController(params, gains or PidGains(), rate=control_rate))
-    else:
-        ctrl = add("controller", LqrController(drake_plant, params, gains or LqrWeights(), rate=control_rate))
-    thrust_acc = add("thrust_acceleration", ThrustAcceleration(params))
-
-    connect = builder.Connect
-    # sensing
-    connect(state, mocap_block.get_input_port())
-    connect(state, imu_block.get_input_port())
-    connect(mocap_block.get_output_port(), kf.GetInputPort("sample"))
-    connect(ctrl.get_output_port(), thrust_acc.GetInputPort("propeller_force"))
-    connect(imu_block.get_output_port(), thrust_acc.GetInputPort("attitude"))
-    connect(thrust_acc.get_output_port(), kf.GetInputPort("acceleration"))
-    # control
-    connect(kf.get_output_port(), ctrl.GetInputPort("estimate"))
-    connect(imu_block.get_output_port(), ctrl.GetInputPort("attitude"))
-    connect(trajectory.get_output_port(), ctrl.GetInputPort("setpoint"))
-    connect(ctrl.get_output_port(), plant.get_input_port(0))
-    # mission
-    connect(supervisor.GetOutputPort("plan"), trajectory.get_input_port())
-    connect(kf.get_output_port(), supervisor.GetInputPort("estimate"))
-    connect(projector.GetOutputPort("properties"), supervisor.GetInputPort("properties"))
-    connect(projector.GetOutputPort("acknowledged_visit"), supervisor.GetInputPort("acknowledged_visit"))
-    connect(supervisor.GetOutputPort("sensing"), projector.get_input_port())
-
-    period = 1.0 / log_rate
-    loop = _Loop(
-        diagram=None, plant=plant, supervisor=supervisor, start=p0,
-        log_state=LogVectorOutput(state, builder, period),
-        log_estimate=LogVectorOutput(kf.get_output_port(), builder, period),
-        log_setpoint=LogVectorOutput(trajectory.get_output_port(), builder, period),
-        log_mocap=LogVectorOutput(mocap_block.get_output_port(), builder, 1.0 / mocap.rate),
-        record=record,
-    )
-    if draw:
-        loop.meshcat, loop.visualizer, loop.flight_painter = _add_meshcat(builder, meshcat, env, params, plant,
-                                                                          projector, supervisor, record)
-    loop.diagram = builder.Build()
-    return loop
-
-
-def _gust_source(gust: Gust):
-    from pydrake.systems.primitives import TrajectorySource
-    from pydrake.trajectories import PiecewisePolynomial
-
-    f = np.asarray(gust.force, dtype=float)
-    breaks = [0.0, gust.start, gust.end, gust.end + 1.0] if gust.start > 0 else [0.0, gust.end, gust.end + 1.0]
-    values = [np.zeros(3), f, np.zeros(3), np.zeros(3)] if gust.start > 0 else [f, np.zeros(3), np.zeros(3)]
-    traj = PiecewisePolynomial.ZeroOrderHold(breaks, np.array(values).T)
-    source = TrajectorySource(traj, 0, True)
-    source.set_name("gust")
-    return source
-
-
-def _add_meshcat(builder, meshcat, env, params, plant, projector, supervisor, record):
-    from pydrake.geometry import MeshcatParams, MeshcatVisualizer, MeshcatVisualizerParams, Meshcat, SceneGraph
-
-    from .quadrotor import QuadrotorGeometrySource
-    from .visualization import FlightPainter, RegionColorPainter, draw_environment
-
-    if meshcat is None:
-        mp = MeshcatParams()
-        mp.host, mp.port = "localhost", 0
-        meshcat = Meshcat(mp)
-    draw_environment(meshcat, env)
-    scene_graph = builder.AddSystem(SceneGraph())
-    geometry = builder.AddNamedSystem("quadrotor_geometry", QuadrotorGeometrySource(scene_graph, params))
-    builder.Connect(plant.get_output_port(0), geometry.get_input_port())
-    builder.Connect(geometry.get_output_port(), scene_graph.get_source_pose_port(geometry.source_id))
-    vis_params = MeshcatVisualizerParams()
-    vis_params.prefix = "vehicle"
-    visualizer = MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat, vis_params)
-    colours = builder.AddNamedSystem("region_colors", RegionColorPainter(meshcat, env, recording=record))
-    builder.Connect(projector.GetOutputPort("properties"), colours.get_input_port())
-    painter = builder.AddNamedSystem("flight_painter", FlightPainter(meshcat, recording=record))
-    builder.Connect(supervisor.GetOutputPort("plan"), painter.GetInputPort("plan"))
-    builder.Connect(plant.get_output_port(0), painter.GetInputPort("state"))
-    return meshcat, visualizer, painter
-
-
 # --------------------------------------------------------------------------- figures
-
-
-def _path_length(xy: np.ndarray) -> float:
-    return float(np.sum(np.hypot(*np.diff(xy, axis=0).T))) if len(xy) > 1 else 0.0
 
 
 def _figures(env, E, status, t, X, est, sp, failures) -> dict:
@@ -534,7 +300,7 @@ def _figures(env, E, status, t, X, est, sp, failures) -> dict:
     t_end = accepted_at[0] if accepted_at else (t[-1] if len(t) else 0.0)
     if path_starts:
         window = (t >= path_starts[0]) & (t <= t_end)
-        flown = _path_length(pos[window, :2])
+        flown = path_length(pos[window, :2])
         tracking = float(np.max(np.linalg.norm(pos[window] - sp[window, :3], axis=1))) if window.any() else math.nan
     else:
         flown, tracking = math.nan, math.nan

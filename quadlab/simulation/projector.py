@@ -3,28 +3,33 @@
 In the paper's testbed, projectors paint each region in the colour of the
 property it currently shows (Sec. IV-A).  :class:`Projector` holds one
 property per region and chooses a new one for a region when the supervisor
-announces that the quadrotor is about to sense it.  Modes:
+announces that the quadrotor is about to sense it.  Modes
+(:class:`~quadlab.simulation.flight_config.ProjectorConfig`):
 
-``scripted``
+``observe``
     a list of observations in visit order (the initial region first), as in
     the paper's Runs 1 and 2;
 ``random``
-    uniformly among the region's properties, from a seed (a separate draw per
-    visit, so runs are deterministic);
-``adversarial``
-    ``ca.worst_observation(region)``: the property worst for the policy.
+    uniformly among the region's properties (a separate draw per visit from
+    the flight's seed, so runs are deterministic);
+``sample``
+    a probabilistic region (``Region.probabilities``) draws its property from
+    its probabilities, from the flight's seed; an adversarial region is played
+    by the adversary;
+``adversary``
+    ``run.worst_observation(region)``: the property worst for the policy, given
+    the control automaton's current state.
 """
 
 from __future__ import annotations
 
-from typing import Sequence
-
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-__all__ = ["PROJECTOR_MODES", "Projector"]
+from .flight_config import PROJECTOR_MODES, ProjectorConfig
+from .sensing import PROJECTOR_STREAM
 
-PROJECTOR_MODES = ("scripted", "random", "adversarial")
+__all__ = ["PROJECTOR_MODES", "Projector"]
 
 
 class Projector(LeafSystem):
@@ -33,11 +38,11 @@ class Projector(LeafSystem):
     Parameters
     ----------
     env : Environment
-    mode : {'scripted', 'random', 'adversarial'}
-    observations : sequence of str, for 'scripted'
-        The property shown at the k-th sensing (k = 1, 2, ...).
-    seed : int, for 'random'
-    ca : control automaton, for 'adversarial' (``worst_observation``)
+    config : ProjectorConfig
+    seed : int
+        The flight's seed ('random', 'sample').
+    run : control automaton run, for 'adversary' and 'sample'
+        ``worst_observation(region)`` in the automaton's current state.
     initial : sequence of str, optional
         Property each region shows at the start (default: its first one).
     rate : float
@@ -56,18 +61,17 @@ class Projector(LeafSystem):
     acknowledged_visit : 1-vector, the last visit number handled.
     """
 
-    def __init__(self, env, mode: str, *, observations: Sequence[str] = (), seed: int = 0, ca=None,
-                 initial: Sequence[str] | None = None, rate: float = 50.0):
+    def __init__(self, env, config: ProjectorConfig, *, seed: int = 0, run=None, initial=None, rate: float = 50.0):
         super().__init__()
-        if mode not in PROJECTOR_MODES:
-            raise ValueError(f"projector mode must be one of {', '.join(PROJECTOR_MODES)}, got {mode!r}")
-        if mode == "adversarial" and ca is None:
-            raise ValueError("the adversarial projector needs the control automaton")
+        if not isinstance(config, ProjectorConfig):
+            raise TypeError("config must be a ProjectorConfig")
+        if config.mode in ("adversary", "sample") and run is None:
+            raise ValueError(f"the {config.mode!r} projector needs the control automaton's run")
         self.env = env
-        self.mode = mode
-        self.observations = tuple(observations)
+        self.mode = config.mode
+        self.observations = config.observations
         self.seed = int(seed)
-        self.ca = ca
+        self.run = run
         self._props = env.properties
         self._region_ids = env.region_ids
         initial = initial if initial is not None else [r.properties[0] for r in env.regions]
@@ -80,9 +84,6 @@ class Projector(LeafSystem):
         self.DeclareStateOutputPort("acknowledged_visit", self._ack)
         self.DeclarePeriodicDiscreteUpdateEvent(1.0 / rate, 0.0, self._update)
 
-    def property_name(self, index: float) -> str:
-        return self._props[int(round(index))]
-
     def _check(self, region_id: str, prop: str):
         if prop not in self.env.region(region_id).properties:
             shows = ", ".join(self.env.region(region_id).properties)
@@ -90,15 +91,20 @@ class Projector(LeafSystem):
 
     def choose(self, region_id: str, visit: int) -> str:
         """The property region ``region_id`` shows at the ``visit``-th sensing."""
-        props = self.env.region(region_id).properties
-        if self.mode == "scripted":
+        region = self.env.region(region_id)
+        props = region.properties
+        rng = np.random.default_rng([self.seed, PROJECTOR_STREAM, visit])
+        if self.mode == "observe":
             if visit > len(self.observations):
                 raise ValueError(f"the scripted observations ran out at visit {visit} (region {region_id})")
             prop = self.observations[visit - 1]
         elif self.mode == "random":
-            prop = props[int(np.random.default_rng([self.seed, visit]).integers(len(props)))]
-        else:
-            prop = self.ca.worst_observation(region_id)
+            prop = props[int(rng.integers(len(props)))]
+        elif self.mode == "sample" and getattr(region, "probabilities", None) is not None:
+            p = np.array([float(x) for x in region.probabilities])
+            prop = props[int(rng.choice(len(props), p=p / p.sum()))]
+        else:  # the adversary, and the adversarial regions of a sampled flight
+            prop = self.run.worst_observation(region_id)
         self._check(region_id, prop)
         return prop
 

@@ -33,6 +33,9 @@ __all__ = ["Imu", "MotionCapture", "PositionKalmanFilter"]
 
 #: layout of a motion capture sample: time taken, x, y, z, sequence number
 SAMPLE_SIZE = 5
+#: independent random streams of one flight seed: ``default_rng([seed, stream])``
+#: (the projector uses :data:`PROJECTOR_STREAM` and the visit number)
+MOCAP_STREAM, IMU_STREAM, PROJECTOR_STREAM = 1, 2, 3
 
 
 def _table_length(max_time: float, rate: float) -> int:
@@ -49,6 +52,8 @@ class MotionCapture(LeafSystem):
         Seeds the output (the sample "delivered" before the first tick).
     max_time : float
         Longest simulation the noise table covers (it wraps around after).
+    seed : int
+        The flight's seed (noise and dropouts).
 
     Input ports
     -----------
@@ -61,13 +66,13 @@ class MotionCapture(LeafSystem):
         held (dropped) sample from a new one.
     """
 
-    def __init__(self, config: MocapConfig, initial_position, max_time: float = 300.0):
+    def __init__(self, config: MocapConfig, initial_position, max_time: float = 300.0, seed: int = 0):
         super().__init__()
         self.config = config
         self._period = 1.0 / config.rate
         self._delay = config.latency_samples
         n = _table_length(max_time, config.rate)
-        rng = np.random.default_rng(config.seed)
+        rng = np.random.default_rng([int(seed), MOCAP_STREAM])
         self._noise = rng.normal(0.0, 1.0, size=(n, 3)) * config.noise_std
         self._lost = rng.random(n) < config.dropout
         self._n = n
@@ -230,7 +235,7 @@ class Imu(LeafSystem):
     With noise a fresh draw is held for each period ``1 / config.rate``.
     """
 
-    def __init__(self, config: ImuConfig, max_time: float = 300.0):
+    def __init__(self, config: ImuConfig, max_time: float = 300.0, seed: int = 0):
         super().__init__()
         self.config = config
         self._state_port = self.DeclareVectorInputPort("state", 12)
@@ -238,7 +243,7 @@ class Imu(LeafSystem):
         if self._noisy:
             self._period = 1.0 / config.rate
             n = _table_length(max_time, config.rate)
-            rng = np.random.default_rng(config.seed)
+            rng = np.random.default_rng([int(seed), IMU_STREAM])
             scale = np.array([config.angle_noise_std] * 3 + [config.rate_noise_std] * 3)
             self._table = rng.normal(0.0, 1.0, size=(n, 6)) * scale
             self._n = n

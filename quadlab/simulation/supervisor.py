@@ -19,7 +19,8 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
 from ..environment_graph import edge_path
-from .trajectory import FlightPlan, check_profile, hold_plan, path_plan, vertical_plan
+from .config import check_profile
+from .trajectory import FlightPlan, hold_plan, path_plan, vertical_plan
 
 __all__ = ["MissionStatus", "Supervisor"]
 
@@ -76,7 +77,9 @@ class Supervisor(LeafSystem):
     ----------
     env : Environment
     E : networkx.Graph, the environment graph (paths on edge attribute ``path``).
-    ca : control automaton (``initial_region``, ``step``, ``accepted``).
+    run : a run of the control automaton (``step``, ``accepted``), stepped here.
+    start : str
+        The initial region (the control automaton's ``initial_region``).
     altitude : float
         Flight altitude (m).
     cruise_speed, max_acceleration : float
@@ -112,14 +115,14 @@ class Supervisor(LeafSystem):
     sensing : 2-vector ``(region index or -1, visit number)`` (to the projector).
     """
 
-    def __init__(self, env, E, ca, *, altitude: float = 1.0, cruise_speed: float = 0.5,
+    def __init__(self, env, E, run, *, start: str, altitude: float = 1.0, cruise_speed: float = 0.5,
                  max_acceleration: float = 0.5, climb_speed: float = 0.3, hover_time: float = 1.0,
                  tolerance: float = 0.05, rest_speed: float = 0.05, land: bool = True, final_hold: float = 1.0,
                  max_time: float = 300.0, abort_distance: float = 0.5, rate: float = 50.0):
         super().__init__()
         check_profile(cruise_speed, max_acceleration)
         check_profile(climb_speed, max_acceleration, "climb")
-        self.env, self.E, self.ca = env, E, ca
+        self.env, self.E, self.run = env, E, run
         self.altitude = altitude
         self.cruise_speed, self.max_acceleration, self.climb_speed = cruise_speed, max_acceleration, climb_speed
         self.hover_time, self.tolerance, self.rest_speed = hover_time, tolerance, rest_speed
@@ -127,7 +130,6 @@ class Supervisor(LeafSystem):
         self.max_time, self.abort_distance = max_time, abort_distance
         self._ids = env.region_ids
         self._props = env.properties
-        start = ca.initial_region
         cx, cy = env.region(start).center
         takeoff = vertical_plan((cx, cy), 0.0, altitude, 0.0, climb_speed, max_acceleration)
         initial = MissionStatus("takeoff", start, takeoff).event(0.0, "takeoff", start)
@@ -211,10 +213,10 @@ class Supervisor(LeafSystem):
         region = s.target
         shown = self._properties_port.Eval(context)
         prop = self._props[int(round(shown[self._ids.index(region)]))]
-        nxt = self.ca.step(region, prop)
+        nxt = self.run.step(region, prop)
         s = replace(s.event(t, "sense", f"{region}:{prop}"), regions=s.regions + (region,),
                     observations=s.observations + (prop,), hover_since=math.nan)
-        if nxt is None or self.ca.accepted:
+        if nxt is None or self.run.accepted:
             s = replace(s.event(t, "accepted", region), accepted=True)
             x, y, z = s.plan.target
             if self.land:

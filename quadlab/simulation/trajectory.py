@@ -18,7 +18,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from .config import check_number
+from .config import MAX_ACCELERATION, MAX_SPEED, check_profile
 
 __all__ = [
     "MAX_ACCELERATION",
@@ -32,19 +32,8 @@ __all__ = [
     "vertical_plan",
 ]
 
-#: Upper limits above which a speed or acceleration is taken as a mistake
-#: (a small indoor quadrotor tilting by about 27 degrees at 5 m/s^2).
-MAX_SPEED = 5.0
-MAX_ACCELERATION = 5.0
 #: setpoint vector layout: position (3), velocity (3), acceleration (3), yaw.
 SETPOINT_SIZE = 10
-
-
-def check_profile(speed: float, acceleration: float, what: str = "cruise") -> tuple[float, float]:
-    """Validate a speed and an acceleration bound (positive, finite, not absurd)."""
-    v = check_number(f"{what}_speed", speed, minimum=0.0, maximum=MAX_SPEED, strict=True)
-    a = check_number("max_acceleration", acceleration, minimum=0.0, maximum=MAX_ACCELERATION, strict=True)
-    return v, a
 
 
 class FlightPlan:
@@ -106,12 +95,6 @@ class FlightPlan:
     @property
     def duration(self) -> float:
         return self.t_end - self.t_start
-
-    @property
-    def horizontal_length(self) -> float:
-        """Length of the plan's projection on the ground (m)."""
-        p = np.asarray(self.waypoints)
-        return float(np.sum(np.hypot(*np.diff(p[:, :2], axis=0).T))) if len(p) > 1 else 0.0
 
     def evaluate(self, t: float, out=None):
         """Setpoint at time ``t``: a length-10 array (position, velocity,
