@@ -8,6 +8,7 @@ Sub-commands follow the paper's pipeline::
     quadlab run ENV --observe ...     # the control automaton C (Def. III.4)
     quadlab simulate ENV ...          # the closed loop in Drake (Sec. IV)
     quadlab mission                   # the paper's case study end to end
+    quadlab campaign SPEC --out DIR   # many flights on a Dask cluster
 
 One module per group of sub-commands; each has a ``register(sub)`` that adds its
 parsers.  Bad input (files, fields, formulas, observations) ends with status 2
@@ -19,12 +20,12 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import flight, graph, synthesis
+from . import campaign, flight, graph, synthesis
 from ._common import EXIT_USAGE, UsageError
 
 __all__ = ["build_parser", "main", "UsageError", "EXIT_USAGE"]
 
-_GROUPS = (graph, synthesis, flight)
+_GROUPS = (graph, synthesis, flight, campaign)
 
 
 def build_parser() -> argparse.ArgumentParser:

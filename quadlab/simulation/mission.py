@@ -18,7 +18,7 @@ from shapely.geometry import LineString, Point
 
 from ..environment_graph import path_length
 from ..errors import InputError
-from .config import FlightConfigError
+from .config import FlightConfigError, check_number
 from .flight_config import FlightConfig
 from .loop import build_closed_loop, start_run
 
@@ -177,7 +177,7 @@ def dry_run(env, E, C, observations: Sequence[str]) -> list[str]:
 
 
 def simulate(env, E, C, config: FlightConfig | None = None, *, meshcat=None,
-             meshcat_host: str = "localhost") -> SimulationResult:
+             meshcat_host: str = "localhost", wall_timeout: float | None = None) -> SimulationResult:
     """Fly a mission in Drake: the control automaton in the loop with the quadrotor.
 
     Parameters
@@ -198,6 +198,9 @@ def simulate(env, E, C, config: FlightConfig | None = None, *, meshcat=None,
         Without it and without ``record`` nothing is drawn (fastest).
     meshcat_host : str
         Where the meshcat server a recording starts listens (localhost).
+    wall_timeout : float, optional
+        Stop the flight after this many wall-clock seconds (a "wall-clock
+        timeout" failure); it does not change the flight otherwise.
 
     Returns
     -------
@@ -245,6 +248,20 @@ def simulate(env, E, C, config: FlightConfig | None = None, *, meshcat=None,
         integ.set_target_accuracy(rates.accuracy)
     if rates.realtime_rate:
         simulator.set_target_realtime_rate(rates.realtime_rate)
+    timed_out = []
+    if wall_timeout is not None:
+        from pydrake.systems.framework import EventStatus
+
+        wall_timeout = check_number("wall_timeout", wall_timeout, minimum=0.0, strict=True)
+        deadline = time.perf_counter() + wall_timeout
+
+        def monitor(context):
+            if time.perf_counter() > deadline:
+                timed_out.append(context.get_time())
+                return EventStatus.ReachedTermination(loop.diagram, "wall-clock timeout")
+            return EventStatus.DidNothing()
+
+        simulator.set_monitor(monitor)
 
     # ---------------------------------------------------------------- run
     failures: list[str] = []
@@ -268,7 +285,9 @@ def simulate(env, E, C, config: FlightConfig | None = None, *, meshcat=None,
             html = loop.meshcat.StaticHtml()
 
     status = loop.supervisor.status(loop.supervisor.GetMyContextFromRoot(root))
-    if status.failure:
+    if timed_out:
+        failures.append(f"wall-clock timeout: stopped after {wall_timeout:g} s at t = {sim_time:.1f} s")
+    elif status.failure:
         failures.append(status.failure)
     elif status.phase != "end" and not failures:
         failures.append(f"simulation stopped at t = {sim_time:.1f} s in phase {status.phase}")

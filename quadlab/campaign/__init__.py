@@ -1,0 +1,16 @@
+"""Campaigns: many flights over the axes of a campaign file, on a Dask cluster.
+
+* :mod:`.spec`: the campaign file, its validation and its expansion into rows;
+* :mod:`.engine`: running the rows on Dask (:func:`run_campaign`);
+* :mod:`.dataset`: the incremental Parquet dataset of the results;
+* :mod:`.report`: ``summary.md``, the printed table and the figures.
+"""
+
+from __future__ import annotations
+
+from .dataset import COLUMNS, read_rows
+from .engine import CampaignError, CampaignInterrupted, CampaignResult, run_campaign
+from .spec import CampaignSpec, CampaignSpecError, load_spec, parse_spec
+
+__all__ = ["COLUMNS", "CampaignError", "CampaignInterrupted", "CampaignResult", "CampaignSpec", "CampaignSpecError",
+           "load_spec", "parse_spec", "read_rows", "run_campaign"]

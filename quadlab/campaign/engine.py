@@ -1,0 +1,415 @@
+"""Running a campaign on Dask: :func:`run_campaign`.
+
+The driver (this process) expands the campaign file, loads every environment
+(a bad one is an error before anything runs), and submits to a Dask cluster
+one synthesis task per distinct (environment, mission, objective, budget) and
+one flight task per row, each flight depending on its synthesis, so the
+synthesis travels to the workers with the tasks (workers need quadlab
+installed, nothing else).  As flights finish, their rows go into the Parquet
+dataset in batches (:mod:`quadlab.campaign.dataset`).
+
+* With no cluster given, a :class:`distributed.LocalCluster` of ``workers``
+  processes (default: the number of cores) on 127.0.0.1, dashboard off.
+* With ``scheduler="tcp://HOST:8786"``, an existing cluster.
+* A worker that dies mid-flight has its task rescheduled elsewhere by the
+  scheduler; the dataset keeps each flight once, by its ``flight`` number.
+* Ctrl-C (KeyboardInterrupt) saves every finished row, then raises
+  :class:`CampaignInterrupted`; ``resume=True`` flies only the missing rows.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import socket
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..errors import InputError
+from ..files import write_text
+from .dataset import DatasetWriter, error_row
+from .spec import CampaignSpec, CampaignSpecError, load_spec
+
+__all__ = ["CampaignError", "CampaignInterrupted", "CampaignResult", "Progress", "fly", "prepare", "run_campaign",
+           "synthesize_once"]
+
+
+class CampaignError(InputError):
+    """A campaign that cannot start (output folder, resume, cluster address)."""
+
+
+class CampaignInterrupted(Exception):
+    """Ctrl-C: the finished rows are saved; ``result`` says how many."""
+
+    def __init__(self, result: "CampaignResult"):
+        super().__init__(f"interrupted after {result.done} of {result.total} flights; finished rows are saved")
+        self.result = result
+
+
+@dataclass
+class CampaignResult:
+    """What a campaign run did.
+
+    ``total`` flights in the expansion (after ``limit``), ``skipped`` already in
+    the dataset, ``done`` flown now (``failed`` and ``errors`` among them);
+    ``wall`` is the time from the first submission to the last row (cluster
+    start-up excluded), ``first_result`` the time to the first row,
+    ``simulate_seconds`` the sum of the flights' ``simulate`` calls.
+    """
+
+    out: Path
+    total: int
+    skipped: int = 0
+    done: int = 0
+    failed: int = 0
+    errors: int = 0
+    wall: float = 0.0
+    first_result: float = math.nan
+    simulate_seconds: float = 0.0
+    workers: int = 0
+    times: list = field(default_factory=list, repr=False)
+
+    @property
+    def rate(self) -> float:
+        """Flights per second of wall time."""
+        return self.done / self.wall if self.wall > 0 else math.nan
+
+
+# --------------------------------------------------------------------------- the tasks (run on the workers)
+
+
+@dataclass
+class _Synthesis:
+    """A synthesis as it travels to the flights: the objects, or why there are none."""
+
+    environment: object = None
+    graph: object = None
+    control_automaton: object = None
+    worst_case: float | None = None
+    error: str | None = None
+
+
+def synthesize_once(env, formula: str, objective: str, budget: float | None) -> _Synthesis:
+    """The synthesis shared by every flight of one (environment, mission, objective, budget)."""
+    from ..synthesis import synthesize
+
+    try:
+        kw = {} if objective == "worst-case" else {"objective": objective, "budget": budget}
+        s = synthesize(env, formula, **kw)
+    except Exception as exc:  # a row's error, not a crash of the campaign
+        return _Synthesis(error=_one_line(exc))
+    wc = float(s.policy.worst_case)
+    if not s.policy.realizable:
+        return _Synthesis(worst_case=None, error="no policy guarantees this mission (J* = infinity); nothing to fly")
+    return _Synthesis(s.environment, s.graph, s.control_automaton, wc if math.isfinite(wc) else None)
+
+
+def fly(synthesis: _Synthesis, params: dict, timeout_s: float | None) -> tuple[dict, float]:
+    """Fly one row; returns ``(row, seconds of the simulate call)``.  Never raises:
+    a failure is a row with status ``failed``, an exception one with ``error``."""
+    worker = _worker_name()
+    if synthesis.error is not None:
+        return error_row(params, synthesis.error, worker, synthesis.worst_case), 0.0
+    from ..simulation import FlightConfig, simulate
+
+    t0 = time.perf_counter()
+    try:
+        config = FlightConfig.from_parameters(**{k: params[k] for k in FlightConfig.PARAMETERS})
+        result = simulate(synthesis.environment, synthesis.graph, synthesis.control_automaton, config,
+                          wall_timeout=timeout_s)
+    except Exception as exc:
+        return error_row(params, _one_line(exc), worker, synthesis.worst_case), time.perf_counter() - t0
+    seconds = time.perf_counter() - t0
+    row = dict(params)
+    row.update(result.to_dict())
+    row.update(worst_case_distance=synthesis.worst_case, status="success" if result.success else "failed",
+               error=None, worker=worker)
+    return row, seconds
+
+
+def _one_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return f"{type(exc).__name__}: {text[0] if text else ''}"[:500]
+
+
+def _worker_name() -> str:
+    try:
+        from distributed import get_worker
+
+        return str(get_worker().address)
+    except (ImportError, ValueError):
+        return f"{socket.gethostname()}:{os.getpid()}"
+
+
+# --------------------------------------------------------------------------- preparing
+
+
+@dataclass
+class _Prepared:
+    spec: CampaignSpec
+    rows: list
+    environments: dict  # name -> Environment
+    texts: dict  # name -> YAML text (generated: written to DIR/environments)
+    paths: dict  # name -> path in the rows
+    digest: str
+
+
+def prepare(spec: CampaignSpec, out: Path) -> _Prepared:
+    """Load every environment and resolve every mission: all spec errors surface here."""
+    import yaml
+
+    from ..environment import environment_from_dict, load_environment
+
+    envs, texts, paths, missions = {}, {}, {}, {}
+    for k, axis in enumerate(spec.environments):
+        if axis.path is not None:
+            env = load_environment(axis.path)
+            texts[axis.name] = Path(axis.path).read_text(encoding="utf-8")
+            paths[axis.name] = axis.path
+        else:
+            try:
+                data = axis.environment_dict()
+            except ValueError as exc:
+                raise CampaignSpecError(f"{spec.source}: environments ({axis.name}): {exc}") from None
+            texts[axis.name] = yaml.safe_dump(data, sort_keys=False)
+            path = out / "environments" / f"{axis.name}.yaml"
+            env = environment_from_dict(data, source=str(path))
+            paths[axis.name] = str(path)
+        envs[axis.name] = env
+        if env.mission is not None:
+            missions[axis.name] = env.mission
+        elif "file" in spec.missions:
+            where = f"missions[{spec.missions.index('file')}]"
+            raise CampaignSpecError(f"{spec.source}: {where}: 'file', but environment {axis.name} has no mission; "
+                                    "give the missions as formulas")
+    rows = spec.flights(paths, missions)
+    return _Prepared(spec, rows, envs, texts, paths, spec.digest({k: v for k, v in texts.items()}))
+
+
+def _env_name_of(prepared: _Prepared) -> dict:
+    return {path: name for name, path in prepared.paths.items()}
+
+
+# --------------------------------------------------------------------------- progress
+
+
+class Progress:
+    """Flights done, failures so far, rate and time left: a bar on a terminal
+    (stderr), a live line under Jupyter, a line now and then otherwise."""
+
+    def __init__(self, total: int, enabled: bool = True, stream=None):
+        self.total, self.enabled = total, enabled
+        self.stream = stream or sys.stderr
+        self.t0 = time.perf_counter()
+        self._last = 0.0
+        self._handle = None
+        self._jupyter = enabled and _in_jupyter()
+        self._tty = enabled and hasattr(self.stream, "isatty") and self.stream.isatty()
+
+    def line(self, done: int, failed: int) -> str:
+        elapsed = time.perf_counter() - self.t0
+        rate = done / elapsed if elapsed > 0 else 0.0
+        left = (self.total - done) / rate if rate > 0 else math.inf
+        frac = done / self.total if self.total else 1.0
+        bar = "#" * int(30 * frac) + "-" * (30 - int(30 * frac))
+        eta = f"{left:5.0f} s left" if math.isfinite(left) else "   ? s left"
+        return f"[{bar}] {done}/{self.total} flights, {failed} not successful, {rate:5.2f}/s, {eta}"
+
+    def update(self, done: int, failed: int, final: bool = False) -> None:
+        if not self.enabled:
+            return
+        now = time.perf_counter()
+        if not final and now - self._last < (0.2 if (self._tty or self._jupyter) else 10.0):
+            return
+        self._last = now
+        text = self.line(done, failed)
+        if self._jupyter:
+            from IPython.display import display
+
+            if self._handle is None:
+                self._handle = display({"text/plain": text}, raw=True, display_id=True)
+            else:
+                self._handle.update({"text/plain": text}, raw=True)
+        elif self._tty:
+            self.stream.write("\r" + text + ("\n" if final else ""))
+            self.stream.flush()
+        else:
+            print(text, file=self.stream, flush=True)
+
+
+def _in_jupyter() -> bool:
+    ipython = sys.modules.get("IPython")
+    if ipython is None:
+        return False
+    shell = ipython.get_ipython() if hasattr(ipython, "get_ipython") else None
+    return shell is not None and hasattr(shell, "kernel")
+
+
+# --------------------------------------------------------------------------- running
+
+
+def _check_out(out: Path, resume: bool, digest: str) -> None:
+    meta = out / "campaign.json"
+    if not resume:
+        if out.exists() and (not out.is_dir() or any(out.iterdir())):
+            raise CampaignError(f"{out}: the output folder is not empty; give --resume to continue the campaign "
+                                "there, or another folder")
+        return
+    if not meta.is_file():
+        raise CampaignError(f"{out}: no campaign to resume there (no campaign.json)")
+    try:
+        old = json.loads(meta.read_text(encoding="utf-8"))["digest"]
+    except (OSError, ValueError, KeyError, TypeError):
+        raise CampaignError(f"{meta}: unreadable; cannot tell whether the campaign changed") from None
+    if old != digest:
+        raise CampaignError(f"{out}: the campaign file or its environments changed since the campaign started "
+                            f"(digest {old[:12]} there, {digest[:12]} now); --resume refuses it")
+
+
+def _write_metadata(out: Path, prepared: _Prepared, spec_text: str | None) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    for axis in prepared.spec.environments:
+        if axis.generate is not None:
+            (out / "environments").mkdir(exist_ok=True)
+            write_text(prepared.paths[axis.name], prepared.texts[axis.name])
+    if spec_text is not None:
+        write_text(out / "spec.yaml", spec_text)
+    meta = {"name": prepared.spec.name, "digest": prepared.digest, "flights": len(prepared.rows),
+            "source": prepared.spec.source}
+    write_text(out / "campaign.json", json.dumps(meta, indent=2) + "\n")
+
+
+def _connect(workers, scheduler, client):
+    """(client, cluster or None, owned): a given client, an existing scheduler or a LocalCluster."""
+    from distributed import Client, LocalCluster
+
+    if client is not None:
+        return client, None, False
+    if scheduler is not None:
+        try:
+            return Client(scheduler, timeout="10s"), None, True
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise CampaignError(f"--scheduler {scheduler}: cannot connect: {_one_line(exc)}") from None
+    n = workers or os.cpu_count() or 1
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+                           dashboard_address=None, silence_logs=40)
+    return Client(cluster), cluster, True
+
+
+def run_campaign(spec: CampaignSpec | str | Path, out: str | Path, *, workers: int | None = None,
+                 scheduler: str | None = None, client=None, resume: bool = False, limit: int | None = None,
+                 progress: bool = True, batch_size: int | None = None, flush_seconds: float = 5.0,
+                 on_row=None, announce=None) -> CampaignResult:
+    """Run (or resume) a campaign; returns a :class:`CampaignResult`.
+
+    Parameters
+    ----------
+    spec : CampaignSpec or path of the campaign file
+    out : the output folder (``flights.parquet``, ``environments/``, ``spec.yaml``, ``campaign.json``)
+    workers : size of the LocalCluster started when no ``scheduler`` nor ``client`` is given
+    scheduler : address of an existing Dask scheduler (``tcp://HOST:8786``)
+    client : an existing ``distributed.Client`` (e.g. a notebook's)
+    resume : continue in a non-empty ``out``, flying only the rows not yet there
+    limit : fly only the first ``limit`` rows of the expansion
+    progress : show the progress bar
+    batch_size : rows per part file (default: about a twentieth of the campaign, 1 to 100)
+    flush_seconds : write a part file at least this often while flights finish
+    on_row : called with each finished row (tests, notebooks)
+    announce : called with the :class:`CampaignResult` (``total``, ``skipped``) before anything runs
+
+    Raises
+    ------
+    CampaignSpecError, CampaignError
+        Before anything runs.
+    CampaignInterrupted
+        On Ctrl-C, after saving every finished row.
+    """
+    spec_text = None
+    if not isinstance(spec, CampaignSpec):
+        spec_text = Path(spec).read_text(encoding="utf-8") if Path(spec).is_file() else None
+        spec = load_spec(spec)
+    out = Path(out)
+    if limit is not None and (isinstance(limit, bool) or not isinstance(limit, int) or limit < 0):
+        raise CampaignError(f"--limit must be a whole number >= 0, got {limit!r}")
+    if out.exists() and not out.is_dir():
+        raise CampaignError(f"{out}: exists and is not a folder")
+    prepared = prepare(spec, out)
+    _check_out(out, resume, prepared.digest)
+    _write_metadata(out, prepared, spec_text)
+    rows = prepared.rows[:limit] if limit is not None else prepared.rows
+    writer = DatasetWriter(out / "flights.parquet")
+    todo = [r for r in rows if r["flight"] not in writer.written]
+    result = CampaignResult(out=out, total=len(rows), skipped=len(rows) - len(todo))
+    if announce is not None:
+        announce(result)
+    if not todo:
+        return result
+
+    client, cluster, owned = _connect(workers, scheduler, client)
+    bar = Progress(len(todo), enabled=progress)
+    pending: list[dict] = []
+    batch = batch_size or max(1, min(100, len(todo) // 20))
+    futures = []
+    try:
+        from distributed import as_completed
+
+        result.workers = len(client.scheduler_info().get("workers", {}))
+        names = _env_name_of(prepared)
+        tag = prepared.digest[:10]
+        t0 = time.perf_counter()
+        syntheses = {}
+        for r in todo:
+            key = (r["environment"], r["mission"], r["objective"], r["budget"])
+            if key not in syntheses:
+                env = prepared.environments[names[r["environment"]]]
+                syntheses[key] = client.submit(synthesize_once, env, *key[1:], key=f"synthesis-{tag}-{len(syntheses)}",
+                                               pure=False)
+            futures.append(client.submit(fly, syntheses[key], r, spec.timeout_s, key=f"flight-{tag}-{r['flight']}",
+                                         pure=False))
+        last_flush = time.perf_counter()
+        for future in as_completed(futures):
+            row, seconds = future.result()
+            now = time.perf_counter()
+            if result.done == 0:
+                result.first_result = now - t0
+            result.done += 1
+            result.simulate_seconds += seconds
+            result.failed += row["status"] == "failed"
+            result.errors += row["status"] == "error"
+            result.times.append(now - t0)
+            pending.append(row)
+            if on_row is not None:
+                on_row(row)
+            if len(pending) >= batch or now - last_flush >= flush_seconds:
+                writer.write(pending)
+                pending, last_flush = [], now
+            bar.update(result.done, result.failed + result.errors)
+            future.release()
+        writer.write(pending)
+        pending = []
+        result.wall = time.perf_counter() - t0
+        bar.update(result.done, result.failed + result.errors, final=True)
+    except KeyboardInterrupt:
+        # every row that has finished, processed or not, is saved
+        for f in futures:
+            if f.status == "finished":
+                try:
+                    row, _ = f.result(timeout=1)
+                except Exception:  # pragma: no cover - lost with its worker
+                    continue
+                if row["flight"] not in writer.written and all(row["flight"] != p["flight"] for p in pending):
+                    pending.append(row)
+                    result.done += 1
+        writer.write(pending)
+        raise CampaignInterrupted(result) from None
+    finally:
+        for f in futures:
+            f.cancel()
+        if owned:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    return result

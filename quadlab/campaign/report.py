@@ -1,0 +1,279 @@
+"""The campaign's report, from the dataset alone: ``summary.md``, the table and the figures.
+
+:func:`summarize` groups the rows by each axis that varies and gives the
+success rate (with a Wilson 95 % interval), flown over planned distance and
+the percentiles of tracking error and obstacle clearance.  :func:`write_report`
+writes ``summary.md`` and the figures into the campaign folder:
+
+* ``success_by_AXIS.png``: success rate against each fault axis that varies,
+  one curve per controller, with Wilson intervals;
+* ``flown_vs_planned.png``: flown against planned distance, and the ratio's
+  distribution;
+* ``tracking_error_vs_noise.png``: tracking error against motion-capture noise,
+  one curve per controller (median, with the 10th to 90th percentile).
+
+Examples
+--------
+>>> lo, hi = wilson_interval(8, 10)
+>>> round(lo, 4), round(hi, 4)
+(0.4902, 0.9433)
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from ..files import atomic_path, write_text
+from .dataset import read_rows
+from .spec import FAULT_AXES
+
+__all__ = ["AXES", "summarize", "summary_markdown", "wilson_interval", "write_report"]
+
+#: The parameter columns a campaign varies, in the expansion order.
+AXES = ("environment", "mission", "objective", "budget", "controller", "projector", "noise", "dropout", "latency",
+        "gust")
+#: z of the two-sided 95 % interval.
+Z95 = 1.959963984540054
+
+
+def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion (nan, nan for n = 0)."""
+    if n <= 0:
+        return math.nan, math.nan
+    p = successes / n
+    denom = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def _label(value) -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "none"
+    return f"{value:g}" if isinstance(value, float) else str(value)
+
+
+def _prepared(df):
+    df = df.copy()
+    for axis in AXES:
+        df[axis] = df[axis].astype(object).where(df[axis].notna(), None).map(_label)
+    df["ratio"] = df["flown_distance"] / df["planned_distance"]
+    return df
+
+
+def varying_axes(df) -> list[str]:
+    """The axes with more than one value in the rows."""
+    return [a for a in AXES if df[a].nunique(dropna=False) > 1]
+
+
+def summarize(df) -> dict:
+    """``{"all": stats, AXIS: {value: stats}}`` for every axis that varies; stats
+    hold flights, successes, failed, errors, the success rate and its Wilson
+    interval, and the percentiles of flown/planned, tracking error and clearance."""
+    df = _prepared(df)
+    out = {"all": _stats(df)}
+    for axis in varying_axes(df):
+        out[axis] = {value: _stats(g) for value, g in df.groupby(axis, sort=False)}
+    return out
+
+
+def _q(series, q):
+    s = series.dropna()
+    s = s[s.map(math.isfinite)] if len(s) else s
+    return float(s.quantile(q)) if len(s) else math.nan
+
+
+def _stats(g) -> dict:
+    n = len(g)
+    k = int((g["status"] == "success").sum())
+    lo, hi = wilson_interval(k, n)
+    return {"flights": n, "success": k, "failed": int((g["status"] == "failed").sum()),
+            "errors": int((g["status"] == "error").sum()), "rate": k / n if n else math.nan, "low": lo, "high": hi,
+            "ratio_p50": _q(g["ratio"], 0.5), "ratio_p90": _q(g["ratio"], 0.9),
+            "error_p50": _q(g["max_tracking_error"], 0.5), "error_p90": _q(g["max_tracking_error"], 0.9),
+            "clearance_p10": _q(g["min_obstacle_clearance"], 0.1), "clearance_min": _q(g["min_obstacle_clearance"], 0.0)}
+
+
+_HEAD = ("flights", "success", "rate [95% CI]", "failed", "errors", "flown/planned p50", "p90",
+         "track err p50 (cm)", "p90", "clearance p10 (m)", "min")
+
+
+def _cells(s: dict) -> list[str]:
+    def f(x, fmt):
+        return "-" if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x, fmt)
+
+    rate = f"{f(s['rate'], '.1%')} [{f(s['low'], '.0%')}, {f(s['high'], '.0%')}]"
+    return [str(s["flights"]), str(s["success"]), rate, str(s["failed"]), str(s["errors"]),
+            f(s["ratio_p50"], ".3f"), f(s["ratio_p90"], ".3f"), f(s["error_p50"] * 100, ".2f"),
+            f(s["error_p90"] * 100, ".2f"), f(s["clearance_p10"], ".3f"), f(s["clearance_min"], ".3f")]
+
+
+def _md_escape(text: str) -> str:
+    return "".join(c if c.isprintable() else " " for c in str(text)).replace("|", "\\|").replace("`", "'")
+
+
+def summary_markdown(df, name: str = "campaign") -> str:
+    """The summary as Markdown tables: all flights, then one table per varying axis."""
+    summary = summarize(df)
+    lines = [f"# Campaign {_md_escape(name)}", "",
+             f"{summary['all']['flights']} flights: {summary['all']['success']} successful, "
+             f"{summary['all']['failed']} failed, {summary['all']['errors']} errors.", ""]
+
+    def table(title, key, groups):
+        lines.extend([f"## {title}", "", "| " + " | ".join((key, *_HEAD)) + " |",
+                      "|" + "---|" * (len(_HEAD) + 1)])
+        for value, s in groups:
+            lines.append("| " + " | ".join([_md_escape(value), *_cells(s)]) + " |")
+        lines.append("")
+
+    table("All flights", "", [("all", summary["all"])])
+    for axis in AXES:
+        if axis in summary:
+            table(f"By {axis}", axis, summary[axis].items())
+    return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------- figures
+
+
+def _plt():
+    import matplotlib
+
+    if matplotlib.get_backend().lower() not in ("agg", "module://matplotlib_inline.backend_inline"):
+        matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _safe(text: str) -> str:
+    """Text for matplotlib without mathtext (``$``) or control characters."""
+    return "".join(c if c.isprintable() else " " for c in str(text)).replace("$", r"\$")
+
+
+def _order(values):
+    def key(v):
+        try:
+            return (0, float(v), "")
+        except ValueError:
+            return (0 if v == "none" else 1, -math.inf if v == "none" else 0.0, v)
+
+    return sorted(set(values), key=key)
+
+
+def plot_success_by(df, axis: str):
+    """Success rate against ``axis``, one curve per controller, Wilson 95 % intervals."""
+    plt = _plt()
+    df = _prepared(df)
+    xs = _order(df[axis])
+    fig, ax = plt.subplots(figsize=(6, 4))
+    controllers = _order(df["controller"])
+    for j, c in enumerate(controllers):
+        g = df[df["controller"] == c]
+        rates, lows, highs, pos = [], [], [], []
+        for i, x in enumerate(xs):
+            h = g[g[axis] == x]
+            if not len(h):
+                continue
+            k = int((h["status"] == "success").sum())
+            lo, hi = wilson_interval(k, len(h))
+            p = k / len(h)
+            rates.append(p)
+            lows.append(p - lo)
+            highs.append(hi - p)
+            pos.append(i + (j - (len(controllers) - 1) / 2) * 0.08)
+        ax.errorbar(pos, rates, yerr=[lows, highs], marker="o", capsize=4, label=_safe(c))
+    ax.set_xticks(range(len(xs)), [_safe(x) for x in xs])
+    ax.set_ylim(-0.05, 1.05)
+    ax.set_xlabel(_safe(axis) + {"noise": " (m)", "latency": " (s)", "dropout": " (probability)",
+                                 "gust": " (start,duration,fx,fy)"}.get(axis, ""))
+    ax.set_ylabel("success rate (Wilson 95% interval)")
+    ax.set_title(_safe(f"success rate by {axis}"))
+    ax.legend(title="controller")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return fig
+
+
+def plot_flown_vs_planned(df):
+    """Flown against planned distance (each flight), and the ratio's histogram."""
+    plt = _plt()
+    df = _prepared(df)
+    flown = df[df["flown_distance"].notna() & df["planned_distance"].notna() & (df["planned_distance"] > 0)]
+    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
+    for status, colour in (("success", "tab:green"), ("failed", "tab:red")):
+        g = flown[flown["status"] == status]
+        a.scatter(g["planned_distance"], g["flown_distance"], s=14, alpha=0.7, color=colour,
+                  label=f"{status} ({len(g)})")
+    if len(flown):
+        hi = float(max(flown["planned_distance"].max(), flown["flown_distance"].max())) * 1.05
+        a.plot([0, hi], [0, hi], "k--", lw=1, label="flown = planned")
+    a.set_xlabel("planned distance (m)")
+    a.set_ylabel("flown distance (m)")
+    a.legend()
+    a.grid(alpha=0.3)
+    ratio = flown["ratio"]
+    b.hist(ratio, bins=max(5, min(40, len(ratio) // 2 or 1)), color="tab:blue", alpha=0.8)
+    b.axvline(1.0, color="k", ls="--", lw=1)
+    b.set_xlabel("flown / planned")
+    b.set_ylabel("flights")
+    fig.suptitle("flown against planned distance")
+    fig.tight_layout()
+    return fig
+
+
+def plot_tracking_error_vs_noise(df):
+    """Tracking error against motion-capture noise, one curve per controller."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6, 4))
+    flown = df[df["max_tracking_error"].notna()]
+    for c in _order(flown["controller"].astype(str)):
+        g = flown[flown["controller"] == c].groupby("noise")["max_tracking_error"]
+        med, lo, hi = g.median(), g.quantile(0.1), g.quantile(0.9)
+        x = med.index.to_numpy() * 1000
+        ax.errorbar(x, med.to_numpy() * 100, yerr=[(med - lo).to_numpy() * 100, (hi - med).to_numpy() * 100],
+                    marker="o", capsize=4, label=_safe(c))
+    ax.set_xlabel("motion-capture noise std (mm)")
+    ax.set_ylabel("max tracking error (cm): median, p10-p90")
+    ax.set_title("tracking error against noise")
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(title="controller")
+    else:
+        ax.text(0.5, 0.5, "no flight flew a path", ha="center", va="center", transform=ax.transAxes)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return fig
+
+
+def _save(fig, path: Path) -> Path:
+    plt = _plt()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+    return path
+
+
+def write_report(out: str | Path, name: str | None = None) -> dict:
+    """Write ``summary.md`` and the figures of the campaign in ``out`` from its
+    dataset alone; returns ``{"summary": markdown, "files": [paths]}``."""
+    import json
+
+    out = Path(out)
+    df = read_rows(out / "flights.parquet")
+    if name is None:
+        try:
+            name = json.loads((out / "campaign.json").read_text(encoding="utf-8"))["name"]
+        except (OSError, ValueError, KeyError):
+            name = out.name
+    text = summary_markdown(df, name)
+    files = [write_text(out / "summary.md", text + "\n")]
+    if not len(df):
+        return {"summary": text, "files": files}
+    prepared = _prepared(df)
+    for axis in FAULT_AXES:
+        if prepared[axis].nunique() > 1:
+            files.append(_save(plot_success_by(df, axis), out / f"success_by_{axis}.png"))
+    files.append(_save(plot_flown_vs_planned(df), out / "flown_vs_planned.png"))
+    files.append(_save(plot_tracking_error_vs_noise(df), out / "tracking_error_vs_noise.png"))
+    return {"summary": text, "files": files}
