@@ -263,15 +263,15 @@ def test_the_closed_loop_diagram_is_public_and_drawable(env, E):
     assert {"supervisor", "projector", "controller"} <= names
 
 
-def test_simulate_does_not_touch_the_callers_automaton(env, E):
+def test_simulate_flies_its_own_run(env, E):
     ca = control_automaton(env)
-    ca.step("r5", "base")  # the caller's run is in progress
-    state = ca.state
+    mine = ca.start()
+    mine.step("r5", "base")  # the caller's run is in progress
     r = run(env, E, RUN1)
     again = simulate(env, E, ca, config(RUN1))
     assert again.regions == r.regions == ROUTE1
-    assert ca.state == state
-    assert dry_run(env, E, ca, RUN1) == ROUTE1 and ca.state == state
+    assert mine.observations == ["base"] and mine.regions == ["r5", "r1"]
+    assert dry_run(env, E, ca, RUN1) == ROUTE1
 
 
 def test_dry_run_predicts_the_route(env, E):

@@ -33,7 +33,6 @@ _LAZY = {
     "build_closed_loop": "loop",
     "ClosedLoop": "loop",
     "start_meshcat": "loop",
-    "start_run": "loop",
     "FlightPlan": "trajectory",
     "TrajectoryGenerator": "trajectory",
     "QuadrotorWithDisturbance": "quadrotor",

@@ -28,7 +28,6 @@ A notebook draws the diagram as Drake's tutorials do:
 
 from __future__ import annotations
 
-import copy
 from dataclasses import dataclass
 
 import numpy as np
@@ -41,22 +40,7 @@ from .sensing import Imu, MotionCapture, PositionKalmanFilter
 from .supervisor import Supervisor
 from .trajectory import TrajectoryGenerator, hold_plan
 
-__all__ = ["ClosedLoop", "build_closed_loop", "start_meshcat", "start_run"]
-
-
-def start_run(C):
-    """A fresh run of the control automaton ``C``, leaving ``C`` itself untouched.
-
-    The run has ``step(region, observation)``, ``accepted`` and
-    ``worst_observation(region)``.  With the machine/run split of the control
-    automaton this is ``C.start()``; for a stateful automaton it is a reset
-    copy (the caller's automaton is never reset behind its back).
-    """
-    if hasattr(C, "start"):
-        return C.start()
-    run = copy.copy(C)
-    run.reset()
-    return run
+__all__ = ["ClosedLoop", "build_closed_loop", "start_meshcat"]
 
 
 def start_meshcat(host: str = "localhost", port: int | None = None):
@@ -122,7 +106,9 @@ def build_closed_loop(env, E, C, config: FlightConfig | None = None, *, meshcat=
     ----------
     env : Environment
     E : networkx.Graph, the environment graph of ``env``.
-    C : control automaton; the diagram flies a fresh run of it (:func:`start_run`).
+    C : ControlAutomaton; the diagram flies a fresh run of it (``C.start()``),
+        shared by the supervisor (which steps it) and the projector (whose
+        adversary reads it).
     config : FlightConfig
     meshcat : pydrake.geometry.Meshcat, optional
         Draw into this meshcat.  Without it the flight is drawn only when
@@ -141,7 +127,7 @@ def build_closed_loop(env, E, C, config: FlightConfig | None = None, *, meshcat=
     config = FlightConfig() if config is None else config
     if not isinstance(config, FlightConfig):
         raise FlightConfigError(f"config must be a FlightConfig, got {type(config).__name__}")
-    run = start_run(C)
+    run = C.start()
     rates = config.loop
     max_time = config.max_time
     builder = DiagramBuilder()

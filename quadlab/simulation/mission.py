@@ -20,7 +20,7 @@ from ..environment_graph import path_length
 from ..errors import InputError
 from .config import FlightConfigError, check_number
 from .flight_config import FlightConfig
-from .loop import build_closed_loop, start_run
+from .loop import build_closed_loop
 
 __all__ = ["SimulationResult", "dry_run", "simulate"]
 
@@ -144,33 +144,16 @@ def _check_route_step(env, E, region: str, nxt) -> None:
 def dry_run(env, E, C, observations: Sequence[str]) -> list[str]:
     """Run the control automaton on scripted observations without flying.
 
-    Returns the regions sensed (the initial first).  Raises an
-    :class:`~quadlab.errors.InputError` with a one-line message if an
-    observation is one its region cannot show, the observations run out before
-    acceptance, some are left over after it, or the automaton asks for a move
-    that is not an edge of ``E``.  ``C`` itself is not changed (a fresh run of
-    it is stepped).
+    Returns the regions sensed (the initial first): ``C.run(observations)``,
+    whose ObservationError (an :class:`~quadlab.errors.InputError`) says in one
+    line if an observation is one its region cannot show, the observations run
+    out before acceptance or some are left over after it; a move that is not an
+    edge of ``E`` is an :class:`ObservationsError`.
     """
-    observations = list(observations)
-    run = start_run(C)
-    region = C.initial_region
-    visited = []
-    for k, obs in enumerate(observations):
-        props = env.region(region).properties
-        if obs not in props:
-            raise ObservationsError(f"observation {k + 1} ({obs!r}) cannot be shown at region {region} "
-                                    f"(it shows {', '.join(props)})")
-        visited.append(region)
-        nxt = run.step(region, obs)
-        if nxt is None or run.accepted:
-            if k + 1 < len(observations):
-                raise ObservationsError(f"the mission is accepted after {k + 1} observations but "
-                                        f"{len(observations)} were given")
-            return visited
+    run = C.run(list(observations))
+    for region, nxt in zip(run.regions, run.regions[1:]):
         _check_route_step(env, E, region, nxt)
-        region = nxt
-    raise ObservationsError(f"the {len(observations)} observations ran out at region {region} "
-                            "before the mission was accepted")
+    return list(run.regions)
 
 
 # --------------------------------------------------------------------------- simulate
