@@ -57,7 +57,8 @@ class CampaignResult:
     the dataset, ``done`` flown now (``failed`` and ``errors`` among them);
     ``wall`` is the time from the first submission to the last row (cluster
     start-up excluded), ``first_result`` the time to the first row,
-    ``simulate_seconds`` the sum of the flights' ``simulate`` calls.
+    ``simulate_seconds`` the sum of the flights' ``simulate`` calls,
+    ``syntheses`` the number of synthesis tasks submitted.
     """
 
     out: Path
@@ -70,6 +71,7 @@ class CampaignResult:
     first_result: float = math.nan
     simulate_seconds: float = 0.0
     workers: int = 0
+    syntheses: int = 0
     times: list = field(default_factory=list, repr=False)
 
     @property
@@ -369,6 +371,7 @@ def run_campaign(spec: CampaignSpec | str | Path, out: str | Path, *, workers: i
                                                pure=False)
             futures.append(client.submit(fly, syntheses[key], r, spec.timeout_s, key=f"flight-{tag}-{r['flight']}",
                                          pure=False))
+        result.syntheses = len(syntheses)
         last_flush = time.perf_counter()
         for future in as_completed(futures):
             row, seconds = future.result()
