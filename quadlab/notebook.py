@@ -5,7 +5,9 @@ Nothing here computes anything about the paper; it only shows results:
 * :class:`Table`: rows as an HTML table in Jupyter and as aligned text elsewhere
   (no pandas needed);
 * :func:`meshcat_iframe`: a self-contained meshcat page (``Meshcat.StaticHtml()``)
-  embedded inline as an ``<iframe srcdoc=...>`` inside a ``<div>``;
+  embedded inline as an ``<iframe srcdoc=...>`` inside a ``<div>``, with a
+  colour legend beside it; :func:`playable_page` makes it wait until it is in
+  view and gives it a visible play/replay button;
 * :func:`show_in`: replace what an ``ipywidgets.Output`` shows (text, figures,
   tables) by setting its ``outputs`` from the kernel;
 * :func:`shows_errors`: wrap a widget callback so that whatever it raises is
@@ -47,7 +49,8 @@ import traceback
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
-__all__ = ["Table", "data_file", "export_html", "fetch_widget_manager", "meshcat_iframe", "show_in", "shows_errors"]
+__all__ = ["Table", "data_file", "export_html", "fetch_widget_manager", "meshcat_iframe", "playable_page", "show_in",
+           "shows_errors"]
 
 
 def _cell(value: Any, floatfmt: str, nested: bool = False) -> str:
@@ -124,20 +127,95 @@ class Table:
         return "".join(parts)
 
 
-def meshcat_iframe(page: str, height: int = 480):
+_PLAYER = """
+<style>
+  #quadlab-play { position: fixed; left: 10px; bottom: 10px; z-index: 1000; font: 14px sans-serif;
+                  padding: 5px 12px; border: 1px solid #555; border-radius: 4px; background: #fff; cursor: pointer; }
+</style>
+<button id="quadlab-play" type="button" title="play the recorded flight">&#9654; play</button>
+<script>
+/* quadlab: the recording waits at its start until the page is scrolled into
+   view, then plays once; the button pauses, resumes and replays it. The
+   controls start collapsed. */
+(function () {
+  var button = document.getElementById("quadlab-play"), ready = false, seen = false;
+  function anim() { return window.viewer && window.viewer.animator; }
+  function atEnd(a) { return a.duration > 0 && a.time >= a.duration - 1e-3; }
+  function label() {
+    var a = anim();
+    button.innerHTML = !ready ? "&#9654; play" : a.playing ? "&#10074;&#10074; pause"
+                     : atEnd(a) ? "&#8635; replay" : "&#9654; play";
+  }
+  function start() { var a = anim(); a.reset(); a.play(); label(); }
+  button.onclick = function () {
+    var a = anim();
+    if (!ready) { seen = true; return; }
+    if (a.playing) { a.pause(); } else if (atEnd(a)) { start(); } else { a.play(); }
+    label();
+  };
+  var poll = setInterval(function () {
+    var a = anim();
+    if (!a || !(a.duration > 0)) { return; }
+    clearInterval(poll);
+    ready = true;
+    a.pause(); a.reset();
+    if (window.viewer.gui) { window.viewer.gui.close(); }
+    if (seen) { start(); } else { label(); }
+  }, 50);
+  if ("IntersectionObserver" in window) {
+    new IntersectionObserver(function (entries) {
+      if (!seen && entries.some(function (e) { return e.isIntersecting; })) {
+        seen = true;
+        if (ready) { start(); }
+      }
+    }, {threshold: 0.5}).observe(document.body);
+  } else { seen = true; }
+  setInterval(label, 200);
+})();
+</script>
+"""
+
+
+def playable_page(page: str) -> str:
+    """A meshcat page (``Meshcat.StaticHtml()``) that does not play at once:
+    its recording waits at the start until the page is in view, then plays
+    once, and a visible button pauses, resumes and replays it; meshcat's
+    controls start collapsed.  A page without ``</body>`` gets the player at
+    its end.
+
+    >>> "quadlab-play" in playable_page("<html><body></body></html>")
+    True
+    """
+    at = page.rfind("</body>")
+    return page + _PLAYER if at < 0 else page[:at] + _PLAYER + page[at:]
+
+
+def meshcat_iframe(page: str, height: int = 480, legend=None, caption: str | None = None):
     """Embed a self-contained meshcat page (``meshcat.StaticHtml()``) inline.
 
-    The page is HTML-escaped into the ``srcdoc`` of an ``<iframe>`` inside a
-    ``<div>``, so it plays without a running meshcat server (and without the
-    warning a bare iframe gives).
+    The page (made :func:`playable_page`) is HTML-escaped into the ``srcdoc``
+    of an ``<iframe>`` inside a ``<div>``, so it plays without a running meshcat
+    server (and without the warning a bare iframe gives).  ``legend`` maps
+    property names to colours (e.g. :func:`quadlab.plotting.property_colors`):
+    the swatches are drawn beside the frame, with ``caption`` above them.
     """
     from IPython.display import HTML
 
-    doc = _html.escape(page, quote=True)
-    return HTML(
-        f'<div style="width:100%;height:{int(height)}px">'
-        f'<iframe srcdoc="{doc}" style="width:100%;height:100%;border:1px solid #ccc"></iframe></div>'
-    )
+    doc = _html.escape(playable_page(page), quote=True)
+    frame = (f'<div style="flex:1 1 auto;min-width:0;height:{int(height)}px">'
+             f'<iframe srcdoc="{doc}" style="width:100%;height:100%;border:1px solid #ccc"></iframe></div>')
+    side = ""
+    if legend:
+        from matplotlib.colors import to_hex
+
+        rows = "".join(
+            f'<div style="display:flex;align-items:center;gap:6px;margin:2px 0">'
+            f'<span style="display:inline-block;width:14px;height:14px;border:1px solid #333;'
+            f'background:{to_hex(color)}"></span><span>{_html.escape(str(name))}</span></div>'
+            for name, color in dict(legend).items())
+        head = f'<div style="font-weight:bold;margin-bottom:4px">{_html.escape(caption or "region shows")}</div>'
+        side = f'<div class="quadlab-legend" style="flex:0 0 auto;font:13px sans-serif">{head}{rows}</div>'
+    return HTML(f'<div style="display:flex;gap:10px;align-items:flex-start;width:100%">{frame}{side}</div>')
 
 
 def show_in(out, *items, clear: bool = True) -> None:

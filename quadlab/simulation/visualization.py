@@ -91,17 +91,21 @@ def draw_environment(meshcat, env, shown: dict[str, str] | None = None, prefix: 
         x0, y0, x1, y1 = env.boundary.bounds
         size = max(x1 - x0, y1 - y0)
         cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
-        # from the south and high enough that the obstacles hide no region
-        meshcat.SetCameraPose(np.array([cx, cy - 0.55 * size, 0.95 * size]), np.array([cx, cy, 0.0]))
+        # from the south and high enough that the obstacles hide no region, close
+        # enough that the map fills the frame (meshcat's vertical field of view is 75 degrees)
+        meshcat.SetCameraPose(np.array([cx, cy - 0.40 * size, 0.58 * size]), np.array([cx, cy, 0.0]))
     ring = np.asarray(env.boundary.exterior.coords)
     meshcat.SetLine(f"{prefix}/boundary", np.c_[ring, np.zeros(len(ring))].T, 3.0, Rgba(0.1, 0.1, 0.1, 1))
     V, F = polygon_mesh(env.boundary, -0.002)
     meshcat.SetTriangleMesh(f"{prefix}/floor", V, F, Rgba(0.95, 0.95, 0.95, 1.0))
+    from ..plotting import property_colors
+
+    colors = property_colors(env)             # the figures' colours, distinct for every property
     for r in env.regions:
         V, F = polygon_mesh(r.polygon, REGION_HEIGHT)
         for p in r.properties:
             path = region_path(r.id, p, prefix)
-            meshcat.SetTriangleMesh(path, V, F, _rgba(env.color(p)))
+            meshcat.SetTriangleMesh(path, V, F, _rgba(colors[p]))
             meshcat.SetProperty(path, "visible", p == shown[r.id])
     for o in env.obstacles:
         V, F = prism_mesh(o.polygon, o.height)
