@@ -46,7 +46,7 @@ DEFAULT_ENVIRONMENT = Path(__file__).resolve().parent.parent / "data" / "surveil
 PAPER_RUNS = {
     "run1": {"observe": ["base", "rwd1", "base"], "title": "Run 1 (Fig. 4 top)"},
     "run2": {"observe": ["base", "rwd2", "dmg1", "rwd3", "base"], "title": "Run 2 (Fig. 4 bottom)"},
-    "adversary": {"adversary": True, "title": "adversarial environment"},
+    "adversary": {"projector": "adversary", "title": "adversarial environment"},
 }
 
 #: The figures and exports :func:`write_case_study` always writes (besides
@@ -137,8 +137,10 @@ def _environment_path(env_path) -> Path:
 
 
 def _check_controllers(controllers) -> tuple[str, ...]:
-    from .simulation.config import CONTROLLERS
+    from .simulation.flight_config import CONTROLLERS
 
+    if controllers is None:
+        return tuple(CONTROLLERS)
     if isinstance(controllers, str) or not controllers:
         raise InputError(f"controllers: expected a non-empty list of {', '.join(CONTROLLERS)}, got {controllers!r}")
     for c in controllers:
@@ -147,17 +149,19 @@ def _check_controllers(controllers) -> tuple[str, ...]:
     return tuple(controllers)
 
 
-def compute_case_study(env=None, controllers=("pid", "lqr"), *, record=True, max_bytes=None, max_states=None,
-                       on_progress=None) -> CaseStudy:
+def compute_case_study(env=None, controllers=None, *, record=True, max_bytes=None, max_states=None,
+                       meshcat_host: str = "localhost", on_progress=None) -> CaseStudy:
     """Synthesise, verify and fly the case study; no files, no output.
 
     Parameters
     ----------
     env : Environment, path, or None for the bundled surveillance case study.
-    controllers : the controllers to fly each run with (``CONTROLLERS``).
+    controllers : the controllers to fly each run with (default: every one of
+        ``quadlab.simulation.CONTROLLERS``).
     record : keep a meshcat animation of each run (with the first controller).
     max_bytes, max_states : the limits of ``load_environment`` and of the
         automaton (their defaults when None).
+    meshcat_host : where the recordings' meshcat servers listen.
     on_progress : called as ``on_progress(case_study, flight)``: once with
         ``flight=None`` after synthesis and verification, then after each flight.
 
@@ -196,7 +200,7 @@ def compute_case_study(env=None, controllers=("pid", "lqr"), *, record=True, max
 
     import logging
 
-    from .simulation import dry_run, simulate
+    from .simulation import FlightConfig, dry_run, simulate
 
     for name, spec in PAPER_RUNS.items():
         if "observe" in spec:
@@ -205,7 +209,7 @@ def compute_case_study(env=None, controllers=("pid", "lqr"), *, record=True, max
                 continue
             try:
                 dry_run(env, s.graph, s.control_automaton, spec["observe"])
-            except ValueError as exc:
+            except InputError as exc:
                 cs.skipped[name] = f"its observations do not fit this mission: {exc}"
                 continue
         cs.planned.append(name)
@@ -217,9 +221,9 @@ def compute_case_study(env=None, controllers=("pid", "lqr"), *, record=True, max
     for name in cs.planned:
         spec = PAPER_RUNS[name]
         for ci, controller in enumerate(controllers):
-            res = simulate(env, s.graph, s.control_automaton, observe=spec.get("observe"),
-                           adversary=spec.get("adversary", False), controller=controller,
-                           record_html=record and ci == 0)
+            config = FlightConfig.from_parameters(controller=controller, projector=spec.get("projector", "observe"),
+                                                  observations=spec.get("observe", ()), record=record and ci == 0)
+            res = simulate(env, s.graph, s.control_automaton, config, meshcat_host=meshcat_host)
             cs.flights.append(Flight(name, controller, spec["title"], res))
             if on_progress is not None:
                 on_progress(cs, cs.flights[-1])
@@ -251,7 +255,7 @@ def write_case_study(cs: CaseStudy, out_dir) -> list[Path]:
     import matplotlib
 
     matplotlib.use("Agg")
-    from .control_automaton import export_json, export_matlab, export_python
+    from .exports import export_files
     from .files import OutputError, write_text
     from .plotting import (
         plot_configuration_space,
@@ -280,9 +284,7 @@ def write_case_study(cs: CaseStudy, out_dir) -> list[Path]:
     if len(ids) >= 2:
         figure("configuration_space.png", plot_configuration_space(env, ids[0], ids[1]))
     figure("value_iteration.png", plot_value_iteration(s.policy, cs.exact_worst_case))
-    for name, export in zip(EXPORTS, (export_matlab, export_json, export_python)):
-        export(s.control_automaton, out / name)
-        written.append(out / name)
+    written += export_files(s.control_automaton, **{kind: out / name for kind, name in zip(("matlab", "json", "python"), EXPORTS)})
     trajectories, labels = [], []
     for f in cs.flights:
         if f.result.html:

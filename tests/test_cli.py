@@ -202,7 +202,7 @@ def test_argparse_errors_are_user_errors(cli, argv, needle):
 
 def test_choices_come_from_the_library(cli):
     from quadlab.automaton import ACCEPTANCE_MODES, ALPHABETS
-    from quadlab.simulation.config import CONTROLLERS
+    from quadlab.simulation import CONTROLLERS
 
     sub = next(a for a in build_parser()._actions if a.dest == "command").choices
     def choices(cmd, dest):

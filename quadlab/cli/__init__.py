@@ -8,6 +8,7 @@ Sub-commands follow the paper's pipeline::
     quadlab run ENV --observe ...     # the control automaton C (Def. III.4)
     quadlab simulate ENV ...          # the closed loop in Drake (Sec. IV)
     quadlab mission                   # the paper's case study end to end
+    quadlab campaign SPEC --out DIR   # many flights on a Dask cluster
 
 One module per group of sub-commands; each has a ``register(sub)`` that adds its
 parsers.  Bad input (files, fields, formulas, observations) ends with status 2
@@ -25,12 +26,12 @@ from __future__ import annotations
 import sys
 import traceback
 
-from . import flight, graph, mission, synthesis
+from . import campaign, flight, graph, mission, synthesis
 from ._common import EXIT_BUG, EXIT_INTERRUPTED, EXIT_USAGE, ArgumentParser, UsageError, escape_lines
 
 __all__ = ["build_parser", "main", "UsageError", "EXIT_USAGE", "EXIT_BUG"]
 
-_GROUPS = (graph, synthesis, flight, mission)
+_GROUPS = (graph, synthesis, flight, mission, campaign)
 
 BUG_REPORT = ("quadlab: this is a bug in quadlab, not a problem with your input. Please report it to the quadlab "
               "developers with the command line, the traceback above and the input files.")

@@ -7,25 +7,27 @@ from ._common import EXIT_FAILED, input_limits, limit_args, parse_choices, say, 
 
 
 def register(sub) -> None:
-    from ..simulation.config import CONTROLLERS
+    from ..simulation.flight_config import CONTROLLERS
 
     ms = sub.add_parser("mission", help="the paper's case study end to end (the main job)")
     ms.add_argument("--env", default=None, help="environment file (default: the bundled surveillance case study)")
     ms.add_argument("--out", default="out", help="folder for figures, animations and exports")
     ms.add_argument("--controllers", default=",".join(CONTROLLERS),
                     help=f"comma-separated controllers to fly each run with (default: {','.join(CONTROLLERS)})")
+    ms.add_argument("--meshcat-host", default="localhost", help="where the meshcat servers of the recordings listen")
     limit_args(ms)
     ms.set_defaults(func=cmd_mission)
 
 
 def cmd_mission(args) -> int:
     from ..case_study import check_case_study_folder, compute_case_study, write_case_study
-    from ..simulation.config import CONTROLLERS
+    from ..simulation.flight_config import CONTROLLERS
 
     controllers = parse_choices("--controllers", args.controllers, CONTROLLERS)
     check_case_study_folder(args.out)
     printer = _Progress()
-    cs = compute_case_study(args.env, controllers, on_progress=printer, **input_limits(args), **state_limits(args))
+    cs = compute_case_study(args.env, controllers, meshcat_host=args.meshcat_host, on_progress=printer,
+                            **input_limits(args), **state_limits(args))
     say(f"[3/4] figures, animations and exports into {args.out}")
     written = write_case_study(cs, args.out)
     say("[4/4] summary")

@@ -83,17 +83,16 @@ def _report_modes(formula, fsa):
 
 
 def cmd_synthesize(args) -> int:
-    from ..control_automaton import export_json, export_matlab, export_python
+    from ..exports import export_files
 
     check_outputs(export_matlab=args.export_matlab, export_json=args.export_json, export_python=args.export_python)
-    exports = [(args.export_matlab, export_matlab, "Matlab function"), (args.export_json, export_json, "JSON"),
-               (args.export_python, export_python, "Python module")]
+    exports = [(args.export_matlab, "matlab", "Matlab function"), (args.export_json, "json", "JSON"),
+               (args.export_python, "python", "Python module")]
     exports = [(path, fn, what) for path, fn, what in exports if path is not None]
     s = synthesize_from_args(args)
     if exports:
         refuse_unrealizable(s, "nothing exported")
-    for path, fn, _ in exports:
-        fn(s.control_automaton, path)
+        export_files(s.control_automaton, **{kind: path for path, kind, _ in exports})
     if args.json:
         print(json.dumps(s.summary(), indent=2))
         return 0
@@ -127,7 +126,8 @@ def cmd_run(args) -> int:
         run = C.run(observations) if observations is not None else C.run(adversary=True)
     except ObservationError as exc:
         raise UsageError(f"--observe: {exc}") from None
-    out = {"regions": run.regions, "observations": run.observations, "distance": round(run.distance, 9), "accepted": run.accepted}
+    out = run.to_dict()
+    out["distance"] = round(out["distance"], 9)
     if args.json:
         print(json.dumps(out, indent=2))
     else:

@@ -34,7 +34,8 @@ from pydrake.systems.controllers import LinearQuadraticRegulator
 from pydrake.systems.framework import LeafSystem
 from pydrake.systems.primitives import Linearize
 
-from .config import CONTROLLERS, LqrWeights, PidGains, check_number
+from .config import LqrWeights, PidGains, check_number
+from .flight_config import CONTROLLERS
 from .quadrotor import QuadrotorParameters
 
 __all__ = ["CONTROLLERS", "LqrController", "PidController", "thrust_and_attitude"]
@@ -101,10 +102,6 @@ class _RotorController(LeafSystem):
         self._u = self.DeclareDiscreteState(np.full(4, self._u_hover))
         self.DeclareStateOutputPort("propeller_force", self._u)
         self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._update)
-
-    @property
-    def max_input(self) -> float:
-        return self._u_max
 
     def _update(self, context, discrete_state):
         u = self.control(context, discrete_state)
