@@ -19,7 +19,7 @@ from pathlib import Path
 
 import networkx as nx
 
-from .automaton import FSA, fsa_from_formula
+from .automaton import DEFAULT_MAX_STATES, FSA, fsa_from_formula
 from .control_automaton import ControlAutomaton
 from .environment import Environment, load_environment
 from .environment_graph import environment_graph
@@ -92,6 +92,7 @@ def synthesize(
     acceptance: str = "informative",
     alphabet: str = "singleton",
     strict: bool = False,
+    max_states: int = DEFAULT_MAX_STATES,
     graph: nx.Graph | None = None,
     thr: float = 0.0,
 ) -> Synthesis:
@@ -105,6 +106,8 @@ def synthesize(
     alphabet : ``"singleton"`` or ``"powerset"`` letters for the automaton.
     strict : raise instead of warning when the formula names properties that no
         region shows.
+    max_states : the automaton's state limit (``fsa_from_formula``; the
+        command's ``--max-states``).
     graph : a precomputed environment graph ``E``.
     thr : value-iteration threshold.
 
@@ -134,7 +137,7 @@ def synthesize(
     t1 = time.perf_counter()
     T = transition_system(env, E)
     t2 = time.perf_counter()
-    A = fsa_from_formula(formula, props=env.properties, alphabet=alphabet, acceptance=acceptance)
+    A = fsa_from_formula(formula, props=env.properties, alphabet=alphabet, acceptance=acceptance, max_states=max_states)
     t3 = time.perf_counter()
     P = product(T, A)
     t4 = time.perf_counter()

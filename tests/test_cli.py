@@ -14,7 +14,7 @@ import stat
 import pytest
 from conftest import SURVEILLANCE
 
-from quadlab.cli import EXIT_BUG, build_parser, main
+from quadlab.cli import EXIT_BUG, build_parser
 from quadlab.cli._common import escape
 
 PAPER = SURVEILLANCE
@@ -388,7 +388,7 @@ def test_unusual_but_valid_environments_work(cli, tmp_path):
 # ==========================================================================
 def test_max_states_limits_the_automaton(cli):
     formula = " & ".join(f"F p{k}" for k in range(20))
-    for argv in (("automaton", formula), ("automaton", "F a & F b & F c", "--max-states", "3"),
+    for argv in (("automaton", formula, "--max-states", "2000"), ("automaton", "F a & F b & F c", "--max-states", "3"),
                  ("synthesize", PAPER, "--max-states", "3")):
         line = one_line_error(cli(*argv), "--max-states")
         assert "states" in line

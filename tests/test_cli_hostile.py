@@ -10,7 +10,6 @@ own).
 
 import json
 
-import pytest
 from conftest import SURVEILLANCE
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -68,7 +67,7 @@ def run(capsys, argv):
     return code, out, err
 
 
-SETTINGS = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture],
+SETTINGS = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture],
                     derandomize=True)
 
 
@@ -120,7 +119,7 @@ def test_commands_on_hostile_environment_files(capsys, tmp_path_factory, name, r
     run(capsys, argv)
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture], derandomize=True)
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture], derandomize=True)
 @given(argv=st.lists(hostile_text | st.sampled_from(["graph", "automaton", "synthesize", "run", "--help", "-h",
                                                      "--json", str(SURVEILLANCE)]), max_size=5),
        help_of=st.sampled_from(["mission", "simulate", None]))

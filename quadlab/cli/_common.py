@@ -194,7 +194,7 @@ def mission_args(q) -> None:
 def load_environment_from_args(args, path=None):
     from ..environment import load_environment
 
-    return load_environment(args.env if path is None else path)
+    return load_environment(args.env if path is None else path, **input_limits(args))
 
 
 def synthesize_from_args(args, env=None):
