@@ -1,5 +1,6 @@
-"""The main job (``quadlab mission``) and a real browser check of its meshcat
-animations in headless Chromium."""
+"""The main job (``quadlab mission``): the computation, the files and the
+printing kept apart; unusual environments; and a real browser check of its
+meshcat animations in headless Chromium."""
 
 import json
 import os
@@ -10,10 +11,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import SURVEILLANCE
+
+from quadlab.case_study import MissionNotRealizable, compute_case_study, write_case_study
+from quadlab.cli import main
 
 pytestmark = pytest.mark.drake
-
-from quadlab.cli import main  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -88,16 +91,10 @@ def test_meshcat_animation_renders_and_shows_the_projector(mission, tmp_path):
     assert np.abs(before - after).max(axis=2).astype(bool).sum() > 500  # the quadrotor moved
 
 
-def _cli(capsys, *argv):
-    code = main(list(argv))
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def test_simulate_command_json(capsys, tmp_path):
+def test_simulate_command_json(cli, tmp_path):
     html = tmp_path / "run1.html"
-    code, out, err = _cli(capsys, "simulate", "data/surveillance.yaml", "--observe", "base,rwd1,base", "--controller", "lqr",
-                          "--html", str(html), "--json")
+    code, out, err = cli("simulate", SURVEILLANCE, "--observe", "base,rwd1,base", "--controller", "lqr",
+                         "--html", html, "--json")
     assert code == 0, err
     data = json.loads(out)
     for key in ["regions", "observations", "accepted", "planned_distance", "flown_distance", "max_tracking_error",
@@ -118,17 +115,69 @@ def test_simulate_command_json(capsys, tmp_path):
         (["--observe", "base,rwd1,base", "--speed", "50"], "speed"),
         (["--observe", "base,rwd1,base", "--gust", "1,2,3"], "--gust"),
         (["--observe", "base,rwd1,base", "--dropout", "1.5"], "dropout"),
+        (["--observe", "base,rwd1,base", "--controller", "mpc"], "invalid choice: 'mpc'"),
     ],
 )
-def test_simulate_bad_input_is_status_2(capsys, argv, message):
-    code, out, err = _cli(capsys, "simulate", "data/surveillance.yaml", *argv)
+def test_simulate_bad_input_is_status_2(cli, argv, message):
+    code, out, err = cli("simulate", SURVEILLANCE, *argv)
     assert code == 2
-    assert message in err
-    assert len(err.strip().splitlines()) == 1
+    assert err.startswith("quadlab: ") and message in err.splitlines()[0]
+    assert "Traceback" not in err
 
 
-def test_simulate_unknown_controller(capsys):
-    with pytest.raises(SystemExit) as exc:
-        main(["simulate", "data/surveillance.yaml", "--observe", "base,rwd1,base", "--controller", "mpc"])
-    assert exc.value.code == 2
-    assert "invalid choice: 'mpc'" in capsys.readouterr().err
+# ==========================================================================
+# Computing, writing and printing are three steps
+# ==========================================================================
+def _env(tmp_path, name, mission, obstacles=True, goal_props="[goal]"):
+    text = (f"name: {name}\nboundary: [[0,0],[4,0],[4,3],[0,3]]\nrobot: {{radius: 0.2, safety_margin: 0.05}}\n"
+            f"initial_region: a1\nmission: {json.dumps(mission)}\nregions:\n"
+            "  - {id: a1, polygon: [[0.4,0.4],[1.0,0.4],[1.0,1.0],[0.4,1.0]], properties: [base]}\n"
+            "  - {id: a2, polygon: [[2.8,1.8],[3.4,1.8],[3.4,2.4],[2.8,2.4]], properties: " + goal_props + "}\n")
+    if obstacles:
+        text += "obstacles:\n  - {id: o1, polygon: [[1.8,0.0],[2.2,0.0],[2.2,1.2],[1.8,1.2]], height: 0.5}\n"
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(text)
+    return path
+
+
+def test_compute_prints_nothing_and_writes_nothing(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    seen = []
+    cs = compute_case_study(_env(tmp_path, "idle", "true"), on_progress=lambda cs, f: seen.append(f))
+    assert capsys.readouterr() == ("", "")
+    assert sorted(os.listdir(tmp_path)) == ["idle.yaml"]
+    # the mission true: J* = 0, accepted at the start, nothing to fly
+    assert cs.nothing_to_fly and cs.synthesis.policy.worst_case == 0 and cs.flights == []
+    assert set(cs.skipped) == {"run1", "run2", "adversary"} and seen == [None]
+    written = write_case_study(cs, tmp_path / "out")
+    names = sorted(p.name for p in written)
+    assert sorted(os.listdir(tmp_path / "out")) == names  # no temporary file left behind
+    assert "fig4_trajectories.png" not in names and "summary.json" in names and "policy.json" in names
+    assert json.loads((tmp_path / "out" / "summary.json").read_text())["runs"] == []
+    assert capsys.readouterr() == ("", "")
+
+
+def test_unrealizable_mission_is_refused_with_the_counter_strategy(cli, tmp_path):
+    env = _env(tmp_path, "hopeless", "F goal", goal_props="[goal, base]")  # a2 may always show base
+    with pytest.raises(MissionNotRealizable) as exc:
+        compute_case_study(env)
+    assert "no policy guarantees" in str(exc.value) and "\n" not in str(exc.value)
+    res = cli("mission", "--env", env, "--out", tmp_path / "out")
+    assert res.code == 2 and res.err.startswith("quadlab: ") and "counter-strategy" in res.err.splitlines()[0]
+    assert "if a1 shows base at the start" in res.err and "go to a2: the environment shows base there" in res.err
+    assert not (tmp_path / "out").exists()
+
+
+def test_mission_on_a_map_without_obstacles(cli, tmp_path):
+    """No obstacle: the clearance is missing (None in JSON, '-' in the table), not a crash."""
+    env = _env(tmp_path, "open", "F goal", obstacles=False)
+    res = cli("mission", "--env", env, "--out", tmp_path / "out", "--controllers", "pid")
+    assert res.code == 0, res.err
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    (row,) = summary["runs"]
+    assert row["run"] == "adversary" and row["regions"] == ["a1", "a2"] and row["accepted"]
+    assert row["min_obstacle_clearance"] is None
+    assert set(summary["skipped_runs"]) == {"run1", "run2"}
+    table_line = next(line for line in res.out.splitlines() if line.startswith("adversary pid"))
+    assert table_line.split()[-5] == "-"  # the clearance column
+    assert (tmp_path / "out" / "adversary.html").stat().st_size > 1000

@@ -346,7 +346,7 @@ def test_automaton_props_are_validated(cli, props, needle):
 def test_automaton_warns_of_atoms_missing_from_props(cli):
     res = cli("automaton", "F a & F c", "--props", "a,b")
     assert res.code == 0
-    assert res.err.startswith("warning: ") and "c" in res.err and "--props" in res.err
+    assert res.err.startswith("quadlab: warning: ") and "c" in res.err and "--props" in res.err
     res = cli("automaton", "F a & F b", "--props", "a,b")
     assert res.code == 0 and res.err == ""
 

@@ -5,6 +5,7 @@ size options, and the synthesis call."""
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 import warnings
 
@@ -78,7 +79,9 @@ def say(text="", file=None) -> None:
 
 
 def warn(text) -> None:
-    say(f"warning: {text}", file=sys.stderr)
+    """A warning on stderr; it starts ``quadlab: `` like an error, so the first
+    line of stderr always names the program."""
+    say(f"quadlab: warning: {text}", file=sys.stderr)
 
 
 # --------------------------------------------------------------------------
@@ -197,19 +200,32 @@ def load_environment_from_args(args, path=None):
     return load_environment(args.env if path is None else path, **input_limits(args))
 
 
+@contextlib.contextmanager
+def reported_warnings():
+    """Print the library's warnings about the user's input (formula atoms that
+    no region shows) as ``quadlab: warning: ...`` lines, escaped."""
+    from ..synthesis import UnknownAtomsWarning
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", UnknownAtomsWarning)
+        try:
+            yield
+        finally:
+            for w in caught:
+                if issubclass(w.category, UnknownAtomsWarning):
+                    warn(w.message)
+                else:
+                    warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+
+
 def synthesize_from_args(args, env=None):
-    from ..synthesis import UnknownAtomsWarning, synthesize
+    from ..synthesis import synthesize
 
     if env is None:
         env = load_environment_from_args(args)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", UnknownAtomsWarning)
-        s = synthesize(env, args.formula, acceptance=args.acceptance, alphabet=args.alphabet, strict=args.strict,
-                       **state_limits(args))
-    for w in caught:
-        if issubclass(w.category, UnknownAtomsWarning):
-            warn(w.message)
-    return s
+    with reported_warnings():
+        return synthesize(env, args.formula, acceptance=args.acceptance, alphabet=args.alphabet, strict=args.strict,
+                          **state_limits(args))
 
 
 def size_lines(sizes: dict) -> list[str]:

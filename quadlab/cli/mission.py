@@ -3,7 +3,9 @@ with its progress and summary table printed here."""
 
 from __future__ import annotations
 
-from ._common import EXIT_FAILED, input_limits, limit_args, parse_choices, say, size_lines, state_limits
+import math
+
+from ._common import EXIT_FAILED, input_limits, limit_args, parse_choices, reported_warnings, say, size_lines, state_limits
 
 
 def register(sub) -> None:
@@ -26,8 +28,9 @@ def cmd_mission(args) -> int:
     controllers = parse_choices("--controllers", args.controllers, CONTROLLERS)
     check_case_study_folder(args.out)
     printer = _Progress()
-    cs = compute_case_study(args.env, controllers, meshcat_host=args.meshcat_host, on_progress=printer,
-                            **input_limits(args), **state_limits(args))
+    with reported_warnings():
+        cs = compute_case_study(args.env, controllers, meshcat_host=args.meshcat_host, on_progress=printer,
+                                **input_limits(args), **state_limits(args))
     say(f"[3/4] figures, animations and exports into {args.out}")
     written = write_case_study(cs, args.out)
     say("[4/4] summary")
@@ -72,8 +75,8 @@ class _Progress:
 
 
 def _num(x, width, prec, scale=1.0) -> str:
-    """A figure that may be missing (None or NaN: no obstacle, nothing flown)."""
-    if x is None or x != x:
+    """A figure that may be missing (None, NaN or infinite: no obstacle, nothing flown)."""
+    if x is None or not math.isfinite(x):
         return f"{'-':>{width}}"
     return f"{x * scale:>{width}.{prec}f}"
 
