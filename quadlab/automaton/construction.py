@@ -72,7 +72,7 @@ def check_props(props) -> tuple[str, ...]:
       ...
     quadlab.errors.InputError: props: '1x' is not a proposition name (names are [a-z][a-z0-9_]*)
     """
-    from ..environment import PROPERTY_NAME, RESERVED
+    from ..environment_fields import PROPERTY_NAME, RESERVED
 
     if isinstance(props, (str, bytes)):          # repr() escapes control characters
         raise InputError(f"props: expected a list of proposition names, not the "
