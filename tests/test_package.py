@@ -14,7 +14,7 @@ DISCRETE = [
     "quadlab.automaton.construction", "quadlab.automaton.minimize", "quadlab.automaton.comparison",
     "quadlab.automaton.exports", "quadlab.structure", "quadlab.product", "quadlab.policy", "quadlab.control_automaton", "quadlab.exports",
     "quadlab.synthesis",
-    "quadlab.plotting", "quadlab.generate", "quadlab.files", "quadlab.errors",
+    "quadlab.plotting", "quadlab.generate", "quadlab.files", "quadlab.errors", "quadlab.cli._common",
 ]
 
 
