@@ -12,8 +12,22 @@ Formula families over the goals g1..gk:
 The baseline is the straightforward dict-of-networkx product and value
 iteration of quadlab.reference, measured in the same run on the same inputs.
 
+Near the physical limit (issue 8): a paper-like instance, an n x n grid of
+regions with 2 or 3 properties each (the base and nine goal regions show one),
+a complete Euclidean E given by hand, and the mission
+F (g1 & F (g2 & F g3)) & (!d U g1).  n = 24 gives about 10^7 product
+transitions, n = 43 about 10^8.  Each size runs in a fresh subprocess, which
+times the whole call synthesize(env, formula, graph=E) with the default solver
+(wall clock and process CPU time), its peak resident memory growth per product
+transition (ru_maxrss before and after), and, in the same process, the
+physical floor: one numpy sweep over the product's transitions (gather the
+successor values, add the weights, max per slot, min per state).  Goals: the
+whole call within 10x of that sweep, at most 32 bytes per transition, and
+10^8 transitions in under 30 s.
+
     .venv/bin/python benchmarks/bench_synthesis.py            # full table
     .venv/bin/python benchmarks/bench_synthesis.py --quick    # small sizes only
+    .venv/bin/python benchmarks/bench_synthesis.py --limit-sides 24,43 --skip-grid
 
 Also times the whole synthesis of the paper's case study (after import).
 """
@@ -21,7 +35,13 @@ Also times the whole synthesis of the paper's case study (after import).
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import networkx as nx
 import numpy as np
@@ -119,11 +139,114 @@ def measure(n, fam, k, baseline_limit):
     return row
 
 
+MISSION = "F (g1 & F (g2 & F g3)) & (!d U g1)"
+
+
+def paper_like(side: int, seed: int = 0):
+    """The paper-like instance: ``side**2`` regions, a complete Euclidean E (by hand)."""
+    from shapely.geometry import box
+
+    from quadlab.environment import Environment, Region, Robot
+
+    rng = np.random.default_rng(seed)
+    n = side * side
+    goals = {k: f"g{1 + i % 3}" for i, k in enumerate(rng.choice(np.arange(1, n), size=9, replace=False).tolist())}
+    regions = []
+    for k in range(n):
+        x, y = k % side, k // side
+        if k == 0:
+            props = ("base",)
+        elif k in goals:
+            props = (goals[k],)
+        else:
+            props = tuple(rng.choice(["a", "b", "c", "d", "g1", "g2", "g3"], size=int(rng.integers(2, 4)), replace=False).tolist())
+        regions.append(Region(f"c{k}", box(x + 0.3, y + 0.3, x + 0.7, y + 0.7), props, (x + 0.5, y + 0.5)))
+    env = Environment(f"paper-like {side}x{side}", box(0, 0, side, side), tuple(regions), (), Robot(0.05, 0.0), "c0")
+    xy = np.array([r.center for r in regions])
+    iu, ju = np.triu_indices(n, 1)
+    dist = np.hypot(xy[iu, 0] - xy[ju, 0], xy[iu, 1] - xy[ju, 1])
+    ids = [r.id for r in regions]
+    E = nx.Graph()
+    E.add_nodes_from(ids)
+    E.add_weighted_edges_from(zip(map(ids.__getitem__, iu.tolist()), map(ids.__getitem__, ju.tolist()), dist.tolist()))
+    return env, E
+
+
+def limit_child(side: int) -> dict:
+    """One size of the near-the-limit rows, measured in this (fresh) process."""
+    import gc
+
+    from quadlab.policy import solve_exact
+
+    env, E = paper_like(side)
+    synthesize("data/surveillance.yaml")  # lazy imports
+    gc.collect()
+    rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    c0, t0 = time.process_time(), time.perf_counter()
+    s = synthesize(env, MISSION, graph=E)
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    P = s.product
+    row = {"side": side, "regions": side * side, "P_states": P.number_of_states, "P_slots": P.number_of_slots,
+           "P_trans": P.number_of_transitions, "wall": wall, "cpu": cpu, "timings": s.timings,
+           "bytes_per_trans": (rss1 - rss0) * 1024 / P.number_of_transitions, "J": s.policy.worst_case,
+           "iters": s.policy.iterations}
+    # the floor: one sweep over the transitions, arrays expanded per slot (as a plain product stores them)
+    succ, succ_ptr, w, slot_ptr = P.succ, P.succ_ptr, P.slot_weight, P.slot_ptr
+    V = np.where(P.final, 0.0, np.random.default_rng(0).random(P.number_of_states))
+    sweeps = []
+    for _ in range(3):
+        t = time.perf_counter()
+        np.minimum.reduceat(np.maximum.reduceat(V[succ], succ_ptr[:-1]) + w, slot_ptr[:-1])
+        sweeps.append(time.perf_counter() - t)
+    row["sweep"] = min(sweeps)
+    del succ, succ_ptr
+    if P.number_of_transitions <= 2e7:  # the exact solver agrees (pure Python: slow on the largest)
+        ex = solve_exact(P)
+        fin = np.isfinite(ex.values)
+        row["agree"] = bool((fin == np.isfinite(s.policy.values)).all() and np.allclose(ex.values[fin], s.policy.values[fin], atol=1e-9))
+    return row
+
+
+def limit_rows(sides):
+    print("Near the physical limit: paper-like n x n grid, complete Euclidean E, mission", MISSION)
+    print("(each size in a fresh process; sweep = one numpy sweep over the transitions in the same process)")
+    hdr = (f"{'grid':>7}{'|Q_P|':>8}{'slots':>11}{'|d_P|':>12}{'T s':>7}{'P s':>7}{'VI s':>7}{'total s':>9}{'cpu s':>7}"
+           f"{'sweep s':>9}{'x sweep':>8}{'B/trans':>9}{'J*':>8}{'iters':>6}  exact agrees")
+    print(hdr)
+    print("-" * len(hdr))
+    here = Path(__file__).resolve()
+    for side in sides:
+        out = subprocess.run([sys.executable, str(here), "--limit-child", str(side)], capture_output=True, text=True,
+                             cwd=here.parents[1], env={**os.environ, "PYTHONPATH": str(here.parents[1])})
+        if out.returncode:
+            print(f"{side:>4}^2  failed: {out.stderr.strip().splitlines()[-1] if out.stderr.strip() else out.returncode}")
+            continue
+        r = json.loads(out.stdout.strip().splitlines()[-1])
+        tm = r["timings"]
+        print(f"{side:>4}^2{r['P_states']:>8}{r['P_slots']:>11}{r['P_trans']:>12}{tm['transition_system']:>7.2f}{tm['product']:>7.2f}"
+              f"{tm['value_iteration']:>7.2f}{r['wall']:>9.2f}{r['cpu']:>7.2f}{r['sweep']:>9.3f}{r['wall'] / r['sweep']:>7.1f}x"
+              f"{r['bytes_per_trans']:>9.1f}{r['J']:>8.3f}{r['iters']:>6}  {r.get('agree', '-')}")
+    print("goals: total within 10x of the sweep; at most 32 B per transition (peak RSS growth); 10^8 transitions under 30 s")
+    print()
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--baseline-limit", type=float, default=2e5, help="largest product (transitions) the baseline is run on")
+    ap.add_argument("--limit-sides", default="24,43", help="grid sides of the near-the-limit rows (24: ~1e7, 43: ~1e8 transitions)")
+    ap.add_argument("--skip-grid", action="store_true", help="only the near-the-limit rows")
+    ap.add_argument("--limit-child", type=int, help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.limit_child:
+        print(json.dumps(limit_child(args.limit_child)))
+        return
+    print(f"command: {' '.join([os.path.relpath(sys.executable), *sys.argv])}  (machine load: {os.getloadavg()[0]:.1f})")
+    sides = [int(x) for x in args.limit_sides.split(",") if x.strip()]
+    limit_rows([x for x in sides if x <= 24] if args.quick else sides)
+    if args.skip_grid:
+        return
 
     synthesize("data/surveillance.yaml")  # warm up lazy imports
     t, s = best_of(lambda: synthesize("data/surveillance.yaml"), 5)

@@ -97,24 +97,117 @@ def _set_worst(P: TransitionStructure, V: np.ndarray, sets: np.ndarray | None = 
     return np.maximum.reduceat(vals, np.cumsum(size) - size) if len(vals) else np.zeros(0)
 
 
-def _greedy(P: TransitionStructure, G: np.ndarray, states: np.ndarray):
-    """For each of ``states``: the minimum slot cost ``J(q, a) = w + G[set]`` and the
-    first slot within ``TIE`` of it (``inf`` and -1 for a state without slots)."""
-    scnt = P.slot_ptr[states + 1] - P.slot_ptr[states]  # number of slots of each state
-    best = np.full(len(states), np.inf)
-    choice = np.full(len(states), -1, dtype=np.int64)
-    has = scnt > 0
-    if not has.any():
-        return best, choice
-    states, scnt = states[has], scnt[has]
-    sidx = ranges(P.slot_ptr[states], scnt)  # their slots, state after state
-    js = P.slot_weight[sidx] + G[P.slot_set[sidx]]  # J(q, a) of each of those slots
-    starts = np.cumsum(scnt) - scnt  # where each state's slots start in sidx / js
-    m = np.minimum.reduceat(js, starts)
-    cand = np.flatnonzero(js <= np.repeat(m, scnt) + TIE)  # slots that tie with the best
-    best[has] = m
-    choice[has] = sidx[cand[np.searchsorted(cand, starts)]]  # the first of them per state
+#: The sweeps visit the slots in runs of about this many (bounded temporaries).
+CHUNK_SLOTS = 1 << 19
+
+
+def _state_chunks(P: TransitionStructure, states: np.ndarray | None):
+    """Runs of ``states`` (default: all, in order) with about ``CHUNK_SLOTS`` slots each.
+
+    Yields ``(run, scnt, sidx)``: the states of the run, the number of slots of
+    each, and their slots state after state (a slice when the run is contiguous).
+    """
+    if states is None:
+        n = P.number_of_states
+        cuts = np.searchsorted(P.slot_ptr, np.arange(CHUNK_SLOTS, P.number_of_slots, CHUNK_SLOTS), side="right") - 1
+        bounds = [0, *np.unique(cuts[(cuts > 0) & (cuts < n)]).tolist(), n]
+        for lo, hi in zip(bounds[:-1], bounds[1:]):
+            if hi > lo:
+                yield np.arange(lo, hi), np.diff(P.slot_ptr[lo : hi + 1]), slice(P.slot_ptr[lo], P.slot_ptr[hi])
+        return
+    scnt = P.slot_ptr[states + 1] - P.slot_ptr[states]
+    ends = np.cumsum(scnt)
+    cuts = np.searchsorted(ends, np.arange(CHUNK_SLOTS, int(ends[-1]) if len(ends) else 0, CHUNK_SLOTS), side="right")
+    bounds = [0, *np.unique(cuts).tolist(), len(states)]
+    for lo, hi in zip(bounds[:-1], bounds[1:]):
+        if hi > lo:
+            yield states[lo:hi], scnt[lo:hi], ranges(P.slot_ptr[states[lo:hi]], scnt[lo:hi])
+
+
+def _greedy(P: TransitionStructure, G: np.ndarray, states: np.ndarray | None = None, choose: bool = False):
+    """For each of ``states`` (default: all): ``min_a J(q, a)`` with ``J(q, a) = w(a) +
+    G[set(a)]`` (``inf`` for a state without slots) and, with ``choose``, the first
+    slot within ``TIE`` of it (-1 for a state without slots)."""
+    count = P.number_of_states if states is None else len(states)
+    best = np.full(count, np.inf)
+    choice = np.full(count, -1, dtype=np.int64) if choose else None
+    at = 0  # where the run starts in best / choice
+    for run, scnt, sidx in _state_chunks(P, states):
+        js = P.slot_weight[sidx] + G[P.slot_set[sidx]]  # J(q, a) of the run's slots
+        has = scnt > 0
+        if has.any():
+            starts = (np.cumsum(scnt) - scnt)[has]  # where each state's slots start in js
+            m = np.minimum.reduceat(js, starts)
+            best[at : at + len(run)][has] = m
+            if choose:
+                cand = np.flatnonzero(js <= np.repeat(m, scnt[has]) + TIE)  # slots that tie with the best
+                first = cand[np.searchsorted(cand, starts)]  # the first of them, per state
+                slots = np.arange(sidx.start, sidx.stop)[first] if isinstance(sidx, slice) else sidx[first]
+                choice[at : at + len(run)][has] = slots
+        at += len(run)
     return best, choice
+
+
+#: The sparse sweep after which value iteration builds its reverse index set -> slots.
+INDEX_AFTER = 10
+
+
+class _Lower:
+    """For the states ``states`` (ascending): the least ``w(a) + G[set(a)]`` over each
+    one's slots into given sets (``inf`` where there is none).
+
+    When those slots are half of all or more, one pass over all the states' slots;
+    else a pass that picks them out with a mask (one byte per slot), and from the
+    ``INDEX_AFTER``-th such sweep on, through the reverse index set -> slots (an
+    argsort of the slots, worth building only when many sparse sweeps follow, as
+    on maps where each region has a few neighbours).
+    """
+
+    def __init__(self, P: TransitionStructure, states: np.ndarray):
+        self.P, self.states = P, states
+        self.slots_into = np.bincount(P.slot_set, minlength=P.number_of_sets)  # per set, the slots leading to it
+        self.sparse_sweeps = 0
+        self.index = None  # (slots sorted by set, per set pointer)
+        self.position = None  # per state of P, its position in ``states`` (-1: not there)
+
+    def __call__(self, G: np.ndarray, sets: np.ndarray) -> np.ndarray:
+        P, states = self.P, self.states
+        if 2 * int(self.slots_into[sets].sum()) >= P.number_of_slots:
+            return _greedy(P, G, states)[0]
+        out = np.full(len(states), np.inf)
+        if not len(sets):
+            return out
+        self.sparse_sweeps += 1
+        if self.index is None and self.sparse_sweeps >= INDEX_AFTER:
+            self.index = P.slots_of_set()
+            self.position = np.full(P.number_of_states, -1, dtype=np.int64)
+            self.position[states] = np.arange(len(states))
+        if self.index is not None:
+            by_set, ptr = self.index
+            hit = np.sort(by_set[ranges(ptr[sets], ptr[sets + 1] - ptr[sets])])  # the slots into the sets
+            where = self.position[np.searchsorted(P.slot_ptr, hit, side="right") - 1]  # their owners in states
+            keep = where >= 0
+            self._reduce(G, hit[keep], where[keep], 0, out)
+            return out
+        mark = np.zeros(P.number_of_sets, dtype=bool)
+        mark[sets] = True
+        at = 0
+        for run, scnt, sidx in _state_chunks(P, states):
+            slots = np.arange(sidx.start, sidx.stop) if isinstance(sidx, slice) else sidx
+            pos = np.flatnonzero(mark[P.slot_set[slots]])  # the run's slots into a marked set
+            self._reduce(G, slots[pos], np.searchsorted(np.cumsum(scnt), pos, side="right"), at, out)
+            at += len(run)
+        return out
+
+    def _reduce(self, G, hit, owner, at, out):
+        """``out[at + owner]`` = the least cost of the slots ``hit``, grouped by ``owner``
+        (ascending)."""
+        if not len(hit):
+            return
+        P = self.P
+        js = P.slot_weight[hit] + G[P.slot_set[hit]]
+        starts = np.flatnonzero(np.r_[True, owner[1:] != owner[:-1]])
+        out[at + owner[starts]] = np.minimum.reduceat(js, starts)
 
 
 def _check_iteration_args(thr, max_iterations) -> None:
@@ -163,35 +256,44 @@ def value_iteration(P: ProductAutomaton, thr: float = 0.0, max_iterations: int |
     def record(change):
         history.append((change, float(V[init].max()) if len(init) else float("inf")))
 
-    # sweep 1 over everything
-    G = _set_worst(P, V)
-    best, choice = _greedy(P, G, np.arange(n))
-    best[final] = 0.0
-    diff = _change(best, V)
-    changed = np.flatnonzero(diff > 0)
-    V = best
-    k = 1
-    record(float(diff.max()) if len(diff) else 0.0)
-    if limit > 1 and history[-1][0] > thr:
-        set_of, set_of_ptr = P.set_members_of()  # per state, the sets that contain it
-        while k < limit:
-            k += 1
-            # the sets with a member that changed, their new worst values, and the
-            # (non-final) states with a slot into one of them
-            sets = np.unique(set_of[ranges(set_of_ptr[changed], set_of_ptr[changed + 1] - set_of_ptr[changed])])
-            G[sets] = _set_worst(P, V, sets)
-            touched = np.zeros(P.number_of_sets, dtype=bool)
-            touched[sets] = True
-            states = np.unique(P.slot_state[touched[P.slot_set]])
-            states = states[~final[states]]
-            m, c = _greedy(P, G, states)
-            choice[states] = c
-            d = _change(m, V[states])
-            changed = states[d > 0]
-            V[states] = m
-            record(float(d.max()) if len(d) else 0.0)
-            if history[-1][0] <= thr:
-                break
+    # The iterates only decrease (V^0 is inf off F_P and the operator is monotone), so
+    # J^k(q, a) differs from J^{k-1}(q, a) only on the slots into a successor set whose
+    # worst value dropped, and V^k(q) = min(V^{k-1}(q), those slots' new costs): each
+    # sweep looks at those slots only.  States of one slot class (same slots, hence
+    # same values) are computed once, at their class's first state.  The numbers are
+    # those of the plain sweep.
+    reps, of = P.class_representatives  # per class its first state; per state its class
+    live = np.flatnonzero(~final[reps])  # the classes whose value the sweeps compute
+    Vc = V[reps]  # the value per class
+    G = np.full(P.number_of_sets, np.inf)  # per set, the worst member value used by the sweep
+    G_new = _set_worst(P, V)  # ... and under the latest V
+    dropped = np.flatnonzero(G_new < G)  # the sets whose worst value dropped
+    lower = _Lower(P, reps[live])
+    set_of, set_of_ptr = P.set_members_of()  # per state, the sets that contain it
+    k = 0
+    while k < limit:
+        k += 1
+        G[dropped] = G_new[dropped]
+        new = lower(G, dropped)
+        better = np.flatnonzero(new < Vc[live])
+        cls = live[better]
+        diff = _change(new[better], Vc[cls])
+        Vc[cls] = new[better]
+        V = Vc[of]
+        record(float(diff.max()) if len(diff) else 0.0)
+        if history[-1][0] <= thr:
+            break
+        # the states that changed, the sets that contain them, and their new worst values
+        moved = np.zeros(len(reps), dtype=bool)
+        moved[cls[diff > 0]] = True
+        changed = np.flatnonzero(moved[of])
+        sets = np.unique(set_of[ranges(set_of_ptr[changed], set_of_ptr[changed + 1] - set_of_ptr[changed])])
+        G_new[sets] = _set_worst(P, V, sets)
+        dropped = sets[G_new[sets] < G[sets]]
+    # mu^k: per state the first slot within TIE of the best, under the G of the last
+    # sweep; a state takes the slot of its class's first state at the same offset
+    first = _greedy(P, G, reps, choose=True)[1]
+    choice = np.where(first[of] < 0, -1, P.slot_ptr[:-1] + (first - P.slot_ptr[reps])[of])
     choice[final] = -1
     return Policy(P, V, choice, iterations=k, history=tuple(history), method="value iteration")
 

@@ -53,7 +53,11 @@ DENSE_KEYS = 50_000_000
 
 #: Frontier states are expanded in chunks of about this many slots, so that the
 #: per-slot temporaries stay bounded.
-CHUNK_SLOTS = 1 << 21
+CHUNK_SLOTS = 1 << 19
+
+#: From this many slots per state on average, pass 2 copies each state's slots as
+#: blocks (one Python step per state) instead of gathering them slot by slot.
+BLOCK_DEGREE = 128
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)
@@ -163,9 +167,12 @@ def product(ts, fsa) -> ProductAutomaton:
     letter = np.array([fsa.letter_index(L) for L in ts.state_letters], dtype=np.int64)  # per T state
     accepting = np.zeros(n_fsa, dtype=bool)
     accepting[list(fsa.accepting)] = True
+    # a product successor set is named by the key (T set j, automaton state q) = j * n_fsa + q;
+    # a product state by (T state t, automaton state q) = t * n_fsa + q
+    key_type = np.int32 if ts.number_of_sets * n_fsa < 2**31 else np.int64
+    set_id = np.full(ts.number_of_sets * n_fsa, -1, dtype=INDEX)  # key -> product set id (-1: not yet)
+    states = _KeyIndex(ts.number_of_states * n_fsa)
 
-    states = _KeyIndex(ts.number_of_states * n_fsa)  # product state (t, q) has key t * n_fsa + q
-    set_id = np.full(ts.number_of_sets * n_fsa, -1, dtype=INDEX)  # product set (T set j, q) -> its id
     init_t = np.asarray(ts.initial_index, dtype=np.int64)
     init_a = delta[fsa.initial, letter[init_t]].astype(np.int64)
     initial = states.add_new(init_t * n_fsa + init_a)
@@ -173,70 +180,122 @@ def product(ts, fsa) -> ProductAutomaton:
     # the frontier (ft, fa): T and automaton components of the states found last, in id order
     ft, fa = init_t[first], init_a[first]
     comp_t, comp_a = [ft], [fa]  # the components of every state, in id order
-    slot_count, slot_action, slot_weight, slot_set = [], [], [], []
     members, sizes, probs = [], [], []  # the product successor sets, in id order
+    n_sets = 0
 
+    # Product states (t, q) and (t', q) with t, t' of the same slot class in T have the
+    # same slots and successor sets: their class is (class of t, q) = cls * n_fsa + q.
+    t_class = ts.slot_class if ts.slot_class is not None else np.arange(ts.number_of_states)
+    t_class = np.unique(t_class, return_inverse=True)[1].reshape(-1).astype(np.int64)  # 0 .. classes-1
+    n_class_keys = (int(t_class.max()) + 1 if len(t_class) else 0) * n_fsa
+    expanded = _KeyIndex(n_class_keys)  # the product classes whose slots pass 1 has looked at
+
+    # pass 1, breadth first: the states and the successor sets.  Only the first state of
+    # each product class is expanded: a later one finds its sets made, and no new state.
     while len(ft):
-        deg_all = ts.slot_ptr[ft + 1] - ts.slot_ptr[ft]  # number of slots of each frontier state
-        cuts = np.searchsorted(np.cumsum(deg_all), np.arange(CHUNK_SLOTS, int(deg_all.sum()), CHUNK_SLOTS))
+        ckey = t_class[ft] * n_fsa + fa
+        before = expanded.size
+        cid = expanded.add_new(ckey)
+        new_cls = np.flatnonzero(cid >= before)
+        take = new_cls[np.unique(cid[new_cls], return_index=True)[1]]  # first state of each new class
+        rt, ra = ft[take], fa[take]
         found_t, found_a = [], []
-        for t, a, deg in zip(np.split(ft, cuts), np.split(fa, cuts), np.split(deg_all, cuts)):
-            t_slots = ranges(ts.slot_ptr[t], deg)  # per new product slot: the T slot it copies
-            key = ts.slot_set[t_slots].astype(np.int64) * n_fsa + np.repeat(a, deg)  # its set (T set, q_A)
+        for lo, hi, t_slots in _slot_chunks(ts.slot_ptr, rt):
+            key = ts.slot_set[t_slots].astype(key_type) * key_type(n_fsa) + np.repeat(ra[lo:hi].astype(key_type), np.diff(ts.slot_ptr)[rt[lo:hi]])
             fresh = set_id[key] < 0
-            if fresh.any():
-                # the product sets used for the first time, in order of first use,
-                # and their members (t2, q2) in the order of the T set
-                uk, pos = np.unique(key[fresh], return_index=True)
-                uk = uk[np.argsort(pos, kind="stable")]
-                j, q = uk // n_fsa, uk % n_fsa
-                size = ts.set_ptr[j + 1] - ts.set_ptr[j]
-                where = ranges(ts.set_ptr[j], size)  # positions in T's set_succ
-                t2 = ts.set_succ[where].astype(np.int64)
-                q2 = delta[np.repeat(q, size), letter[t2]].astype(np.int64)
-                before = states.size
-                ids = states.add_new(t2 * n_fsa + q2)
-                new = np.flatnonzero(ids >= before)
-                firsts = new[np.unique(ids[new], return_index=True)[1]]  # first entry of each new id
-                found_t.append(t2[firsts])
-                found_a.append(q2[firsts])
-                set_id[uk] = np.arange(_count(sizes), _count(sizes) + len(uk), dtype=INDEX)
-                members.append(ids)
-                sizes.append(size)
-                if ts.set_prob is not None:
-                    probs.append(ts.set_prob[where])
-            slot_count.append(deg)
-            slot_action.append(ts.slot_action[t_slots])
-            slot_weight.append(ts.slot_weight[t_slots])
-            slot_set.append(set_id[key])
+            if not fresh.any():
+                continue
+            # the sets used for the first time, in order of first use; their members
+            # (t2, delta(q, L(t2))) in the order of the T set
+            uk, pos = np.unique(key[fresh], return_index=True)
+            uk = uk[np.argsort(pos, kind="stable")].astype(np.int64)
+            j, q = uk // n_fsa, uk % n_fsa
+            size = ts.set_ptr[j + 1] - ts.set_ptr[j]
+            where = ranges(ts.set_ptr[j], size)  # positions in T's set_succ
+            t2 = ts.set_succ[where].astype(np.int64)
+            q2 = delta[np.repeat(q, size), letter[t2]].astype(np.int64)
+            before = states.size
+            ids = states.add_new(t2 * n_fsa + q2)
+            new = np.flatnonzero(ids >= before)
+            firsts = new[np.unique(ids[new], return_index=True)[1]]  # first entry of each new state
+            found_t.append(t2[firsts])
+            found_a.append(q2[firsts])
+            set_id[uk] = np.arange(n_sets, n_sets + len(uk), dtype=INDEX)
+            n_sets += len(uk)
+            members.append(ids)
+            sizes.append(size)
+            if ts.set_prob is not None:
+                probs.append(ts.set_prob[where])
         ft = np.concatenate(found_t) if found_t else np.zeros(0, np.int64)
         fa = np.concatenate(found_a) if found_a else np.zeros(0, np.int64)
         comp_t.append(ft)
         comp_a.append(fa)
 
+    # pass 2: the slots of every state, copied from its T state's, into arrays of the final size
     state_ts = np.concatenate(comp_t).astype(INDEX)
     state_fsa = np.concatenate(comp_a).astype(INDEX)
+    state_class = expanded.lookup(t_class[state_ts] * n_fsa + state_fsa).astype(INDEX)
+    deg = np.diff(ts.slot_ptr)[state_ts]
     slot_ptr = np.zeros(len(state_ts) + 1, dtype=np.int64)
-    np.cumsum(_cat(slot_count, np.int64), out=slot_ptr[1:])
-    set_ptr = np.zeros(_count(sizes) + 1, dtype=np.int64)
+    np.cumsum(deg, out=slot_ptr[1:])
+    n_slots = int(slot_ptr[-1])
+    slot_action = np.empty(n_slots, dtype=INDEX)
+    slot_weight = np.empty(n_slots, dtype=float)
+    slot_set = np.empty(n_slots, dtype=INDEX)
+    if n_slots >= BLOCK_DEGREE * max(len(state_ts), 1):
+        # many slots per state: copy each state's three blocks, the set row once per class
+        rows = {}
+        t_ptr = ts.slot_ptr.tolist()
+        for k, (t, c, a, b) in enumerate(zip(state_ts.tolist(), state_class.tolist(), slot_ptr[:-1].tolist(), slot_ptr[1:].tolist())):
+            lo, hi = t_ptr[t], t_ptr[t + 1]
+            slot_action[a:b] = ts.slot_action[lo:hi]
+            slot_weight[a:b] = ts.slot_weight[lo:hi]
+            row = rows.get(c)
+            if row is None:
+                row = rows[c] = set_id[ts.slot_set[lo:hi].astype(np.int64) * n_fsa + int(state_fsa[k])]
+            slot_set[a:b] = row
+        del rows
+    else:
+        for lo, hi, t_slots in _slot_chunks(ts.slot_ptr, state_ts):
+            out = slice(slot_ptr[lo], slot_ptr[hi])
+            np.take(ts.slot_action, t_slots, out=slot_action[out], mode="clip")  # (valid indices; "clip" avoids a buffered copy)
+            np.take(ts.slot_weight, t_slots, out=slot_weight[out], mode="clip")
+            key = ts.slot_set[t_slots].astype(key_type) * key_type(n_fsa) + np.repeat(state_fsa[lo:hi].astype(key_type), deg[lo:hi])
+            np.take(set_id, key, out=slot_set[out], mode="clip")
+    del set_id
+
+    set_ptr = np.zeros(n_sets + 1, dtype=np.int64)
     np.cumsum(_cat(sizes, np.int64), out=set_ptr[1:])
-    init_prob = None if ts.initial_prob is None else np.asarray(ts.initial_prob, dtype=float)
     return ProductAutomaton(
         slot_ptr=slot_ptr,
-        slot_action=_cat(slot_action, INDEX),
-        slot_weight=_cat(slot_weight, float),
-        slot_set=_cat(slot_set, INDEX),
+        slot_action=slot_action,
+        slot_weight=slot_weight,
+        slot_set=slot_set,
         set_ptr=set_ptr,
         set_succ=_cat(members, INDEX),
         set_prob=None if ts.set_prob is None else _cat(probs, float),
+        slot_class=state_class,
         ts=ts,
         fsa=fsa,
         state_ts=state_ts,
         state_fsa=state_fsa,
         initial=np.asarray(initial, dtype=INDEX),
-        initial_prob=init_prob,
+        initial_prob=None if ts.initial_prob is None else np.asarray(ts.initial_prob, dtype=float),
         final=accepting[state_fsa],
     )
+
+
+def _slot_chunks(slot_ptr: np.ndarray, t: np.ndarray):
+    """Split the states ``t`` (of a structure with ``slot_ptr``) into consecutive runs
+    ``t[lo:hi]`` of about ``CHUNK_SLOTS`` slots; yield ``lo``, ``hi`` and the slots
+    of the run, state after state."""
+    deg = slot_ptr[t + 1] - slot_ptr[t]
+    ends = np.cumsum(deg)
+    cuts = np.searchsorted(ends, np.arange(CHUNK_SLOTS, int(ends[-1]) if len(ends) else 0, CHUNK_SLOTS), side="right")
+    bounds = [0, *np.unique(cuts).tolist(), len(t)]
+    for lo, hi in zip(bounds[:-1], bounds[1:]):
+        if hi > lo:
+            yield lo, hi, ranges(slot_ptr[t[lo:hi]], deg[lo:hi], dtype=INDEX)
 
 
 def _count(parts) -> int:

@@ -81,6 +81,10 @@ class TransitionStructure:
     set_succ : int32: the members of the successor sets (state indices).
     set_prob : float64 aligned with ``set_succ`` (NaN where an adversary picks the
         successor), or None when the model is purely nondeterministic.
+    slot_class : int32 per state, or None: states with the same class have the same
+        slots (actions, weights and successor sets, in the same order), so the
+        solvers and the product need to look at one of them only.  In the paper's
+        ``T`` the class of a state is its region.  None: every state its own class.
     """
 
     slot_ptr: np.ndarray = field(repr=False)
@@ -90,6 +94,7 @@ class TransitionStructure:
     set_ptr: np.ndarray = field(repr=False)
     set_succ: np.ndarray = field(repr=False)
     set_prob: np.ndarray | None = field(default=None, repr=False)
+    slot_class: np.ndarray | None = field(default=None, repr=False)
 
     # ------------------------------------------------------------------ sizes
     @property
@@ -132,6 +137,19 @@ class TransitionStructure:
             return None
         j = self.slot_set[slot]
         return self.set_prob[self.set_ptr[j] : self.set_ptr[j + 1]]
+
+    @cached_property
+    def class_representatives(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(reps, of)``: the first state of each slot class, ascending, and for every
+        state the position of its class's representative in ``reps``."""
+        n = self.number_of_states
+        if self.slot_class is None:
+            return np.arange(n), np.arange(n)
+        _, first, inverse = np.unique(self.slot_class, return_index=True, return_inverse=True)
+        order = np.argsort(first, kind="stable")  # classes by their first state
+        rank = np.empty_like(order)
+        rank[order] = np.arange(len(order))
+        return first[order], rank[inverse.reshape(-1)]
 
     @cached_property
     def slot_state(self) -> np.ndarray:

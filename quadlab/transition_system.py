@@ -33,6 +33,7 @@ True
 from __future__ import annotations
 
 import math
+from itertools import repeat
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -194,35 +195,39 @@ def _state_probabilities(env: Environment) -> tuple[str, np.ndarray | None]:
 
 
 def _actions_from_graph(E: nx.Graph, regions: tuple[str, ...], rindex: dict[str, int]):
-    """``(source, target, weight)`` arrays of the actions, region by region, targets in file order."""
+    """``(source, target, weight)`` arrays of the actions, by source region, then by
+    target region, both in file order."""
     extra = [v for v in E.nodes if v not in rindex]
     if extra:
         raise GraphError(f"the environment graph E has a node {extra[0]!r} that is not a region of the environment")
-    adj = E.adj
-    src_parts, tgt_parts, w_parts = [], [], []
+    adj = E._adj if isinstance(getattr(E, "_adj", None), dict) else E.adj  # networkx: node -> neighbour -> data (successors for a DiGraph)
+    src, tgt, wts = [], [], []
     for k, r in enumerate(regions):
-        nbrs = adj[r] if r in adj else {}
+        nbrs = adj.get(r)
         if not nbrs:
             continue
-        tgt = np.fromiter((rindex[s] for s in nbrs), dtype=np.int64, count=len(nbrs))
-        try:
-            w = np.fromiter((d["weight"] for d in nbrs.values()), dtype=float, count=len(nbrs))
-        except (KeyError, TypeError, ValueError):
-            bad = next((s for s, d in nbrs.items() if not isinstance(d.get("weight"), (int, float))), next(iter(nbrs)))
-            raise GraphError(f"the edge ({r!r}, {bad!r}) of E has no numeric 'weight'") from None
-        if (tgt == k).any():
-            raise GraphError(f"E has a self-loop at {r!r}; hovering in place is not an action")
+        t = np.fromiter(map(rindex.__getitem__, nbrs), dtype=INDEX, count=len(nbrs))
+        w = np.array(list(map(dict.get, nbrs.values(), repeat("weight"))))
+        if w.dtype.kind not in "iuf":
+            bad = next((s for s, d in nbrs.items() if type(d.get("weight")) not in (int, float)), next(iter(nbrs)))
+            if not isinstance(nbrs[bad].get("weight"), (int, float, np.integer, np.floating)) or isinstance(nbrs[bad].get("weight"), bool):
+                raise GraphError(f"the edge ({r!r}, {bad!r}) of E has no numeric 'weight'")
+            w = w.astype(float)
+        w = w.astype(float, copy=False)
         good = np.isfinite(w) & (w > 0)
         if not good.all():
             bad = list(nbrs)[int(np.flatnonzero(~good)[0])]
             raise GraphError(f"the edge ({r!r}, {bad!r}) of E has weight {nbrs[bad]['weight']!r}; weights must be positive and finite")
-        order = np.argsort(tgt, kind="stable")
-        src_parts.append(np.full(len(tgt), k, dtype=INDEX))
-        tgt_parts.append(tgt[order].astype(INDEX))
-        w_parts.append(w[order])
-    if not src_parts:
+        if (t == k).any():
+            raise GraphError(f"E has a self-loop at {r!r}; hovering in place is not an action")
+        src.append(np.full(len(t), k, dtype=INDEX))
+        tgt.append(t)
+        wts.append(w)
+    if not src:
         return np.zeros(0, INDEX), np.zeros(0, INDEX), np.zeros(0)
-    return np.concatenate(src_parts), np.concatenate(tgt_parts), np.concatenate(w_parts)
+    src, tgt, wts = np.concatenate(src), np.concatenate(tgt), np.concatenate(wts)
+    order = np.argsort(src.astype(np.int64) * len(regions) + tgt)
+    return src[order], tgt[order], wts[order]
 
 
 def transition_system(env: Environment, E: nx.Graph) -> TransitionSystem:
@@ -270,6 +275,7 @@ def transition_system(env: Environment, E: nx.Graph) -> TransitionSystem:
         set_ptr=region_ptr,
         set_succ=np.arange(len(states), dtype=INDEX),
         set_prob=state_prob,
+        slot_class=state_region,  # the states over a region share its actions
         regions=regions,
         states=states,
         initial=tuple(states[i] for i in init_idx.tolist()),
