@@ -188,6 +188,103 @@ def test_product_matches_the_networkx_construction(paper):
 # --------------------------------------------------------------------------- value iteration
 
 
+def _grid_instance(side, complete, seed=0):
+    """A side x side grid of regions (2 or 3 properties each, goals g1, g2 at one
+    region each), with E the 4-neighbour grid or complete (Euclidean weights)."""
+    from shapely.geometry import box
+
+    from quadlab.environment import Environment, Region, Robot
+
+    rng = np.random.default_rng(seed)
+    regions = []
+    for k in range(side * side):
+        x, y = k % side, k // side
+        props = ("base",) if k == 0 else ("g1",) if k == side * side - 1 else ("g2",) if k == side else tuple(
+            rng.choice(["a", "d", "g1", "g2"], size=int(rng.integers(2, 4)), replace=False).tolist())
+        regions.append(Region(f"c{k}", box(x + 0.3, y + 0.3, x + 0.7, y + 0.7), props, (x + 0.5, y + 0.5)))
+    env = Environment("grid", box(0, 0, side, side), tuple(regions), (), Robot(0.05, 0.0), "c0")
+    E = nx.Graph()
+    for i, a in enumerate(regions):
+        for j, b in enumerate(regions[i + 1 :], i + 1):
+            near = abs(a.center[0] - b.center[0]) + abs(a.center[1] - b.center[1]) == 1
+            if complete or near:
+                E.add_edge(a.id, b.id, weight=float(np.hypot(a.center[0] - b.center[0], a.center[1] - b.center[1])))
+    return env, E
+
+
+def _plain_value_iteration(P):
+    """The paper's sweeps as written, over the transitions expanded per slot: every
+    state every sweep, V^k = min_a (w + max V^{k-1}[Post]), mu^k = the first slot
+    within TIE of that minimum."""
+    from quadlab.policy import TIE
+
+    V = np.where(P.final, 0.0, np.inf)
+    owner = np.repeat(np.arange(P.number_of_states), np.diff(P.slot_ptr))
+    for k in range(1, P.number_of_states + 2):
+        J = P.slot_weight + np.maximum.reduceat(V[P.succ], P.succ_ptr[:-1])
+        best = np.full(P.number_of_states, np.inf)
+        np.minimum.at(best, owner, J)
+        best[P.final] = 0.0
+        done = np.array_equal(best, V)
+        V = best
+        if done:
+            break
+    mu = np.full(P.number_of_states, -1)
+    for q in range(P.number_of_states):
+        if not P.final[q] and P.slot_ptr[q + 1] > P.slot_ptr[q]:
+            mu[q] = P.slot_ptr[q] + np.flatnonzero(J[P.slots(q)] <= V[q] + TIE)[0]
+    return V, mu, k
+
+
+def _arrays(P):
+    return [P.slot_ptr, P.slot_action, P.slot_weight, P.slot_set, P.set_ptr, P.set_succ, P.state_ts, P.state_fsa,
+            P.initial, P.final, P.slot_class]
+
+
+@pytest.mark.parametrize("complete", [False, True], ids=["grid E", "complete E"])
+def test_every_path_of_the_product_and_value_iteration_gives_the_plain_algorithms_answer(monkeypatch, complete):
+    import importlib
+
+    policy_module = importlib.import_module("quadlab.policy")
+    product_module = importlib.import_module("quadlab.product")  # (quadlab.product is also the function)
+
+    env, E = _grid_instance(5, complete)
+    T = transition_system(env, E)
+    A = fsa_from_formula("F (g1 & F g2) & (!d U g2)", props=T.props)
+    P = product(T, A)
+    # the successor sets expand to the networkx construction, edge by edge
+    G = product_networkx(T, A)
+    assert _edge_set_flat(P) == _edge_set_nx(G) and P.number_of_transitions == G.number_of_edges()
+    # states of one slot class have the same slots (as blocks), and the class is (T class, q_A)
+    reps, of = P.class_representatives
+    for k in range(P.number_of_states):
+        r = reps[of[k]]
+        assert P.slot_class[k] == P.slot_class[r] and P.state_fsa[k] == P.state_fsa[r]
+        assert T.state_region[P.state_ts[k]] == T.state_region[P.state_ts[r]]
+        for a in (P.slot_action, P.slot_weight, P.slot_set):
+            assert (a[P.slot_ptr[k] : P.slot_ptr[k + 1]] == a[P.slot_ptr[r] : P.slot_ptr[r + 1]]).all()
+    # block copies, slot-by-slot gathers, and tiny chunks build the same arrays
+    for block, chunk in [(0, 1 << 19), (10**9, 1 << 19), (10**9, 7), (0, 7)]:
+        monkeypatch.setattr(product_module, "BLOCK_DEGREE", block)
+        monkeypatch.setattr(product_module, "CHUNK_SLOTS", chunk)
+        Q = product(T, A)
+        assert all((x == y).all() for x, y in zip(_arrays(P), _arrays(Q)))
+    # value iteration on each of its paths equals the plain algorithm (values, policy, sweeps)
+    V, _, _ = value_iteration_networkx(G)
+    _assert_same_values(np.array([V[P.state(k)] for k in range(P.number_of_states)]), solve_exact(P).values)
+    plain, mu, iters = _plain_value_iteration(P)
+    for index_after, chunk in [(10, 1 << 19), (1, 1 << 19), (1, 5), (10**9, 5)]:
+        monkeypatch.setattr(policy_module, "INDEX_AFTER", index_after)
+        monkeypatch.setattr(policy_module, "CHUNK_SLOTS", chunk)
+        vi = value_iteration(P)
+        assert np.array_equal(vi.values, plain)  # the same floating-point numbers
+        assert vi.iterations == iters
+        assert np.array_equal(vi.slot, mu)
+    assert vi.realizable and vi.iterations >= (3 if complete else 8)
+
+
+
+
 def _assert_same_values(a, b):
     fa, fb = np.isfinite(a), np.isfinite(b)
     assert (fa == fb).all()
