@@ -58,18 +58,15 @@ def _report_modes(formula, fsa):
 
 
 def cmd_synthesize(args) -> int:
-    from ..control_automaton import export_json, export_matlab, export_python
+    from ..exports import export_files
 
     s = synthesize_from_args(args)
     for path in (args.export_matlab, args.export_json, args.export_python):
         if path:
             check_writable(path)
-    if args.export_matlab:
-        export_matlab(s.control_automaton, args.export_matlab)
-    if args.export_json:
-        export_json(s.control_automaton, args.export_json)
-    if args.export_python:
-        export_python(s.control_automaton, args.export_python)
+    if args.export_matlab or args.export_json or args.export_python:
+        export_files(s.control_automaton, matlab=args.export_matlab or None, json=args.export_json or None,
+                     python=args.export_python or None)
     if args.json:
         print(json.dumps(s.summary(), indent=2))
         return 0
@@ -98,40 +95,25 @@ def cmd_synthesize(args) -> int:
 
 
 def cmd_run(args) -> int:
+    from ..control_automaton import ObservationError
+
     s = synthesize_from_args(args)
     C = s.control_automaton
     if not s.policy.realizable:
         raise UsageError("no policy guarantees this mission (J* = infinity); see 'quadlab synthesize' for the witness")
-    C.reset()
-    regions, observations = [C.initial_region], []
-    queue = parse_observations(args.observe) if args.observe else None
-    region = C.initial_region
-    while True:
-        if queue is not None:
-            if not queue:
-                raise UsageError(
-                    f"--observe: the observations ran out at {region} before the mission was accepted "
-                    f"(visited {' -> '.join(regions)})"
-                )
-            obs = queue.pop(0)
+    try:
+        if args.observe:
+            run = C.run(parse_observations(args.observe))
         else:
-            obs = C.worst_observation(region)
-        try:
-            nxt = C.step(region, obs)
-        except ValueError as exc:
-            raise UsageError(f"--observe: observation {len(observations) + 1} ({obs!r} at {region}): {exc}") from None
-        observations.append(obs)
-        if nxt is None:
-            break
-        regions.append(nxt)
-        region = nxt
-    if queue:
-        raise UsageError(f"--observe: the mission was accepted after {len(observations)} observations; {len(queue)} left over ({','.join(queue)})")
-    out = {"regions": regions, "observations": observations, "distance": round(C.distance, 9), "accepted": C.accepted}
+            run = C.run(adversary=True)
+    except ObservationError as exc:
+        raise UsageError(f"--observe: {exc}") from None
+    out = run.to_dict()
+    out["distance"] = round(out["distance"], 9)
     if args.json:
         print(json.dumps(out, indent=2))
     else:
-        for k, (r, o) in enumerate(zip(regions, observations)):
+        for k, (r, o) in enumerate(run.history):
             print(f"{k:>3}  at {r:<6} observe {o}")
-        print(f"route: {' -> '.join(regions)}   distance {C.distance:.3f} m   accepted: {C.accepted}")
+        print(f"route: {' -> '.join(run.regions)}   distance {run.distance:.3f} m   accepted: {run.accepted}")
     return 0
