@@ -223,12 +223,17 @@ def value_iteration(P: ProductAutomaton, thr: float = 0.0, max_iterations: int |
     """The paper's value iteration on ``P`` (Sec. III-B), vectorised.
 
     Each sweep computes ``J^k`` from ``J^{k-1}`` for every state (Jacobi
-    updates, as the paper writes it).  The worst successor value is computed
-    once per successor set (slots share them).  A state none of whose slots
-    leads to a set with a changed member keeps its value too, so after the
-    first sweep only the states with a changed successor are recomputed: the
-    iterates, the policy and the number of sweeps are those of the plain
-    algorithm.
+    updates, as the paper writes it), and ``mu^k`` takes the first slot within
+    ``TIE`` of the minimum.  The work per sweep is much less than a pass over
+    the transitions, and the iterates, the policy and the number of sweeps are
+    those of the plain algorithm:
+
+    * the worst successor value is computed once per successor set (slots share
+      them), and again only for the sets with a member that changed;
+    * the iterates only decrease, so a sweep looks only at the slots into a set
+      whose worst value dropped, and ``V^k(q) = min(V^{k-1}(q), their costs)``;
+    * states of one slot class (the same slots, and the same automaton state,
+      hence the same values) are computed once.
 
     Parameters
     ----------

@@ -21,7 +21,20 @@ nondeterministic model) and ``final`` (``F_P`` as a mask).
 
 The successors of a product slot depend only on the successor set of the
 ``T`` slot (for the paper: the target region) and on ``q_A``, so ``P`` keeps one
-successor set per such pair, shared by all slots that lead to it.
+successor set per such pair, shared by all slots that lead to it.  Likewise
+the slots of ``(q_T, q_A)`` depend only on the slot class of ``q_T`` (for the
+paper: its region) and on ``q_A``: that pair is the slot class of the product
+state.  :func:`product` works in two passes over numpy arrays:
+
+1. breadth first, it expands the first state of each new product class found
+   in the frontier (the states found by the previous step, in index order):
+   per slot, the key ``(T set, q_A)`` of its product set; the keys seen for the
+   first time become new product sets, whose members ``(q_T', delta_A(q_A,
+   L_T(q_T')))`` are looked up in (or added to) the index of product states;
+   the members added are the next frontier.  A later state of an expanded
+   class would find only known sets, hence no new state.
+2. it then fills the slot arrays of every state, copied from its ``T``
+   state's, with the product set of each slot.
 
 Examples
 --------
@@ -201,7 +214,7 @@ def product(ts, fsa) -> ProductAutomaton:
         rt, ra = ft[take], fa[take]
         found_t, found_a = [], []
         for lo, hi, t_slots in _slot_chunks(ts.slot_ptr, rt):
-            key = ts.slot_set[t_slots].astype(key_type) * key_type(n_fsa) + np.repeat(ra[lo:hi].astype(key_type), np.diff(ts.slot_ptr)[rt[lo:hi]])
+            key = _set_keys(ts, t_slots, ra[lo:hi], rt[lo:hi], n_fsa, key_type)  # per slot, its product set
             fresh = set_id[key] < 0
             if not fresh.any():
                 continue
@@ -252,7 +265,7 @@ def product(ts, fsa) -> ProductAutomaton:
             slot_weight[a:b] = ts.slot_weight[lo:hi]
             row = rows.get(c)
             if row is None:
-                row = rows[c] = set_id[ts.slot_set[lo:hi].astype(np.int64) * n_fsa + int(state_fsa[k])]
+                row = rows[c] = set_id[_set_keys(ts, slice(lo, hi), state_fsa[k : k + 1], state_ts[k : k + 1], n_fsa, key_type)]
             slot_set[a:b] = row
         del rows
     else:
@@ -260,8 +273,7 @@ def product(ts, fsa) -> ProductAutomaton:
             out = slice(slot_ptr[lo], slot_ptr[hi])
             np.take(ts.slot_action, t_slots, out=slot_action[out], mode="clip")  # (valid indices; "clip" avoids a buffered copy)
             np.take(ts.slot_weight, t_slots, out=slot_weight[out], mode="clip")
-            key = ts.slot_set[t_slots].astype(key_type) * key_type(n_fsa) + np.repeat(state_fsa[lo:hi].astype(key_type), deg[lo:hi])
-            np.take(set_id, key, out=slot_set[out], mode="clip")
+            np.take(set_id, _set_keys(ts, t_slots, state_fsa[lo:hi], state_ts[lo:hi], n_fsa, key_type), out=slot_set[out], mode="clip")
     del set_id
 
     set_ptr = np.zeros(n_sets + 1, dtype=np.int64)
@@ -283,6 +295,14 @@ def product(ts, fsa) -> ProductAutomaton:
         initial_prob=None if ts.initial_prob is None else np.asarray(ts.initial_prob, dtype=float),
         final=accepting[state_fsa],
     )
+
+
+def _set_keys(ts, t_slots, q: np.ndarray, t: np.ndarray, n_fsa: int, key_type) -> np.ndarray:
+    """The product set ``(T set, q_A)`` of each product slot, as the key
+    ``j * n_fsa + q``: for the T states ``t`` in automaton states ``q``, whose T slots
+    (state after state) are ``t_slots``."""
+    deg = ts.slot_ptr[t + 1] - ts.slot_ptr[t]
+    return ts.slot_set[t_slots].astype(key_type) * key_type(n_fsa) + np.repeat(q.astype(key_type), deg)
 
 
 def _slot_chunks(slot_ptr: np.ndarray, t: np.ndarray):

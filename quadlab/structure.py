@@ -83,7 +83,9 @@ class TransitionStructure:
         successor), or None when the model is purely nondeterministic.
     slot_class : int32 per state, or None: states with the same class have the same
         slots (actions, weights and successor sets, in the same order), so the
-        solvers and the product need to look at one of them only.  In the paper's
+        solvers and the product need to look at one of them only (the solvers
+        also take them to agree on being final, as states of ``P`` of one class
+        do: a class of ``P`` includes the automaton state).  In the paper's
         ``T`` the class of a state is its region.  None: every state its own class.
     """
 

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from quadlab import environment_graph, synthesize, transition_system
+from quadlab import environment_graph, load_environment, synthesize, transition_system
 from quadlab.errors import InputError
 from quadlab.automaton import fsa_from_formula
 from quadlab.control_automaton import ControlAutomaton, verify
@@ -126,6 +126,21 @@ def test_probabilities_of_T_and_P_come_from_the_environment():
     # an MDP when no region is adversarial; nondeterministic when the model says so
     assert transition_system(_Env(env.regions[:2] + env.regions[3:], "c"), E.subgraph(["s", "a", "c"])).model == "mdp"
     assert transition_system(_Env(env.regions, "c", "nondeterministic"), E).succ_prob is None
+
+
+def test_the_probabilistic_surveillance_map_gives_the_same_product_with_probabilities(paper):
+    env = load_environment("data/surveillance_probabilistic.yaml")
+    T = transition_system(env, paper.graph)
+    assert T.model == "mdp" and T.states == paper.ts.states
+    assert np.allclose(T.state_prob, [0.7, 0.3, 0.25, 0.25, 0.5, 1, 0.8, 0.2, 1])
+    P, Q = product(T, paper.fsa), paper.product  # the same construction with and without probabilities
+    for name in ("slot_ptr", "slot_action", "slot_weight", "slot_set", "set_ptr", "set_succ", "state_ts", "state_fsa", "initial"):
+        assert np.array_equal(getattr(P, name), getattr(Q, name)), name
+    assert (P.number_of_states, P.number_of_transitions) == (60, 409) and Q.succ_prob is None
+    sums = np.add.reduceat(P.succ_prob, P.succ_ptr[:-1])
+    assert np.allclose(sums, 1.0) and np.allclose(P.initial_prob, [1.0])
+    # the worst case over the supports is the paper's
+    assert value_iteration(P).worst_case == paper.policy.worst_case
 
 
 @pytest.mark.parametrize(
