@@ -143,6 +143,74 @@ def test_the_probabilistic_surveillance_map_gives_the_same_product_with_probabil
     assert value_iteration(P).worst_case == paper.policy.worst_case
 
 
+def _team_of_two(T):
+    """Two quadrotors on the same ``T``, moving together: a state is a pair of T
+    states, a slot a pair of actions (weight: the total distance), its successor
+    set the pairs of successors, its letter the properties both sense."""
+    from dataclasses import dataclass
+
+    from quadlab.structure import TransitionStructure
+
+    @dataclass(frozen=True, eq=False, kw_only=True)
+    class Team(TransitionStructure):
+        states: tuple
+        state_letters: tuple
+        initial_index: np.ndarray
+        initial_prob: None
+        pairs: tuple
+
+        def action(self, a):
+            (r1, s1), (r2, s2) = self.pairs[a]
+            return (f"{r1}+{r2}", f"{s1}+{s2}")
+
+    n, m = len(T.states), T.number_of_sets
+    slot_ptr, acts, weight, sets, pairs = [0], [], [], [], []
+    for t1 in range(n):
+        for t2 in range(n):
+            for s1 in T.slots(t1):
+                for s2 in T.slots(t2):
+                    acts.append(len(pairs))
+                    pairs.append((T.action(T.slot_action[s1]), T.action(T.slot_action[s2])))
+                    weight.append(T.slot_weight[s1] + T.slot_weight[s2])
+                    sets.append(T.slot_set[s1] * m + T.slot_set[s2])
+            slot_ptr.append(len(acts))
+    set_ptr, members = [0], []
+    for j1 in range(m):
+        for j2 in range(m):
+            members += [a * n + b for a in T.set_succ[T.set_ptr[j1] : T.set_ptr[j1 + 1]] for b in T.set_succ[T.set_ptr[j2] : T.set_ptr[j2 + 1]]]
+            set_ptr.append(len(members))
+    init = [a * n + b for a in T.initial_index for b in T.initial_index]
+    return Team(slot_ptr=np.array(slot_ptr), slot_action=np.array(acts, dtype=np.int32), slot_weight=np.array(weight),
+                slot_set=np.array(sets, dtype=np.int32), set_ptr=np.array(set_ptr), set_succ=np.array(members, dtype=np.int32),
+                states=tuple((T.states[a], T.states[b]) for a in range(n) for b in range(n)),
+                state_letters=tuple(frozenset({T.states[a][1], T.states[b][1]}) for a in range(n) for b in range(n)),
+                initial_index=np.array(init), initial_prob=None, pairs=tuple(pairs))
+
+
+def test_a_team_of_two_is_another_use_of_the_same_product(paper):
+    team = _team_of_two(paper.ts)
+    A = fsa_from_formula("F rwd3 & (!dmg1 U rwd3) & F (rwd1 | rwd2)", props=paper.ts.props, alphabet="powerset")
+    P = product(team, A)
+    # the product, searched breadth first straight from the team's definition
+    start = [(q, A.step(A.initial, team.state_letters[q])) for q in team.initial_index.tolist()]
+    seen, todo, edges = set(start), list(start), set()
+    while todo:
+        q, qa = todo.pop()
+        for s in team.slots(q):
+            for q2 in team.successors(s).tolist():
+                nxt = (q2, A.step(qa, team.state_letters[q2]))
+                edges.add(((q, qa), int(team.slot_action[s]), nxt))
+                if nxt not in seen:
+                    seen.add(nxt)
+                    todo.append(nxt)
+    flat = {((int(P.state_ts[k]), int(P.state_fsa[k])), int(P.slot_action[s]), (int(P.state_ts[k2]), int(P.state_fsa[k2])))
+            for k in range(P.number_of_states) for s in P.slots(k) for k2 in P.post(s)}
+    assert flat == edges and P.number_of_states == len(seen)
+    vi, ex = value_iteration(P), solve_exact(P)
+    _assert_same_values(vi.values, ex.values)
+    assert vi.realizable and P.action(int(vi.slot[P.initial[0]]))[0] == "r5+r5"
+
+
 @pytest.mark.parametrize(
     "edit, message",
     [
