@@ -449,6 +449,8 @@ def test_value_iteration_exact_and_exhaustive_agree_on_random_missions(data):
     P = product(T, A)
     vi, ex = value_iteration(P), solve_exact(P)
     _assert_same_values(vi.values, ex.values)
+    plain, mu, sweeps = _plain_value_iteration(P)
+    assert np.array_equal(vi.values, plain) and np.array_equal(vi.slot, mu) and vi.iterations == sweeps
     C = ControlAutomaton(vi)
     if vi.realizable:
         v = verify(C)
