@@ -206,7 +206,7 @@ class _Lower:
             return
         P = self.P
         js = P.slot_weight[hit] + G[P.slot_set[hit]]
-        starts = np.flatnonzero(np.r_[True, owner[1:] != owner[:-1]])
+        starts = np.flatnonzero(np.concatenate(([True], owner[1:] != owner[:-1])))
         out[at + owner[starts]] = np.minimum.reduceat(js, starts)
 
 
