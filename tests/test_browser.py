@@ -84,3 +84,158 @@ def test_exported_page_draws_its_widgets_offline(browser, tmp_path):
     assert pg.locator(".widget-output img").count() >= 1
     assert all(u.startswith("file:") for u in asked if "embed-amd" in u or "require" in u)
     ctx.close()
+
+
+# ---------------------------------------------------------------------------- a real JupyterLab
+
+def _free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def lab(browser, tmp_path_factory):
+    """JupyterLab on 127.0.0.1 (a token, as a user would have) serving copies of
+    the notebooks, so that nothing it saves touches the repository."""
+    try:
+        import jupyterlab  # noqa: F401
+    except ImportError:
+        _need(False, "jupyterlab is not installed (make lab installs it)")
+    root = tmp_path_factory.mktemp("lab")
+    for nb in ("02_environment_graph.ipynb", "05_control_automaton.ipynb", "07_mission_in_the_loop.ipynb"):
+        shutil.copy(ROOT / "notebooks" / nb, root / nb)
+    # every cell rendered (no windowing, so that the page holds every cell), no news pop-up
+    settings = root / ".jupyter" / "lab" / "user-settings" / "@jupyterlab"
+    (settings / "notebook-extension").mkdir(parents=True)
+    (settings / "notebook-extension" / "tracker.jupyterlab-settings").write_text('{"windowingMode": "none"}')
+    (settings / "apputils-extension").mkdir(parents=True)
+    (settings / "apputils-extension" / "notification.jupyterlab-settings").write_text('{"fetchNews": "false"}')
+    port, token = _free_port(), os.urandom(12).hex()
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]).rstrip(os.pathsep),
+               JUPYTER_CONFIG_DIR=str(root / ".jupyter"), JUPYTER_RUNTIME_DIR=str(root / ".runtime"))
+    log = open(root / "lab.log", "w")
+    server = subprocess.Popen(
+        [sys.executable, "-m", "jupyterlab", "--no-browser", f"--port={port}", "--ServerApp.ip=127.0.0.1",
+         f"--IdentityProvider.token={token}", f"--ServerApp.root_dir={root}", "--ServerApp.open_browser=False",
+         "--LabApp.news_url=", "--allow-root"],
+        cwd=root, env=env, stdout=log, stderr=subprocess.STDOUT)
+    base = f"http://127.0.0.1:{port}"
+    try:
+        deadline = time.monotonic() + 60
+        while True:
+            try:
+                urllib.request.urlopen(f"{base}/api/status?token={token}", timeout=2)
+                break
+            except OSError:
+                if server.poll() is not None or time.monotonic() > deadline:
+                    pytest.fail(f"JupyterLab did not start: {(root / 'lab.log').read_text()[-2000:]}")
+                time.sleep(0.3)
+        ctx = browser.new_context(viewport={"width": 1400, "height": 1000})
+        yield lambda name: _open(ctx, f"{base}/lab/tree/{name}?token={token}")
+        ctx.close()
+    finally:
+        server.terminate()
+        try:
+            server.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            server.kill()
+        log.close()
+
+
+def _open(ctx, url):
+    pg = ctx.new_page()
+    pg.goto(url)
+    pg.wait_for_selector(".jp-Notebook .jp-Cell", timeout=60_000)
+    pg.wait_for_selector(".jp-Notebook-ExecutionIndicator[data-status='idle']", timeout=60_000)
+    return pg
+
+
+def _menu(pg, menu: str, item: str):
+    pg.locator(f'.lm-MenuBar-itemLabel:text-is("{menu}")').click()
+    pg.locator(f'.lm-Menu-itemLabel:text-is("{item}")').click()
+
+
+def _wait_idle(pg, timeout_s: float = 120):
+    """Until no cell is queued or running (no "[*]" prompt) and the kernel is idle."""
+    pg.wait_for_timeout(500)
+    pg.wait_for_function(
+        """() => [...document.querySelectorAll('.jp-InputPrompt')].every(p => !p.textContent.includes('*'))
+              && document.querySelector(".jp-Notebook-ExecutionIndicator[data-status='idle']") !== null""",
+        timeout=timeout_s * 1000, polling=250)
+
+
+def _no_errors(pg):
+    errors = pg.locator(".jp-OutputArea-output[data-mime-type='application/vnd.jupyter.stderr'] pre, "
+                        ".jp-RenderedText[data-mime-type='application/vnd.jupyter.error']")
+    assert errors.count() == 0, errors.first.inner_text()[:2000]
+
+
+def test_notebook5_widget_plays_run2_in_jupyterlab(lab):
+    from quadlab import synthesize
+
+    s = synthesize(ROOT / "data" / "surveillance.yaml")
+    C, J = s.control_automaton, s.policy.worst_case
+    run2 = C.run(["base", "rwd2", "dmg1", "rwd3", "base"])
+
+    pg = lab("05_control_automaton.ipynb")
+    # the cells up to the widget's, as a reader runs them: the menu is not empty on first display
+    import nbformat
+
+    source = [c.source for c in nbformat.read(ROOT / "notebooks" / "05_control_automaton.ipynb", as_version=4).cells]
+    widget_cell = next(k for k, text in enumerate(source) if "widgets.Dropdown(" in text)
+    cells = pg.locator(".jp-Notebook .jp-Cell")
+    assert cells.count() == len(source)
+    cells.nth(widget_cell + 1).click()
+    _menu(pg, "Run", "Run All Above Selected Cell")
+    _wait_idle(pg)
+    menu = pg.locator(".widget-dropdown select").first
+    menu.wait_for(timeout=30_000)
+    assert menu.evaluate("e => e.options.length") > 0
+    assert menu.input_value() == C.possible_observations(C.initial_region)[0]
+
+    _menu(pg, "Run", "Run All Cells")
+    _wait_idle(pg)
+    _no_errors(pg)
+    box = pg.locator(".widget-vbox").filter(has=pg.locator(".widget-dropdown")).first
+    menu = box.locator(".widget-dropdown select")
+    sense = box.locator("button:text-is('sense')")
+    assert menu.input_value() != ""                                  # after the notebook's own reset too
+    for k, (region, obs) in enumerate(run2.history):
+        box.locator(f"text=the quadrotor hovers over {region}").wait_for(timeout=10_000)
+        menu.select_option(obs)
+        sense.click()
+        box.locator(".widget-output tbody tr").nth(k).wait_for(timeout=10_000)
+    box.locator(f"text=mission accepted after {J:.3f} m").wait_for(timeout=10_000)
+    assert f"{J:.3f}" == "9.631"                                     # the paper's map, as the issue states it
+    rows = box.locator(".widget-output tbody tr")
+    assert rows.count() == len(run2.history)
+    cells_text = [[td.strip() for td in rows.nth(k).locator("td").all_inner_texts()] for k in range(rows.count())]
+    nxt = run2.regions[1:] + ["(accepted)"]
+    assert [(c[0], c[1], c[2]) for c in cells_text] == [(r, o, n) for (r, o), n in zip(run2.history, nxt)]
+    assert cells_text[-1][4] == f"{run2.distance:.3f}"
+    assert sense.is_disabled()
+    box.locator("button:text-is('reset')").click()
+    box.locator(f"text=the quadrotor hovers over {C.initial_region}").wait_for(timeout=10_000)
+    assert menu.input_value() == C.possible_observations(C.initial_region)[0]
+    pg.close()
+
+
+def test_notebook2_pair_selector_redraws_the_figure(lab):
+    pg = lab("02_environment_graph.ipynb")
+    _menu(pg, "Run", "Run All Cells")
+    _wait_idle(pg)
+    _no_errors(pg)
+    box = pg.locator(".widget-vbox").filter(has=pg.locator(".widget-dropdown")).first
+    img = box.locator(".widget-output img").first
+    img.wait_for(timeout=30_000)
+    before = img.get_attribute("src")
+    box.locator(".widget-dropdown select").nth(1).select_option("r4")     # "to": r3 -> r4
+    after, deadline = before, time.monotonic() + 30        # the Output's image is replaced by a new one
+    while after == before and time.monotonic() < deadline:
+        pg.wait_for_timeout(250)
+        shown = box.locator(".widget-output img")
+        after = shown.first.get_attribute("src") if shown.count() else before
+    assert after != before and after.startswith("data:image/png")
+    assert box.locator(".widget-output").first.inner_text().startswith("h = ")
+    pg.close()
