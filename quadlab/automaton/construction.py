@@ -50,9 +50,10 @@ class AutomatonTooLarge(InputError):
 def check_props(props) -> tuple[str, ...]:
     """Validate propositions like region properties; return them as a tuple.
 
-    The rule is the environment's (:data:`quadlab.environment.PROPERTY_NAME`
-    and its reserved words): ``[a-z][a-z0-9_]*``, not ``true``/``false``, no
-    name twice, at least one name.
+    Each name is checked by the environment's rule
+    (:meth:`quadlab.environment_fields.FieldValidator.property_name`:
+    ``[a-z][a-z0-9_]*``, not ``true``/``false``, not twice); there must be at
+    least one.
 
     Raises
     ------
@@ -67,12 +68,12 @@ def check_props(props) -> tuple[str, ...]:
     Traceback (most recent call last):
       ...
     quadlab.errors.InputError: props: expected a list of proposition names, not the str 'ab'
-    >>> check_props(["a", "1x"])
+    >>> check_props(["a", "true"])
     Traceback (most recent call last):
       ...
-    quadlab.errors.InputError: props: '1x' is not a proposition name (names are [a-z][a-z0-9_]*)
+    quadlab.errors.InputError: props[1]: 'true' is reserved in formulas and cannot name a property
     """
-    from ..environment import PROPERTY_NAME, RESERVED
+    from ..environment_fields import EnvironmentFileError, FieldValidator
 
     if isinstance(props, (str, bytes)):          # repr() escapes control characters
         raise InputError(f"props: expected a list of proposition names, not the "
@@ -84,17 +85,14 @@ def check_props(props) -> tuple[str, ...]:
                          f"{type(props).__name__}") from None
     if not names:
         raise InputError("props: give at least one proposition")
-    seen: set[str] = set()
-    for p in names:
-        if not isinstance(p, str) or not PROPERTY_NAME.match(p):
-            raise InputError(f"props: {p!r} is not a proposition name "
-                             f"(names are [a-z][a-z0-9_]*)")
-        if p in RESERVED:
-            raise InputError(f"props: {p!r} is reserved in formulas and cannot name a "
-                             f"proposition")
-        if p in seen:
-            raise InputError(f"props: {p!r} is listed twice (props must be distinct)")
-        seen.add(p)
+    rule = FieldValidator("props")
+    seen: list[str] = []
+    for i, p in enumerate(names):
+        try:
+            seen.append(rule.property_name(p, f"props[{i}]", seen))
+        except EnvironmentFileError as exc:
+            hint = " (props must be distinct)" if p in seen else ""
+            raise InputError(f"props[{i}]: {exc.message}{hint}") from None
     return names
 
 
