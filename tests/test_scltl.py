@@ -373,3 +373,87 @@ def test_print_parse_roundtrip_and_nnf_shape(text):
             assert node.operand.op == "atom"
     assert is_co_safe(f) == all(n.op not in ("G", "R") for n in g.walk())
 
+
+
+# ==========================================================================
+# Hostile input: depth, control characters
+# ==========================================================================
+def _deep(shape: str, n: int) -> str:
+    return {
+        "parens": "(" * n + "a" + ")" * n,
+        "next": "X " * n + "a",
+        "chain": "F (a & " * n + "b" + ")" * n,
+        "conj": " & ".join(["a"] * n),
+        "until": " U ".join(["a"] * n) + " U b",
+        "neg": "!" * n + "a",
+    }[shape]
+
+
+@pytest.mark.parametrize("n", [1000, 4000])
+@pytest.mark.parametrize("shape", ["parens", "next", "chain", "conj", "until", "neg"])
+def test_deep_formulas_need_no_recursion(shape, n):
+    f = parse(_deep(shape, n))
+    assert parse(str(f)) == f and hash(parse(str(f))) == hash(f)
+    assert repr(f).startswith("Formula(op=")
+    assert atoms(f) == (("a",) if shape in ("parens", "next", "conj", "neg") else ("a", "b"))
+    assert unknown_atoms(f, ["a"]) == (() if len(atoms(f)) == 1 else ("b",))
+    g = check_co_safe(f)
+    assert all(n.op != "!" or n.operand.op == "atom" for n in g.walk())
+    # the direct semantics on words that decide each shape
+    a, b = frozenset({"a"}), frozenset({"b"})
+    if shape == "next":
+        assert evaluate_lasso(f, [b] * n + [a], [b]) and not evaluate_lasso(f, [b] * (n + 1), [b])
+    elif shape == "chain":
+        assert evaluate_lasso(f, [b], [a | b]) and not evaluate_lasso(f, [], [a, b])
+    elif shape == "until":
+        assert evaluate_lasso(f, [a] * 3, [b]) and not evaluate_lasso(f, [a, frozenset()], [b])
+    elif shape == "neg":
+        assert evaluate_lasso(f, [], [a]) == (n % 2 == 0)
+    else:
+        assert evaluate_lasso(f, [a], [b]) and not evaluate_lasso(f, [b], [a])
+
+
+def test_nesting_beyond_the_limit_is_one_line():
+    from quadlab.errors import InputError
+    from quadlab.scltl import MAX_DEPTH
+
+    parse(_deep("next", MAX_DEPTH - 1))
+    for text in (_deep("next", MAX_DEPTH), _deep("chain", MAX_DEPTH // 2 + 1),
+                 _deep("conj", MAX_DEPTH + 1)):
+        with pytest.raises(FormulaError) as info:
+            parse(text)
+        assert isinstance(info.value, InputError)
+        message = str(info.value)
+        assert f"deeper than {MAX_DEPTH} levels" in message and "\n" not in message
+    assert parse(_deep("parens", 3 * MAX_DEPTH)) == parse("a")    # parentheses nest freely
+
+
+@pytest.mark.parametrize("text, position, shown, caret", [
+    ("F a\x1b[2J #", 3, "F a\\x1b[2J #", 3),           # ESC: refused where it stands
+    ("F a\x1c\x1c& #", 7, "F a\\x1c\\x1c& #", 13),     # controls taken as spaces, before the error
+    ("a & b\x9b c", 5, "a & b\\x9b c", 5),             # a C1 control (CSI)
+    ("X (a \u202e b", 5, "X (a \\u202e b", 5),         # a bidi override
+    ("(a\x0b& b", 6, "(a\\x0b& b", 9),                # at the end, after a vertical tab
+    ("G\x1c a", 0, "G\\x1c a", 0),                    # not co-safe
+])
+def test_control_characters_are_escaped_and_the_caret_stays(text, position, shown, caret):
+    from quadlab.errors import InputError
+
+    with pytest.raises(FormulaError) as info:
+        parse_scltl(text)
+    err = info.value
+    assert isinstance(err, InputError) and err.position == position
+    lines = err.pretty().split("\n")
+    assert len(lines) == 3 and all(c.isprintable() for line in lines for c in line)
+    assert lines[0] == str(err) and lines[1] == "    " + shown
+    assert lines[2].index("^") == 4 + caret
+
+
+def test_letter_normalisation():
+    from quadlab.scltl import letter
+
+    assert letter("a") == letter(["a"]) == frozenset({"a"})
+    s = frozenset({"a", "b"})
+    assert letter(s) is s
+    with pytest.raises(TypeError, match="a letter is"):
+        letter(3)

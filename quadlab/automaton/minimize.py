@@ -45,20 +45,35 @@ def _moore(delta: np.ndarray, accepting: np.ndarray) -> np.ndarray:
     """Moore partition refinement: class of each state of a complete DFA.
 
     Each round splits classes by the signature ``(class, class of each
-    successor)``; rows are compared exactly through their bytes.
+    successor)``, compared exactly with one ``np.unique`` per round and no
+    Python loop over the states.  Narrow tables fold the signature column by
+    column into one int64 key (``key * count + column``, renumbered densely
+    before it could overflow); wide ones compare the rows as byte strings.
     """
-    cls = accepting.astype(np.int32)
+    n, k = delta.shape
+    cls = accepting.astype(np.int64)
     count = len(np.unique(cls))
+    headroom = (1 << 62) // max(n, 2)
     while True:
-        signature = np.empty((delta.shape[0], delta.shape[1] + 1), dtype=np.int32)
-        signature[:, 0] = cls
-        np.take(cls, delta, out=signature[:, 1:], mode="clip")
-        ids: dict[bytes, int] = {}
-        refined = np.fromiter((ids.setdefault(row.tobytes(), len(ids)) for row in signature),
-                              dtype=np.int32, count=len(signature))
-        if len(ids) == count:
-            return refined.astype(np.int64)
-        cls, count = refined, len(ids)
+        succ = cls[delta]
+        if k <= 8:
+            key, bound = cls, count                # key < bound
+            for j in range(k):
+                if bound > headroom:
+                    key = np.unique(key, return_inverse=True)[1].reshape(-1)
+                    bound = int(key.max()) + 1
+                key = key * count + succ[:, j]
+                bound *= count
+        else:
+            rows = np.empty((n, k + 1), dtype=np.int64)
+            rows[:, 0] = cls
+            rows[:, 1:] = succ
+            key = rows.view(np.dtype((np.void, 8 * (k + 1)))).ravel()
+        refined = np.unique(key, return_inverse=True)[1].reshape(-1)
+        new_count = int(refined.max()) + 1 if n else 0
+        if new_count == count:
+            return refined
+        cls, count = refined, new_count
 
 
 def minimize(fsa: FSA) -> FSA:
