@@ -11,14 +11,14 @@ made by ``C.start()``: ``run.step(region, observation)`` feeds the property
 sensed at the current region and returns the next region (``None`` once the
 mission is accepted); ``C.run(...)`` plays a whole run, on a list of
 observations, against the adversary or with any chooser.  :func:`verify`
-enumerates every behaviour of the environment under ``C``; :func:`export_matlab`,
-:func:`export_json` and :func:`export_python` write it out (the paper exported
-a Matlab function).
+enumerates every behaviour of the environment under ``C``.  :func:`export_matlab`,
+:func:`export_json` and :func:`export_python` (from :mod:`quadlab.exports`)
+write it out, as the paper exported a Matlab function.
 
-``C`` reads only the product's generic arrays (``initial``, ``final``,
-``slot_ptr``, ``slot_weight``, ``succ_ptr``, ``succ``) and the ``(region,
-property)`` label of each product state, so a product that carries more state
-per ``(q_T, q_A)`` works unchanged.
+``C`` reads the product only as a :class:`quadlab.structure.TransitionStructure`
+(``initial``, ``final``, ``slot_weight``, the successors of each slot) with
+the ``(region, property)`` label of each product state, so a product that
+carries more state per ``(q_T, q_A)`` works unchanged.
 
 Examples
 --------
@@ -38,21 +38,18 @@ Examples
 
 from __future__ import annotations
 
-import json
 import math
 from collections import deque
 from dataclasses import dataclass, field
 from functools import cached_property
-from pathlib import Path
 from typing import Callable, Sequence
 
 import numpy as np
 
 from .errors import InputError
-from .files import write_text
 from .policy import TIE, Policy
 
-__all__ = ["ControlAutomaton", "ObservationError", "Run", "Verification", "export_json", "export_matlab", "export_python", "verify"]
+__all__ = ["ControlAutomaton", "ObservationError", "Run", "Verification", "verify"]  # and the exports, see __getattr__
 
 INITIAL = -1  # q_C^init
 
@@ -122,12 +119,12 @@ class ControlAutomaton:
         return {r: tuple(p) for r, p in shows.items()}
 
     def _post(self, slot: int) -> np.ndarray:
-        P = self.product
-        return P.succ[P.succ_ptr[slot] : P.succ_ptr[slot + 1]]
+        """``Post`` of a slot (its shared successor set: nothing is expanded per slot)."""
+        return self.product.successors(slot)
 
     def _target(self, slot: int) -> str:
         """The region every successor of ``slot`` is over: where the action flies."""
-        return self.label(int(self.product.succ[self.product.succ_ptr[slot]]))[0]
+        return self.label(int(self._post(slot)[0]))[0]
 
     def _slot(self, q_c: int) -> int:
         if isinstance(q_c, bool) or not isinstance(q_c, (int, np.integer)) or not INITIAL <= q_c < len(self.policy.slot):
@@ -146,7 +143,7 @@ class ControlAutomaton:
         region, prop = q_t
         if q_c == INITIAL:
             if region != self.initial_region:
-                raise ObservationError(f"the mission starts at {self.initial_region}, not at {region}")
+                raise ObservationError(f"the mission starts at {self.initial_region}, not at {region!r}")
             q = self._initial.get((region, prop))
             if q is None:
                 raise ObservationError(self._cannot_show(region, prop))
@@ -157,7 +154,7 @@ class ControlAutomaton:
             raise ObservationError(f"the policy has no move from {self.label(q_c)[0]}")
         target = self._target(slot)
         if region != target:
-            raise ObservationError(f"the policy sent the quadrotor to {target}, but it reports being at {region}")
+            raise ObservationError(f"the policy sent the quadrotor to {target}, but it reports being at {region!r}")
         for q2 in self._post(slot):
             if self.label(int(q2)) == (region, prop):
                 return int(q2)
@@ -392,6 +389,12 @@ class Run:
         """``machine.worst_observation(self, region)``."""
         return self.machine.worst_observation(self, region)
 
+    def to_dict(self) -> dict:
+        """The run as plain data (no reference to the machine), e.g. to store or
+        send many sampled runs: ``regions``, ``observations``, ``distance``, ``accepted``."""
+        return {"regions": list(self.regions), "observations": list(self.observations), "distance": float(self.distance),
+                "accepted": self.accepted}
+
 
 # --------------------------------------------------------------------------- verification
 
@@ -441,6 +444,10 @@ def verify(C: ControlAutomaton, fsa=None, weight=None, max_runs: int = 1_000_000
     if isinstance(max_runs, bool) or not isinstance(max_runs, (int, np.integer)) or max_runs < 1:
         raise InputError(f"verify: max_runs must be a positive int (the number of runs to check), got {max_runs!r}")
     fsa = fsa if fsa is not None else C.product.fsa
+    if not all(hasattr(fsa, a) for a in ("initial", "step", "is_accepting")):
+        raise InputError(f"verify: fsa must be an automaton (quadlab.FSA), got {type(fsa).__name__}")
+    if weight is not None and not callable(weight):
+        raise InputError(f"verify: weight must be a callable weight(region, next_region), got {type(weight).__name__}")
     ts = C.product.ts
     weight = weight if weight is not None else (lambda a, b: ts.weight((a, b)))
     failures: list[str] = []
@@ -489,136 +496,14 @@ def verify(C: ControlAutomaton, fsa=None, weight=None, max_runs: int = 1_000_000
     return Verification(runs, not failures, worst, worst_run, bound, tuple(failures[:20]), complete)
 
 
-# --------------------------------------------------------------------------- exports
+_EXPORTS = ("UnrealizableError", "export_json", "export_matlab", "export_python")
 
 
-def export_json(C: ControlAutomaton, path: str | Path | None = None) -> dict:
-    """The control automaton as JSON (written to ``path`` if given)."""
-    data = {"format": "quadlab-control-automaton-2", "formula": C.product.fsa.formula,
-            "objective": getattr(C.policy, "objective", "worst-case"), "worst_case_distance": _num(C.policy.worst_case)}
-    data.update(C.table())
-    if path is not None:
-        write_text(path, json.dumps(data, indent=2) + "\n")
-    return data
+def __getattr__(name: str):
+    """The exports live in :mod:`quadlab.exports`, loaded when first asked for
+    (so that ``import quadlab`` stays light)."""
+    if name in _EXPORTS:
+        from . import exports
 
-
-def _num(x: float):
-    return None if not math.isfinite(x) else round(float(x), 9)
-
-
-def export_python(C: ControlAutomaton, path: str | Path | None = None) -> str:
-    """A self-contained Python module with ``reset()`` and
-    ``next_region(region, observation)`` (no quadlab needed to run it)."""
-    t = C.table()
-    trans = {0: t["initial"]["on_observation"]}
-    out = {0: None}
-    for row in t["states"]:
-        trans[row["id"]] = row["on_observation"]
-        out[row["id"]] = row["next_region"]
-    src = f'''"""Control automaton exported by quadlab (Def. III.4 of Ulusoy et al., ICRA 2013).
-
-Mission: {C.product.fsa.formula}
-Worst-case distance: {_num(C.policy.worst_case)} m
-
-Call ``next_region(region, observation)`` with the property observed at the
-current region (the initial region {t["initial_region"]!r} first); it returns the
-region to fly to next, or None when the mission is accepted. ``reset()`` starts over.
-"""
-
-INITIAL_REGION = {t["initial_region"]!r}
-# state -> observation -> next state
-TRANSITIONS = {trans!r}
-# state -> region to fly to, where the next observation is expected (None: mission accepted)
-OUTPUT = {out!r}
-
-_state = 0
-
-
-def reset():
-    global _state
-    _state = 0
-
-
-def next_region(region, observation):
-    global _state
-    if _state != 0 and OUTPUT[_state] is None:
-        raise ValueError("the mission is already accepted; call reset()")
-    expected = INITIAL_REGION if _state == 0 else OUTPUT[_state]
-    if region != expected:
-        raise ValueError(f"expected an observation at {{expected}}, got one at {{region}}")
-    options = TRANSITIONS[_state]
-    if observation not in options:
-        raise ValueError(f"region {{region}} cannot show {{observation!r}}; it shows one of {{', '.join(options)}}")
-    _state = options[observation]
-    return OUTPUT[_state]
-'''
-    if path is not None:
-        write_text(path, src)
-    return src
-
-
-def export_matlab(C: ControlAutomaton, path: str | Path | None = None, name: str | None = None) -> str:
-    """A Matlab/Octave function ``next = NAME(region, observation)`` that keeps
-    the automaton state between calls (``NAME('reset')`` starts over), as the
-    paper exported its policy.  ``next`` is ``''`` once the mission is accepted."""
-    if name is None:
-        name = Path(path).stem if path is not None else "quadlab_policy"
-    if not name.isidentifier():
-        raise InputError(f"{name!r} is not a valid Matlab function name (use letters, digits and _)")
-    t = C.table()
-    rows = t["states"]
-    ids = [0] + [r["id"] for r in rows]
-    expected = {0: t["initial_region"]}
-    output = {0: ""}
-    trans = {0: t["initial"]["on_observation"]}
-    for r in rows:
-        expected[r["id"]] = r["next_region"] or ""
-        output[r["id"]] = r["next_region"] or ""
-        trans[r["id"]] = r["on_observation"]
-    lines = [
-        f"function next = {name}(region, observation)",
-        f"% {name.upper()} control automaton exported by quadlab (Def. III.4, Ulusoy et al., ICRA 2013).",
-        f"%   next = {name}(region, observation) returns the region to fly to next,",
-        "%   given the property observed at the current region (the initial region first);",
-        "%   it returns '' once the mission is accepted.",
-        f"%   {name}('reset') starts over.",
-        f"%   Mission: {C.product.fsa.formula}",
-        f"%   Worst-case distance: {_num(C.policy.worst_case)} m",
-        "persistent state",
-        "if isempty(state)",
-        "  state = 0;",
-        "end",
-        "if nargin == 1 && strcmp(region, 'reset')",
-        "  state = 0;",
-        "  next = '';",
-        "  return",
-        "end",
-        "switch state",
-    ]
-    for sid in ids:
-        lines.append(f"  case {sid}")
-        if sid != 0 and not trans[sid]:
-            lines.append(f"    error('{name}:accepted', 'the mission is already accepted; call {name}(''reset'')');")
-            continue
-        lines.append(f"    if ~strcmp(region, '{expected[sid]}')")
-        lines.append(f"      error('{name}:region', 'expected an observation at {expected[sid]}, got one at %s', region);")
-        lines.append("    end")
-        lines.append("    switch observation")
-        for obs, nxt in trans[sid].items():
-            lines.append(f"      case '{obs}'")
-            lines.append(f"        state = {nxt};")
-        allowed = ", ".join(trans[sid])
-        lines.append("      otherwise")
-        lines.append(f"        error('{name}:observation', 'region %s cannot show %s; it shows one of {allowed}', region, observation);")
-        lines.append("    end")
-    lines.append("end")
-    lines.append("switch state")
-    for sid in ids[1:]:
-        lines.append(f"  case {sid}")
-        lines.append(f"    next = '{output[sid]}';")
-    lines.append("end")
-    lines.append("end")
-    src = "\n".join(lines) + "\n"
-    if path is not None:
-        write_text(path, src)
-    return src
+        return getattr(exports, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

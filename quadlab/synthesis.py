@@ -28,7 +28,7 @@ from pathlib import Path
 
 import networkx as nx
 
-from .automaton import FSA, fsa_from_formula
+from .automaton import DEFAULT_MAX_STATES, FSA, fsa_from_formula
 from .control_automaton import ControlAutomaton
 from .environment import Environment, load_environment
 from .errors import InputError
@@ -222,6 +222,7 @@ def synthesize(
     acceptance: str = "informative",
     alphabet: str = "singleton",
     strict: bool = False,
+    max_states: int = DEFAULT_MAX_STATES,
     graph: nx.Graph | None = None,
     thr: float = 0.0,
     objective: str = "worst-case",
@@ -238,6 +239,8 @@ def synthesize(
     alphabet : ``"singleton"`` or ``"powerset"`` letters for the automaton.
     strict : raise instead of warning when the formula names properties that no
         region shows.
+    max_states : the automaton's state limit (``fsa_from_formula``; the
+        command's ``--max-states``).
     graph : a precomputed environment graph ``E``.
     thr : value-iteration threshold.
     objective : ``"worst-case"`` (the paper's min-max policy, default),
@@ -278,7 +281,7 @@ def synthesize(
     t1 = time.perf_counter()
     T = transition_system(env, E)
     t2 = time.perf_counter()
-    A = fsa_from_formula(formula, props=env.properties, alphabet=alphabet, acceptance=acceptance)
+    A = fsa_from_formula(formula, props=env.properties, alphabet=alphabet, acceptance=acceptance, max_states=max_states)
     t3 = time.perf_counter()
     P = product(T, A)
     t4 = time.perf_counter()
