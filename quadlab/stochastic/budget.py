@@ -44,6 +44,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InputError
+from ..structure import TransitionStructure
 from .structure import Arrays, ranges
 
 __all__ = ["BudgetError", "BudgetProduct", "budget_product", "budget_policy", "MAX_BUDGET_STATES"]
@@ -58,9 +59,11 @@ class BudgetError(InputError):
     """A budget or resolution that cannot be used (one line, naming the option)."""
 
 
-@dataclass(frozen=True)
-class BudgetProduct:
-    """The product augmented with the distance spent (a generic structure).
+@dataclass(frozen=True, eq=False, kw_only=True)
+class BudgetProduct(TransitionStructure):
+    """The product augmented with the distance spent: a
+    :class:`~quadlab.structure.TransitionStructure` (one successor set per slot)
+    with ``initial``, ``initial_prob`` and ``final`` like the product's.
 
     ``state_base`` is the product state of each budget state and ``state_spent``
     the distance spent (m; in the discretised method, units times ``resolution``);
@@ -73,28 +76,10 @@ class BudgetProduct:
     resolution: float | None
     state_base: np.ndarray = field(repr=False)
     state_spent: np.ndarray = field(repr=False)
-    slot_ptr: np.ndarray = field(repr=False)
     slot_base: np.ndarray = field(repr=False)
-    slot_weight: np.ndarray = field(repr=False)
-    succ_ptr: np.ndarray = field(repr=False)
-    succ: np.ndarray = field(repr=False)
-    succ_prob: np.ndarray | None = field(repr=False)
     initial: np.ndarray = field(repr=False)
     initial_prob: np.ndarray | None = field(repr=False)
     final: np.ndarray = field(repr=False)
-
-    @property
-    def number_of_states(self) -> int:
-        return len(self.state_base)
-
-    @property
-    def number_of_transitions(self) -> int:
-        return len(self.succ)
-
-    @property
-    def slot_action(self) -> np.ndarray | None:
-        sa = getattr(self.base, "slot_action", None)
-        return None if sa is None else np.asarray(sa)[self.slot_base]
 
     # per-state labels of the base product, so that code reading the product's
     # state labels reads the budget product unchanged
@@ -210,6 +195,7 @@ def budget_product(P, budget: float, *, resolution: float | None = None, max_sta
     per_state = np.bincount(slot_state_arr, minlength=n)
     state_base = np.asarray(base_l, dtype=np.int64)
     spent = np.asarray(spent_l, dtype=float)
+    sa = getattr(P, "slot_action", None)
     return BudgetProduct(
         base=P,
         budget=D,
@@ -218,11 +204,13 @@ def budget_product(P, budget: float, *, resolution: float | None = None, max_sta
         state_base=state_base,
         state_spent=spent if delta is None else spent * delta,
         slot_ptr=np.concatenate([[0], np.cumsum(per_state)]).astype(np.int64),
+        slot_action=(np.asarray(sa)[slot_base] if sa is not None else slot_base).astype(np.int32),
         slot_base=slot_base,
         slot_weight=w[slot_base],
-        succ_ptr=np.concatenate([[0], np.cumsum(ecount[order])]).astype(np.int64),
-        succ=succ,
-        succ_prob=succ_prob,
+        slot_set=np.arange(len(slot_base), dtype=np.int32),
+        set_ptr=np.concatenate([[0], np.cumsum(ecount[order])]).astype(np.int64),
+        set_succ=succ.astype(np.int32),
+        set_prob=succ_prob,
         initial=init,
         initial_prob=getattr(P, "initial_prob", None),
         final=A.final[state_base],
