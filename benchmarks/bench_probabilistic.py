@@ -5,7 +5,7 @@ The model: an N x N grid; four moves (1 m each) that go where intended with
 probability 0.8 and slip sideways with 0.1 each (a move into the border stays);
 the mission "visit the pickup corner, then the goal corner" (a two-state
 automaton, so the product has 2 N^2 states); for max-probability some cells
-are traps (absorbing, the mission fails), for expected-distance there are none
+are traps (5 %; absorbing, the mission fails), for expected-distance there are none
 (acceptance is almost sure).  The same model is given to Storm as a PRISM
 program with variables x, y, q; Storm's time is its model checking only
 (``stormpy.model_checking``), not parsing or building; ours is the whole solver
@@ -38,7 +38,7 @@ from quadlab.stochastic.structure import Structure
 MOVES = ((1, 0), (-1, 0), (0, 1), (0, -1))  # E, W, N, S
 
 
-def traps_of(N: int, seed: int = 0, density: float = 0.15) -> np.ndarray:
+def traps_of(N: int, seed: int = 0, density: float = 0.05) -> np.ndarray:
     rng = np.random.default_rng(seed)
     t = rng.random((N, N)) < density
     t[0, 0] = t[0, N - 1] = t[N - 1, 0] = False  # start, pickup, goal (as [x, y])

@@ -125,12 +125,12 @@ def _improve(A: Arrays, choice: np.ndarray, V: np.ndarray, kind: str, allowed: n
     return new, True, Q
 
 
-def _evaluate(A: Arrays, choice: np.ndarray, kind: str):
+def _evaluate(A: Arrays, choice: np.ndarray, kind: str, x0: np.ndarray | None = None):
     if A.adversarial.any():
         V, adv, _ = best_response(A, choice, kind)
     else:
         adv = np.full(A.n_slots, -1, dtype=np.int64)
-        V = chain_values(A, choice, adv, kind)
+        V = chain_values(A, choice, adv, kind, x0)
     return V, adv
 
 
@@ -180,10 +180,10 @@ def _heuristic_start(A: Arrays, choice: np.ndarray, kind: str, allowed: np.ndarr
 
 
 def _iterate(A: Arrays, choice: np.ndarray, kind: str, allowed: np.ndarray | None, max_rounds: int):
-    rounds = 0
+    rounds, V = 0, None
     while True:
         rounds += 1
-        V, adv = _evaluate(A, choice, kind)
+        V, adv = _evaluate(A, choice, kind, V)
         choice, changed, _ = _improve(A, choice, V, kind, allowed)
         if not changed:
             return choice, V, adv, rounds
