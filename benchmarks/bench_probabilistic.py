@@ -124,6 +124,10 @@ def main(argv=None) -> int:
     ap.add_argument("--sizes", type=int, nargs="+", default=[20, 65, 204], help="grid sides N (about 24 N^2 transitions)")
     ap.add_argument("--repeat", type=int, default=3, help="best of this many runs of each solver")
     args = ap.parse_args(argv)
+    import scipy.sparse.csgraph  # noqa: F401  (imported before timing: not part of a solve)
+    import scipy.sparse.linalg  # noqa: F401
+
+    max_probability(grid_structure(4, None))  # warm-up
     try:
         import stormpy  # noqa: F401
         have_storm = True
