@@ -10,7 +10,8 @@ import pytest
 DISCRETE = [
     "quadlab.environment", "quadlab.environment_graph", "quadlab.transition_system", "quadlab.scltl",
     "quadlab.automaton", "quadlab.automaton.fsa", "quadlab.automaton.obligations",
-    "quadlab.automaton.progression", "quadlab.automaton.powerset", "quadlab.automaton.labels",
+    "quadlab.automaton.progression", "quadlab.automaton.powerset", "quadlab.automaton.entailment",
+    "quadlab.automaton.labels",
     "quadlab.automaton.construction", "quadlab.automaton.minimize", "quadlab.automaton.comparison",
     "quadlab.automaton.exports", "quadlab.structure", "quadlab.product", "quadlab.policy", "quadlab.control_automaton", "quadlab.exports",
     "quadlab.synthesis",

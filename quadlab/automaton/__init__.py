@@ -14,6 +14,7 @@ The package, one module per piece:
 ``obligations``    interned obligations, Boolean algebra of canonical DNFs
 ``progression``    progression of a DNF through one letter
 ``powerset``       the symbolic (MTBDD) successor for the powerset alphabet
+``entailment``     syntactic entailment, the DNF reductions it allows
 ``labels``         state labels: a DNF as readable scLTL text
 ``construction``   :func:`fsa_from_formula`: exploring the progression DFA
 ``minimize``       Moore minimisation, BFS numbering, tight acceptance
@@ -33,8 +34,13 @@ Construction
    ``true``/``false`` absorption, idempotence, subsumption (``x | x & y =
    x``) and ``p & !p = false``.  This is the canonical form of a monotone
    Boolean function (``p`` and ``!p`` counting as separate variables), so
-   the reachable state set is finite.  Progression is memoised and only
-   reads the propositions a state actually looks at; for the powerset
+   the reachable state set is finite.  A cube that syntactically entails
+   another cube of the same state is dropped too (:mod:`.entailment`; the
+   informative prefixes stay the same), so ``F (a & F (b & ...))`` does not
+   gather one cube per level.  Progression is memoised and only reads the
+   propositions a state actually looks at; no step recurses on the formula's
+   depth, and exploring stops with :class:`AutomatonTooLarge` past
+   ``max_states`` states.  For the powerset
    alphabet a state's successor function is built once as a multi-terminal
    BDD over the letter's propositions and expanded into the table row block
    by block, instead of progressing every one of the ``2^|props|`` letters.

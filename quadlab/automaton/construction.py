@@ -18,6 +18,7 @@ from .. import scltl
 from ..errors import InputError
 from ..scltl import Formula
 from .fsa import ACCEPTANCE_MODES, ALPHABETS, FSA, frozen_table, powerset_letters
+from .entailment import Entailment
 from .labels import LabelPrinter
 from .minimize import make_tight, minimize_reachable, renumber
 from .obligations import TRUE, Dnf, Obligations
@@ -103,8 +104,15 @@ def _too_large(text: str, max_states: int) -> AutomatonTooLarge:
 
 
 def _explore(ob: Obligations, init: Dnf, masks: list[int], powerset: bool, max_states: int,
-             text: str):
-    """Reachable progression DFA: (states as DNFs, delta), initial state 0."""
+             text: str, entailment: Entailment):
+    """Reachable progression DFA: (states as DNFs, delta), initial state 0.
+
+    Large states and progression results are reduced by entailment
+    (:meth:`Entailment.reduce_large`: the same informative prefixes, fewer
+    cubes).
+    """
+    reduce = entailment.reduce_large
+    init = reduce(init)
     index = {init: 0}
     states = [init]
     letters = len(masks)
@@ -114,6 +122,7 @@ def _explore(ob: Obligations, init: Dnf, masks: list[int], powerset: bool, max_s
     delta = np.empty((min(16, limit + 1), letters), dtype=np.int64)    # grown by doubling
 
     def target(nd: Dnf) -> int:
+        nd = reduce(nd)
         t = index.get(nd)
         if t is None:
             t = len(states)
@@ -128,8 +137,8 @@ def _explore(ob: Obligations, init: Dnf, masks: list[int], powerset: bool, max_s
             states.append(nd)
         return t
 
-    successors = PowersetSuccessors(ob) if powerset else None
-    prog = None if powerset else Progression(ob)
+    successors = PowersetSuccessors(ob, reduce) if powerset else None
+    prog = None if powerset else Progression(ob, reduce)
     i = 0
     while i < len(states):
         if i == len(delta):
@@ -176,8 +185,8 @@ def fsa_from_formula(formula: str | Formula, props: Iterable[str] | None = None,
         acceptance is inevitable (see :func:`make_tight`).
     minimal : bool
         Minimise (default).  ``False`` returns the reachable progression
-        automaton itself, one state per distinct progressed formula (tight
-        automata are always minimised).
+        automaton itself, one state per distinct progressed formula (reduced
+        by :mod:`.entailment`; tight automata are always minimised).
     max_states : int
         Refuse, while exploring, a progression automaton with more states
         (default :data:`DEFAULT_MAX_STATES`); the command's ``--max-states``.
@@ -231,12 +240,13 @@ def fsa_from_formula(formula: str | Formula, props: Iterable[str] | None = None,
         masks = [1 << i for i in range(len(props))]
 
     ob = Obligations(props)
+    entailment = Entailment(ob)
     states, delta = _explore(ob, ob.convert(normal), masks, alphabet == "powerset", max_states,
-                             text)
+                             text, entailment)
     accepting = frozenset(q for q, d in enumerate(states) if d == TRUE)
-    printer = LabelPrinter(ob)
+    printer = LabelPrinter(ob, entailment)
     labels = tuple(printer.text(d) for d in states)
-    del ob, printer, states                 # free the progression tables before minimising
+    del ob, entailment, printer, states                 # free the progression tables before minimising
     fsa = FSA(len(labels), 0, props, letters, frozen_table(delta), accepting, text,
               "informative", labels)
     del delta

@@ -2,24 +2,18 @@
 
 Each state of the automaton is labelled with its remaining obligation.  For
 display, redundant parts are dropped first (``F (a & F b) | F b`` is shown as
-``F b``), then common factors are pulled out.  Only the text is simplified,
-never the state itself, and the text parses back with :func:`scltl.parse`.
+``F b``), then common factors are pulled out.  The text parses back with
+:func:`scltl.parse`.
 
-Entailment ``x |= y`` between obligations is decided by sufficient syntactic
-rules that also preserve informative prefixes (every informative prefix of
-``x`` is one of ``y``)::
-
-    x |= F e      if x |= e, or x = F d / X d with d |= F e, or x = a U b with b |= F e
-    x |= a U b    if x |= b, or x = a1 U b1 with a1 |= a and b1 |= b
-    X d |= X e    if d |= e
+Redundancy is judged by the syntactic entailment of :mod:`.entailment`.
 
 The texts are computed operands first, so deep formulas need no deep
-recursion; entailment and factoring give up (keep the text as it is) past a
-fixed depth.
+recursion; factoring gives up (keeps a plain disjunction) past a fixed depth.
 """
 from __future__ import annotations
 
-from .obligations import EVENTUALLY, LIT, NEXT, TRUE, UNTIL, Dnf, Obligations, absorb
+from .entailment import Entailment
+from .obligations import EVENTUALLY, LIT, NEXT, UNTIL, Dnf, Obligations, absorb
 from .progression import DEEP
 
 __all__ = ["LabelPrinter"]
@@ -40,10 +34,10 @@ class LabelPrinter:
     'F b'
     """
 
-    def __init__(self, ob: Obligations):
+    def __init__(self, ob: Obligations, entailment: Entailment | None = None):
         self.ob = ob
+        self.entailment = Entailment(ob) if entailment is None else entailment
         self._text: dict[int, str] = {}
-        self._entail: dict[tuple[int, int], bool] = {}
         self._depth = 0
 
     def text(self, d: Dnf, min_prec: int = 0) -> str:
@@ -77,64 +71,14 @@ class LabelPrinter:
             self._text[a] = s
         return s
 
-    # -- entailment, for display only -------------------------------------------------
-    def _entails(self, x: int, y: int, depth: int = 0) -> bool:
-        if x == y:
-            return True
-        key = (x, y)
-        r = self._entail.get(key)
-        if r is None:
-            if depth > _GIVE_UP:
-                return False                          # not known: keep both in the text
-            ob, d = self.ob, depth + 1
-            kx, ky = ob.kind[x], ob.kind[y]
-            if ky == EVENTUALLY:
-                r = (self._dnf_entails(ob.unit[x], ob.data[y], d)
-                     or (kx in (EVENTUALLY, NEXT) and self._dnf_entails(ob.data[x], ob.unit[y], d))
-                     or (kx == UNTIL and self._dnf_entails(ob.data[x][1], ob.unit[y], d)))
-            elif ky == UNTIL:
-                a, b = ob.data[y]
-                r = (self._dnf_entails(ob.unit[x], b, d)
-                     or (kx == UNTIL and self._dnf_entails(ob.data[x][0], a, d)
-                         and self._dnf_entails(ob.data[x][1], b, d)))
-            elif ky == NEXT:
-                r = kx == NEXT and self._dnf_entails(ob.data[x], ob.data[y], d)
-            else:
-                r = False
-            self._entail[key] = r
-        return r
-
-    def _cube_entails(self, c1, c2, depth: int = 0) -> bool:
-        return all(any(self._entails(x, y, depth) for x in c1) for y in c2)
-
-    def _dnf_entails(self, d: Dnf, e: Dnf, depth: int = 0) -> bool:
-        if not d or e == TRUE:
-            return True
-        if not e or d == TRUE:
-            return False
-        return all(any(self._cube_entails(c, c2, depth) for c2 in e) for c in d)
-
     def _key(self, a: int):
         return (self.ob.kind[a] != LIT, self.obligation_text(a))
 
     def _display_cubes(self, d: Dnf) -> list[frozenset]:
         """Cubes of ``d`` without entailed conjuncts and without entailing disjuncts."""
-        akey, entails, cube_entails = self._key, self._entails, self._cube_entails
-
-        def reduce(c: frozenset) -> frozenset:
-            if len(c) < 2:
-                return c
-            return frozenset(y for y in c if not any(
-                x != y and entails(x, y) and (not entails(y, x) or akey(x) < akey(y))
-                for x in c))
-
-        cubes = list(absorb([reduce(c) for c in d]))
-        if len(cubes) < 2:
-            return cubes
-        ckey = {c: (len(c), sorted(akey(a) for a in c)) for c in cubes}
-        return [c for c in cubes if not any(
-            o != c and cube_entails(c, o) and (not cube_entails(o, c) or ckey[o] < ckey[c])
-            for o in cubes)]
+        akey, entail = self._key, self.entailment
+        cubes = list(absorb([entail.strongest(c, akey) for c in d]))
+        return entail.weakest(cubes, lambda c: (len(c), sorted(akey(a) for a in c)))
 
     def _factor(self, cubes: list[frozenset], depth: int) -> tuple[str, int]:
         """Quick algebraic factoring of a set of cubes: ``(text, precedence)``."""

@@ -86,11 +86,11 @@ def minimize(fsa: FSA) -> FSA:
     Examples
     --------
     >>> from quadlab.automaton import fsa_from_formula
-    >>> A = fsa_from_formula("F a | X F a", props=["a", "b"], minimal=False)
-    >>> A.states, A.labels           # labels are simplified for display: X F a |= F a
-    (3, ('F a', 'true', 'F a'))
+    >>> A = fsa_from_formula("X X a | X (b U a)", props=["a", "b"], minimal=False)
+    >>> A.states, A.labels       # over the letters {a}, {b}: X a | b U a accepts as b U a
+    (4, ('X (b U a) | X X a', 'X a | b U a', 'true', 'b U a'))
     >>> minimize(A).labels
-    ('F a', 'true')
+    ('X (b U a) | X X a', 'b U a', 'true')
     """
     return minimize_reachable(renumber(fsa))
 

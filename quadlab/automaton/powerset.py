@@ -35,8 +35,9 @@ class PowersetSuccessors:
     [0, 0, 0, 1]
     """
 
-    def __init__(self, ob: Obligations):
+    def __init__(self, ob: Obligations, reduce=None):
         self.ob = ob
+        self.reduce = reduce            # optional: shrink a large leaf (same language)
         self.var: list[int] = []
         self.lo: list[int] = []
         self.hi: list[int] = []
@@ -91,7 +92,8 @@ class PowersetSuccessors:
             vx, vy = self.var[x], self.var[y]
             if vx == _LEAF_VAR and vy == _LEAF_VAR:
                 op = self.ob.and_ if conj else self.ob.or_
-                r = self.leaf(op(self.leaf_dnf[x], self.leaf_dnf[y]))
+                d = op(self.leaf_dnf[x], self.leaf_dnf[y])
+                r = self.leaf(d if self.reduce is None else self.reduce(d))
             else:
                 v = min(vx, vy)
                 x0, x1 = (self.lo[x], self.hi[x]) if vx == v else (x, x)

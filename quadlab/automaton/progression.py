@@ -24,6 +24,11 @@ DEEP = 50
 class Progression:
     """Memoised progression over the obligations ``ob``.
 
+    ``reduce``, if given, is applied to each obligation's progression (e.g.
+    :meth:`Entailment.reduce_large`: fewer cubes, the same informative
+    prefixes), so that ``F (a & F (a & ...))`` does not gather one cube per
+    level on its way up.
+
     Examples
     --------
     >>> from quadlab import scltl
@@ -34,8 +39,9 @@ class Progression:
     (True, True)
     """
 
-    def __init__(self, ob: Obligations):
+    def __init__(self, ob: Obligations, reduce=None):
         self.ob = ob
+        self.reduce = reduce            # optional: shrink a large result (same language)
         self._dnf: dict[tuple[Dnf, int], Dnf] = {}
         self._obligation: dict[tuple[int, int], Dnf] = {}
         self._depth = 0
@@ -102,6 +108,8 @@ class Progression:
                                ob.and_(self.progress(left, mask), ob.unit[a]))
             finally:
                 self._depth -= 1
+            if self.reduce is not None:
+                r = self.reduce(r)
             self._obligation[key] = r
         return r
 
