@@ -37,12 +37,12 @@ class Entailment:
     --------
     >>> from quadlab import scltl
     >>> ob = Obligations(["a", "b"])
-    >>> (x,), = ob.convert(scltl.parse("F (a & F b)"))
-    >>> (y,), = ob.convert(scltl.parse("F b"))
+    >>> (x,) = ob.convert(scltl.parse("F (a & F b)"))     # DNFs of one cube each
+    >>> (y,) = ob.convert(scltl.parse("F b"))
     >>> e = Entailment(ob)
     >>> e.cube_entails(x, y), e.cube_entails(y, x)
     (True, False)
-    >>> e.reduce(ob.or_(ob.unit[min(x)], ob.unit[min(y)])) == frozenset({y})
+    >>> e.reduce(frozenset({x, y})) == frozenset({y})     # F (a & F b) | F b  ->  F b
     True
     """
 
