@@ -526,3 +526,154 @@ def test_format_table(paper):
     assert any(line.lstrip().startswith(f"x {paper.sink}") for line in lines)
     big = format_table(fsa_from_formula(PAPER, props=PAPER_PROPS, alphabet="powerset"))
     assert "->" in big and "{" not in big.split("\n")[1]
+
+
+# ==========================================================================
+# Hostile input: depth, size, propositions, control characters
+# ==========================================================================
+def _chain(n: int, letters: str) -> str:
+    """F (x1 & F (x2 & ... F (xn & c))) with x cycling through ``letters``."""
+    return "".join(f"F ({letters[i % len(letters)]} & " for i in range(n)) + "c" + ")" * n
+
+
+@pytest.mark.parametrize("n", [1000, 4000])
+def test_deep_next_chain(n):
+    A = fsa_from_formula("X " * n + "a", props=["a", "b"])
+    assert A.states == n + 3                       # n X-levels, a, true, false
+    assert A.accepts(["b"] * n + ["a"]) and not A.accepts(["b"] * (n + 1))
+    assert A.accepts(["a"] * n + ["a", "b"]) and not A.accepts(["a"] * n)
+    assert A.labels[0].startswith("X X ") and A.labels[n] == "a"
+    if n == 1000:
+        P = fsa_from_formula("X " * n + "a", props=["a", "b"], alphabet="powerset")
+        assert P.states == n + 3 and P.accepts([set()] * n + [{"a", "b"}])
+        for export in (to_dot, to_hoa, format_table):
+            assert export(P)
+
+
+@pytest.mark.parametrize("n", [1000, 4000])
+def test_deep_eventually_chains(n):
+    # F (a & F (b & ... F (x & c))): in order, but several may be met at one letter
+    # over singleton letters the last level a & c (or b & c) is unsatisfiable
+    S = fsa_from_formula(_chain(n, "ab"), props=["a", "b", "c"])
+    assert S.states == 1 and not S.accepting
+    if n > 1000:
+        return                                     # the powerset labels grow as n^2
+    A = fsa_from_formula(_chain(n, "ab"), props=["a", "b", "c"], alphabet="powerset")
+    assert A.states == n + 1                       # F (a & ...), F (b & ...), ..., true
+    last = "ab"[(n - 1) % 2]
+    word = [{"a"} if i % 2 == 0 else {"b"} for i in range(n - 1)] + [{last, "c"}]
+    assert A.accepts(word) and not A.accepts(word[1:]) and not A.accepts(word[:-1] + [{"c"}])
+    assert A.accepts([{"a", "b"}, {last, "c"}]) and not A.accepts([{"a", "b"}, {"c"}])
+    if n == 1000:                                  # the direct semantics agree
+        for w in (word, word[1:], [{"a", "b"}, {last, "c"}], [{"a", "b"}, {"c"}]):
+            assert evaluate_lasso(_chain(n, "ab"), [frozenset(x) for x in w], [frozenset()]) \
+                == A.accepts(w)
+
+
+def test_deep_eventually_chain_of_distinct_propositions():
+    n = 300
+    text = "".join(f"F (p{i} & " for i in range(n)) + "X p0" + ")" * n
+    A = fsa_from_formula(text)
+    assert A.states == n + 2                       # F (p0 & ...), ..., F (p299 & X p0), p0 | ..., true
+    word = [f"p{i}" for i in range(n)]
+    for w in (word + ["p0"], word, word[1:] + ["p0"], word[:100] + word[50:] + ["p0"],
+              word + ["p1", "p0"], word + ["p1", "p299", "p0"]):
+        assert A.accepts(w) == evaluate_lasso(text, w, [frozenset()])
+    assert A.accepts(word + ["p0"]) and not A.accepts(word) and not A.accepts(word + ["p1", "p0"])
+
+
+@pytest.mark.parametrize("n", [1000, 5000])
+def test_deep_conjunctions_and_parentheses(n):
+    for text, expected in ((" & ".join(["a"] * n), "a"), (" & ".join(["F a"] * n), "F a"),
+                           ("(" * n + "F a" + ")" * n, "F a"),
+                           (" U ".join(["a"] * n) + " U b", None)):
+        A = fsa_from_formula(text, props=["a", "b"])
+        if expected is None:                       # a U (a U ... (a U b)) = a U b
+            assert equivalent(A, fsa_from_formula("a U b", props=["a", "b"]))
+        else:
+            assert equivalent(A, fsa_from_formula(expected, props=["a", "b"]))
+            assert A.labels[0] == expected
+
+
+def test_too_deep_for_the_automaton_is_one_line():
+    from quadlab.scltl import MAX_DEPTH, FormulaError
+
+    with pytest.raises(FormulaError, match=f"deeper than {MAX_DEPTH} levels"):
+        fsa_from_formula(_chain(MAX_DEPTH // 2 + 1, "ab"), props=["a", "b", "c"])
+
+
+def test_reducing_by_entailment_keeps_the_language(monkeypatch):
+    """The construction with and without the entailment reduction: the same minimal DFA."""
+    import quadlab.automaton.entailment as entailment
+
+    @settings(max_examples=60, deadline=None,
+              suppress_health_check=[HealthCheck.too_slow, HealthCheck.large_base_example])
+    @given(co_safe_formulas(), st.sampled_from(["singleton", "powerset"]))
+    def check(text, alphabet):
+        monkeypatch.setattr(entailment, "REDUCE_ABOVE", 10**9)
+        plain = build(text, alphabet)
+        plain_full = build(text, alphabet, minimal=False)
+        monkeypatch.setattr(entailment, "REDUCE_ABOVE", 1)
+        reduced = build(text, alphabet)
+        assert reduced.states <= plain_full.states
+        assert np.array_equal(reduced.delta, plain.delta) and reduced.accepting == plain.accepting
+
+    check()
+
+
+def test_state_limit_fails_fast_and_names_the_option():
+    import time
+
+    from quadlab.automaton import DEFAULT_MAX_STATES, AutomatonTooLarge
+    from quadlab.errors import InputError
+
+    text = " & ".join(f"F p{i}" for i in range(20))           # 2^20 states
+    start = time.perf_counter()
+    with pytest.raises(AutomatonTooLarge) as info:
+        fsa_from_formula(text, max_states=20_000)
+    assert time.perf_counter() - start < 10
+    assert isinstance(info.value, InputError)
+    message = str(info.value)
+    assert "exceeds 20000 states" in message and "--max-states" in message and "\n" not in message
+    assert DEFAULT_MAX_STATES == 100_000
+    with pytest.raises(AutomatonTooLarge, match="exceeds 7 states"):
+        fsa_from_formula("F a & F b & F c", max_states=7)
+    assert fsa_from_formula("F a & F b & F c", max_states=8).states == 8
+    with pytest.raises(AutomatonTooLarge, match="exceeds 3 states"):
+        fsa_from_formula("F a & F b", alphabet="powerset", max_states=3)
+    with pytest.raises(AutomatonTooLarge, match="2\\^17 letters"):
+        fsa_from_formula("F a", props=[f"p{i}" for i in range(17)], alphabet="powerset")
+    for bad in (0, -1, True, 2.5, "10"):
+        with pytest.raises(InputError, match="max_states"):
+            fsa_from_formula("F a", max_states=bad)
+
+
+@pytest.mark.parametrize("props, fragment", [
+    ("ab", "not the str 'ab'"),
+    ([], "at least one"),
+    (["A", "b"], "props[0]: property names are"),
+    (["a", "1x"], "got '1x'"),
+    (["a b"], "got 'a b'"),
+    (["true", "a"], "props[0]: 'true' is reserved"),
+    (["a", "false"], "props[1]: 'false' is reserved"),
+    (["a", "b", "a"], "props[2]: property 'a' listed twice"),
+    (["a\x1b[2J"], "got 'a\\x1b[2J'"),
+    ([3], "got 3"),
+    (5, "got int"),
+])
+def test_props_are_checked_like_region_properties(props, fragment):
+    from quadlab.errors import InputError
+
+    with pytest.raises(InputError) as info:
+        fsa_from_formula("F a", props=props)
+    message = str(info.value)
+    assert fragment in message and message.isprintable()
+
+
+def test_exports_escape_control_characters_in_the_formula():
+    text = "F a\x1c&\x0bF b\x85"                    # control characters that count as spaces
+    A = fsa_from_formula(text)
+    assert A.formula == text and A.states == 4
+    for out in (to_dot(A), to_hoa(A), format_table(A)):
+        assert all(c.isprintable() or c == "\n" for c in out)
+        assert "\\x1c" in out

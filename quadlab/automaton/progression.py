@@ -44,6 +44,7 @@ class Progression:
         self.reduce = reduce            # optional: shrink a large result (same language)
         self._dnf: dict[tuple[Dnf, int], Dnf] = {}
         self._obligation: dict[tuple[int, int], Dnf] = {}
+        self._idle: dict[int, bool] = {}
         self._depth = 0
 
     def progress(self, d: Dnf, mask: int) -> Dnf:
@@ -65,9 +66,19 @@ class Progression:
 
     def _progress_cube(self, cube, mask: int) -> Dnf:
         ob = self.ob
+        support, idle = ob.support, self._idle
         base: set[int] = set()            # union of the single-cube results
         multi = []
         for a in ob.ordered(cube):
+            if not support[a] & mask:
+                # a letter that a does not read: if a is its own progression on the
+                # empty letter (F b, b U c with b, c unread), it stays as it is
+                stays = idle.get(a)
+                if stays is None:
+                    stays = idle[a] = self.progress_obligation(a, 0) == ob.unit[a]
+                if stays:
+                    base.add(a)
+                    continue
             p = self.progress_obligation(a, mask)
             if not p:
                 return FALSE
