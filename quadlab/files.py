@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import stat
 import tempfile
 from pathlib import Path
 
@@ -48,14 +49,24 @@ def _umask() -> int:
 def check_output_path(path: str | os.PathLike) -> Path:
     """Check that ``path`` can be written as a file, before any work is done.
 
-    Raises :class:`OutputError` when it names a directory, when its folder does
-    not exist or is not a folder, or when the folder is not writable.
+    Raises :class:`OutputError` when it names a directory or an existing file
+    that is not a regular file (a device such as ``/dev/null``, a FIFO, a
+    socket: the atomic rename would replace it), when its folder does not
+    exist or is not a folder, or when the folder is not writable.
     """
     p = Path(path)
     if str(path) == "" or p.name in ("", ".", ".."):
         raise OutputError(f"{path!s}: not a file name")
     if p.is_dir():
         raise OutputError(f"{p}: is a directory, expected a file name")
+    try:
+        mode = os.lstat(p).st_mode
+    except OSError:
+        mode = None
+    if mode is not None and not (stat.S_ISREG(mode) or stat.S_ISLNK(mode)):
+        # renaming over a device, FIFO or socket would replace it (as root:
+        # /dev/null) with a regular file
+        raise OutputError(f"{p}: is not a regular file ({_kind(mode)}); give a file name to write")
     parent = p.parent
     if not parent.exists():
         raise OutputError(f"{p}: the folder {parent} does not exist")
@@ -87,6 +98,14 @@ def check_output_folder(path: str | os.PathLike) -> Path:
         raise OutputError(f"{p}: {ancestor} is not a folder")
     _check_writable_folder(p, ancestor)
     return p
+
+
+def _kind(mode: int) -> str:
+    for test, name in ((stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
+                       (stat.S_ISFIFO, "a FIFO"), (stat.S_ISSOCK, "a socket")):
+        if test(mode):
+            return name
+    return "not a regular file"
 
 
 def _check_writable_folder(p: Path, folder: Path) -> None:

@@ -16,6 +16,7 @@ from conftest import SURVEILLANCE
 
 from quadlab.cli import EXIT_BUG, build_parser
 from quadlab.cli._common import escape
+from quadlab.files import OutputError, check_output_path
 
 PAPER = SURVEILLANCE
 
@@ -289,6 +290,26 @@ def test_bad_figure_and_html_targets_are_one_line_before_the_work(cli, tmp_path,
     one_line_error(cli("graph", PAPER, "--figure", "/proc/fig.png"), "/proc/fig.png")
     one_line_error(cli("simulate", PAPER, "--adversary", "--html", tmp_path), "directory")
     one_line_error(cli("simulate", PAPER, "--adversary", "--html", "/sys/x.html"), "/sys/x.html")
+
+
+def test_a_device_or_fifo_target_is_refused_not_replaced(cli, tmp_path, monkeypatch):
+    """The atomic rename would replace a FIFO or a device (as root, /dev/null) by a regular file."""
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    one_line_error(cli("synthesize", PAPER, "--export-json", fifo), str(fifo), "not a regular file", "FIFO")
+    assert stat.S_ISFIFO(os.lstat(fifo).st_mode)
+    with pytest.raises(OutputError, match="/dev/null: is not a regular file .a character device."):
+        check_output_path("/dev/null")  # only the check: a broken one must not get to replace /dev/null
+    # a symlink to the FIFO is replaced by the file; the FIFO itself is untouched
+    link = tmp_path / "link.json"
+    link.symlink_to(fifo)
+    assert cli("synthesize", PAPER, "--export-json", link).code == 0
+    assert link.is_file() and not link.is_symlink() and stat.S_ISFIFO(os.lstat(fifo).st_mode)
+    out = tmp_path / "out"
+    out.mkdir()
+    os.mkfifo(out / "policy.json")
+    monkeypatch.setattr("quadlab.case_study.compute_case_study", lambda *a, **k: pytest.fail("no work"))
+    one_line_error(cli("mission", "--out", out), "policy.json", "FIFO")
 
 
 @pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only folders")
