@@ -58,15 +58,24 @@ SUMMARY = "summary.json"
 
 
 class MissionNotRealizable(InputError):
-    """No policy guarantees the mission: nothing to export or fly.
+    """No policy guarantees the mission: nothing to export, run or fly.
 
     ``details`` holds the environment's counter-strategy
-    (``Synthesis.witness().describe()``).
+    (``Synthesis.witness().describe()``), which the command prints after the
+    one-line message.
     """
 
     def __init__(self, message: str, details: str):
         super().__init__(message)
         self.details = details
+
+    @classmethod
+    def check(cls, s, consequence: str) -> None:
+        """Raise for the synthesis ``s`` if its mission is not realizable;
+        ``consequence`` says what is not done (e.g. "nothing exported")."""
+        if not s.policy.realizable:
+            raise cls(f"{s.environment.source}: no policy guarantees the mission {s.formula!r} (J* = infinity); "
+                      f"{consequence}. The environment's counter-strategy:", s.witness().describe())
 
 
 @dataclass
@@ -187,10 +196,7 @@ def compute_case_study(env=None, controllers=None, *, record=True, max_bytes=Non
     t0 = time.perf_counter()
     s = synthesize(env, **({} if max_states is None else {"max_states": max_states}))
     t_syn = time.perf_counter() - t0
-    if not s.policy.realizable:
-        raise MissionNotRealizable(f"{env.source}: no policy guarantees the mission {s.formula!r} (J* = infinity); "
-                                   "nothing to export or fly. The environment's counter-strategy:",
-                                   s.witness().describe())
+    MissionNotRealizable.check(s, "nothing to export or fly")
     cs = CaseStudy(env, s, t_syn, solve_exact(s.product).worst_case, verify(s.control_automaton), controllers)
     if cs.nothing_to_fly:
         cs.skipped = {name: "the mission is accepted at the start" for name in PAPER_RUNS}

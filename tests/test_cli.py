@@ -377,7 +377,8 @@ def test_exporting_an_unrealizable_mission_is_refused_with_the_counter_strategy(
         res = cli("synthesize", PAPER, "--formula", "F rwd1", option, tmp_path / name)
         assert res.code == 2
         lines = res.err.splitlines()
-        assert lines[0].startswith("quadlab: no policy guarantees the mission") and "nothing exported" in lines[0]
+        assert lines[0].startswith(f"quadlab: {PAPER}: no policy guarantees the mission 'F rwd1'")
+        assert "nothing exported" in lines[0]
         assert "if r5 shows base at the start" in res.err and "the environment shows rwd2" in res.err
         assert os.listdir(tmp_path) == []
     res = cli("run", PAPER, "--formula", "F rwd1", "--adversary")

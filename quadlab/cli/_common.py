@@ -234,9 +234,9 @@ def size_lines(sizes: dict) -> list[str]:
     return [f"{names[k]}: {sizes[k]['states']} states, {sizes[k]['transitions']} transitions" for k in names]
 
 
-def refuse_unrealizable(s, what: str) -> None:
-    """Raise a UsageError carrying the environment's counter-strategy."""
-    if not s.policy.realizable:
-        raise UsageError(f"no policy guarantees the mission {s.formula!r} on {s.environment.source} "
-                         f"(J* = infinity); {what}. The environment's counter-strategy:",
-                         details=s.witness().describe())
+def refuse_unrealizable(s, consequence: str) -> None:
+    """A one-line error and the environment's counter-strategy, if no policy
+    guarantees the mission (``quadlab.case_study.MissionNotRealizable``)."""
+    from ..case_study import MissionNotRealizable
+
+    MissionNotRealizable.check(s, consequence)
