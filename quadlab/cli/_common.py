@@ -155,25 +155,27 @@ def check_outputs(**targets) -> None:
 # The options shared by the commands that load environments / build automata
 # --------------------------------------------------------------------------
 def limit_args(q, environment: bool = True, automaton: bool = True) -> None:
-    """``--max-input-bytes`` and ``--max-states`` (default: the library's limits)."""
+    """``--max-input-bytes`` and ``--max-states``, with the library's limits as defaults."""
     if environment:
-        q.add_argument("--max-input-bytes", type=positive_int, default=None, metavar="N",
-                       help="largest environment file read (default: 16 MiB)")
+        from ..input_files import DEFAULT_MAX_INPUT_BYTES
+
+        q.add_argument("--max-input-bytes", type=positive_int, default=DEFAULT_MAX_INPUT_BYTES, metavar="N",
+                       help="largest environment file read, in bytes (default: %(default)s)")
     if automaton:
-        q.add_argument("--max-states", type=positive_int, default=None, metavar="N",
-                       help="largest automaton built, in states (default: the automaton's limit)")
+        from ..automaton import DEFAULT_MAX_STATES
+
+        q.add_argument("--max-states", type=positive_int, default=DEFAULT_MAX_STATES, metavar="N",
+                       help="largest automaton built, in states (default: %(default)s)")
 
 
 def input_limits(args) -> dict:
     """``load_environment``'s keyword arguments from ``--max-input-bytes``."""
-    n = getattr(args, "max_input_bytes", None)
-    return {} if n is None else {"max_bytes": n}
+    return {"max_bytes": args.max_input_bytes}
 
 
 def state_limits(args) -> dict:
     """``fsa_from_formula``'s (and ``synthesize``'s) keyword arguments from ``--max-states``."""
-    n = getattr(args, "max_states", None)
-    return {} if n is None else {"max_states": n}
+    return {"max_states": args.max_states}
 
 
 def automaton_args(q) -> None:
