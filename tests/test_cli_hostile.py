@@ -126,3 +126,48 @@ def test_commands_on_hostile_environment_files(capsys, tmp_path_factory, name, r
 def test_arbitrary_argument_lists(capsys, argv, help_of):
     """Any argument list; the flying commands only with --help (flights are not for a property test)."""
     run(capsys, [help_of, "--help", *argv] if help_of else argv)
+
+
+class _ReachedTheWork(BaseException):  # not an Exception: main() lets it through
+    pass
+
+
+@SETTINGS
+@given(out=hostile_text, controllers=prop_lists | st.sampled_from(["pid", "lqr", "pid,lqr", "lqr,pid"]),
+       env=st.none() | st.sampled_from([str(SURVEILLANCE), "/dev/zero", "", "missing.yaml"]),
+       extra=st.lists(st.sampled_from(["--max-states", "--max-input-bytes", "--meshcat-host"]) | hostile_text, max_size=2))
+def test_mission_options_are_checked_before_the_work(capsys, monkeypatch, tmp_path_factory, out, controllers, env, extra):
+    """Every option of ``mission`` is checked before anything is flown: the flights are replaced by a sentinel."""
+    def reached(*a, **k):
+        raise _ReachedTheWork
+    monkeypatch.setattr("quadlab.case_study.compute_case_study", reached)
+    folder = tmp_path_factory.mktemp("mission")
+    argv = ["mission", "--out", str(folder / out.replace("/", "_")), "--controllers", controllers, *extra]
+    if env is not None:
+        argv += ["--env", env]
+    capsys.readouterr()
+    try:
+        code = main(argv)
+    except _ReachedTheWork:
+        return
+    check(code, *capsys.readouterr())
+
+
+@SETTINGS
+@given(values=st.lists(st.tuples(st.sampled_from(["--speed", "--noise", "--dropout", "--latency", "--gust", "--seed",
+                                                  "--max-time", "--controller", "--observe", "--random", "--html"]),
+                                 hostile_text | st.sampled_from(NUMBERS)), max_size=3))
+def test_simulate_options_are_checked_before_the_flight(capsys, monkeypatch, tmp_path_factory, values):
+    def reached(*a, **k):
+        raise _ReachedTheWork
+    monkeypatch.setattr("quadlab.simulation.simulate", reached)
+    folder = tmp_path_factory.mktemp("simulate")
+    argv = ["simulate", str(SURVEILLANCE)]
+    for option, value in values:
+        argv += [option, str(folder / value.replace("/", "_")) if option == "--html" else value]
+    capsys.readouterr()
+    try:
+        code = main(argv)
+    except _ReachedTheWork:
+        return
+    check(code, *capsys.readouterr())
