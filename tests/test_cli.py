@@ -454,3 +454,20 @@ def test_deep_yaml_never_crashes(cli, tmp_path):
     env.write_text(env.read_text() + "units: " + "[" * 2000 + "]" * 2000 + "\n")
     res = cli("graph", env)
     assert res.code == 2 and res.err.startswith("quadlab: ") and "Traceback" not in res.err
+
+
+def test_a_closed_pipe_is_not_an_error():
+    """``quadlab ... | head``: the reader goes away; status 0 and nothing on stderr."""
+    import subprocess
+    import sys
+
+    from conftest import ROOT
+
+    formula = " & ".join(f"F p{k}" for k in range(8))  # a DOT text of ~200 kB, more than a pipe holds
+    proc = subprocess.Popen([sys.executable, "-m", "quadlab.cli", "automaton", formula, "--format", "dot"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT,
+                            env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert proc.stdout.read(10) == b"digraph FS"
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=120) == 0 and err == ""

@@ -62,7 +62,8 @@ def report_input_error(exc, file=None) -> None:
 
 def main(argv=None) -> int:
     """Run the command with ``argv`` (default: ``sys.argv[1:]``) and return its
-    exit status; it never raises."""
+    exit status: 0, 1 (a failed flight), 2 (the user's error), 70 (a bug) or
+    130 (Ctrl-C).  No ``Exception`` escapes it."""
     from ..errors import InputError
 
     try:
@@ -73,7 +74,8 @@ def main(argv=None) -> int:
         return EXIT_USAGE
     except SystemExit as exc:  # --help (status 0); nothing else exits from inside
         return exc.code if isinstance(exc.code, int) else 0
-    except BrokenPipeError:  # pragma: no cover - the reader went away (| head)
+    except BrokenPipeError:  # the reader went away (| head): no more output, no error
+        _silence_stdout()
         return 0
     except KeyboardInterrupt:
         print("quadlab: interrupted", file=sys.stderr)
@@ -83,6 +85,19 @@ def main(argv=None) -> int:
         print("\n".join(escape_lines(traceback.format_exc().rstrip("\n"))), file=sys.stderr)
         print(BUG_REPORT, file=sys.stderr)
         return EXIT_BUG
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null, so that the interpreter's final flush does not
+    report the broken pipe again."""
+    import os
+
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):  # stdout is not a real file (a test's capture)
+        pass
 
 
 if __name__ == "__main__":  # pragma: no cover
