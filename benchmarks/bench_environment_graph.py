@@ -1,7 +1,7 @@
 """Benchmark of the environment graph construction (paper, Sec. III-A).
 
 City-like environments from :func:`quadlab.generate.city` (blocks as obstacles,
-square regions in the streets) with 10 to 100 regions and 20 to 60 obstacles.
+square regions in the streets) with 10 to 200 regions and 20 to 100 obstacles.
 For each one it times
 
 * ``environment_graph``, the fast all-pairs build (best of ``--repeat`` runs), and
@@ -16,8 +16,10 @@ and checks that the fast weights equal the baseline on the pairs it ran.
     .venv/bin/python benchmarks/bench_environment_graph.py
     .venv/bin/python benchmarks/bench_environment_graph.py --sizes 10,25,50 --baseline-pairs 10
 
-Goal (from the issue): 50 regions with 20 obstacles in under 2 s on a 2-core
-machine, and at least 10x faster than the straightforward build.
+Goals (from the issues): 50 regions with 20 obstacles in under 2 s on a 2-core
+machine, at least 10x faster than the straightforward build; and (issue 8)
+200 regions with 100 blocks in under 5 s (26 s before one search per region
+replaced one sparse matrix and one search per pair).
 """
 
 from __future__ import annotations
@@ -37,10 +39,12 @@ from quadlab.environment_graph import environment_graph, environment_graph_refer
 from quadlab.generate import city  # noqa: E402
 
 #: (regions, obstacles) per size; the key figure is 50 regions with 20 obstacles.
-CONFIGS = {10: [20], 25: [30], 50: [20, 40], 100: [60]}
+CONFIGS = {10: [20], 25: [30], 50: [20, 40], 100: [60, 100], 200: [100]}
 KEY = (50, 20)
 GOAL_SECONDS = 2.0
 GOAL_RATIO = 10.0
+#: (regions, blocks) -> seconds for the fast build
+GOALS = {KEY: GOAL_SECONDS, (200, 100): 5.0}
 
 
 def best_of(fn, repeat):
@@ -56,13 +60,23 @@ def run(n, n_obstacles, k_pairs, repeat, seed):
     env = city(n, n_blocks=n_obstacles, seed=seed)
     assert len(env.obstacles) == n_obstacles
     fast_t, E = best_of(lambda: environment_graph(env), repeat)
+    # one Dijkstra per pair (what the fast build did before issue 8), on all pairs
+    t = time.perf_counter()
+    Q = environment_graph(env, search="pairs")
+    pairs_t = time.perf_counter() - t
+    if {frozenset(e) for e in E.edges} != {frozenset(e) for e in Q.edges}:
+        raise AssertionError(f"{env.name}: the two searches disagree on the edges")
+    worst_pairs = max([abs(E.edges[e]["weight"] - Q.edges[e]["weight"]) for e in Q.edges] + [0.0])
+    if worst_pairs > 1e-9:
+        raise AssertionError(f"{env.name}: the two searches' weights differ by {worst_pairs:.3g}")
     pairs = list(itertools.combinations(env.region_ids, 2))
     full = n <= 10 or k_pairs >= len(pairs)
+    k_pairs = max(0, k_pairs)
     sample = pairs if full else random.Random(f"{seed}-{n}-{n_obstacles}").sample(pairs, k_pairs)
     t = time.perf_counter()
     R = environment_graph_reference(env, pairs=sample)
     ref_sample_t = time.perf_counter() - t
-    ref_t = ref_sample_t * len(pairs) / len(sample)
+    ref_t = ref_sample_t * len(pairs) / len(sample) if sample else float("nan")
     worst = 0.0
     for a, b in sample:
         if E.has_edge(a, b) != R.has_edge(a, b):
@@ -77,6 +91,8 @@ def run(n, n_obstacles, k_pairs, repeat, seed):
         "pairs": len(pairs),
         "edges": E.number_of_edges(),
         "fast": fast_t,
+        "per_pair": pairs_t,
+        "worst_pairs": worst_pairs,
         "ref": ref_t,
         "ref_measured": full,
         "sample": len(sample),
@@ -97,8 +113,10 @@ def exponent(rows, key, obstacles=None):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--sizes", default="10,25,50,100", help="region counts, from %s (default all)" % sorted(CONFIGS))
-    ap.add_argument("--baseline-pairs", type=int, default=20, metavar="K", help="pairs the baseline runs on for n > 10 (default 20)")
+    ap.add_argument("--sizes", default="10,25,50,100,200", help="region counts, from %s (default all)" % sorted(CONFIGS))
+    ap.add_argument("--baseline-pairs", type=int, default=10, metavar="K", help="pairs the baseline runs on for 10 < n < 100 (default 10)")
+    ap.add_argument("--large-baseline-pairs", type=int, default=1, metavar="K",
+                    help="pairs the baseline runs on for n >= 100 (default 1: one pair takes 10 to 30 s there)")
     ap.add_argument("--repeat", type=int, default=3, help="runs of the fast build, best taken (default 3)")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
@@ -109,9 +127,13 @@ def main(argv=None):
 
     load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
     print(f"environment graph benchmark: city(n, n_blocks, seed={args.seed}); {os.cpu_count()} cores, load {load[0]:.2f}")
-    print(f"fast: best of {args.repeat}; baseline: one run, on all pairs at n = 10, else on {args.baseline_pairs} sampled pairs scaled to all (~)")
+    print(f"fast: best of {args.repeat} (one run at n = 200), one Dijkstra per region joined for clean pairs;")
+    print("per pair: one Dijkstra per pair on one masked matrix, all pairs, weights checked equal to fast;")
+    print(f"baseline: the straightforward build, one run, on all pairs at n = 10, else on {args.baseline_pairs} "
+          f"(n >= 100: {args.large_baseline_pairs}) sampled pairs scaled to all (~)")
     print()
-    header = f"{'n':>4} {'obst':>4} {'pairs':>6} {'edges':>6} {'fast (s)':>9} {'baseline (s)':>13} {'ratio':>8} {'exp fast':>8} {'exp base':>8}  check"
+    header = (f"{'n':>4} {'obst':>4} {'pairs':>6} {'edges':>6} {'fast (s)':>9} {'per pair (s)':>12} {'ratio':>6} "
+              f"{'baseline (s)':>13} {'ratio':>8} {'exp fast':>8} {'exp base':>8}  check")
     print(header)
     print("-" * len(header))
     warm = city(4, n_blocks=(1, 2), seed=args.seed)  # imports (scipy, ...) and caches out of the timings
@@ -121,7 +143,7 @@ def main(argv=None):
     prev = None
     for n in sizes:
         for m in CONFIGS[n]:
-            r = run(n, m, args.baseline_pairs, args.repeat, args.seed)
+            r = run(n, m, args.baseline_pairs if n < 100 else args.large_baseline_pairs, args.repeat if n < 200 else 1, args.seed)
             rows.append(r)
             # local growth exponent against the previous size (the first config of it)
             if prev is not None and prev["n"] != n:
@@ -133,9 +155,10 @@ def main(argv=None):
             if prev is None or prev["n"] != n:
                 prev = r
             mark = " " if r["ref_measured"] else "~"
-            check = f"{r['sample']} pairs, max |dw| {r['worst']:.1e}"
+            check = f"{r['sample']} pairs, max |dw| {r['worst']:.1e}; per pair: all, max |dw| {r['worst_pairs']:.1e}"
             print(
-                f"{r['n']:4d} {r['obstacles']:4d} {r['pairs']:6d} {r['edges']:6d} {r['fast']:9.3f} {mark}{r['ref']:12.2f}"
+                f"{r['n']:4d} {r['obstacles']:4d} {r['pairs']:6d} {r['edges']:6d} {r['fast']:9.3f} {r['per_pair']:12.3f}"
+                f" {r['per_pair'] / r['fast']:5.1f}x {mark}{r['ref']:12.2f}"
                 f" {r['ref'] / r['fast']:7.0f}x {exps}  {check}",
                 flush=True,
             )
@@ -147,17 +170,17 @@ def main(argv=None):
         )
     print("exp fast / exp base: local slope of log(time) against log(n) from the previous size")
     print("~ baseline extrapolated: measured time on the sampled pairs x pairs / sample")
-    key = [r for r in rows if (r["n"], r["obstacles"]) == KEY]
-    if key:
-        r = key[0]
-        ok = r["fast"] < GOAL_SECONDS and r["ref"] / r["fast"] >= GOAL_RATIO
-        print(
-            f"goal {KEY[0]} regions / {KEY[1]} obstacles: fast {r['fast']:.3f} s (< {GOAL_SECONDS:g} s), "
-            f"{r['ref'] / r['fast']:.0f}x the baseline (>= {GOAL_RATIO:g}x): {'MET' if ok else 'MISSED'}"
-        )
-        return 0 if ok else 1
-    return 0
-
+    status = 0
+    for r in rows:
+        goal = GOALS.get((r["n"], r["obstacles"]))
+        if goal is None:
+            continue
+        ok = r["fast"] < goal and ((r["n"], r["obstacles"]) != KEY or r["ref"] / r["fast"] >= GOAL_RATIO)
+        ratio = f", {r['ref'] / r['fast']:.0f}x the baseline (>= {GOAL_RATIO:g}x)" if (r["n"], r["obstacles"]) == KEY else ""
+        print(f"goal {r['n']} regions / {r['obstacles']} obstacles: fast {r['fast']:.3f} s (< {goal:g} s){ratio}: {'MET' if ok else 'MISSED'}")
+        status |= 0 if ok else 1
+    print(f"load average now {os.getloadavg()[0]:.2f} (times are inflated on a loaded machine)" if hasattr(os, "getloadavg") else "")
+    return status
 
 if __name__ == "__main__":
     sys.exit(main())

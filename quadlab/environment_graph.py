@@ -35,15 +35,17 @@ Examples
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass
 
 import networkx as nx
 import numpy as np
 import shapely
-from shapely.geometry import LineString, MultiPoint, Point, Polygon
+from shapely.geometry import MultiPoint, Polygon
 from shapely.ops import unary_union
 
 from .environment import Environment
+from .errors import InputError
 
 __all__ = [
     "ConfigurationSpace",
@@ -349,8 +351,18 @@ def _ring_nodes(geom):
                 yield pts[k], pts[k - 1], pts[(k + 1) % n]
 
 
-def environment_graph(env: Environment) -> nx.Graph:
+def environment_graph(env: Environment, search: str = "trees") -> nx.Graph:
     """The environment graph ``E`` of the paper, Sec. III-A.
+
+    Parameters
+    ----------
+    env : Environment
+    search : {"trees", "pairs"}
+        ``"trees"`` (the default) runs one Dijkstra per region and joins two
+        regions' trees for each pair of clean regions (see
+        ``_clean_regions``), one Dijkstra per pair for the others; ``"pairs"``
+        runs one Dijkstra per pair, on exactly the pair's segments.  Both give
+        the same weights; the benchmark compares them.
 
     Returns
     -------
@@ -369,9 +381,12 @@ def environment_graph(env: Environment) -> nx.Graph:
     >>> round(E["r1"]["r2"]["weight"], 3)
     1.906
     """
-    from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import dijkstra
 
+    if not isinstance(env, Environment):
+        raise TypeError(f"environment_graph: env must be an Environment, got {type(env).__name__}")
+    if search not in ("trees", "pairs"):
+        raise InputError(f"search: expected 'trees' or 'pairs', got {search!r}")
     h = env.robot.inflation
     n_regions = len(env.regions)
     boundary = erode_square(env.boundary, h)
@@ -423,76 +438,236 @@ def environment_graph(env: Environment) -> nx.Graph:
     nonzero = np.hypot(*(b - a).T) > 1e-12
     u, v, a, b = u[nonzero], v[nonzero], a[nonzero], b[nonzero]
 
+    # Which shapes each segment enters.  Most candidates are long segments
+    # that cross an obstacle: a few points along them fall inside it (by more
+    # than the tolerance).  The others get the exact test against the shapes
+    # whose envelopes their envelope meets (an STRtree), shape by shape.
+    keep = ~_surely_blocked([s.geom for s in obstacle_shapes], a, b)
+    u, v, a, b = u[keep], v[keep], a[keep], b[keep]
+    lines = shapely.linestrings(np.stack([a, b], axis=1))
     blocked = np.zeros(len(u), dtype=bool)
     if not _single_convex(boundary):
-        lines = shapely.linestrings(np.stack([a, b], axis=1))
         blocked |= ~shapely.covers(boundary, lines)
-    for s in obstacle_shapes:
-        live = ~blocked
-        blocked[live] = _segments_enter(s, a[live], b[live])
+    for s, sel in _candidates(obstacle_shapes, lines):
+        sel = sel[~blocked[sel]]
+        blocked[sel[_segments_enter(s, a[sel], b[sel])]] = True
     keep = ~blocked
-    u, v, a, b = u[keep], v[keep], a[keep], b[keep]
-    seg_in_region = np.zeros((len(u), n_regions), dtype=bool)
-    for k, s in enumerate(region_shapes):
-        seg_in_region[:, k] = _segments_enter(s, a, b)
-    # a segment is only ever used in pairs that remove every region it enters and
-    # every region its end nodes lie in
-    need = seg_in_region | node_in_region[u] | node_in_region[v]
+    u, v, a, b, lines = u[keep], v[keep], a[keep], b[keep], lines[keep]
+    # (segment, region) pairs: a segment is only ever used in pairs that remove
+    # every region it enters and every region its end nodes lie in; a centre
+    # is only a node for its own pair
+    seg_hits, reg_hits = [], []
+    for k, sel in _candidates(region_shapes, lines, keys=True):
+        hit = sel[_segments_enter(region_shapes[k], a[sel], b[sel])]
+        seg_hits.append(hit)
+        reg_hits.append(np.full(len(hit), k))
+    node_k, region_k = np.nonzero(node_in_region)  # sorted by node
+    starts = np.searchsorted(node_k, np.arange(n_nodes + 1))
     for ends in (u, v):
-        is_center = ends < n_regions
-        need[is_center, ends[is_center]] = True  # a centre is only a node for its own pair
-    counts = need.sum(axis=1)
+        c = starts[ends + 1] - starts[ends]  # regions the end node lies in
+        seg_hits.append(np.repeat(np.arange(len(ends)), c))
+        reg_hits.append(region_k[np.repeat(starts[ends], c) + np.arange(c.sum()) - np.repeat(np.cumsum(c) - c, c)])
+        is_center = np.nonzero(ends < n_regions)[0]
+        seg_hits.append(is_center)
+        reg_hits.append(ends[is_center])
+    key = np.unique(np.concatenate(seg_hits).astype(np.int64) * n_regions + np.concatenate(reg_hits))
+    seg_of, reg_of = key // n_regions, key % n_regions  # sorted by segment, then region
+    counts = np.bincount(seg_of, minlength=len(u))
+    first = np.full(len(u), -1)
+    second = np.full(len(u), -1)
+    segs, at = np.unique(seg_of, return_index=True)
+    first[segs] = reg_of[at]
+    two_of = segs[counts[segs] >= 2]
+    second[two_of] = reg_of[at[counts[segs] >= 2] + 1]
     keep = counts <= 2
-    u, v, need, counts = u[keep], v[keep], need[keep], counts[keep]
-    own_u, own_v = owner[u], owner[v]
+    u, v, counts, first, second = u[keep], v[keep], counts[keep], first[keep], second[keep]
     w = np.hypot(*(P[v] - P[u]).T)
 
     # group segments by the set of regions they need removed
-    first = np.where(counts >= 1, np.argmax(need, axis=1), -1)
-    rev = need[:, ::-1]
-    second = np.where(counts == 2, n_regions - 1 - np.argmax(rev, axis=1), -1)
-    base = counts == 0
-    single: list[np.ndarray] = [np.zeros(0, dtype=int)] * n_regions
-    order1 = np.nonzero(counts == 1)[0]
-    if len(order1):
-        srt = order1[np.argsort(first[order1], kind="stable")]
-        keys, starts = np.unique(first[srt], return_index=True)
-        for key, chunk in zip(keys, np.split(srt, starts[1:])):
-            single[key] = chunk
-    double: dict[tuple[int, int], np.ndarray] = {}
-    order2 = np.nonzero(counts == 2)[0]
-    if len(order2):
-        keys2 = first[order2] * n_regions + second[order2]
-        perm = np.argsort(keys2, kind="stable")
-        srt = order2[perm]
-        ks, starts = np.unique(keys2[perm], return_index=True)
-        for key, chunk in zip(ks, np.split(srt, starts[1:])):
-            double[(int(key) // n_regions, int(key) % n_regions)] = chunk
-    base_idx = np.nonzero(base)[0]
+    one, two = np.nonzero(counts == 1)[0], np.nonzero(counts == 2)[0]
+    single = _group(first[one], one, n_regions)
+    double = {(int(k) // n_regions, int(k) % n_regions): c for k, c in _grouped(first[two] * n_regions + second[two], two)}
+    segments = _SegmentMatrix(u, v, w, n_nodes, counts == 0, owner)
+
+    # One Dijkstra per region k on the segments that need nothing or only r_k
+    # removed.  For a pair of "clean" regions (see _clean_regions), the shortest
+    # path of the pair is the best join of region i's tree and region j's at a
+    # node, or through one segment that needs both removed.  Other pairs run
+    # their own Dijkstra on exactly their segments.
+    clean = _clean_regions(boundary, obstacle_shapes, region_shapes) if search == "trees" else np.zeros(n_regions, bool)
+    dist = np.full((n_regions, n_nodes), np.inf)
+    pred = np.full((n_regions, n_nodes), -9999, dtype=np.int64)
+    for k in np.nonzero(clean)[0]:
+        segments.allow(single[k])
+        dist[k], pred[k] = dijkstra(segments.graph, directed=True, indices=k, return_predecessors=True)
 
     E = _empty_graph(env)
     missing = []
     ids = env.region_ids
-    for i, j in itertools.combinations(range(n_regions), 2):
-        idx = np.concatenate([base_idx, single[i], single[j], double.get((i, j), np.zeros(0, dtype=int))])
-        # vertices of the grown r_i and r_j are not nodes of V_ij
-        ok = (own_u[idx] != i) & (own_u[idx] != j) & (own_v[idx] != i) & (own_v[idx] != j)
-        idx = idx[ok]
-        if not len(idx):
-            missing.append((ids[i], ids[j]))
-            continue
-        graph = coo_matrix((w[idx], (u[idx], v[idx])), shape=(n_nodes, n_nodes)).tocsr()
-        dist, pred = dijkstra(graph, directed=False, indices=i, return_predecessors=True)
-        if not np.isfinite(dist[j]):
-            missing.append((ids[i], ids[j]))
-            continue
-        chain = [j]
-        while chain[-1] != i:
-            chain.append(int(pred[chain[-1]]))
-        path = tuple((float(P[k, 0]), float(P[k, 1])) for k in reversed(chain))
-        E.add_edge(ids[i], ids[j], weight=float(dist[j]), path=path, start=ids[i])
+    for i in range(n_regions - 1):
+        if clean[i]:
+            total = dist[i] + dist[i + 1 :]  # row j - i - 1: through each node z
+            meet = np.argmin(total, axis=1)
+            best = total[np.arange(len(meet)), meet]
+        for j in range(i + 1, n_regions):
+            if clean[i] and clean[j]:
+                d, z = float(best[j - i - 1]), int(meet[j - i - 1])
+                chain = _chain(pred[i], i, z)[:-1] + _chain(pred[j], j, z)[::-1] if np.isfinite(d) else []
+                both = double.get((i, j))
+                if both is not None:  # through one segment that needs both regions removed
+                    for a, b in ((u[both], v[both]), (v[both], u[both])):
+                        via = dist[i][a] + w[both] + dist[j][b]
+                        k = int(np.argmin(via))
+                        if via[k] < d:
+                            d = float(via[k])
+                            chain = _chain(pred[i], i, int(a[k])) + _chain(pred[j], j, int(b[k]))[::-1]
+            else:
+                segments.allow(single[i], single[j], double.get((i, j)), forbid=(i, j))
+                dd, pp = dijkstra(segments.graph, directed=True, indices=i, return_predecessors=True)
+                d = float(dd[j])
+                chain = _chain(pp, i, j) if np.isfinite(d) else []
+            if not np.isfinite(d):
+                missing.append((ids[i], ids[j]))
+                continue
+            path = _straighten(tuple((float(P[k, 0]), float(P[k, 1])) for k in chain))
+            E.add_edge(ids[i], ids[j], weight=d, path=path, start=ids[i])
     E.graph["missing"] = missing
     return E
+
+
+def _surely_blocked(shapes, a: np.ndarray, b: np.ndarray, samples: int = 7) -> np.ndarray:
+    """Segments a->b with one of ``samples`` evenly spread points inside a
+    shape shrunk by 1e-6 m: they certainly enter its interior deeper than the
+    tolerance.  (A cheap filter; the others are tested exactly.)"""
+    blocked = np.zeros(len(a), dtype=bool)
+    if not shapes or not len(a):
+        return blocked
+    inner = shapely.union_all([shapely.buffer(g, -1e-6, join_style="mitre") for g in shapes])
+    if inner.is_empty:
+        return blocked
+    shapely.prepare(inner)
+    for t in (np.arange(samples) + 0.5) / samples:
+        live = np.nonzero(~blocked)[0]
+        pts = a[live] + t * (b[live] - a[live])
+        blocked[live[shapely.contains_xy(inner, pts[:, 0], pts[:, 1])]] = True
+    return blocked
+
+
+def _candidates(shapes, lines, keys=False):
+    """(shape, indices of the segments whose envelope meets the shape's), for
+    every shape that some segment may enter."""
+    if not len(shapes) or not len(lines):
+        return []
+    li, si = shapely.STRtree([s.geom for s in shapes]).query(lines)
+    return [(k if keys else shapes[k], sel) for k, sel in _grouped(si, li)]
+
+
+def _grouped(keys: np.ndarray, items: np.ndarray):
+    """(key, items with that key) for each distinct key, in key order."""
+    if not len(keys):
+        return []
+    order = np.argsort(keys, kind="stable")
+    uniq, starts = np.unique(keys[order], return_index=True)
+    return list(zip(uniq.tolist(), np.split(items[order], starts[1:])))
+
+
+def _group(keys: np.ndarray, items: np.ndarray, n: int) -> list[np.ndarray]:
+    """``out[k]``: the items whose key is ``k`` (``0 <= k < n``)."""
+    out = [np.zeros(0, dtype=int)] * n
+    for k, chunk in _grouped(keys, items):
+        out[k] = chunk
+    return out
+
+
+class _SegmentMatrix:
+    """Every kept segment in one sparse matrix, both directions, built once.
+
+    A search rewrites only the weights (``allow``): a segment it may not use
+    weighs ``inf``, instead of a matrix being built for each search.
+    """
+
+    def __init__(self, u, v, w, n_nodes, base, owner):
+        from scipy.sparse import csr_matrix
+
+        m = len(u)
+        seg = np.concatenate([np.arange(m), np.arange(m)])
+        rows, cols = np.concatenate([u, v]), np.concatenate([v, u])
+        order = np.lexsort((cols, rows))
+        seg, rows, cols = seg[order], rows[order], cols[order]
+        indptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=n_nodes))]).astype(np.int32)
+        self.weight = w[seg]  # the weight at each stored position
+        self.at = np.argsort(seg, kind="stable").reshape(m, 2)  # the two positions of each segment
+        self.template = np.where(base[seg], self.weight, np.inf)
+        self.graph = csr_matrix((self.template.copy(), cols.astype(np.int32), indptr), shape=(n_nodes, n_nodes))
+        # positions of the segments that touch a vertex of grown region k
+        ko = np.concatenate([owner[u][seg], owner[v][seg]])
+        pos = np.concatenate([np.arange(2 * m), np.arange(2 * m)])
+        self.owned = _group(ko[ko >= 0], pos[ko >= 0], int(owner.max()) + 1 if len(owner) else 0)
+
+    def allow(self, *groups, forbid=()):
+        """Weights for a search that may use the base segments and ``groups``
+        (arrays of segment indices, or None), but no vertex of the grown
+        regions in ``forbid``."""
+        data = self.graph.data
+        data[:] = self.template
+        for g in groups:
+            if g is not None and len(g):
+                pos = self.at[g].ravel()
+                data[pos] = self.weight[pos]
+        for k in forbid:
+            if k < len(self.owned):
+                data[self.owned[k]] = np.inf
+
+
+def _clean_regions(boundary, obstacle_shapes, region_shapes) -> np.ndarray:
+    """Regions whose grown shape is convex, inside the shrunk boundary, and
+    meets the interior of no other grown shape.
+
+    Take a pair (r_i, r_j) with r_j clean.  The free space of the pair holds
+    the grown r_j whole, so the segment from any of its points to r_j's centre
+    is free.  A shortest path of the pair that reaches into the grown r_j
+    therefore goes straight to the centre and never again touches the grown
+    r_i (which lies outside it): every segment that needs r_i removed comes
+    before every one that needs r_j removed.  So the path is a path of r_i's
+    tree (base segments and r_i's) up to a node, then one of r_j's tree, or it
+    crosses from one to the other by one segment that needs both removed.
+    With r_i clean too, that is what ``environment_graph`` searches.
+    """
+    n = len(region_shapes)
+    if not n:
+        return np.zeros(0, dtype=bool)
+    grown = np.array([s.geom for s in region_shapes], dtype=object)
+    shapely.prepare(boundary)
+    ok = np.array([s.convex for s in region_shapes]) & shapely.covers(boundary, grown)
+    shapes = np.concatenate([grown, np.array([s.geom for s in obstacle_shapes], dtype=object)])
+    a, b = shapely.STRtree(shapes).query(grown, predicate="intersects")
+    meets = (a != b) & shapely.relate_pattern(grown[a], shapes[b], "T********")
+    ok[a[meets]] = False
+    return ok
+
+
+def _chain(pred: np.ndarray, source: int, node: int) -> list[int]:
+    """Nodes of the search tree's path from ``source`` to ``node``."""
+    chain = [node]
+    while chain[-1] != source:
+        chain.append(int(pred[chain[-1]]))
+    return chain[::-1]
+
+
+def _straighten(path: tuple) -> tuple:
+    """The polyline without the points where it goes straight on."""
+    if len(path) < 3:
+        return path
+    keep = [path[0]]
+    for b, c in zip(path[1:-1], path[2:]):
+        a = keep[-1]
+        d1 = (b[0] - a[0], b[1] - a[1])
+        d2 = (c[0] - b[0], c[1] - b[1])
+        cross = d1[0] * d2[1] - d1[1] * d2[0]
+        if abs(cross) > 1e-12 * math.hypot(*d1) * math.hypot(*d2) or d1[0] * d2[0] + d1[1] * d2[1] <= 0:
+            keep.append(b)
+    keep.append(path[-1])
+    return tuple(keep)
 
 
 def _single_convex(geom) -> bool:

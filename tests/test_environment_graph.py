@@ -10,6 +10,7 @@ import itertools
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
@@ -380,3 +381,76 @@ def test_small_cities(seed, n, blocks, street):
     except ValueError:  # too few slots for n regions in so small a city
         assume(False)
     check_paths(env)
+
+
+# --------------------------------------------------------------------------- the two searches of environment_graph
+
+
+def _graph_module():
+    import sys
+
+    return sys.modules["quadlab.environment_graph"]
+
+
+def test_clean_regions():
+    """Clean: the grown region is convex, inside the shrunk boundary and meets
+    no other grown shape; the join of two trees is used only between those."""
+    eg = _graph_module()
+    env = make_env(
+        rect(0, 0, 10, 10),
+        [region("a", 1, 1), region("b", 8, 8), region("near_wall", 5, 0.3), region("c", 4.6, 6), region("d", 5.4, 6)],
+        obstacles=[rect(7, 1, 8, 3)],
+    )
+    h = env.robot.inflation
+    shapes = [eg._Shape(grow_square(r.polygon, h)) for r in env.regions]
+    obstacles = [eg._Shape(grow_square(o.polygon, h)) for o in env.obstacles]
+    clean = eg._clean_regions(erode_square(env.boundary, h), obstacles, shapes)
+    # near_wall sticks out of the shrunk boundary; the grown c and d overlap
+    assert clean.tolist() == [True, True, False, False, False]
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_tree_join_equals_one_search_per_pair(monkeypatch, seed):
+    """On a city whose regions are all clean, the join of the per-region trees
+    gives the weights of one Dijkstra per pair on exactly the pair's segments
+    (forced by declaring every region unclean), on all 780 pairs."""
+    eg = _graph_module()
+    env = city(40, n_blocks=(4, 5), seed=seed)
+    h = env.robot.inflation
+    shapes = [eg._Shape(grow_square(r.polygon, h)) for r in env.regions]
+    obstacles = [eg._Shape(grow_square(o.polygon, h)) for o in env.obstacles]
+    assert eg._clean_regions(erode_square(env.boundary, h), obstacles, shapes).all()
+    E = environment_graph(env)
+    assert_same_graph(E, environment_graph(env, search="pairs"))
+    monkeypatch.setattr(eg, "_clean_regions", lambda boundary, obstacles, regions: np.zeros(len(regions), dtype=bool))
+    assert_same_graph(E, environment_graph(env))
+    for a, b in E.edges():
+        path = edge_path(E, a, b)
+        assert path[0] == env.region(a).center and path[-1] == env.region(b).center
+        assert path_length(path) == pytest.approx(E[a][b]["weight"], abs=1e-9)
+
+
+def test_mixed_clean_and_unclean_regions_equal_the_reference():
+    # r3 sits by an obstacle (its grown square meets the grown obstacle) and
+    # r4 and r5 nearly touch: pairs with them take the per-pair search
+    regions = [region("r1", 1, 1), region("r2", 9, 9), region("r3", 4.5, 5.3), region("r4", 7.6, 2), region("r5", 8.2, 2), region("r6", 1, 9)]
+    env = make_env(rect(0, 0, 10, 10), regions, obstacles=[rect(3, 2, 6, 5), rect(6.5, 6, 7.5, 9.0)])
+    E = check_paths(env)
+    assert E.number_of_edges() >= 10
+
+
+def test_straighten_drops_straight_through_points():
+    eg = _graph_module()
+    assert eg._straighten(((0, 0), (1, 0), (2, 0), (2, 1))) == ((0, 0), (2, 0), (2, 1))
+    assert eg._straighten(((0, 0), (1, 1e-15), (2, 0))) == ((0, 0), (2, 0))
+    assert eg._straighten(((0, 0), (1, 0), (0.5, 0))) == ((0, 0), (1, 0), (0.5, 0))  # turning back is a bend
+    assert eg._straighten(((0, 0), (1, 1))) == ((0, 0), (1, 1))
+
+
+
+def test_environment_graph_arguments():
+    env = load_environment(ROOT / "data" / "surveillance.yaml")
+    with pytest.raises(TypeError, match="environment_graph: env must be an Environment, got str"):
+        environment_graph("data/surveillance.yaml")
+    with pytest.raises(ValueError, match="search: expected 'trees' or 'pairs', got 'fast'"):
+        environment_graph(env, search="fast")
