@@ -27,6 +27,7 @@ True
 
 from __future__ import annotations
 
+import inspect
 import math
 from typing import Sequence
 
@@ -35,6 +36,7 @@ from shapely import affinity
 from shapely.geometry import Polygon, box
 
 from .environment import Environment, circle_polygon, environment_from_dict
+from .errors import InputError
 
 __all__ = [
     "DEFAULT_PROPERTIES",
@@ -62,11 +64,11 @@ def _grid_shape(n_blocks) -> tuple[int, int, int]:
     if isinstance(n_blocks, (tuple, list)):
         rows, cols = (int(v) for v in n_blocks)
         if rows < 1 or cols < 1:
-            raise ValueError(f"n_blocks must be positive (rows, cols), got {n_blocks!r}")
+            raise InputError(f"n_blocks must be positive (rows, cols), got {n_blocks!r}")
         return rows, cols, rows * cols
     count = int(n_blocks)
     if count < 1:
-        raise ValueError(f"n_blocks must be positive, got {n_blocks!r}")
+        raise InputError(f"n_blocks must be positive, got {n_blocks!r}")
     best = max(r for r in range(1, int(math.isqrt(count)) + 1) if count % r == 0)
     if count // best <= 3 * best:
         return best, count // best, count
@@ -74,6 +76,22 @@ def _grid_shape(n_blocks) -> tuple[int, int, int]:
     rows = max(1, round(math.sqrt(count)))
     cols = math.ceil(count / rows)
     return rows, cols, count
+
+
+def _whole(name: str, value, least: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < least:
+        raise InputError(f"{name}: expected a whole number of at least {least}, got {value!r}")
+
+
+def _length(name: str, value, positive: bool = False) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)) or not math.isfinite(value) or value < 0 or (positive and value == 0):
+        raise InputError(f"{name}: expected a {'positive' if positive else 'non-negative'} finite number, got {value!r}")
+
+
+def _pool(properties) -> tuple[str, ...]:
+    if isinstance(properties, str) or not all(isinstance(p, str) for p in properties) or not properties:
+        raise InputError(f"properties: expected a non-empty sequence of property names, got {properties!r}")
+    return tuple(properties)
 
 
 def _properties(rng: np.random.Generator, pool: Sequence[str]) -> list[str]:
@@ -109,14 +127,18 @@ def city_dict(
     >>> len(environment_from_dict(yaml.safe_load(yaml.safe_dump(d))).regions)
     5
     """
-    if n_regions < 1:
-        raise ValueError(f"n_regions must be at least 1, got {n_regions}")
-    if not properties:
-        raise ValueError("properties: the pool must not be empty")
+    _whole("n_regions", n_regions, 1)
+    _whole("seed", seed, 0)
+    for name, value in [("size", size), ("street_width", street_width), ("region_size", region_size)]:
+        _length(name, value, positive=True)
+    _length("robot_radius", robot_radius)
+    _length("safety_margin", safety_margin)
+    _length("jitter", jitter)
+    properties = _pool(properties)
     if not 0.0 <= jitter < 1.0:
-        raise ValueError(f"jitter must be in [0, 1), got {jitter}")
+        raise InputError(f"jitter must be in [0, 1), got {jitter}")
     if not 0.0 < region_size < street_width:
-        raise ValueError(f"region_size must be positive and less than street_width, got {region_size} and {street_width}")
+        raise InputError(f"region_size must be positive and less than street_width, got {region_size} and {street_width}")
     if n_blocks is None:
         n_blocks = int(np.clip(round(0.6 * n_regions), 20, 60))
     rows, cols, count = _grid_shape(n_blocks)
@@ -160,7 +182,7 @@ def city_dict(
             along.extend((x, y) for x in cx)
     slots = crossings + along
     if n_regions > len(slots):
-        raise ValueError(
+        raise InputError(
             f"a {rows}x{cols} city has room for {len(slots)} regions, asked for {n_regions}; use more blocks or a larger size"
         )
     # the base sits at the bottom-left crossing, the others at random slots
@@ -186,18 +208,7 @@ def city_dict(
     }
 
 
-def city(
-    n_regions: int,
-    n_blocks: int | tuple[int, int] | None = None,
-    seed: int = 0,
-    size: float = 3.0,
-    street_width: float = 2.0,
-    robot_radius: float = 0.2,
-    safety_margin: float = 0.05,
-    properties: Sequence[str] = DEFAULT_PROPERTIES,
-    region_size: float = 0.4,
-    jitter: float = 0.25,
-) -> Environment:
+def city(*args, **kwargs) -> Environment:
     """A city-like environment: blocks as obstacles, regions in the streets.
 
     Parameters
@@ -234,9 +245,12 @@ def city(
 
     Raises
     ------
-    ValueError
-        If the streets have fewer slots than ``n_regions``, or for sizes that
-        make no sense (``jitter`` outside [0, 1), regions wider than streets).
+    quadlab.errors.InputError
+        If the streets have fewer slots than ``n_regions``, or for arguments
+        that make no sense (not a whole number of regions, negative or
+        non-finite sizes, ``jitter`` outside [0, 1), regions wider than
+        streets, a string as the property pool); the message names the
+        argument.
 
     Examples
     --------
@@ -246,19 +260,7 @@ def city(
     >>> city(50, n_blocks=20, seed=0) == env  # deterministic
     True
     """
-    d = city_dict(
-        n_regions,
-        n_blocks=n_blocks,
-        seed=seed,
-        size=size,
-        street_width=street_width,
-        robot_radius=robot_radius,
-        safety_margin=safety_margin,
-        properties=properties,
-        region_size=region_size,
-        jitter=jitter,
-    )
-    return environment_from_dict(d, source=f"<{d['name']}>")
+    return _validated(city_dict(*args, **kwargs))
 
 
 # --------------------------------------------------------------------------- random
@@ -287,7 +289,7 @@ def _random_obstacle(rng: np.random.Generator, kind: str, scale: float) -> Polyg
         )
         poly = Polygon(poly.exterior.coords)
     else:  # pragma: no cover - internal
-        raise ValueError(kind)
+        raise AssertionError(kind)
     angle = float(rng.choice([0.0, 90.0, 180.0, 270.0])) if rng.random() < 0.7 else float(rng.uniform(0, 360))
     poly = affinity.rotate(poly, angle, origin=(0, 0))
     c = poly.centroid
@@ -325,6 +327,15 @@ def random_environment_dict(
     >>> len(d["obstacles"]), len(d["regions"]), d["initial_region"]
     (3, 2, 'r1')
     """
+    _whole("seed", seed, 0)
+    for name, value, least in [("n_obstacles", n_obstacles, 0), ("n_regions", n_regions, 2)]:
+        if value is not None:
+            _whole(name, value, least)
+    _length("extent", extent, positive=True)
+    _length("robot_radius", robot_radius)
+    _length("safety_margin", safety_margin)
+    _length("gap", gap)
+    properties = _pool(properties)
     rng = np.random.default_rng(seed)
     if n_obstacles is None:
         n_obstacles = int(rng.integers(1, 6))
@@ -380,7 +391,7 @@ def random_environment_dict(
         else:
             if len(regions) >= 2:
                 break
-            raise ValueError(f"random_environment({seed}): no room for two regions")
+            raise InputError(f"random_environment({seed}): no room for two regions")
         props = ["base"] if k == 0 else _properties(rng, properties)
         entry: dict = {"id": f"r{k + 1}"}
         if radius is not None:
@@ -402,17 +413,7 @@ def random_environment_dict(
     }
 
 
-def random_environment(
-    seed: int,
-    n_obstacles: int | None = None,
-    n_regions: int | None = None,
-    extent: float = 10.0,
-    robot_radius: float = 0.2,
-    safety_margin: float = 0.05,
-    properties: Sequence[str] = DEFAULT_PROPERTIES,
-    nonconvex_boundary: bool | None = None,
-    gap: float = 0.05,
-) -> Environment:
+def random_environment(*args, **kwargs) -> Environment:
     """A small random environment for property tests.
 
     Parameters
@@ -449,15 +450,13 @@ def random_environment(
     >>> any(not o.polygon.equals(o.polygon.convex_hull) for o in env.obstacles)
     True
     """
-    d = random_environment_dict(
-        seed,
-        n_obstacles=n_obstacles,
-        n_regions=n_regions,
-        extent=extent,
-        robot_radius=robot_radius,
-        safety_margin=safety_margin,
-        properties=properties,
-        nonconvex_boundary=nonconvex_boundary,
-        gap=gap,
-    )
+    return _validated(random_environment_dict(*args, **kwargs))
+
+
+def _validated(d: dict) -> Environment:
     return environment_from_dict(d, source=f"<{d['name']}>")
+
+
+# the wrappers take exactly their twins' arguments
+city.__signature__ = inspect.signature(city_dict).replace(return_annotation=Environment)
+random_environment.__signature__ = inspect.signature(random_environment_dict).replace(return_annotation=Environment)

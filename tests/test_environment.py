@@ -461,3 +461,42 @@ def test_generated_random_environments():
         for o in env.obstacles:
             shapes.add("convex" if o.polygon.equals(o.polygon.convex_hull) else "non-convex")
     assert shapes == {"convex", "non-convex"}
+
+
+def test_generators_are_thin_wrappers_of_their_dict_twins():
+    import inspect
+
+    from quadlab import generate
+
+    for wrapper, twin in [(generate.city, generate.city_dict), (generate.random_environment, generate.random_environment_dict)]:
+        assert list(inspect.signature(wrapper).parameters) == list(inspect.signature(twin).parameters)
+        assert inspect.signature(wrapper).return_annotation is Environment
+    assert city(12, n_blocks=(2, 3), seed=1) == environment_from_dict(city_dict(12, n_blocks=(2, 3), seed=1), source="<city-12r-6b-seed1>")
+    assert random_environment(3, n_regions=3) == environment_from_dict(random_environment_dict(3, n_regions=3), source="<random-3>")
+
+
+@pytest.mark.parametrize(
+    "call, fragment",
+    [
+        (lambda: city(0), "n_regions: expected a whole number of at least 1, got 0"),
+        (lambda: city(2.5), "n_regions: expected a whole number"),
+        (lambda: city(True), "n_regions: expected a whole number"),
+        (lambda: city(5, seed=-1), "seed: expected a whole number of at least 0"),
+        (lambda: city(5, size=float("nan")), "size: expected a positive finite number, got nan"),
+        (lambda: city(5, robot_radius=-0.1), "robot_radius: expected a non-negative finite number"),
+        (lambda: city(5, properties="abc"), "properties: expected a non-empty sequence of property names, got 'abc'"),
+        (lambda: city(5, properties=[]), "properties: expected a non-empty sequence"),
+        (lambda: city(5, jitter=1.0), "jitter must be in [0, 1)"),
+        (lambda: city(5, n_blocks=(0, 2)), "n_blocks must be positive"),
+        (lambda: city(500, n_blocks=(1, 1)), "room for"),
+        (lambda: random_environment(-3), "seed: expected a whole number"),
+        (lambda: random_environment(1, n_regions=1), "n_regions: expected a whole number of at least 2"),
+        (lambda: random_environment(1, extent=0), "extent: expected a positive finite number"),
+    ],
+)
+def test_generator_arguments_are_checked(call, fragment):
+    from quadlab.errors import InputError
+
+    with pytest.raises(InputError) as info:
+        call()
+    assert fragment in str(info.value)
