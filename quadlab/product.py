@@ -8,15 +8,33 @@ reachable from the initial states ``Q_P^init = {(q_T, delta_A(q_A^init,
 L_T(q_T))) | q_T in Q_T^init}`` is built; the final states are those whose
 automaton component is accepting.
 
-The product is stored flat, in numpy arrays, so that the value iteration of
-:mod:`quadlab.policy` is a handful of vectorised reductions:
+:func:`product` is one construction for every model: it reads ``T`` only as a
+:class:`quadlab.structure.TransitionStructure` (slots, successor sets and,
+where there are any, probabilities) with a letter per state, so the paper's
+nondeterministic ``T``, the probabilistic one and a team's ``T`` give their
+products through the same code.  ``P`` is itself such a structure (its
+attributes ``slot_ptr``, ``slot_action``, ``slot_weight``, ``succ_ptr``,
+``succ``, ``succ_prob``, ...), with ``state_ts`` and ``state_fsa`` (the two
+components of each state), ``initial`` and ``initial_prob`` (``Q_P^init`` and
+the probability of each; NaN where the environment chooses; None for a
+nondeterministic model) and ``final`` (``F_P`` as a mask).
 
-* ``state_ts``, ``state_fsa``: the components of each product state;
-* ``slot_ptr``: the actions ``alpha_P(q)`` of state ``q`` are the *slots*
-  ``slot_ptr[q] .. slot_ptr[q+1]-1``, each with ``slot_action`` (an index into
-  ``T.actions``) and ``slot_weight``;
-* ``succ_ptr``, ``succ``: ``Post(q, a)`` of slot ``s`` is
-  ``succ[succ_ptr[s]:succ_ptr[s+1]]``.
+The successors of a product slot depend only on the successor set of the
+``T`` slot (for the paper: the target region) and on ``q_A``, so ``P`` keeps one
+successor set per such pair, shared by all slots that lead to it.  Likewise
+the slots of ``(q_T, q_A)`` depend only on the slot class of ``q_T`` (for the
+paper: its region) and on ``q_A``: that pair is the slot class of the product
+state.  :func:`product` works in two passes over numpy arrays:
+
+1. breadth first, it expands the first state of each new product class found
+   in the frontier (the states found by the previous step, in index order):
+   per slot, the key ``(T set, q_A)`` of its product set; the keys seen for the
+   first time become new product sets, whose members ``(q_T', delta_A(q_A,
+   L_T(q_T')))`` are looked up in (or added to) the index of product states;
+   the members added are the next frontier.  A later state of an expanded
+   class would find only known sets, hence no new state.
+2. it then fills the slot arrays of every state, copied from its ``T``
+   state's, with the product set of each slot.
 
 Examples
 --------
@@ -27,6 +45,8 @@ Examples
 >>> P = product(T, A)
 >>> P.state(P.initial[0])
 (('r5', 'base'), 2)
+>>> P.number_of_states, P.number_of_transitions
+(60, 409)
 """
 
 from __future__ import annotations
@@ -36,34 +56,34 @@ from dataclasses import dataclass, field
 import networkx as nx
 import numpy as np
 
-from .transition_system import TransitionSystem
+from .structure import INDEX, TransitionStructure, ranges
 
 __all__ = ["ProductAutomaton", "product"]
 
+#: Largest number of (T state, automaton state) pairs that get a dense index
+#: array (one int32 per pair, 200 MB at the limit); beyond it, a sorted index.
+DENSE_KEYS = 50_000_000
 
-@dataclass(frozen=True)
-class ProductAutomaton:
+#: Frontier states are expanded in chunks of about this many slots, so that the
+#: per-slot temporaries stay bounded.
+CHUNK_SLOTS = 1 << 19
+
+#: From this many slots per state on average, pass 2 copies each state's slots as
+#: blocks (one Python step per state) instead of gathering them slot by slot.
+BLOCK_DEGREE = 128
+
+
+@dataclass(frozen=True, eq=False, kw_only=True)
+class ProductAutomaton(TransitionStructure):
     """``P = (Q_P, Q_P^init, A_P, alpha_P, delta_P, Pi_P, L_P, w_P, F_P)`` (Def. III.3)."""
 
-    ts: TransitionSystem
+    ts: object  # the transition system T (a TransitionStructure with states and actions)
     fsa: object  # quadlab.automaton.FSA
-    state_ts: np.ndarray = field(repr=False)
-    state_fsa: np.ndarray = field(repr=False)
+    state_ts: np.ndarray = field(repr=False)  # the T state of each product state
+    state_fsa: np.ndarray = field(repr=False)  # the automaton state of each product state
     initial: np.ndarray = field(repr=False)  # Q_P^init (indices)
+    initial_prob: np.ndarray | None = field(default=None, repr=False)
     final: np.ndarray = field(repr=False)  # F_P as a boolean mask
-    slot_ptr: np.ndarray = field(repr=False)
-    slot_action: np.ndarray = field(repr=False)
-    slot_weight: np.ndarray = field(repr=False)
-    succ_ptr: np.ndarray = field(repr=False)
-    succ: np.ndarray = field(repr=False)
-
-    @property
-    def number_of_states(self) -> int:
-        return len(self.state_ts)
-
-    @property
-    def number_of_transitions(self) -> int:
-        return len(self.succ)
 
     def state(self, k: int):
         """Product state ``k`` as ``((region, property), automaton state)``."""
@@ -77,17 +97,13 @@ class ProductAutomaton:
             raise KeyError(f"{q} is not a reachable state of the product")
         return int(hits[0])
 
-    def slots(self, k: int) -> range:
-        """The action slots of state ``k`` (``alpha_P``)."""
-        return range(int(self.slot_ptr[k]), int(self.slot_ptr[k + 1]))
-
     def action(self, slot: int) -> tuple[str, str]:
         """The action ``(r_i, r_j)`` of a slot."""
-        return self.ts.actions[self.slot_action[slot]]
+        return self.ts.action(self.slot_action[slot])
 
     def post(self, slot: int) -> np.ndarray:
         """``Post(q, a)`` for the slot's state and action."""
-        return self.succ[self.succ_ptr[slot] : self.succ_ptr[slot + 1]]
+        return self.successors(slot)
 
     def to_networkx(self) -> nx.MultiDiGraph:
         """``P`` as a networkx multigraph: nodes ``((region, property), q_A)``,
@@ -103,44 +119,37 @@ class ProductAutomaton:
         return G
 
 
-def _ranges(starts: np.ndarray, counts: np.ndarray) -> np.ndarray:
-    """Concatenation of ``arange(s, s + c)`` for each start and count."""
-    total = int(counts.sum())
-    if total == 0:
-        return np.zeros(0, dtype=np.int64)
-    offsets = np.cumsum(counts) - counts
-    return np.repeat(starts - offsets, counts) + np.arange(total)
-
-
 class _KeyIndex:
-    """Maps integer keys to consecutive indices in order of first insertion."""
+    """Maps integer keys in ``[0, universe)`` to consecutive ids in order of first insertion.
+
+    A dense array of ``universe`` entries when that is at most ``DENSE_KEYS``,
+    otherwise a sorted key array searched with ``searchsorted``.
+    """
 
     def __init__(self, universe: int):
-        self.dense = np.full(universe, -1, dtype=np.int64) if universe <= 50_000_000 else None
+        self.dense = np.full(universe, -1, dtype=INDEX) if universe <= DENSE_KEYS else None
         self.sorted_keys = np.zeros(0, dtype=np.int64)
-        self.sorted_ids = np.zeros(0, dtype=np.int64)
+        self.sorted_ids = np.zeros(0, dtype=INDEX)
         self.size = 0
 
     def lookup(self, keys: np.ndarray) -> np.ndarray:
         if self.dense is not None:
             return self.dense[keys]
-        pos = np.searchsorted(self.sorted_keys, keys)
-        pos = np.minimum(pos, max(len(self.sorted_keys) - 1, 0))
-        found = len(self.sorted_keys) > 0
-        out = np.full(len(keys), -1, dtype=np.int64)
-        if found:
+        out = np.full(len(keys), -1, dtype=INDEX)
+        if len(self.sorted_keys):
+            pos = np.minimum(np.searchsorted(self.sorted_keys, keys), len(self.sorted_keys) - 1)
             hit = self.sorted_keys[pos] == keys
             out[hit] = self.sorted_ids[pos[hit]]
         return out
 
     def add_new(self, keys: np.ndarray) -> np.ndarray:
-        """Insert the keys not yet known (first-occurrence order); return all ids."""
+        """Insert the keys not yet known (first-occurrence order); return the ids of all."""
         ids = self.lookup(keys)
         unknown = ids < 0
         if unknown.any():
             uk, first = np.unique(keys[unknown], return_index=True)
             new_keys = uk[np.argsort(first, kind="stable")]
-            new_ids = np.arange(self.size, self.size + len(new_keys))
+            new_ids = np.arange(self.size, self.size + len(new_keys), dtype=INDEX)
             self.size += len(new_keys)
             if self.dense is not None:
                 self.dense[new_keys] = new_ids
@@ -153,70 +162,165 @@ class _KeyIndex:
         return ids
 
 
-def product(ts: TransitionSystem, fsa) -> ProductAutomaton:
+def product(ts, fsa) -> ProductAutomaton:
     """The reachable part of ``T x A`` (Def. III.3), built breadth first.
 
+    ``ts`` is any :class:`~quadlab.structure.TransitionStructure` with
+    ``state_letters`` (the letter ``L_T`` of each state), ``initial_index`` and
+    ``initial_prob``; ``fsa`` any automaton with ``states``, ``delta``,
+    ``letter_index``, ``initial`` and ``accepting``.
+
     States are numbered in the order they are discovered (initial states first,
-    in the order of ``Q_T^init``); slots follow the order of ``T``'s actions, so
-    ties between actions fall to the earlier target region in the file.
+    in the order of ``Q_T^init``; then the successors of each state in index
+    order, slot by slot); slots follow the order of ``T``'s slots, so ties
+    between actions fall to the earlier target region in the file.
     """
     n_fsa = int(fsa.states)
-    delta = np.asarray(fsa.delta, dtype=np.int64)
-    letter = np.array([fsa.letter_index(frozenset({ts.props[p]})) for p in ts.state_label], dtype=np.int64)
+    delta = np.asarray(fsa.delta, dtype=INDEX)
+    letter = np.array([fsa.letter_index(L) for L in ts.state_letters], dtype=np.int64)  # per T state
     accepting = np.zeros(n_fsa, dtype=bool)
     accepting[list(fsa.accepting)] = True
+    # a product successor set is named by the key (T set j, automaton state q) = j * n_fsa + q;
+    # a product state by (T state t, automaton state q) = t * n_fsa + q
+    key_type = np.int32 if ts.number_of_sets * n_fsa < 2**31 else np.int64
+    set_id = np.full(ts.number_of_sets * n_fsa, -1, dtype=INDEX)  # key -> product set id (-1: not yet)
+    states = _KeyIndex(ts.number_of_states * n_fsa)
 
-    region_size = np.array([len(s) for s in ts.region_states], dtype=np.int64)
-    region_start = np.concatenate([[0], np.cumsum(region_size)[:-1]]).astype(np.int64)
-    region_flat = np.concatenate(ts.region_states).astype(np.int64) if ts.region_states else np.zeros(0, np.int64)
-    act_ptr = ts.region_action_ptr
+    init_t = np.asarray(ts.initial_index, dtype=np.int64)
+    init_a = delta[fsa.initial, letter[init_t]].astype(np.int64)
+    initial = states.add_new(init_t * n_fsa + init_a)
+    first = np.unique(initial, return_index=True)[1]
+    # the frontier (ft, fa): T and automaton components of the states found last, in id order
+    ft, fa = init_t[first], init_a[first]
+    comp_t, comp_a = [ft], [fa]  # the components of every state, in id order
+    members, sizes, probs = [], [], []  # the product successor sets, in id order
+    n_sets = 0
 
-    index = _KeyIndex(len(ts.states) * n_fsa)
-    init_t = np.array([ts.state_index[q] for q in ts.initial], dtype=np.int64)
-    init_a = delta[fsa.initial, letter[init_t]] if len(init_t) else np.zeros(0, np.int64)
-    initial = index.add_new(init_t * n_fsa + init_a)
-    order = np.argsort(initial)
-    ft, fa = init_t[order], init_a[order]
-    state_ts, state_fsa = [ft], [fa]
-    slot_action, slot_weight, slot_count, succ_parts, succ_count = [], [], [], [], []
+    # Product states (t, q) and (t', q) with t, t' of the same slot class in T have the
+    # same slots and successor sets: their class is (class of t, q) = cls * n_fsa + q.
+    t_class = ts.slot_class if ts.slot_class is not None else np.arange(ts.number_of_states)
+    t_class = np.unique(t_class, return_inverse=True)[1].reshape(-1).astype(np.int64)  # 0 .. classes-1
+    n_class_keys = (int(t_class.max()) + 1 if len(t_class) else 0) * n_fsa
+    expanded = _KeyIndex(n_class_keys)  # the product classes whose slots pass 1 has looked at
 
+    # pass 1, breadth first: the states and the successor sets.  Only the first state of
+    # each product class is expanded: a later one finds its sets made, and no new state.
     while len(ft):
-        # expand the frontier (the states discovered last, in index order)
-        reg = ts.state_region[ft]
-        n_act = act_ptr[reg + 1] - act_ptr[reg]
-        acts = _ranges(act_ptr[reg], n_act)
-        tgt = ts.action_target[acts]
-        n_succ = region_size[tgt]
-        st = region_flat[_ranges(region_start[tgt], n_succ)]
-        sa = delta[np.repeat(np.repeat(fa, n_act), n_succ), letter[st]]
-        before = index.size
-        ids = index.add_new(st * n_fsa + sa)
-        slot_action.append(acts)
-        slot_weight.append(ts.action_weight[acts])
-        slot_count.append(n_act)
-        succ_parts.append(ids)
-        succ_count.append(n_succ)
-        new = np.arange(before, index.size)
-        order = np.argsort(ids, kind="stable")
-        first_pos = order[np.searchsorted(ids[order], new)]
-        ft, fa = st[first_pos], sa[first_pos]
-        state_ts.append(ft)
-        state_fsa.append(fa)
+        ckey = t_class[ft] * n_fsa + fa
+        before = expanded.size
+        cid = expanded.add_new(ckey)
+        new_cls = np.flatnonzero(cid >= before)
+        take = new_cls[np.unique(cid[new_cls], return_index=True)[1]]  # first state of each new class
+        rt, ra = ft[take], fa[take]
+        found_t, found_a = [], []
+        for lo, hi, t_slots in _slot_chunks(ts.slot_ptr, rt):
+            key = _set_keys(ts, t_slots, ra[lo:hi], rt[lo:hi], n_fsa, key_type)  # per slot, its product set
+            fresh = set_id[key] < 0
+            if not fresh.any():
+                continue
+            # the sets used for the first time, in order of first use; their members
+            # (t2, delta(q, L(t2))) in the order of the T set
+            uk, pos = np.unique(key[fresh], return_index=True)
+            uk = uk[np.argsort(pos, kind="stable")].astype(np.int64)
+            j, q = uk // n_fsa, uk % n_fsa
+            size = ts.set_ptr[j + 1] - ts.set_ptr[j]
+            where = ranges(ts.set_ptr[j], size)  # positions in T's set_succ
+            t2 = ts.set_succ[where].astype(np.int64)
+            q2 = delta[np.repeat(q, size), letter[t2]].astype(np.int64)
+            before = states.size
+            ids = states.add_new(t2 * n_fsa + q2)
+            new = np.flatnonzero(ids >= before)
+            firsts = new[np.unique(ids[new], return_index=True)[1]]  # first entry of each new state
+            found_t.append(t2[firsts])
+            found_a.append(q2[firsts])
+            set_id[uk] = np.arange(n_sets, n_sets + len(uk), dtype=INDEX)
+            n_sets += len(uk)
+            members.append(ids)
+            sizes.append(size)
+            if ts.set_prob is not None:
+                probs.append(ts.set_prob[where])
+        ft = np.concatenate(found_t) if found_t else np.zeros(0, np.int64)
+        fa = np.concatenate(found_a) if found_a else np.zeros(0, np.int64)
+        comp_t.append(ft)
+        comp_a.append(fa)
 
-    state_ts_arr = np.concatenate(state_ts)
-    state_fsa_arr = np.concatenate(state_fsa)
-    slot_count_arr = np.concatenate(slot_count) if slot_count else np.zeros(0, np.int64)
-    succ_count_arr = np.concatenate(succ_count) if succ_count else np.zeros(0, np.int64)
+    # pass 2: the slots of every state, copied from its T state's, into arrays of the final size
+    state_ts = np.concatenate(comp_t).astype(INDEX)
+    state_fsa = np.concatenate(comp_a).astype(INDEX)
+    state_class = expanded.lookup(t_class[state_ts] * n_fsa + state_fsa).astype(INDEX)
+    deg = np.diff(ts.slot_ptr)[state_ts]
+    slot_ptr = np.zeros(len(state_ts) + 1, dtype=np.int64)
+    np.cumsum(deg, out=slot_ptr[1:])
+    n_slots = int(slot_ptr[-1])
+    slot_action = np.empty(n_slots, dtype=INDEX)
+    slot_weight = np.empty(n_slots, dtype=float)
+    slot_set = np.empty(n_slots, dtype=INDEX)
+    if n_slots >= BLOCK_DEGREE * max(len(state_ts), 1):
+        # many slots per state: copy each state's three blocks, the set row once per class
+        rows = {}
+        t_ptr = ts.slot_ptr.tolist()
+        for k, (t, c, a, b) in enumerate(zip(state_ts.tolist(), state_class.tolist(), slot_ptr[:-1].tolist(), slot_ptr[1:].tolist())):
+            lo, hi = t_ptr[t], t_ptr[t + 1]
+            slot_action[a:b] = ts.slot_action[lo:hi]
+            slot_weight[a:b] = ts.slot_weight[lo:hi]
+            row = rows.get(c)
+            if row is None:
+                row = rows[c] = set_id[_set_keys(ts, slice(lo, hi), state_fsa[k : k + 1], state_ts[k : k + 1], n_fsa, key_type)]
+            slot_set[a:b] = row
+        del rows
+    else:
+        for lo, hi, t_slots in _slot_chunks(ts.slot_ptr, state_ts):
+            out = slice(slot_ptr[lo], slot_ptr[hi])
+            np.take(ts.slot_action, t_slots, out=slot_action[out], mode="clip")  # (valid indices; "clip" avoids a buffered copy)
+            np.take(ts.slot_weight, t_slots, out=slot_weight[out], mode="clip")
+            np.take(set_id, _set_keys(ts, t_slots, state_fsa[lo:hi], state_ts[lo:hi], n_fsa, key_type), out=slot_set[out], mode="clip")
+    del set_id
+
+    set_ptr = np.zeros(n_sets + 1, dtype=np.int64)
+    np.cumsum(_cat(sizes, np.int64), out=set_ptr[1:])
     return ProductAutomaton(
+        slot_ptr=slot_ptr,
+        slot_action=slot_action,
+        slot_weight=slot_weight,
+        slot_set=slot_set,
+        set_ptr=set_ptr,
+        set_succ=_cat(members, INDEX),
+        set_prob=None if ts.set_prob is None else _cat(probs, float),
+        slot_class=state_class,
         ts=ts,
         fsa=fsa,
-        state_ts=state_ts_arr,
-        state_fsa=state_fsa_arr,
-        initial=np.asarray(initial, dtype=np.int64),
-        final=accepting[state_fsa_arr],
-        slot_ptr=np.concatenate([[0], np.cumsum(slot_count_arr)]).astype(np.int64),
-        slot_action=np.concatenate(slot_action) if slot_action else np.zeros(0, np.int64),
-        slot_weight=np.concatenate(slot_weight) if slot_weight else np.zeros(0),
-        succ_ptr=np.concatenate([[0], np.cumsum(succ_count_arr)]).astype(np.int64),
-        succ=np.concatenate(succ_parts) if succ_parts else np.zeros(0, np.int64),
+        state_ts=state_ts,
+        state_fsa=state_fsa,
+        initial=np.asarray(initial, dtype=INDEX),
+        initial_prob=None if ts.initial_prob is None else np.asarray(ts.initial_prob, dtype=float),
+        final=accepting[state_fsa],
     )
+
+
+def _set_keys(ts, t_slots, q: np.ndarray, t: np.ndarray, n_fsa: int, key_type) -> np.ndarray:
+    """The product set ``(T set, q_A)`` of each product slot, as the key
+    ``j * n_fsa + q``: for the T states ``t`` in automaton states ``q``, whose T slots
+    (state after state) are ``t_slots``."""
+    deg = ts.slot_ptr[t + 1] - ts.slot_ptr[t]
+    return ts.slot_set[t_slots].astype(key_type) * key_type(n_fsa) + np.repeat(q.astype(key_type), deg)
+
+
+def _slot_chunks(slot_ptr: np.ndarray, t: np.ndarray):
+    """Split the states ``t`` (of a structure with ``slot_ptr``) into consecutive runs
+    ``t[lo:hi]`` of about ``CHUNK_SLOTS`` slots; yield ``lo``, ``hi`` and the slots
+    of the run, state after state."""
+    deg = slot_ptr[t + 1] - slot_ptr[t]
+    ends = np.cumsum(deg)
+    cuts = np.searchsorted(ends, np.arange(CHUNK_SLOTS, int(ends[-1]) if len(ends) else 0, CHUNK_SLOTS), side="right")
+    bounds = [0, *np.unique(cuts).tolist(), len(t)]
+    for lo, hi in zip(bounds[:-1], bounds[1:]):
+        if hi > lo:
+            yield lo, hi, ranges(slot_ptr[t[lo:hi]], deg[lo:hi], dtype=INDEX)
+
+
+def _count(parts) -> int:
+    return sum(len(p) for p in parts)
+
+
+def _cat(parts, dtype) -> np.ndarray:
+    return np.concatenate(parts).astype(dtype, copy=False) if parts else np.zeros(0, dtype=dtype)

@@ -1,23 +1,23 @@
-"""T (Def. III.1), P (Def. III.3), value iteration, the exact solver, the control
-automaton (Def. III.4), its verification and its exports."""
+"""T (Def. III.1), P (Def. III.3), value iteration, the exact solver, and the
+control automaton of random missions checked exhaustively (its own tests are in
+test_control_automaton.py)."""
 
 import math
-import shutil
-import subprocess
 
+import networkx as nx
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from quadlab import environment_graph, load_environment, synthesize, transition_system
+from quadlab.errors import InputError
 from quadlab.automaton import fsa_from_formula
-from quadlab.control_automaton import ControlAutomaton, ObservationError, export_json, export_matlab, export_python, verify
+from quadlab.control_automaton import ControlAutomaton, verify
 from quadlab.generate import city, random_environment
 from quadlab.policy import solve_exact, value_iteration, witness
 from quadlab.product import product
 from quadlab.reference import product_networkx, value_iteration_networkx
-from quadlab.scltl import evaluate_lasso
 
 PAPER = "data/surveillance.yaml"
 
@@ -49,6 +49,198 @@ def test_transition_system_follows_def_III_1(paper):
         T.post(("r1", "rwd1"), ("r2", "r3"))
 
 
+def test_transition_system_is_a_transition_structure(paper):
+    T = paper.ts
+    # the shared successor sets expand to exactly what post() gives, slot by slot
+    assert T.number_of_slots == sum(len(T.enabled(q)) for q in T.states)
+    for k, q in enumerate(T.states):
+        for s, a in zip(T.slots(k), T.enabled(q)):
+            assert T.action(T.slot_action[s]) == a
+            assert T.slot_weight[s] == T.weight(a)
+            expect = [T.state_index[q2] for q2 in T.post(q, a)]
+            assert T.successors(s).tolist() == expect
+            assert T.succ[T.succ_ptr[s] : T.succ_ptr[s + 1]].tolist() == expect
+    assert len(T.succ) == T.number_of_transitions == 62
+    assert T.model == "nondeterministic" and T.succ_prob is None and T.initial_prob is None
+
+
+class _Region:
+    def __init__(self, rid, props, probabilities=None, kind=None):
+        self.id, self.properties, self.probabilities = rid, tuple(props), probabilities
+        if kind is not None:
+            self.kind = kind
+
+
+class _Env:
+    """An environment with the probabilistic fields of issue 9 (duck-typed)."""
+
+    def __init__(self, regions, initial, model=None):
+        self.regions, self.initial_region = tuple(regions), initial
+        if model is not None:
+            self.model = model
+        self.region_ids = tuple(r.id for r in self.regions)
+        self.properties = tuple(dict.fromkeys(p for r in self.regions for p in r.properties))
+        self.satisfaction = tuple((r.id, p) for r in self.regions for p in r.properties)
+
+
+def _mixed_env(model=None):
+    from fractions import Fraction
+
+    regions = [
+        _Region("s", ["base"]),
+        _Region("a", ["g", "x"], (Fraction(7, 10), Fraction(3, 10))),
+        _Region("b", ["g", "x", "y"]),
+        _Region("c", ["x", "y"], (Fraction(1, 3), Fraction(2, 3))),
+    ]
+    E = nx.Graph()
+    E.add_weighted_edges_from([("s", "a", 1.0), ("s", "b", 2.0), ("a", "b", 1.5), ("b", "c", 1.0), ("a", "c", 3.0)])
+    return _Env(regions, "c", model), E
+
+
+def test_probabilities_of_T_and_P_come_from_the_environment():
+    env, E = _mixed_env()
+    T = transition_system(env, E)
+    assert T.model == "game"  # one probabilistic and one adversarial region
+    nan = math.nan
+    assert np.allclose(T.state_prob, [1.0, 0.7, 0.3, nan, nan, nan, 1 / 3, 2 / 3], equal_nan=True)
+    assert np.allclose(T.initial_prob, [1 / 3, 2 / 3]) and T.initial == (("c", "x"), ("c", "y"))
+    A = fsa_from_formula("F (g & F y)", props=T.props)
+    P = product(T, A)
+    assert np.allclose(P.initial_prob, T.initial_prob)
+    # every product successor carries the probability of its T component; they sum to 1
+    assert len(P.succ_prob) == len(P.succ) == P.number_of_transitions
+    assert np.allclose(P.succ_prob, T.state_prob[P.state_ts[P.succ]], equal_nan=True)
+    for s in range(P.number_of_slots):
+        p = P.succ_prob[P.succ_ptr[s] : P.succ_ptr[s + 1]]
+        assert np.isnan(p).all() or math.isclose(p.sum(), 1.0)
+    # the same product, edge by edge and with probabilities, as the networkx construction
+    G = product_networkx(T, A)
+    def p(x):
+        return None if x is None else "adversary" if math.isnan(x) else round(float(x), 12)
+
+    flat = {(P.state(k), P.action(s), P.state(int(k2)), p(pr))
+            for k in range(P.number_of_states) for s in P.slots(k)
+            for k2, pr in zip(P.post(s), P.probabilities(s))}
+    ref = {(q, d["action"], q2, p(d["prob"])) for q, q2, d in G.edges(data=True)}
+    assert flat == ref
+    # an MDP when no region is adversarial; nondeterministic when the model says so
+    assert transition_system(_Env(env.regions[:2] + env.regions[3:], "c"), E.subgraph(["s", "a", "c"])).model == "mdp"
+    assert transition_system(_Env(env.regions, "c", "nondeterministic"), E).succ_prob is None
+
+
+def test_the_probabilistic_surveillance_map_gives_the_same_product_with_probabilities(paper):
+    env = load_environment("data/surveillance_probabilistic.yaml")
+    T = transition_system(env, paper.graph)
+    assert T.model == "mdp" and T.states == paper.ts.states
+    assert np.allclose(T.state_prob, [0.7, 0.3, 0.25, 0.25, 0.5, 1, 0.8, 0.2, 1])
+    P, Q = product(T, paper.fsa), paper.product  # the same construction with and without probabilities
+    for name in ("slot_ptr", "slot_action", "slot_weight", "slot_set", "set_ptr", "set_succ", "state_ts", "state_fsa", "initial"):
+        assert np.array_equal(getattr(P, name), getattr(Q, name)), name
+    assert (P.number_of_states, P.number_of_transitions) == (60, 409) and Q.succ_prob is None
+    sums = np.add.reduceat(P.succ_prob, P.succ_ptr[:-1])
+    assert np.allclose(sums, 1.0) and np.allclose(P.initial_prob, [1.0])
+    # the worst case over the supports is the paper's
+    assert value_iteration(P).worst_case == paper.policy.worst_case
+
+
+def _team_of_two(T):
+    """Two quadrotors on the same ``T``, moving together: a state is a pair of T
+    states, a slot a pair of actions (weight: the total distance), its successor
+    set the pairs of successors, its letter the properties both sense."""
+    from dataclasses import dataclass
+
+    from quadlab.structure import TransitionStructure
+
+    @dataclass(frozen=True, eq=False, kw_only=True)
+    class Team(TransitionStructure):
+        states: tuple
+        state_letters: tuple
+        initial_index: np.ndarray
+        initial_prob: None
+        pairs: tuple
+
+        def action(self, a):
+            (r1, s1), (r2, s2) = self.pairs[a]
+            return (f"{r1}+{r2}", f"{s1}+{s2}")
+
+    n, m = len(T.states), T.number_of_sets
+    slot_ptr, acts, weight, sets, pairs = [0], [], [], [], []
+    for t1 in range(n):
+        for t2 in range(n):
+            for s1 in T.slots(t1):
+                for s2 in T.slots(t2):
+                    acts.append(len(pairs))
+                    pairs.append((T.action(T.slot_action[s1]), T.action(T.slot_action[s2])))
+                    weight.append(T.slot_weight[s1] + T.slot_weight[s2])
+                    sets.append(T.slot_set[s1] * m + T.slot_set[s2])
+            slot_ptr.append(len(acts))
+    set_ptr, members = [0], []
+    for j1 in range(m):
+        for j2 in range(m):
+            members += [a * n + b for a in T.set_succ[T.set_ptr[j1] : T.set_ptr[j1 + 1]] for b in T.set_succ[T.set_ptr[j2] : T.set_ptr[j2 + 1]]]
+            set_ptr.append(len(members))
+    init = [a * n + b for a in T.initial_index for b in T.initial_index]
+    return Team(slot_ptr=np.array(slot_ptr), slot_action=np.array(acts, dtype=np.int32), slot_weight=np.array(weight),
+                slot_set=np.array(sets, dtype=np.int32), set_ptr=np.array(set_ptr), set_succ=np.array(members, dtype=np.int32),
+                states=tuple((T.states[a], T.states[b]) for a in range(n) for b in range(n)),
+                state_letters=tuple(frozenset({T.states[a][1], T.states[b][1]}) for a in range(n) for b in range(n)),
+                initial_index=np.array(init), initial_prob=None, pairs=tuple(pairs))
+
+
+def test_a_team_of_two_is_another_use_of_the_same_product(paper):
+    team = _team_of_two(paper.ts)
+    A = fsa_from_formula("F rwd3 & (!dmg1 U rwd3) & F (rwd1 | rwd2)", props=paper.ts.props, alphabet="powerset")
+    P = product(team, A)
+    # the product, searched breadth first straight from the team's definition
+    start = [(q, A.step(A.initial, team.state_letters[q])) for q in team.initial_index.tolist()]
+    seen, todo, edges = set(start), list(start), set()
+    while todo:
+        q, qa = todo.pop()
+        for s in team.slots(q):
+            for q2 in team.successors(s).tolist():
+                nxt = (q2, A.step(qa, team.state_letters[q2]))
+                edges.add(((q, qa), int(team.slot_action[s]), nxt))
+                if nxt not in seen:
+                    seen.add(nxt)
+                    todo.append(nxt)
+    flat = {((int(P.state_ts[k]), int(P.state_fsa[k])), int(P.slot_action[s]), (int(P.state_ts[k2]), int(P.state_fsa[k2])))
+            for k in range(P.number_of_states) for s in P.slots(k) for k2 in P.post(s)}
+    assert flat == edges and P.number_of_states == len(seen)
+    vi, ex = value_iteration(P), solve_exact(P)
+    _assert_same_values(vi.values, ex.values)
+    assert vi.realizable and P.action(int(vi.slot[P.initial[0]]))[0] == "r5+r5"
+
+
+@pytest.mark.parametrize(
+    "edit, message",
+    [
+        (lambda E: E.add_edge("r1", "elsewhere", weight=1.0), "node 'elsewhere' that is not a region"),
+        (lambda E: E.edges["r1", "r2"].pop("weight"), r"edge \('r1', 'r2'\) of E has no numeric 'weight'"),
+        (lambda E: E.add_edge("r1", "r2", weight="far"), "no numeric 'weight'"),
+        (lambda E: E.add_edge("r1", "r2", weight=-1.0), "weights must be positive and finite"),
+        (lambda E: E.add_edge("r1", "r2", weight=math.nan), "weights must be positive and finite"),
+        (lambda E: E.add_edge("r1", "r1", weight=1.0), "self-loop at 'r1'"),
+    ],
+)
+def test_a_graph_that_does_not_fit_the_environment_is_refused(paper, edit, message):
+    E = paper.graph.copy()
+    edit(E)
+    with pytest.raises(InputError, match=message):
+        transition_system(paper.environment, E)
+    with pytest.raises(InputError, match="must be a networkx graph"):
+        transition_system(paper.environment, {"r1": ["r2"]})
+
+
+@pytest.mark.parametrize("kwargs", [{"thr": math.nan}, {"thr": -1.0}, {"thr": math.inf}, {"thr": "0"},
+                                    {"max_iterations": 0}, {"max_iterations": 2.5}, {"max_iterations": True}])
+def test_value_iteration_checks_its_arguments(paper, kwargs):
+    with pytest.raises(InputError, match=next(iter(kwargs))):
+        value_iteration(paper.product, **kwargs)
+    if "thr" in kwargs:
+        with pytest.raises(InputError, match="thr"):
+            synthesize(PAPER, **kwargs)
+
+
 # --------------------------------------------------------------------------- P
 
 
@@ -75,6 +267,103 @@ def test_product_matches_the_networkx_construction(paper):
 
 
 # --------------------------------------------------------------------------- value iteration
+
+
+def _grid_instance(side, complete, seed=0):
+    """A side x side grid of regions (2 or 3 properties each, goals g1, g2 at one
+    region each), with E the 4-neighbour grid or complete (Euclidean weights)."""
+    from shapely.geometry import box
+
+    from quadlab.environment import Environment, Region, Robot
+
+    rng = np.random.default_rng(seed)
+    regions = []
+    for k in range(side * side):
+        x, y = k % side, k // side
+        props = ("base",) if k == 0 else ("g1",) if k == side * side - 1 else ("g2",) if k == side else tuple(
+            rng.choice(["a", "d", "g1", "g2"], size=int(rng.integers(2, 4)), replace=False).tolist())
+        regions.append(Region(f"c{k}", box(x + 0.3, y + 0.3, x + 0.7, y + 0.7), props, (x + 0.5, y + 0.5)))
+    env = Environment("grid", box(0, 0, side, side), tuple(regions), (), Robot(0.05, 0.0), "c0")
+    E = nx.Graph()
+    for i, a in enumerate(regions):
+        for j, b in enumerate(regions[i + 1 :], i + 1):
+            near = abs(a.center[0] - b.center[0]) + abs(a.center[1] - b.center[1]) == 1
+            if complete or near:
+                E.add_edge(a.id, b.id, weight=float(np.hypot(a.center[0] - b.center[0], a.center[1] - b.center[1])))
+    return env, E
+
+
+def _plain_value_iteration(P):
+    """The paper's sweeps as written, over the transitions expanded per slot: every
+    state every sweep, V^k = min_a (w + max V^{k-1}[Post]), mu^k = the first slot
+    within TIE of that minimum."""
+    from quadlab.policy import TIE
+
+    V = np.where(P.final, 0.0, np.inf)
+    owner = np.repeat(np.arange(P.number_of_states), np.diff(P.slot_ptr))
+    for k in range(1, P.number_of_states + 2):
+        J = P.slot_weight + np.maximum.reduceat(V[P.succ], P.succ_ptr[:-1])
+        best = np.full(P.number_of_states, np.inf)
+        np.minimum.at(best, owner, J)
+        best[P.final] = 0.0
+        done = np.array_equal(best, V)
+        V = best
+        if done:
+            break
+    mu = np.full(P.number_of_states, -1)
+    for q in range(P.number_of_states):
+        if not P.final[q] and P.slot_ptr[q + 1] > P.slot_ptr[q]:
+            mu[q] = P.slot_ptr[q] + np.flatnonzero(J[P.slots(q)] <= V[q] + TIE)[0]
+    return V, mu, k
+
+
+def _arrays(P):
+    return [P.slot_ptr, P.slot_action, P.slot_weight, P.slot_set, P.set_ptr, P.set_succ, P.state_ts, P.state_fsa,
+            P.initial, P.final, P.slot_class]
+
+
+@pytest.mark.parametrize("complete", [False, True], ids=["grid E", "complete E"])
+def test_every_path_of_the_product_and_value_iteration_gives_the_plain_algorithms_answer(monkeypatch, complete):
+    import importlib
+
+    policy_module = importlib.import_module("quadlab.policy")
+    product_module = importlib.import_module("quadlab.product")  # (quadlab.product is also the function)
+
+    env, E = _grid_instance(5, complete)
+    T = transition_system(env, E)
+    A = fsa_from_formula("F (g1 & F g2) & (!d U g2)", props=T.props)
+    P = product(T, A)
+    # the successor sets expand to the networkx construction, edge by edge
+    G = product_networkx(T, A)
+    assert _edge_set_flat(P) == _edge_set_nx(G) and P.number_of_transitions == G.number_of_edges()
+    # states of one slot class have the same slots (as blocks), and the class is (T class, q_A)
+    reps, of = P.class_representatives
+    for k in range(P.number_of_states):
+        r = reps[of[k]]
+        assert P.slot_class[k] == P.slot_class[r] and P.state_fsa[k] == P.state_fsa[r]
+        assert T.state_region[P.state_ts[k]] == T.state_region[P.state_ts[r]]
+        for a in (P.slot_action, P.slot_weight, P.slot_set):
+            assert (a[P.slot_ptr[k] : P.slot_ptr[k + 1]] == a[P.slot_ptr[r] : P.slot_ptr[r + 1]]).all()
+    # block copies, slot-by-slot gathers, and tiny chunks build the same arrays
+    for block, chunk in [(0, 1 << 19), (10**9, 1 << 19), (10**9, 7), (0, 7)]:
+        monkeypatch.setattr(product_module, "BLOCK_DEGREE", block)
+        monkeypatch.setattr(product_module, "CHUNK_SLOTS", chunk)
+        Q = product(T, A)
+        assert all((x == y).all() for x, y in zip(_arrays(P), _arrays(Q)))
+    # value iteration on each of its paths equals the plain algorithm (values, policy, sweeps)
+    V, _, _ = value_iteration_networkx(G)
+    _assert_same_values(np.array([V[P.state(k)] for k in range(P.number_of_states)]), solve_exact(P).values)
+    plain, mu, iters = _plain_value_iteration(P)
+    for index_after, chunk in [(10, 1 << 19), (1, 1 << 19), (1, 5), (10**9, 5)]:
+        monkeypatch.setattr(policy_module, "INDEX_AFTER", index_after)
+        monkeypatch.setattr(policy_module, "CHUNK_SLOTS", chunk)
+        vi = value_iteration(P)
+        assert np.array_equal(vi.values, plain)  # the same floating-point numbers
+        assert vi.iterations == iters
+        assert np.array_equal(vi.slot, mu)
+    assert vi.realizable and vi.iterations >= (3 if complete else 8)
+
+
 
 
 def _assert_same_values(a, b):
@@ -110,77 +399,6 @@ def test_the_papers_worst_case(paper):
     assert min(costs.values()) == pytest.approx(J.worst_case)
 
 
-def _fly(C, observations):
-    C.reset()
-    route, region = [C.initial_region], C.initial_region
-    for obs in observations:
-        nxt = C.step(region, obs)
-        if nxt is None:
-            break
-        route.append(nxt)
-        region = nxt
-    return route
-
-
-def test_run_1_and_run_2_of_the_paper(paper):
-    C = paper.control_automaton
-    assert _fly(C, ["base", "rwd1", "base"]) == ["r5", "r1", "r5"]
-    assert C.accepted and C.distance == pytest.approx(3.0, abs=1e-9)
-    assert _fly(C, ["base", "rwd2", "dmg1", "rwd3", "base"]) == ["r5", "r1", "r2", "r3", "r5"]
-    assert C.accepted and C.distance == pytest.approx(paper.policy.worst_case, abs=1e-9)
-
-
-def test_adversary_forces_the_worst_case(paper):
-    C = paper.control_automaton
-    C.reset()
-    region = C.initial_region
-    while True:
-        obs = C.worst_observation(region)
-        region = C.step(region, obs)
-        if region is None:
-            break
-    assert C.distance == pytest.approx(paper.policy.worst_case, abs=1e-9)
-
-
-def test_control_automaton_rejects_bad_observations(paper):
-    C = paper.control_automaton
-    C.reset()
-    with pytest.raises(ObservationError, match="cannot show 'rwd1'"):
-        C.step("r5", "rwd1")
-    with pytest.raises(ObservationError, match="starts at r5"):
-        C.step("r1", "rwd1")
-    C.step("r5", "base")
-    with pytest.raises(ObservationError, match="sent the quadrotor to r1"):
-        C.step("r2", "rwd2")
-    with pytest.raises(ObservationError, match="r1 cannot show 'dmg1'"):
-        C.step("r1", "dmg1")
-
-
-def test_exhaustive_verification_of_the_paper_policy(paper):
-    v = verify(paper.control_automaton)
-    assert v.ok, v.failures
-    assert v.worst_distance == pytest.approx(paper.policy.worst_case, abs=1e-9)
-    assert [r for r, _ in v.worst_run][:4] == ["r5", "r1", "r2", "r3"]
-    # every accepted word satisfies the formula by direct evaluation (any continuation)
-    word = [frozenset({p}) for _, p in v.worst_run]
-    assert evaluate_lasso(paper.formula, word, [frozenset({"base"})])
-
-
-def test_verification_catches_a_bad_policy(paper):
-    # the same product with a policy that always flies to r4 fails the check
-    P = paper.product
-    bad = value_iteration(P)
-    slots = bad.slot.copy()
-    for k in range(P.number_of_states):
-        for s in P.slots(k):
-            if P.action(s)[1] == "r4" or (P.action(s)[0] == "r4" and P.action(s)[1] == "r2"):
-                slots[k] = s
-                break
-    object.__setattr__(bad, "slot", slots)
-    v = verify(ControlAutomaton(bad))
-    assert not v.ok
-
-
 def test_unrealizable_mission_gives_a_witness():
     s = synthesize(PAPER, "F rwd1")  # r1 may always show rwd2 instead
     assert not s.policy.realizable
@@ -195,91 +413,6 @@ def test_unrealizable_mission_gives_a_witness():
 def test_tight_acceptance_never_costs_more(paper):
     tight = synthesize(PAPER, acceptance="tight")
     assert tight.policy.worst_case <= paper.policy.worst_case + 1e-9
-
-
-# --------------------------------------------------------------------------- exports
-
-
-def _all_behaviours(C, limit=2000):
-    """Every sequence of observations the environment can produce under C."""
-    out = []
-
-    def go(state, region, obs):
-        for p in C.possible_observations(region):
-            C.state = state
-            nxt = C.step(region, p)
-            if nxt is None or len(obs) > 12:
-                out.append(obs + [p])
-            else:
-                go(C.state, nxt, obs + [p])
-
-    go(-1, C.initial_region, [])
-    C.reset()
-    return out[:limit]
-
-
-def test_exported_python_module_agrees_on_every_behaviour(paper, tmp_path):
-    C = paper.control_automaton
-    path = tmp_path / "policy.py"
-    export_python(C, path)
-    ns = {}
-    exec(compile(path.read_text(), str(path), "exec"), ns)
-    behaviours = _all_behaviours(C)
-    assert len(behaviours) == 4  # rwd1 at r1; or rwd2 at r1 and any of three at r2
-    for obs in behaviours:
-        ns["reset"]()
-        C.reset()
-        region = C.initial_region
-        for p in obs:
-            a = C.step(region, p)
-            b = ns["next_region"](region, p)
-            assert a == b
-            region = a
-            if a is None:
-                break
-    ns["reset"]()
-    with pytest.raises(ValueError, match="cannot show"):
-        ns["next_region"]("r5", "rwd1")
-
-
-def test_exported_json_has_the_reachable_automaton(paper, tmp_path):
-    data = export_json(paper.control_automaton, tmp_path / "policy.json")
-    assert data["initial_region"] == "r5"
-    assert data["worst_case_distance"] == pytest.approx(paper.policy.worst_case)
-    assert data["initial"]["on_observation"] == {"base": 1}
-    first = data["states"][0]
-    assert first["region"] == "r5" and first["next_region"] == "r1"
-    assert (tmp_path / "policy.json").exists()
-
-
-def _octave():
-    return shutil.which("octave-cli") or shutil.which("octave")
-
-
-def test_exported_matlab_function_runs_in_octave(paper, tmp_path):
-    import os
-
-    src = export_matlab(paper.control_automaton, tmp_path / "quadlab_policy.m")
-    assert src.startswith("function next = quadlab_policy(region, observation)")
-    assert "persistent state" in src
-    octave = _octave()
-    if octave is None:
-        if os.environ.get("CI") == "true":
-            pytest.fail("GNU Octave is missing in CI (.ci/run installs Debian's octave)")
-        pytest.skip("GNU Octave is not installed (apt-get install octave)")
-    script = (
-        "quadlab_policy('reset'); "
-        "a = quadlab_policy('r5', 'base'); b = quadlab_policy('r1', 'rwd2'); c = quadlab_policy('r2', 'dmg1'); "
-        "d = quadlab_policy('r3', 'rwd3'); e = quadlab_policy('r5', 'base'); "
-        "printf('%s,%s,%s,%s,[%s]\\n', a, b, c, d, e); "
-        "quadlab_policy('reset'); quadlab_policy('r5', 'base'); "
-        "try, quadlab_policy('r1', 'dmg1'); catch err, disp(err.message); end"
-    )
-    out = subprocess.run([octave, "--no-gui", "--quiet", "--eval", script], cwd=tmp_path, capture_output=True, text=True, timeout=120)
-    assert out.returncode == 0, out.stderr
-    lines = out.stdout.strip().splitlines()
-    assert lines[0] == "r1,r2,r3,r5,[]"
-    assert "cannot show dmg1" in lines[1]
 
 
 # --------------------------------------------------------------------------- random cross-checks
@@ -316,6 +449,8 @@ def test_value_iteration_exact_and_exhaustive_agree_on_random_missions(data):
     P = product(T, A)
     vi, ex = value_iteration(P), solve_exact(P)
     _assert_same_values(vi.values, ex.values)
+    plain, mu, sweeps = _plain_value_iteration(P)
+    assert np.array_equal(vi.values, plain) and np.array_equal(vi.slot, mu) and vi.iterations == sweeps
     C = ControlAutomaton(vi)
     if vi.realizable:
         v = verify(C)
