@@ -165,7 +165,7 @@ class _Lower:
 
     def __init__(self, P: TransitionStructure, states: np.ndarray):
         self.P, self.states = P, states
-        self.slots_into = np.bincount(P.slot_set, minlength=P.number_of_sets)  # per set, the slots leading to it
+        self.slots_into = P.slots_into  # per set, the slots leading to it
         self.sparse_sweeps = 0
         self.index = None  # (slots sorted by set, per set pointer)
         self.position = None  # per state of P, its position in ``states`` (-1: not there)

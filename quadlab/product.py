@@ -256,18 +256,19 @@ def product(ts, fsa) -> ProductAutomaton:
     slot_weight = np.empty(n_slots, dtype=float)
     slot_set = np.empty(n_slots, dtype=INDEX)
     if n_slots >= BLOCK_DEGREE * max(len(state_ts), 1):
-        # many slots per state: copy each state's three blocks, the set row once per class
-        rows = {}
+        # many slots per state: copy each state's three blocks; the row of product
+        # sets is computed for the first state of a class and copied for the others
+        first = {}  # class -> where its first state's slots start
         t_ptr = ts.slot_ptr.tolist()
-        for k, (t, c, a, b) in enumerate(zip(state_ts.tolist(), state_class.tolist(), slot_ptr[:-1].tolist(), slot_ptr[1:].tolist())):
+        for t, q, c, a, b in zip(state_ts.tolist(), state_fsa.tolist(), state_class.tolist(), slot_ptr[:-1].tolist(), slot_ptr[1:].tolist()):
             lo, hi = t_ptr[t], t_ptr[t + 1]
             slot_action[a:b] = ts.slot_action[lo:hi]
             slot_weight[a:b] = ts.slot_weight[lo:hi]
-            row = rows.get(c)
-            if row is None:
-                row = rows[c] = set_id[_set_keys(ts, slice(lo, hi), state_fsa[k : k + 1], state_ts[k : k + 1], n_fsa, key_type)]
-            slot_set[a:b] = row
-        del rows
+            f = first.setdefault(c, a)
+            if f == a:
+                slot_set[a:b] = set_id[ts.slot_set[lo:hi].astype(key_type) * key_type(n_fsa) + key_type(q)]
+            else:
+                slot_set[a:b] = slot_set[f : f + b - a]
     else:
         for lo, hi, t_slots in _slot_chunks(ts.slot_ptr, state_ts):
             out = slice(slot_ptr[lo], slot_ptr[hi])

@@ -117,11 +117,19 @@ class TransitionStructure:
         return np.diff(self.set_ptr)
 
     @cached_property
+    def slots_into(self) -> np.ndarray:
+        """Per successor set, the number of slots that lead to it (counted in chunks:
+        ``bincount`` would copy the whole of ``slot_set`` to int64 first)."""
+        out = np.zeros(self.number_of_sets, dtype=np.int64)
+        step = 1 << 20
+        for lo in range(0, self.number_of_slots, step):
+            out += np.bincount(self.slot_set[lo : lo + step], minlength=self.number_of_sets)
+        return out
+
+    @cached_property
     def number_of_transitions(self) -> int:
         """``sum over slots of |Post(slot)|``: what the definitions count."""
-        if not self.number_of_slots:
-            return 0
-        return int(np.bincount(self.slot_set, minlength=self.number_of_sets) @ self.set_size)
+        return int(self.slots_into @ self.set_size)
 
     # ------------------------------------------------------------------ per state / slot
     def slots(self, k: int) -> range:
@@ -192,5 +200,5 @@ class TransitionStructure:
         """Per set ``j``, the slots that lead to it: ``slots[ptr[j] : ptr[j+1]]`` (in slot order)."""
         order = np.argsort(self.slot_set, kind="stable").astype(INDEX, copy=False)
         ptr = np.zeros(self.number_of_sets + 1, dtype=np.int64)
-        np.cumsum(np.bincount(self.slot_set, minlength=self.number_of_sets), out=ptr[1:])
+        np.cumsum(self.slots_into, out=ptr[1:])
         return order, ptr

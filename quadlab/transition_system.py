@@ -226,8 +226,11 @@ def _actions_from_graph(E: nx.Graph, regions: tuple[str, ...], rindex: dict[str,
     if not src:
         return np.zeros(0, INDEX), np.zeros(0, INDEX), np.zeros(0)
     src, tgt, wts = np.concatenate(src), np.concatenate(tgt), np.concatenate(wts)
-    order = np.argsort(src.astype(np.int64) * len(regions) + tgt)
-    return src[order], tgt[order], wts[order]
+    key = src.astype(np.int64) * len(regions) + tgt
+    if (key[1:] < key[:-1]).any():  # neighbours not already in file order
+        order = np.argsort(key, kind="stable")
+        src, tgt, wts = src[order], tgt[order], wts[order]
+    return src, tgt, wts
 
 
 def transition_system(env: Environment, E: nx.Graph) -> TransitionSystem:
