@@ -19,12 +19,15 @@ from quadlab.policy import solve_exact, value_iteration, witness
 from quadlab.product import product
 from quadlab.reference import product_networkx, value_iteration_networkx
 
-PAPER = "data/surveillance.yaml"
+from conftest import DATA, SURVEILLANCE
+
+PAPER = SURVEILLANCE
 
 
-@pytest.fixture(scope="module")
-def paper():
-    return synthesize(PAPER)
+@pytest.fixture
+def paper(paper_synthesis):
+    """The paper's synthesis (shared by the session; do not mutate it)."""
+    return paper_synthesis
 
 
 # --------------------------------------------------------------------------- T
@@ -129,7 +132,7 @@ def test_probabilities_of_T_and_P_come_from_the_environment():
 
 
 def test_the_probabilistic_surveillance_map_gives_the_same_product_with_probabilities(paper):
-    env = load_environment("data/surveillance_probabilistic.yaml")
+    env = load_environment(DATA / "surveillance_probabilistic.yaml")
     T = transition_system(env, paper.graph)
     assert T.model == "mdp" and T.states == paper.ts.states
     assert np.allclose(T.state_prob, [0.7, 0.3, 0.25, 0.25, 0.5, 1, 0.8, 0.2, 1])
