@@ -62,9 +62,10 @@ def ranges(starts: np.ndarray, counts: np.ndarray, dtype=np.int64) -> np.ndarray
     if total == 0:
         return np.zeros(0, dtype=dtype)
     offsets = np.cumsum(counts) - counts  # where each run starts in the output
-    out = np.arange(total, dtype=dtype)
-    out += np.repeat((np.asarray(starts, dtype=np.int64) - offsets).astype(dtype, copy=False), counts)
-    return out
+    work = dtype if total < 2**31 else np.int64  # (the positions in the output must fit)
+    out = np.arange(total, dtype=work)
+    out += np.repeat((np.asarray(starts, dtype=np.int64) - offsets).astype(work, copy=False), counts)
+    return out.astype(dtype, copy=False)
 
 
 @dataclass(frozen=True, eq=False)
@@ -186,7 +187,9 @@ class TransitionStructure:
 
     @property
     def _expanded(self) -> np.ndarray:
-        return ranges(self.set_ptr[:-1][self.slot_set], self.set_size[self.slot_set])
+        """Per transition (slot after slot), its position in ``set_succ``."""
+        dtype = INDEX if len(self.set_succ) < 2**31 else np.int64
+        return ranges(self.set_ptr[:-1][self.slot_set], self.set_size[self.slot_set], dtype=dtype)
 
     # ------------------------------------------------------------------ reverse
     def set_members_of(self) -> tuple[np.ndarray, np.ndarray]:
