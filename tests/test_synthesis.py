@@ -347,10 +347,11 @@ def test_every_path_of_the_product_and_value_iteration_gives_the_plain_algorithm
         assert T.state_region[P.state_ts[k]] == T.state_region[P.state_ts[r]]
         for a in (P.slot_action, P.slot_weight, P.slot_set):
             assert (a[P.slot_ptr[k] : P.slot_ptr[k + 1]] == a[P.slot_ptr[r] : P.slot_ptr[r + 1]]).all()
-    # block copies, slot-by-slot gathers, and tiny chunks build the same arrays
-    for block, chunk in [(0, 1 << 19), (10**9, 1 << 19), (10**9, 7), (0, 7)]:
+    # block copies, slot-by-slot gathers, tiny chunks and the sorted (not dense) index build the same arrays
+    for block, chunk, dense in [(0, 1 << 19, 10**8), (10**9, 1 << 19, 10**8), (10**9, 7, 0), (0, 7, 0)]:
         monkeypatch.setattr(product_module, "BLOCK_DEGREE", block)
         monkeypatch.setattr(product_module, "CHUNK_SLOTS", chunk)
+        monkeypatch.setattr(product_module, "DENSE_KEYS", dense)
         Q = product(T, A)
         assert all((x == y).all() for x, y in zip(_arrays(P), _arrays(Q)))
     # value iteration on each of its paths equals the plain algorithm (values, policy, sweeps)
