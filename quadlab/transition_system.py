@@ -119,15 +119,17 @@ class TransitionSystem(TransitionStructure):
 
     def enabled(self, q: State) -> tuple[Action, ...]:
         """``alpha_T(q)``: the actions enabled at ``q`` (those leaving its region)."""
-        k = self.regions.index(q[0])
+        k = self._region_index.get(q[0]) if isinstance(q, tuple) and len(q) == 2 else None
+        if k is None or q not in self.state_index:
+            raise InputError(f"{q!r} is not a state (region, property) of T")
         lo, hi = self.region_action_ptr[k], self.region_action_ptr[k + 1]
         return tuple(self.action(a) for a in range(lo, hi))
 
     def post(self, q: State, a: Action) -> tuple[State, ...]:
         """The states ``T`` may reach from ``q`` under action ``a``."""
         if a not in self.enabled(q):
-            raise ValueError(f"action {a} is not enabled at state {q}")
-        return tuple(self.states[s] for s in self.region_states[self.regions.index(a[1])])
+            raise InputError(f"action {a} is not enabled at state {q}")
+        return tuple(self.states[s] for s in self.region_states[self._region_index[a[1]]])
 
     def weight(self, a: Action) -> float:
         """``w_T`` of any transition under action ``a`` (= ``w_E`` of the edge)."""
@@ -136,6 +138,10 @@ class TransitionSystem(TransitionStructure):
     @cached_property
     def _action_index(self) -> dict[Action, int]:
         return {a: k for k, a in enumerate(self.actions)}
+
+    @cached_property
+    def _region_index(self) -> dict[str, int]:
+        return {r: k for k, r in enumerate(self.regions)}
 
     @cached_property
     def state_index(self) -> dict[State, int]:

@@ -48,8 +48,10 @@ def test_transition_system_follows_def_III_1(paper):
     sizes = {r.id: len(r.properties) for r in env.regions}
     expected = sum(sizes[a] * sizes[b] * 2 for a, b in paper.graph.edges())
     assert T.number_of_transitions == expected
-    with pytest.raises(ValueError, match="not enabled"):
+    with pytest.raises(InputError, match="not enabled"):
         T.post(("r1", "rwd1"), ("r2", "r3"))
+    with pytest.raises(InputError, match="not a state"):
+        T.enabled(("r1", "dmg1"))
 
 
 def test_transition_system_is_a_transition_structure(paper):
