@@ -19,12 +19,15 @@ from quadlab.policy import solve_exact, value_iteration, witness
 from quadlab.product import product
 from quadlab.reference import product_networkx, value_iteration_networkx
 
-PAPER = "data/surveillance.yaml"
+from conftest import DATA, SURVEILLANCE
+
+PAPER = SURVEILLANCE
 
 
-@pytest.fixture(scope="module")
-def paper():
-    return synthesize(PAPER)
+@pytest.fixture
+def paper(paper_synthesis):
+    """The paper's synthesis (shared by the session; do not mutate it)."""
+    return paper_synthesis
 
 
 # --------------------------------------------------------------------------- T
@@ -45,8 +48,10 @@ def test_transition_system_follows_def_III_1(paper):
     sizes = {r.id: len(r.properties) for r in env.regions}
     expected = sum(sizes[a] * sizes[b] * 2 for a, b in paper.graph.edges())
     assert T.number_of_transitions == expected
-    with pytest.raises(ValueError, match="not enabled"):
+    with pytest.raises(InputError, match="not enabled"):
         T.post(("r1", "rwd1"), ("r2", "r3"))
+    with pytest.raises(InputError, match="not a state"):
+        T.enabled(("r1", "dmg1"))
 
 
 def test_transition_system_is_a_transition_structure(paper):
@@ -129,7 +134,7 @@ def test_probabilities_of_T_and_P_come_from_the_environment():
 
 
 def test_the_probabilistic_surveillance_map_gives_the_same_product_with_probabilities(paper):
-    env = load_environment("data/surveillance_probabilistic.yaml")
+    env = load_environment(DATA / "surveillance_probabilistic.yaml")
     T = transition_system(env, paper.graph)
     assert T.model == "mdp" and T.states == paper.ts.states
     assert np.allclose(T.state_prob, [0.7, 0.3, 0.25, 0.25, 0.5, 1, 0.8, 0.2, 1])
@@ -344,10 +349,11 @@ def test_every_path_of_the_product_and_value_iteration_gives_the_plain_algorithm
         assert T.state_region[P.state_ts[k]] == T.state_region[P.state_ts[r]]
         for a in (P.slot_action, P.slot_weight, P.slot_set):
             assert (a[P.slot_ptr[k] : P.slot_ptr[k + 1]] == a[P.slot_ptr[r] : P.slot_ptr[r + 1]]).all()
-    # block copies, slot-by-slot gathers, and tiny chunks build the same arrays
-    for block, chunk in [(0, 1 << 19), (10**9, 1 << 19), (10**9, 7), (0, 7)]:
+    # block copies, slot-by-slot gathers, tiny chunks and the sorted (not dense) index build the same arrays
+    for block, chunk, dense in [(0, 1 << 19, 10**8), (10**9, 1 << 19, 10**8), (10**9, 7, 0), (0, 7, 0)]:
         monkeypatch.setattr(product_module, "BLOCK_DEGREE", block)
         monkeypatch.setattr(product_module, "CHUNK_SLOTS", chunk)
+        monkeypatch.setattr(product_module, "DENSE_KEYS", dense)
         Q = product(T, A)
         assert all((x == y).all() for x, y in zip(_arrays(P), _arrays(Q)))
     # value iteration on each of its paths equals the plain algorithm (values, policy, sweeps)
