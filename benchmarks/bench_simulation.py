@@ -4,14 +4,15 @@ Flies the paper's long run (Run 2: r5 -> r1 -> r2 -> r3 -> r5, the worst case of
 the optimal policy) with each controller and prints simulated seconds per
 wall-clock second of the closed loop (``SimulationResult.wall_time`` covers
 ``Simulator.AdvanceTo`` only; building the diagram is listed separately).
-Goal: at least 20x faster than real time.
+Goal (issue 10): 100x faster than real time with PID and without recording.
 
 Usage::
 
-    .venv/bin/python benchmarks/bench_simulation.py [--repeat N] [--extra]
+    .venv/bin/python benchmarks/bench_simulation.py [--repeat N] [--extra] [--profile]
 
 ``--extra`` adds rows for a run with a gust (the Python disturbance plant), the
-constant-velocity filter and a meshcat recording.
+constant-velocity filter and a meshcat recording.  ``--profile`` prints where
+the time of one PID flight goes (cProfile, by own time): what limits the speed.
 """
 
 from __future__ import annotations
@@ -22,12 +23,12 @@ import time
 from pathlib import Path
 
 from quadlab import environment_graph, load_environment
-from quadlab.simulation import Gust, MocapConfig, simulate
+from quadlab.simulation import FlightConfig, Gust, MocapConfig, ProjectorConfig, simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 RUN2 = ["base", "rwd2", "dmg1", "rwd3", "base"]
 ROUTE2 = ["r5", "r1", "r2", "r3", "r5"]
-GOAL = 20.0
+GOAL = 100.0
 
 
 class ScriptedRoute:
@@ -70,9 +71,10 @@ class _RouteRun:
 
 def measure(env, E, repeat: int, **kw):
     rows = []
+    config = FlightConfig(projector=ProjectorConfig("observe", tuple(RUN2)), **kw)
     for _ in range(repeat):
         t0 = time.perf_counter()
-        r = simulate(env, E, ScriptedRoute(ROUTE2), observe=RUN2, **kw)
+        r = simulate(env, E, ScriptedRoute(ROUTE2), config)
         total = time.perf_counter() - t0
         assert r.regions == ROUTE2, r.failures
         rows.append((r.sim_time, r.wall_time, total - r.wall_time, r))
@@ -83,6 +85,7 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--extra", action="store_true", help="also time a gust, the 'cv' filter and recording")
+    parser.add_argument("--profile", action="store_true", help="where the time of one PID flight goes")
     args = parser.parse_args(argv)
 
     env = load_environment(ROOT / "data" / "surveillance.yaml")
@@ -93,7 +96,7 @@ def main(argv=None):
             ("pid + gust", dict(gust=Gust(28.0, 1.0, (0.0, 0.3)))),
             ("lqr + gust", dict(controller="lqr", gust=Gust(28.0, 1.0, (0.0, 0.3)))),
             ("pid + cv filter", dict(mocap=MocapConfig(model="cv"))),
-            ("pid + recording", dict(record_html=True)),
+            ("pid + recording", dict(record=True)),
         ]
     print(f"Run 2 route {' -> '.join(ROUTE2)}, {args.repeat} repeats, goal >= {GOAL:.0f}x real time")
     header = f"{'case':18s} {'sim [s]':>8s} {'wall best':>10s} {'wall median':>12s} {'x real time':>12s} {'build [s]':>10s}  ok"
@@ -114,6 +117,29 @@ def main(argv=None):
         ok = "yes" if factor >= GOAL else "NO"
         print(f"{name:18s} {sim:8.2f} {best:10.3f} {statistics.median(walls):12.3f} {factor:12.1f} {build:10.3f}  {ok}")
     print(f"\nslowest controller: {worst:.1f}x real time ({'meets' if worst >= GOAL else 'misses'} the {GOAL:.0f}x goal)")
+    print("reproduce: .venv/bin/python benchmarks/bench_simulation.py" + (" --extra" if args.extra else "")
+          + f" --repeat {args.repeat}")
+    if args.profile:
+        profile(env, E)
+
+
+def profile(env, E, top: int = 15):
+    """The own time of the functions of one PID flight of Run 2, largest first."""
+    import cProfile
+    import pstats
+
+    measure(env, E, 1)  # warm
+    pr = cProfile.Profile()
+    pr.enable()
+    (sim, wall, _, _), = measure(env, E, 1)
+    pr.disable()
+    stats = pstats.Stats(pr).stats
+    total = sum(v[2] for v in stats.values())
+    print(f"\nprofile of one PID flight ({sim:.1f} s simulated, {wall:.2f} s under the profiler), by own time:")
+    print(f"{'own s':>7s} {'share':>6s} {'calls':>8s}  function")
+    for (file, line, name), (_, ncalls, own, _, _) in sorted(stats.items(), key=lambda kv: -kv[1][2])[:top]:
+        where = f"{Path(file).name}:{line}({name})" if file != "~" else name
+        print(f"{own:7.3f} {own / total:6.1%} {ncalls:8d}  {where}")
 
 
 if __name__ == "__main__":
