@@ -138,9 +138,12 @@ def summary_markdown(df, name: str = "campaign") -> str:
 
 
 def _plt():
+    """pyplot; headless (Agg) unless pyplot is already in use (a notebook's inline backend)."""
+    import sys
+
     import matplotlib
 
-    if matplotlib.get_backend().lower() not in ("agg", "module://matplotlib_inline.backend_inline"):
+    if "matplotlib.pyplot" not in sys.modules:
         matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
