@@ -73,10 +73,11 @@ def measure(env, E, repeat: int, **kw):
     rows = []
     config = FlightConfig(projector=ProjectorConfig("observe", tuple(RUN2)), **kw)
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         r = simulate(env, E, ScriptedRoute(ROUTE2), config)
-        total = time.perf_counter() - t0
+        total, cpu = time.perf_counter() - t0, time.process_time() - c0
         assert r.regions == ROUTE2, r.failures
+        r.cpu_time = cpu  # the whole call's CPU time: what a loaded machine does not inflate
         rows.append((r.sim_time, r.wall_time, total - r.wall_time, r))
     return rows
 
@@ -99,7 +100,8 @@ def main(argv=None):
             ("pid + recording", dict(record=True)),
         ]
     print(f"Run 2 route {' -> '.join(ROUTE2)}, {args.repeat} repeats, goal >= {GOAL:.0f}x real time")
-    header = f"{'case':18s} {'sim [s]':>8s} {'wall best':>10s} {'wall median':>12s} {'x real time':>12s} {'build [s]':>10s}  ok"
+    header = (f"{'case':18s} {'sim [s]':>8s} {'wall best':>10s} {'wall median':>12s} {'x real time':>12s} "
+              f"{'x (CPU)':>8s} {'build [s]':>10s}  ok")
     print(header)
     print("-" * len(header))
     worst = float("inf")
@@ -115,7 +117,10 @@ def main(argv=None):
         if name in ("pid", "lqr"):
             worst = min(worst, factor)
         ok = "yes" if factor >= GOAL else "NO"
-        print(f"{name:18s} {sim:8.2f} {best:10.3f} {statistics.median(walls):12.3f} {factor:12.1f} {build:10.3f}  {ok}")
+        cpu = min(r.cpu_time for _, _, _, r in rows)
+        print(f"{name:18s} {sim:8.2f} {best:10.3f} {statistics.median(walls):12.3f} {factor:12.1f} {sim / cpu:8.1f} "
+              f"{build:10.3f}  {ok}")
+    print("x (CPU): simulated seconds per CPU second of the whole simulate call (build and figures included)")
     print(f"\nslowest controller: {worst:.1f}x real time ({'meets' if worst >= GOAL else 'misses'} the {GOAL:.0f}x goal)")
     print("reproduce: .venv/bin/python benchmarks/bench_simulation.py" + (" --extra" if args.extra else "")
           + f" --repeat {args.repeat}")

@@ -516,3 +516,44 @@ def test_meshcat_listens_on_localhost_unless_asked():
     assert meshcat.web_url().startswith("http://localhost:")
     with pytest.raises(InputError, match="meshcat host"):
         start_meshcat("two words")
+
+
+def test_sample_projector_draws_from_the_region_probabilities():
+    """``sample``: a probabilistic region shows each property with its probability
+    (checked by counting many draws), an adversarial one is the adversary's."""
+    from fractions import Fraction
+
+    from quadlab.simulation.projector import Projector
+
+    penv = load_environment(ROOT / "data" / "surveillance_probabilistic.yaml")
+    C = synthesize(penv).control_automaton
+    run_ = C.start()
+    n = 4000
+    draws = [Projector(penv, ProjectorConfig("sample"), seed=s, run=run_).choose("r1", 2) for s in range(n // 4)]
+    proj = Projector(penv, ProjectorConfig("sample"), seed=11, run=run_)
+    draws += [proj.choose("r1", visit) for visit in range(1, 3 * n // 4 + 1)]
+    p = float(penv.region("r1").probability("rwd1"))
+    assert penv.region("r1").probabilities == (Fraction(7, 10), Fraction(3, 10))
+    k = draws.count("rwd1")
+    assert abs(k / n - p) < 4 * math.sqrt(p * (1 - p) / n)  # four standard deviations
+    assert set(draws) == {"rwd1", "rwd2"}
+    # the same seed and visit give the same draw; r5 lists its properties: the adversary plays it
+    assert proj.choose("r1", 5) == Projector(penv, ProjectorConfig("sample"), seed=11, run=run_).choose("r1", 5)
+    assert proj.choose("r5", 1) == run_.worst_observation("r5")
+
+
+def test_a_sampled_flight_on_the_probabilistic_map(capsys):
+    code, out, err = _cli(capsys, "simulate", ROOT / "data" / "surveillance_probabilistic.yaml", "--sample", 3,
+                          "--json")
+    assert code in (0, 1), err
+    data = json.loads(out)
+    penv = load_environment(ROOT / "data" / "surveillance_probabilistic.yaml")
+    for region, prop in zip(data["regions"], data["observations"]):
+        assert prop in penv.region(region).properties
+    assert data["accepted"]
+
+
+def test_wall_clock_timeout_stops_a_flight(env, E):
+    r = simulate(env, E, control_automaton(env), config(RUN2), wall_timeout=0.05)
+    assert not r.accepted and r.sim_time < 39.0
+    assert r.failures[0].startswith("wall-clock timeout: stopped after 0.05 s")
