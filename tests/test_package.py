@@ -12,7 +12,8 @@ DISCRETE = [
     "quadlab.automaton", "quadlab.automaton.fsa", "quadlab.automaton.obligations",
     "quadlab.automaton.progression", "quadlab.automaton.powerset", "quadlab.automaton.labels",
     "quadlab.automaton.construction", "quadlab.automaton.minimize", "quadlab.automaton.comparison",
-    "quadlab.automaton.exports", "quadlab.structure", "quadlab.product", "quadlab.policy", "quadlab.control_automaton", "quadlab.synthesis",
+    "quadlab.automaton.exports", "quadlab.structure", "quadlab.product", "quadlab.policy", "quadlab.control_automaton", "quadlab.exports",
+    "quadlab.synthesis",
     "quadlab.plotting", "quadlab.generate", "quadlab.files", "quadlab.errors",
 ]
 
