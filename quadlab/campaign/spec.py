@@ -53,6 +53,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import InputError
+from ..input_files import show
 
 __all__ = ["CampaignSpec", "CampaignSpecError", "EnvironmentAxis", "load_spec", "parse_spec", "FAULT_AXES",
            "ROW_PARAMETERS"]
@@ -176,50 +177,32 @@ def load_spec(path: str | Path) -> CampaignSpec:
 
 
 def _read(path) -> str:
-    try:
-        from ..input_files import read_text  # bounded, regular files only, strict UTF-8
-    except ImportError:  # pragma: no cover - before the hardened readers land
-        read_text = None
-    if read_text is not None:
-        return read_text(path, error=lambda source, where, message: CampaignSpecError(
-            f"{source}: {where + ': ' if where else ''}{message}"))
-    try:
-        return Path(path).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise CampaignSpecError(f"{path}: no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise CampaignSpecError(f"{path}: cannot read: {getattr(exc, 'strerror', None) or exc}") from None
+    from ..input_files import read_text  # bounded, regular files only, strict UTF-8
+
+    return read_text(path, error=_error)
 
 
 def _parse_yaml(text: str, source: str):
-    try:
-        from ..input_files import parse_yaml
-    except ImportError:  # pragma: no cover - before the hardened readers land
-        parse_yaml = None
-    if parse_yaml is not None:
-        return parse_yaml(text, source, error=lambda src, where, message: CampaignSpecError(
-            f"{src}: {where + ': ' if where else ''}{message}"))
-    import yaml
+    from ..input_files import parse_yaml  # no duplicate keys, YAML 1.2 scalars, a depth limit
 
-    try:
-        return yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
-        raise CampaignSpecError(f"{source}: {where}invalid YAML: {getattr(exc, 'problem', None) or 'syntax'}") from None
+    return parse_yaml(text, source, error=_error)
+
+
+def _error(source: str, where: str, message: str) -> CampaignSpecError:
+    return CampaignSpecError(f"{source}: {where + ': ' if where else ''}{message}")
 
 
 def parse_spec(data, source: str = "<memory>", base: str | Path = ".") -> CampaignSpec:
     """Validate the parsed campaign mapping (see the module docstring)."""
     v = _Checker(source)
     if not isinstance(data, dict):
-        v.fail("", f"expected a mapping with at least 'name' and 'environments', got {_kind(data)}")
+        v.fail("", f"expected a mapping with at least 'name' and 'environments', got {show(data)}")
     v.known(data, "", _TOP)
     if "name" not in data:
         v.fail("name", "missing (the campaign's name)")
     name = data["name"]
     if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}", name):
-        v.fail("name", f"expected a name of letters, digits, '_', '.', '-' (at most 64), got {_show(name)}")
+        v.fail("name", f"expected a name of letters, digits, '_', '.', '-' (at most 64), got {show(name)}")
     if "environments" not in data:
         v.fail("environments", "missing (a list of environment files or generators)")
     envs = _environments(v, data["environments"], Path(base))
@@ -230,7 +213,7 @@ def parse_spec(data, source: str = "<memory>", base: str | Path = ".") -> Campai
     for k, o in enumerate(objectives):
         if o not in known_objectives:
             v.fail(f"objective[{k}]" if isinstance(data.get("objective"), list) else "objective",
-                   f"unknown objective {_show(o)} (choose from {', '.join(known_objectives)})")
+                   f"unknown objective {show(o)} (choose from {', '.join(known_objectives)})")
     budgets = None
     if "budget" in data:
         if "budget" not in objectives:
@@ -245,7 +228,7 @@ def parse_spec(data, source: str = "<memory>", base: str | Path = ".") -> Campai
     controllers = v.list_of(data.get("controllers", ["pid"]), "controllers", _string)
     for k, c in enumerate(controllers):
         if c not in CONTROLLERS:
-            v.fail(f"controllers[{k}]", f"unknown controller {_show(c)} (choose from {', '.join(CONTROLLERS)})")
+            v.fail(f"controllers[{k}]", f"unknown controller {show(c)} (choose from {', '.join(CONTROLLERS)})")
     projectors = _projectors(v, data.get("projector", ["adversary"]))
     faults = _faults(v, data.get("faults", {}))
     timeout = data.get("timeout_s", 300)
@@ -278,13 +261,13 @@ def _environments(v, value, base: Path) -> tuple[EnvironmentAxis, ...]:
             p = Path(item)
             path = str(p if p.is_absolute() else base / p)
             if not Path(path).is_file():
-                v.fail(where, f"no such environment file {_show(item)}")
+                v.fail(where, f"no such environment file {show(item)}")
             stem = re.sub(r"[^A-Za-z0-9_.-]", "_", Path(item).stem) or "environment"
             axes = [EnvironmentAxis(stem, path=path)]
         elif isinstance(item, dict):
             kind = item.get("generate")
             if kind not in _GENERATORS:
-                v.fail(f"{where}.generate", f"expected one of {', '.join(_GENERATORS)}, got {_show(kind)}")
+                v.fail(f"{where}.generate", f"expected one of {', '.join(_GENERATORS)}, got {show(kind)}")
             v.known(item, where, ("generate", *_GENERATORS[kind]))
             regions = v.integer(item.get("regions", 12), f"{where}.regions", minimum=1, maximum=100_000)
             obstacles = v.integer(item.get("obstacles", 8), f"{where}.obstacles", minimum=0, maximum=100_000)
@@ -293,7 +276,7 @@ def _environments(v, value, base: Path) -> tuple[EnvironmentAxis, ...]:
             axes = [EnvironmentAxis(f"{kind}-r{regions}-o{obstacles}-s{s}", generate=(kind, regions, obstacles, s))
                     for s in seeds]
         else:
-            v.fail(where, f"expected a file name or a {{generate: ...}} mapping, got {_kind(item)}")
+            v.fail(where, f"expected a file name or a {{generate: ...}} mapping, got {show(item)}")
         for a in axes:
             if a.name in names:
                 v.fail(where, f"environment {a.name!r} is already {names[a.name]}")
@@ -313,13 +296,13 @@ def _projectors(v, value) -> tuple[tuple[str, int], ...]:
         elif item in ("random", "sample"):
             out.append((item, 1))
         else:
-            v.fail(where, f"expected adversary, {{random: N}} or {{sample: N}}, got {_show(item)}")
+            v.fail(where, f"expected adversary, {{random: N}} or {{sample: N}}, got {show(item)}")
     return tuple(out)
 
 
 def _faults(v, value) -> tuple[tuple[str, tuple], ...]:
     if not isinstance(value, dict):
-        v.fail("faults", f"expected a mapping of fault axes ({', '.join(FAULT_AXES)}), got {_kind(value)}")
+        v.fail("faults", f"expected a mapping of fault axes ({', '.join(FAULT_AXES)}), got {show(value)}")
     v.known(value, "faults", tuple(FAULT_AXES))
     bounds = {"noise": (0.0, 0.5), "dropout": (0.0, 0.99), "latency": (0.0, 1.0)}
     out = []
@@ -346,26 +329,15 @@ def _gust(v, item, where) -> str | None:
             return Gust(nums[0], nums[1], (nums[2], nums[3])).label()
         except FlightConfigError as exc:
             v.fail(where, str(exc))
-    v.fail(where, f"expected none or [start, duration, fx, fy], got {_show(item)}")
+    v.fail(where, f"expected none or [start, duration, fx, fy], got {show(item)}")
 
 
 # --------------------------------------------------------------------------- checks
 
 
-def _show(value, limit: int = 60) -> str:
-    text = repr(value)
-    text = "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
-    return text if len(text) <= limit else text[: limit - 3] + "..."
-
-
-def _kind(value) -> str:
-    return {dict: "a mapping", list: "a list", str: "a string", type(None): "nothing"}.get(type(value),
-                                                                                           type(value).__name__)
-
-
 def _string(v, item, where):
     if not isinstance(item, str) or not item.strip():
-        v.fail(where, f"expected a non-empty string, got {_show(item)}")
+        v.fail(where, f"expected a non-empty string, got {show(item)}")
     return item
 
 
@@ -388,7 +360,7 @@ class _Checker:
         if isinstance(value, dict) and scalar:
             return [(value, where)]
         if not isinstance(value, list):
-            self.fail(where, f"expected a list, got {_kind(value)}")
+            self.fail(where, f"expected a list, got {show(value)}")
         if not value:
             self.fail(where, "expected a non-empty list")
         return [(x, f"{where}[{k}]") for k, x in enumerate(value)]
@@ -401,10 +373,10 @@ class _Checker:
 
     def number(self, value, where, minimum=None, maximum=None, strict=False) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            self.fail(where, f"expected a number, got {_show(value)}")
+            self.fail(where, f"expected a number, got {show(value)}")
         x = float(value) if abs(value) < 1e300 else math.inf
         if not math.isfinite(x):
-            self.fail(where, f"expected a finite number, got {_show(value)}")
+            self.fail(where, f"expected a finite number, got {show(value)}")
         if minimum is not None and (x <= minimum if strict else x < minimum):
             self.fail(where, f"must be {'>' if strict else '>='} {minimum:g}, got {x:g}")
         if maximum is not None and x > maximum:
@@ -413,7 +385,7 @@ class _Checker:
 
     def integer(self, value, where, minimum=0, maximum=None) -> int:
         if isinstance(value, bool) or not isinstance(value, int):
-            self.fail(where, f"expected an integer, got {_show(value)}")
+            self.fail(where, f"expected an integer, got {show(value)}")
         if value < minimum or (maximum is not None and value > maximum):
             self.fail(where, f"must be between {minimum} and {maximum}, got {value}")
         return int(value)

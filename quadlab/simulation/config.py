@@ -14,6 +14,7 @@ import math
 from dataclasses import dataclass
 
 from ..errors import InputError
+from ..input_files import show as _short
 
 __all__ = ["FlightConfigError", "Gust", "ImuConfig", "LqrWeights", "MocapConfig", "PidGains", "check_number",
            "check_profile", "MAX_SPEED", "MAX_ACCELERATION"]
@@ -56,11 +57,6 @@ def check_number(name: str, value, *, minimum: float | None = None, maximum: flo
     if maximum is not None and x > maximum:
         raise FlightConfigError(f"{name} must be <= {maximum:g}, got {x:g}")
     return x
-
-
-def _short(value) -> str:
-    text = repr(value)
-    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def check_int(name: str, value, *, minimum: int = 0) -> int:
