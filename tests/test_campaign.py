@@ -127,7 +127,7 @@ def test_campaign_report_redraws_from_the_dataset_alone(uninterrupted, capsys, t
     assert main(["campaign-report", str(tmp_path / "nothing")]) == 2
 
 
-def test_interrupted_then_resumed_equals_uninterrupted(uninterrupted, spec_file, tmp_path):
+def test_interrupted_then_resumed_equals_uninterrupted(uninterrupted, spec_file, tmp_path, capsys):
     out_full, _, _ = uninterrupted
     out = tmp_path / "interrupted"
     proc = subprocess.Popen([str(BIN / "quadlab"), "campaign", str(spec_file), "--out", str(out), "--workers", "2",
@@ -149,8 +149,11 @@ def test_interrupted_then_resumed_equals_uninterrupted(uninterrupted, spec_file,
     assert "interrupted after" in err and "--resume" in err
     saved = read_rows(out / "flights.parquet")
     assert 2 <= len(saved) < 12 and saved["flight"].is_unique
-    result = run_campaign(spec_file, out, workers=2, resume=True, progress=False)
-    assert result.skipped == len(saved) and result.done == 12 - len(saved)
+    # the command: status 0 although 6 rows are errors (the summary says so)
+    assert main(["campaign", str(spec_file), "--out", str(out), "--resume", "--workers", "2", "--no-progress"]) == 0
+    printed = capsys.readouterr().out
+    assert f"{12 - len(saved)} flown now" in printed and f"{len(saved)} from before" in printed
+    assert "12 flights: 6 successful, 0 failed, 6 errors." in printed
     resumed = _comparable(read_rows(out / "flights.parquet"))
     full = _comparable(read_rows(out_full / "flights.parquet"))
     import pandas.testing

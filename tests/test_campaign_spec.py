@@ -231,3 +231,32 @@ def test_summary_groups_by_each_varying_axis_and_figures_come_from_the_dataset(t
     assert (out / "summary.md").read_text().startswith("# Campaign camp")
     for n in names:
         assert (out / n).stat().st_size > 1000
+
+
+def test_generated_environments_are_written_and_named_in_the_rows(tmp_path):
+    from quadlab import load_environment
+    from quadlab.campaign.engine import prepare
+
+    p = write_spec(tmp_path, "name: g\nenvironments:\n  - {generate: city, regions: 5, obstacles: 2, seeds: [0, 3]}\n"
+                             "missions: [F p1]\n")
+    out = tmp_path / "out"
+    rows = prepare(load_spec(p), out).rows
+    assert [r["environment"] for r in rows] == [str(out / "environments" / f"city-r5-o2-s{s}.yaml") for s in (0, 3)]
+    run_campaign(p, out, limit=0)
+    for r in rows:
+        env = load_environment(r["environment"])
+        assert len(env.regions) == 5 and env.mission is None
+
+
+def test_a_flight_that_raises_is_an_error_row_not_a_crash():
+    from quadlab import load_environment
+    from quadlab.campaign.engine import _Synthesis, fly
+
+    env = load_environment(SURVEILLANCE)
+    (params,) = spec_of().flights()
+    row, seconds = fly(_Synthesis(environment=env, graph=None, control_automaton=None, worst_case=9.6), params, None)
+    assert row["status"] == "error" and row["error"].startswith("AttributeError: ")
+    assert row["worst_case_distance"] == 9.6 and row["flight"] == 0 and row["regions"] is None
+    bad = dict(params, noise=-1.0)
+    row, _ = fly(_Synthesis(environment=env, graph=None, control_automaton=None), bad, None)
+    assert row["status"] == "error" and "mocap.noise_std must be >= 0" in row["error"]

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 
+from . import _common
 from ._common import UsageError, mission_args, parse_observations, synthesize_from_args
 
 
@@ -13,6 +14,8 @@ def register(sub) -> None:
 
     m = sub.add_parser("simulate", help="fly the mission in the Drake closed loop")
     mission_args(m)
+    if hasattr(_common, "objective_args"):  # --objective/--budget of issue 9, where synthesis has them
+        _common.objective_args(m)
     grp = m.add_mutually_exclusive_group()
     grp.add_argument("--observe", help="properties shown at each visit, the initial first")
     grp.add_argument("--adversary", action="store_true", help="the policy's worst case at every visit (the default)")
