@@ -148,7 +148,7 @@ def build_closed_loop(env, E, C, config: FlightConfig | None = None, *, meshcat=
     pr = config.profile
     mocap_block = add("mocap", MotionCapture(config.mocap, p0, max_time + 1.0, seed=config.seed))
     kf = add("kalman_filter", PositionKalmanFilter(config.mocap, p0))
-    imu_block = add("imu", Imu(config.imu, max_time + 1.0, seed=config.seed))
+    imu_block = add("imu", Imu(config.imu, max_time + 1.0, seed=config.seed) if config.imu.noisy else _true_attitude())
     supervisor = add("supervisor", Supervisor(
         env, E, run, start=C.initial_region, altitude=pr.altitude, cruise_speed=pr.cruise_speed,
         max_acceleration=pr.max_acceleration, climb_speed=pr.climb_speed, hover_time=pr.hover_time,
@@ -201,6 +201,16 @@ def build_closed_loop(env, E, C, config: FlightConfig | None = None, *, meshcat=
     loop.diagram = builder.Build()
     loop.diagram.set_name("quadlab_closed_loop")
     return loop
+
+
+def _true_attitude():
+    """The noise-free IMU as Drake's own (C++) ``MatrixGain``: roll, pitch, yaw and
+    their rates picked from the state, with no Python call per evaluation."""
+    from pydrake.systems.primitives import MatrixGain
+
+    D = np.zeros((6, 12))
+    D[[0, 1, 2, 3, 4, 5], [3, 4, 5, 9, 10, 11]] = 1.0
+    return MatrixGain(D)
 
 
 def _gust_source(gust):
