@@ -38,12 +38,13 @@ def spec_text(flights: int) -> str:
 
 
 def run(n_workers: int, flights: int, folder: Path) -> dict:
-    from distributed import Client, LocalCluster
+    from distributed import Client
+
+    from quadlab.campaign import local_cluster
 
     spec = folder / "bench.yaml"
     spec.write_text(spec_text(flights), encoding="utf-8")
-    with LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                      dashboard_address=None, silence_logs=40) as cluster, Client(cluster) as client:
+    with local_cluster(n_workers) as cluster, Client(cluster) as client:
         client.wait_for_workers(n_workers)
         client.run(lambda: __import__("quadlab.simulation.mission"))  # imports done before the clock starts
         t0 = time.perf_counter()

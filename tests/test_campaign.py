@@ -211,3 +211,13 @@ def test_scheduler_and_workers_survive_a_killed_worker(spec_file, tmp_path, unin
             if p.poll() is None:
                 os.killpg(p.pid, signal.SIGKILL)
             p.wait(timeout=30)
+
+
+def test_the_local_cluster_listens_on_localhost_only():
+    from quadlab.campaign import local_cluster
+
+    with local_cluster(1) as cluster:
+        assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
+        assert all(w.startswith("tcp://127.0.0.1:") for w in cluster.scheduler_info["workers"])
+        http = [s.getsockname() for s in cluster.scheduler.http_server._sockets.values()]
+        assert http and all(host == "127.0.0.1" and port != 8787 for host, port, *_ in http)

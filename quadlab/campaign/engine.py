@@ -33,8 +33,8 @@ from ..files import write_text
 from .dataset import DatasetWriter, error_row
 from .spec import CampaignSpec, CampaignSpecError, load_spec
 
-__all__ = ["CampaignError", "CampaignInterrupted", "CampaignResult", "Progress", "fly", "prepare", "run_campaign",
-           "synthesize_once"]
+__all__ = ["CampaignError", "CampaignInterrupted", "CampaignResult", "Progress", "fly", "local_cluster", "prepare",
+           "run_campaign", "synthesize_once"]
 
 
 class CampaignError(InputError):
@@ -286,7 +286,7 @@ def _write_metadata(out: Path, prepared: _Prepared, spec_text: str | None) -> No
 
 def _connect(workers, scheduler, client):
     """(client, cluster or None, owned): a given client, an existing scheduler or a LocalCluster."""
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
     if client is not None:
         return client, None, False
@@ -295,10 +295,19 @@ def _connect(workers, scheduler, client):
             return Client(scheduler, timeout="10s"), None, True
         except (OSError, TimeoutError, ValueError) as exc:
             raise CampaignError(f"--scheduler {scheduler}: cannot connect: {_one_line(exc)}") from None
-    n = workers or os.cpu_count() or 1
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                           dashboard_address=None, silence_logs=40)
+    cluster = local_cluster(workers)
     return Client(cluster), cluster, True
+
+
+def local_cluster(workers: int | None = None):
+    """A ``distributed.LocalCluster`` of ``workers`` single-threaded processes
+    (default: the number of cores), every server on 127.0.0.1, no dashboard
+    (the scheduler's bare HTTP endpoint on a free port, not 8787)."""
+    from distributed import LocalCluster
+
+    return LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
+                        host="127.0.0.1", dashboard_address=None, silence_logs=40,
+                        scheduler_kwargs={"dashboard_address": "127.0.0.1:0"})
 
 
 def run_campaign(spec: CampaignSpec | str | Path, out: str | Path, *, workers: int | None = None,
