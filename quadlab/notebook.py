@@ -15,6 +15,8 @@ Nothing here computes anything about the paper; it only shows results:
 * :func:`export_html`: execute a notebook and export it as a page whose widgets
   render offline in their saved state (``make html``), with the widget manager
   fetched once from the npm registry by :func:`fetch_widget_manager`;
+* :func:`graphviz_view`: a DOT graph (a Drake diagram) drawn by Graphviz, or
+  its source with a note when ``dot`` is missing;
 * :func:`data_file`: the path of a file in the repository's ``data/`` folder,
   found from the working directory (a notebook runs in ``notebooks/``).
 
@@ -49,8 +51,8 @@ import traceback
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
-__all__ = ["Table", "data_file", "export_html", "fetch_widget_manager", "meshcat_iframe", "playable_page", "show_in",
-           "shows_errors"]
+__all__ = ["Table", "data_file", "export_html", "fetch_widget_manager", "graphviz_view", "meshcat_iframe", "playable_page",
+           "show_in", "shows_errors"]
 
 
 def _cell(value: Any, floatfmt: str, nested: bool = False) -> str:
@@ -216,6 +218,31 @@ def meshcat_iframe(page: str, height: int = 480, legend=None, caption: str | Non
         head = f'<div style="font-weight:bold;margin-bottom:4px">{_html.escape(caption or "region shows")}</div>'
         side = f'<div class="quadlab-legend" style="flex:0 0 auto;font:13px sans-serif">{head}{rows}</div>'
     return HTML(f'<div style="display:flex;gap:10px;align-items:flex-start;width:100%">{frame}{side}</div>')
+
+
+def graphviz_view(source: str, engine: str = "dot"):
+    """A Graphviz graph (DOT text, e.g. a Drake diagram's ``GetGraphvizString()``)
+    to display: drawn as SVG when Debian's ``dot`` and the ``graphviz`` package
+    are installed, else a note saying so followed by the DOT source.
+
+    >>> view = graphviz_view("digraph { a -> b }")
+    >>> "<svg" in view.data or "DOT source" in view.data
+    True
+    """
+    from IPython.display import HTML
+
+    from .plotting import automaton_engine
+
+    if automaton_engine() == "graphviz":
+        import graphviz
+
+        svg = graphviz.Source(source, engine=engine).pipe(format="svg", encoding="utf-8")
+        svg = svg[svg.index("<svg"):]                   # without the XML prolog and DOCTYPE
+        # at its own size, in a box that scrolls sideways when it is wider than the page
+        return HTML(f'<div class="quadlab-graphviz" style="overflow-x:auto;max-width:100%">{svg}</div>')
+    return HTML("<p><b>Graphviz's <code>dot</code> is not installed</b> (<code>apt-get install graphviz</code>), "
+                "so here is the diagram's DOT source instead of the drawing:</p>"
+                f"<pre style='max-height:20em;overflow:auto'>{_html.escape(source)}</pre>")
 
 
 def show_in(out, *items, clear: bool = True) -> None:

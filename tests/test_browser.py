@@ -13,6 +13,7 @@ Debian's ``chromium`` is the browser (no Playwright download).  Under
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import socket
 import subprocess
@@ -132,7 +133,7 @@ def lab(browser, tmp_path_factory):
                     pytest.fail(f"JupyterLab did not start: {(root / 'lab.log').read_text()[-2000:]}")
                 time.sleep(0.3)
         ctx = browser.new_context(viewport={"width": 1400, "height": 1000})
-        yield lambda name: _open(ctx, f"{base}/lab/tree/{name}?token={token}")
+        yield lambda name: _open(ctx, f"{base}/lab/tree/{name}?reset&token={token}")
         ctx.close()
     finally:
         server.terminate()
@@ -144,10 +145,17 @@ def lab(browser, tmp_path_factory):
 
 
 def _open(ctx, url):
+    """The notebook at ``url``, every cell rendered, its kernel idle."""
+    import nbformat
+
+    name = url.split("/tree/", 1)[1].split("?", 1)[0]
+    n = len(nbformat.read(ROOT / "notebooks" / name, as_version=4).cells)
     pg = ctx.new_page()
     pg.goto(url)
-    pg.wait_for_selector(".jp-Notebook .jp-Cell", timeout=60_000)
-    pg.wait_for_selector(".jp-Notebook-ExecutionIndicator[data-status='idle']", timeout=60_000)
+    pg.wait_for_function("([sel, n]) => document.querySelectorAll(sel).length === n",
+                         arg=[f"{NB} .jp-Cell", n], timeout=60_000)
+    pg.wait_for_selector(f"{NB} .jp-Notebook-ExecutionIndicator[data-status='idle'], "
+                         ".jp-Notebook-ExecutionIndicator[data-status='idle']", timeout=60_000)
     return pg
 
 
@@ -156,18 +164,33 @@ def _menu(pg, menu: str, item: str):
     pg.locator(f'.lm-Menu-itemLabel:text-is("{item}")').click()
 
 
-def _wait_idle(pg, timeout_s: float = 120):
-    """Until no cell is queued or running (no "[*]" prompt) and the kernel is idle."""
-    pg.wait_for_timeout(500)
-    pg.wait_for_function(
-        """() => [...document.querySelectorAll('.jp-InputPrompt')].every(p => !p.textContent.includes('*'))
-              && document.querySelector(".jp-Notebook-ExecutionIndicator[data-status='idle']") !== null""",
-        timeout=timeout_s * 1000, polling=250)
+#: the notebook on show (other tabs that JupyterLab restores stay out of every query)
+NB = ".jp-NotebookPanel:not(.lm-mod-hidden)"
+_COUNTS = f"""() => [...document.querySelectorAll("{NB} .jp-CodeCell .jp-InputPrompt")].map(p => p.textContent.trim())"""
+
+
+def _run(pg, item: str, cells: int | None = None, timeout_s: float = 180):
+    """Run cells through the Run menu and wait until the first ``cells`` code
+    cells (default: all) show an execution count newer than any before, and
+    the kernel is idle."""
+    before = max([int(c) for c in re.findall(r"\d+", " ".join(pg.evaluate(_COUNTS)))], default=0)
+    _menu(pg, "Run", item)
+    try:
+        pg.wait_for_function(
+            """([before, n, sel]) => {
+                 let prompts = [...document.querySelectorAll(sel)].map(p => p.textContent);
+                 if (n !== null) prompts = prompts.slice(0, n);
+                 return prompts.every(p => /\\d+/.test(p) && parseInt(p.match(/\\d+/)[0]) > before)
+                     && document.querySelector(".jp-Notebook-ExecutionIndicator[data-status='idle']") !== null;
+               }""", arg=[before, cells, f"{NB} .jp-CodeCell .jp-InputPrompt"], timeout=timeout_s * 1000, polling=250)
+    except Exception:
+        shot = Path(os.environ.get("QUADLAB_BROWSER_SHOTS", "/tmp")) / "quadlab-lab-timeout.png"
+        pg.screenshot(path=str(shot), full_page=True)
+        raise AssertionError(f"cells did not finish ({pg.evaluate(_COUNTS)}); screenshot {shot}") from None
 
 
 def _no_errors(pg):
-    errors = pg.locator(".jp-OutputArea-output[data-mime-type='application/vnd.jupyter.stderr'] pre, "
-                        ".jp-RenderedText[data-mime-type='application/vnd.jupyter.error']")
+    errors = pg.locator(f"{NB} .jp-RenderedText[data-mime-type='application/vnd.jupyter.stderr']")
     assert errors.count() == 0, errors.first.inner_text()[:2000]
 
 
@@ -184,20 +207,20 @@ def test_notebook5_widget_plays_run2_in_jupyterlab(lab):
 
     source = [c.source for c in nbformat.read(ROOT / "notebooks" / "05_control_automaton.ipynb", as_version=4).cells]
     widget_cell = next(k for k, text in enumerate(source) if "widgets.Dropdown(" in text)
-    cells = pg.locator(".jp-Notebook .jp-Cell")
+    cells = pg.locator(f"{NB} .jp-Cell")
     assert cells.count() == len(source)
     cells.nth(widget_cell + 1).click()
-    _menu(pg, "Run", "Run All Above Selected Cell")
-    _wait_idle(pg)
-    menu = pg.locator(".widget-dropdown select").first
+    code_cells = sum(c.cell_type == "code" for c in nbformat.read(ROOT / "notebooks" / "05_control_automaton.ipynb",
+                                                                   as_version=4).cells[:widget_cell + 1])
+    _run(pg, "Run All Above Selected Cell", cells=code_cells)
+    menu = pg.locator(f"{NB} .widget-dropdown select").first
     menu.wait_for(timeout=30_000)
     assert menu.evaluate("e => e.options.length") > 0
     assert menu.input_value() == C.possible_observations(C.initial_region)[0]
 
-    _menu(pg, "Run", "Run All Cells")
-    _wait_idle(pg)
+    _run(pg, "Run All Cells")
     _no_errors(pg)
-    box = pg.locator(".widget-vbox").filter(has=pg.locator(".widget-dropdown")).first
+    box = pg.locator(f"{NB} .widget-vbox").filter(has=pg.locator(".widget-dropdown")).first
     menu = box.locator(".widget-dropdown select")
     sense = box.locator("button:text-is('sense')")
     assert menu.input_value() != ""                                  # after the notebook's own reset too
@@ -223,10 +246,9 @@ def test_notebook5_widget_plays_run2_in_jupyterlab(lab):
 
 def test_notebook2_pair_selector_redraws_the_figure(lab):
     pg = lab("02_environment_graph.ipynb")
-    _menu(pg, "Run", "Run All Cells")
-    _wait_idle(pg)
+    _run(pg, "Run All Cells")
     _no_errors(pg)
-    box = pg.locator(".widget-vbox").filter(has=pg.locator(".widget-dropdown")).first
+    box = pg.locator(f"{NB} .widget-vbox").filter(has=pg.locator(".widget-dropdown")).first
     img = box.locator(".widget-output img").first
     img.wait_for(timeout=30_000)
     before = img.get_attribute("src")
@@ -238,4 +260,37 @@ def test_notebook2_pair_selector_redraws_the_figure(lab):
         after = shown.first.get_attribute("src") if shown.count() else before
     assert after != before and after.startswith("data:image/png")
     assert box.locator(".widget-output").first.inner_text().startswith("h = ")
+    pg.close()
+
+
+def test_notebook7_meshcat_frame_draws_the_scene(lab):
+    import io
+
+    import numpy as np
+    from PIL import Image
+
+    pg = lab("07_mission_in_the_loop.ipynb")
+    _run(pg, "Run All Cells", timeout_s=240)
+    _no_errors(pg)
+    frames = pg.locator(f"{NB} .jp-OutputArea-output iframe")
+    assert frames.count() >= 3                                        # Runs 1, 2 and the adversary
+    legend = pg.locator(f"{NB} .quadlab-legend").first
+    assert "rwd1" in legend.inner_text() and "dmg2" in legend.inner_text()
+    frame = frames.first
+    frame.scroll_into_view_if_needed()
+    inner = frame.content_frame
+    inner.locator("canvas").first.wait_for(timeout=30_000)
+    play = inner.locator("#quadlab-play")
+    play.wait_for(timeout=30_000)
+    # in view, the recording plays (or has played) by itself: the button offers pause or replay
+    deadline = time.monotonic() + 30
+    while "play" == play.inner_text().strip()[-4:] and time.monotonic() < deadline:
+        pg.wait_for_timeout(250)
+    assert play.inner_text().strip().endswith(("pause", "replay")), play.inner_text()
+    pixels = np.asarray(Image.open(io.BytesIO(frame.screenshot())).convert("RGB"), dtype=float)
+    # a drawn scene: many colours, the map's white floor and the regions' colours, not one flat background
+    colours = len(np.unique((pixels // 16).reshape(-1, 3), axis=0))
+    assert colours > 40 and pixels.std() > 20, (colours, pixels.std())
+    greenish = ((pixels[..., 1] > 100) & (pixels[..., 0] < 80) & (pixels[..., 2] < 80)).sum()
+    assert greenish > 100                                              # r1, drawn in rwd1's green
     pg.close()

@@ -91,3 +91,23 @@ def test_meshcat_iframe_has_the_legend_beside_it_escaped():
     assert "#008000" in legend and "#ff7f0e" in legend                 # CSS colours, not matplotlib names
     assert "&lt;b&gt;odd&lt;/b&gt;" in legend and "<b>odd" not in legend
     assert "quadlab-legend" not in meshcat_iframe("<html></html>").data
+
+
+def test_graphviz_view_draws_or_says_dot_is_missing(monkeypatch):
+    import os
+    import shutil
+
+    from quadlab import plotting
+    from quadlab.notebook import graphviz_view
+
+    source = 'digraph { a [label="<x> & y"]; a -> b }'
+    if plotting.automaton_engine() == "graphviz":
+        shown = graphviz_view(source).data
+        assert shown.count("<svg") == 1 and "<?xml" not in shown and "overflow-x:auto" in shown
+        assert "&lt;x&gt; &amp; y" in shown                                  # Graphviz escaped the label
+    elif os.environ.get("CI", "").lower() == "true":
+        pytest.fail("CI=true: Graphviz is required")
+    monkeypatch.setattr(shutil, "which", lambda name: None)
+    fallback = graphviz_view(source).data
+    assert "not installed" in fallback and "<svg" not in fallback
+    assert html.escape(source) in fallback and "<x>" not in fallback
