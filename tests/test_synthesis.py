@@ -10,7 +10,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from quadlab import environment_graph, synthesize, transition_system
+from quadlab import environment_graph, load_environment, synthesize, transition_system
 from quadlab.errors import InputError
 from quadlab.automaton import fsa_from_formula
 from quadlab.control_automaton import ControlAutomaton, verify
@@ -128,6 +128,89 @@ def test_probabilities_of_T_and_P_come_from_the_environment():
     assert transition_system(_Env(env.regions, "c", "nondeterministic"), E).succ_prob is None
 
 
+def test_the_probabilistic_surveillance_map_gives_the_same_product_with_probabilities(paper):
+    env = load_environment("data/surveillance_probabilistic.yaml")
+    T = transition_system(env, paper.graph)
+    assert T.model == "mdp" and T.states == paper.ts.states
+    assert np.allclose(T.state_prob, [0.7, 0.3, 0.25, 0.25, 0.5, 1, 0.8, 0.2, 1])
+    P, Q = product(T, paper.fsa), paper.product  # the same construction with and without probabilities
+    for name in ("slot_ptr", "slot_action", "slot_weight", "slot_set", "set_ptr", "set_succ", "state_ts", "state_fsa", "initial"):
+        assert np.array_equal(getattr(P, name), getattr(Q, name)), name
+    assert (P.number_of_states, P.number_of_transitions) == (60, 409) and Q.succ_prob is None
+    sums = np.add.reduceat(P.succ_prob, P.succ_ptr[:-1])
+    assert np.allclose(sums, 1.0) and np.allclose(P.initial_prob, [1.0])
+    # the worst case over the supports is the paper's
+    assert value_iteration(P).worst_case == paper.policy.worst_case
+
+
+def _team_of_two(T):
+    """Two quadrotors on the same ``T``, moving together: a state is a pair of T
+    states, a slot a pair of actions (weight: the total distance), its successor
+    set the pairs of successors, its letter the properties both sense."""
+    from dataclasses import dataclass
+
+    from quadlab.structure import TransitionStructure
+
+    @dataclass(frozen=True, eq=False, kw_only=True)
+    class Team(TransitionStructure):
+        states: tuple
+        state_letters: tuple
+        initial_index: np.ndarray
+        initial_prob: None
+        pairs: tuple
+
+        def action(self, a):
+            (r1, s1), (r2, s2) = self.pairs[a]
+            return (f"{r1}+{r2}", f"{s1}+{s2}")
+
+    n, m = len(T.states), T.number_of_sets
+    slot_ptr, acts, weight, sets, pairs = [0], [], [], [], []
+    for t1 in range(n):
+        for t2 in range(n):
+            for s1 in T.slots(t1):
+                for s2 in T.slots(t2):
+                    acts.append(len(pairs))
+                    pairs.append((T.action(T.slot_action[s1]), T.action(T.slot_action[s2])))
+                    weight.append(T.slot_weight[s1] + T.slot_weight[s2])
+                    sets.append(T.slot_set[s1] * m + T.slot_set[s2])
+            slot_ptr.append(len(acts))
+    set_ptr, members = [0], []
+    for j1 in range(m):
+        for j2 in range(m):
+            members += [a * n + b for a in T.set_succ[T.set_ptr[j1] : T.set_ptr[j1 + 1]] for b in T.set_succ[T.set_ptr[j2] : T.set_ptr[j2 + 1]]]
+            set_ptr.append(len(members))
+    init = [a * n + b for a in T.initial_index for b in T.initial_index]
+    return Team(slot_ptr=np.array(slot_ptr), slot_action=np.array(acts, dtype=np.int32), slot_weight=np.array(weight),
+                slot_set=np.array(sets, dtype=np.int32), set_ptr=np.array(set_ptr), set_succ=np.array(members, dtype=np.int32),
+                states=tuple((T.states[a], T.states[b]) for a in range(n) for b in range(n)),
+                state_letters=tuple(frozenset({T.states[a][1], T.states[b][1]}) for a in range(n) for b in range(n)),
+                initial_index=np.array(init), initial_prob=None, pairs=tuple(pairs))
+
+
+def test_a_team_of_two_is_another_use_of_the_same_product(paper):
+    team = _team_of_two(paper.ts)
+    A = fsa_from_formula("F rwd3 & (!dmg1 U rwd3) & F (rwd1 | rwd2)", props=paper.ts.props, alphabet="powerset")
+    P = product(team, A)
+    # the product, searched breadth first straight from the team's definition
+    start = [(q, A.step(A.initial, team.state_letters[q])) for q in team.initial_index.tolist()]
+    seen, todo, edges = set(start), list(start), set()
+    while todo:
+        q, qa = todo.pop()
+        for s in team.slots(q):
+            for q2 in team.successors(s).tolist():
+                nxt = (q2, A.step(qa, team.state_letters[q2]))
+                edges.add(((q, qa), int(team.slot_action[s]), nxt))
+                if nxt not in seen:
+                    seen.add(nxt)
+                    todo.append(nxt)
+    flat = {((int(P.state_ts[k]), int(P.state_fsa[k])), int(P.slot_action[s]), (int(P.state_ts[k2]), int(P.state_fsa[k2])))
+            for k in range(P.number_of_states) for s in P.slots(k) for k2 in P.post(s)}
+    assert flat == edges and P.number_of_states == len(seen)
+    vi, ex = value_iteration(P), solve_exact(P)
+    _assert_same_values(vi.values, ex.values)
+    assert vi.realizable and P.action(int(vi.slot[P.initial[0]]))[0] == "r5+r5"
+
+
 @pytest.mark.parametrize(
     "edit, message",
     [
@@ -184,6 +267,103 @@ def test_product_matches_the_networkx_construction(paper):
 
 
 # --------------------------------------------------------------------------- value iteration
+
+
+def _grid_instance(side, complete, seed=0):
+    """A side x side grid of regions (2 or 3 properties each, goals g1, g2 at one
+    region each), with E the 4-neighbour grid or complete (Euclidean weights)."""
+    from shapely.geometry import box
+
+    from quadlab.environment import Environment, Region, Robot
+
+    rng = np.random.default_rng(seed)
+    regions = []
+    for k in range(side * side):
+        x, y = k % side, k // side
+        props = ("base",) if k == 0 else ("g1",) if k == side * side - 1 else ("g2",) if k == side else tuple(
+            rng.choice(["a", "d", "g1", "g2"], size=int(rng.integers(2, 4)), replace=False).tolist())
+        regions.append(Region(f"c{k}", box(x + 0.3, y + 0.3, x + 0.7, y + 0.7), props, (x + 0.5, y + 0.5)))
+    env = Environment("grid", box(0, 0, side, side), tuple(regions), (), Robot(0.05, 0.0), "c0")
+    E = nx.Graph()
+    for i, a in enumerate(regions):
+        for j, b in enumerate(regions[i + 1 :], i + 1):
+            near = abs(a.center[0] - b.center[0]) + abs(a.center[1] - b.center[1]) == 1
+            if complete or near:
+                E.add_edge(a.id, b.id, weight=float(np.hypot(a.center[0] - b.center[0], a.center[1] - b.center[1])))
+    return env, E
+
+
+def _plain_value_iteration(P):
+    """The paper's sweeps as written, over the transitions expanded per slot: every
+    state every sweep, V^k = min_a (w + max V^{k-1}[Post]), mu^k = the first slot
+    within TIE of that minimum."""
+    from quadlab.policy import TIE
+
+    V = np.where(P.final, 0.0, np.inf)
+    owner = np.repeat(np.arange(P.number_of_states), np.diff(P.slot_ptr))
+    for k in range(1, P.number_of_states + 2):
+        J = P.slot_weight + np.maximum.reduceat(V[P.succ], P.succ_ptr[:-1])
+        best = np.full(P.number_of_states, np.inf)
+        np.minimum.at(best, owner, J)
+        best[P.final] = 0.0
+        done = np.array_equal(best, V)
+        V = best
+        if done:
+            break
+    mu = np.full(P.number_of_states, -1)
+    for q in range(P.number_of_states):
+        if not P.final[q] and P.slot_ptr[q + 1] > P.slot_ptr[q]:
+            mu[q] = P.slot_ptr[q] + np.flatnonzero(J[P.slots(q)] <= V[q] + TIE)[0]
+    return V, mu, k
+
+
+def _arrays(P):
+    return [P.slot_ptr, P.slot_action, P.slot_weight, P.slot_set, P.set_ptr, P.set_succ, P.state_ts, P.state_fsa,
+            P.initial, P.final, P.slot_class]
+
+
+@pytest.mark.parametrize("complete", [False, True], ids=["grid E", "complete E"])
+def test_every_path_of_the_product_and_value_iteration_gives_the_plain_algorithms_answer(monkeypatch, complete):
+    import importlib
+
+    policy_module = importlib.import_module("quadlab.policy")
+    product_module = importlib.import_module("quadlab.product")  # (quadlab.product is also the function)
+
+    env, E = _grid_instance(5, complete)
+    T = transition_system(env, E)
+    A = fsa_from_formula("F (g1 & F g2) & (!d U g2)", props=T.props)
+    P = product(T, A)
+    # the successor sets expand to the networkx construction, edge by edge
+    G = product_networkx(T, A)
+    assert _edge_set_flat(P) == _edge_set_nx(G) and P.number_of_transitions == G.number_of_edges()
+    # states of one slot class have the same slots (as blocks), and the class is (T class, q_A)
+    reps, of = P.class_representatives
+    for k in range(P.number_of_states):
+        r = reps[of[k]]
+        assert P.slot_class[k] == P.slot_class[r] and P.state_fsa[k] == P.state_fsa[r]
+        assert T.state_region[P.state_ts[k]] == T.state_region[P.state_ts[r]]
+        for a in (P.slot_action, P.slot_weight, P.slot_set):
+            assert (a[P.slot_ptr[k] : P.slot_ptr[k + 1]] == a[P.slot_ptr[r] : P.slot_ptr[r + 1]]).all()
+    # block copies, slot-by-slot gathers, and tiny chunks build the same arrays
+    for block, chunk in [(0, 1 << 19), (10**9, 1 << 19), (10**9, 7), (0, 7)]:
+        monkeypatch.setattr(product_module, "BLOCK_DEGREE", block)
+        monkeypatch.setattr(product_module, "CHUNK_SLOTS", chunk)
+        Q = product(T, A)
+        assert all((x == y).all() for x, y in zip(_arrays(P), _arrays(Q)))
+    # value iteration on each of its paths equals the plain algorithm (values, policy, sweeps)
+    V, _, _ = value_iteration_networkx(G)
+    _assert_same_values(np.array([V[P.state(k)] for k in range(P.number_of_states)]), solve_exact(P).values)
+    plain, mu, iters = _plain_value_iteration(P)
+    for index_after, chunk in [(10, 1 << 19), (1, 1 << 19), (1, 5), (10**9, 5)]:
+        monkeypatch.setattr(policy_module, "INDEX_AFTER", index_after)
+        monkeypatch.setattr(policy_module, "CHUNK_SLOTS", chunk)
+        vi = value_iteration(P)
+        assert np.array_equal(vi.values, plain)  # the same floating-point numbers
+        assert vi.iterations == iters
+        assert np.array_equal(vi.slot, mu)
+    assert vi.realizable and vi.iterations >= (3 if complete else 8)
+
+
 
 
 def _assert_same_values(a, b):
@@ -269,6 +449,8 @@ def test_value_iteration_exact_and_exhaustive_agree_on_random_missions(data):
     P = product(T, A)
     vi, ex = value_iteration(P), solve_exact(P)
     _assert_same_values(vi.values, ex.values)
+    plain, mu, sweeps = _plain_value_iteration(P)
+    assert np.array_equal(vi.values, plain) and np.array_equal(vi.slot, mu) and vi.iterations == sweeps
     C = ControlAutomaton(vi)
     if vi.realizable:
         v = verify(C)

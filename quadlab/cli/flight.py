@@ -1,11 +1,11 @@
-"""``quadlab simulate`` and ``mission``: the Drake closed loop (Sec. IV) and the
-paper's case study end to end."""
+"""``quadlab simulate``: the Drake closed loop (Sec. IV).  (``quadlab mission``,
+the case study, is in ``mission.py``.)"""
 
 from __future__ import annotations
 
 import json
 
-from ._common import UsageError, mission_args, parse_observations, synthesize_from_args
+from ._common import UsageError, check_outputs, mission_args, parse_observations, refuse_unrealizable, say, synthesize_from_args
 
 
 def register(sub) -> None:
@@ -23,7 +23,7 @@ def register(sub) -> None:
                           "(SEED: the same as --seed)")
     m.add_argument("--seed", type=int, default=None,
                    help="seed of everything random in the flight: projector draws and sensor noise (default 0)")
-    m.add_argument("--controller", choices=list(CONTROLLERS), default="pid")
+    m.add_argument("--controller", choices=CONTROLLERS, default=CONTROLLERS[0])
     m.add_argument("--speed", type=float, default=0.5, help="cruise speed (m/s)")
     m.add_argument("--noise", type=float, default=0.0005, help="motion-capture noise std (m)")
     m.add_argument("--dropout", type=float, default=0.0, help="motion-capture dropout probability")
@@ -35,13 +35,6 @@ def register(sub) -> None:
                    help="where the meshcat server listens (default localhost; 0.0.0.0 for every interface)")
     m.add_argument("--json", action="store_true")
     m.set_defaults(func=cmd_simulate)
-
-    ms = sub.add_parser("mission", help="the paper's case study end to end (the main job)")
-    ms.add_argument("--env", default=None, help="environment file (default: the bundled surveillance case study)")
-    ms.add_argument("--out", default="out", help="folder for figures, animations and exports")
-    ms.add_argument("--controllers", default="pid,lqr")
-    ms.add_argument("--meshcat-host", default="localhost", help="where the meshcat servers of the recordings listen")
-    ms.set_defaults(func=cmd_mission)
 
 
 def flight_config_from_args(args):
@@ -55,7 +48,7 @@ def flight_config_from_args(args):
             if seed is not None and seed != given:
                 raise UsageError(f"--{option} {given} and --seed {seed}: give the seed once")
             seed = given
-    if args.observe:
+    if args.observe is not None:
         projector, observations = "observe", parse_observations(args.observe)
     elif args.random is not None:
         projector, observations = "random", ()
@@ -88,15 +81,13 @@ def _name_the_option(message: str) -> str:
 
 
 def cmd_simulate(args) -> int:
-    from ..files import check_output_path, write_text
+    from ..files import write_text
     from ..simulation import simulate
 
     config = flight_config_from_args(args)
-    if args.html:
-        check_output_path(args.html)
+    check_outputs(html=args.html)
     s = synthesize_from_args(args)
-    if not s.policy.realizable:
-        raise UsageError("no policy guarantees this mission (J* = infinity); nothing to fly")
+    refuse_unrealizable(s, "nothing to fly")
     res = simulate(s.environment, s.graph, s.control_automaton, config, meshcat_host=args.meshcat_host)
     if args.html and res.html:
         write_text(args.html, res.html)
@@ -104,17 +95,8 @@ def cmd_simulate(args) -> int:
     if args.json:
         print(json.dumps(out, indent=2))
     else:
-        for k, v in out.items():
-            print(f"{k:>24}: {v}")
+        lines = [f"{k:>24}: {v}" for k, v in out.items()]
         if args.html:
-            print(f"meshcat animation written to {args.html}")
+            lines.append(f"meshcat animation written to {args.html}")
+        say("\n".join(lines))
     return 0 if res.accepted and not res.failures else 1
-
-
-def cmd_mission(args) -> int:
-    from ..case_study import run_case_study
-
-    summary = run_case_study(args.env, args.out, controllers=[c.strip() for c in args.controllers.split(",") if c.strip()],
-                             meshcat_host=args.meshcat_host)
-    failed = [r for r in summary["runs"] if not r["accepted"] or r.get("failures")]
-    return 1 if failed else 0
