@@ -161,7 +161,7 @@ def _tables(C) -> _Tables:
     if t is not None:
         return t
     formula = C.product.fsa.formula
-    if not C.policy.realizable:
+    if not C.policy.realizable and getattr(C.policy, "objective", "worst-case") == "worst-case":
         raise UnrealizableError(f"the mission {ascii(formula)} is not realizable (J* = infinity): the environment can "
                                 "defeat every policy, so no controller is exported")
     data = C.table()
@@ -185,7 +185,8 @@ def _num(x: float):
 def export_json(C, path=None) -> dict:
     """The control automaton as JSON data (written to ``path`` if given).
 
-    Keys: ``format``, ``formula``, ``worst_case_distance``, ``initial_region``,
+    Keys: ``format`` (``quadlab-control-automaton-2``), ``formula``, ``objective``
+    (what the policy optimises, issue 9), ``worst_case_distance``, ``initial_region``,
     ``initial`` and ``states`` (:meth:`ControlAutomaton.table`).
     """
     data, text = _json_source(C, path)
@@ -198,7 +199,8 @@ def _json_source(C, path):
     if path is not None:
         check_output_path(path)
     t = _tables(C)
-    data = {"format": "quadlab-control-automaton-1", "formula": t.formula, "worst_case_distance": _num(t.worst_case)}
+    data = {"format": "quadlab-control-automaton-2", "formula": t.formula,
+            "objective": getattr(C.policy, "objective", "worst-case"), "worst_case_distance": _num(t.worst_case)}
     data.update(json.loads(json.dumps(t.data)))  # a copy the caller may change
     return data, json.dumps(data, indent=2, ensure_ascii=True, allow_nan=False) + "\n"
 

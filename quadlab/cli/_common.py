@@ -227,7 +227,8 @@ def synthesize_from_args(args, env=None):
         env = load_environment_from_args(args)
     with reported_warnings():
         return synthesize(env, args.formula, acceptance=args.acceptance, alphabet=args.alphabet, strict=args.strict,
-                          **state_limits(args))
+                          objective=getattr(args, "objective", "worst-case"), budget=getattr(args, "budget", None),
+                          budget_resolution=getattr(args, "budget_resolution", None), **state_limits(args))
 
 
 def size_lines(sizes: dict) -> list[str]:
@@ -242,3 +243,14 @@ def refuse_unrealizable(s, consequence: str) -> None:
     from ..case_study import MissionNotRealizable
 
     MissionNotRealizable.check(s, consequence)
+
+
+def objective_args(q) -> None:
+    """``--objective``, ``--budget`` and ``--budget-resolution`` (issue 9)."""
+    from ..synthesis import OBJECTIVES
+
+    q.add_argument("--objective", choices=OBJECTIVES, default="worst-case",
+                   help="what the policy optimises (default: the paper's worst case)")
+    q.add_argument("--budget", type=float, metavar="D", help="distance budget in metres (with --objective budget only)")
+    q.add_argument("--budget-resolution", type=float, metavar="DELTA",
+                   help="discretise distances to DELTA metres (edges rounded up, D down); default: exact")

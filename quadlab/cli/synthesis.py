@@ -11,6 +11,7 @@ from ._common import (
     check_outputs,
     limit_args,
     mission_args,
+    objective_args,
     parse_observations,
     parse_props,
     refuse_unrealizable,
@@ -36,6 +37,7 @@ def register(sub) -> None:
 
     s = sub.add_parser("synthesize", help="the optimal satisfying policy (value iteration on T x A)")
     mission_args(s)
+    objective_args(s)
     s.add_argument("--json", action="store_true")
     s.add_argument("--export-matlab", metavar="FILE.m")
     s.add_argument("--export-json", metavar="FILE.json")
@@ -44,9 +46,12 @@ def register(sub) -> None:
 
     r = sub.add_parser("run", help="run the control automaton on observations")
     mission_args(r)
+    objective_args(r)
     grp = r.add_mutually_exclusive_group(required=True)
     grp.add_argument("--observe", help="properties observed at each visited region, the initial first")
     grp.add_argument("--adversary", action="store_true", help="the environment picks the worst property")
+    grp.add_argument("--sample", type=int, metavar="SEED",
+                     help="draw probabilistic regions' properties (seeded); adversarial ones play the objective's adversary")
     r.add_argument("--json", action="store_true")
     r.set_defaults(func=cmd_run)
 
@@ -91,7 +96,8 @@ def cmd_synthesize(args) -> int:
     exports = [(path, fn, what) for path, fn, what in exports if path is not None]
     s = synthesize_from_args(args)
     if exports:
-        refuse_unrealizable(s, "nothing exported")
+        if s.objective == "worst-case":
+            refuse_unrealizable(s, "nothing exported")
         export_files(s.control_automaton, **{kind: path for path, kind, _ in exports})
     if args.json:
         print(json.dumps(s.summary(), indent=2))
@@ -110,9 +116,31 @@ def cmd_synthesize(args) -> int:
     else:
         lines.append("no policy guarantees the mission (J* = infinity); the environment can defeat every policy:")
         lines.append(s.witness().describe())
+    if s.objective != "worst-case" or s.model != "nondeterministic":
+        lines += _objective_lines(s)
     lines += [f"{what} written to {path}" for path, _, what in exports]
     say("\n".join(lines))
     return 0
+
+
+def _objective_lines(s) -> list[str]:
+    """The objective's figures, for the text output of ``synthesize``."""
+    d = s.summary()
+    ed = "infinite" if d["expected_distance"] is None else f"{d['expected_distance']:.3f} m"
+    lines = [f"objective: {d['objective']} (model: {d['model']}, {d['solver_iterations']} solver iterations)"]
+    if d["objective"] == "budget":
+        res = "exact" if d["budget_resolution"] is None else f"discretised to {d['budget_resolution']} m"
+        lines.append(f"budget D = {d['budget']} m ({res}): probability within budget {d['probability_within_budget']:.6f}")
+    lines.append(f"probability of acceptance {d['probability']:.6f}, expected distance {ed}")
+    if "reason" in d:
+        lines.append(d["reason"])
+    if d["objective"] != "worst-case":
+        if d["first_action"]:
+            lines.append(f"first action: {d['first_action'][0]} -> {d['first_action'][1]}")
+        else:
+            for obs, a in d.get("first_actions", {}).items():
+                lines.append(f"first action if the start shows {obs}: {'none' if a is None else ' -> '.join(a)}")
+    return lines
 
 
 def cmd_run(args) -> int:
@@ -121,11 +149,15 @@ def cmd_run(args) -> int:
     observations = parse_observations(args.observe) if args.observe is not None else None
     s = synthesize_from_args(args)
     C = s.control_automaton
-    refuse_unrealizable(s, "nothing to run")
-    try:
-        run = C.run(observations) if observations is not None else C.run(adversary=True)
-    except ObservationError as exc:
-        raise UsageError(f"--observe: {exc}") from None
+    if args.sample is not None:
+        run = s.sample_run(args.sample)
+    else:
+        if s.objective == "worst-case":
+            refuse_unrealizable(s, "nothing to run")
+        try:
+            run = C.run(observations) if observations is not None else C.run(adversary=True)
+        except ObservationError as exc:
+            raise UsageError(f"--observe: {exc}") from None
     out = run.to_dict()
     out["distance"] = round(out["distance"], 9)
     if args.json:
