@@ -38,7 +38,6 @@ Examples
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -259,10 +258,11 @@ def max_probability(S, *, max_rounds: int = 100_000) -> StochasticPolicy:
     (Storm's ``Pmax=? [F "accepting"]``); adversarial slots minimise it."""
     A = S if isinstance(S, Arrays) else Arrays.of(S)
     zero = prob0(A)
-    # the almost-sure states have value 1, attained by their winning strategy:
-    # strategy iteration runs on the rest, with them as targets
-    win, strategy = almost_sure(A)
-    A1 = dataclasses.replace(A, final=A.final | win)
+    # (the almost-sure states could be made targets of value 1 first, as model
+    # checkers do; its nested fixpoint costs one backward sweep per layer of
+    # states that can slip into a trap, which on grid worlds is slower than the
+    # strategy iteration it saves, so the solver goes without it)
+    A1 = A
     _, _, slot = attractor(A1, A1.final)
     choice = np.where(zero | A1.final, -1, slot)
     # value-0 states: any slot (their first), so that a run can go on
@@ -271,9 +271,6 @@ def max_probability(S, *, max_rounds: int = 100_000) -> StochasticPolicy:
     if not A.adversarial.any() and not A1.final.all():
         choice = np.where(zero, choice, _heuristic_start(A1, choice, "probability", None))
     choice, V, adv, rounds = _iterate(A1, choice, "probability", None, max_rounds)
-    sure = win & ~A.final
-    choice = np.where(sure, strategy, choice)
-    V = np.where(win, 1.0, V)
     choice, V, adv = _finish(A, S, "max-probability", "probability", choice, V, adv, rounds, None)
     return _policy(A, S, "max-probability", choice, V, adv, rounds, None)
 
