@@ -76,30 +76,16 @@ def _backward(n: int, rows: np.ndarray, cols: np.ndarray, seeds: np.ndarray) -> 
     return seen[:n] | seeds
 
 
-#: Above this many unknowns a chain is solved by BiCGSTAB from a starting guess
-#: (the previous strategy's values), checked by its residual, with the sparse LU
-#: factorisation as the fallback; below it, by the LU factorisation directly.
-ITERATIVE_ABOVE = 20_000
+def _solve(M, b: np.ndarray) -> np.ndarray:
+    """``M x = b`` by sparse LU factorisation (exact up to rounding)."""
+    from scipy.sparse.linalg import spsolve
 
-
-def _solve(M, b: np.ndarray, x0: np.ndarray | None) -> np.ndarray:
-    from scipy.sparse.linalg import bicgstab, spsolve
-
-    M = M.tocsr()
-    if x0 is not None and len(b) > ITERATIVE_ABOVE:
-        x0 = np.where(np.isfinite(x0), x0, 0.0)
-        x, info = bicgstab(M, b, x0=x0, rtol=1e-14, atol=0.0, maxiter=5000)
-        if info == 0 and np.all(np.isfinite(x)):
-            scale = 1.0 + np.abs(x).max()
-            if np.abs(M @ x - b).max() <= 1e-11 * scale:
-                return x
     return spsolve(M.tocsc(), b) if len(b) > 1 else b / M.toarray()[0]
 
 
-def chain_values(A: Arrays, choice: np.ndarray, adv_choice: np.ndarray, kind: str, x0: np.ndarray | None = None) -> np.ndarray:
+def chain_values(A: Arrays, choice: np.ndarray, adv_choice: np.ndarray, kind: str) -> np.ndarray:
     """Per state the probability of reaching a final state (``kind="probability"``)
-    or the expected distance to it (``"distance"``, inf where it may never be reached).
-    ``x0``: a guess of the values (large chains start an iterative solver there)."""
+    or the expected distance to it (``"distance"``, inf where it may never be reached)."""
     import scipy.sparse as sp
 
     n = A.n
@@ -127,7 +113,7 @@ def chain_values(A: Arrays, choice: np.ndarray, adv_choice: np.ndarray, kind: st
         b = np.bincount(r[to_final], weights=v[to_final], minlength=len(m))
     else:
         b = A.slot_weight[choice[m]]
-    out[m] = np.atleast_1d(_solve(M, b, None if x0 is None else x0[m]))
+    out[m] = np.atleast_1d(_solve(M, b))
     if kind == "probability":
         np.clip(out, 0.0, 1.0, out=out)
     return out

@@ -124,12 +124,12 @@ def _improve(A: Arrays, choice: np.ndarray, V: np.ndarray, kind: str, allowed: n
     return new, True, Q
 
 
-def _evaluate(A: Arrays, choice: np.ndarray, kind: str, x0: np.ndarray | None = None):
+def _evaluate(A: Arrays, choice: np.ndarray, kind: str):
     if A.adversarial.any():
         V, adv, _ = best_response(A, choice, kind)
     else:
         adv = np.full(A.n_slots, -1, dtype=np.int64)
-        V = chain_values(A, choice, adv, kind, x0)
+        V = chain_values(A, choice, adv, kind)
     return V, adv
 
 
@@ -179,10 +179,10 @@ def _heuristic_start(A: Arrays, choice: np.ndarray, kind: str, allowed: np.ndarr
 
 
 def _iterate(A: Arrays, choice: np.ndarray, kind: str, allowed: np.ndarray | None, max_rounds: int):
-    rounds, V = 0, None
+    rounds = 0
     while True:
         rounds += 1
-        V, adv = _evaluate(A, choice, kind, V)
+        V, adv = _evaluate(A, choice, kind)
         choice, changed, _ = _improve(A, choice, V, kind, allowed)
         if not changed:
             return choice, V, adv, rounds
