@@ -56,6 +56,17 @@ def best_of(fn, repeat):
     return best, result
 
 
+def cpu_of(fn, repeat):
+    """Least CPU time of the process over ``repeat`` runs (less noisy than the
+    wall clock on a shared machine)."""
+    best = math.inf
+    for _ in range(repeat):
+        t = time.process_time()
+        fn()
+        best = min(best, time.process_time() - t)
+    return best
+
+
 def pairwise_relations(env) -> float:
     """The relation checks as they were: every pair of shapes (quadratic)."""
 
@@ -95,9 +106,9 @@ def main(argv=None):
 
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"environment loading benchmark: city_dict(n, n_blocks=n // 4); {os.cpu_count()} cores, load {load:.2f}")
-    print(f"load: best of {args.repeat}; baselines one run each; ~ extrapolated (SafeLoader linearly, pairwise as n^2)")
+    print(f"load: best of {args.repeat} (wall clock, and CPU time of the process); baselines one run each; ~ extrapolated (SafeLoader linearly, pairwise as n^2)")
     print()
-    header = (f"{'n':>6} {'shapes':>6} {'MB':>5} {'load (s)':>9} {'parse':>7} {'validate':>8} {'CSafe (s)':>9} "
+    header = (f"{'n':>6} {'shapes':>6} {'MB':>5} {'load (s)':>9} {'CPU (s)':>8} {'parse':>7} {'validate':>8} {'CSafe (s)':>9} "
               f"{'Safe (s)':>9} {'pairwise (s)':>12} {'KB/region':>9}")
     print(header)
     print("-" * len(header))
@@ -110,6 +121,7 @@ def main(argv=None):
             path = Path(tmp) / f"city{n}.yaml"
             path.write_text(text, encoding="utf-8")
             load_t, env = best_of(lambda: load_environment(path), args.repeat)
+            load_cpu = cpu_of(lambda: load_environment(path), args.repeat)
             parse_t, data = best_of(lambda: parse_yaml(text, str(path)), 1)
             validate_t, _ = best_of(lambda: environment_from_dict(data, source=str(path)), 1)
             csafe_t, cdata = best_of(lambda: yaml.load(text, Loader=yaml.CSafeLoader), 1)
@@ -133,8 +145,8 @@ def main(argv=None):
             peak = tracemalloc.get_traced_memory()[1]
             tracemalloc.stop()
             shapes = len(env.regions) + len(env.obstacles)
-            rows.append((n, load_t, validate_t))
-            print(f"{n:6d} {shapes:6d} {len(text) / 1e6:5.2f} {load_t:9.3f} {parse_t:7.3f} {validate_t:8.3f} {csafe_t:9.3f} "
+            rows.append((n, load_t, validate_t, load_cpu))
+            print(f"{n:6d} {shapes:6d} {len(text) / 1e6:5.2f} {load_t:9.3f} {load_cpu:8.3f} {parse_t:7.3f} {validate_t:8.3f} {csafe_t:9.3f} "
                   f"{pure} {pair} {peak / n / 1024:9.1f}", flush=True)
     print()
     ns = [r[0] for r in rows]
@@ -144,7 +156,8 @@ def main(argv=None):
     goal = [r for r in rows if r[0] == GOAL_N]
     if goal:
         ok = goal[0][1] < GOAL_SECONDS
-        print(f"goal: {GOAL_N} regions from a file in under {GOAL_SECONDS:g} s: {goal[0][1]:.3f} s, {'MET' if ok else 'MISSED'}")
+        print(f"goal: {GOAL_N} regions from a file in under {GOAL_SECONDS:g} s: {goal[0][1]:.3f} s "
+              f"({goal[0][3]:.3f} s of CPU), {'MET' if ok else 'MISSED'}")
         status = 0 if ok else 1
     if hasattr(os, "getloadavg"):
         print(f"load average now {os.getloadavg()[0]:.2f} (times are inflated on a loaded machine)")

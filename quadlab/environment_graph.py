@@ -125,8 +125,21 @@ def _polygons(geom) -> list[Polygon]:
 
 
 def path_length(path) -> float:
-    """Euclidean length of a polyline given as a sequence of (x, y)."""
+    """Euclidean length of a polyline given as a sequence of points (x, y) or
+    (x, y, z): the one path-length helper of quadlab.
+
+    Examples
+    --------
+    >>> path_length([(0, 0), (3, 4), (3, 5)]), path_length([(1, 1)]), path_length([])
+    (6.0, 0.0, 0.0)
+    >>> path_length(np.array([[0, 0, 0], [1, 2, 2]]))
+    3.0
+    """
     p = np.asarray(path, dtype=float)
+    if p.size == 0:
+        return 0.0
+    if p.ndim != 2:
+        raise ValueError(f"path_length: expected a sequence of points, got an array of shape {p.shape}")
     return float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum()) if len(p) > 1 else 0.0
 
 
