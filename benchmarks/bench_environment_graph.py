@@ -60,6 +60,9 @@ def run(n, n_obstacles, k_pairs, repeat, seed):
     env = city(n, n_blocks=n_obstacles, seed=seed)
     assert len(env.obstacles) == n_obstacles
     fast_t, E = best_of(lambda: environment_graph(env), repeat)
+    cpu = time.process_time()
+    environment_graph(env)
+    fast_cpu = time.process_time() - cpu  # less noisy than the wall clock on a shared machine
     # one Dijkstra per pair (what the fast build did before issue 8), on all pairs
     t = time.perf_counter()
     Q = environment_graph(env, search="pairs")
@@ -91,6 +94,7 @@ def run(n, n_obstacles, k_pairs, repeat, seed):
         "pairs": len(pairs),
         "edges": E.number_of_edges(),
         "fast": fast_t,
+        "fast_cpu": fast_cpu,
         "per_pair": pairs_t,
         "worst_pairs": worst_pairs,
         "ref": ref_t,
@@ -177,7 +181,8 @@ def main(argv=None):
             continue
         ok = r["fast"] < goal and ((r["n"], r["obstacles"]) != KEY or r["ref"] / r["fast"] >= GOAL_RATIO)
         ratio = f", {r['ref'] / r['fast']:.0f}x the baseline (>= {GOAL_RATIO:g}x)" if (r["n"], r["obstacles"]) == KEY else ""
-        print(f"goal {r['n']} regions / {r['obstacles']} obstacles: fast {r['fast']:.3f} s (< {goal:g} s){ratio}: {'MET' if ok else 'MISSED'}")
+        print(f"goal {r['n']} regions / {r['obstacles']} obstacles: fast {r['fast']:.3f} s (< {goal:g} s; "
+              f"{r['fast_cpu']:.3f} s of CPU){ratio}: {'MET' if ok else 'MISSED'}")
         status |= 0 if ok else 1
     print(f"load average now {os.getloadavg()[0]:.2f} (times are inflated on a loaded machine)" if hasattr(os, "getloadavg") else "")
     return status

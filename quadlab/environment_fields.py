@@ -168,8 +168,10 @@ class FieldValidator:
         return value
 
     def number(self, value, where, minimum=None, strict=False):
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
             self.fail(where, f"expected a finite number, got {_kind(value)}")
+        if isinstance(value, (np.integer, np.floating)):
+            value = value.item()  # numpy scalars from a program's own dict
         if isinstance(value, float) and math.isnan(value):
             self.fail(where, "expected a finite number, got nan")
         if not -MAX_COORDINATE <= value <= MAX_COORDINATE:
@@ -191,7 +193,7 @@ class FieldValidator:
     def vertices(self, value, where) -> np.ndarray:
         """The vertices of a polygon field as an (n, 3+)x2 array (closing vertex
         dropped), after the checks that need no geometry."""
-        if not isinstance(value, list):
+        if not isinstance(value, (list, tuple)):
             self.fail(where, f"expected a list of [x, y] vertices, got {_kind(value)}")
         if len(value) > MAX_POLYGON_VERTICES:
             self.fail(where, f"{len(value)} vertices, more than the limit of {MAX_POLYGON_VERTICES} per polygon")

@@ -484,3 +484,18 @@ def test_data_survives_copy(tmp_path):
     data = parse_yaml(SMALL + "mission: F base\n", "s")
     assert copy.deepcopy(data) == data
     assert yaml.safe_load(yaml.safe_dump(data)) == data
+
+
+def test_numpy_numbers_from_a_programs_dict():
+    import numpy as np
+
+    d = parse_yaml(SMALL, "s")
+    d["robot"]["radius"] = np.float32(0.2)
+    d["boundary"] = [[np.int64(x), np.float64(y)] for x, y in d["boundary"]]
+    d["regions"][0]["polygon"] = tuple(tuple(p) for p in d["regions"][0]["polygon"])
+    env = environment_from_dict(d)
+    assert env.robot.radius == pytest.approx(0.2) and type(env.robot.radius) is float
+    assert env.boundary.area == 100.0
+    d["robot"]["radius"] = np.bool_(True)
+    with pytest.raises(EnvironmentFileError, match=r"robot\.radius: expected a finite number"):
+        environment_from_dict(d)
