@@ -4,7 +4,10 @@ City-like environments from :func:`quadlab.generate.city` (blocks as obstacles,
 square regions in the streets) with 10 to 200 regions and 20 to 100 obstacles.
 For each one it times
 
-* ``environment_graph``, the fast all-pairs build (best of ``--repeat`` runs), and
+* ``environment_graph``, the fast all-pairs build (best of ``--repeat`` runs, and
+  its CPU time): one Dijkstra per region, two regions' trees joined per pair;
+* ``environment_graph(search="pairs")``, one Dijkstra per pair on one masked
+  sparse matrix, on all pairs, its weights checked equal to the fast build's; and
 * ``environment_graph_reference``, the straightforward build that constructs
   ``C_ij`` and the full visibility graph ``V_ij`` with shapely for every pair,
   measured in the same run.  It is too slow for all pairs at large n: it is run
@@ -15,6 +18,7 @@ and checks that the fast weights equal the baseline on the pairs it ran.
 
     .venv/bin/python benchmarks/bench_environment_graph.py
     .venv/bin/python benchmarks/bench_environment_graph.py --sizes 10,25,50 --baseline-pairs 10
+    .venv/bin/python benchmarks/bench_environment_graph.py --sizes 200 --large-baseline-pairs 0
 
 Goals (from the issues): 50 regions with 20 obstacles in under 2 s on a 2-core
 machine, at least 10x faster than the straightforward build; and (issue 8)
@@ -118,7 +122,7 @@ def exponent(rows, key, obstacles=None):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--sizes", default="10,25,50,100,200", help="region counts, from %s (default all)" % sorted(CONFIGS))
-    ap.add_argument("--baseline-pairs", type=int, default=10, metavar="K", help="pairs the baseline runs on for 10 < n < 100 (default 10)")
+    ap.add_argument("--baseline-pairs", type=int, default=5, metavar="K", help="pairs the baseline runs on for 10 < n < 100 (default 5)")
     ap.add_argument("--large-baseline-pairs", type=int, default=1, metavar="K",
                     help="pairs the baseline runs on for n >= 100 (default 1: one pair takes 10 to 30 s there)")
     ap.add_argument("--repeat", type=int, default=3, help="runs of the fast build, best taken (default 3)")
