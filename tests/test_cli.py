@@ -16,6 +16,7 @@ from conftest import SURVEILLANCE
 
 from quadlab.cli import EXIT_BUG, build_parser
 from quadlab.cli._common import escape
+from quadlab.files import OutputError, check_output_path
 
 PAPER = SURVEILLANCE
 
@@ -291,6 +292,26 @@ def test_bad_figure_and_html_targets_are_one_line_before_the_work(cli, tmp_path,
     one_line_error(cli("simulate", PAPER, "--adversary", "--html", "/sys/x.html"), "/sys/x.html")
 
 
+def test_a_device_or_fifo_target_is_refused_not_replaced(cli, tmp_path, monkeypatch):
+    """The atomic rename would replace a FIFO or a device (as root, /dev/null) by a regular file."""
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    one_line_error(cli("synthesize", PAPER, "--export-json", fifo), str(fifo), "not a regular file", "FIFO")
+    assert stat.S_ISFIFO(os.lstat(fifo).st_mode)
+    with pytest.raises(OutputError, match="/dev/null: is not a regular file .a character device."):
+        check_output_path("/dev/null")  # only the check: a broken one must not get to replace /dev/null
+    # a symlink to the FIFO is replaced by the file; the FIFO itself is untouched
+    link = tmp_path / "link.json"
+    link.symlink_to(fifo)
+    assert cli("synthesize", PAPER, "--export-json", link).code == 0
+    assert link.is_file() and not link.is_symlink() and stat.S_ISFIFO(os.lstat(fifo).st_mode)
+    out = tmp_path / "out"
+    out.mkdir()
+    os.mkfifo(out / "policy.json")
+    monkeypatch.setattr("quadlab.case_study.compute_case_study", lambda *a, **k: pytest.fail("no work"))
+    one_line_error(cli("mission", "--out", out), "policy.json", "FIFO")
+
+
 @pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only folders")
 def test_unwritable_folder(cli, tmp_path, monkeypatch):
     _no_work(monkeypatch)
@@ -356,7 +377,8 @@ def test_exporting_an_unrealizable_mission_is_refused_with_the_counter_strategy(
         res = cli("synthesize", PAPER, "--formula", "F rwd1", option, tmp_path / name)
         assert res.code == 2
         lines = res.err.splitlines()
-        assert lines[0].startswith("quadlab: no policy guarantees the mission") and "nothing exported" in lines[0]
+        assert lines[0].startswith(f"quadlab: {PAPER}: no policy guarantees the mission 'F rwd1'")
+        assert "nothing exported" in lines[0]
         assert "if r5 shows base at the start" in res.err and "the environment shows rwd2" in res.err
         assert os.listdir(tmp_path) == []
     res = cli("run", PAPER, "--formula", "F rwd1", "--adversary")
@@ -432,3 +454,20 @@ def test_deep_yaml_never_crashes(cli, tmp_path):
     env.write_text(env.read_text() + "units: " + "[" * 2000 + "]" * 2000 + "\n")
     res = cli("graph", env)
     assert res.code == 2 and res.err.startswith("quadlab: ") and "Traceback" not in res.err
+
+
+def test_a_closed_pipe_is_not_an_error():
+    """``quadlab ... | head``: the reader goes away; status 0 and nothing on stderr."""
+    import subprocess
+    import sys
+
+    from conftest import ROOT
+
+    formula = " & ".join(f"F p{k}" for k in range(8))  # a DOT text of ~200 kB, more than a pipe holds
+    proc = subprocess.Popen([sys.executable, "-m", "quadlab.cli", "automaton", formula, "--format", "dot"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT,
+                            env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert proc.stdout.read(10) == b"digraph FS"
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=120) == 0 and err == ""

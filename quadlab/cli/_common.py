@@ -155,25 +155,27 @@ def check_outputs(**targets) -> None:
 # The options shared by the commands that load environments / build automata
 # --------------------------------------------------------------------------
 def limit_args(q, environment: bool = True, automaton: bool = True) -> None:
-    """``--max-input-bytes`` and ``--max-states`` (default: the library's limits)."""
+    """``--max-input-bytes`` and ``--max-states``, with the library's limits as defaults."""
     if environment:
-        q.add_argument("--max-input-bytes", type=positive_int, default=None, metavar="N",
-                       help="largest environment file read (default: 16 MiB)")
+        from ..input_files import DEFAULT_MAX_INPUT_BYTES
+
+        q.add_argument("--max-input-bytes", type=positive_int, default=DEFAULT_MAX_INPUT_BYTES, metavar="N",
+                       help="largest environment file read, in bytes (default: %(default)s)")
     if automaton:
-        q.add_argument("--max-states", type=positive_int, default=None, metavar="N",
-                       help="largest automaton built, in states (default: the automaton's limit)")
+        from ..automaton import DEFAULT_MAX_STATES
+
+        q.add_argument("--max-states", type=positive_int, default=DEFAULT_MAX_STATES, metavar="N",
+                       help="largest automaton built, in states (default: %(default)s)")
 
 
 def input_limits(args) -> dict:
     """``load_environment``'s keyword arguments from ``--max-input-bytes``."""
-    n = getattr(args, "max_input_bytes", None)
-    return {} if n is None else {"max_bytes": n}
+    return {"max_bytes": args.max_input_bytes}
 
 
 def state_limits(args) -> dict:
     """``fsa_from_formula``'s (and ``synthesize``'s) keyword arguments from ``--max-states``."""
-    n = getattr(args, "max_states", None)
-    return {} if n is None else {"max_states": n}
+    return {"max_states": args.max_states}
 
 
 def automaton_args(q) -> None:
@@ -225,7 +227,8 @@ def synthesize_from_args(args, env=None):
         env = load_environment_from_args(args)
     with reported_warnings():
         return synthesize(env, args.formula, acceptance=args.acceptance, alphabet=args.alphabet, strict=args.strict,
-                          **state_limits(args))
+                          objective=getattr(args, "objective", "worst-case"), budget=getattr(args, "budget", None),
+                          budget_resolution=getattr(args, "budget_resolution", None), **state_limits(args))
 
 
 def size_lines(sizes: dict) -> list[str]:
@@ -234,9 +237,20 @@ def size_lines(sizes: dict) -> list[str]:
     return [f"{names[k]}: {sizes[k]['states']} states, {sizes[k]['transitions']} transitions" for k in names]
 
 
-def refuse_unrealizable(s, what: str) -> None:
-    """Raise a UsageError carrying the environment's counter-strategy."""
-    if not s.policy.realizable:
-        raise UsageError(f"no policy guarantees the mission {s.formula!r} on {s.environment.source} "
-                         f"(J* = infinity); {what}. The environment's counter-strategy:",
-                         details=s.witness().describe())
+def refuse_unrealizable(s, consequence: str) -> None:
+    """A one-line error and the environment's counter-strategy, if no policy
+    guarantees the mission (``quadlab.case_study.MissionNotRealizable``)."""
+    from ..case_study import MissionNotRealizable
+
+    MissionNotRealizable.check(s, consequence)
+
+
+def objective_args(q) -> None:
+    """``--objective``, ``--budget`` and ``--budget-resolution`` (issue 9)."""
+    from ..synthesis import OBJECTIVES
+
+    q.add_argument("--objective", choices=OBJECTIVES, default="worst-case",
+                   help="what the policy optimises (default: the paper's worst case)")
+    q.add_argument("--budget", type=float, metavar="D", help="distance budget in metres (with --objective budget only)")
+    q.add_argument("--budget-resolution", type=float, metavar="DELTA",
+                   help="discretise distances to DELTA metres (edges rounded up, D down); default: exact")
