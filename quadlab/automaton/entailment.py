@@ -24,7 +24,7 @@ from .obligations import EVENTUALLY, NEXT, TRUE, UNTIL, Dnf, Obligations, absorb
 __all__ = ["Entailment", "REDUCE_ABOVE"]
 
 #: Depth after which the rules stop looking.
-_GIVE_UP = 64
+_GIVE_UP = 16
 #: States and progression results with more cubes than this are reduced
 #: during construction (always, so that equal states get equal forms).
 REDUCE_ABOVE = 1
