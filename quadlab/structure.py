@@ -62,9 +62,10 @@ def ranges(starts: np.ndarray, counts: np.ndarray, dtype=np.int64) -> np.ndarray
     if total == 0:
         return np.zeros(0, dtype=dtype)
     offsets = np.cumsum(counts) - counts  # where each run starts in the output
-    out = np.arange(total, dtype=dtype)
-    out += np.repeat((np.asarray(starts, dtype=np.int64) - offsets).astype(dtype, copy=False), counts)
-    return out
+    work = dtype if total < 2**31 else np.int64  # (the positions in the output must fit)
+    out = np.arange(total, dtype=work)
+    out += np.repeat((np.asarray(starts, dtype=np.int64) - offsets).astype(work, copy=False), counts)
+    return out.astype(dtype, copy=False)
 
 
 @dataclass(frozen=True, eq=False)
@@ -81,6 +82,12 @@ class TransitionStructure:
     set_succ : int32: the members of the successor sets (state indices).
     set_prob : float64 aligned with ``set_succ`` (NaN where an adversary picks the
         successor), or None when the model is purely nondeterministic.
+    slot_class : int32 per state, or None: states with the same class have the same
+        slots (actions, weights and successor sets, in the same order), so the
+        solvers and the product need to look at one of them only (the solvers
+        also take them to agree on being final, as states of ``P`` of one class
+        do: a class of ``P`` includes the automaton state).  In the paper's
+        ``T`` the class of a state is its region.  None: every state its own class.
     """
 
     slot_ptr: np.ndarray = field(repr=False)
@@ -90,6 +97,7 @@ class TransitionStructure:
     set_ptr: np.ndarray = field(repr=False)
     set_succ: np.ndarray = field(repr=False)
     set_prob: np.ndarray | None = field(default=None, repr=False)
+    slot_class: np.ndarray | None = field(default=None, repr=False)
 
     # ------------------------------------------------------------------ sizes
     @property
@@ -110,11 +118,19 @@ class TransitionStructure:
         return np.diff(self.set_ptr)
 
     @cached_property
+    def slots_into(self) -> np.ndarray:
+        """Per successor set, the number of slots that lead to it (counted in chunks:
+        ``bincount`` would copy the whole of ``slot_set`` to int64 first)."""
+        out = np.zeros(self.number_of_sets, dtype=np.int64)
+        step = 1 << 20
+        for lo in range(0, self.number_of_slots, step):
+            out += np.bincount(self.slot_set[lo : lo + step], minlength=self.number_of_sets)
+        return out
+
+    @cached_property
     def number_of_transitions(self) -> int:
         """``sum over slots of |Post(slot)|``: what the definitions count."""
-        if not self.number_of_slots:
-            return 0
-        return int(np.bincount(self.slot_set, minlength=self.number_of_sets) @ self.set_size)
+        return int(self.slots_into @ self.set_size)
 
     # ------------------------------------------------------------------ per state / slot
     def slots(self, k: int) -> range:
@@ -132,6 +148,19 @@ class TransitionStructure:
             return None
         j = self.slot_set[slot]
         return self.set_prob[self.set_ptr[j] : self.set_ptr[j + 1]]
+
+    @cached_property
+    def class_representatives(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(reps, of)``: the first state of each slot class, ascending, and for every
+        state the position of its class's representative in ``reps``."""
+        n = self.number_of_states
+        if self.slot_class is None:
+            return np.arange(n), np.arange(n)
+        _, first, inverse = np.unique(self.slot_class, return_index=True, return_inverse=True)
+        order = np.argsort(first, kind="stable")  # classes by their first state
+        rank = np.empty_like(order)
+        rank[order] = np.arange(len(order))
+        return first[order], rank[inverse.reshape(-1)]
 
     @cached_property
     def slot_state(self) -> np.ndarray:
@@ -158,7 +187,9 @@ class TransitionStructure:
 
     @property
     def _expanded(self) -> np.ndarray:
-        return ranges(self.set_ptr[:-1][self.slot_set], self.set_size[self.slot_set])
+        """Per transition (slot after slot), its position in ``set_succ``."""
+        dtype = INDEX if len(self.set_succ) < 2**31 else np.int64
+        return ranges(self.set_ptr[:-1][self.slot_set], self.set_size[self.slot_set], dtype=dtype)
 
     # ------------------------------------------------------------------ reverse
     def set_members_of(self) -> tuple[np.ndarray, np.ndarray]:
@@ -172,5 +203,5 @@ class TransitionStructure:
         """Per set ``j``, the slots that lead to it: ``slots[ptr[j] : ptr[j+1]]`` (in slot order)."""
         order = np.argsort(self.slot_set, kind="stable").astype(INDEX, copy=False)
         ptr = np.zeros(self.number_of_sets + 1, dtype=np.int64)
-        np.cumsum(np.bincount(self.slot_set, minlength=self.number_of_sets), out=ptr[1:])
+        np.cumsum(self.slots_into, out=ptr[1:])
         return order, ptr

@@ -5,9 +5,7 @@ from __future__ import annotations
 
 import sys
 
-from ._common import UsageError
-
-EXIT_INTERRUPTED = 130
+from ._common import EXIT_INTERRUPTED, UsageError, say
 
 
 def register(sub) -> None:
@@ -43,29 +41,29 @@ def cmd_campaign(args) -> int:
     if args.dry_run:
         rows = prepare(spec, Path(args.out)).rows
         shown = rows[: args.limit] if args.limit is not None else rows
-        for r in shown:
-            print(" ".join(f"{k}={r[k]}" for k in r))
-        print(f"{spec.name}: {len(rows)} flights" + (f", {len(shown)} with --limit {args.limit}" if args.limit is not None else ""))
+        say("\n".join(" ".join(f"{k}={r[k]}" for k in r) for r in shown))
+        say(f"{spec.name}: {len(rows)} flights" + (f", {len(shown)} with --limit {args.limit}" if args.limit is not None else ""))
         return 0
 
     def announce(result):
         limited = f" (the first {result.total} with --limit)" if args.limit is not None else ""
         done = f", {result.skipped} already in {args.out}" if result.skipped else ""
-        print(f"{spec.name}: {spec.count()} flights{limited}{done}; {result.total - result.skipped} to fly", flush=True)
+        say(f"{spec.name}: {spec.count()} flights{limited}{done}; {result.total - result.skipped} to fly")
+        sys.stdout.flush()
 
     try:
         result = run_campaign(args.spec, args.out, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
                               limit=args.limit, progress=not args.no_progress, announce=announce)
     except CampaignInterrupted as exc:
-        print(f"quadlab: {exc}; in {args.out}; run it again with --resume to fly the rest", file=sys.stderr)
+        say(f"quadlab: {exc}; in {args.out}; run it again with --resume to fly the rest", file=sys.stderr)
         return EXIT_INTERRUPTED
     report = write_report(args.out, spec.name)
-    print(report["summary"])
+    say(report["summary"])
     unsuccessful = result.failed + result.errors
-    print(f"{result.done} flown now, {unsuccessful} not successful ({result.failed} failed, {result.errors} errors)"
+    say(f"{result.done} flown now, {unsuccessful} not successful ({result.failed} failed, {result.errors} errors)"
           + (f", {result.skipped} from before" if result.skipped else "")
           + (f"; {result.rate:.2f} flights/s on {result.workers} workers" if result.done else ""))
-    print(f"results in {args.out}: flights.parquet, summary.md, " + ", ".join(p.name for p in report["files"][1:]))
+    say(f"results in {args.out}: flights.parquet, summary.md, " + ", ".join(p.name for p in report["files"][1:]))
     return 0
 
 
@@ -78,6 +76,6 @@ def cmd_campaign_report(args) -> int:
     if not (out / "flights.parquet").is_dir():
         raise UsageError(f"{out}: not a campaign folder (no flights.parquet)")
     report = write_report(out)
-    print(report["summary"])
-    print(f"written in {out}: " + ", ".join(p.name for p in report["files"]))
+    say(report["summary"])
+    say(f"written in {out}: " + ", ".join(p.name for p in report["files"]))
     return 0
