@@ -13,8 +13,7 @@ recursion; factoring gives up (keeps a plain disjunction) past a fixed depth.
 from __future__ import annotations
 
 from .entailment import Entailment
-from .obligations import EVENTUALLY, LIT, NEXT, UNTIL, Dnf, Obligations, absorb
-from .progression import DEEP
+from .obligations import EVENTUALLY, LIT, NEXT, UNTIL, Dnf, Obligations, OperandsFirst, absorb
 
 __all__ = ["LabelPrinter"]
 
@@ -38,7 +37,7 @@ class LabelPrinter:
         self.ob = ob
         self.entailment = Entailment(ob) if entailment is None else entailment
         self._text: dict[int, str] = {}
-        self._depth = 0
+        self._guard = OperandsFirst(ob)
 
     def text(self, d: Dnf, min_prec: int = 0) -> str:
         """The display text of ``d``, parenthesised if it binds looser than ``min_prec``."""
@@ -49,16 +48,8 @@ class LabelPrinter:
         s = self._text.get(a)
         if s is None:
             ob = self.ob
-            if self._depth > DEEP:                    # operands first, no deep recursion
-                depth, self._depth = self._depth, 0
-                try:
-                    for b in ob.below(a):
-                        self.obligation_text(b)
-                finally:
-                    self._depth = depth
             kind, data = ob.kind[a], ob.data[a]
-            self._depth += 1
-            try:
+            with self._guard.computing(a, self.obligation_text):
                 if kind == LIT:
                     name = next(p for p, b in ob.bit.items() if b == data[0])
                     s = name if data[1] else "!" + name
@@ -66,8 +57,6 @@ class LabelPrinter:
                     s = f"{kind} {self.text(data, 4)}"
                 else:
                     s = f"{self.text(data[0], 4)} U {self.text(data[1], 3)}"
-            finally:
-                self._depth -= 1
             self._text[a] = s
         return s
 

@@ -16,12 +16,17 @@ in increasing order instead of recursing on the formula's depth.
 """
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from contextlib import contextmanager
 
 from .. import scltl
 from ..scltl import Formula
 
-__all__ = ["Dnf", "TRUE", "FALSE", "LIT", "NEXT", "EVENTUALLY", "UNTIL", "absorb", "Obligations"]
+__all__ = ["Dnf", "TRUE", "FALSE", "LIT", "NEXT", "EVENTUALLY", "UNTIL", "absorb", "Obligations",
+           "OperandsFirst", "DEEP"]
+
+#: Nesting depth after which a memoised recursion switches to operands-first order.
+DEEP = 50
 
 Dnf = frozenset
 TRUE: Dnf = frozenset({frozenset()})
@@ -215,3 +220,47 @@ class Obligations:
         if t is None:
             t = self._order[cube] = tuple(sorted(cube, key=lambda a: self.kind[a] != LIT))
         return t
+
+
+class OperandsFirst:
+    """Keeps a memoised recursion over obligations shallow, whatever the formula's depth.
+
+    Wrap the computation of a missing memo entry for obligation ``a`` in
+    ``with guard.computing(a, fill):``.  While the recursion is less than
+    :data:`DEEP` levels deep nothing else happens; deeper, ``fill(b)`` is
+    first called for every obligation below ``a`` in increasing id order
+    (operands before the obligations that contain them), so that the
+    computation of ``a`` then finds its operands memoised.
+
+    Examples
+    --------
+    >>> ob = Obligations(["a"])
+    >>> d = ob.convert(scltl.parse("X " * 200 + "a"))
+    >>> guard, depth = OperandsFirst(ob), {}
+    >>> def height(x):                      # memoised recursion on the operands
+    ...     if x not in depth:
+    ...         with guard.computing(x, height):
+    ...             depth[x] = 1 + max((height(b) for b in ob.operands(x)), default=0)
+    ...     return depth[x]
+    >>> height(min(next(iter(d))))
+    201
+    """
+
+    def __init__(self, ob: Obligations):
+        self.ob = ob
+        self.depth = 0
+
+    @contextmanager
+    def computing(self, a: int, fill: Callable[[int], object]):
+        if self.depth > DEEP:
+            saved, self.depth = self.depth, 0
+            try:
+                for b in self.ob.below(a):
+                    fill(b)
+            finally:
+                self.depth = saved
+        self.depth += 1
+        try:
+            yield
+        finally:
+            self.depth -= 1

@@ -13,8 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .obligations import EVENTUALLY, FALSE, LIT, NEXT, TRUE, Dnf, Obligations
-from .progression import DEEP
+from .obligations import EVENTUALLY, FALSE, LIT, NEXT, TRUE, Dnf, Obligations, OperandsFirst
 
 __all__ = ["PowersetSuccessors"]
 
@@ -47,7 +46,7 @@ class PowersetSuccessors:
         self._or: dict[tuple[int, int], int] = {}
         self._obligation: dict[int, int] = {}
         self._dnf: dict[Dnf, int] = {}
-        self._depth = 0
+        self._guard = OperandsFirst(ob)
         self.leaf(FALSE)
         self.leaf(TRUE)
 
@@ -123,16 +122,8 @@ class PowersetSuccessors:
         r = self._obligation.get(a)
         if r is None:
             ob = self.ob
-            if self._depth > DEEP:                    # operands first, no deep recursion
-                depth, self._depth = self._depth, 0
-                try:
-                    for b in ob.below(a):
-                        self._obligation_bdd(b)
-                finally:
-                    self._depth = depth
             kind, data = ob.kind[a], ob.data[a]
-            self._depth += 1
-            try:
+            with self._guard.computing(a, self._obligation_bdd):
                 if kind == LIT:
                     bit, positive = data
                     var = bit.bit_length() - 1
@@ -147,8 +138,6 @@ class PowersetSuccessors:
                                     self._apply(self.successor_bdd(left), self.leaf(ob.unit[a]),
                                                 True),
                                     False)
-            finally:
-                self._depth -= 1
             self._obligation[a] = r
         return r
 

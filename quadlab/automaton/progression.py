@@ -7,18 +7,25 @@ propositions an obligation looks at (its support), so a letter is given as the
 bitmask of its true propositions restricted to that support.
 
 Progressing ``F (a & F (a & ...))`` descends through every level; past
-:data:`DEEP` nested levels the operands are progressed first in increasing id
-order (see :meth:`Obligations.below`), so the recursion stays shallow
-whatever the formula's depth.
+:data:`.obligations.DEEP` nested levels the operands are progressed first
+(:class:`.obligations.OperandsFirst`), so the recursion stays shallow whatever
+the formula's depth.
 """
 from __future__ import annotations
 
-from .obligations import EVENTUALLY, FALSE, LIT, NEXT, TRUE, Dnf, Obligations, absorb
+from .obligations import (
+    EVENTUALLY,
+    FALSE,
+    LIT,
+    NEXT,
+    TRUE,
+    Dnf,
+    Obligations,
+    OperandsFirst,
+    absorb,
+)
 
-__all__ = ["Progression", "DEEP"]
-
-#: Nesting depth after which memoised recursions switch to operands-first order.
-DEEP = 50
+__all__ = ["Progression"]
 
 
 class Progression:
@@ -45,7 +52,7 @@ class Progression:
         self._dnf: dict[tuple[Dnf, int], Dnf] = {}
         self._obligation: dict[tuple[int, int], Dnf] = {}
         self._idle: dict[int, bool] = {}
-        self._depth = 0
+        self._guard = OperandsFirst(ob)
 
     def progress(self, d: Dnf, mask: int) -> Dnf:
         """Progress ``d`` through the letter whose true propositions are ``mask``."""
@@ -107,30 +114,14 @@ class Progression:
         key = (a, mask)
         r = self._obligation.get(key)
         if r is None:
-            if self._depth > DEEP:
-                self._operands_first(a, mask)
-            self._depth += 1
-            try:
+            with self._guard.computing(a, lambda b: self.progress_obligation(b, mask)):
                 if kind == EVENTUALLY:
                     r = ob.or_(self.progress(ob.data[a], mask), ob.unit[a])
                 else:
                     left, right = ob.data[a]
                     r = ob.or_(self.progress(right, mask),
                                ob.and_(self.progress(left, mask), ob.unit[a]))
-            finally:
-                self._depth -= 1
             if self.reduce is not None:
                 r = self.reduce(r)
             self._obligation[key] = r
         return r
-
-    def _operands_first(self, a: int, mask: int) -> None:
-        """Progress everything below ``a`` on ``mask``, innermost first."""
-        ob, depth = self.ob, self._depth
-        self._depth = 0
-        try:
-            for b in ob.below(a):
-                if ob.kind[b] not in (LIT, NEXT):
-                    self.progress_obligation(b, mask)
-        finally:
-            self._depth = depth
