@@ -93,26 +93,14 @@ class Entailment:
         """The conjuncts of ``cube`` not entailed by another one (ties: smallest ``key``)."""
         if len(cube) < 2:
             return cube
-        kept: list[int] = []
-        for y in sorted(cube, key=key):
-            if any(self.entails(x, y) for x in kept):
-                continue
-            kept = [x for x in kept if not self.entails(y, x)]
-            kept.append(y)
-        return frozenset(kept)
+        return frozenset(_undominated(cube, key, self.entails))
 
     def weakest(self, cubes, key) -> list[frozenset]:
         """The cubes not entailing another cube (ties: smallest ``key``), in input order."""
         cubes = list(cubes)
         if len(cubes) < 2:
             return cubes
-        kept: list[frozenset] = []
-        for c in sorted(cubes, key=key):
-            if any(self.cube_entails(c, o) for o in kept):
-                continue
-            kept = [o for o in kept if not self.cube_entails(o, c)]
-            kept.append(c)
-        keep = set(kept)
+        keep = set(_undominated(cubes, key, lambda o, c: self.cube_entails(c, o)))
         return [c for c in cubes if c in keep]
 
     def reduce(self, d: Dnf) -> Dnf:
@@ -125,3 +113,18 @@ class Entailment:
     def reduce_large(self, d: Dnf) -> Dnf:
         """:meth:`reduce` if ``d`` has more than :data:`REDUCE_ABOVE` cubes, else ``d``."""
         return self.reduce(d) if len(d) > REDUCE_ABOVE else d
+
+
+def _undominated(items, key, dominates) -> list:
+    """The items no other item dominates, the smallest ``key`` winning among equals.
+
+    Greedy in ``key`` order, so the work grows with the number of items kept,
+    not with the square of the number of items.
+    """
+    kept: list = []
+    for c in sorted(items, key=key):
+        if any(dominates(o, c) for o in kept):
+            continue
+        kept = [o for o in kept if not dominates(c, o)]
+        kept.append(c)
+    return kept
