@@ -27,8 +27,15 @@ automaton has no rejecting sink (MONA needs one for the other letters).  The
 ltlf2dfa time is its parser + MONA program generation + the MONA run (it does
 not include ltlf2dfa's optional sympy simplification of the DOT guards).
 
+Hostile input (issue 8), after the families: formulas nested --depth levels
+deep (default 1000 and 5000; no stage recurses on the depth, and beyond
+quadlab.scltl.MAX_DEPTH the formula is refused in one line), and how fast
+``F p0 & ... & F p19`` (2^20 states) is refused by the state limit
+(--max-states, default the library's 100000).
+
     .venv/bin/python benchmarks/bench_automaton.py
     .venv/bin/python benchmarks/bench_automaton.py --max-n 8 --no-ltlf2dfa
+    .venv/bin/python benchmarks/bench_automaton.py --max-n 0 --depth 1000,5000
 """
 from __future__ import annotations
 
@@ -43,7 +50,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from quadlab.automaton import fsa_from_formula  # noqa: E402
+from quadlab.automaton import DEFAULT_MAX_STATES, AutomatonTooLarge, fsa_from_formula  # noqa: E402
+from quadlab.scltl import FormulaError  # noqa: E402
 from quadlab.scltl import Formula, parse  # noqa: E402
 
 
@@ -168,6 +176,10 @@ def main(argv=None) -> int:
     ap.add_argument("--budget", type=float, default=5.0,
                     help="stop a family/alphabet after a construction slower than this (s)")
     ap.add_argument("--no-ltlf2dfa", action="store_true")
+    ap.add_argument("--depth", default="1000,5000",
+                    help="nesting depths of the hostile formulas (default 1000,5000)")
+    ap.add_argument("--max-states", type=int, default=DEFAULT_MAX_STATES,
+                    help="state limit for the refusal of F p0 & ... & F p19")
     args = ap.parse_args(argv)
 
     tool, reason = (None, "disabled by --no-ltlf2dfa") if args.no_ltlf2dfa else ltlf2dfa_or_reason()
@@ -227,10 +239,48 @@ def main(argv=None) -> int:
     if tool:
         print("sizes: " + ("all equal to the expected MONA sizes" if not mismatches
                            else "MISMATCHES: " + "; ".join(mismatches)))
-    verdict = "met" if goal_worst[0] < 0.1 else "NOT met"
-    print(f"goal 'every formula with n <= 8 under 0.1 s': {verdict} "
-          f"(slowest: {goal_worst[1]}, {goal_worst[0] * 1e3:.1f} ms)")
+    if rows:
+        verdict = "met" if goal_worst[0] < 0.1 else "NOT met"
+        print(f"goal 'every formula with n <= 8 under 0.1 s': {verdict} "
+              f"(slowest: {goal_worst[1]}, {goal_worst[0] * 1e3:.1f} ms)")
+    hostile(args)
     return 1 if mismatches else 0
+
+
+DEEP_SHAPES = {
+    "((( F a )))": lambda n: "(" * n + "F a" + ")" * n,
+    "X X ... a": lambda n: "X " * n + "a",
+    "F (a & F (b & ...))": lambda n: "".join(f"F ({'ab'[i % 2]} & " for i in range(n)) + "c" + ")" * n,
+    "a & a & ...": lambda n: " & ".join(["a"] * n),
+    "a U a U ... U b": lambda n: " U ".join(["a"] * n) + " U b",
+}
+
+
+def hostile(args) -> None:
+    """Deep formulas and the state limit: one timing each (the machine's load shows)."""
+    depths = [int(d) for d in args.depth.split(",") if d]
+    print()
+    print(f"{'deep formula':22} {'depth':>5} {'alphabet':9} {'states':>6} {'s':>7}  result")
+    for name, make in DEEP_SHAPES.items():
+        for n in depths:
+            for alphabet in ("singleton", "powerset"):
+                start = time.perf_counter()
+                try:
+                    fsa = fsa_from_formula(make(n), props=["a", "b", "c"], alphabet=alphabet)
+                    result, states = "built", str(fsa.states)
+                except FormulaError as exc:
+                    result, states = f"refused: {str(exc)[:60]}", "-"
+                print(f"{name:22} {n:>5} {alphabet:9} {states:>6} "
+                      f"{time.perf_counter() - start:>7.2f}  {result}", flush=True)
+    text = " & ".join(f"F p{i}" for i in range(20))
+    start = time.perf_counter()
+    try:
+        fsa_from_formula(text, max_states=args.max_states)
+        outcome = "built (limit not reached)"
+    except AutomatonTooLarge as exc:
+        outcome = str(exc)
+    print(f"\nstate limit {args.max_states}: F p0 & ... & F p19 (2^20 states) stopped after "
+          f"{time.perf_counter() - start:.1f} s: {outcome}")
 
 
 if __name__ == "__main__":

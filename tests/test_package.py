@@ -9,6 +9,7 @@ import pytest
 
 DISCRETE = [
     "quadlab.environment", "quadlab.environment_graph", "quadlab.transition_system", "quadlab.scltl",
+    "quadlab.scltl.formula", "quadlab.scltl.parser", "quadlab.scltl.normal_form", "quadlab.scltl.semantics",
     "quadlab.automaton", "quadlab.automaton.fsa", "quadlab.automaton.obligations",
     "quadlab.automaton.progression", "quadlab.automaton.powerset", "quadlab.automaton.entailment",
     "quadlab.automaton.labels",
