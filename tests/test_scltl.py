@@ -457,3 +457,11 @@ def test_letter_normalisation():
     assert letter(s) is s
     with pytest.raises(TypeError, match="a letter is"):
         letter(3)
+
+
+def test_formulas_pickle_with_their_hash_recomputed():
+    import pickle
+
+    f = parse("base & X (!base U rwd1)")
+    g = pickle.loads(pickle.dumps(f))
+    assert g == f and hash(g) == hash(f) and g.span == f.span and {f: 1}[g] == 1
