@@ -239,7 +239,7 @@ def size_lines(sizes: dict) -> list[str]:
 
 def refuse_unrealizable(s, consequence: str) -> None:
     """A one-line error and the environment's counter-strategy, if no policy
-    guarantees the mission (``quadlab.case_study.MissionNotRealizable``)."""
+    guarantees a worst-case mission (``quadlab.case_study.MissionNotRealizable``)."""
     from ..case_study import MissionNotRealizable
 
     MissionNotRealizable.check(s, consequence)
@@ -249,7 +249,7 @@ def objective_args(q) -> None:
     """``--objective``, ``--budget`` and ``--budget-resolution`` (issue 9)."""
     from ..synthesis import OBJECTIVES
 
-    q.add_argument("--objective", choices=OBJECTIVES, default="worst-case",
+    q.add_argument("--objective", choices=OBJECTIVES, default=OBJECTIVES[0],
                    help="what the policy optimises (default: the paper's worst case)")
     q.add_argument("--budget", type=float, metavar="D", help="distance budget in metres (with --objective budget only)")
     q.add_argument("--budget-resolution", type=float, metavar="DELTA",

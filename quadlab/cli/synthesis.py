@@ -96,8 +96,7 @@ def cmd_synthesize(args) -> int:
     exports = [(path, fn, what) for path, fn, what in exports if path is not None]
     s = synthesize_from_args(args)
     if exports:
-        if s.objective == "worst-case":
-            refuse_unrealizable(s, "nothing exported")
+        refuse_unrealizable(s, "nothing exported")
         export_files(s.control_automaton, **{kind: path for path, kind, _ in exports})
     if args.json:
         print(json.dumps(s.summary(), indent=2))
@@ -152,8 +151,7 @@ def cmd_run(args) -> int:
     if args.sample is not None:
         run = s.sample_run(args.sample)
     else:
-        if s.objective == "worst-case":
-            refuse_unrealizable(s, "nothing to run")
+        refuse_unrealizable(s, "nothing to run")
         try:
             run = C.run(observations) if observations is not None else C.run(adversary=True)
         except ObservationError as exc:
