@@ -10,7 +10,7 @@ own).
 
 import json
 
-from conftest import SURVEILLANCE
+from conftest import DATA, SURVEILLANCE
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -47,7 +47,9 @@ formulas = st.one_of(
 )
 prop_lists = st.one_of(st.lists(st.sampled_from(ATOMS + HOSTILE_CHARS), max_size=4).map(",".join), hostile_text)
 options = st.lists(st.sampled_from(["--alphabet", "--acceptance", "--format", "--max-states", "--max-input-bytes",
-                                    "--strict", "--json", "--props", "--formula"]) | hostile_text, max_size=3)
+                                    "--strict", "--json", "--props", "--formula", "--objective", "--budget",
+                                    "--budget-resolution", "--sample", "max-probability", "budget",
+                                    "expected-distance"]) | hostile_text, max_size=3)
 
 
 def check(code, out, err):
@@ -84,9 +86,10 @@ def test_automaton_on_hostile_formulas_and_props(capsys, formula, props, extra, 
 
 
 @SETTINGS
-@given(formula=formulas, observe=st.none() | prop_lists, extra=options, cmd=st.sampled_from(["synthesize", "run"]))
-def test_synthesize_and_run_on_hostile_missions(capsys, formula, observe, extra, cmd):
-    argv = [cmd, str(SURVEILLANCE), "--formula", formula, "--max-states", "2000", *extra]
+@given(formula=formulas, observe=st.none() | prop_lists, extra=options, cmd=st.sampled_from(["synthesize", "run"]),
+       env=st.sampled_from([SURVEILLANCE, DATA / "surveillance_probabilistic.yaml"]))
+def test_synthesize_and_run_on_hostile_missions(capsys, formula, observe, extra, cmd, env):
+    argv = [cmd, str(env), "--formula", formula, "--max-states", "2000", *extra]
     if cmd == "run":
         argv += ["--observe", observe] if observe is not None else ["--adversary"]
     run(capsys, argv)
