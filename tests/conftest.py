@@ -21,7 +21,7 @@ SURVEILLANCE = DATA / "surveillance.yaml"
 #: The paper's mission, formula (1), and its propositions in the file's order.
 PAPER_FORMULA = ("base & X(((!base U rwd1) | ((!base U rwd2) & (!base U rwd3))) & "
                  "((!dmg1 U base) | (!dmg2 U base)))")
-PAPER_PROPS = ("rwd1", "rwd2", "rwd3", "dmg1", "dmg2", "base")
+PAPER_PROPS = ["rwd1", "rwd2", "rwd3", "dmg1", "dmg2", "base"]
 
 
 @pytest.fixture(scope="session")
@@ -38,7 +38,7 @@ def paper_fsa():
     """The automaton of the paper's mission over its six propositions."""
     from quadlab.automaton import fsa_from_formula
 
-    return fsa_from_formula(PAPER_FORMULA, props=list(PAPER_PROPS))
+    return fsa_from_formula(PAPER_FORMULA, props=PAPER_PROPS)
 
 
 class CommandResult(NamedTuple):

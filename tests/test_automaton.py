@@ -28,9 +28,7 @@ from quadlab.automaton import (
 )
 from quadlab.scltl import NotCoSafeError, evaluate_lasso, parse, parse_scltl
 
-PAPER = ("base & X(((!base U rwd1) | ((!base U rwd2) & (!base U rwd3))) & "
-         "((!dmg1 U base) | (!dmg2 U base)))")
-PAPER_PROPS = ["rwd1", "rwd2", "rwd3", "dmg1", "dmg2", "base"]
+from conftest import PAPER_FORMULA as PAPER, PAPER_PROPS  # noqa: E402
 
 
 # ==========================================================================
@@ -90,9 +88,10 @@ def build(formula: str, alphabet: str, minimal: bool = True, props=("a", "b", "c
 # ==========================================================================
 # The paper's mission (Example II.1, formula (1))
 # ==========================================================================
-@pytest.fixture(scope="module")
-def paper():
-    return fsa_from_formula(PAPER, props=PAPER_PROPS)
+@pytest.fixture
+def paper(paper_fsa):
+    """The paper's automaton (shared by the session)."""
+    return paper_fsa
 
 
 def test_paper_formula_builds_minimal(paper):

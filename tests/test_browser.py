@@ -26,7 +26,7 @@ import pytest
 
 pytestmark = pytest.mark.browser
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT, SURVEILLANCE  # noqa: E402
 CI = os.environ.get("CI", "").lower() == "true"
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 ARGS = ["--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"]
@@ -197,7 +197,7 @@ def _no_errors(pg):
 def test_notebook5_widget_plays_run2_in_jupyterlab(lab):
     from quadlab import synthesize
 
-    s = synthesize(ROOT / "data" / "surveillance.yaml")
+    s = synthesize(SURVEILLANCE)
     C, J = s.control_automaton, s.policy.worst_case
     run2 = C.run(["base", "rwd2", "dmg1", "rwd3", "base"])
 

@@ -27,9 +27,8 @@ from quadlab.cli import main  # noqa: E402
 
 pytestmark = pytest.mark.drake
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT, SURVEILLANCE  # noqa: E402
 BIN = Path(sys.executable).parent
-SURVEILLANCE = ROOT / "data" / "surveillance.yaml"
 #: 12 flights: the short mission and an unrealizable one (error rows), 2 controllers, adversary + 2 random seeds
 SPEC = f"""\
 name: tiny

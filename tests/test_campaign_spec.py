@@ -17,8 +17,8 @@ from quadlab.campaign.dataset import DatasetWriter, error_row, finished_flights
 from quadlab.campaign.report import summarize, summary_markdown, wilson_interval, write_report
 from quadlab.cli import main
 
-ROOT = Path(__file__).resolve().parents[1]
-SURVEILLANCE = str(ROOT / "data" / "surveillance.yaml")
+from conftest import ROOT, SURVEILLANCE  # noqa: E402
+SURVEILLANCE = str(SURVEILLANCE)
 
 
 def spec_of(**fields):

@@ -20,14 +20,15 @@ from quadlab.errors import InputError
 from quadlab.policy import value_iteration
 from quadlab.scltl import evaluate_lasso
 
-PAPER = "data/surveillance.yaml"
+from conftest import SURVEILLANCE as PAPER  # noqa: E402
 RUN1 = ["base", "rwd1", "base"]
 RUN2 = ["base", "rwd2", "dmg1", "rwd3", "base"]
 
 
-@pytest.fixture(scope="module")
-def paper():
-    return synthesize(PAPER)
+@pytest.fixture
+def paper(paper_synthesis):
+    """The paper's synthesis (shared by the session; do not mutate it)."""
+    return paper_synthesis
 
 
 def _fly(C, observations):

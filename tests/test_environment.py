@@ -16,8 +16,7 @@ import yaml
 from quadlab.environment import Environment, EnvironmentFileError, environment_from_dict, load_environment
 from quadlab.generate import city, city_dict, random_environment, random_environment_dict
 
-ROOT = Path(__file__).resolve().parents[1]
-SURVEILLANCE = ROOT / "data" / "surveillance.yaml"
+from conftest import SURVEILLANCE  # noqa: E402
 
 
 def square(x0, y0, side=1.0):

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import itertools
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -29,7 +28,7 @@ from quadlab.environment_graph import (
 )
 from quadlab.generate import city, random_environment
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import SURVEILLANCE  # noqa: E402
 
 
 def rect(x0, y0, x1, y1):
@@ -293,7 +292,7 @@ def test_centre_inside_another_grown_region_is_isolated():
 
 @pytest.fixture(scope="module")
 def surveillance():
-    env = load_environment(ROOT / "data" / "surveillance.yaml")
+    env = load_environment(SURVEILLANCE)
     return env, environment_graph(env)
 
 
@@ -449,7 +448,7 @@ def test_straighten_drops_straight_through_points():
 
 
 def test_environment_graph_arguments():
-    env = load_environment(ROOT / "data" / "surveillance.yaml")
+    env = load_environment(SURVEILLANCE)
     with pytest.raises(TypeError, match="environment_graph: env must be an Environment, got str"):
         environment_graph("data/surveillance.yaml")
     with pytest.raises(ValueError, match="search: expected 'trees' or 'pairs', got 'fast'"):

@@ -36,8 +36,8 @@ from quadlab.input_files import (
     read_text,
 )
 
-ROOT = Path(__file__).resolve().parents[1]
-DATA = sorted((ROOT / "data").glob("*.yaml"))
+from conftest import DATA, ROOT  # noqa: E402
+DATA_FILES = sorted(DATA.glob("*.yaml"))
 
 SMALL = """\
 name: small
@@ -216,7 +216,7 @@ def test_round_trip_through_pyyaml_dump(data):
     assert parse_yaml(text, "s", loader=PurePythonStrictLoader) == {"v": data}
 
 
-@pytest.mark.parametrize("path", DATA, ids=[p.name for p in DATA])
+@pytest.mark.parametrize("path", DATA_FILES, ids=[p.name for p in DATA_FILES])
 def test_data_files_read_as_pyyaml_reads_them(path):
     text = path.read_text(encoding="utf-8")
     assert parse_yaml(text, str(path)) == yaml.safe_load(text) == parse_yaml(text, str(path), loader=PurePythonStrictLoader)

@@ -18,7 +18,7 @@ import yaml
 from quadlab.environment import EnvironmentFileError, environment_from_dict, load_environment
 from quadlab.errors import InputError
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import DATA, SURVEILLANCE  # noqa: E402
 
 
 def square(x0, y0, side=1.0):
@@ -168,8 +168,8 @@ def test_bad_probability_from_a_file(tmp_path):
 
 
 def test_surveillance_probabilistic_file():
-    env = load_environment(ROOT / "data" / "surveillance_probabilistic.yaml")
-    plain = load_environment(ROOT / "data" / "surveillance.yaml")
+    env = load_environment(DATA / "surveillance_probabilistic.yaml")
+    plain = load_environment(SURVEILLANCE)
     assert env.model == "mdp"
     # the same map, robot, mission and supports as the paper's file
     assert env.region_ids == plain.region_ids and env.satisfaction == plain.satisfaction
@@ -180,4 +180,4 @@ def test_surveillance_probabilistic_file():
     assert env.region("r1").probabilities == (Fraction(7, 10), Fraction(3, 10))
     assert [r.kind for r in env.regions] == ["probabilistic", "probabilistic", "deterministic", "probabilistic", "deterministic"]
     assert plain.model == "nondeterministic"
-    assert "illustrative" in (ROOT / "data" / "surveillance_probabilistic.yaml").read_text().lower()
+    assert "illustrative" in (DATA / "surveillance_probabilistic.yaml").read_text().lower()

@@ -7,7 +7,6 @@ from __future__ import annotations
 import dataclasses
 import os
 import re
-from pathlib import Path
 
 import matplotlib
 
@@ -26,13 +25,13 @@ from quadlab.plotting import (automaton_dot, automaton_engine, literal, plot_aut
 from quadlab.policy import solve_exact  # noqa: E402
 from quadlab.scltl import evaluate_lasso  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import SURVEILLANCE  # noqa: E402
 CI = os.environ.get("CI", "").lower() == "true"
 
 
 @pytest.fixture(scope="module")
 def env():
-    return load_environment(ROOT / "data" / "surveillance.yaml")
+    return load_environment(SURVEILLANCE)
 
 
 @pytest.fixture(scope="module")

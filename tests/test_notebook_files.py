@@ -3,13 +3,12 @@ valid nbformat, and no cell that types in a number it should compute."""
 
 from __future__ import annotations
 
-from pathlib import Path
 
 import pytest
 
 nbformat = pytest.importorskip("nbformat")
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import ROOT  # noqa: E402
 NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))
 
 

@@ -19,8 +19,10 @@ from quadlab.generate import city_dict
 from quadlab.stochastic.control import sample_runs
 from quadlab.stochastic.structure import Arrays
 
-PROB = "data/surveillance_probabilistic.yaml"
-PAPER = "data/surveillance.yaml"
+from conftest import DATA, SURVEILLANCE  # noqa: E402
+
+PROB = str(DATA / "surveillance_probabilistic.yaml")
+PAPER = str(SURVEILLANCE)
 TEMPLATES = ["F {a} & F {b}", "!{c} U {a}", "F ({a} & F {b})", "(!{c} U {a}) & F {b}", "F {a} | (F {b} & F {c})"]
 
 

@@ -10,7 +10,6 @@ import json
 import math
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -41,7 +40,7 @@ from quadlab.simulation import (  # noqa: E402
 
 pytestmark = pytest.mark.drake
 
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import DATA, ROOT, SURVEILLANCE  # noqa: E402
 RUN1 = ["base", "rwd1", "base"]
 RUN2 = ["base", "rwd2", "dmg1", "rwd3", "base"]
 ROUTE1 = ["r5", "r1", "r5"]
@@ -66,7 +65,7 @@ def _policy(env):
 
 @pytest.fixture(scope="module")
 def env():
-    return load_environment(ROOT / "data" / "surveillance.yaml")
+    return load_environment(SURVEILLANCE)
 
 
 @pytest.fixture(scope="module")
@@ -461,18 +460,10 @@ def test_docstring_examples_run(module):
     assert result.failed == 0 and result.attempted > 0
 
 
-def _cli(capsys, *argv):
-    from quadlab.cli import main
-
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def test_simulate_command_seed_and_latency_match_the_library(env, E, capsys):
+def test_simulate_command_seed_and_latency_match_the_library(env, E, cli):
     """``quadlab simulate`` with --seed, --noise, --dropout and --latency flies the
     FlightConfig of those parameters: the same numbers as the library."""
-    code, out, err = _cli(capsys, "simulate", ROOT / "data" / "surveillance.yaml", "--random", "--seed", 3,
+    code, out, err = cli("simulate", SURVEILLANCE, "--random", "--seed", 3,
                           "--noise", 0.002, "--dropout", 0.1, "--latency", 0.01, "--json")
     assert code == 0, err
     data = json.loads(out)
@@ -483,10 +474,10 @@ def test_simulate_command_seed_and_latency_match_the_library(env, E, capsys):
                 "min_obstacle_clearance", "sim_time"):
         assert data[key] == expected[key], key
     # --random SEED is the same as --random --seed SEED; two different seeds conflict
-    code2, out2, _ = _cli(capsys, "simulate", ROOT / "data" / "surveillance.yaml", "--random", 3, "--noise", 0.002,
+    code2, out2, _ = cli("simulate", SURVEILLANCE, "--random", 3, "--noise", 0.002,
                           "--dropout", 0.1, "--latency", 0.01, "--json")
     assert code2 == 0 and json.loads(out2)["flown_distance"] == data["flown_distance"]
-    code3, _, err3 = _cli(capsys, "simulate", ROOT / "data" / "surveillance.yaml", "--random", 3, "--seed", 4)
+    code3, _, err3 = cli("simulate", SURVEILLANCE, "--random", 3, "--seed", 4)
     assert code3 == 2 and "give the seed once" in err3
 
 
@@ -496,16 +487,16 @@ def test_simulate_command_seed_and_latency_match_the_library(env, E, capsys):
     (["--gust", "1,2"], "--gust: expected START,DURATION,FX,FY"),
     (["--max-time", "0"], "--max-time: max_time must be > 0"),
 ])
-def test_simulate_command_names_the_bad_option(capsys, argv, message):
-    code, out, err = _cli(capsys, "simulate", ROOT / "data" / "surveillance.yaml", *argv)
+def test_simulate_command_names_the_bad_option(cli, argv, message):
+    code, out, err = cli("simulate", SURVEILLANCE, *argv)
     assert code == 2
     assert err.startswith(f"quadlab: {message}") and len(err.strip().splitlines()) == 1
 
 
-def test_simulate_html_is_checked_before_the_flight(capsys, tmp_path):
-    code, out, err = _cli(capsys, "simulate", ROOT / "data" / "surveillance.yaml", "--html", tmp_path)
+def test_simulate_html_is_checked_before_the_flight(cli, tmp_path):
+    code, out, err = cli("simulate", SURVEILLANCE, "--html", tmp_path)
     assert code == 2 and "is a directory" in err
-    code, out, err = _cli(capsys, "simulate", ROOT / "data" / "surveillance.yaml", "--html", tmp_path / "no" / "x.html")
+    code, out, err = cli("simulate", SURVEILLANCE, "--html", tmp_path / "no" / "x.html")
     assert code == 2 and "does not exist" in err
 
 
@@ -525,7 +516,7 @@ def test_sample_projector_draws_from_the_region_probabilities():
 
     from quadlab.simulation.projector import Projector
 
-    penv = load_environment(ROOT / "data" / "surveillance_probabilistic.yaml")
+    penv = load_environment(DATA / "surveillance_probabilistic.yaml")
     C = synthesize(penv).control_automaton
     run_ = C.start()
     n = 4000
@@ -542,12 +533,12 @@ def test_sample_projector_draws_from_the_region_probabilities():
     assert proj.choose("r5", 1) == run_.worst_observation("r5")
 
 
-def test_a_sampled_flight_on_the_probabilistic_map(capsys):
-    code, out, err = _cli(capsys, "simulate", ROOT / "data" / "surveillance_probabilistic.yaml", "--sample", 3,
+def test_a_sampled_flight_on_the_probabilistic_map(cli):
+    code, out, err = cli("simulate", DATA / "surveillance_probabilistic.yaml", "--sample", 3,
                           "--json")
     assert code in (0, 1), err
     data = json.loads(out)
-    penv = load_environment(ROOT / "data" / "surveillance_probabilistic.yaml")
+    penv = load_environment(DATA / "surveillance_probabilistic.yaml")
     for region, prop in zip(data["regions"], data["observations"]):
         assert prop in penv.region(region).properties
     assert data["accepted"]
