@@ -12,7 +12,6 @@ import numpy as np
 import pytest
 
 from quadlab import synthesize
-from quadlab.cli import main
 from quadlab.environment import environment_from_dict
 from quadlab.errors import InputError
 from quadlab.generate import city_dict
@@ -195,29 +194,23 @@ def test_bad_objective_options_are_one_line_errors():
         synthesize(PROB, objective="fastest")
 
 
-def run_cli(capsys, *argv):
-    code = main(list(argv))
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def test_cli_objectives(capsys, tmp_path):
-    code, out, _ = run_cli(capsys, "synthesize", PROB, "--objective", "budget", "--budget", "6", "--json")
+def test_cli_objectives(cli, tmp_path):
+    code, out, _ = cli("synthesize", PROB, "--objective", "budget", "--budget", "6", "--json")
     data = json.loads(out)
     assert code == 0 and data["objective"] == "budget" and 0 < data["probability_within_budget"] < 1
-    code, _, err = run_cli(capsys, "synthesize", PROB, "--objective", "budget")
+    code, _, err = cli("synthesize", PROB, "--objective", "budget")
     assert code == 2 and err.startswith("quadlab: --budget") and err.count("\n") == 1
-    code, _, err = run_cli(capsys, "synthesize", PROB, "--budget", "6")
+    code, _, err = cli("synthesize", PROB, "--budget", "6")
     assert code == 2 and "--budget" in err and err.count("\n") == 1
-    code, out, _ = run_cli(capsys, "synthesize", PROB, "--objective", "expected-distance")
+    code, out, _ = cli("synthesize", PROB, "--objective", "expected-distance")
     assert code == 0 and "expected distance 4.376 m" in out
     j = tmp_path / "c.json"
-    code, _, _ = run_cli(capsys, "synthesize", PROB, "--objective", "max-probability", "--export-json", str(j))
+    code, _, _ = cli("synthesize", PROB, "--objective", "max-probability", "--export-json", str(j))
     exported = json.loads(j.read_text())
     assert exported["format"] == "quadlab-control-automaton-2" and exported["objective"] == "max-probability"
     runs = []
     for seed in (1, 2, 1):
-        code, out, _ = run_cli(capsys, "run", PROB, "--objective", "expected-distance", "--sample", str(seed), "--json")
+        code, out, _ = cli("run", PROB, "--objective", "expected-distance", "--sample", str(seed), "--json")
         assert code == 0
         runs.append(json.loads(out))
     assert runs[0] == runs[2] and all(r["accepted"] for r in runs)
