@@ -135,25 +135,31 @@ class _ReachedTheWork(BaseException):  # not an Exception: main() lets it throug
     pass
 
 
-@SETTINGS
-@given(out=hostile_text, controllers=prop_lists | st.sampled_from(["pid", "lqr", "pid,lqr", "lqr,pid"]),
-       env=st.none() | st.sampled_from([str(SURVEILLANCE), "/dev/zero", "", "missing.yaml"]),
-       extra=st.lists(st.sampled_from(["--max-states", "--max-input-bytes", "--meshcat-host"]) | hostile_text, max_size=2))
-def test_mission_options_are_checked_before_the_work(capsys, monkeypatch, tmp_path_factory, out, controllers, env, extra):
-    """Every option of ``mission`` is checked before anything is flown: the flights are replaced by a sentinel."""
+def run_until_the_work(capsys, monkeypatch, work, argv):
+    """Run ``argv`` with ``work`` (a dotted name) replaced by a sentinel: the
+    command either stops at its checks (checked like any run) or gets there."""
     def reached(*a, **k):
         raise _ReachedTheWork
-    monkeypatch.setattr("quadlab.case_study.compute_case_study", reached)
-    folder = tmp_path_factory.mktemp("mission")
-    argv = ["mission", "--out", str(folder / out.replace("/", "_")), "--controllers", controllers, *extra]
-    if env is not None:
-        argv += ["--env", env]
+    monkeypatch.setattr(work, reached)
     capsys.readouterr()
     try:
         code = main(argv)
     except _ReachedTheWork:
         return
     check(code, *capsys.readouterr())
+
+
+@SETTINGS
+@given(out=hostile_text, controllers=prop_lists | st.sampled_from(["pid", "lqr", "pid,lqr", "lqr,pid"]),
+       env=st.none() | st.sampled_from([str(SURVEILLANCE), "/dev/zero", "", "missing.yaml"]),
+       extra=st.lists(st.sampled_from(["--max-states", "--max-input-bytes", "--meshcat-host"]) | hostile_text, max_size=2))
+def test_mission_options_are_checked_before_the_work(capsys, monkeypatch, tmp_path_factory, out, controllers, env, extra):
+    """Every option of ``mission`` is checked before anything is flown."""
+    folder = tmp_path_factory.mktemp("mission")
+    argv = ["mission", "--out", str(folder / out.replace("/", "_")), "--controllers", controllers, *extra]
+    if env is not None:
+        argv += ["--env", env]
+    run_until_the_work(capsys, monkeypatch, "quadlab.case_study.compute_case_study", argv)
 
 
 @SETTINGS
@@ -161,16 +167,9 @@ def test_mission_options_are_checked_before_the_work(capsys, monkeypatch, tmp_pa
                                                   "--max-time", "--controller", "--observe", "--random", "--html"]),
                                  hostile_text | st.sampled_from(NUMBERS)), max_size=3))
 def test_simulate_options_are_checked_before_the_flight(capsys, monkeypatch, tmp_path_factory, values):
-    def reached(*a, **k):
-        raise _ReachedTheWork
-    monkeypatch.setattr("quadlab.simulation.simulate", reached)
+    """Every option of ``simulate`` is checked before the flight."""
     folder = tmp_path_factory.mktemp("simulate")
     argv = ["simulate", str(SURVEILLANCE)]
     for option, value in values:
         argv += [option, str(folder / value.replace("/", "_")) if option == "--html" else value]
-    capsys.readouterr()
-    try:
-        code = main(argv)
-    except _ReachedTheWork:
-        return
-    check(code, *capsys.readouterr())
+    run_until_the_work(capsys, monkeypatch, "quadlab.simulation.simulate", argv)
