@@ -265,7 +265,7 @@ def synthesize(
         env = load_environment(env)
     if formula is None:
         if not env.mission:
-            raise FormulaError("", 0, f"{env.source}: no formula given and the environment has no 'mission'")
+            raise InputError(f"{env.source}: mission: no formula given, and the environment has no 'mission' field")
         formula = env.mission
     timings = {}
     t0 = time.perf_counter()

@@ -405,6 +405,13 @@ def test_unusual_but_valid_environments_work(cli, tmp_path):
         assert res.code == 0, res
 
 
+def test_no_formula_and_no_mission_is_one_line(cli, tmp_path):
+    env = write_env(tmp_path / "quiet.yaml")
+    for argv in (("synthesize", env), ("run", env, "--adversary"), ("mission", "--env", env, "--out", tmp_path / "o")):
+        one_line_error(cli(*argv), f"{env}: mission: no formula given")
+    assert not (tmp_path / "o").exists()
+
+
 # ==========================================================================
 # Size limits: one line naming the limit and the option that raises it
 # ==========================================================================
