@@ -16,7 +16,7 @@ Near the physical limit (issue 8): a paper-like instance, an n x n grid of
 regions with 2 or 3 properties each (the base and nine goal regions show one),
 a complete Euclidean E given by hand, and the mission
 F (g1 & F (g2 & F g3)) & (!d U g1).  n = 24 gives about 10^7 product
-transitions, n = 43 about 10^8.  Each size runs in a fresh subprocess, which
+transitions, n = 44 about 10^8.  Each size runs in a fresh subprocess, which
 times the whole call synthesize(env, formula, graph=E) with the default solver
 (wall clock and process CPU time), its peak resident memory growth per product
 transition (ru_maxrss before and after), and, in the same process, the
@@ -27,7 +27,7 @@ whole call within 10x of that sweep, at most 32 bytes per transition, and
 
     .venv/bin/python benchmarks/bench_synthesis.py            # full table
     .venv/bin/python benchmarks/bench_synthesis.py --quick    # small sizes only
-    .venv/bin/python benchmarks/bench_synthesis.py --limit-sides 24,43 --skip-grid
+    .venv/bin/python benchmarks/bench_synthesis.py --limit-sides 24,44 --skip-grid
 
 Also times the whole synthesis of the paper's case study (after import).
 """
@@ -235,7 +235,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--baseline-limit", type=float, default=2e5, help="largest product (transitions) the baseline is run on")
-    ap.add_argument("--limit-sides", default="24,43", help="grid sides of the near-the-limit rows (24: ~1e7, 43: ~1e8 transitions)")
+    ap.add_argument("--limit-sides", default="24,44", help="grid sides of the near-the-limit rows (24: ~1e7, 44: ~1e8 transitions)")
     ap.add_argument("--skip-grid", action="store_true", help="only the near-the-limit rows")
     ap.add_argument("--limit-child", type=int, help=argparse.SUPPRESS)
     args = ap.parse_args()

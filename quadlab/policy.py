@@ -148,8 +148,11 @@ def _greedy(P: TransitionStructure, G: np.ndarray, states: np.ndarray | None = N
     return best, choice
 
 
-#: The sparse sweep after which value iteration builds its reverse index set -> slots.
-INDEX_AFTER = 10
+#: The sparse sweep after which value iteration builds its reverse index set -> slots;
+#: None: after log2(slots) of them.  The index costs about as much as log2(slots)
+#: masked passes (an argsort), so it is built once the masked passes have cost that
+#: much (buy after renting for the price): never more than twice the better choice.
+INDEX_AFTER = None
 
 
 class _Lower:
@@ -160,7 +163,7 @@ class _Lower:
     else a pass that picks them out with a mask (one byte per slot), and from the
     ``INDEX_AFTER``-th such sweep on, through the reverse index set -> slots (an
     argsort of the slots, worth building only when many sparse sweeps follow, as
-    on maps where each region has a few neighbours).
+    on maps where each region has a few neighbours and sweeps number hundreds).
     """
 
     def __init__(self, P: TransitionStructure, states: np.ndarray):
@@ -178,7 +181,8 @@ class _Lower:
         if not len(sets):
             return out
         self.sparse_sweeps += 1
-        if self.index is None and self.sparse_sweeps >= INDEX_AFTER:
+        after = INDEX_AFTER if INDEX_AFTER is not None else max(1, int(np.log2(max(P.number_of_slots, 2))))
+        if self.index is None and self.sparse_sweeps >= after:
             self.index = P.slots_of_set()
             self.position = np.full(P.number_of_states, -1, dtype=np.int64)
             self.position[states] = np.arange(len(states))

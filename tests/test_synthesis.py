@@ -360,7 +360,7 @@ def test_every_path_of_the_product_and_value_iteration_gives_the_plain_algorithm
     V, _, _ = value_iteration_networkx(G)
     _assert_same_values(np.array([V[P.state(k)] for k in range(P.number_of_states)]), solve_exact(P).values)
     plain, mu, iters = _plain_value_iteration(P)
-    for index_after, chunk in [(10, 1 << 19), (1, 1 << 19), (1, 5), (10**9, 5)]:
+    for index_after, chunk in [(None, 1 << 19), (1, 1 << 19), (1, 5), (10**9, 5)]:
         monkeypatch.setattr(policy_module, "INDEX_AFTER", index_after)
         monkeypatch.setattr(policy_module, "CHUNK_SLOTS", chunk)
         vi = value_iteration(P)
