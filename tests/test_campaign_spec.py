@@ -260,3 +260,23 @@ def test_a_flight_that_raises_is_an_error_row_not_a_crash():
     bad = dict(params, noise=-1.0)
     row, _ = fly(_Synthesis(environment=env, graph=None, control_automaton=None), bad, None)
     assert row["status"] == "error" and "mocap.noise_std must be >= 0" in row["error"]
+
+
+def test_objective_and_budget_axes():
+    spec = spec_of(objective=["worst-case", "budget", "expected-distance"], budget=[8.0, 10.0])
+    rows = spec.flights()
+    assert [(r["objective"], r["budget"]) for r in rows] == [("worst-case", None), ("budget", 8.0), ("budget", 10.0),
+                                                            ("expected-distance", None)]
+    with pytest.raises(CampaignSpecError, match="t.yaml: budget: missing: objective 'budget' needs a budget"):
+        spec_of(objective="budget")
+
+
+def test_a_flight_with_another_objective_is_synthesised_with_it():
+    from quadlab import load_environment
+    from quadlab.campaign.engine import synthesize_once
+
+    env = load_environment(ROOT / "data" / "surveillance_probabilistic.yaml")
+    s = synthesize_once(env, env.mission, "budget", 12.0)
+    assert s.error is None and s.worst_case == pytest.approx(9.630867236509015)
+    bad = synthesize_once(env, env.mission, "budget", None)
+    assert bad.error is not None and bad.control_automaton is None

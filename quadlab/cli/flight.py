@@ -5,8 +5,7 @@ from __future__ import annotations
 
 import json
 
-from . import _common
-from ._common import UsageError, check_outputs, mission_args, parse_observations, refuse_unrealizable, say, synthesize_from_args
+from ._common import UsageError, check_outputs, objective_args, mission_args, parse_observations, refuse_unrealizable, say, synthesize_from_args
 
 
 def register(sub) -> None:
@@ -14,8 +13,7 @@ def register(sub) -> None:
 
     m = sub.add_parser("simulate", help="fly the mission in the Drake closed loop")
     mission_args(m)
-    if hasattr(_common, "objective_args"):  # --objective/--budget of issue 9, where synthesis has them
-        _common.objective_args(m)
+    objective_args(m)
     grp = m.add_mutually_exclusive_group()
     grp.add_argument("--observe", help="properties shown at each visit, the initial first")
     grp.add_argument("--adversary", action="store_true", help="the policy's worst case at every visit (the default)")
