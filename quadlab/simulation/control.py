@@ -132,33 +132,37 @@ class PidController(_RotorController):
         self._kp = np.array([gains.kp_xy, gains.kp_xy, gains.kp_z])
         self._kd = np.array([gains.kd_xy, gains.kd_xy, gains.kd_z])
         self._ki = np.array([gains.ki_xy, gains.ki_xy, gains.ki_z])
-        self._mix_inv = np.linalg.inv(params.mixer)
-        self._I = np.array(params.I, dtype=float)
+        self._gains3 = tuple(zip(self._kp.tolist(), self._kd.tolist(), self._ki.tolist()))
+        self._mix_inv_rows = tuple(tuple(row) for row in np.linalg.inv(params.mixer).tolist())
+        self._I_rows = tuple(tuple(row) for row in np.array(params.I, dtype=float).tolist())
 
     def control(self, context, discrete_state):
+        # scalar arithmetic on purpose: numpy calls on 3-vectors cost more than the
+        # arithmetic itself, and this runs at every controller tick
         g = self.gains
-        est = self._estimate_port.Eval(context)
-        att = self._attitude_port.Eval(context)
-        sp = self._setpoint_port.Eval(context)
-        e_p = sp[:3] - est[:3]
-        e_v = sp[3:6] - est[3:6]
-        integral = context.get_discrete_state(self._integral).get_value() + e_p * self.period
-        lim = g.integral_limit
-        integral = np.minimum(np.maximum(integral, -lim), lim)
+        est = self._estimate_port.Eval(context).tolist()
+        att = self._attitude_port.Eval(context).tolist()
+        sp = self._setpoint_port.Eval(context).tolist()
+        previous = context.get_discrete_state(self._integral).get_value().tolist()
+        dt, lim = self.period, g.integral_limit
+        integral, acc = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
+        for k, (kp, kd, ki) in enumerate(self._gains3):
+            e_p = sp[k] - est[k]
+            i = min(max(previous[k] + e_p * dt, -lim), lim)
+            integral[k] = i
+            acc[k] = sp[6 + k] + kp * e_p + kd * (sp[3 + k] - est[3 + k]) + ki * i
         discrete_state.get_mutable_vector(self._integral).SetFromVector(integral)
-        acc = sp[6:9] + self._kp * e_p + self._kd * e_v + self._ki * integral
         # outer loop -> desired thrust vector and attitude through the model
         roll, pitch, yaw = att[0], att[1], att[2]
         f, roll_d, pitch_d = thrust_and_attitude(acc, sp[9], self.params, g.max_tilt)
-        thrust = max(float(f @ _body_z(roll, pitch, yaw)), 0.0)  # the part of f the rotors can give now
+        bz = _body_z(roll, pitch, yaw)
+        thrust = max(float(f[0] * bz[0] + f[1] * bz[1] + f[2] * bz[2]), 0.0)  # the part of f the rotors can give now
         # inner loop -> body torques
-        alpha = np.array([
-            g.kp_att * (roll_d - roll) - g.kd_att * att[3],
-            g.kp_att * (pitch_d - pitch) - g.kd_att * att[4],
-            g.kp_yaw * _wrap(sp[9] - yaw) - g.kd_yaw * att[5],
-        ])
-        torque = self._I @ alpha
-        return self._mix_inv @ np.array([thrust, torque[0], torque[1], torque[2]])
+        alpha = (g.kp_att * (roll_d - roll) - g.kd_att * att[3],
+                 g.kp_att * (pitch_d - pitch) - g.kd_att * att[4],
+                 g.kp_yaw * _wrap(sp[9] - yaw) - g.kd_yaw * att[5])
+        w = (thrust, *(r[0] * alpha[0] + r[1] * alpha[1] + r[2] * alpha[2] for r in self._I_rows))
+        return np.array([r[0] * w[0] + r[1] * w[1] + r[2] * w[2] + r[3] * w[3] for r in self._mix_inv_rows])
 
 
 class LqrController(_RotorController):
