@@ -54,14 +54,39 @@ def browser():
 
 # ---------------------------------------------------------------------------- exported page, offline
 
+WIDGET_NOTEBOOK = """\
+import ipywidgets as widgets
+from IPython.display import display
+from quadlab.notebook import Table, show_in, shows_errors
+
+pick = widgets.Dropdown(options=["r1", "r2", "r3"], value="r1", description="region")
+out = widgets.Output()
+
+@shows_errors(out)
+def show(change=None):
+    show_in(out, Table([{"region": pick.value, "picked": True}], caption="picked"))
+
+pick.observe(show, names="value")
+display(widgets.VBox([pick, out]))
+pick.value = "r2"                       # the state the page must show
+"""
+
+
 def test_exported_page_draws_its_widgets_offline(browser, tmp_path):
+    """A notebook with the notebooks' widget pattern (a menu driving an Output
+    through show_in), executed and exported as ``make html`` does."""
+    import nbformat
+
     from quadlab.notebook import export_html, fetch_widget_manager
 
     _need(shutil.which("npm") is not None or (ROOT / "build/html/_static/embed-amd.js").exists(),
           "npm is needed once to fetch the widget manager")
     cache = fetch_widget_manager(ROOT / "build" / "html" / "_static")
-    shutil.copytree(cache, tmp_path / "_static")
-    page = export_html(ROOT / "notebooks" / "02_environment_graph.ipynb", tmp_path)
+    shutil.copytree(cache, tmp_path / "html" / "_static")        # as make html leaves it beside the pages
+    nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(WIDGET_NOTEBOOK)])
+    nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
+    nbformat.write(nb, tmp_path / "widgets.ipynb")
+    page = export_html(tmp_path / "widgets.ipynb", tmp_path / "html")
     text = page.read_text()
     assert "application/vnd.jupyter.widget-state+json" in text            # the saved state is in the page
     assert "unpkg.com" not in text and "_static/embed-amd.js" in text      # and its renderer is beside it
@@ -77,12 +102,11 @@ def test_exported_page_draws_its_widgets_offline(browser, tmp_path):
     pg = ctx.new_page()
     pg.goto(page.as_uri())
     pg.wait_for_selector(".widget-dropdown select", timeout=30_000)
-    picks = pg.locator(".widget-dropdown select")
-    assert picks.count() == 2
-    assert [picks.nth(k).input_value() for k in range(2)] == ["r1", "r3"]  # the state the run left them in
-    assert pg.locator(".widget-slider").count() == 1
-    # the Output widget shows the figure it held when the notebook was saved
-    assert pg.locator(".widget-output img").count() >= 1
+    assert pg.locator(".widget-dropdown select").input_value() == "r2"      # as the run left it
+    table = pg.locator(".widget-output table")
+    table.wait_for(timeout=10_000)
+    assert "picked" in table.inner_text() and "r2" in table.inner_text()
+    assert any(u.endswith("_static/embed-amd.js") for u in asked)
     assert all(u.startswith("file:") for u in asked if "embed-amd" in u or "require" in u)
     ctx.close()
 
