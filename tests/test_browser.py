@@ -300,6 +300,13 @@ def test_notebook7_meshcat_frame_draws_the_scene(lab):
     assert frames.count() >= 3                                        # Runs 1, 2 and the adversary
     legend = pg.locator(f"{NB} .quadlab-legend").first
     assert "rwd1" in legend.inner_text() and "dmg2" in legend.inner_text()
+    # a frame out of view waits at its start (no autoplay of every animation at once) ...
+    pg.locator(f"{NB} .jp-Cell").first.scroll_into_view_if_needed()
+    waiting = frames.nth(frames.count() - 1).content_frame.locator("#quadlab-play")
+    waiting.wait_for(timeout=30_000)
+    pg.wait_for_timeout(1500)
+    assert waiting.inner_text().strip().endswith("play"), waiting.inner_text()
+    # ... and the one scrolled into view plays
     frame = frames.first
     frame.scroll_into_view_if_needed()
     inner = frame.content_frame
