@@ -24,6 +24,11 @@ DEEP = 50
 class Progression:
     """Memoised progression over the obligations ``ob``.
 
+    ``reduce``, if given, is applied to each obligation's progression (e.g.
+    :meth:`Entailment.reduce_large`: fewer cubes, the same informative
+    prefixes), so that ``F (a & F (a & ...))`` does not gather one cube per
+    level on its way up.
+
     Examples
     --------
     >>> from quadlab import scltl
@@ -34,10 +39,12 @@ class Progression:
     (True, True)
     """
 
-    def __init__(self, ob: Obligations):
+    def __init__(self, ob: Obligations, reduce=None):
         self.ob = ob
+        self.reduce = reduce            # optional: shrink a large result (same language)
         self._dnf: dict[tuple[Dnf, int], Dnf] = {}
         self._obligation: dict[tuple[int, int], Dnf] = {}
+        self._idle: dict[int, bool] = {}
         self._depth = 0
 
     def progress(self, d: Dnf, mask: int) -> Dnf:
@@ -59,9 +66,19 @@ class Progression:
 
     def _progress_cube(self, cube, mask: int) -> Dnf:
         ob = self.ob
+        support, idle = ob.support, self._idle
         base: set[int] = set()            # union of the single-cube results
         multi = []
         for a in ob.ordered(cube):
+            if not support[a] & mask:
+                # a letter that a does not read: if a is its own progression on the
+                # empty letter (F b, b U c with b, c unread), it stays as it is
+                stays = idle.get(a)
+                if stays is None:
+                    stays = idle[a] = self.progress_obligation(a, 0) == ob.unit[a]
+                if stays:
+                    base.add(a)
+                    continue
             p = self.progress_obligation(a, mask)
             if not p:
                 return FALSE
@@ -102,6 +119,8 @@ class Progression:
                                ob.and_(self.progress(left, mask), ob.unit[a]))
             finally:
                 self._depth -= 1
+            if self.reduce is not None:
+                r = self.reduce(r)
             self._obligation[key] = r
         return r
 
