@@ -10,7 +10,7 @@ own).
 
 import json
 
-from conftest import SURVEILLANCE
+from conftest import DATA, SURVEILLANCE
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -47,7 +47,9 @@ formulas = st.one_of(
 )
 prop_lists = st.one_of(st.lists(st.sampled_from(ATOMS + HOSTILE_CHARS), max_size=4).map(",".join), hostile_text)
 options = st.lists(st.sampled_from(["--alphabet", "--acceptance", "--format", "--max-states", "--max-input-bytes",
-                                    "--strict", "--json", "--props", "--formula"]) | hostile_text, max_size=3)
+                                    "--strict", "--json", "--props", "--formula", "--objective", "--budget",
+                                    "--budget-resolution", "--sample", "max-probability", "budget",
+                                    "expected-distance"]) | hostile_text, max_size=3)
 
 
 def check(code, out, err):
@@ -84,9 +86,10 @@ def test_automaton_on_hostile_formulas_and_props(capsys, formula, props, extra, 
 
 
 @SETTINGS
-@given(formula=formulas, observe=st.none() | prop_lists, extra=options, cmd=st.sampled_from(["synthesize", "run"]))
-def test_synthesize_and_run_on_hostile_missions(capsys, formula, observe, extra, cmd):
-    argv = [cmd, str(SURVEILLANCE), "--formula", formula, "--max-states", "2000", *extra]
+@given(formula=formulas, observe=st.none() | prop_lists, extra=options, cmd=st.sampled_from(["synthesize", "run"]),
+       env=st.sampled_from([SURVEILLANCE, DATA / "surveillance_probabilistic.yaml"]))
+def test_synthesize_and_run_on_hostile_missions(capsys, formula, observe, extra, cmd, env):
+    argv = [cmd, str(env), "--formula", formula, "--max-states", "2000", *extra]
     if cmd == "run":
         argv += ["--observe", observe] if observe is not None else ["--adversary"]
     run(capsys, argv)
@@ -132,25 +135,31 @@ class _ReachedTheWork(BaseException):  # not an Exception: main() lets it throug
     pass
 
 
-@SETTINGS
-@given(out=hostile_text, controllers=prop_lists | st.sampled_from(["pid", "lqr", "pid,lqr", "lqr,pid"]),
-       env=st.none() | st.sampled_from([str(SURVEILLANCE), "/dev/zero", "", "missing.yaml"]),
-       extra=st.lists(st.sampled_from(["--max-states", "--max-input-bytes", "--meshcat-host"]) | hostile_text, max_size=2))
-def test_mission_options_are_checked_before_the_work(capsys, monkeypatch, tmp_path_factory, out, controllers, env, extra):
-    """Every option of ``mission`` is checked before anything is flown: the flights are replaced by a sentinel."""
+def run_until_the_work(capsys, monkeypatch, work, argv):
+    """Run ``argv`` with ``work`` (a dotted name) replaced by a sentinel: the
+    command either stops at its checks (checked like any run) or gets there."""
     def reached(*a, **k):
         raise _ReachedTheWork
-    monkeypatch.setattr("quadlab.case_study.compute_case_study", reached)
-    folder = tmp_path_factory.mktemp("mission")
-    argv = ["mission", "--out", str(folder / out.replace("/", "_")), "--controllers", controllers, *extra]
-    if env is not None:
-        argv += ["--env", env]
+    monkeypatch.setattr(work, reached)
     capsys.readouterr()
     try:
         code = main(argv)
     except _ReachedTheWork:
         return
     check(code, *capsys.readouterr())
+
+
+@SETTINGS
+@given(out=hostile_text, controllers=prop_lists | st.sampled_from(["pid", "lqr", "pid,lqr", "lqr,pid"]),
+       env=st.none() | st.sampled_from([str(SURVEILLANCE), "/dev/zero", "", "missing.yaml"]),
+       extra=st.lists(st.sampled_from(["--max-states", "--max-input-bytes", "--meshcat-host"]) | hostile_text, max_size=2))
+def test_mission_options_are_checked_before_the_work(capsys, monkeypatch, tmp_path_factory, out, controllers, env, extra):
+    """Every option of ``mission`` is checked before anything is flown."""
+    folder = tmp_path_factory.mktemp("mission")
+    argv = ["mission", "--out", str(folder / out.replace("/", "_")), "--controllers", controllers, *extra]
+    if env is not None:
+        argv += ["--env", env]
+    run_until_the_work(capsys, monkeypatch, "quadlab.case_study.compute_case_study", argv)
 
 
 @SETTINGS
@@ -158,16 +167,9 @@ def test_mission_options_are_checked_before_the_work(capsys, monkeypatch, tmp_pa
                                                   "--max-time", "--controller", "--observe", "--random", "--html"]),
                                  hostile_text | st.sampled_from(NUMBERS)), max_size=3))
 def test_simulate_options_are_checked_before_the_flight(capsys, monkeypatch, tmp_path_factory, values):
-    def reached(*a, **k):
-        raise _ReachedTheWork
-    monkeypatch.setattr("quadlab.simulation.simulate", reached)
+    """Every option of ``simulate`` is checked before the flight."""
     folder = tmp_path_factory.mktemp("simulate")
     argv = ["simulate", str(SURVEILLANCE)]
     for option, value in values:
         argv += [option, str(folder / value.replace("/", "_")) if option == "--html" else value]
-    capsys.readouterr()
-    try:
-        code = main(argv)
-    except _ReachedTheWork:
-        return
-    check(code, *capsys.readouterr())
+    run_until_the_work(capsys, monkeypatch, "quadlab.simulation.simulate", argv)
