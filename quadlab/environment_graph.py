@@ -329,8 +329,6 @@ def environment_graph(env: Environment, search: str = "trees") -> nx.Graph:
     >>> round(E["r1"]["r2"]["weight"], 3)
     1.906
     """
-    from scipy.sparse.csgraph import dijkstra
-
     if not isinstance(env, Environment):
         raise TypeError(f"environment_graph: env must be an Environment, got {type(env).__name__}")
     if search not in ("trees", "pairs"):
@@ -447,7 +445,7 @@ def environment_graph(env: Environment, search: str = "trees") -> nx.Graph:
     pred = np.full((n_regions, n_nodes), -9999, dtype=np.int64)
     for k in np.nonzero(clean)[0]:
         segments.allow(single[k])
-        dist[k], pred[k] = dijkstra(segments.graph, directed=True, indices=k, return_predecessors=True)
+        dist[k], pred[k] = segments.dijkstra(k)
 
     E = _empty_graph(env)
     missing = []
@@ -471,7 +469,7 @@ def environment_graph(env: Environment, search: str = "trees") -> nx.Graph:
                             chain = _chain(pred[i], i, int(a[k])) + _chain(pred[j], j, int(b[k]))[::-1]
             else:
                 segments.allow(single[i], single[j], double.get((i, j)), forbid=(i, j))
-                dd, pp = dijkstra(segments.graph, directed=True, indices=i, return_predecessors=True)
+                dd, pp = segments.dijkstra(i)
                 d = float(dd[j])
                 chain = _chain(pp, i, j) if np.isfinite(d) else []
             if not np.isfinite(d):

@@ -156,12 +156,17 @@ class _SegmentMatrix:
     """Every kept segment in one sparse matrix, both directions, built once.
 
     A search rewrites only the weights (``allow``): a segment it may not use
-    weighs ``inf``, instead of a matrix being built for each search.
+    weighs ``inf``, instead of a matrix being built for each search.  The
+    matrix is kept as plain CSR arrays (``indptr``, ``indices``, ``data``);
+    :meth:`dijkstra` searches it with scipy's compiled Dijkstra on large maps
+    and with a heap in Python on small ones, where importing
+    ``scipy.sparse.csgraph`` (about 0.3 s) would cost more than the search.
     """
 
-    def __init__(self, u, v, w, n_nodes, base, owner):
-        from scipy.sparse import csr_matrix
+    #: Stored entries (two per segment) up to which the search runs in Python.
+    SMALL = 4_000
 
+    def __init__(self, u, v, w, n_nodes, base, owner):
         m = len(u)
         seg = np.concatenate([np.arange(m), np.arange(m)])
         rows, cols = np.concatenate([u, v]), np.concatenate([v, u])
@@ -171,7 +176,9 @@ class _SegmentMatrix:
         self.weight = w[seg]  # the weight at each stored position
         self.at = np.argsort(seg, kind="stable").reshape(m, 2)  # the two positions of each segment
         self.template = np.where(base[seg], self.weight, np.inf)
-        self.graph = csr_matrix((self.template.copy(), cols.astype(np.int32), indptr), shape=(n_nodes, n_nodes))
+        self.n_nodes = n_nodes
+        self.indptr, self.indices, self.data = indptr, cols.astype(np.int32), self.template.copy()
+        self._csr = None  # the scipy matrix over the same arrays, made on first large search
         # positions of the segments that touch a vertex of grown region k
         ko = np.concatenate([owner[u][seg], owner[v][seg]])
         pos = np.concatenate([np.arange(2 * m), np.arange(2 * m)])
@@ -181,7 +188,7 @@ class _SegmentMatrix:
         """Weights for a search that may use the base segments and ``groups``
         (arrays of segment indices, or None), but no vertex of the grown
         regions in ``forbid``."""
-        data = self.graph.data
+        data = self.data
         data[:] = self.template
         for g in groups:
             if g is not None and len(g):
@@ -190,6 +197,44 @@ class _SegmentMatrix:
         for k in forbid:
             if k < len(self.owned):
                 data[self.owned[k]] = np.inf
+
+    def dijkstra(self, source: int) -> tuple[np.ndarray, np.ndarray]:
+        """Distances from ``source`` under the current weights, and each node's
+        predecessor on a shortest path (``-9999`` for the source and unreachable
+        nodes), as ``scipy.sparse.csgraph.dijkstra`` returns them."""
+        if len(self.data) > self.SMALL:
+            from scipy.sparse import csr_matrix
+            from scipy.sparse.csgraph import dijkstra
+
+            if self._csr is None:
+                self._csr = csr_matrix((self.data, self.indices, self.indptr), shape=(self.n_nodes, self.n_nodes), copy=False)
+            return dijkstra(self._csr, directed=True, indices=source, return_predecessors=True)
+        return _heap_dijkstra(self.indptr, self.indices, self.data, self.n_nodes, source)
+
+
+def _heap_dijkstra(indptr, indices, data, n_nodes, source):
+    """Dijkstra with a binary heap on CSR arrays (``inf`` weights are absent edges)."""
+    import heapq
+
+    dist = [float("inf")] * n_nodes
+    pred = [-9999] * n_nodes
+    done = [False] * n_nodes
+    ptr, col, wt = indptr.tolist(), indices.tolist(), data.tolist()
+    dist[source] = 0.0
+    heap = [(0.0, source)]
+    while heap:
+        d, x = heapq.heappop(heap)
+        if done[x]:
+            continue
+        done[x] = True
+        for e in range(ptr[x], ptr[x + 1]):
+            nd = d + wt[e]
+            y = col[e]
+            if nd < dist[y]:
+                dist[y] = nd
+                pred[y] = x
+                heapq.heappush(heap, (nd, y))
+    return np.asarray(dist), np.asarray(pred, dtype=np.int32)
 
 
 def _clean_regions(boundary, obstacle_shapes, region_shapes) -> np.ndarray:
