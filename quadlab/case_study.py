@@ -265,6 +265,7 @@ def write_case_study(cs: CaseStudy, out_dir) -> list[Path]:
     matplotlib.use("Agg")
     from .exports import export_files
     from .files import OutputError, write_text
+    from .notebook import playable_page
     from .plotting import (
         plot_configuration_space,
         plot_environment,
@@ -296,7 +297,8 @@ def write_case_study(cs: CaseStudy, out_dir) -> list[Path]:
     trajectories, labels = [], []
     for f in cs.flights:
         if f.result.html:
-            written.append(write_text(out / f"{f.run}.html", f.result.html))
+            # the page plays once when opened, with a visible pause/replay button
+            written.append(write_text(out / f"{f.run}.html", playable_page(f.result.html)))
             trajectories.append(f.result.position[:, :2])
             labels.append(f"{f.title}: {' -> '.join(f.result.regions)}")
     if trajectories:
