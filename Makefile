@@ -25,10 +25,14 @@ test: $(STAMP)
 	$(BIN)/python -m pytest
 
 bench: $(STAMP)
+	$(BIN)/python benchmarks/bench_startup.py
+	$(BIN)/python benchmarks/bench_environment.py
 	$(BIN)/python benchmarks/bench_environment_graph.py
 	$(BIN)/python benchmarks/bench_synthesis.py
 	$(BIN)/python benchmarks/bench_automaton.py
+	$(BIN)/python benchmarks/bench_probabilistic.py
 	$(BIN)/python benchmarks/bench_simulation.py
+	$(BIN)/python benchmarks/bench_campaign.py
 
 NB_STAMP := $(VENV)/.notebook-stamp
 
