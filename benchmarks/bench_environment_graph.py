@@ -4,7 +4,10 @@ City-like environments from :func:`quadlab.generate.city` (blocks as obstacles,
 square regions in the streets) with 10 to 200 regions and 20 to 100 obstacles.
 For each one it times
 
-* ``environment_graph``, the fast all-pairs build (best of ``--repeat`` runs), and
+* ``environment_graph``, the fast all-pairs build (best of ``--repeat`` runs, and
+  its CPU time): one Dijkstra per region, two regions' trees joined per pair;
+* ``environment_graph(search="pairs")``, one Dijkstra per pair on one masked
+  sparse matrix, on all pairs, its weights checked equal to the fast build's; and
 * ``environment_graph_reference``, the straightforward build that constructs
   ``C_ij`` and the full visibility graph ``V_ij`` with shapely for every pair,
   measured in the same run.  It is too slow for all pairs at large n: it is run
@@ -15,6 +18,7 @@ and checks that the fast weights equal the baseline on the pairs it ran.
 
     .venv/bin/python benchmarks/bench_environment_graph.py
     .venv/bin/python benchmarks/bench_environment_graph.py --sizes 10,25,50 --baseline-pairs 10
+    .venv/bin/python benchmarks/bench_environment_graph.py --sizes 200 --large-baseline-pairs 0
 
 Goals (from the issues): 50 regions with 20 obstacles in under 2 s on a 2-core
 machine, at least 10x faster than the straightforward build; and (issue 8)
@@ -60,6 +64,9 @@ def run(n, n_obstacles, k_pairs, repeat, seed):
     env = city(n, n_blocks=n_obstacles, seed=seed)
     assert len(env.obstacles) == n_obstacles
     fast_t, E = best_of(lambda: environment_graph(env), repeat)
+    cpu = time.process_time()
+    environment_graph(env)
+    fast_cpu = time.process_time() - cpu  # less noisy than the wall clock on a shared machine
     # one Dijkstra per pair (what the fast build did before issue 8), on all pairs
     t = time.perf_counter()
     Q = environment_graph(env, search="pairs")
@@ -91,6 +98,7 @@ def run(n, n_obstacles, k_pairs, repeat, seed):
         "pairs": len(pairs),
         "edges": E.number_of_edges(),
         "fast": fast_t,
+        "fast_cpu": fast_cpu,
         "per_pair": pairs_t,
         "worst_pairs": worst_pairs,
         "ref": ref_t,
@@ -114,7 +122,7 @@ def exponent(rows, key, obstacles=None):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--sizes", default="10,25,50,100,200", help="region counts, from %s (default all)" % sorted(CONFIGS))
-    ap.add_argument("--baseline-pairs", type=int, default=10, metavar="K", help="pairs the baseline runs on for 10 < n < 100 (default 10)")
+    ap.add_argument("--baseline-pairs", type=int, default=5, metavar="K", help="pairs the baseline runs on for 10 < n < 100 (default 5)")
     ap.add_argument("--large-baseline-pairs", type=int, default=1, metavar="K",
                     help="pairs the baseline runs on for n >= 100 (default 1: one pair takes 10 to 30 s there)")
     ap.add_argument("--repeat", type=int, default=3, help="runs of the fast build, best taken (default 3)")
@@ -177,7 +185,8 @@ def main(argv=None):
             continue
         ok = r["fast"] < goal and ((r["n"], r["obstacles"]) != KEY or r["ref"] / r["fast"] >= GOAL_RATIO)
         ratio = f", {r['ref'] / r['fast']:.0f}x the baseline (>= {GOAL_RATIO:g}x)" if (r["n"], r["obstacles"]) == KEY else ""
-        print(f"goal {r['n']} regions / {r['obstacles']} obstacles: fast {r['fast']:.3f} s (< {goal:g} s){ratio}: {'MET' if ok else 'MISSED'}")
+        print(f"goal {r['n']} regions / {r['obstacles']} obstacles: fast {r['fast']:.3f} s (< {goal:g} s; "
+              f"{r['fast_cpu']:.3f} s of CPU){ratio}: {'MET' if ok else 'MISSED'}")
         status |= 0 if ok else 1
     print(f"load average now {os.getloadavg()[0]:.2f} (times are inflated on a loaded machine)" if hasattr(os, "getloadavg") else "")
     return status

@@ -71,9 +71,11 @@ class MissionNotRealizable(InputError):
 
     @classmethod
     def check(cls, s, consequence: str) -> None:
-        """Raise for the synthesis ``s`` if its mission is not realizable;
-        ``consequence`` says what is not done (e.g. "nothing exported")."""
-        if not s.policy.realizable:
+        """Raise for the synthesis ``s`` of the worst-case objective (the
+        paper's) if no policy guarantees its mission; ``consequence`` says what
+        is not done (e.g. "nothing exported").  The probabilistic objectives
+        (issue 9) have a policy without that guarantee, so they pass."""
+        if s.objective == "worst-case" and not s.policy.realizable:
             raise cls(f"{s.environment.source}: no policy guarantees the mission {s.formula!r} (J* = infinity); "
                       f"{consequence}. The environment's counter-strategy:", s.witness().describe())
 
@@ -263,6 +265,7 @@ def write_case_study(cs: CaseStudy, out_dir) -> list[Path]:
     matplotlib.use("Agg")
     from .exports import export_files
     from .files import OutputError, write_text
+    from .notebook import playable_page
     from .plotting import (
         plot_configuration_space,
         plot_environment,
@@ -294,7 +297,8 @@ def write_case_study(cs: CaseStudy, out_dir) -> list[Path]:
     trajectories, labels = [], []
     for f in cs.flights:
         if f.result.html:
-            written.append(write_text(out / f"{f.run}.html", f.result.html))
+            # the page plays once when opened, with a visible pause/replay button
+            written.append(write_text(out / f"{f.run}.html", playable_page(f.result.html)))
             trajectories.append(f.result.position[:, :2])
             labels.append(f"{f.title}: {' -> '.join(f.result.regions)}")
     if trajectories:

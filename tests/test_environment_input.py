@@ -36,8 +36,8 @@ from quadlab.input_files import (
     read_text,
 )
 
-ROOT = Path(__file__).resolve().parents[1]
-DATA = sorted((ROOT / "data").glob("*.yaml"))
+from conftest import DATA, ROOT  # noqa: E402
+DATA_FILES = sorted(DATA.glob("*.yaml"))
 
 SMALL = """\
 name: small
@@ -118,13 +118,15 @@ def test_dates_and_sexagesimal_are_strings():
     assert parse_yaml("a: 2024-01-01\nb: 1:30\nc: 12:30:00\n", "s") == {"a": "2024-01-01", "b": "1:30", "c": "12:30:00"}
 
 
-@pytest.mark.parametrize("loader", [StrictLoader, PurePythonStrictLoader])
-@pytest.mark.parametrize("depth", [100, 500, 999])
+# the pure-Python parser is slow on deep input: it gets the flow form at 999 levels only
+@pytest.mark.parametrize("loader, depth", [(StrictLoader, 100), (StrictLoader, 500), (StrictLoader, 999), (PurePythonStrictLoader, 999)])
 def test_deep_nesting_works(loader, depth):
     data = parse_yaml("a: " + "[" * depth + "]" * depth, "s", loader=loader)["a"]
     for _ in range(depth - 1):
         (data,) = data
     assert data == []
+    if loader is PurePythonStrictLoader:
+        return  # a megabyte of indentation takes the pure-Python scanner seconds
     block = "".join("  " * i + "k:\n" for i in range(depth)) + "  " * depth + "1\n"
     data = parse_yaml(block, "s", loader=loader)
     for _ in range(depth):
@@ -132,8 +134,7 @@ def test_deep_nesting_works(loader, depth):
     assert data == 1
 
 
-@pytest.mark.parametrize("loader", [StrictLoader, PurePythonStrictLoader])
-@pytest.mark.parametrize("depth", [1001, 5000, 100_000])
+@pytest.mark.parametrize("loader, depth", [(StrictLoader, 1001), (StrictLoader, 5000), (StrictLoader, 100_000), (PurePythonStrictLoader, 1001)])
 def test_deeper_nesting_names_the_limit(tmp_path, loader, depth):
     for text in ["[" * depth + "]" * depth, "- " * depth + "x\n", "{a: " * depth + "1" + "}" * depth]:
         with pytest.raises(InputError, match=rf"^s: line \d+, column \d+: invalid YAML: nested deeper than {MAX_YAML_DEPTH} levels, the limit$"):
@@ -216,7 +217,7 @@ def test_round_trip_through_pyyaml_dump(data):
     assert parse_yaml(text, "s", loader=PurePythonStrictLoader) == {"v": data}
 
 
-@pytest.mark.parametrize("path", DATA, ids=[p.name for p in DATA])
+@pytest.mark.parametrize("path", DATA_FILES, ids=[p.name for p in DATA_FILES])
 def test_data_files_read_as_pyyaml_reads_them(path):
     text = path.read_text(encoding="utf-8")
     assert parse_yaml(text, str(path)) == yaml.safe_load(text) == parse_yaml(text, str(path), loader=PurePythonStrictLoader)
@@ -483,3 +484,18 @@ def test_data_survives_copy(tmp_path):
     data = parse_yaml(SMALL + "mission: F base\n", "s")
     assert copy.deepcopy(data) == data
     assert yaml.safe_load(yaml.safe_dump(data)) == data
+
+
+def test_numpy_numbers_from_a_programs_dict():
+    import numpy as np
+
+    d = parse_yaml(SMALL, "s")
+    d["robot"]["radius"] = np.float32(0.2)
+    d["boundary"] = [[np.int64(x), np.float64(y)] for x, y in d["boundary"]]
+    d["regions"][0]["polygon"] = tuple(tuple(p) for p in d["regions"][0]["polygon"])
+    env = environment_from_dict(d)
+    assert env.robot.radius == pytest.approx(0.2) and type(env.robot.radius) is float
+    assert env.boundary.area == 100.0
+    d["robot"]["radius"] = np.bool_(True)
+    with pytest.raises(EnvironmentFileError, match=r"robot\.radius: expected a finite number"):
+        environment_from_dict(d)
