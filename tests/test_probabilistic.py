@@ -261,3 +261,29 @@ def test_random_games_agree_with_enumerating_memoryless_strategies(seed):
     else:
         assert ed.expected_distance == pytest.approx(ref, rel=1e-9)
         assert worst_adversary(S, ed.slot, "distance") == pytest.approx(ref, rel=1e-9)
+
+
+# --------------------------------------------------------------------------- the value-iteration warm start
+
+
+@pytest.mark.parametrize("seed", range(16))
+def test_warm_start_sweeps_reach_the_exact_values_and_change_no_result(seed, monkeypatch):
+    from quadlab.stochastic import solve
+    from quadlab.stochastic.graph import _stays
+    from quadlab.stochastic.warm import min_distance_sweeps
+
+    rng = np.random.default_rng(2000 + seed)
+    S = random_structure(rng, n=int(rng.integers(6, 20)), int_weights=bool(seed % 2), p_final=0.1, max_succ=2)
+    A = Arrays.of(S)
+    win, _ = almost_sure(A)
+    ed = expected_distance(S)
+    if ed.expected_distance is None:
+        return
+    allowed = _stays(A, win) & win[A.slot_state]
+    V = min_distance_sweeps(A, np.zeros(A.n), allowed, max_sweeps=20_000, rtol=1e-14)
+    assert np.allclose(V[win], ed.values[win], rtol=1e-9, atol=1e-9)  # value iteration meets strategy iteration
+    monkeypatch.setattr(solve, "_MAX_SWEEPS", 0)  # no sweeps: the optimistic start alone
+    cold = expected_distance(S)
+    assert np.array_equal(cold.slot, ed.slot)
+    assert np.allclose(cold.values[win], ed.values[win], rtol=1e-12, atol=1e-12)
+    assert cold.iterations >= ed.iterations

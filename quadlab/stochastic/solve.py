@@ -133,14 +133,21 @@ def _evaluate(A: Arrays, choice: np.ndarray, kind: str):
     return V, adv
 
 
-def _heuristic_start(A: Arrays, choice: np.ndarray, kind: str, allowed: np.ndarray | None) -> np.ndarray:
+_MAX_SWEEPS = 5000  # value-iteration sweeps of the distance warm start, at most
+
+
+def _heuristic_start(A: Arrays, choice: np.ndarray, kind: str, allowed: np.ndarray | None):
     """A first strategy close to optimal, so that strategy iteration needs few
     exact evaluations: per state the slot with the smallest expected optimistic
     distance to go ``w + sum p h(successor)``, where ``h`` is the shortest
     distance to acceptance when every successor could be chosen (Dijkstra on
     the reversed graph; for probabilities, the number of moves).  Where that
     strategy would not reach acceptance (distance), the progress strategy
-    ``choice`` is kept; strategy iteration then only improves."""
+    ``choice`` is kept; strategy iteration then only improves.  For distances
+    the optimistic ``h`` is first refined by value iteration (:mod:`.warm`).
+
+    Returns ``(strategy, evaluation)``: the evaluation ``(V, adv)`` of that
+    strategy when it is already known (else None), for :func:`_iterate`."""
     import scipy.sparse as sp
     from scipy.sparse.csgraph import dijkstra
 
@@ -150,7 +157,7 @@ def _heuristic_start(A: Arrays, choice: np.ndarray, kind: str, allowed: np.ndarr
     w = A.slot_weight if kind == "distance" else np.ones(A.n_slots)
     finals = np.flatnonzero(A.final)
     if not len(finals) or not A.n_slots:
-        return choice
+        return choice, None
     # reversed graph: successor -> state, plus a virtual source n -> every final state
     r = np.concatenate([A.succ[ent_ok], np.full(len(finals), n)])
     c = np.concatenate([A.slot_state[A.entry_slot[ent_ok]], finals])
@@ -160,6 +167,13 @@ def _heuristic_start(A: Arrays, choice: np.ndarray, kind: str, allowed: np.ndarr
     h[A.final] = 0.0
     big = 2 * np.nanmax(np.where(np.isfinite(h), h, 0)) + 1
     h = np.where(np.isfinite(h), h, big)
+    if kind == "distance":
+        # refine the optimistic distances by Bellman sweeps (about two per move
+        # of the longest shortest path, at most _MAX_SWEEPS): see .warm
+        from .warm import min_distance_sweeps
+
+        moves = np.nanmax(np.where(np.isfinite(h) & (h < big), h, 0)) / max(float(w[ok].min()), 1e-300) if ok.any() else 0.0
+        h = min_distance_sweeps(A, h, ok, int(min(2 * moves + 100, _MAX_SWEEPS)))
     Q = w + np.add.reduceat(h[A.succ] * A.prob, A.succ_ptr[:-1])
     Q = np.where(ok, Q, np.inf)
     best = A.per_state(Q, False, np.inf)
@@ -173,16 +187,21 @@ def _heuristic_start(A: Arrays, choice: np.ndarray, kind: str, allowed: np.ndarr
     if kind == "probability":
         greedy = np.where(choice < 0, choice, greedy)
     if kind == "distance":
-        Vg, _ = _evaluate(A, greedy, kind)
-        greedy = np.where(np.isfinite(Vg) | A.final, greedy, choice)
-    return greedy
+        Vg, adv = _evaluate(A, greedy, kind)
+        proper = np.isfinite(Vg) | A.final
+        if proper.all():
+            return greedy, (Vg, adv)
+        greedy = np.where(proper, greedy, choice)
+    return greedy, None
 
 
-def _iterate(A: Arrays, choice: np.ndarray, kind: str, allowed: np.ndarray | None, max_rounds: int):
+def _iterate(A: Arrays, choice: np.ndarray, kind: str, allowed: np.ndarray | None, max_rounds: int, known=None):
+    """Strategy iteration from ``choice``; ``known`` is its evaluation ``(V, adv)`` if already done."""
     rounds = 0
     while True:
         rounds += 1
-        V, adv = _evaluate(A, choice, kind)
+        V, adv = _evaluate(A, choice, kind) if known is None else known
+        known = None
         choice, changed, _ = _improve(A, choice, V, kind, allowed)
         if not changed:
             return choice, V, adv, rounds
@@ -269,7 +288,7 @@ def max_probability(S, *, max_rounds: int = 100_000) -> StochasticPolicy:
     z = zero & (np.diff(A.slot_ptr) > 0) & ~A.final
     choice[z] = A.slot_ptr[:-1][z]
     if not A.adversarial.any() and not A1.final.all():
-        choice = np.where(zero, choice, _heuristic_start(A1, choice, "probability", None))
+        choice = np.where(zero, choice, _heuristic_start(A1, choice, "probability", None)[0])
     choice, V, adv, rounds = _iterate(A1, choice, "probability", None, max_rounds)
     choice, V, adv = _finish(A, S, "max-probability", "probability", choice, V, adv, rounds, None)
     return _policy(A, S, "max-probability", choice, V, adv, rounds, None)
@@ -296,10 +315,10 @@ def expected_distance(S, *, max_rounds: int = 100_000) -> StochasticPolicy:
     from .graph import _stays
 
     allowed = _stays(A, win) & win[A.slot_state]
-    choice = strategy.copy()
+    choice, known = strategy.copy(), None
     if not A.adversarial.any():
-        choice = _heuristic_start(A, choice, "distance", allowed)
-    choice, V, adv, rounds = _iterate(A, choice, "distance", allowed, max_rounds)
+        choice, known = _heuristic_start(A, choice, "distance", allowed)
+    choice, V, adv, rounds = _iterate(A, choice, "distance", allowed, max_rounds, known)
     choice, V, adv = _finish(A, S, "expected-distance", "distance", choice, V, adv, rounds, allowed)
     # outside the almost-sure states: the max-probability slot keeps a run going
     out = ~win & ~A.final & (np.diff(A.slot_ptr) > 0)
