@@ -276,6 +276,7 @@ def test_warm_start_sweeps_reach_the_exact_values_and_change_no_result(seed, mon
     S = random_structure(rng, n=int(rng.integers(6, 20)), int_weights=bool(seed % 2), p_final=0.1, max_succ=2)
     A = Arrays.of(S)
     win, _ = almost_sure(A)
+    monkeypatch.setattr(solve, "_MIN_ENTRIES", 0)  # sweeps on small structures too
     ed = expected_distance(S)
     if ed.expected_distance is None:
         return

@@ -133,7 +133,11 @@ def _evaluate(A: Arrays, choice: np.ndarray, kind: str):
     return V, adv
 
 
-_MAX_SWEEPS = 5000  # value-iteration sweeps of the distance warm start, at most
+# the value-iteration warm start of expected_distance (see .warm): at most this
+# many sweeps, and only on structures with at least this many successor entries
+# (below that, strategy iteration's exact rounds cost less than the sweeps)
+_MAX_SWEEPS = 2000
+_MIN_ENTRIES = 20_000
 
 
 def _heuristic_start(A: Arrays, choice: np.ndarray, kind: str, allowed: np.ndarray | None):
@@ -167,13 +171,13 @@ def _heuristic_start(A: Arrays, choice: np.ndarray, kind: str, allowed: np.ndarr
     h[A.final] = 0.0
     big = 2 * np.nanmax(np.where(np.isfinite(h), h, 0)) + 1
     h = np.where(np.isfinite(h), h, big)
-    if kind == "distance":
+    if kind == "distance" and len(A.succ) >= _MIN_ENTRIES:
         # refine the optimistic distances by Bellman sweeps (about two per move
         # of the longest shortest path, at most _MAX_SWEEPS): see .warm
         from .warm import min_distance_sweeps
 
         moves = np.nanmax(np.where(np.isfinite(h) & (h < big), h, 0)) / max(float(w[ok].min()), 1e-300) if ok.any() else 0.0
-        h = min_distance_sweeps(A, h, ok, int(min(2 * moves + 100, _MAX_SWEEPS)))
+        h = min_distance_sweeps(A, h, ok, int(min(2 * moves + 100, _MAX_SWEEPS)), rtol=1e-10)
     Q = w + np.add.reduceat(h[A.succ] * A.prob, A.succ_ptr[:-1])
     Q = np.where(ok, Q, np.inf)
     best = A.per_state(Q, False, np.inf)
@@ -188,10 +192,8 @@ def _heuristic_start(A: Arrays, choice: np.ndarray, kind: str, allowed: np.ndarr
         greedy = np.where(choice < 0, choice, greedy)
     if kind == "distance":
         Vg, adv = _evaluate(A, greedy, kind)
-        proper = np.isfinite(Vg) | A.final
-        if proper.all():
-            return greedy, (Vg, adv)
-        greedy = np.where(proper, greedy, choice)
+        kept = np.where(np.isfinite(Vg) | A.final, greedy, choice)
+        return kept, ((Vg, adv) if np.array_equal(kept, greedy) else None)
     return greedy, None
 
 
