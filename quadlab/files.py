@@ -121,6 +121,28 @@ def _check_writable_folder(p: Path, folder: Path) -> None:
     _remove(probe)
 
 
+def _temporary(p: Path) -> tuple[int, str]:
+    """A new file next to ``p``, created exclusively under an unpredictable name."""
+    try:
+        return tempfile.mkstemp(dir=p.parent, prefix=f".{p.name}.", suffix=".part")
+    except OSError as exc:
+        raise OutputError(f"{p}: cannot write: {exc.strerror or exc}") from None
+
+
+@contextlib.contextmanager
+def _renamed_over(tmp: str, p: Path):
+    """Rename ``tmp`` over ``p`` once the block succeeds; remove it on any failure."""
+    try:
+        yield
+        os.replace(tmp, p)
+    except OSError as exc:
+        _remove(tmp)
+        raise OutputError(f"{p}: cannot write: {exc.strerror or exc}") from None
+    except BaseException:
+        _remove(tmp)
+        raise
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike, mode: int | None = None):
     """A context manager yielding a fresh temporary path to write; on success it
@@ -130,21 +152,11 @@ def atomic_path(path: str | os.PathLike, mode: int | None = None):
     ``to_parquet``).  ``mode`` defaults to ``0o666`` less the umask.
     """
     p = check_output_path(path)
-    try:
-        fd, tmp = tempfile.mkstemp(dir=p.parent, prefix=f".{p.name}.", suffix=".part")
-    except OSError as exc:
-        raise OutputError(f"{p}: cannot write: {exc.strerror or exc}") from None
+    fd, tmp = _temporary(p)
     os.close(fd)
-    try:
+    with _renamed_over(tmp, p):
         yield tmp
         os.chmod(tmp, (0o666 & ~_umask()) if mode is None else mode)
-        os.replace(tmp, p)
-    except OSError as exc:
-        _remove(tmp)
-        raise OutputError(f"{p}: cannot write: {exc.strerror or exc}") from None
-    except BaseException:
-        _remove(tmp)
-        raise
 
 
 def write_bytes(path: str | os.PathLike, data: bytes, mode: int | None = None) -> Path:
@@ -154,23 +166,13 @@ def write_bytes(path: str | os.PathLike, data: bytes, mode: int | None = None) -
     nothing can swap the file between its creation and the write.
     """
     p = check_output_path(path)
-    try:
-        fd, tmp = tempfile.mkstemp(dir=p.parent, prefix=f".{p.name}.", suffix=".part")
-    except OSError as exc:
-        raise OutputError(f"{p}: cannot write: {exc.strerror or exc}") from None
-    try:
+    fd, tmp = _temporary(p)
+    with _renamed_over(tmp, p):
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
             os.fchmod(fh.fileno(), (0o666 & ~_umask()) if mode is None else mode)
-        os.replace(tmp, p)
-    except OSError as exc:
-        _remove(tmp)
-        raise OutputError(f"{p}: cannot write: {exc.strerror or exc}") from None
-    except BaseException:
-        _remove(tmp)
-        raise
     return p
 
 
