@@ -5,7 +5,9 @@ Both solvers are strategy iteration with exact evaluation:
 1. the graph pre-computations of :mod:`.graph` give the states of value 0
    (max-probability) or the almost-sure states and the slots that keep the play
    in them (expected-distance), and a first strategy that makes progress
-   (attractor rank);
+   (attractor rank), improved greedily on optimistic distances (for
+   expected distances on large structures, refined by value iteration,
+   :mod:`.warm`, so that step 3 rarely needs more than one round);
 2. the strategy is evaluated exactly (:func:`.evaluate.chain_values`, against
    the adversary's best response on a game);
 3. each state switches to a strictly better slot, until none is better.

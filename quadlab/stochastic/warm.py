@@ -3,9 +3,11 @@ strategy iteration.
 
 Strategy iteration evaluates each strategy exactly (a sparse LU factorisation);
 started from a strategy far from optimal, it needs many such rounds on large
-MDPs.  A few hundred vectorised Bellman sweeps (Jacobi, no Gauss-Seidel) give
-values whose greedy strategy is usually optimal already, so strategy iteration
-then settles in one or two rounds.  Nothing here decides a result: the values
+MDPs.  Vectorised Bellman sweeps (Jacobi, no Gauss-Seidel; about as many as
+the moves of the longest path, e.g. ~1250 on the 10^6-transition grid of
+``benchmarks/bench_probabilistic.py``, each a sparse product and a few
+minimums) give values whose greedy strategy is usually optimal already, so
+strategy iteration then settles in one round there instead of ~94.  Nothing here decides a result: the values
 only choose the first strategy, which is then evaluated and improved exactly.
 
 Examples
