@@ -44,7 +44,7 @@ $(NB_STAMP): $(STAMP)
 # The kernel spec goes into the venv (--sys-prefix), not the user's account; the
 # server listens on localhost only and keeps the token it prints in its URL.
 lab: $(NB_STAMP)
-	$(BIN)/jupyter lab --ServerApp.ip=127.0.0.1 --ServerApp.root_dir=notebooks
+	$(BIN)/jupyter lab --ServerApp.ip=127.0.0.1 --ServerApp.root_dir=notebooks $(if $(filter 0,$(shell id -u)),--allow-root)
 
 # Pages in build/html/; the widget manager is fetched once with npm into build/html/_static/.
 html: $(NB_STAMP)
