@@ -33,6 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..policy import Policy
+from .graph import fired_slots
 from .structure import Arrays, ranges
 
 __all__ = ["ObjectivePolicy", "objective_policy", "worst_case_to_go", "chooser", "sample_runs"]
@@ -59,13 +60,7 @@ def worst_case_to_go(S, choice: np.ndarray) -> np.ndarray:
     need = np.where(allowed, np.diff(A.succ_ptr), np.iinfo(np.int64).max // 2)
     frontier = np.flatnonzero(A.final)
     while len(frontier):
-        ent = A.rev_entry[ranges(A.rev_ptr[frontier], A.rev_ptr[frontier + 1] - A.rev_ptr[frontier])]
-        if not len(ent):
-            break
-        slots, hits = np.unique(A.entry_slot[ent], return_counts=True)
-        before = need[slots]
-        need[slots] = before - hits
-        fired = slots[(before > 0) & (before - hits <= 0)]
+        fired = fired_slots(A, need, frontier)
         if not len(fired):
             break
         cnt = A.succ_ptr[fired + 1] - A.succ_ptr[fired]

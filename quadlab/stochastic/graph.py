@@ -62,13 +62,7 @@ def attractor(A: Arrays, target: np.ndarray, allowed: np.ndarray | None = None, 
     k = 0
     while len(frontier):
         k += 1
-        ent = A.rev_entry[ranges(A.rev_ptr[frontier], A.rev_ptr[frontier + 1] - A.rev_ptr[frontier])]
-        if not len(ent):
-            break
-        slots, hits = np.unique(A.entry_slot[ent], return_counts=True)
-        before = need[slots]
-        need[slots] = before - hits
-        fired = slots[(before > 0) & (before - hits <= 0)]
+        fired = fired_slots(A, need, frontier)
         states = A.slot_state[fired]
         fresh = ~inside[states]
         fired, states = fired[fresh], states[fresh]
@@ -81,6 +75,19 @@ def attractor(A: Arrays, target: np.ndarray, allowed: np.ndarray | None = None, 
         slot[new] = fired[first]
         frontier = new
     return inside, rank, slot
+
+
+def fired_slots(A: Arrays, need: np.ndarray, frontier: np.ndarray) -> np.ndarray:
+    """One backward step: each slot's ``need`` (how many more of its successors
+    must be reached) drops by its successor entries among the ``frontier``
+    states; returns, in increasing order, the slots whose need reached zero now."""
+    ent = A.rev_entry[ranges(A.rev_ptr[frontier], A.rev_ptr[frontier + 1] - A.rev_ptr[frontier])]
+    if not len(ent):
+        return np.zeros(0, dtype=np.int64)
+    slots, hits = np.unique(A.entry_slot[ent], return_counts=True)
+    before = need[slots]
+    need[slots] = before - hits
+    return slots[(before > 0) & (before - hits <= 0)]
 
 
 def prob0(A: Arrays, target: np.ndarray | None = None, allowed: np.ndarray | None = None) -> np.ndarray:
