@@ -42,6 +42,7 @@ import yaml  # noqa: E402
 from quadlab.environment import environment_from_dict, load_environment  # noqa: E402
 from quadlab.generate import city_dict  # noqa: E402
 from quadlab.input_files import parse_yaml  # noqa: E402
+from _util import loglog_slope  # noqa: E402
 
 GOAL_N = 10_000
 GOAL_SECONDS = 2.0
@@ -86,13 +87,7 @@ def pairwise_relations(env) -> float:
     return time.perf_counter() - t
 
 
-def slope(xs, ys):
-    pts = [(math.log(x), math.log(y)) for x, y in zip(xs, ys) if y > 0 and math.isfinite(y)]
-    if len(pts) < 2:
-        return float("nan")
-    mx = sum(x for x, _ in pts) / len(pts)
-    my = sum(y for _, y in pts) / len(pts)
-    return sum((x - mx) * (y - my) for x, y in pts) / sum((x - mx) ** 2 for x, _ in pts)
+slope = loglog_slope
 
 
 def main(argv=None):

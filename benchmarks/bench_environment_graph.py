@@ -41,6 +41,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from quadlab.environment_graph import environment_graph, environment_graph_reference  # noqa: E402
 from quadlab.generate import city  # noqa: E402
+from _util import loglog_slope  # noqa: E402
 
 #: (regions, obstacles) per size; the key figure is 50 regions with 20 obstacles.
 CONFIGS = {10: [20], 25: [30], 50: [20, 40], 100: [60, 100], 200: [100]}
@@ -111,12 +112,8 @@ def run(n, n_obstacles, k_pairs, repeat, seed):
 
 def exponent(rows, key, obstacles=None):
     """Least-squares slope of log(time) against log(n)."""
-    pts = [(math.log(r["n"]), math.log(r[key])) for r in rows if obstacles is None or r["obstacles"] == obstacles]
-    if len({x for x, _ in pts}) < 2:
-        return float("nan")
-    mx = sum(x for x, _ in pts) / len(pts)
-    my = sum(y for _, y in pts) / len(pts)
-    return sum((x - mx) * (y - my) for x, y in pts) / sum((x - mx) ** 2 for x, _ in pts)
+    sel = [r for r in rows if obstacles is None or r["obstacles"] == obstacles]
+    return loglog_slope([r["n"] for r in sel], [r[key] for r in sel])
 
 
 def main(argv=None):
