@@ -2,6 +2,7 @@
 so this folder is on ``sys.path``)."""
 
 import math
+import time
 
 
 def loglog_slope(xs, ys) -> float:
@@ -13,3 +14,13 @@ def loglog_slope(xs, ys) -> float:
     mx = sum(x for x, _ in pts) / len(pts)
     my = sum(y for _, y in pts) / len(pts)
     return sum((x - mx) * (y - my) for x, y in pts) / sum((x - mx) ** 2 for x, _ in pts)
+
+
+def best_of(fn, repeat=3):
+    """The shortest wall time of ``repeat`` calls of ``fn`` and the last result."""
+    best, result = math.inf, None
+    for _ in range(repeat):
+        t = time.perf_counter()
+        result = fn()
+        best = min(best, time.perf_counter() - t)
+    return best, result

@@ -42,19 +42,11 @@ import yaml  # noqa: E402
 from quadlab.environment import environment_from_dict, load_environment  # noqa: E402
 from quadlab.generate import city_dict  # noqa: E402
 from quadlab.input_files import parse_yaml  # noqa: E402
-from _util import loglog_slope  # noqa: E402
+from _util import best_of, loglog_slope  # noqa: E402
 
 GOAL_N = 10_000
 GOAL_SECONDS = 2.0
 
-
-def best_of(fn, repeat):
-    best, result = math.inf, None
-    for _ in range(repeat):
-        t = time.perf_counter()
-        result = fn()
-        best = min(best, time.perf_counter() - t)
-    return best, result
 
 
 def cpu_of(fn, repeat):

@@ -41,7 +41,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from quadlab.environment_graph import environment_graph, environment_graph_reference  # noqa: E402
 from quadlab.generate import city  # noqa: E402
-from _util import loglog_slope  # noqa: E402
+from _util import best_of, loglog_slope  # noqa: E402
 
 #: (regions, obstacles) per size; the key figure is 50 regions with 20 obstacles.
 CONFIGS = {10: [20], 25: [30], 50: [20, 40], 100: [60, 100], 200: [100]}
@@ -51,14 +51,6 @@ GOAL_RATIO = 10.0
 #: (regions, blocks) -> seconds for the fast build
 GOALS = {KEY: GOAL_SECONDS, (200, 100): 5.0}
 
-
-def best_of(fn, repeat):
-    best, result = math.inf, None
-    for _ in range(repeat):
-        t = time.perf_counter()
-        result = fn()
-        best = min(best, time.perf_counter() - t)
-    return best, result
 
 
 def run(n, n_obstacles, k_pairs, repeat, seed):

@@ -53,6 +53,7 @@ from quadlab.policy import solve_exact, value_iteration
 from quadlab.product import product
 from quadlab.reference import product_networkx, value_iteration_networkx
 from quadlab.transition_system import transition_system
+from _util import best_of  # noqa: E402
 
 
 def grid_world(n: int, goals: int, seed: int = 0):
@@ -103,14 +104,6 @@ def family(name: str, k: int) -> str:
         return " & ".join(f"(!d U {p})" for p in g)
     raise ValueError(name)
 
-
-def best_of(fn, repeats=3):
-    best, out = float("inf"), None
-    for _ in range(repeats):
-        t = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t)
-    return best, out
 
 
 def measure(n, fam, k, baseline_limit):
