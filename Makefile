@@ -48,7 +48,7 @@ lab: $(NB_STAMP)
 
 # Pages in build/html/; the widget manager is fetched once with npm into build/html/_static/.
 html: $(NB_STAMP)
-	$(BIN)/python -m quadlab.notebook --out build/html notebooks/*.ipynb
+	$(BIN)/python -m quadlab.viz.notebook --out build/html notebooks/*.ipynb
 
 clean-venv:
 	rm -rf $(VENV)

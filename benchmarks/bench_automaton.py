@@ -1,4 +1,4 @@
-"""Benchmark of the scLTL -> DFA construction (quadlab.automaton, paper Def. III.2).
+"""Benchmark of the scLTL -> DFA construction (quadlab.spec.automaton, paper Def. III.2).
 
 Formula families over p1..pn, n = 1..12:
 
@@ -29,7 +29,7 @@ not include ltlf2dfa's optional sympy simplification of the DOT guards).
 
 Hostile input (issue 8), after the families: formulas nested --depth levels
 deep (default 1000 and 5000; no stage recurses on the depth, and beyond
-quadlab.scltl.MAX_DEPTH the formula is refused in one line), and how fast
+quadlab.spec.scltl.MAX_DEPTH the formula is refused in one line), and how fast
 ``F p0 & ... & F p19`` (2^20 states) is refused by the state limit
 (--max-states, default the library's 100000).
 
@@ -50,9 +50,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from quadlab.automaton import DEFAULT_MAX_STATES, AutomatonTooLarge, fsa_from_formula  # noqa: E402
-from quadlab.scltl import FormulaError  # noqa: E402
-from quadlab.scltl import Formula, parse  # noqa: E402
+from quadlab.spec.automaton import DEFAULT_MAX_STATES, AutomatonTooLarge, fsa_from_formula  # noqa: E402
+from quadlab.spec.scltl import FormulaError  # noqa: E402
+from quadlab.spec.scltl import Formula, parse  # noqa: E402
 
 
 # --------------------------------------------------------------------------
@@ -183,7 +183,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     tool, reason = (None, "disabled by --no-ltlf2dfa") if args.no_ltlf2dfa else ltlf2dfa_or_reason()
-    print("quadlab.automaton benchmark (times are best of "
+    print("quadlab.spec.automaton benchmark (times are best of "
           f"{args.repeats}; construction = parse + co-safety + progression + minimisation)")
     print("ltlf2dfa + MONA: " + ("compared in this run" if tool else f"not compared: {reason}"))
     fsa_from_formula("F (a & X b) | c U d")          # warm-up (imports, regex compilation)

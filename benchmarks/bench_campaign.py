@@ -46,7 +46,7 @@ def run(n_workers: int, flights: int, folder: Path) -> dict:
     spec.write_text(spec_text(flights), encoding="utf-8")
     with local_cluster(n_workers) as cluster, Client(cluster) as client:
         client.wait_for_workers(n_workers)
-        client.run(lambda: __import__("quadlab.simulation.mission"))  # imports done before the clock starts
+        client.run(lambda: __import__("quadlab.simulation.flight"))  # imports done before the clock starts
         t0 = time.perf_counter()
         r = run_campaign(spec, folder / f"out{n_workers}", client=client, progress=False)
         wall = time.perf_counter() - t0

@@ -1,13 +1,13 @@
 """Benchmark of loading and validating environment files (issue 8).
 
-City-like environments from :func:`quadlab.generate.city_dict` with 1,250 to
+City-like environments from :func:`quadlab.environment.generate.city_dict` with 1,250 to
 10,000 regions (and a quarter as many blocks, the obstacles), written as YAML
 files the way ``yaml.dump`` writes them (inner lists in flow style).  For each
 size it measures, in the same run:
 
 * ``load``: :func:`quadlab.load_environment` on the file, the whole call (best
   of ``--repeat``), and its parts: ``parse`` (the strict reader of
-  :mod:`quadlab.input_files`) and ``validate`` (:func:`environment_from_dict`);
+  :mod:`quadlab.io.reading`) and ``validate`` (:func:`environment_from_dict`);
 * the baselines ``CSafeLoader`` (PyYAML's libyaml loader, ``yaml.load``) and
   ``SafeLoader`` (PyYAML's pure-Python ``yaml.safe_load``, what quadlab used
   before; run only up to ``--pure-max`` regions, else extrapolated linearly, ~);
@@ -39,9 +39,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import yaml  # noqa: E402
 
-from quadlab.environment import environment_from_dict, load_environment  # noqa: E402
-from quadlab.generate import city_dict  # noqa: E402
-from quadlab.input_files import parse_yaml  # noqa: E402
+from quadlab.environment.definition import environment_from_dict, load_environment  # noqa: E402
+from quadlab.environment.generate import city_dict  # noqa: E402
+from quadlab.io.reading import parse_yaml  # noqa: E402
 from _util import best_of, loglog_slope  # noqa: E402
 
 GOAL_N = 10_000

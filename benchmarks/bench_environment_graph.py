@@ -1,6 +1,6 @@
 """Benchmark of the environment graph construction (paper, Sec. III-A).
 
-City-like environments from :func:`quadlab.generate.city` (blocks as obstacles,
+City-like environments from :func:`quadlab.environment.generate.city` (blocks as obstacles,
 square regions in the streets) with 10 to 200 regions and 20 to 100 obstacles.
 For each one it times
 
@@ -39,8 +39,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from quadlab.environment_graph import environment_graph, environment_graph_reference  # noqa: E402
-from quadlab.generate import city  # noqa: E402
+from quadlab.abstraction.environment_graph import environment_graph, environment_graph_reference  # noqa: E402
+from quadlab.environment.generate import city  # noqa: E402
 from _util import best_of, loglog_slope  # noqa: E402
 
 #: (regions, obstacles) per size; the key figure is 50 regions with 20 obstacles.

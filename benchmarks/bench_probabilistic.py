@@ -31,9 +31,9 @@ from pathlib import Path
 
 import numpy as np
 
-from quadlab.files import write_text
-from quadlab.stochastic import expected_distance, max_probability
-from quadlab.stochastic.structure import Structure
+from quadlab.io.writing import write_text
+from quadlab.objectives.stochastic import expected_distance, max_probability
+from quadlab.objectives.stochastic.structure import Structure
 
 MOVES = ((1, 0), (-1, 0), (0, 1), (0, -1))  # E, W, N, S
 

@@ -10,7 +10,7 @@ Formula families over the goals g1..gk:
   avoid        (!d U g1) & (!d U g2) & ...     (d may show up at a fifth of the regions)
 
 The baseline is the straightforward dict-of-networkx product and value
-iteration of quadlab.reference, measured in the same run on the same inputs.
+iteration of quadlab.objectives.reference, measured in the same run on the same inputs.
 
 Near the physical limit (issue 8): a paper-like instance, an n x n grid of
 regions with 2 or 3 properties each (the base and nine goal regions show one),
@@ -47,12 +47,12 @@ import networkx as nx
 import numpy as np
 
 from quadlab import synthesize
-from quadlab.automaton import fsa_from_formula
-from quadlab.environment import environment_from_dict
-from quadlab.policy import solve_exact, value_iteration
+from quadlab.spec.automaton import fsa_from_formula
+from quadlab.environment.definition import environment_from_dict
+from quadlab.objectives.minmax import solve_exact, value_iteration
 from quadlab.product import product
-from quadlab.reference import product_networkx, value_iteration_networkx
-from quadlab.transition_system import transition_system
+from quadlab.objectives.reference import product_networkx, value_iteration_networkx
+from quadlab.abstraction.transition_system import transition_system
 from _util import best_of  # noqa: E402
 
 
@@ -139,7 +139,7 @@ def paper_like(side: int, seed: int = 0):
     """The paper-like instance: ``side**2`` regions, a complete Euclidean E (by hand)."""
     from shapely.geometry import box
 
-    from quadlab.environment import Environment, Region, Robot
+    from quadlab.environment.definition import Environment, Region, Robot
 
     rng = np.random.default_rng(seed)
     n = side * side
@@ -169,7 +169,7 @@ def limit_child(side: int) -> dict:
     """One size of the near-the-limit rows, measured in this (fresh) process."""
     import gc
 
-    from quadlab.policy import solve_exact
+    from quadlab.objectives.minmax import solve_exact
 
     env, E = paper_like(side)
     synthesize("data/surveillance.yaml")  # lazy imports
@@ -264,7 +264,7 @@ def main():
               f"{r['iters']:>6}{r['t_exact']:>9.3f}{base:>9}{ratio:>8}{r['J']:>8.1f}  {r['agree']}")
     print()
     print("prod = product construction, VI = value iteration (the paper's algorithm), exact = Dijkstra-like solver,")
-    print("base = dict-of-networkx product + value iteration (quadlab.reference); ratio = base / (prod + VI).")
+    print("base = dict-of-networkx product + value iteration (quadlab.objectives.reference); ratio = base / (prod + VI).")
 
 
 if __name__ == "__main__":

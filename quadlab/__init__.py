@@ -20,15 +20,15 @@ Environment", ICRA 2013.  One module per step of the paper:
 The discrete core imports without Drake.
 """
 
-from .automaton import FSA, fsa_from_formula
-from .control_automaton import ControlAutomaton, verify
-from .environment import Environment, EnvironmentFileError, load_environment
-from .environment_graph import configuration_space, edge_path, environment_graph, visibility_graph
-from .policy import Policy, solve_exact, value_iteration
-from .product import ProductAutomaton, product
-from .scltl import FormulaError, parse
-from .synthesis import Synthesis, synthesize
-from .transition_system import TransitionSystem, transition_system
+from quadlab.spec.automaton import FSA, fsa_from_formula
+from quadlab.controller.control_automaton import ControlAutomaton, verify
+from quadlab.environment.definition import Environment, EnvironmentFileError, load_environment
+from quadlab.abstraction.environment_graph import configuration_space, edge_path, environment_graph, visibility_graph
+from quadlab.objectives.minmax import Policy, solve_exact, value_iteration
+from quadlab.product import ProductAutomaton, product
+from quadlab.spec.scltl import FormulaError, parse
+from quadlab.synthesis import Synthesis, synthesize
+from quadlab.abstraction.transition_system import TransitionSystem, transition_system
 
 __version__ = "0.2.0"
 

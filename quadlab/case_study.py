@@ -8,9 +8,9 @@ controller.  Three separate steps:
 * :func:`compute_case_study` computes everything and returns a
   :class:`CaseStudy` (no files, no prints: what a notebook calls);
 * :func:`write_case_study` writes its files into one folder, each atomically
-  (:mod:`quadlab.files`); :func:`check_case_study_folder` checks that folder
+  (:mod:`quadlab.io.writing`); :func:`check_case_study_folder` checks that folder
   before any work;
-* the ``quadlab mission`` command (``quadlab.cli.mission``) prints the progress
+* the ``quadlab mission`` command (``quadlab.cli.case_study_commands``) prints the progress
   and the summary table.
 
 =============================  ===============================================
@@ -33,7 +33,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .errors import InputError
+from quadlab.errors import InputError
 
 __all__ = [
     "DEFAULT_ENVIRONMENT", "PAPER_RUNS", "CaseStudy", "Flight", "MissionNotRealizable",
@@ -148,7 +148,7 @@ def _environment_path(env_path) -> Path:
 
 
 def _check_controllers(controllers) -> tuple[str, ...]:
-    from .simulation.flight_config import CONTROLLERS
+    from quadlab.simulation.flight_config import CONTROLLERS
 
     if controllers is None:
         return tuple(CONTROLLERS)
@@ -187,10 +187,10 @@ def compute_case_study(env=None, controllers=None, *, record=True, max_bytes=Non
     >>> round(cs.synthesis.policy.worst_case, 3), [f.result.regions for f in cs.flights][0]  # doctest: +SKIP
     (9.631, ['r5', 'r1', 'r5'])
     """
-    from .control_automaton import verify
-    from .environment import Environment, load_environment
-    from .policy import solve_exact
-    from .synthesis import synthesize
+    from quadlab.controller.control_automaton import verify
+    from quadlab.environment.definition import Environment, load_environment
+    from quadlab.objectives.minmax import solve_exact
+    from quadlab.synthesis import synthesize
 
     controllers = _check_controllers(controllers)
     if not isinstance(env, Environment):
@@ -208,7 +208,7 @@ def compute_case_study(env=None, controllers=None, *, record=True, max_bytes=Non
 
     import logging
 
-    from .simulation import FlightConfig, dry_run, simulate
+    from quadlab.simulation import FlightConfig, dry_run, simulate
 
     for name, spec in PAPER_RUNS.items():
         if "observe" in spec:
@@ -243,9 +243,9 @@ def check_case_study_folder(out_dir) -> Path:
     folder and that none of the case study's file names in it is taken by a
     folder.
 
-    Raises :class:`quadlab.files.OutputError` naming the path.
+    Raises :class:`quadlab.io.writing.OutputError` naming the path.
     """
-    from .files import check_output_folder, check_output_path
+    from quadlab.io.writing import check_output_folder, check_output_path
 
     out = check_output_folder(out_dir)
     if out.exists():
@@ -263,10 +263,10 @@ def write_case_study(cs: CaseStudy, out_dir) -> list[Path]:
     import matplotlib
 
     matplotlib.use("Agg")
-    from .exports import export_files
-    from .files import OutputError, write_text
-    from .notebook import playable_page
-    from .plotting import (
+    from quadlab.controller.exports import export_files
+    from quadlab.io.writing import OutputError, write_text
+    from quadlab.viz.notebook import playable_page
+    from quadlab.viz.plotting import (
         plot_configuration_space,
         plot_environment,
         plot_environment_graph,

@@ -9,7 +9,7 @@ reported with its traceback and status 70.
 Examples
 --------
 >>> from quadlab.errors import InputError
->>> from quadlab.files import OutputError
+>>> from quadlab.io.writing import OutputError
 >>> issubclass(OutputError, InputError)
 True
 """

@@ -56,7 +56,7 @@ from dataclasses import dataclass, field
 import networkx as nx
 import numpy as np
 
-from .structure import INDEX, TransitionStructure, ranges
+from quadlab.structure import INDEX, TransitionStructure, ranges
 
 __all__ = ["ProductAutomaton", "product"]
 
@@ -78,7 +78,7 @@ class ProductAutomaton(TransitionStructure):
     """``P = (Q_P, Q_P^init, A_P, alpha_P, delta_P, Pi_P, L_P, w_P, F_P)`` (Def. III.3)."""
 
     ts: object  # the transition system T (a TransitionStructure with states and actions)
-    fsa: object  # quadlab.automaton.FSA
+    fsa: object  # quadlab.spec.automaton.FSA
     state_ts: np.ndarray = field(repr=False)  # the T state of each product state
     state_fsa: np.ndarray = field(repr=False)  # the automaton state of each product state
     initial: np.ndarray = field(repr=False)  # Q_P^init (indices)

@@ -28,15 +28,15 @@ from pathlib import Path
 
 import networkx as nx
 
-from .automaton import DEFAULT_MAX_STATES, FSA, fsa_from_formula
-from .control_automaton import ControlAutomaton
-from .environment import Environment, load_environment
-from .errors import InputError
-from .environment_graph import environment_graph
-from .policy import Policy, value_iteration, witness
-from .product import ProductAutomaton, product
-from .scltl import FormulaError, check_co_safe, parse, unknown_atoms
-from .transition_system import TransitionSystem, transition_system
+from quadlab.spec.automaton import DEFAULT_MAX_STATES, FSA, fsa_from_formula
+from quadlab.controller.control_automaton import ControlAutomaton
+from quadlab.environment.definition import Environment, load_environment
+from quadlab.errors import InputError
+from quadlab.abstraction.environment_graph import environment_graph
+from quadlab.objectives.minmax import Policy, value_iteration, witness
+from quadlab.product import ProductAutomaton, product
+from quadlab.spec.scltl import FormulaError, check_co_safe, parse, unknown_atoms
+from quadlab.abstraction.transition_system import TransitionSystem, transition_system
 
 __all__ = ["OBJECTIVES", "ObjectiveError", "Synthesis", "synthesize", "UnknownAtomsWarning"]
 
@@ -68,7 +68,7 @@ class Synthesis:
     timings: dict = field(default_factory=dict)
     unknown_atoms: tuple[str, ...] = ()
     objective: str = "worst-case"
-    #: the objective's solution (quadlab.stochastic.StochasticPolicy); for
+    #: the objective's solution (quadlab.objectives.stochastic.StochasticPolicy); for
     #: worst-case on a probabilistic file, the min-max policy evaluated
     stochastic: object = None
     budget: float | None = None
@@ -110,8 +110,8 @@ class Synthesis:
         for ``control_automaton.run``: probabilistic regions drawn from their
         distributions, adversarial ones played by the objective's adversary
         (for worst-case: ``ControlAutomaton.worst_observation``)."""
-        from .stochastic.control import chooser
-        from .stochastic.solve import evaluate_policy
+        from quadlab.objectives.stochastic.sampling import chooser
+        from quadlab.objectives.stochastic.solve import evaluate_policy
 
         sp = self.stochastic if self.stochastic is not None else evaluate_policy(self.product, self.policy.slot, "worst-case")
         return chooser(sp, self.control_automaton, seed=seed, rng=rng)
@@ -184,9 +184,9 @@ def _round(x):
 
 def _solve_objective(objective, P, mu, budget, budget_resolution):
     """The objective's solution on ``P`` and the policy its control automaton runs."""
-    from .stochastic import evaluate_policy, expected_distance, max_probability
-    from .stochastic.budget import budget_policy, budget_product
-    from .stochastic.control import objective_policy
+    from quadlab.objectives.stochastic import evaluate_policy, expected_distance, max_probability
+    from quadlab.objectives.stochastic.budget_product import budget_policy, budget_product
+    from quadlab.objectives.stochastic.sampling import objective_policy
 
     if objective == "worst-case":
         return evaluate_policy(P, mu.slot, "worst-case"), mu
@@ -205,7 +205,7 @@ def _check_objective(objective, budget, budget_resolution):
     if objective == "budget":
         if budget is None:
             raise ObjectiveError("--budget: the budget objective needs a distance budget D (metres)")
-        from .stochastic.budget import _check
+        from quadlab.objectives.stochastic.budget_product import _check
 
         _check(budget, budget_resolution)
     else:

@@ -36,7 +36,7 @@ def paper_synthesis():
 @pytest.fixture(scope="session")
 def paper_fsa():
     """The automaton of the paper's mission over its six propositions."""
-    from quadlab.automaton import fsa_from_formula
+    from quadlab.spec.automaton import fsa_from_formula
 
     return fsa_from_formula(PAPER_FORMULA, props=PAPER_PROPS)
 

@@ -1,4 +1,4 @@
-"""Tests for quadlab.automaton: the FSA of Def. III.2 and its construction."""
+"""Tests for quadlab.spec.automaton: the FSA of Def. III.2 and its construction."""
 from __future__ import annotations
 
 import json
@@ -12,7 +12,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from quadlab.automaton import (
+from quadlab.spec.automaton import (
     FSA,
     compare_acceptance,
     distinguishing_word,
@@ -26,7 +26,7 @@ from quadlab.automaton import (
     to_hoa,
     to_json,
 )
-from quadlab.scltl import NotCoSafeError, evaluate_lasso, parse, parse_scltl
+from quadlab.spec.scltl import NotCoSafeError, evaluate_lasso, parse, parse_scltl
 
 from conftest import PAPER_FORMULA as PAPER, PAPER_PROPS  # noqa: E402
 
@@ -595,7 +595,7 @@ def test_deep_conjunctions_and_parentheses(n):
 
 
 def test_too_deep_for_the_automaton_is_one_line():
-    from quadlab.scltl import MAX_DEPTH, FormulaError
+    from quadlab.spec.scltl import MAX_DEPTH, FormulaError
 
     with pytest.raises(FormulaError, match=f"deeper than {MAX_DEPTH} levels"):
         fsa_from_formula(_chain(MAX_DEPTH // 2 + 1, "ab"), props=["a", "b", "c"])
@@ -603,7 +603,7 @@ def test_too_deep_for_the_automaton_is_one_line():
 
 def test_reducing_by_entailment_keeps_the_language(monkeypatch):
     """The construction with and without the entailment reduction: the same minimal DFA."""
-    import quadlab.automaton.entailment as entailment
+    import quadlab.spec.automaton.entailment as entailment
 
     @settings(max_examples=60, deadline=None,
               suppress_health_check=[HealthCheck.too_slow, HealthCheck.large_base_example])
@@ -623,7 +623,7 @@ def test_reducing_by_entailment_keeps_the_language(monkeypatch):
 def test_state_limit_fails_fast_and_names_the_option():
     import time
 
-    from quadlab.automaton import DEFAULT_MAX_STATES, AutomatonTooLarge
+    from quadlab.spec.automaton import DEFAULT_MAX_STATES, AutomatonTooLarge
     from quadlab.errors import InputError
 
     text = " & ".join(f"F p{i}" for i in range(20))           # 2^20 states

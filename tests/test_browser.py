@@ -57,7 +57,7 @@ def browser():
 WIDGET_NOTEBOOK = """\
 import ipywidgets as widgets
 from IPython.display import display
-from quadlab.notebook import Table, show_in, shows_errors
+from quadlab.viz.notebook import Table, show_in, shows_errors
 
 pick = widgets.Dropdown(options=["r1", "r2", "r3"], value="r1", description="region")
 out = widgets.Output()
@@ -77,7 +77,7 @@ def test_exported_page_draws_its_widgets_offline(browser, tmp_path):
     through show_in), executed and exported as ``make html`` does."""
     import nbformat
 
-    from quadlab.notebook import export_html, fetch_widget_manager
+    from quadlab.viz.notebook import export_html, fetch_widget_manager
 
     _need(shutil.which("npm") is not None or (ROOT / "build/html/_static/embed-amd.js").exists(),
           "npm is needed once to fetch the widget manager")

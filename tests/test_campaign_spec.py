@@ -107,7 +107,7 @@ def test_bad_fields_are_one_line_naming_the_field(fields, message):
 
 
 def test_duplicate_keys_are_errors(tmp_path):
-    pytest.importorskip("quadlab.input_files")  # the strict YAML reader (issue 8)
+    pytest.importorskip("quadlab.io.reading")  # the strict YAML reader (issue 8)
     with pytest.raises(CampaignSpecError, match="spec.yaml: line 2, column 1: invalid YAML: duplicate key 'name'"):
         load_spec(write_spec(tmp_path, f"name: a\nname: b\nenvironments: [{SURVEILLANCE}]\n"))
 

@@ -16,7 +16,7 @@ from conftest import SURVEILLANCE
 
 from quadlab.cli import EXIT_BUG, build_parser
 from quadlab.cli._common import escape
-from quadlab.files import OutputError, check_output_path
+from quadlab.io.writing import OutputError, check_output_path
 
 PAPER = SURVEILLANCE
 
@@ -202,7 +202,7 @@ def test_argparse_errors_are_user_errors(cli, argv, needle):
 
 
 def test_choices_come_from_the_library(cli):
-    from quadlab.automaton import ACCEPTANCE_MODES, ALPHABETS
+    from quadlab.spec.automaton import ACCEPTANCE_MODES, ALPHABETS
     from quadlab.simulation import CONTROLLERS
 
     sub = next(a for a in build_parser()._actions if a.dest == "command").choices
@@ -271,7 +271,7 @@ def _no_work(monkeypatch):
     def forbidden(*a, **k):
         raise AssertionError("the target should have been checked before any work")
     monkeypatch.setattr("quadlab.synthesis.synthesize", forbidden)
-    monkeypatch.setattr("quadlab.environment.load_environment", forbidden)
+    monkeypatch.setattr("quadlab.environment.definition.load_environment", forbidden)
 
 
 @pytest.mark.parametrize("option", ["--export-matlab", "--export-json", "--export-python"])

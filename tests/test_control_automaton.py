@@ -14,11 +14,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from quadlab import synthesize
-from quadlab.control_automaton import ControlAutomaton, ObservationError, Run, export_json, export_matlab, export_python, verify
-from quadlab.environment import environment_from_dict
+from quadlab.controller.control_automaton import ControlAutomaton, ObservationError, Run, export_json, export_matlab, export_python, verify
+from quadlab.environment.definition import environment_from_dict
 from quadlab.errors import InputError
-from quadlab.policy import value_iteration
-from quadlab.scltl import evaluate_lasso
+from quadlab.objectives.minmax import value_iteration
+from quadlab.spec.scltl import evaluate_lasso
 
 from conftest import SURVEILLANCE as PAPER  # noqa: E402
 RUN1 = ["base", "rwd1", "base"]
@@ -427,7 +427,7 @@ def test_hostile_missions_never_run_in_octave_or_python(paper, tmp_path):
 
 
 def _m(text):
-    from quadlab.exports import _matlab_string
+    from quadlab.controller.exports import _matlab_string
 
     return _matlab_string(text)
 
@@ -437,9 +437,9 @@ def _hostile_names_automaton(sentinel):
     ``y`` (which shows g or h), and on h on to ``x`` (which shows g); mission F g."""
     from types import SimpleNamespace
 
-    from quadlab.automaton import fsa_from_formula
+    from quadlab.spec.automaton import fsa_from_formula
     from quadlab.product import product
-    from quadlab.transition_system import transition_system
+    from quadlab.abstraction.transition_system import transition_system
 
     x = f"x'); system('touch {sentinel}'); %\n%{{\nexit"
     y = f'y"""\u2028__import__("os").system("touch {sentinel}")\r\nK\u00fcche \\'
@@ -485,7 +485,7 @@ def test_hostile_region_names_are_data_in_octave_and_python(tmp_path):
 
 
 def test_matlab_function_names_are_checked(paper, tmp_path):
-    from quadlab.exports import check_matlab_name
+    from quadlab.controller.exports import check_matlab_name
 
     C = paper.control_automaton
     ok = "a" + "_" * 61 + "z"
@@ -517,7 +517,7 @@ def test_matlab_function_names_are_checked(paper, tmp_path):
 
 
 def test_reserved_matlab_names_agree_with_octave(tmp_path):
-    from quadlab.exports import MATLAB_BUILTINS, MATLAB_KEYWORDS
+    from quadlab.controller.exports import MATLAB_BUILTINS, MATLAB_KEYWORDS
 
     names = sorted(MATLAB_BUILTINS)
     script = ("k = iskeyword(); printf('%s ', k{:}); printf('\\n'); "
@@ -529,7 +529,7 @@ def test_reserved_matlab_names_agree_with_octave(tmp_path):
 
 
 def test_unrealizable_missions_are_not_exported(tmp_path):
-    from quadlab.exports import UnrealizableError, export_files
+    from quadlab.controller.exports import UnrealizableError, export_files
 
     C = synthesize(PAPER, "F rwd1").control_automaton
     for export in (export_matlab, export_python, export_json):
@@ -541,7 +541,7 @@ def test_unrealizable_missions_are_not_exported(tmp_path):
 
 
 def test_export_files_checks_everything_before_writing_and_builds_the_tables_once(paper, tmp_path):
-    from quadlab.exports import export_files
+    from quadlab.controller.exports import export_files
 
     C = _with_formula(paper, paper.formula)  # a fresh machine: nothing built for it yet
     calls = []

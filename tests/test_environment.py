@@ -13,8 +13,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from quadlab.environment import Environment, EnvironmentFileError, environment_from_dict, load_environment
-from quadlab.generate import city, city_dict, random_environment, random_environment_dict
+from quadlab.environment.definition import Environment, EnvironmentFileError, environment_from_dict, load_environment
+from quadlab.environment.generate import city, city_dict, random_environment, random_environment_dict
 
 from conftest import SURVEILLANCE  # noqa: E402
 
@@ -465,7 +465,7 @@ def test_generated_random_environments():
 def test_generators_are_thin_wrappers_of_their_dict_twins():
     import inspect
 
-    from quadlab import generate
+    from quadlab.environment import generate
 
     for wrapper, twin in [(generate.city, generate.city_dict), (generate.random_environment, generate.random_environment_dict)]:
         assert list(inspect.signature(wrapper).parameters) == list(inspect.signature(twin).parameters)

@@ -15,8 +15,8 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from shapely.geometry import LineString, Polygon, box
 
-from quadlab.environment import environment_from_dict, load_environment
-from quadlab.environment_graph import (
+from quadlab.environment.definition import environment_from_dict, load_environment
+from quadlab.abstraction.environment_graph import (
     configuration_space,
     edge_path,
     environment_graph,
@@ -26,7 +26,7 @@ from quadlab.environment_graph import (
     path_length,
     visibility_graph,
 )
-from quadlab.generate import city, random_environment
+from quadlab.environment.generate import city, random_environment
 
 from conftest import SURVEILLANCE  # noqa: E402
 
@@ -388,7 +388,7 @@ def test_small_cities(seed, n, blocks, street):
 def _graph_module():
     import sys
 
-    return sys.modules["quadlab.environment_graph"]
+    return sys.modules["quadlab.abstraction.environment_graph"]
 
 
 def test_clean_regions():

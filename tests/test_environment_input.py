@@ -24,10 +24,10 @@ import yaml
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from quadlab import environment_fields
-from quadlab.environment import EnvironmentFileError, environment_from_dict, is_color, load_environment
+from quadlab.environment import fields as environment_fields
+from quadlab.environment.definition import EnvironmentFileError, environment_from_dict, is_color, load_environment
 from quadlab.errors import InputError
-from quadlab.input_files import (
+from quadlab.io.reading import (
     DEFAULT_MAX_INPUT_BYTES,
     MAX_YAML_DEPTH,
     PurePythonStrictLoader,
@@ -209,7 +209,7 @@ def _strings(x):
 def test_round_trip_through_pyyaml_dump(data):
     """What PyYAML writes, the strict reader reads back, except strings that
     YAML 1.1 leaves plain and YAML 1.2 reads as numbers (``1e3``, ``0o7``)."""
-    from quadlab.input_files import _plain
+    from quadlab.io.reading import _plain
 
     assume(all(_plain(s) == s for s in _strings(data) if s and not s[0].isspace()))
     text = yaml.safe_dump({"v": data})

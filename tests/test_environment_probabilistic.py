@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from quadlab.environment import EnvironmentFileError, environment_from_dict, load_environment
+from quadlab.environment.definition import EnvironmentFileError, environment_from_dict, load_environment
 from quadlab.errors import InputError
 
 from conftest import DATA, SURVEILLANCE  # noqa: E402

@@ -5,7 +5,7 @@ import stat
 
 import pytest
 
-from quadlab.files import OutputError, atomic_path, write_text
+from quadlab.io.writing import OutputError, atomic_path, write_text
 
 
 def test_write_replaces_and_keeps_usual_mode(tmp_path):

@@ -18,12 +18,12 @@ import pytest  # noqa: E402
 from shapely.geometry import LineString, Point  # noqa: E402
 
 from quadlab import environment_graph, fsa_from_formula, load_environment, synthesize  # noqa: E402
-from quadlab.generate import city  # noqa: E402
-from quadlab.plotting import (automaton_dot, automaton_engine, literal, plot_automaton,  # noqa: E402
+from quadlab.environment.generate import city  # noqa: E402
+from quadlab.viz.plotting import (automaton_dot, automaton_engine, literal, plot_automaton,  # noqa: E402
                               plot_environment, plot_environment_graph, plot_value_iteration,
                               property_colors, save_figure)
-from quadlab.policy import solve_exact  # noqa: E402
-from quadlab.scltl import evaluate_lasso  # noqa: E402
+from quadlab.objectives.minmax import solve_exact  # noqa: E402
+from quadlab.spec.scltl import evaluate_lasso  # noqa: E402
 
 from conftest import SURVEILLANCE  # noqa: E402
 CI = os.environ.get("CI", "").lower() == "true"
@@ -165,7 +165,7 @@ def test_automaton_fallback_says_so(fsa, tmp_path):
 
 
 def test_save_figure_is_atomic(env, tmp_path):
-    from quadlab.files import OutputError
+    from quadlab.io.writing import OutputError
 
     target = tmp_path / "fig.png"
     target.write_bytes(b"old")

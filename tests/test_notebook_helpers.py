@@ -1,4 +1,4 @@
-"""quadlab.notebook: errors of widget callbacks shown in their Output, the
+"""quadlab.viz.notebook: errors of widget callbacks shown in their Output, the
 meshcat page's player and legend, exported pages that name no CDN."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ import re
 import pytest
 
 from quadlab.errors import InputError
-from quadlab.notebook import meshcat_iframe, playable_page, shows_errors
+from quadlab.viz.notebook import meshcat_iframe, playable_page, shows_errors
 
 
 class FakeOutput:
@@ -97,8 +97,8 @@ def test_graphviz_view_draws_or_says_dot_is_missing(monkeypatch):
     import os
     import shutil
 
-    from quadlab import plotting
-    from quadlab.notebook import graphviz_view
+    from quadlab.viz import plotting
+    from quadlab.viz.notebook import graphviz_view
 
     source = 'digraph { a [label="<x> & y"]; a -> b }'
     if plotting.automaton_engine() == "graphviz":

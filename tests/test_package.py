@@ -8,21 +8,21 @@ import sys
 import pytest
 
 DISCRETE = [
-    "quadlab.environment", "quadlab.environment_graph", "quadlab.transition_system", "quadlab.scltl",
-    "quadlab.scltl.formula", "quadlab.scltl.parser", "quadlab.scltl.normal_form", "quadlab.scltl.semantics",
-    "quadlab.automaton", "quadlab.automaton.fsa", "quadlab.automaton.obligations",
-    "quadlab.automaton.progression", "quadlab.automaton.powerset", "quadlab.automaton.entailment",
-    "quadlab.automaton.labels",
-    "quadlab.automaton.construction", "quadlab.automaton.minimize", "quadlab.automaton.comparison",
-    "quadlab.automaton.exports", "quadlab.structure", "quadlab.product", "quadlab.policy", "quadlab.control_automaton", "quadlab.exports",
+    "quadlab.environment.definition", "quadlab.abstraction.environment_graph", "quadlab.abstraction.transition_system", "quadlab.spec.scltl",
+    "quadlab.spec.scltl.formula", "quadlab.spec.scltl.parser", "quadlab.spec.scltl.normal_form", "quadlab.spec.scltl.semantics",
+    "quadlab.spec.automaton", "quadlab.spec.automaton.fsa", "quadlab.spec.automaton.obligations",
+    "quadlab.spec.automaton.progression", "quadlab.spec.automaton.powerset", "quadlab.spec.automaton.entailment",
+    "quadlab.spec.automaton.labels",
+    "quadlab.spec.automaton.construction", "quadlab.spec.automaton.minimize", "quadlab.spec.automaton.comparison",
+    "quadlab.spec.automaton.formats", "quadlab.structure", "quadlab.product", "quadlab.objectives.minmax", "quadlab.controller.control_automaton", "quadlab.controller.exports",
     "quadlab.synthesis",
-    "quadlab.plotting", "quadlab.generate", "quadlab.files", "quadlab.errors", "quadlab.cli._common",
+    "quadlab.viz.plotting", "quadlab.environment.generate", "quadlab.io.writing", "quadlab.errors", "quadlab.cli._common",
 ]
 
 
 def test_discrete_core_imports_without_pydrake():
     code = (
-        "import sys, quadlab, quadlab.cli, quadlab.reference, quadlab.simulation\n"
+        "import sys, quadlab, quadlab.cli, quadlab.objectives.reference, quadlab.simulation\n"
         "s = quadlab.synthesize('data/surveillance.yaml')\n"
         "assert 'pydrake' not in sys.modules, sorted(m for m in sys.modules if 'drake' in m)\n"
         "print(round(s.policy.worst_case, 3))\n"

@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 from quadlab.errors import InputError
-from quadlab.stochastic import evaluate_policy, expected_distance, max_probability
-from quadlab.stochastic.budget import budget_policy, budget_product
-from quadlab.stochastic.graph import almost_sure, prob0
-from quadlab.stochastic.structure import Arrays, Structure
+from quadlab.objectives.stochastic import evaluate_policy, expected_distance, max_probability
+from quadlab.objectives.stochastic.budget_product import budget_policy, budget_product
+from quadlab.objectives.stochastic.attractors import almost_sure, prob0
+from quadlab.objectives.stochastic.structure import Arrays, Structure
 
 
 def random_structure(rng, n=8, game=False, int_weights=False, p_final=0.2, max_slots=3, max_succ=3):
@@ -208,7 +208,7 @@ stormpy = pytest.importorskip("stormpy")
 
 @pytest.mark.parametrize("seed", range(24))
 def test_random_mdps_agree_with_storm_on_all_three_objectives(seed, tmp_path):
-    from quadlab.stochastic.storm import storm_value
+    from quadlab.objectives.stochastic.storm import storm_value
 
     rng = np.random.default_rng(seed)
     S = random_structure(rng, n=int(rng.integers(3, 13)), int_weights=True)
@@ -232,7 +232,7 @@ def test_random_mdps_agree_with_storm_on_all_three_objectives(seed, tmp_path):
 
 @pytest.mark.parametrize("seed", range(8))
 def test_discretised_budget_agrees_with_storm_on_the_rounded_model(seed, tmp_path):
-    from quadlab.stochastic.storm import storm_value
+    from quadlab.objectives.stochastic.storm import storm_value
 
     rng = np.random.default_rng(100 + seed)
     S = random_structure(rng, n=int(rng.integers(3, 10)))
@@ -268,9 +268,9 @@ def test_random_games_agree_with_enumerating_memoryless_strategies(seed):
 
 @pytest.mark.parametrize("seed", range(16))
 def test_warm_start_sweeps_reach_the_exact_values_and_change_no_result(seed, monkeypatch):
-    from quadlab.stochastic import solve
-    from quadlab.stochastic.graph import _stays
-    from quadlab.stochastic.warm import min_distance_sweeps
+    from quadlab.objectives.stochastic import solve
+    from quadlab.objectives.stochastic.attractors import _stays
+    from quadlab.objectives.stochastic.warm import min_distance_sweeps
 
     rng = np.random.default_rng(2000 + seed)
     S = random_structure(rng, n=int(rng.integers(6, 20)), int_weights=bool(seed % 2), p_final=0.1, max_succ=2)

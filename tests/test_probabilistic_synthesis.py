@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 
 from quadlab import synthesize
-from quadlab.environment import environment_from_dict
+from quadlab.environment.definition import environment_from_dict
 from quadlab.errors import InputError
-from quadlab.generate import city_dict
-from quadlab.stochastic.control import sample_runs
-from quadlab.stochastic.structure import Arrays
+from quadlab.environment.generate import city_dict
+from quadlab.objectives.stochastic.sampling import sample_runs
+from quadlab.objectives.stochastic.structure import Arrays
 
 from conftest import DATA, SURVEILLANCE  # noqa: E402
 
@@ -54,7 +54,7 @@ def quiet_synthesize(*args, **kw):
 @pytest.mark.parametrize("seed", range(5))
 def test_random_probabilistic_environments_agree_with_storm(seed, tmp_path):
     pytest.importorskip("stormpy")
-    from quadlab.stochastic.storm import storm_value
+    from quadlab.objectives.stochastic.storm import storm_value
 
     env, formula = probabilistic_environment(seed)
     assert env.model in ("mdp", "nondeterministic")

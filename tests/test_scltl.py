@@ -1,4 +1,4 @@
-"""Tests for quadlab.scltl: parser, NNF, co-safety check, lasso semantics."""
+"""Tests for quadlab.spec.scltl: parser, NNF, co-safety check, lasso semantics."""
 from __future__ import annotations
 
 
@@ -6,7 +6,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from quadlab.scltl import (
+from quadlab.spec.scltl import (
     Formula,
     FormulaError,
     NotCoSafeError,
@@ -415,7 +415,7 @@ def test_deep_formulas_need_no_recursion(shape, n):
 
 def test_nesting_beyond_the_limit_is_one_line():
     from quadlab.errors import InputError
-    from quadlab.scltl import MAX_DEPTH
+    from quadlab.spec.scltl import MAX_DEPTH
 
     parse(_deep("next", MAX_DEPTH - 1))
     for text in (_deep("next", MAX_DEPTH), _deep("chain", MAX_DEPTH // 2 + 1),
@@ -450,7 +450,7 @@ def test_control_characters_are_escaped_and_the_caret_stays(text, position, show
 
 
 def test_letter_normalisation():
-    from quadlab.scltl import letter
+    from quadlab.spec.scltl import letter
 
     assert letter("a") == letter(["a"]) == frozenset({"a"})
     s = frozenset({"a", "b"})

@@ -143,7 +143,7 @@ def test_lqr_gain_comes_from_drake():
     from pydrake.examples import QuadrotorPlant, StabilizingLQRController
 
     from quadlab.simulation import LqrWeights
-    from quadlab.simulation.control import lqr_gain
+    from quadlab.simulation.tracking import lqr_gain
 
     plant = QuadrotorPlant()
     K = lqr_gain(plant, quadrotor_parameters(plant), LqrWeights(position=10, attitude=10, velocity=1, rate=1, input=1))

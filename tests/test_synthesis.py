@@ -12,12 +12,12 @@ from hypothesis import strategies as st
 
 from quadlab import environment_graph, load_environment, synthesize, transition_system
 from quadlab.errors import InputError
-from quadlab.automaton import fsa_from_formula
-from quadlab.control_automaton import ControlAutomaton, verify
-from quadlab.generate import city, random_environment
-from quadlab.policy import solve_exact, value_iteration, witness
+from quadlab.spec.automaton import fsa_from_formula
+from quadlab.controller.control_automaton import ControlAutomaton, verify
+from quadlab.environment.generate import city, random_environment
+from quadlab.objectives.minmax import solve_exact, value_iteration, witness
 from quadlab.product import product
-from quadlab.reference import product_networkx, value_iteration_networkx
+from quadlab.objectives.reference import product_networkx, value_iteration_networkx
 
 from conftest import DATA, SURVEILLANCE
 
@@ -279,7 +279,7 @@ def _grid_instance(side, complete, seed=0):
     region each), with E the 4-neighbour grid or complete (Euclidean weights)."""
     from shapely.geometry import box
 
-    from quadlab.environment import Environment, Region, Robot
+    from quadlab.environment.definition import Environment, Region, Robot
 
     rng = np.random.default_rng(seed)
     regions = []
@@ -302,7 +302,7 @@ def _plain_value_iteration(P):
     """The paper's sweeps as written, over the transitions expanded per slot: every
     state every sweep, V^k = min_a (w + max V^{k-1}[Post]), mu^k = the first slot
     within TIE of that minimum."""
-    from quadlab.policy import TIE
+    from quadlab.objectives.minmax import TIE
 
     V = np.where(P.final, 0.0, np.inf)
     owner = np.repeat(np.arange(P.number_of_states), np.diff(P.slot_ptr))
@@ -331,7 +331,7 @@ def _arrays(P):
 def test_every_path_of_the_product_and_value_iteration_gives_the_plain_algorithms_answer(monkeypatch, complete):
     import importlib
 
-    policy_module = importlib.import_module("quadlab.policy")
+    policy_module = importlib.import_module("quadlab.objectives.minmax")
     product_module = importlib.import_module("quadlab.product")  # (quadlab.product is also the function)
 
     env, E = _grid_instance(5, complete)

@@ -8,9 +8,9 @@
 
 from __future__ import annotations
 
-from .dataset import COLUMNS, read_rows
-from .engine import CampaignError, CampaignInterrupted, CampaignResult, local_cluster, run_campaign
-from .spec import CampaignSpec, CampaignSpecError, load_spec, parse_spec
+from quadlab.campaign.dataset import COLUMNS, read_rows
+from quadlab.campaign.engine import CampaignError, CampaignInterrupted, CampaignResult, local_cluster, run_campaign
+from quadlab.campaign.spec import CampaignSpec, CampaignSpecError, load_spec, parse_spec
 
 __all__ = ["COLUMNS", "CampaignError", "CampaignInterrupted", "CampaignResult", "CampaignSpec", "CampaignSpecError",
            "load_spec", "local_cluster", "parse_spec", "read_rows", "run_campaign"]

@@ -5,7 +5,7 @@
 reads it, and so does DuckDB's ``read_parquet('DIR/flights.parquet/*.parquet')``.
 Each batch of finished flights is one part file, written under a hidden
 temporary name in the same folder and renamed into place
-(:func:`quadlab.files.atomic_path`), so a reader, or a campaign killed at any
+(:func:`quadlab.io.writing.atomic_path`), so a reader, or a campaign killed at any
 moment, never sees half a file.  The ``flight`` column is the key: a resumed
 campaign flies only the numbers missing from the dataset, and
 :func:`read_rows` keeps each flight once.
@@ -30,7 +30,7 @@ import os
 import uuid
 from pathlib import Path
 
-from ..files import atomic_path
+from quadlab.io.writing import atomic_path
 
 __all__ = ["COLUMNS", "STATUSES", "DatasetWriter", "error_row", "finished_flights", "read_rows", "schema"]
 

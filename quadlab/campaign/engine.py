@@ -28,10 +28,10 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..errors import InputError
-from ..files import write_text
-from .dataset import DatasetWriter, error_row
-from .spec import CampaignSpec, CampaignSpecError, load_spec
+from quadlab.errors import InputError
+from quadlab.io.writing import write_text
+from quadlab.campaign.dataset import DatasetWriter, error_row
+from quadlab.campaign.spec import CampaignSpec, CampaignSpecError, load_spec
 
 __all__ = ["CampaignError", "CampaignInterrupted", "CampaignResult", "Progress", "fly", "local_cluster", "prepare",
            "run_campaign", "synthesize_once"]
@@ -96,7 +96,7 @@ class _Synthesis:
 
 def synthesize_once(env, formula: str, objective: str, budget: float | None) -> _Synthesis:
     """The synthesis shared by every flight of one (environment, mission, objective, budget)."""
-    from ..synthesis import synthesize
+    from quadlab.synthesis import synthesize
 
     try:
         kw = {} if objective == "worst-case" else {"objective": objective, "budget": budget}
@@ -115,7 +115,7 @@ def fly(synthesis: _Synthesis, params: dict, timeout_s: float | None) -> tuple[d
     worker = _worker_name()
     if synthesis.error is not None:
         return error_row(params, synthesis.error, worker, synthesis.worst_case), 0.0
-    from ..simulation import FlightConfig, simulate
+    from quadlab.simulation import FlightConfig, simulate
 
     t0 = time.perf_counter()
     try:
@@ -163,7 +163,7 @@ def prepare(spec: CampaignSpec, out: Path) -> _Prepared:
     """Load every environment and resolve every mission: all spec errors surface here."""
     import yaml
 
-    from ..environment import environment_from_dict, load_environment
+    from quadlab.environment.definition import environment_from_dict, load_environment
 
     envs, texts, paths, missions = {}, {}, {}, {}
     for k, axis in enumerate(spec.environments):

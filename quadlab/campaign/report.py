@@ -24,9 +24,9 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from ..files import atomic_path, write_text
-from .dataset import read_rows
-from .spec import FAULT_AXES
+from quadlab.io.writing import atomic_path, write_text
+from quadlab.campaign.dataset import read_rows
+from quadlab.campaign.spec import FAULT_AXES
 
 __all__ = ["AXES", "summarize", "summary_markdown", "wilson_interval", "write_report"]
 

@@ -52,8 +52,8 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..errors import InputError
-from ..input_files import show
+from quadlab.errors import InputError
+from quadlab.io.reading import show
 
 __all__ = ["CampaignSpec", "CampaignSpecError", "EnvironmentAxis", "load_spec", "parse_spec", "FAULT_AXES",
            "ROW_PARAMETERS"]
@@ -87,7 +87,7 @@ class EnvironmentAxis:
 
     def environment_dict(self) -> dict:
         """The generated environment's plain mapping (generated environments only)."""
-        from .. import generate
+        from quadlab.environment import generate
 
         kind, regions, obstacles, seed = self.generate
         if kind == "city":
@@ -177,13 +177,13 @@ def load_spec(path: str | Path) -> CampaignSpec:
 
 
 def _read(path) -> str:
-    from ..input_files import read_text  # bounded, regular files only, strict UTF-8
+    from quadlab.io.reading import read_text  # bounded, regular files only, strict UTF-8
 
     return read_text(path, error=_error)
 
 
 def _parse_yaml(text: str, source: str):
-    from ..input_files import parse_yaml  # no duplicate keys, YAML 1.2 scalars, a depth limit
+    from quadlab.io.reading import parse_yaml  # no duplicate keys, YAML 1.2 scalars, a depth limit
 
     return parse_yaml(text, source, error=_error)
 
@@ -223,7 +223,7 @@ def parse_spec(data, source: str = "<memory>", base: str | Path = ".") -> Campai
     elif "budget" in objectives:
         v.fail("budget", "missing: objective 'budget' needs a budget (metres), one value or a list")
 
-    from ..simulation.flight_config import CONTROLLERS
+    from quadlab.simulation.flight_config import CONTROLLERS
 
     controllers = v.list_of(data.get("controllers", ["pid"]), "controllers", _string)
     for k, c in enumerate(controllers):
@@ -246,7 +246,7 @@ def parse_spec(data, source: str = "<memory>", base: str | Path = ".") -> Campai
 
 
 def _objectives() -> tuple[str, ...]:
-    from .. import synthesis
+    from quadlab import synthesis
 
     return tuple(getattr(synthesis, "OBJECTIVES", ("worst-case",)))
 
@@ -319,7 +319,7 @@ def _faults(v, value) -> tuple[tuple[str, tuple], ...]:
 
 
 def _gust(v, item, where) -> str | None:
-    from ..simulation.config import FlightConfigError, Gust
+    from quadlab.simulation.config import FlightConfigError, Gust
 
     if item is None or item == "none":
         return None

@@ -26,12 +26,18 @@ from __future__ import annotations
 import sys
 import traceback
 
-from . import campaign, flight, graph, mission, synthesis
-from ._common import EXIT_BUG, EXIT_INTERRUPTED, EXIT_USAGE, ArgumentParser, UsageError, escape_lines
+from quadlab.cli import (
+    campaign_commands,
+    case_study_commands,
+    flight_commands,
+    graph_commands,
+    synthesis_commands,
+)
+from quadlab.cli._common import EXIT_BUG, EXIT_INTERRUPTED, EXIT_USAGE, ArgumentParser, UsageError, escape_lines
 
 __all__ = ["build_parser", "main", "UsageError", "EXIT_USAGE", "EXIT_BUG"]
 
-_GROUPS = (graph, synthesis, flight, mission, campaign)
+_GROUPS = (graph_commands, synthesis_commands, flight_commands, case_study_commands, campaign_commands)
 
 BUG_REPORT = ("quadlab: this is a bug in quadlab, not a problem with your input. Please report it to the quadlab "
               "developers with the command line, the traceback above and the input files.")
@@ -64,7 +70,7 @@ def main(argv=None) -> int:
     """Run the command with ``argv`` (default: ``sys.argv[1:]``) and return its
     exit status: 0, 1 (a failed flight), 2 (the user's error), 70 (a bug) or
     130 (Ctrl-C).  No ``Exception`` escapes it."""
-    from ..errors import InputError
+    from quadlab.errors import InputError
 
     try:
         args = build_parser().parse_args(argv)

@@ -9,7 +9,7 @@ import contextlib
 import sys
 import warnings
 
-from ..errors import InputError
+from quadlab.errors import InputError
 
 EXIT_OK = 0
 EXIT_FAILED = 1  # a flight that did not accept the mission, or failed a check
@@ -141,7 +141,7 @@ def parse_choices(option: str, text: str, choices) -> list[str]:
 def check_outputs(**targets) -> None:
     """Check every requested output file (``option=path``, None when not
     requested) before any long work; the error names the file."""
-    from ..files import check_output_path
+    from quadlab.io.writing import check_output_path
 
     for option, path in targets.items():
         if path is None:
@@ -157,12 +157,12 @@ def check_outputs(**targets) -> None:
 def limit_args(q, environment: bool = True, automaton: bool = True) -> None:
     """``--max-input-bytes`` and ``--max-states``, with the library's limits as defaults."""
     if environment:
-        from ..input_files import DEFAULT_MAX_INPUT_BYTES
+        from quadlab.io.reading import DEFAULT_MAX_INPUT_BYTES
 
         q.add_argument("--max-input-bytes", type=positive_int, default=DEFAULT_MAX_INPUT_BYTES, metavar="N",
                        help="largest environment file read, in bytes (default: %(default)s)")
     if automaton:
-        from ..automaton import DEFAULT_MAX_STATES
+        from quadlab.spec.automaton import DEFAULT_MAX_STATES
 
         q.add_argument("--max-states", type=positive_int, default=DEFAULT_MAX_STATES, metavar="N",
                        help="largest automaton built, in states (default: %(default)s)")
@@ -179,7 +179,7 @@ def state_limits(args) -> dict:
 
 
 def automaton_args(q) -> None:
-    from ..automaton import ACCEPTANCE_MODES, ALPHABETS
+    from quadlab.spec.automaton import ACCEPTANCE_MODES, ALPHABETS
 
     q.add_argument("--acceptance", choices=ACCEPTANCE_MODES, default=ACCEPTANCE_MODES[0])
     q.add_argument("--alphabet", choices=ALPHABETS, default=ALPHABETS[0],
@@ -197,7 +197,7 @@ def mission_args(q) -> None:
 
 
 def load_environment_from_args(args, path=None):
-    from ..environment import load_environment
+    from quadlab.environment.definition import load_environment
 
     return load_environment(args.env if path is None else path, **input_limits(args))
 
@@ -206,7 +206,7 @@ def load_environment_from_args(args, path=None):
 def reported_warnings():
     """Print the library's warnings about the user's input (formula atoms that
     no region shows) as ``quadlab: warning: ...`` lines, escaped."""
-    from ..synthesis import UnknownAtomsWarning
+    from quadlab.synthesis import UnknownAtomsWarning
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", UnknownAtomsWarning)
@@ -221,7 +221,7 @@ def reported_warnings():
 
 
 def synthesize_from_args(args, env=None):
-    from ..synthesis import synthesize
+    from quadlab.synthesis import synthesize
 
     if env is None:
         env = load_environment_from_args(args)
@@ -240,14 +240,14 @@ def size_lines(sizes: dict) -> list[str]:
 def refuse_unrealizable(s, consequence: str) -> None:
     """A one-line error and the environment's counter-strategy, if no policy
     guarantees a worst-case mission (``quadlab.case_study.MissionNotRealizable``)."""
-    from ..case_study import MissionNotRealizable
+    from quadlab.case_study import MissionNotRealizable
 
     MissionNotRealizable.check(s, consequence)
 
 
 def objective_args(q) -> None:
     """``--objective``, ``--budget`` and ``--budget-resolution`` (issue 9)."""
-    from ..synthesis import OBJECTIVES
+    from quadlab.synthesis import OBJECTIVES
 
     q.add_argument("--objective", choices=OBJECTIVES, default=OBJECTIVES[0],
                    help="what the policy optimises (default: the paper's worst case)")

@@ -22,14 +22,14 @@ from __future__ import annotations
 
 import importlib
 
-from .config import FlightConfigError, Gust, ImuConfig, LqrWeights, MocapConfig, PidGains
-from .flight_config import CONTROLLERS, PROJECTOR_MODES, FlightConfig, LoopConfig, Profile, ProjectorConfig
+from quadlab.simulation.config import FlightConfigError, Gust, ImuConfig, LqrWeights, MocapConfig, PidGains
+from quadlab.simulation.flight_config import CONTROLLERS, PROJECTOR_MODES, FlightConfig, LoopConfig, Profile, ProjectorConfig
 
 _LAZY = {
-    "simulate": "mission",
-    "dry_run": "mission",
-    "SimulationResult": "mission",
-    "ObservationsError": "mission",
+    "simulate": "flight",
+    "dry_run": "flight",
+    "SimulationResult": "flight",
+    "ObservationsError": "flight",
     "build_closed_loop": "loop",
     "ClosedLoop": "loop",
     "start_meshcat": "loop",
@@ -40,8 +40,8 @@ _LAZY = {
     "QuadrotorParameters": "quadrotor",
     "ThrustAcceleration": "quadrotor",
     "quadrotor_parameters": "quadrotor",
-    "PidController": "control",
-    "LqrController": "control",
+    "PidController": "tracking",
+    "LqrController": "tracking",
     "MotionCapture": "sensing",
     "PositionKalmanFilter": "sensing",
     "Imu": "sensing",

@@ -13,8 +13,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ..errors import InputError
-from ..input_files import show as _short
+from quadlab.errors import InputError
+from quadlab.io.reading import show as _short
 
 __all__ = ["FlightConfigError", "Gust", "ImuConfig", "LqrWeights", "MocapConfig", "PidGains", "check_number",
            "check_profile", "MAX_SPEED", "MAX_ACCELERATION"]

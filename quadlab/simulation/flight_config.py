@@ -40,7 +40,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field, fields
 
-from .config import (
+from quadlab.simulation.config import (
     FlightConfigError,
     Gust,
     ImuConfig,
@@ -56,7 +56,7 @@ from .config import (
 
 __all__ = ["CONTROLLERS", "PROJECTOR_MODES", "FlightConfig", "LoopConfig", "Profile", "ProjectorConfig"]
 
-#: The position controllers (``quadlab.simulation.control``).
+#: The position controllers (``quadlab.simulation.tracking``).
 CONTROLLERS = ("pid", "lqr")
 #: What the projector shows at each visit: the control automaton's adversary,
 #: uniformly at random, drawn from the regions' probabilities, or scripted.

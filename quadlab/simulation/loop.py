@@ -32,13 +32,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .config import FlightConfigError, LqrWeights, PidGains
-from .control import LqrController, PidController
-from .flight_config import FlightConfig
-from .projector import Projector
-from .sensing import Imu, MotionCapture, PositionKalmanFilter
-from .supervisor import Supervisor
-from .trajectory import TrajectoryGenerator, hold_plan
+from quadlab.simulation.config import FlightConfigError, LqrWeights, PidGains
+from quadlab.simulation.tracking import LqrController, PidController
+from quadlab.simulation.flight_config import FlightConfig
+from quadlab.simulation.projector import Projector
+from quadlab.simulation.sensing import Imu, MotionCapture, PositionKalmanFilter
+from quadlab.simulation.supervisor import Supervisor
+from quadlab.simulation.trajectory import TrajectoryGenerator, hold_plan
 
 __all__ = ["ClosedLoop", "build_closed_loop", "start_meshcat"]
 
@@ -122,7 +122,7 @@ def build_closed_loop(env, E, C, config: FlightConfig | None = None, *, meshcat=
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import LogVectorOutput
 
-    from .quadrotor import QuadrotorWithDisturbance, ThrustAcceleration, quadrotor_parameters
+    from quadlab.simulation.quadrotor import QuadrotorWithDisturbance, ThrustAcceleration, quadrotor_parameters
 
     config = FlightConfig() if config is None else config
     if not isinstance(config, FlightConfig):
@@ -229,8 +229,8 @@ def _gust_source(gust):
 def _add_meshcat(builder, meshcat, env, params, plant, projector, supervisor, record):
     from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams, SceneGraph
 
-    from .quadrotor import QuadrotorGeometrySource
-    from .visualization import FlightPainter, RegionColorPainter, draw_environment
+    from quadlab.simulation.quadrotor import QuadrotorGeometrySource
+    from quadlab.simulation.visualization import FlightPainter, RegionColorPainter, draw_environment
 
     draw_environment(meshcat, env)
     scene_graph = builder.AddSystem(SceneGraph())

@@ -26,8 +26,8 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-from .flight_config import PROJECTOR_MODES, ProjectorConfig
-from .sensing import PROJECTOR_STREAM
+from quadlab.simulation.flight_config import PROJECTOR_MODES, ProjectorConfig
+from quadlab.simulation.sensing import PROJECTOR_STREAM
 
 __all__ = ["PROJECTOR_MODES", "Projector"]
 

@@ -27,7 +27,7 @@ import math
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from .config import ImuConfig, MocapConfig
+from quadlab.simulation.config import ImuConfig, MocapConfig
 
 __all__ = ["Imu", "MotionCapture", "PositionKalmanFilter"]
 

@@ -18,9 +18,9 @@ from dataclasses import dataclass, replace
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
-from ..environment_graph import edge_path
-from .config import check_profile
-from .trajectory import FlightPlan, hold_plan, path_plan, vertical_plan
+from quadlab.abstraction.environment_graph import edge_path
+from quadlab.simulation.config import check_profile
+from quadlab.simulation.trajectory import FlightPlan, hold_plan, path_plan, vertical_plan
 
 __all__ = ["MissionStatus", "Supervisor"]
 

@@ -18,7 +18,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from .config import MAX_ACCELERATION, MAX_SPEED, check_profile
+from quadlab.simulation.config import MAX_ACCELERATION, MAX_SPEED, check_profile
 
 __all__ = [
     "MAX_ACCELERATION",

@@ -98,7 +98,7 @@ def draw_environment(meshcat, env, shown: dict[str, str] | None = None, prefix: 
     meshcat.SetLine(f"{prefix}/boundary", np.c_[ring, np.zeros(len(ring))].T, 3.0, Rgba(0.1, 0.1, 0.1, 1))
     V, F = polygon_mesh(env.boundary, -0.002)
     meshcat.SetTriangleMesh(f"{prefix}/floor", V, F, Rgba(0.95, 0.95, 0.95, 1.0))
-    from ..plotting import property_colors
+    from quadlab.viz.plotting import property_colors
 
     colors = property_colors(env)             # the figures' colours, distinct for every property
     for r in env.regions:
@@ -182,7 +182,7 @@ class FlightPainter(LeafSystem):
         self._plans = 0
         self._trail: list[tuple[float, float, float]] = []
         self._trails = 0
-        from .trajectory import hold_plan
+        from quadlab.simulation.trajectory import hold_plan
 
         self._plan_port = self.DeclareAbstractInputPort("plan", AbstractValue.Make(hold_plan((0, 0, 0))))
         self._state_port = self.DeclareVectorInputPort("state", 12)

@@ -1,0 +1,376 @@
+"""Max-probability and expected-distance policies on the generic structure.
+
+Both solvers are strategy iteration with exact evaluation:
+
+1. the graph pre-computations of :mod:`.graph` give the states of value 0
+   (max-probability) or the almost-sure states and the slots that keep the play
+   in them (expected-distance), and a first strategy that makes progress
+   (attractor rank), improved greedily on optimistic distances (for
+   expected distances on large structures, refined by value iteration,
+   :mod:`.warm`, so that step 3 rarely needs more than one round);
+2. the strategy is evaluated exactly (:func:`.evaluate.chain_values`, against
+   the adversary's best response on a game);
+3. each state switches to a strictly better slot, until none is better.
+
+The values of the last strategy are a fixed point of the Bellman operator that
+is attained by that strategy, so they are the optimum (for the probability:
+the least fixed point is the value and is below any attained value; for the
+distance: the fixed point on the almost-sure states is unique with positive
+weights).  ``residual`` reports how far the Bellman operator moves them
+(rounding only).  Among optimal slots the policy prefers progress (attractor
+rank among the optimal slots, for probabilities), then the earlier slot, i.e.
+the earlier region in the file; the final policy is evaluated again and the
+reported numbers are its own.
+
+Examples
+--------
+>>> import numpy as np
+>>> from quadlab.objectives.stochastic.structure import Structure
+>>> # state 0: slot 0 (1 m) -> final 1 w.p. 0.6, dead 2 w.p. 0.4;
+>>> #          slot 1 (5 m) -> final 1 surely.
+>>> S = Structure(np.array([0, 2, 2, 2]), np.array([1.0, 5.0]), np.array([0, 2, 3]),
+...               np.array([1, 2, 1]), np.array([0.6, 0.4, 1.0]), np.array([0]), np.array([1.0]),
+...               np.array([False, True, False]))
+>>> r = max_probability(S)
+>>> r.value, int(r.slot[0])
+(1.0, 1)
+>>> expected_distance(S).value
+5.0
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from quadlab.objectives.stochastic.evaluate import best_response, chain_values, slot_values
+from quadlab.objectives.stochastic.attractors import almost_sure, attractor, prob0
+from quadlab.objectives.stochastic.structure import Arrays
+
+__all__ = ["StochasticPolicy", "max_probability", "expected_distance", "evaluate_policy"]
+
+
+@dataclass(frozen=True)
+class StochasticPolicy:
+    """A memoryless policy on a generic structure, with the adversary's answer.
+
+    Attributes
+    ----------
+    structure : the structure solved (the product, or the budget product).
+    objective : ``"max-probability"``, ``"expected-distance"``, ``"budget"``
+        or ``"worst-case"`` (the min-max policy evaluated).
+    values : per state the policy's value (probability, or expected distance
+        with inf where acceptance is not almost sure).
+    slot : per state the chosen slot (-1 at final states and where none helps).
+    adversary : per slot the successor entry the adversary picks (-1 where the
+        successor is drawn, or the slot is not used).
+    value : the value at the start, before the initial property is sensed.
+    probability, expected_distance : of the policy against, each, its own worst
+        adversary (expected_distance None when infinite).
+    iterations : strategy-improvement rounds of the controller.
+    residual : ``max |B(V) - V|`` over the states (the Bellman residual).
+    reason : why ``expected_distance`` is infinite, if it is.
+    """
+
+    structure: object
+    objective: str
+    values: np.ndarray = field(repr=False)
+    slot: np.ndarray = field(repr=False)
+    adversary: np.ndarray = field(repr=False)
+    value: float = 0.0
+    probability: float = 0.0
+    expected_distance: float | None = None
+    iterations: int = 0
+    residual: float = 0.0
+    reason: str | None = None
+    distance_adversary: np.ndarray | None = field(default=None, repr=False)
+
+    def action_slot(self, k: int) -> int:
+        return int(self.slot[k])
+
+
+def _improve(A: Arrays, choice: np.ndarray, V: np.ndarray, kind: str, allowed: np.ndarray | None):
+    """One improvement step: each state whose best slot is strictly better than
+    its current one switches to the first slot within rounding of the best."""
+    maximise = kind == "probability"
+    worst = -np.inf if maximise else np.inf
+    Q = slot_values(A, V, kind)
+    if allowed is not None:
+        Q = np.where(allowed, Q, worst)
+    counts = np.diff(A.slot_ptr)
+    has = (counts > 0) & ~A.final
+    states = np.flatnonzero(has)
+    if not len(states):
+        return choice, False, Q
+    best_state = A.per_state(Q, maximise, worst)
+    best = best_state[states]
+    cur = np.where(choice[states] >= 0, Q[np.maximum(choice[states], 0)], worst)
+    fin = np.isfinite(best)
+    tol = 1e-11 * (1 + np.abs(np.where(fin, best, 0.0)))
+    rb = best_state[A.slot_state]
+    rtol = 1e-12 * (1 + np.abs(np.where(np.isfinite(rb), rb, 0.0)))
+    with np.errstate(invalid="ignore"):
+        if maximise:
+            better = best > cur + tol
+            near = Q >= rb - rtol
+        else:
+            better = fin & ((best < cur - tol) | ~np.isfinite(cur))
+            near = np.isfinite(Q) & (Q <= rb + rtol)
+    if not better.any():
+        return choice, False, Q
+    cand = np.flatnonzero(near & has[A.slot_state])
+    sw = states[better]
+    new = choice.copy()
+    new[sw] = cand[np.searchsorted(cand, A.slot_ptr[sw])]
+    return new, True, Q
+
+
+def _evaluate(A: Arrays, choice: np.ndarray, kind: str):
+    if A.adversarial.any():
+        V, adv, _ = best_response(A, choice, kind)
+    else:
+        adv = np.full(A.n_slots, -1, dtype=np.int64)
+        V = chain_values(A, choice, adv, kind)
+    return V, adv
+
+
+# the value-iteration warm start of expected_distance (see .warm): at most this
+# many sweeps, and only on structures with at least this many successor entries
+# (below that, strategy iteration's exact rounds cost less than the sweeps)
+_MAX_SWEEPS = 2000
+_MIN_ENTRIES = 20_000
+
+
+def _heuristic_start(A: Arrays, choice: np.ndarray, kind: str, allowed: np.ndarray | None):
+    """A first strategy close to optimal, so that strategy iteration needs few
+    exact evaluations: per state the slot with the smallest expected optimistic
+    distance to go ``w + sum p h(successor)``, where ``h`` is the shortest
+    distance to acceptance when every successor could be chosen (Dijkstra on
+    the reversed graph; for probabilities, the number of moves).  Where that
+    strategy would not reach acceptance (distance), the progress strategy
+    ``choice`` is kept; strategy iteration then only improves.  For distances
+    the optimistic ``h`` is first refined by value iteration (:mod:`.warm`).
+
+    Returns ``(strategy, evaluation)``: the evaluation ``(V, adv)`` of that
+    strategy when it is already known (else None), for :func:`_iterate`."""
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import dijkstra
+
+    n = A.n
+    ok = np.ones(A.n_slots, dtype=bool) if allowed is None else allowed
+    ent_ok = ok[A.entry_slot] & (A.prob > 0)
+    w = A.slot_weight if kind == "distance" else np.ones(A.n_slots)
+    finals = np.flatnonzero(A.final)
+    if not len(finals) or not A.n_slots:
+        return choice, None
+    # reversed graph: successor -> state, plus a virtual source n -> every final state
+    r = np.concatenate([A.succ[ent_ok], np.full(len(finals), n)])
+    c = np.concatenate([A.slot_state[A.entry_slot[ent_ok]], finals])
+    d = np.concatenate([w[A.entry_slot[ent_ok]], np.full(len(finals), 1e-300)])
+    G = sp.csr_matrix((d, (r, c)), shape=(n + 1, n + 1))
+    h = dijkstra(G, directed=True, indices=n)[:n]
+    h[A.final] = 0.0
+    big = 2 * np.nanmax(np.where(np.isfinite(h), h, 0)) + 1
+    h = np.where(np.isfinite(h), h, big)
+    if kind == "distance" and len(A.succ) >= _MIN_ENTRIES:
+        # refine the optimistic distances by Bellman sweeps (about two per move
+        # of the longest shortest path, at most _MAX_SWEEPS): see .warm
+        from quadlab.objectives.stochastic.warm import min_distance_sweeps
+
+        moves = np.nanmax(np.where(np.isfinite(h) & (h < big), h, 0)) / max(float(w[ok].min()), 1e-300) if ok.any() else 0.0
+        h = min_distance_sweeps(A, h, ok, int(min(2 * moves + 100, _MAX_SWEEPS)), rtol=1e-10)
+    Q = w + np.add.reduceat(h[A.succ] * A.prob, A.succ_ptr[:-1])
+    Q = np.where(ok, Q, np.inf)
+    best = A.per_state(Q, False, np.inf)
+    has = (np.diff(A.slot_ptr) > 0) & ~A.final
+    near = Q <= best[A.slot_state] + 1e-12 * (1 + np.abs(best[A.slot_state]))
+    cand = np.flatnonzero(near & has[A.slot_state] & np.isfinite(Q))
+    states = np.flatnonzero(has & np.isfinite(best))
+    greedy = choice.copy()
+    if len(states):
+        greedy[states] = cand[np.searchsorted(cand, A.slot_ptr[states])]
+    if kind == "probability":
+        greedy = np.where(choice < 0, choice, greedy)
+    if kind == "distance":
+        Vg, adv = _evaluate(A, greedy, kind)
+        kept = np.where(np.isfinite(Vg) | A.final, greedy, choice)
+        return kept, ((Vg, adv) if np.array_equal(kept, greedy) else None)
+    return greedy, None
+
+
+def _iterate(A: Arrays, choice: np.ndarray, kind: str, allowed: np.ndarray | None, max_rounds: int, known=None):
+    """Strategy iteration from ``choice``; ``known`` is its evaluation ``(V, adv)`` if already done."""
+    rounds = 0
+    while True:
+        rounds += 1
+        V, adv = _evaluate(A, choice, kind) if known is None else known
+        known = None
+        choice, changed, _ = _improve(A, choice, V, kind, allowed)
+        if not changed:
+            return choice, V, adv, rounds
+        if rounds >= max_rounds:  # pragma: no cover - strict improvement terminates
+            raise RuntimeError(f"strategy iteration did not settle in {max_rounds} rounds")
+
+
+def _residual(A: Arrays, V: np.ndarray, kind: str, allowed: np.ndarray | None) -> float:
+    Q = slot_values(A, V, kind)
+    if allowed is not None:
+        Q = np.where(allowed, Q, -np.inf if kind == "probability" else np.inf)
+    counts = np.diff(A.slot_ptr)
+    has = (counts > 0) & ~A.final
+    if not has.any():
+        return 0.0
+    best = A.per_state(Q, kind == "probability", 0.0)[has]
+    v = V[has]
+    fin = np.isfinite(best) & np.isfinite(v)
+    if kind == "probability":
+        best = np.maximum(best, 0.0)
+    return float(np.abs(best[fin] - v[fin]).max()) if fin.any() else 0.0
+
+
+def _optimal_slots(A: Arrays, V: np.ndarray, kind: str, allowed, tol: float = 1e-9) -> np.ndarray:
+    Q = slot_values(A, V, kind)
+    own = V[A.slot_state]
+    with np.errstate(invalid="ignore"):
+        if kind == "probability":
+            ok = Q >= own - tol
+        else:
+            ok = np.isfinite(Q) & (Q <= own + tol * (1 + np.abs(np.where(np.isfinite(own), own, 0))))
+    return ok if allowed is None else ok & allowed
+
+
+def _tie_break(A: Arrays, V: np.ndarray, kind: str, allowed) -> np.ndarray:
+    """Among the optimal slots: progress first (attractor rank over the optimal
+    slots, for probabilities), then the earliest slot."""
+    ok = _optimal_slots(A, V, kind, allowed)
+    if kind == "probability":
+        inside, _, slot = attractor(A, A.final, ok)
+        choice = np.where(inside, slot, -1)
+    else:
+        choice = np.full(A.n, -1, dtype=np.int64)
+    rest = (choice < 0) & ~A.final & (np.diff(A.slot_ptr) > 0)
+    # elsewhere: the first optimal slot (or the first slot at all)
+    for q in np.flatnonzero(rest):
+        lo, hi = A.slot_ptr[q], A.slot_ptr[q + 1]
+        good = np.flatnonzero(ok[lo:hi])
+        if len(good):
+            choice[q] = lo + good[0]
+        elif allowed is None or kind == "probability":
+            choice[q] = lo
+    return choice
+
+
+def _finish(A, S, objective, kind, choice, V, adv, rounds, allowed):
+    """Tie-break, re-evaluate, keep the better of the two, and fill in both figures."""
+    tb = _tie_break(A, V, kind, allowed)
+    if allowed is not None and len(allowed):
+        tb = np.where((tb >= 0) & ~allowed[np.maximum(tb, 0)], choice, tb)
+    V2, adv2 = _evaluate(A, tb, kind)
+    fin = np.isfinite(V)
+    with np.errstate(invalid="ignore"):
+        same = np.abs(np.where(fin, V2 - V, 0.0)) <= 1e-9 * (1 + np.abs(np.where(fin, V, 0.0)))
+    if same.all() and (np.isfinite(V2) == fin).all():
+        choice, V, adv = tb, V2, adv2
+    choice = np.where(A.final, -1, choice)
+    return choice, V, adv
+
+
+def max_probability(S, *, max_rounds: int = 100_000) -> StochasticPolicy:
+    """The policy maximising the probability of reaching a final state
+    (Storm's ``Pmax=? [F "accepting"]``); adversarial slots minimise it."""
+    A = S if isinstance(S, Arrays) else Arrays.of(S)
+    zero = prob0(A)
+    # (the almost-sure states could be made targets of value 1 first, as model
+    # checkers do; its nested fixpoint costs one backward sweep per layer of
+    # states that can slip into a trap, which on grid worlds is slower than the
+    # strategy iteration it saves, so the solver goes without it)
+    A1 = A
+    _, _, slot = attractor(A1, A1.final)
+    choice = np.where(zero | A1.final, -1, slot)
+    # value-0 states: any slot (their first), so that a run can go on
+    z = zero & (np.diff(A.slot_ptr) > 0) & ~A.final
+    choice[z] = A.slot_ptr[:-1][z]
+    if not A.adversarial.any() and not A1.final.all():
+        choice = np.where(zero, choice, _heuristic_start(A1, choice, "probability", None)[0])
+    choice, V, adv, rounds = _iterate(A1, choice, "probability", None, max_rounds)
+    choice, V, adv = _finish(A, S, "max-probability", "probability", choice, V, adv, rounds, None)
+    return _policy(A, S, "max-probability", choice, V, adv, rounds, None)
+
+
+def expected_distance(S, *, max_rounds: int = 100_000) -> StochasticPolicy:
+    """The policy minimising the expected distance to a final state among those
+    that reach one with probability 1 (Storm's ``R{"distance"}min=? [F "accepting"]``);
+    adversarial slots maximise it.  When no policy reaches acceptance almost
+    surely from the start, the max-probability policy is returned with
+    ``expected_distance=None`` and a ``reason``."""
+    A = S if isinstance(S, Arrays) else Arrays.of(S)
+    if (A.slot_weight <= 0).any():
+        raise ValueError("expected-distance needs positive slot weights")
+    win, strategy = almost_sure(A)
+    start_ok = _start_almost_sure(A, win)
+    if not start_ok:
+        mp = max_probability(A, max_rounds=max_rounds)
+        reason = (
+            "no policy reaches acceptance with probability 1 from the start "
+            f"(the highest probability is {mp.value:.6g}), so every expected distance is infinite"
+        )
+        return StochasticPolicy(S, "expected-distance", mp.values, mp.slot, mp.adversary, mp.value, mp.probability, None, mp.iterations, mp.residual, reason)
+    from quadlab.objectives.stochastic.attractors import _stays
+
+    allowed = _stays(A, win) & win[A.slot_state]
+    choice, known = strategy.copy(), None
+    if not A.adversarial.any():
+        choice, known = _heuristic_start(A, choice, "distance", allowed)
+    choice, V, adv, rounds = _iterate(A, choice, "distance", allowed, max_rounds, known)
+    choice, V, adv = _finish(A, S, "expected-distance", "distance", choice, V, adv, rounds, allowed)
+    # outside the almost-sure states: the max-probability slot keeps a run going
+    out = ~win & ~A.final & (np.diff(A.slot_ptr) > 0)
+    if out.any():
+        mp = max_probability(A, max_rounds=max_rounds)
+        choice = np.where(out, mp.slot, choice)
+    return _policy(A, S, "expected-distance", choice, V, adv, rounds, allowed)
+
+
+def _start_almost_sure(A: Arrays, win: np.ndarray) -> bool:
+    if not len(A.initial):
+        return False
+    if A.initial_prob is None:
+        return bool(win[A.initial].all())
+    return bool(win[A.initial[A.initial_prob > 0]].all())
+
+
+def _policy(A, S, objective, choice, V, adv, rounds, allowed) -> StochasticPolicy:
+    kind = "distance" if objective == "expected-distance" else "probability"
+    res = _residual(A, V, kind, allowed)
+    # the other figure of the same policy, against its own adversary; a policy
+    # that fails with positive probability has an infinite expected distance
+    if kind == "probability":
+        p, adv_other = A.start_value(V, "min"), None
+        d = float("inf")
+        if p >= 1 - 1e-12:
+            Vd, adv_other = _evaluate(A, choice, "distance")
+            d = A.start_value(Vd, "max")
+    else:
+        d, adv_other = A.start_value(V, "max"), adv
+        if np.isfinite(d):
+            p = 1.0
+        else:
+            Vp, _ = _evaluate(A, choice, "probability")
+            p = A.start_value(Vp, "min")
+    value = p if kind == "probability" else d
+    return StochasticPolicy(
+        S, objective, V, choice, adv, value, p, d if np.isfinite(d) else None, rounds, res, None, adv_other,
+    )
+
+
+def evaluate_policy(S, choice: np.ndarray, objective: str = "worst-case") -> StochasticPolicy:
+    """Evaluate a given memoryless policy (e.g. the paper's min-max policy) under
+    the structure's probabilities, each figure against its own worst adversary."""
+    A = S if isinstance(S, Arrays) else Arrays.of(S)
+    choice = np.where(A.final, -1, np.asarray(choice, dtype=np.int64))
+    Vp, adv_p = _evaluate(A, choice, "probability")
+    Vd, adv_d = _evaluate(A, choice, "distance")
+    p = A.start_value(Vp, "min")
+    d = A.start_value(Vd, "max")
+    return StochasticPolicy(S, objective, Vp, choice, adv_p, p, p, d if np.isfinite(d) else None, 0, 0.0, None, adv_d)

@@ -1,0 +1,221 @@
+"""Low-level controllers (paper Sec. IV-B-2), discrete at a fixed rate.
+
+Both controllers have the same ports and hold their rotor command between
+updates (a zero-order hold built into the block, seeded with the hover input):
+
+Input ports
+-----------
+estimate : 6-vector, estimated position and velocity (Kalman filter).
+attitude : 6-vector, roll, pitch, yaw and their rates (IMU).
+setpoint : 10-vector, desired position, velocity, acceleration and yaw.
+
+Output ports
+------------
+propeller_force : 4-vector, the rotor inputs of QuadrotorPlant.
+
+* :class:`PidController` is the paper's nested loop: a PID on position with
+  feed-forward acceleration gives a desired acceleration, the quadrotor model
+  turns it into desired roll, pitch and total thrust, and an attitude PD loop
+  gives body torques that are mixed into the four rotor forces.
+* :class:`LqrController` is an LQR about hover (Drake's
+  ``LinearQuadraticRegulator`` on the linearised ``QuadrotorPlant``) that
+  regulates the error to a reference state built from the setpoint, with the
+  thrust and attitude of the feed-forward acceleration as the reference input
+  and attitude.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pydrake.examples import QuadrotorPlant
+from pydrake.systems.controllers import LinearQuadraticRegulator
+from pydrake.systems.framework import LeafSystem
+from pydrake.systems.primitives import Linearize
+
+from quadlab.simulation.config import LqrWeights, PidGains, check_number
+from quadlab.simulation.flight_config import CONTROLLERS
+from quadlab.simulation.quadrotor import QuadrotorParameters
+
+__all__ = ["CONTROLLERS", "LqrController", "PidController", "thrust_and_attitude"]
+
+#: The least upward thrust a command may ask for, as a fraction of the weight.
+MIN_THRUST_FRACTION = 0.1
+#: Tilt limit of the LQR's feed-forward attitude (rad).
+FEEDFORWARD_MAX_TILT = 0.6
+
+
+def thrust_and_attitude(acc, yaw: float, params: QuadrotorParameters, max_tilt: float):
+    """Total thrust and roll/pitch that give world acceleration ``acc`` at ``yaw``.
+
+    From ``m a = R e_z T - m g e_z`` with ``R = Rz(yaw) Ry(pitch) Rx(roll)``: the
+    thrust vector is ``f = m (a + g e_z)``; in the yawed frame its direction
+    gives ``pitch = atan2(f_x, f_z)`` and ``roll = atan2(-f_y, hypot(f_x, f_z))``.
+    The vertical part is kept above a small positive floor and the tilt is
+    limited to ``max_tilt``.
+
+    Returns
+    -------
+    f : (3,) ndarray, desired thrust vector (N, world frame).
+    roll, pitch : float (rad).
+    """
+    m, g = params.m, params.g
+    fx, fy = m * acc[0], m * acc[1]
+    fz = max(m * (acc[2] + g), MIN_THRUST_FRACTION * m * g)
+    horizontal = math.hypot(fx, fy)
+    limit = fz * math.tan(max_tilt)
+    if horizontal > limit:
+        fx, fy = fx * limit / horizontal, fy * limit / horizontal
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    fxb, fyb = cy * fx + sy * fy, -sy * fx + cy * fy
+    pitch = math.atan2(fxb, fz)
+    roll = math.atan2(-fyb, math.hypot(fxb, fz))
+    return np.array([fx, fy, fz]), roll, pitch
+
+
+def _body_z(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """Third column of ``R = Rz(yaw) Ry(pitch) Rx(roll)``: the thrust direction."""
+    cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    return np.array([cy * sp * cr + sy * sr, sy * sp * cr - cy * sr, cp * cr])
+
+
+def _wrap(angle: float) -> float:
+    return (angle + math.pi) % (2 * math.pi) - math.pi
+
+
+class _RotorController(LeafSystem):
+    """Common ports, rate and hold of the two controllers."""
+
+    def __init__(self, params: QuadrotorParameters, rate: float, max_thrust_to_weight: float):
+        super().__init__()
+        check_number("controller rate", rate, minimum=10.0, maximum=10000.0)
+        check_number("max_thrust_to_weight", max_thrust_to_weight, minimum=1.1, maximum=10.0)
+        self.params = params
+        self.period = 1.0 / rate
+        self._u_hover = params.hover_input
+        self._u_max = max_thrust_to_weight * params.m * params.g / (4 * params.kF)
+        self._estimate_port = self.DeclareVectorInputPort("estimate", 6)
+        self._attitude_port = self.DeclareVectorInputPort("attitude", 6)
+        self._setpoint_port = self.DeclareVectorInputPort("setpoint", 10)
+        self._u = self.DeclareDiscreteState(np.full(4, self._u_hover))
+        self.DeclareStateOutputPort("propeller_force", self._u)
+        self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._update)
+
+    def _update(self, context, discrete_state):
+        u = self.control(context, discrete_state)
+        discrete_state.get_mutable_vector(self._u).SetFromVector(np.minimum(np.maximum(u, 0.0), self._u_max))
+
+    def control(self, context, discrete_state) -> np.ndarray:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+
+class PidController(_RotorController):
+    """Nested position PID / attitude PD controller (the paper's low level).
+
+    Parameters
+    ----------
+    params : QuadrotorParameters
+    gains : PidGains
+    rate : float
+        Update rate (Hz), 200 by default.
+    max_thrust_to_weight : float
+        Rotor saturation: the largest total thrust as a multiple of the weight.
+    """
+
+    def __init__(self, params: QuadrotorParameters, gains: PidGains = PidGains(), rate: float = 200.0,
+                 max_thrust_to_weight: float = 2.5):
+        super().__init__(params, rate, max_thrust_to_weight)
+        self.gains = gains
+        self._integral = self.DeclareDiscreteState(3)
+        self._kp = np.array([gains.kp_xy, gains.kp_xy, gains.kp_z])
+        self._kd = np.array([gains.kd_xy, gains.kd_xy, gains.kd_z])
+        self._ki = np.array([gains.ki_xy, gains.ki_xy, gains.ki_z])
+        self._gains3 = tuple(zip(self._kp.tolist(), self._kd.tolist(), self._ki.tolist()))
+        self._mix_inv_rows = tuple(tuple(row) for row in np.linalg.inv(params.mixer).tolist())
+        self._I_rows = tuple(tuple(row) for row in np.array(params.I, dtype=float).tolist())
+
+    def control(self, context, discrete_state):
+        # scalar arithmetic on purpose: numpy calls on 3-vectors cost more than the
+        # arithmetic itself, and this runs at every controller tick
+        g = self.gains
+        est = self._estimate_port.Eval(context).tolist()
+        att = self._attitude_port.Eval(context).tolist()
+        sp = self._setpoint_port.Eval(context).tolist()
+        previous = context.get_discrete_state(self._integral).get_value().tolist()
+        dt, lim = self.period, g.integral_limit
+        integral, acc = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
+        for k, (kp, kd, ki) in enumerate(self._gains3):
+            e_p = sp[k] - est[k]
+            i = min(max(previous[k] + e_p * dt, -lim), lim)
+            integral[k] = i
+            acc[k] = sp[6 + k] + kp * e_p + kd * (sp[3 + k] - est[3 + k]) + ki * i
+        discrete_state.get_mutable_vector(self._integral).SetFromVector(integral)
+        # outer loop -> desired thrust vector and attitude through the model
+        roll, pitch, yaw = att[0], att[1], att[2]
+        f, roll_d, pitch_d = thrust_and_attitude(acc, sp[9], self.params, g.max_tilt)
+        bz = _body_z(roll, pitch, yaw)
+        thrust = max(float(f[0] * bz[0] + f[1] * bz[1] + f[2] * bz[2]), 0.0)  # the part of f the rotors can give now
+        # inner loop -> body torques
+        alpha = (g.kp_att * (roll_d - roll) - g.kd_att * att[3],
+                 g.kp_att * (pitch_d - pitch) - g.kd_att * att[4],
+                 g.kp_yaw * _wrap(sp[9] - yaw) - g.kd_yaw * att[5])
+        w = (thrust, *(r[0] * alpha[0] + r[1] * alpha[1] + r[2] * alpha[2] for r in self._I_rows))
+        return np.array([r[0] * w[0] + r[1] * w[1] + r[2] * w[2] + r[3] * w[3] for r in self._mix_inv_rows])
+
+
+class LqrController(_RotorController):
+    """LQR about hover, tracking a reference state built from the setpoint.
+
+    The gain ``K`` comes from Drake's ``LinearQuadraticRegulator`` on
+    ``Linearize(QuadrotorPlant, hover)`` with diagonal weights
+    (:class:`LqrWeights`).  The reference state is the setpoint's position and
+    velocity with the roll and pitch that produce its acceleration (from
+    :func:`thrust_and_attitude`); the reference input is that thrust shared by
+    the rotors.  Then ``u = u_ref - K (x - x_ref)``.
+
+    Parameters
+    ----------
+    plant : QuadrotorPlant
+        The plant to linearise (its constants are used).
+    params : QuadrotorParameters
+    weights : LqrWeights
+    rate : float
+    max_thrust_to_weight : float
+    """
+
+    def __init__(self, plant: QuadrotorPlant, params: QuadrotorParameters, weights: LqrWeights = LqrWeights(),
+                 rate: float = 200.0, max_thrust_to_weight: float = 2.5):
+        super().__init__(params, rate, max_thrust_to_weight)
+        self.weights = weights
+        self.K = lqr_gain(plant, params, weights)
+        self._x_ref = np.zeros(12)
+
+    def control(self, context, discrete_state):
+        est = self._estimate_port.Eval(context)
+        att = self._attitude_port.Eval(context)
+        sp = self._setpoint_port.Eval(context)
+        f, roll_d, pitch_d = thrust_and_attitude(sp[6:9], sp[9], self.params, FEEDFORWARD_MAX_TILT)
+        thrust = math.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2])
+        err = np.empty(12)
+        err[0:3] = est[:3] - sp[:3]
+        err[3] = att[0] - roll_d
+        err[4] = att[1] - pitch_d
+        err[5] = _wrap(att[2] - sp[9])
+        err[6:9] = est[3:6] - sp[3:6]
+        err[9:12] = att[3:6]
+        return thrust / (4 * self.params.kF) - self.K @ err
+
+
+def lqr_gain(plant: QuadrotorPlant, params: QuadrotorParameters, weights: LqrWeights) -> np.ndarray:
+    """LQR gain (4 x 12) of the plant linearised about hover at the origin."""
+    context = plant.CreateDefaultContext()
+    context.SetContinuousState(np.zeros(12))
+    plant.get_input_port(0).FixValue(context, np.full(4, params.hover_input))
+    linear = Linearize(plant, context)
+    w = weights
+    Q = np.diag([w.position] * 3 + [w.attitude] * 3 + [w.velocity] * 3 + [w.rate] * 3)
+    R = w.input * np.eye(4)
+    K, _ = LinearQuadraticRegulator(linear.A(), linear.B(), Q, R)
+    return np.asarray(K)
