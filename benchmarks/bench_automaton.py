@@ -85,7 +85,7 @@ FAMILIES = {"seq": seq, "conj": conj, "order": order}
 def best_time(fn, repeats: int) -> tuple[float, object]:
     """Best wall time of ``repeats`` calls (a single call if the first is slow)."""
     best, result = float("inf"), None
-    for k in range(repeats):
+    for _k in range(repeats):
         t = time.perf_counter()
         result = fn()
         best = min(best, time.perf_counter() - t)

@@ -110,7 +110,7 @@ def exponent(rows, key, obstacles=None):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--sizes", default="10,25,50,100,200", help="region counts, from %s (default all)" % sorted(CONFIGS))
+    ap.add_argument("--sizes", default="10,25,50,100,200", help=f"region counts, from {sorted(CONFIGS)} (default all)")
     ap.add_argument("--baseline-pairs", type=int, default=5, metavar="K", help="pairs the baseline runs on for 10 < n < 100 (default 5)")
     ap.add_argument("--large-baseline-pairs", type=int, default=1, metavar="K",
                     help="pairs the baseline runs on for n >= 100 (default 1: one pair takes 10 to 30 s there)")

@@ -4,7 +4,7 @@ from __future__ import annotations
 import json
 import re
 from collections import deque
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 import pydot
@@ -80,7 +80,7 @@ def is_bfs_numbered(fsa: FSA) -> bool:
     return order == list(range(fsa.states))
 
 
-@lru_cache(maxsize=None)
+@cache
 def build(formula: str, alphabet: str, minimal: bool = True, props=("a", "b", "c")) -> FSA:
     return fsa_from_formula(formula, props=props, alphabet=alphabet, minimal=minimal)
 

@@ -6,6 +6,7 @@ The missions fly the control automaton synthesised for the paper's mission
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import subprocess
@@ -241,7 +242,7 @@ def test_flight_config_round_trips_through_plain_dicts(c):
                                         **{k: getattr(c, k) for k in ("gains", "profile", "imu", "loop", "record",
                                                                       "max_time")},
                                         mocap=c.mocap) == c
-    with pytest.raises(Exception):
+    with pytest.raises(dataclasses.FrozenInstanceError):
         c.seed = 3  # frozen
 
 

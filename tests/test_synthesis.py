@@ -291,7 +291,7 @@ def _grid_instance(side, complete, seed=0):
     env = Environment("grid", box(0, 0, side, side), tuple(regions), (), Robot(0.05, 0.0), "c0")
     E = nx.Graph()
     for i, a in enumerate(regions):
-        for j, b in enumerate(regions[i + 1 :], i + 1):
+        for _j, b in enumerate(regions[i + 1 :], i + 1):
             near = abs(a.center[0] - b.center[0]) + abs(a.center[1] - b.center[1]) == 1
             if complete or near:
                 E.add_edge(a.id, b.id, weight=float(np.hypot(a.center[0] - b.center[0], a.center[1] - b.center[1])))
@@ -306,7 +306,7 @@ def _plain_value_iteration(P):
 
     V = np.where(P.final, 0.0, np.inf)
     owner = np.repeat(np.arange(P.number_of_states), np.diff(P.slot_ptr))
-    for k in range(1, P.number_of_states + 2):
+    for k in range(1, P.number_of_states + 2):  # noqa: B007 (k is returned)
         J = P.slot_weight + np.maximum.reduceat(V[P.succ], P.succ_ptr[:-1])
         best = np.full(P.number_of_states, np.inf)
         np.minimum.at(best, owner, J)

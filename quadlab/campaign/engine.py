@@ -44,7 +44,7 @@ class CampaignError(InputError):
 class CampaignInterrupted(Exception):
     """Ctrl-C: the finished rows are saved; ``result`` says how many."""
 
-    def __init__(self, result: "CampaignResult"):
+    def __init__(self, result: CampaignResult):
         super().__init__(f"interrupted after {result.done} of {result.total} flights; finished rows are saved")
         self.result = result
 
@@ -166,7 +166,7 @@ def prepare(spec: CampaignSpec, out: Path) -> _Prepared:
     from quadlab.environment.definition import environment_from_dict, load_environment
 
     envs, texts, paths, missions = {}, {}, {}, {}
-    for k, axis in enumerate(spec.environments):
+    for _k, axis in enumerate(spec.environments):
         if axis.path is not None:
             env = load_environment(axis.path)
             texts[axis.name] = Path(axis.path).read_text(encoding="utf-8")

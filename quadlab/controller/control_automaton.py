@@ -42,7 +42,7 @@ import math
 from collections import deque
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -182,14 +182,14 @@ class ControlAutomaton:
         return f"region {region} cannot show {prop!r}; it shows one of {', '.join(self.possible_observations(region))}"
 
     # ------------------------------------------------------------------ runs
-    def start(self) -> "Run":
+    def start(self) -> Run:
         """A new :class:`Run` at ``q_C^init``: its first observation is the
         property sensed at the initial region."""
         if self.initial_region is None:
             raise InputError("the control automaton has no initial state (the initial region shows no property)")
         return Run(self)
 
-    def worst_observation(self, run: "Run", region: str) -> str:
+    def worst_observation(self, run: Run, region: str) -> str:
         """The adversary: the property ``region`` should show next in ``run``, the
         one that leaves the largest guaranteed distance (ties: the earlier property).
 
@@ -203,7 +203,7 @@ class ControlAutomaton:
         return best
 
     def run(self, observations: Sequence[str] | None = None, adversary: bool = False,
-            choose: Callable[["Run", str], str] | None = None, max_steps: int | None = None) -> "Run":
+            choose: Callable[[Run, str], str] | None = None, max_steps: int | None = None) -> Run:
         """Play one run to the end and return it.
 
         Give exactly one source of observations:

@@ -152,7 +152,7 @@ class _Tables:
     expect: dict  # id -> the region of the next observation (0: the initial region; None: accepted)
 
 
-_CACHE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def _tables(C) -> _Tables:

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import inspect
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 from shapely import affinity

@@ -200,8 +200,8 @@ def decode_utf8(data: bytes, source: str, error=InputFileError) -> str:
 
 # --------------------------------------------------------------------------- YAML
 
-import yaml
-from yaml import events as _ev
+import yaml  # noqa: E402 (the YAML half of the module starts here)
+from yaml import events as _ev  # noqa: E402
 
 try:
     from yaml import CSafeLoader as _Base

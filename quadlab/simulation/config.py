@@ -198,7 +198,7 @@ class Gust:
         return self.start + self.duration
 
     @classmethod
-    def parse(cls, text: str, where: str = "gust") -> "Gust":
+    def parse(cls, text: str, where: str = "gust") -> Gust:
         """A horizontal gust from ``"START,DURATION,FX,FY"`` (the command's and the
         campaign table's form).
 

@@ -240,7 +240,7 @@ class FlightConfig:
         return out
 
     @classmethod
-    def from_dict(cls, data: dict) -> "FlightConfig":
+    def from_dict(cls, data: dict) -> FlightConfig:
         """The configuration from plain dicts as :meth:`to_dict` writes them.
 
         Missing keys take their defaults; an unknown key, a value of the wrong
@@ -274,7 +274,7 @@ class FlightConfig:
     @classmethod
     def from_parameters(cls, *, controller: str = "pid", projector: str = "adversary", noise: float = 0.0005,
                         dropout: float = 0.0, latency: float = 0.0, gust: str | Gust | None = None, seed: int = 0,
-                        observations=(), **changes) -> "FlightConfig":
+                        observations=(), **changes) -> FlightConfig:
         """The configuration of a campaign row or of ``quadlab simulate``'s options.
 
         ``projector`` is a mode name (``observations`` for ``observe``),
@@ -301,7 +301,7 @@ class FlightConfig:
                 "dropout": self.mocap.dropout, "latency": self.mocap.latency,
                 "gust": None if self.gust is None else self.gust.label(), "seed": self.seed}
 
-    def replace(self, **changes) -> "FlightConfig":
+    def replace(self, **changes) -> FlightConfig:
         """A copy with some fields changed (checked again)."""
         return dataclasses.replace(self, **changes)
 

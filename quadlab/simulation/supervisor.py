@@ -63,7 +63,7 @@ class MissionStatus:
     def __deepcopy__(self, memo):
         return self
 
-    def event(self, t: float, kind: str, detail: str = "") -> "MissionStatus":
+    def event(self, t: float, kind: str, detail: str = "") -> MissionStatus:
         return replace(self, events=self.events + ((float(t), kind, detail),))
 
     def times(self, kind: str) -> list[float]:

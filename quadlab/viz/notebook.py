@@ -49,7 +49,8 @@ import sys
 import tempfile
 import traceback
 from pathlib import Path
-from typing import Any, Iterable, Sequence
+from typing import Any
+from collections.abc import Iterable, Sequence
 
 __all__ = ["Table", "data_file", "export_html", "fetch_widget_manager", "graphviz_view", "meshcat_iframe", "playable_page",
            "show_in", "shows_errors"]

@@ -329,7 +329,7 @@ def plot_environment_graph(env, E, ax=None, weights=True, paper: bool | None = N
     plot_environment(env, ax=ax_graph, title=False, legend=False, labels=False)
     avoid = [r.polygon for r in env.regions]
     placed: list[tuple[float, float]] = []
-    for k, ((u, v, d), p) in enumerate(zip(edges, paths)):
+    for k, ((_u, _v, d), p) in enumerate(zip(edges, paths)):
         ax_graph.plot(p[:, 0], p[:, 1], "-", color=cmap(k % 10), linewidth=1.8, zorder=5)
         if weights and len(p) > 1:
             spot = _label_spot(p, avoid, placed)

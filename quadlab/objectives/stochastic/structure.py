@@ -86,7 +86,7 @@ class Arrays:
     initial_prob: np.ndarray | None = field(repr=False)  # None: the adversary picks the initial state
 
     @classmethod
-    def of(cls, S) -> "Arrays":
+    def of(cls, S) -> Arrays:
         slot_ptr = np.asarray(S.slot_ptr, dtype=np.int64)
         succ_ptr = np.asarray(S.succ_ptr, dtype=np.int64)
         succ = np.asarray(S.succ, dtype=np.int64)
