@@ -1,6 +1,7 @@
 # quadlab: the two commands of the README.
 #   make run   the paper's case study end to end (figures, animations, exports in out/)
-#   make test  the whole test suite (unit tests, property tests, notebooks via nbval)
+#   make test  the whole test suite (lint, types, unit and property tests, browser, notebooks via nbval)
+#   make test-fast  the edit-test loop: no browser, Dask-cluster, Octave, notebook or Drake flight tests
 #   make lab   JupyterLab on notebooks/ (localhost, with its token) and the project's kernel
 #   make html  the notebooks executed and exported to build/html/, widgets drawn offline
 # Each creates .venv and installs the package into it on first use.
@@ -10,7 +11,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: run test bench lab html clean-venv
+.PHONY: run test test-fast lint bench lab html clean-venv
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -21,8 +22,15 @@ $(STAMP): pyproject.toml
 run: $(STAMP)
 	$(BIN)/quadlab mission --out out
 
-test: $(STAMP)
+test: lint
 	$(BIN)/python -m pytest
+
+# ruff over the whole tree (pyproject.toml holds its rules)
+lint: $(STAMP)
+	$(BIN)/ruff check .
+
+test-fast: $(STAMP)
+	$(BIN)/python -m pytest -q -n 2 -m "not (browser or cluster or octave or drake)" tests quadlab
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_startup.py

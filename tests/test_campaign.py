@@ -25,7 +25,7 @@ pytest.importorskip("distributed")
 from quadlab.campaign import COLUMNS, read_rows, run_campaign  # noqa: E402
 from quadlab.cli import main  # noqa: E402
 
-pytestmark = pytest.mark.drake
+pytestmark = [pytest.mark.drake, pytest.mark.cluster]
 
 from conftest import ROOT, SURVEILLANCE  # noqa: E402
 BIN = Path(sys.executable).parent

@@ -3,8 +3,6 @@ and the report, without a cluster (fast)."""
 
 from __future__ import annotations
 
-import doctest
-import importlib
 import itertools
 import json
 import math
@@ -30,13 +28,6 @@ def write_spec(tmp_path, text: str) -> Path:
     p = tmp_path / "spec.yaml"
     p.write_text(text, encoding="utf-8")
     return p
-
-
-@pytest.mark.parametrize("module", ["quadlab.campaign.spec", "quadlab.campaign.dataset", "quadlab.campaign.report"])
-def test_docstring_examples_run(module, monkeypatch):
-    monkeypatch.chdir(ROOT)
-    result = doctest.testmod(importlib.import_module(module), optionflags=doctest.ELLIPSIS)
-    assert result.failed == 0 and result.attempted > 0
 
 
 def test_expansion_order_and_count_match_a_direct_product():

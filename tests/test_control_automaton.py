@@ -311,6 +311,7 @@ def _octave():
     return shutil.which("octave-cli") or shutil.which("octave")
 
 
+@pytest.mark.octave
 def test_exported_matlab_function_runs_in_octave(paper, tmp_path):
     import os
 
@@ -387,6 +388,7 @@ def _octave_run(octave, script, cwd):
     return out.stdout
 
 
+@pytest.mark.octave
 def test_hostile_missions_never_run_in_octave_or_python(paper, tmp_path):
     sentinel = tmp_path / SENTINEL
     missions = _hostile_missions(sentinel)
@@ -456,6 +458,7 @@ def _hostile_names_automaton(sentinel):
     return ControlAutomaton(value_iteration(P)), x, y
 
 
+@pytest.mark.octave
 def test_hostile_region_names_are_data_in_octave_and_python(tmp_path):
     sentinel = tmp_path / SENTINEL
     C, x, y = _hostile_names_automaton(sentinel)
@@ -516,6 +519,7 @@ def test_matlab_function_names_are_checked(paper, tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == []
 
 
+@pytest.mark.octave
 def test_reserved_matlab_names_agree_with_octave(tmp_path):
     from quadlab.controller.exports import MATLAB_BUILTINS, MATLAB_KEYWORDS
 

@@ -1,23 +1,9 @@
 """The package as a whole: the discrete core without Drake, runnable docstrings."""
 
-import doctest
-import importlib
 import subprocess
 import sys
 
-import pytest
 
-DISCRETE = [
-    "quadlab.environment.definition", "quadlab.abstraction.environment_graph", "quadlab.abstraction.transition_system", "quadlab.spec.scltl",
-    "quadlab.spec.scltl.formula", "quadlab.spec.scltl.parser", "quadlab.spec.scltl.normal_form", "quadlab.spec.scltl.semantics",
-    "quadlab.spec.automaton", "quadlab.spec.automaton.fsa", "quadlab.spec.automaton.obligations",
-    "quadlab.spec.automaton.progression", "quadlab.spec.automaton.powerset", "quadlab.spec.automaton.entailment",
-    "quadlab.spec.automaton.labels",
-    "quadlab.spec.automaton.construction", "quadlab.spec.automaton.minimize", "quadlab.spec.automaton.comparison",
-    "quadlab.spec.automaton.formats", "quadlab.structure", "quadlab.product", "quadlab.objectives.minmax", "quadlab.controller.control_automaton", "quadlab.controller.exports",
-    "quadlab.synthesis",
-    "quadlab.viz.plotting", "quadlab.environment.generate", "quadlab.io.writing", "quadlab.errors", "quadlab.cli._common",
-]
 
 
 def test_discrete_core_imports_without_pydrake():
@@ -40,11 +26,14 @@ def test_public_names_are_short_and_real():
         assert getattr(quadlab, name) is not None
 
 
-@pytest.mark.parametrize("module", DISCRETE)
-def test_docstring_examples_run(module):
-    import matplotlib
+def test_pytest_collects_the_doctests_of_every_module():
+    """No hand-kept list: every module whose docstrings hold examples yields a
+    doctest item when pytest collects quadlab/ (``--doctest-modules``)."""
+    from conftest import ROOT
 
-    matplotlib.use("Agg")
-    mod = importlib.import_module(module)
-    result = doctest.testmod(mod, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
-    assert result.failed == 0
+    out = subprocess.run([sys.executable, "-m", "pytest", "--collect-only", "-q", "-p", "no:cacheprovider", "quadlab"],
+                         cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stdout + out.stderr
+    collected = {line.split("::")[0] for line in out.stdout.splitlines() if "::" in line}
+    with_examples = {str(f.relative_to(ROOT)) for f in (ROOT / "quadlab").rglob("*.py") if ">>> " in f.read_text()}
+    assert with_examples and with_examples <= collected, sorted(with_examples - collected)

@@ -452,15 +452,6 @@ def test_result_carries_the_motion_capture_samples(env, E):
 # --------------------------------------------------------------------------- the configuration records, the command
 
 
-@pytest.mark.parametrize("module", ["quadlab.simulation.config", "quadlab.simulation.flight_config"])
-def test_docstring_examples_run(module):
-    import doctest
-    import importlib
-
-    result = doctest.testmod(importlib.import_module(module), optionflags=doctest.ELLIPSIS)
-    assert result.failed == 0 and result.attempted > 0
-
-
 def test_simulate_command_seed_and_latency_match_the_library(env, E, cli):
     """``quadlab simulate`` with --seed, --noise, --dropout and --latency flies the
     FlightConfig of those parameters: the same numbers as the library."""
