@@ -2,19 +2,26 @@
 
 An implementation of Ulusoy, Marrazzo, Oikonomopoulos, Hunter and Belta,
 "Temporal Logic Control for an Autonomous Quadrotor in a Nondeterministic
-Environment", ICRA 2013.  One module per step of the paper:
+Environment", ICRA 2013.  One package per stage of the paper, data flowing
+one way:
 
 =========================  ====================================================
 ``environment``            the environment ``(b, R, O, Pi, ~)`` (Sec. II)
-``environment_graph``      configuration spaces, visibility graphs, ``E`` (III-A)
-``transition_system``      ``T`` (Def. III.1)
-``scltl``, ``automaton``   missions and their automaton ``A`` (Def. III.2)
-``product``                ``P = T x A`` (Def. III.3)
-``policy``                 value iteration and the exact min-max solver (III-B)
-``control_automaton``      ``C`` (Def. III.4), its runs and their verification
-``exports``                ``C`` as a Matlab/Octave function, a Python module, JSON
+``abstraction``            configuration spaces, visibility graphs, ``E``, ``T``
+                           (Sec. III-A, Def. III.1)
+``spec``                   missions (``spec.scltl``) and their automaton ``A``
+                           (``spec.automaton``, Def. III.2)
+``structure``, ``product`` the one transition structure; ``P = T x A`` (III.3)
+``objectives``             what a policy optimises: the min-max value iteration
+                           (III-B), probabilities, expected distance, budgets
+``controller``             ``C`` (Def. III.4), its runs, verification, exports
+``synthesis``              Sec. III in one call
 ``simulation``             the Drake closed loop (Sec. IV; imports pydrake)
-``plotting``               the figures
+``campaign``               many flights on Dask, the Parquet dataset, reports
+``viz``                    the figures and the notebooks' helpers (matplotlib)
+``case_study``             the paper's Sec. V end to end
+``io``, ``errors``         file reading and atomic writing; the user's errors
+``cli``                    the ``quadlab`` command
 =========================  ====================================================
 
 The discrete core imports without Drake.
