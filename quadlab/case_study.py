@@ -71,11 +71,11 @@ class MissionNotRealizable(InputError):
 
     @classmethod
     def check(cls, s, consequence: str) -> None:
-        """Raise for the synthesis ``s`` of the worst-case objective (the
-        paper's) if no policy guarantees its mission; ``consequence`` says what
-        is not done (e.g. "nothing exported").  The probabilistic objectives
-        (issue 9) have a policy without that guarantee, so they pass."""
-        if s.objective == "worst-case" and not s.policy.realizable:
+        """Raise for the synthesis ``s`` of an objective that needs a guarantee
+        (the paper's worst case) if no policy guarantees its mission;
+        ``consequence`` says what is not done (e.g. "nothing exported").  The
+        probabilistic objectives have a policy without that guarantee, so they pass."""
+        if s.objective.needs_guarantee and not s.minmax_policy.realizable:
             raise cls(f"{s.environment.source}: no policy guarantees the mission {s.formula!r} (J* = infinity); "
                       f"{consequence}. The environment's counter-strategy:", s.witness().describe())
 
@@ -292,7 +292,7 @@ def write_case_study(cs: CaseStudy, out_dir) -> list[Path]:
     ids = env.region_ids
     if len(ids) >= 2:
         figure("configuration_space.png", plot_configuration_space(env, ids[0], ids[1]))
-    figure("value_iteration.png", plot_value_iteration(s.policy, cs.exact_worst_case))
+    figure("value_iteration.png", plot_value_iteration(s.minmax_policy, cs.exact_worst_case))
     written += export_files(s.control_automaton, **{kind: out / name for kind, name in zip(("matlab", "json", "python"), EXPORTS)})
     trajectories, labels = [], []
     for f in cs.flights:

@@ -9,12 +9,14 @@ Examples
 >>> round(s.policy.worst_case, 3), s.first_action
 (9.631, ('r5', 'r1'))
 
-With probabilities (issue 9) the same call answers three more questions:
+With probabilities the same call answers three more questions (the objective
+as a name or as an object of :mod:`quadlab.objectives`):
 
 >>> m = synthesize("data/surveillance_probabilistic.yaml", objective="max-probability")
 >>> m.summary()["model"], m.summary()["probability"]
 ('mdp', 1.0)
->>> b = synthesize("data/surveillance_probabilistic.yaml", objective="budget", budget=9.631)
+>>> from quadlab.objectives import Budget
+>>> b = synthesize("data/surveillance_probabilistic.yaml", objective=Budget(9.631))
 >>> b.summary()["probability_within_budget"], b.summary()["budget_method"]
 (1.0, 'exact')
 """
@@ -24,37 +26,44 @@ from __future__ import annotations
 import time
 import warnings
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
+from typing import Any
 
 import networkx as nx
 
-from quadlab.spec.automaton import DEFAULT_MAX_STATES, FSA, fsa_from_formula
-from quadlab.controller.control_automaton import ControlAutomaton
+from quadlab.abstraction.environment_graph import environment_graph
+from quadlab.abstraction.transition_system import TransitionSystem, transition_system
+from quadlab.controller.control_automaton import ControlAutomaton, Run
 from quadlab.environment.definition import Environment, load_environment
 from quadlab.errors import InputError
-from quadlab.abstraction.environment_graph import environment_graph
-from quadlab.objectives.minmax import Policy, value_iteration, witness
+from quadlab.objectives import MissionClass, Objective, ObjectiveError, ObjectiveName, WorstCase, as_objective, objective_names
+from quadlab.objectives.minmax import Policy, Witness, value_iteration, witness
+from quadlab.objectives.stochastic.solve import StochasticPolicy
 from quadlab.product import ProductAutomaton, product
+from quadlab.spec.automaton import DEFAULT_MAX_STATES, FSA, fsa_from_formula
 from quadlab.spec.scltl import FormulaError, check_co_safe, parse, unknown_atoms
-from quadlab.abstraction.transition_system import TransitionSystem, transition_system
 
 __all__ = ["OBJECTIVES", "ObjectiveError", "Synthesis", "synthesize", "UnknownAtomsWarning"]
 
-#: The objectives of :func:`synthesize`; the paper's min-max policy is the default.
-OBJECTIVES = ("worst-case", "max-probability", "expected-distance", "budget")
-
-
-class ObjectiveError(InputError):
-    """An unknown objective, or a budget given where it does not belong (or missing)."""
+#: The objectives' names (the registry of :mod:`quadlab.objectives`); the first, the paper's, is the default.
+OBJECTIVES: tuple[str, ...] = objective_names()
 
 
 class UnknownAtomsWarning(UserWarning):
     """The formula names propositions that no region of the environment shows."""
 
 
-@dataclass
+@dataclass(kw_only=True, eq=False)
 class Synthesis:
-    """Every object of the paper's pipeline for one environment and mission."""
+    """Every object of the paper's pipeline for one environment and mission.
+
+    ``policy`` is the policy that the control automaton ``C`` runs: the paper's
+    min-max policy ``minmax_policy`` for the worst case, the objective's
+    solution otherwise (``stochastic`` is the solver's result; None for the
+    worst case on a nondeterministic model).  ``first_action``, ``summary()``
+    and the JSON all read ``C``.
+    """
 
     environment: Environment
     formula: str
@@ -63,49 +72,50 @@ class Synthesis:
     ts: TransitionSystem  # T
     fsa: FSA  # A
     product: ProductAutomaton  # P
-    policy: Policy  # mu_P*
+    minmax_policy: Policy  # mu_P*, the paper's min-max policy (value iteration)
+    policy: Policy  # the policy C runs
     control_automaton: ControlAutomaton  # C
-    timings: dict = field(default_factory=dict)
+    objective: Objective = field(default_factory=WorstCase)
+    stochastic: StochasticPolicy | None = None
+    solver_iterations: int = 0
+    mission_class: MissionClass = "co-safe"
+    timings: dict[str, float] = field(default_factory=dict)
     unknown_atoms: tuple[str, ...] = ()
-    objective: str = "worst-case"
-    #: the objective's solution (quadlab.objectives.stochastic.StochasticPolicy); for
-    #: worst-case on a probabilistic file, the min-max policy evaluated
-    stochastic: object = None
-    budget: float | None = None
+
+    @property
+    def budget(self) -> float | None:
+        """The distance budget D (m) of a budget objective (None for the others)."""
+        return self.objective.keyword_arguments().get("budget")
+
+    @cached_property
+    def _first_moves(self) -> dict[str, Any]:
+        return self.objective.first_moves(self.control_automaton)
 
     @property
     def first_action(self) -> tuple[str, str] | None:
-        """The returned policy's first move when it does not depend on the
-        initial observation (for the worst case: from the worst initial state)."""
-        if self.objective == "worst-case":
-            P = self.product
-            if not len(P.initial):
-                return None
-            worst = max(P.initial, key=lambda k: self.policy.values[k])
-            return self.policy.action(int(worst))
-        moves = set(self.first_actions.values())
-        return moves.pop() if len(moves) == 1 else None
+        """The first move of the policy ``C`` runs when it does not depend on the
+        initial observation (for the worst case: from the worst initial state,
+        None when no policy guarantees the mission)."""
+        return self._first_moves["first_action"]
 
     @property
-    def first_actions(self) -> dict:
-        """Per initial observation, the returned policy's first move (None: none)."""
+    def first_actions(self) -> dict[str, tuple[str, str] | None]:
+        """Per initial observation, the first move of the policy ``C`` runs (None: none)."""
         C = self.control_automaton
-        out = {}
-        for q in C.product.initial:
-            out[C.label(int(q))[1]] = C.output(int(q))
-        return out
+        return {C.label(int(q))[1]: C.output(int(q)) for q in C.product.initial}
 
-    def sizes(self) -> dict:
+    def sizes(self) -> dict[str, dict[str, int]]:
         return {
             "ts": {"states": len(self.ts.states), "transitions": self.ts.number_of_transitions},
             "fsa": {"states": int(self.fsa.states), "transitions": int(self.fsa.states) * len(self.fsa.alphabet)},
             "product": {"states": self.product.number_of_states, "transitions": self.product.number_of_transitions},
         }
 
-    def witness(self):
-        return witness(self.policy)
+    def witness(self) -> Witness:
+        """The environment's counter-strategy against the min-max policy."""
+        return witness(self.minmax_policy)
 
-    def chooser(self, seed=None, rng=None):
+    def chooser(self, seed: int | None = None, rng=None):
         """The sampled environment of a run, ``choose(run, region) -> observation``
         for ``control_automaton.run``: probabilistic regions drawn from their
         distributions, adversarial ones played by the objective's adversary
@@ -113,10 +123,10 @@ class Synthesis:
         from quadlab.objectives.stochastic.sampling import chooser
         from quadlab.objectives.stochastic.solve import evaluate_policy
 
-        sp = self.stochastic if self.stochastic is not None else evaluate_policy(self.product, self.policy.slot, "worst-case")
-        return chooser(sp, self.control_automaton, seed=seed, rng=rng)
+        sp = self.stochastic if self.stochastic is not None else evaluate_policy(self.product, self.policy.slot, self.objective.name)
+        return chooser(sp, self.control_automaton, adversary=self.objective.adversary, seed=seed, rng=rng)
 
-    def sample_run(self, seed=None, max_steps: int = 100_000):
+    def sample_run(self, seed: int | None = None, max_steps: int = 100_000) -> Run:
         """One run of the control automaton against the sampled environment (it
         stops, unaccepted, where acceptance has probability 0)."""
         return self.control_automaton.run(choose=self.chooser(seed), max_steps=max_steps)
@@ -124,95 +134,58 @@ class Synthesis:
     @property
     def model(self) -> str:
         """``"nondeterministic"``, ``"mdp"`` or ``"game"``: what the file describes."""
-        return getattr(self.environment, "model", "nondeterministic")
+        return self.environment.model
 
     @property
     def probability(self) -> float:
-        """The probability of reaching acceptance under the returned policy."""
+        """The probability of reaching acceptance under the policy ``C`` runs."""
         if self.stochastic is None:
-            return 1.0 if self.policy.realizable else 0.0
+            return 1.0 if self.minmax_policy.realizable else 0.0
         return float(self.stochastic.probability)
 
     @property
     def expected_distance(self) -> float | None:
-        """The expected distance under the returned policy (None: infinite)."""
+        """The expected distance under the policy ``C`` runs (None: infinite)."""
         if self.stochastic is None:
-            return self.policy.worst_case if self.policy.realizable else None
+            return self.minmax_policy.worst_case if self.minmax_policy.realizable else None
         return self.stochastic.expected_distance
 
-    def summary(self) -> dict:
+    def flight_refusal(self) -> str | None:
+        """Why the policy cannot be flown (None: it can); the one rule of
+        ``quadlab simulate`` and campaigns (:meth:`Objective.flight_refusal`)."""
+        return self.objective.flight_refusal(self)
+
+    def summary(self) -> dict[str, Any]:
         """The JSON summary that ``quadlab synthesize --json`` prints."""
-        wc = self.policy.worst_case
-        worst = self.objective == "worst-case"
-        fa = self.first_action
-        out = {
+        mu = self.minmax_policy
+        moves = self._first_moves
+        fa = moves["first_action"]
+        out: dict[str, Any] = {
             "formula": self.formula,
             "acceptance": self.acceptance,
             "sizes": self.sizes(),
-            "worst_case_distance": round(wc, 9) if self.policy.realizable else None,
-            "value_iteration_iterations": self.policy.iterations,
-            "first_action": list(fa) if fa and (self.policy.realizable or not worst) else None,
-            "realizable": self.policy.realizable,
-            "objective": self.objective,
+            "worst_case_distance": round(mu.worst_case, 9) if mu.realizable else None,
+            "value_iteration_iterations": mu.iterations,
+            "first_action": list(fa) if fa else None,
+            "realizable": mu.realizable,
+            "objective": self.objective.name,
             "model": self.model,
             "probability": _round(self.probability),
             "expected_distance": _round(self.expected_distance),
-            "solver_iterations": self.policy.iterations if self.stochastic is None or worst else int(self.stochastic.iterations),
+            "solver_iterations": self.solver_iterations,
+            "mission_class": self.mission_class,
         }
-        if out["first_action"] is None and not worst:
-            out["first_actions"] = {k: (list(v) if v else None) for k, v in self.first_actions.items()}
-        if self.objective == "budget":
-            B = self.stochastic.structure
-            out.update(
-                {
-                    "budget": self.budget,
-                    "probability_within_budget": out["probability"],
-                    "budget_method": B.method,
-                    "budget_resolution": B.resolution,
-                    "sizes": {**out["sizes"], "budget_product": {"states": B.number_of_states, "transitions": B.number_of_transitions}},
-                }
-            )
-        reason = getattr(self.stochastic, "reason", None)
-        if reason and not worst:
+        if "first_actions" in moves:
+            out["first_actions"] = {k: (list(v) if v else None) for k, v in moves["first_actions"].items()}
+        out.update(self.objective.summary_fields(self))
+        reason = self.stochastic.reason if self.stochastic is not None else None
+        if reason:
             out["reason"] = reason
         return out
 
 
-def _round(x):
+def _round(x: float | None) -> float | None:
     return None if x is None else round(float(x), 12)
-
-
-def _solve_objective(objective, P, mu, budget, budget_resolution):
-    """The objective's solution on ``P`` and the policy its control automaton runs."""
-    from quadlab.objectives.stochastic import evaluate_policy, expected_distance, max_probability
-    from quadlab.objectives.stochastic.budget_product import budget_policy, budget_product
-    from quadlab.objectives.stochastic.sampling import objective_policy
-
-    if objective == "worst-case":
-        return evaluate_policy(P, mu.slot, "worst-case"), mu
-    if objective == "max-probability":
-        sp = max_probability(P)
-    elif objective == "expected-distance":
-        sp = expected_distance(P)
-    else:
-        sp = budget_policy(budget_product(P, budget, resolution=budget_resolution))
-    return sp, objective_policy(sp)
-
-
-def _check_objective(objective, budget, budget_resolution):
-    if objective not in OBJECTIVES:
-        raise ObjectiveError(f"--objective: {objective!r} is not one of {', '.join(OBJECTIVES)}")
-    if objective == "budget":
-        if budget is None:
-            raise ObjectiveError("--budget: the budget objective needs a distance budget D (metres)")
-        from quadlab.objectives.stochastic.budget_product import _check
-
-        _check(budget, budget_resolution)
-    else:
-        if budget is not None:
-            raise ObjectiveError(f"--budget: a budget applies only to --objective budget, not to {objective}")
-        if budget_resolution is not None:
-            raise ObjectiveError(f"budget_resolution: applies only to --objective budget, not to {objective}")
 
 
 def synthesize(
@@ -225,7 +198,7 @@ def synthesize(
     max_states: int = DEFAULT_MAX_STATES,
     graph: nx.Graph | None = None,
     thr: float = 0.0,
-    objective: str = "worst-case",
+    objective: Objective | ObjectiveName = "worst-case",
     budget: float | None = None,
     budget_resolution: float | None = None,
 ) -> Synthesis:
@@ -243,40 +216,49 @@ def synthesize(
         command's ``--max-states``).
     graph : a precomputed environment graph ``E``.
     thr : value-iteration threshold.
-    objective : ``"worst-case"`` (the paper's min-max policy, default),
-        ``"max-probability"``, ``"expected-distance"`` or ``"budget"`` (issue 9:
-        probabilities from the file; adversarial regions play against the
-        policy).  The paper's value iteration runs for every objective, so
-        ``policy`` and ``worst_case_distance`` keep their meaning; the
-        objective's solution is ``stochastic`` and ``control_automaton`` runs it.
-    budget : the distance budget D (m) of ``objective="budget"`` (required there,
-        refused elsewhere).
-    budget_resolution : None (exact distances, default) or a resolution delta (m)
-        for the discretised budget method (edge lengths rounded up, D down).
+    objective : an objective of :mod:`quadlab.objectives` (``WorstCase()``, the
+        paper's min-max policy, by default; ``MaxProbability()``,
+        ``ExpectedDistance()``, ``Budget(D, ...)``) or its name
+        (``"worst-case"``, ``"max-probability"``, ``"expected-distance"``,
+        ``"budget"``).  Probabilities come from the file; adversarial regions
+        play against the policy.  The paper's value iteration runs for every
+        objective (``minmax_policy``, ``worst_case_distance``); the control
+        automaton runs the objective's policy (``policy``).
+    budget : with ``objective="budget"``, the distance budget D (m) (required
+        there, refused elsewhere).
+    budget_resolution : with ``objective="budget"``, None (exact distances,
+        default) or a resolution delta (m) for the discretised budget method
+        (edge lengths rounded up, D down).
 
     Raises
     ------
+    ObjectiveError
+        An unknown objective name, a budget missing or given where it does not
+        belong, or an objective that does not apply to the environment's model.
+    BudgetError
+        A budget or resolution that is not a usable distance, or a budget product
+        over its size limit.
+    EnvironmentFileError, InputFileError
+        The environment file cannot be read or is invalid (``load_environment``).
+    InputError
+        No formula is given and the environment has no ``mission``.
     FormulaError
-        Syntax errors, formulas that are not co-safe, or (with ``strict``)
-        unknown propositions; the message gives the position.
+        Syntax errors, formulas that are not co-safe (``NotCoSafeError``), or
+        (with ``strict``) unknown propositions; the message gives the position.
+    AutomatonTooLarge
+        The automaton would exceed ``max_states``.
+    GraphError
+        A given ``graph`` does not fit the environment.
     """
-    _check_objective(objective, budget, budget_resolution)
+    goal = as_objective(objective, budget=budget, budget_resolution=budget_resolution)
     if not isinstance(env, Environment):
         env = load_environment(env)
-    if formula is None:
-        if not env.mission:
-            raise InputError(f"{env.source}: mission: no formula given, and the environment has no 'mission' field")
-        formula = env.mission
-    timings = {}
+    formula = _mission(env, formula)
+    mission_class: MissionClass = "co-safe"
+    goal.check_model(env.model, mission_class)
+    timings: dict[str, float] = {}
     t0 = time.perf_counter()
-    tree = check_co_safe(parse(formula))
-    unknown = unknown_atoms(tree, env.properties)
-    if unknown:
-        msg = f"the formula names {', '.join(unknown)}, which no region of {env.name} shows"
-        if strict:
-            first = next(n for n in parse(formula).walk() if n.op == "atom" and n.name in unknown)
-            raise FormulaError(formula, first.pos or 0, msg, length=len(unknown[0]))
-        warnings.warn(msg, UnknownAtomsWarning, stacklevel=2)
+    unknown = _check_formula(env, formula, strict)
     E = graph if graph is not None else environment_graph(env)
     t1 = time.perf_counter()
     T = transition_system(env, E)
@@ -287,16 +269,39 @@ def synthesize(
     t4 = time.perf_counter()
     mu = value_iteration(P, thr=thr)
     t5 = time.perf_counter()
-    sp, run_policy = None, mu
-    if objective != "worst-case" or getattr(env, "model", "nondeterministic") != "nondeterministic":
-        sp, run_policy = _solve_objective(objective, P, mu, budget, budget_resolution)
+    solution = goal.solve(P, mu, model=env.model, mission_class=mission_class)
     t6 = time.perf_counter()
-    C = ControlAutomaton(run_policy)
+    C = ControlAutomaton(solution.policy)
     timings.update(
         {"environment_graph": t1 - t0, "transition_system": t2 - t1, "automaton": t3 - t2, "product": t4 - t3, "value_iteration": t5 - t4}
     )
-    if sp is not None:
+    if solution.stochastic is not None:
         timings["objective"] = t6 - t5
     return Synthesis(
-        env, formula, acceptance, E, T, A, P, mu, C, timings, unknown, objective, sp, None if budget is None else float(budget)
+        environment=env, formula=formula, acceptance=acceptance, graph=E, ts=T, fsa=A, product=P, minmax_policy=mu,
+        policy=solution.policy, control_automaton=C, objective=goal, stochastic=solution.stochastic,
+        solver_iterations=solution.iterations, mission_class=mission_class, timings=timings, unknown_atoms=unknown,
     )
+
+
+def _mission(env: Environment, formula: str | None) -> str:
+    """The formula given, or the environment's ``mission``."""
+    if formula is not None:
+        return formula
+    if not env.mission:
+        raise InputError(f"{env.source}: mission: no formula given, and the environment has no 'mission' field")
+    return env.mission
+
+
+def _check_formula(env: Environment, formula: str, strict: bool) -> tuple[str, ...]:
+    """Parse the mission, check that it is co-safe, and warn (or, ``strict``,
+    raise) about the propositions that no region shows; returns them."""
+    tree = check_co_safe(parse(formula))
+    unknown = unknown_atoms(tree, env.properties)
+    if unknown:
+        msg = f"the formula names {', '.join(unknown)}, which no region of {env.name} shows"
+        if strict:
+            first = next(n for n in parse(formula).walk() if n.op == "atom" and n.name in unknown)
+            raise FormulaError(formula, first.pos or 0, msg, length=len(unknown[0]))
+        warnings.warn(msg, UnknownAtomsWarning, stacklevel=3)
+    return unknown

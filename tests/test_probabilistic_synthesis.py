@@ -140,7 +140,7 @@ def test_monte_carlo_worst_case_policy_and_budget():
     s = synthesize(PROB)
     d, ok = sample_runs(s.stochastic, s.control_automaton, 10_000, seed=12)
     assert ok.all() and within(d.mean(), s.expected_distance, d.std(ddof=1) / 100)
-    assert d.max() <= s.policy.worst_case + 1e-9
+    assert d.max() <= s.minmax_policy.worst_case + 1e-9
     b = synthesize(PROB, objective="budget", budget=6.0)
     d, ok = sample_runs(b.stochastic, b.control_automaton, 10_000, seed=13)
     p = b.probability
@@ -153,7 +153,7 @@ def test_monte_carlo_worst_case_policy_and_budget():
 
 def test_summary_keys_per_objective():
     base = {"formula", "acceptance", "sizes", "worst_case_distance", "value_iteration_iterations", "first_action", "realizable",
-            "objective", "model", "probability", "expected_distance", "solver_iterations"}
+            "objective", "model", "probability", "expected_distance", "solver_iterations", "mission_class"}
     wc = synthesize(PROB).summary()
     assert set(wc) == base and wc["model"] == "mdp"
     assert wc["probability"] == 1.0 and wc["expected_distance"] > synthesize(PROB, objective="expected-distance").expected_distance
@@ -214,3 +214,55 @@ def test_cli_objectives(cli, tmp_path):
         assert code == 0
         runs.append(json.loads(out))
     assert runs[0] == runs[2] and all(r["accepted"] for r in runs)
+
+
+# --------------------------------------------------------------------------- objectives as values
+
+
+def test_an_objective_object_gives_what_its_name_gives():
+    from quadlab.objectives import Budget, ExpectedDistance, MaxProbability, WorstCase
+
+    pairs = [(WorstCase(), {}), (MaxProbability(), {"objective": "max-probability"}),
+             (ExpectedDistance(), {"objective": "expected-distance"}),
+             (Budget(6.0), {"objective": "budget", "budget": 6.0}),
+             (Budget(6.0, method="discretised", resolution=0.5), {"objective": "budget", "budget": 6.0, "budget_resolution": 0.5})]
+    for obj, kw in pairs:
+        by_object, by_name = synthesize(PROB, objective=obj), synthesize(PROB, **kw)
+        assert by_object.objective == by_name.objective == obj
+        assert by_object.summary() == by_name.summary()
+        assert by_object.summary()["mission_class"] == "co-safe"
+        assert np.array_equal(by_object.policy.slot, by_name.policy.slot)
+        # the policy C runs is the synthesis' policy; the paper's is minmax_policy
+        assert by_object.control_automaton.policy is by_object.policy
+        assert (by_object.policy is by_object.minmax_policy) == (obj == WorstCase())
+    with pytest.raises(InputError, match="budget"):
+        synthesize(PROB, objective=Budget(6.0), budget=6.0)
+    with pytest.raises(InputError, match="budget_resolution"):
+        Budget(6.0, method="discretised")
+
+
+def test_simulate_and_campaign_share_one_flyability_rule(cli):
+    """The bug of issue 15: on the probabilistic map, ``F rwd1`` has no
+    worst-case guarantee (r1 may show rwd2 forever) but probability 1; the
+    max-probability policy must be flyable by ``simulate`` and campaigns alike."""
+    from quadlab.campaign.engine import synthesize_once
+    from quadlab.cli._common import refuse_unflyable
+    from quadlab.environment.definition import load_environment
+
+    env = load_environment(PROB)
+    for formula, objective, flyable in [("F rwd1", "max-probability", True), ("F rwd1", "worst-case", False),
+                                        ("F rwd1", "expected-distance", True), ("!base U rwd1", "max-probability", False)]:
+        s = synthesize(env, formula, objective=objective)
+        once = synthesize_once(env, formula, objective, None)
+        assert (s.flight_refusal() is None) == flyable, (formula, objective)
+        assert once.error == s.flight_refusal()
+        if flyable:
+            assert once.control_automaton is not None
+            refuse_unflyable(s)  # simulate's check lets it through
+        else:
+            with pytest.raises(InputError):
+                refuse_unflyable(s)
+    s = synthesize(env, "F rwd1", objective="max-probability")
+    assert not s.minmax_policy.realizable and s.probability == 1.0
+    code, _, err = cli("simulate", PROB, "--formula", "!base U rwd1", "--objective", "max-probability")
+    assert code == 2 and "nothing to fly" in err and err.count("\n") == 1

@@ -99,13 +99,13 @@ def synthesize_once(env, formula: str, objective: str, budget: float | None) -> 
     from quadlab.synthesis import synthesize
 
     try:
-        kw = {} if objective == "worst-case" else {"objective": objective, "budget": budget}
-        s = synthesize(env, formula, **kw)
+        s = synthesize(env, formula, objective=objective, budget=budget)
     except Exception as exc:  # a row's error, not a crash of the campaign
         return _Synthesis(error=_one_line(exc))
-    wc = float(s.policy.worst_case)
-    if not s.policy.realizable:
-        return _Synthesis(worst_case=None, error="no policy guarantees this mission (J* = infinity); nothing to fly")
+    wc = float(s.minmax_policy.worst_case)
+    refusal = s.flight_refusal()  # the rule of ``quadlab simulate`` too
+    if refusal is not None:
+        return _Synthesis(worst_case=None, error=refusal)
     return _Synthesis(s.environment, s.graph, s.control_automaton, wc if math.isfinite(wc) else None)
 
 

@@ -54,6 +54,7 @@ from pathlib import Path
 
 from quadlab.errors import InputError
 from quadlab.io.reading import show
+from quadlab.objectives import objective_class, objective_names
 
 __all__ = ["CampaignSpec", "CampaignSpecError", "EnvironmentAxis", "load_spec", "parse_spec", "FAULT_AXES",
            "ROW_PARAMETERS"]
@@ -119,7 +120,7 @@ class CampaignSpec:
     def _per_mission(self) -> list[tuple]:
         out = []
         for objective in self.objectives:
-            budgets = (self.budgets or (None,)) if objective == "budget" else (None,)
+            budgets = (self.budgets or (None,)) if objective_class(objective).takes_budget else (None,)
             for budget in budgets:
                 out.append((objective, budget))
         return out
@@ -209,18 +210,19 @@ def parse_spec(data, source: str = "<memory>", base: str | Path = ".") -> Campai
 
     missions = v.list_of(data.get("missions", ["file"]), "missions", _string)
     objectives = v.list_of(data.get("objective", "worst-case"), "objective", _string, scalar=True)
-    known_objectives = _objectives()
+    known_objectives = objective_names()
     for k, o in enumerate(objectives):
         if o not in known_objectives:
             v.fail(f"objective[{k}]" if isinstance(data.get("objective"), list) else "objective",
                    f"unknown objective {show(o)} (choose from {', '.join(known_objectives)})")
+    takes_budget = any(objective_class(o).takes_budget for o in objectives)
     budgets = None
     if "budget" in data:
-        if "budget" not in objectives:
+        if not takes_budget:
             v.fail("budget", "is only used with objective: budget")
         budgets = tuple(v.number(b, w, minimum=0.0, strict=True)
                         for b, w in v.items(data["budget"], "budget", scalar=True))
-    elif "budget" in objectives:
+    elif takes_budget:
         v.fail("budget", "missing: objective 'budget' needs a budget (metres), one value or a list")
 
     from quadlab.simulation.flight_config import CONTROLLERS
@@ -243,12 +245,6 @@ def parse_spec(data, source: str = "<memory>", base: str | Path = ".") -> Campai
     if n > MAX_FLIGHTS:
         v.fail("", f"{n} flights is more than the limit of {MAX_FLIGHTS}")
     return spec
-
-
-def _objectives() -> tuple[str, ...]:
-    from quadlab import synthesis
-
-    return tuple(getattr(synthesis, "OBJECTIVES", ("worst-case",)))
 
 
 def _environments(v, value, base: Path) -> tuple[EnvironmentAxis, ...]:

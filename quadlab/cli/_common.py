@@ -238,18 +238,30 @@ def size_lines(sizes: dict) -> list[str]:
 
 
 def refuse_unrealizable(s, consequence: str) -> None:
-    """A one-line error and the environment's counter-strategy, if no policy
-    guarantees a worst-case mission (``quadlab.case_study.MissionNotRealizable``)."""
+    """A one-line error and the environment's counter-strategy, if the objective
+    needs a guarantee and no policy guarantees the mission
+    (``quadlab.case_study.MissionNotRealizable``)."""
     from quadlab.case_study import MissionNotRealizable
 
     MissionNotRealizable.check(s, consequence)
 
 
-def objective_args(q) -> None:
-    """``--objective``, ``--budget`` and ``--budget-resolution`` (issue 9)."""
-    from quadlab.synthesis import OBJECTIVES
+def refuse_unflyable(s) -> None:
+    """A one-line error if the synthesis cannot be flown (``Synthesis.flight_refusal``,
+    the rule campaigns follow too); for an unrealizable worst case, with the
+    environment's counter-strategy."""
+    reason = s.flight_refusal()
+    if reason is not None:
+        refuse_unrealizable(s, "nothing to fly")
+        raise UsageError(f"{s.environment.source}: {reason}")
 
-    q.add_argument("--objective", choices=OBJECTIVES, default=OBJECTIVES[0],
+
+def objective_args(q) -> None:
+    """``--objective``, ``--budget`` and ``--budget-resolution``."""
+    from quadlab.objectives import objective_names
+
+    names = objective_names()
+    q.add_argument("--objective", choices=names, default=names[0],
                    help="what the policy optimises (default: the paper's worst case)")
     q.add_argument("--budget", type=float, metavar="D", help="distance budget in metres (with --objective budget only)")
     q.add_argument("--budget-resolution", type=float, metavar="DELTA",

@@ -65,7 +65,7 @@ class _Progress:
         say("      " + "; ".join(size_lines(s.sizes())))
         first = "nothing to fly: the mission is accepted at the start" if cs.nothing_to_fly else \
             f"first action {s.first_action[0]} -> {s.first_action[1]}"
-        say(f"      worst-case distance J* = {s.policy.worst_case:.3f} m after {s.policy.iterations} value-iteration "
+        say(f"      worst-case distance J* = {s.minmax_policy.worst_case:.3f} m after {s.minmax_policy.iterations} value-iteration "
             f"sweeps (exact solver: {cs.exact_worst_case:.3f} m); {first}")
         say(f"      exhaustive check: {check.runs} behaviours of the environment, all accepted: {check.all_accepted}, "
             f"worst run {check.worst_distance:.3f} m")

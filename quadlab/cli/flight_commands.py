@@ -5,7 +5,16 @@ from __future__ import annotations
 
 import json
 
-from quadlab.cli._common import UsageError, check_outputs, objective_args, mission_args, parse_observations, refuse_unrealizable, say, synthesize_from_args
+from quadlab.cli._common import (
+    UsageError,
+    check_outputs,
+    mission_args,
+    objective_args,
+    parse_observations,
+    refuse_unflyable,
+    say,
+    synthesize_from_args,
+)
 
 
 def register(sub) -> None:
@@ -88,7 +97,7 @@ def cmd_simulate(args) -> int:
     config = flight_config_from_args(args)
     check_outputs(html=args.html)
     s = synthesize_from_args(args)
-    refuse_unrealizable(s, "nothing to fly")
+    refuse_unflyable(s)
     res = simulate(s.environment, s.graph, s.control_automaton, config, meshcat_host=args.meshcat_host)
     if args.html and res.html:
         write_text(args.html, res.html)

@@ -104,10 +104,11 @@ def cmd_synthesize(args) -> int:
     lines = []
     if s.acceptance == "tight":
         _report_modes(s.formula, s.fsa)
+    mu = s.minmax_policy
     lines += [f"mission: {s.formula}", f"acceptance: {s.acceptance}", *size_lines(s.sizes()),
-              f"value iteration: {s.policy.iterations} iterations"]
-    if s.policy.realizable:
-        lines.append(f"worst-case distance J* = {s.policy.worst_case:.3f} m")
+              f"value iteration: {mu.iterations} iterations"]
+    if mu.realizable:
+        lines.append(f"worst-case distance J* = {mu.worst_case:.3f} m")
         if s.first_action is None:
             lines.append("the mission is accepted at the start: nothing to fly")
         else:
@@ -115,7 +116,7 @@ def cmd_synthesize(args) -> int:
     else:
         lines.append("no policy guarantees the mission (J* = infinity); the environment can defeat every policy:")
         lines.append(s.witness().describe())
-    if s.objective != "worst-case" or s.model != "nondeterministic":
+    if s.stochastic is not None:  # a solver beyond the min-max policy ran
         lines += _objective_lines(s)
     lines += [f"{what} written to {path}" for path, _, what in exports]
     say("\n".join(lines))
@@ -127,13 +128,13 @@ def _objective_lines(s) -> list[str]:
     d = s.summary()
     ed = "infinite" if d["expected_distance"] is None else f"{d['expected_distance']:.3f} m"
     lines = [f"objective: {d['objective']} (model: {d['model']}, {d['solver_iterations']} solver iterations)"]
-    if d["objective"] == "budget":
+    if "probability_within_budget" in d:
         res = "exact" if d["budget_resolution"] is None else f"discretised to {d['budget_resolution']} m"
         lines.append(f"budget D = {d['budget']} m ({res}): probability within budget {d['probability_within_budget']:.6f}")
     lines.append(f"probability of acceptance {d['probability']:.6f}, expected distance {ed}")
     if "reason" in d:
         lines.append(d["reason"])
-    if d["objective"] != "worst-case":
+    if s.policy is not s.minmax_policy:  # C runs the objective's own policy
         if d["first_action"]:
             lines.append(f"first action: {d['first_action'][0]} -> {d['first_action'][1]}")
         else:

@@ -161,7 +161,7 @@ def _tables(C) -> _Tables:
     if t is not None:
         return t
     formula = C.product.fsa.formula
-    if not C.policy.realizable and getattr(C.policy, "objective", "worst-case") == "worst-case":
+    if not C.policy.realizable and C.policy.objective.needs_guarantee:
         raise UnrealizableError(f"the mission {ascii(formula)} is not realizable (J* = infinity): the environment can "
                                 "defeat every policy, so no controller is exported")
     data = C.table()
@@ -200,7 +200,7 @@ def _json_source(C, path):
         check_output_path(path)
     t = _tables(C)
     data = {"format": "quadlab-control-automaton-2", "formula": t.formula,
-            "objective": getattr(C.policy, "objective", "worst-case"), "worst_case_distance": _num(t.worst_case)}
+            "objective": C.policy.objective.name, "worst_case_distance": _num(t.worst_case)}
     data.update(json.loads(json.dumps(t.data)))  # a copy the caller may change
     return data, json.dumps(data, indent=2, ensure_ascii=True, allow_nan=False) + "\n"
 

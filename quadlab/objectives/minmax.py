@@ -38,6 +38,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from quadlab.errors import InputError
+from quadlab.objectives.base import Objective
+from quadlab.objectives.worst_case import WorstCase
 from quadlab.product import ProductAutomaton
 from quadlab.structure import TransitionStructure, ranges
 
@@ -61,6 +63,9 @@ class Policy:
         one is kept).
     iterations : the number of value-iteration sweeps (0 for the exact solver).
     history : per sweep, ``(max change, worst cost over the initial states)``.
+    method : the solver that made it.
+    objective : what it optimises (:mod:`quadlab.objectives`; the paper's
+        :class:`~quadlab.objectives.WorstCase` for value iteration).
     """
 
     product: ProductAutomaton
@@ -69,6 +74,7 @@ class Policy:
     iterations: int = 0
     history: tuple[tuple[float, float], ...] = field(default=(), repr=False)
     method: str = "value iteration"
+    objective: Objective = field(default_factory=WorstCase, repr=False)
 
     @property
     def worst_case(self) -> float:

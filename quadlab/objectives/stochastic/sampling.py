@@ -21,7 +21,7 @@ Examples
 >>> from quadlab import synthesize
 >>> s = synthesize("data/surveillance_probabilistic.yaml", objective="max-probability")
 >>> C = s.control_automaton
->>> run = C.run(choose=chooser(s.stochastic, C, seed=1), max_steps=1000)
+>>> run = C.run(choose=chooser(s.stochastic, C, adversary=s.objective.adversary, seed=1), max_steps=1000)
 >>> run.accepted, run.regions[0]
 (True, 'r5')
 """
@@ -29,23 +29,28 @@ Examples
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from quadlab.objectives.base import Adversary
 from quadlab.objectives.minmax import Policy
 from quadlab.objectives.stochastic.attractors import fired_slots
 from quadlab.objectives.stochastic.structure import Arrays, ranges
+
+if TYPE_CHECKING:  # pragma: no cover
+    from quadlab.objectives.base import Objective
+    from quadlab.objectives.stochastic.solve import StochasticPolicy
 
 __all__ = ["ObjectivePolicy", "objective_policy", "worst_case_to_go", "chooser", "sample_runs"]
 
 
 @dataclass(frozen=True)
 class ObjectivePolicy(Policy):
-    """A :class:`~quadlab.objectives.minmax.Policy` that records the objective it optimises
-    (``values``: the worst-case distance to go under it) and the solver's result."""
+    """A :class:`~quadlab.objectives.minmax.Policy` of an objective's solution
+    (``values``: the worst-case distance to go under it) with the solver's result."""
 
-    objective: str = "worst-case"
-    stochastic: object = None
+    stochastic: StochasticPolicy | None = None
 
 
 def worst_case_to_go(S, choice: np.ndarray) -> np.ndarray:
@@ -71,13 +76,13 @@ def worst_case_to_go(S, choice: np.ndarray) -> np.ndarray:
     return V
 
 
-def objective_policy(sp) -> ObjectivePolicy:
-    """The :class:`ObjectivePolicy` of a solved objective (see the module docstring)."""
+def objective_policy(sp: StochasticPolicy, objective: Objective) -> ObjectivePolicy:
+    """The :class:`ObjectivePolicy` of ``objective``'s solution ``sp`` (see the module docstring)."""
     S = sp.structure
     A = Arrays.of(S)
     choice = np.asarray(sp.slot, dtype=np.int64).copy()
     # the probability of acceptance under the policy (against its adversary)
-    prob = sp.values if sp.objective != "expected-distance" or sp.expected_distance is None else None
+    prob = sp.values if sp.kind == "probability" or sp.expected_distance is None else None
     if prob is None:
         from quadlab.objectives.stochastic.evaluate import best_response, chain_values
 
@@ -87,17 +92,23 @@ def objective_policy(sp) -> ObjectivePolicy:
             prob = chain_values(A, choice, np.full(A.n_slots, -1), "probability")
     choice[(prob <= 0) | A.final] = -1
     values = worst_case_to_go(A, choice)
-    return ObjectivePolicy(S, values, choice, iterations=sp.iterations, method=sp.objective, objective=sp.objective, stochastic=sp)
+    return ObjectivePolicy(S, values, choice, iterations=sp.iterations, method=objective.name, objective=objective,
+                           stochastic=sp)
 
 
-def chooser(sp, C, *, seed=None, rng=None):
+def chooser(sp: StochasticPolicy, C, *, adversary: Adversary | None = None, seed=None, rng=None):
     """``choose(run, region) -> observation`` for :meth:`ControlAutomaton.run`:
     probabilistic regions drawn from their distributions (``numpy`` generator
-    from ``seed``), adversarial ones played by the objective's adversary."""
+    from ``seed``), adversarial ones played by ``adversary`` (default: the
+    adversary of the objective ``sp`` solves, :attr:`Objective.adversary`)."""
+    if adversary is None:
+        from quadlab.objectives import objective_class
+
+        adversary = objective_class(sp.objective).adversary
     A = Arrays.of(sp.structure)
     rng = np.random.default_rng(seed) if rng is None else rng
     P = C.product
-    maximise_adv = sp.objective == "expected-distance"
+    maximise_adv = adversary == "maximise"
     adv_values = sp.values
 
     def label(q: int) -> str:
@@ -109,7 +120,7 @@ def chooser(sp, C, *, seed=None, rng=None):
         return bool(A.adversarial[int(C.policy.slot[run.state])])
 
     def choose(run, region):
-        if sp.objective == "worst-case" and _adversarial_here(run):
+        if adversary == "worst-observation" and _adversarial_here(run):
             return C.worst_observation(run, region)
         if run.state == -1:
             init = A.initial
@@ -131,10 +142,11 @@ def chooser(sp, C, *, seed=None, rng=None):
     return choose
 
 
-def sample_runs(sp, C, n: int, *, seed=None, max_steps: int = 100_000):
-    """Fly ``n`` sampled runs; returns ``(distances, accepted)`` as numpy arrays."""
+def sample_runs(sp: StochasticPolicy, C, n: int, *, adversary: Adversary | None = None, seed=None,
+                max_steps: int = 100_000):
+    """Fly ``n`` sampled runs (:func:`chooser`); returns ``(distances, accepted)`` as numpy arrays."""
     rng = np.random.default_rng(seed)
-    choose = chooser(sp, C, rng=rng)
+    choose = chooser(sp, C, adversary=adversary, rng=rng)
     dist = np.empty(n)
     ok = np.empty(n, dtype=bool)
     for i in range(n):

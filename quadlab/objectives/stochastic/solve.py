@@ -71,6 +71,7 @@ class StochasticPolicy:
     iterations : strategy-improvement rounds of the controller.
     residual : ``max |B(V) - V|`` over the states (the Bellman residual).
     reason : why ``expected_distance`` is infinite, if it is.
+    kind : what ``values`` holds, ``"probability"`` or ``"distance"``.
     """
 
     structure: object
@@ -85,9 +86,8 @@ class StochasticPolicy:
     residual: float = 0.0
     reason: str | None = None
     distance_adversary: np.ndarray | None = field(default=None, repr=False)
-
-    def action_slot(self, k: int) -> int:
-        return int(self.slot[k])
+    #: what ``values`` holds: ``"probability"`` or ``"distance"``
+    kind: str = "probability"
 
 
 def _improve(A: Arrays, choice: np.ndarray, V: np.ndarray, kind: str, allowed: np.ndarray | None):
@@ -329,7 +329,7 @@ def expected_distance(S, *, max_rounds: int = 100_000) -> StochasticPolicy:
     if out.any():
         mp = max_probability(A, max_rounds=max_rounds)
         choice = np.where(out, mp.slot, choice)
-    return _policy(A, S, "expected-distance", choice, V, adv, rounds, allowed)
+    return _policy(A, S, "expected-distance", choice, V, adv, rounds, allowed, kind="distance")
 
 
 def _start_almost_sure(A: Arrays, win: np.ndarray) -> bool:
@@ -340,8 +340,7 @@ def _start_almost_sure(A: Arrays, win: np.ndarray) -> bool:
     return bool(win[A.initial[A.initial_prob > 0]].all())
 
 
-def _policy(A, S, objective, choice, V, adv, rounds, allowed) -> StochasticPolicy:
-    kind = "distance" if objective == "expected-distance" else "probability"
+def _policy(A, S, objective, choice, V, adv, rounds, allowed, kind: str = "probability") -> StochasticPolicy:
     res = _residual(A, V, kind, allowed)
     # the other figure of the same policy, against its own adversary; a policy
     # that fails with positive probability has an infinite expected distance
@@ -360,7 +359,7 @@ def _policy(A, S, objective, choice, V, adv, rounds, allowed) -> StochasticPolic
             p = A.start_value(Vp, "min")
     value = p if kind == "probability" else d
     return StochasticPolicy(
-        S, objective, V, choice, adv, value, p, d if np.isfinite(d) else None, rounds, res, None, adv_other,
+        S, objective, V, choice, adv, value, p, d if np.isfinite(d) else None, rounds, res, None, adv_other, kind,
     )
 
 

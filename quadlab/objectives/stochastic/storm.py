@@ -40,6 +40,7 @@ from fractions import Fraction
 import numpy as np
 
 from quadlab.io.writing import write_text
+from quadlab.objectives import Objective, as_objective
 from quadlab.objectives.stochastic.structure import Arrays
 
 __all__ = ["to_prism", "storm_value", "storm_model"]
@@ -82,37 +83,29 @@ def to_prism(S, *, weights=None, denominator: int | None = 10**6) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _formula(objective: str, budget=None) -> str:
-    if objective == "max-probability":
-        return 'Pmax=? [F "accepting"]'
-    if objective == "expected-distance":
-        return 'R{"distance"}min=? [F "accepting"]'
-    if objective == "budget":
-        return f'Pmax=? [F{{"distance"}}<={budget} "accepting"]'
-    raise ValueError(objective)
-
-
-def storm_model(S, path, objective: str, *, budget=None, weights=None, exact: bool = True):
-    """Write ``S`` to ``path`` as PRISM and build it in Storm; returns
-    ``(model, property)``."""
+def storm_model(S, path, objective: Objective | str, *, budget=None, weights=None, exact: bool = True):
+    """Write ``S`` to ``path`` as PRISM and build it in Storm with the objective's
+    property (:meth:`~quadlab.objectives.Objective.storm_property`; an objective
+    or its name and ``budget``); returns ``(model, property)``."""
     import stormpy
 
     write_text(path, to_prism(S, weights=weights))
     prog = stormpy.parse_prism_program(str(path))
-    props = stormpy.parse_properties(_formula(objective, budget), prog)
+    props = stormpy.parse_properties(as_objective(objective, budget=budget).storm_property(), prog)
     model = stormpy.build_model[stormpy.Rational](prog, props) if exact else stormpy.build_model(prog, props)
     return model, props[0]
 
 
-def storm_value(S, path, objective: str, *, budget=None, weights=None, exact: bool = True) -> float:
+def storm_value(S, path, objective: Objective | str, *, budget=None, weights=None, exact: bool = True) -> float:
     """Storm's value of ``objective`` at the start (inf for an infinite distance)."""
     import stormpy
 
-    model, prop = storm_model(S, path, objective, budget=budget, weights=weights, exact=exact)
+    goal = as_objective(objective, budget=budget)
+    model, prop = storm_model(S, path, goal, weights=weights, exact=exact)
     import stormpy.environments
 
     env = stormpy.environments.exact() if exact else stormpy.environments.default(model)
-    res = stormpy.model_checking(model, prop, only_initial_states=objective == "budget", environment=env)
+    res = stormpy.model_checking(model, prop, only_initial_states=goal.storm_only_initial, environment=env)
     v = res.get_value(model.initial_states[0])
     try:
         return float(v)

@@ -1,0 +1,225 @@
+"""What an objective is: the :class:`Objective` base class and the registry of names.
+
+An objective is a value (``WorstCase()``, ``MaxProbability()``,
+``ExpectedDistance()``, ``Budget(6.0)``) that knows, in its own module,
+everything the rest of quadlab needs to ask about it:
+
+* :meth:`Objective.check_model`: whether it applies to a model kind
+  (``"nondeterministic"``, ``"mdp"``, ``"game"``) and a mission class
+  (``"co-safe"``; the persistent missions add theirs);
+* :meth:`Objective.solve`: its solver on the product, given the paper's min-max
+  policy, the model kind and the mission class, returning a :class:`Solution` (the solver's result and the policy
+  the control automaton runs);
+* :attr:`Objective.adversary`: how the adversarial regions play in a sampled
+  run of ``C`` (:func:`quadlab.objectives.stochastic.sampling.chooser`);
+* :meth:`Objective.storm_property`: its Storm property;
+* :meth:`Objective.summary_fields`: its own keys of ``Synthesis.summary()``;
+* :meth:`Objective.flight_refusal`: why its policy cannot be flown, if it cannot.
+
+Names are normalised once, at the boundary (:func:`as_objective`, called by
+:func:`quadlab.synthesize`, the campaign file and the command line); inside,
+objectives are objects.  Adding an objective is one module with a subclass and
+one :func:`register` line in :mod:`quadlab.objectives`.
+
+Examples
+--------
+>>> from quadlab.objectives import Budget, as_objective
+>>> as_objective("max-probability")
+MaxProbability()
+>>> as_objective("budget", budget=6, budget_resolution=0.5)
+Budget(6.0, method='discretised', resolution=0.5)
+>>> as_objective("fastest")
+Traceback (most recent call last):
+...
+quadlab.objectives.base.ObjectiveError: --objective: 'fastest' is not one of worst-case, max-probability, expected-distance, budget
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, ClassVar, Literal, get_args
+
+from quadlab.errors import InputError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from quadlab.controller.control_automaton import ControlAutomaton
+    from quadlab.objectives.minmax import Policy
+    from quadlab.objectives.stochastic.solve import StochasticPolicy
+    from quadlab.product import ProductAutomaton
+    from quadlab.synthesis import Synthesis
+
+__all__ = [
+    "Adversary", "MissionClass", "ModelKind", "Objective", "ObjectiveError", "ObjectiveName", "Solution",
+    "as_objective", "objective_class", "objective_names", "register",
+]
+
+#: The objectives' names, as the command line, the campaign file and the JSON spell them.
+ObjectiveName = Literal["worst-case", "max-probability", "expected-distance", "budget"]
+#: What an environment file describes (:attr:`quadlab.Environment.model`).
+ModelKind = Literal["nondeterministic", "mdp", "game"]
+#: The class of a mission; the solvers of an objective are chosen by it.
+MissionClass = Literal["co-safe"]
+#: How an adversarial region plays in a sampled run of ``C``: the min-max
+#: adversary (``ControlAutomaton.worst_observation``), or the successor the
+#: solver's adversary picks, which minimises the probability or maximises the
+#: expected distance.
+Adversary = Literal["worst-observation", "minimise", "maximise"]
+
+
+class ObjectiveError(InputError):
+    """An unknown objective, or a budget given where it does not belong (or missing)."""
+
+
+@dataclass(frozen=True)
+class Solution:
+    """What an objective's solver returns.
+
+    ``stochastic`` is the solver's result (a
+    :class:`~quadlab.objectives.stochastic.solve.StochasticPolicy`; None for the
+    worst case on a nondeterministic model, where the min-max policy is all),
+    ``policy`` the :class:`~quadlab.objectives.minmax.Policy` that the control
+    automaton runs, ``iterations`` the solver's iterations (the JSON's
+    ``solver_iterations``).
+    """
+
+    stochastic: StochasticPolicy | None
+    policy: Policy
+    iterations: int
+
+
+class Objective(ABC):
+    """What a policy optimises (one subclass per objective, each in its own module)."""
+
+    #: the objective's name (the ``--objective`` value and the JSON's ``objective``)
+    name: ClassVar[ObjectiveName]
+    #: how the adversarial regions play in a sampled run of ``C``
+    adversary: ClassVar[Adversary] = "minimise"
+    #: the mission must be guaranteed (J* finite) for its policy to be run, exported or flown
+    needs_guarantee: ClassVar[bool] = False
+    #: it takes a distance budget (``budget``, ``budget_resolution``; the campaign's ``budget`` axis)
+    takes_budget: ClassVar[bool] = False
+    #: the model kinds and mission classes it applies to
+    models: ClassVar[tuple[ModelKind, ...]] = get_args(ModelKind)
+    mission_classes: ClassVar[tuple[MissionClass, ...]] = ("co-safe",)
+
+    # ------------------------------------------------------------------ identity
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}()"
+
+    def __eq__(self, other: object) -> bool:
+        return type(other) is type(self) and repr(other) == repr(self)
+
+    def __hash__(self) -> int:
+        return hash(repr(self))
+
+    def __str__(self) -> str:
+        return self.name
+
+    @classmethod
+    def from_parameters(cls, *, budget: float | None = None, budget_resolution: float | None = None) -> Objective:
+        """The objective of ``synthesize(objective=NAME, budget=..., budget_resolution=...)``;
+        the budget's parameters are refused by the objectives that have none."""
+        if budget is not None:
+            raise ObjectiveError(f"--budget: a budget applies only to --objective budget, not to {cls.name}")
+        if budget_resolution is not None:
+            raise ObjectiveError(f"budget_resolution: applies only to --objective budget, not to {cls.name}")
+        return cls()
+
+    # ------------------------------------------------------------------ what the rest of quadlab asks
+    def check_model(self, model: ModelKind, mission_class: MissionClass = "co-safe") -> None:
+        """Raise :class:`ObjectiveError` unless the objective applies to a model of
+        this kind and a mission of this class."""
+        if model not in self.models:
+            raise ObjectiveError(f"--objective: {self.name} does not apply to a {model} model")
+        if mission_class not in self.mission_classes:
+            raise ObjectiveError(f"--objective: {self.name} does not apply to {mission_class} missions")
+
+    @abstractmethod
+    def solve(self, P: ProductAutomaton, minmax: Policy, *, model: ModelKind,
+              mission_class: MissionClass = "co-safe") -> Solution:
+        """The objective's solution on the product ``P`` of a ``model`` environment;
+        ``minmax`` is the paper's min-max policy on ``P`` (value iteration), which
+        every objective has.  A subclass chooses its solver by ``mission_class``."""
+
+    def first_moves(self, C: ControlAutomaton) -> dict[str, Any]:
+        """``{"first_action": move}``: the first move of ``C`` when every initial
+        observation leads to the same one; otherwise ``first_action`` is None and
+        ``first_actions`` gives the move per initial observation."""
+        moves = {C.label(int(q))[1]: C.output(int(q)) for q in C.product.initial}
+        unique = set(moves.values())
+        first = unique.pop() if len(unique) == 1 else None
+        return {"first_action": first} if first is not None else {"first_action": None, "first_actions": moves}
+
+    def storm_property(self) -> str:
+        """The objective's property in Storm's syntax, on the PRISM model of
+        :func:`quadlab.objectives.stochastic.storm.to_prism`."""
+        raise ObjectiveError(f"--objective: {self.name} has no Storm property")
+
+    #: Storm's result is read at the initial state only
+    storm_only_initial: ClassVar[bool] = False
+
+    def keyword_arguments(self) -> dict[str, Any]:
+        """The ``synthesize`` keyword arguments that name this objective
+        (``objective=NAME`` and, for a budget, ``budget`` and ``budget_resolution``)."""
+        return {"objective": self.name}
+
+    def summary_fields(self, s: Synthesis) -> dict[str, Any]:
+        """The objective's own keys of ``Synthesis.summary()`` (none by default)."""
+        return {}
+
+    def flight_refusal(self, s: Synthesis) -> str | None:
+        """Why the synthesis ``s`` of this objective cannot be flown (None: it can).
+
+        The one rule for ``quadlab simulate`` and campaigns: the policy ``C`` runs
+        must have a move from some initial state (or the mission is accepted
+        there), and the objective's own condition holds (:meth:`_refusal`)."""
+        C = s.control_automaton
+        initial = [int(q) for q in C.product.initial]
+        if not any(int(C.policy.slot[q]) >= 0 or bool(C.product.final[q]) for q in initial):
+            return "the policy has no move from any initial state; nothing to fly"
+        return self._refusal(s)
+
+    def _refusal(self, s: Synthesis) -> str | None:
+        """The objective's condition for flying: a probability above 0."""
+        if s.probability <= 0:
+            return f"the mission is accepted with probability 0 under the {self.name} policy; nothing to fly"
+        return None
+
+
+# --------------------------------------------------------------------------- the registry
+
+_REGISTRY: dict[str, type[Objective]] = {}
+
+
+def register(cls: type[Objective]) -> type[Objective]:
+    """Register an objective class under its ``name`` (usable as a decorator)."""
+    _REGISTRY[cls.name] = cls
+    return cls
+
+
+def objective_names() -> tuple[str, ...]:
+    """The registered names, in registration order (the first is the default)."""
+    return tuple(_REGISTRY)
+
+
+def objective_class(name: str) -> type[Objective]:
+    """The class registered under ``name``; :class:`ObjectiveError` if none is."""
+    cls = _REGISTRY.get(name) if isinstance(name, str) else None
+    if cls is None:
+        raise ObjectiveError(f"--objective: {name!r} is not one of {', '.join(_REGISTRY)}")
+    return cls
+
+
+def as_objective(objective: Objective | str, *, budget: float | None = None,
+                 budget_resolution: float | None = None) -> Objective:
+    """The objective object for ``objective``: an :class:`Objective` as given, or
+    a registered name with its parameters (``budget``, ``budget_resolution`` for
+    ``"budget"``, refused elsewhere)."""
+    if isinstance(objective, Objective):
+        if budget is not None or budget_resolution is not None:
+            option = "--budget" if budget is not None else "budget_resolution"
+            raise ObjectiveError(f"{option}: give the budget in the objective ({objective!r}), not beside it")
+        return objective
+    return objective_class(objective).from_parameters(budget=budget, budget_resolution=budget_resolution)
+

@@ -1,0 +1,46 @@
+"""The least expected distance among the policies that accept almost surely
+(Storm's ``R{"distance"}min=? [F "accepting"]``).
+
+The solver is :func:`quadlab.objectives.stochastic.expected_distance` on the
+product (adversarial regions maximise the distance, and play so in sampled
+runs); where no policy accepts with probability 1 it returns the
+max-probability policy with a ``reason``.
+
+Examples
+--------
+>>> from quadlab import synthesize
+>>> from quadlab.objectives import ExpectedDistance
+>>> s = synthesize("data/surveillance_probabilistic.yaml", objective=ExpectedDistance())
+>>> round(s.expected_distance, 3), s.flight_refusal()
+(4.376, None)
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, ClassVar
+
+from quadlab.objectives.base import Adversary, MissionClass, ModelKind, Objective, ObjectiveName, Solution
+
+if TYPE_CHECKING:  # pragma: no cover
+    from quadlab.objectives.minmax import Policy
+    from quadlab.product import ProductAutomaton
+
+__all__ = ["ExpectedDistance"]
+
+
+class ExpectedDistance(Objective):
+    """The policy that minimises the expected distance to acceptance."""
+
+    name: ClassVar[ObjectiveName] = "expected-distance"
+    adversary: ClassVar[Adversary] = "maximise"
+
+    def solve(self, P: ProductAutomaton, minmax: Policy, *, model: ModelKind,
+              mission_class: MissionClass = "co-safe") -> Solution:
+        from quadlab.objectives.stochastic.sampling import objective_policy
+        from quadlab.objectives.stochastic.solve import expected_distance
+
+        sp = expected_distance(P)
+        return Solution(sp, objective_policy(sp, self), int(sp.iterations))
+
+    def storm_property(self) -> str:
+        return 'R{"distance"}min=? [F "accepting"]'

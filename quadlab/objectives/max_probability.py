@@ -1,0 +1,45 @@
+"""The highest probability of accepting the mission (Storm's ``Pmax=? [F "accepting"]``).
+
+The solver is :func:`quadlab.objectives.stochastic.max_probability` on the
+product (adversarial regions minimise the probability, and play so in sampled
+runs); the control automaton runs its policy, with no move where acceptance
+has probability 0 (:func:`~quadlab.objectives.stochastic.sampling.objective_policy`).
+
+Examples
+--------
+>>> from quadlab import synthesize
+>>> from quadlab.objectives import MaxProbability
+>>> s = synthesize("data/surveillance_probabilistic.yaml", "F rwd1", objective=MaxProbability())
+>>> s.probability, s.minmax_policy.realizable, s.flight_refusal()
+(1.0, False, None)
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, ClassVar
+
+from quadlab.objectives.base import Adversary, MissionClass, ModelKind, Objective, ObjectiveName, Solution
+
+if TYPE_CHECKING:  # pragma: no cover
+    from quadlab.objectives.minmax import Policy
+    from quadlab.product import ProductAutomaton
+
+__all__ = ["MaxProbability"]
+
+
+class MaxProbability(Objective):
+    """The policy that maximises the probability of acceptance."""
+
+    name: ClassVar[ObjectiveName] = "max-probability"
+    adversary: ClassVar[Adversary] = "minimise"
+
+    def solve(self, P: ProductAutomaton, minmax: Policy, *, model: ModelKind,
+              mission_class: MissionClass = "co-safe") -> Solution:
+        from quadlab.objectives.stochastic.sampling import objective_policy
+        from quadlab.objectives.stochastic.solve import max_probability
+
+        sp = max_probability(P)
+        return Solution(sp, objective_policy(sp, self), int(sp.iterations))
+
+    def storm_property(self) -> str:
+        return 'Pmax=? [F "accepting"]'
