@@ -33,7 +33,7 @@ import numpy as np
 
 from quadlab.io.writing import write_text
 from quadlab.objectives.stochastic import expected_distance, max_probability
-from quadlab.objectives.stochastic.structure import Structure
+from quadlab.structure import TransitionStructure
 
 MOVES = ((1, 0), (-1, 0), (0, 1), (0, -1))  # E, W, N, S
 
@@ -45,7 +45,7 @@ def traps_of(N: int, seed: int = 0, density: float = 0.05) -> np.ndarray:
     return t
 
 
-def grid_structure(N: int, traps: np.ndarray | None) -> Structure:
+def grid_structure(N: int, traps: np.ndarray | None) -> TransitionStructure:
     """The product as a generic structure; state (q, y, x) -> (q * N + y) * N + x."""
     n = 2 * N * N
     idx = np.arange(n)
@@ -68,7 +68,7 @@ def grid_structure(N: int, traps: np.ndarray | None) -> Structure:
     succ = np.stack(outs, axis=1).reshape(-1)
     prob = np.tile([0.8, 0.1, 0.1], len(slot_state))
     counts = np.bincount(slot_state, minlength=n) if len(slot_state) else np.zeros(n, np.int64)
-    return Structure(
+    return TransitionStructure.from_successors(
         slot_ptr=np.concatenate([[0], np.cumsum(counts)]).astype(np.int64),
         slot_weight=np.ones(len(slot_state)),
         succ_ptr=np.arange(0, 3 * len(slot_state) + 1, 3, dtype=np.int64),

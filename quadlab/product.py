@@ -43,22 +43,85 @@ Examples
 >>> T = transition_system(env, environment_graph(env))
 >>> A = fsa_from_formula(env.mission, props=env.properties)
 >>> P = product(T, A)
->>> P.state(P.initial[0])
-(('r5', 'base'), 2)
+>>> P.state(P.initial[0]), P.label(P.initial[0])
+((('r5', 'base'), 2), 'base')
 >>> P.number_of_states, P.number_of_transitions
 (60, 409)
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import networkx as nx
 import numpy as np
 
 from quadlab.structure import INDEX, TransitionStructure, ranges
 
-__all__ = ["ProductAutomaton", "product"]
+__all__ = ["Automaton", "LabelledStructure", "ProductAutomaton", "product"]
+
+
+class LabelledStructure(Protocol):
+    """What :func:`product` needs from the structure it multiplies: a
+    :class:`~quadlab.structure.TransitionStructure` whose states carry a letter.
+
+    The paper's ``T`` (:class:`quadlab.abstraction.transition_system.TransitionSystem`)
+    is one; a team's structure (states = tuples of the members' states, letter =
+    the union of their properties) is another.  ``product`` reads the slot and
+    set arrays, the slot classes, the initial states with their probabilities,
+    and the letter of each state, nothing else; ``P.ts`` is the structure given,
+    and ``C`` reads ``P.ts.states[k]`` as the sensed ``(region, property)``.
+    """
+
+    slot_ptr: np.ndarray  # int64, n + 1
+    slot_action: np.ndarray  # per slot
+    slot_weight: np.ndarray  # per slot
+    slot_set: np.ndarray  # per slot: its successor set
+    set_ptr: np.ndarray  # int64, m + 1
+    set_succ: np.ndarray  # the members of the sets
+    set_prob: np.ndarray | None  # aligned with set_succ (NaN: adversarial), None: nondeterministic
+    slot_class: np.ndarray | None  # per state, or None
+    initial: np.ndarray  # the initial states (indices)
+    initial_prob: np.ndarray | None  # aligned with initial
+
+    @property
+    def number_of_states(self) -> int: ...
+
+    @property
+    def number_of_sets(self) -> int: ...
+
+    @property
+    def state_letters(self) -> Sequence[frozenset[str]]:
+        """Per state, its letter: the set of propositions that hold there (``L_T``)."""
+        ...
+
+    def label(self, k: int) -> str:
+        """The property shown in state ``k``."""
+        ...
+
+
+class Automaton(Protocol):
+    """What :func:`product` needs from the automaton: a complete deterministic
+    transition table over letters.
+
+    :class:`quadlab.spec.automaton.FSA` (the scLTL automaton, Def. III.2) is one;
+    a Büchi automaton for persistent missions is another (``accepting`` then
+    names the states whose repeated visit is accepting, and ``P.final`` marks
+    them).  Letters are the ``state_letters`` of the structure.
+    """
+
+    initial: int
+    accepting: frozenset[int]
+    delta: np.ndarray  # int, (number_of_states, letters): the successor per state and letter index
+
+    @property
+    def number_of_states(self) -> int: ...
+
+    def letter_index(self, letter: frozenset[str]) -> int:
+        """The column of ``delta`` of a letter."""
+        ...
 
 #: Largest number of (T state, automaton state) pairs that get a dense index
 #: array (one int32 per pair, 200 MB at the limit); beyond it, a sorted index.
@@ -81,13 +144,15 @@ class ProductAutomaton(TransitionStructure):
     fsa: object  # quadlab.spec.automaton.FSA
     state_ts: np.ndarray = field(repr=False)  # the T state of each product state
     state_fsa: np.ndarray = field(repr=False)  # the automaton state of each product state
-    initial: np.ndarray = field(repr=False)  # Q_P^init (indices)
-    initial_prob: np.ndarray | None = field(default=None, repr=False)
-    final: np.ndarray = field(repr=False)  # F_P as a boolean mask
+    # (and from TransitionStructure: initial = Q_P^init as indices, initial_prob, final = F_P as a mask)
 
     def state(self, k: int):
-        """Product state ``k`` as ``((region, property), automaton state)``."""
+        """Product state ``k`` as ``(T state, automaton state)``: ``((region, property), q_A)``."""
         return self.ts.states[self.state_ts[k]], int(self.state_fsa[k])
+
+    def label(self, k: int) -> str:
+        """``L_P``: the property shown in product state ``k`` (that of its ``T`` state)."""
+        return self.ts.label(int(self.state_ts[k]))
 
     def index(self, q) -> int:
         """Index of the product state ``((region, property), automaton state)``."""
@@ -162,20 +227,21 @@ class _KeyIndex:
         return ids
 
 
-def product(ts, fsa) -> ProductAutomaton:
+def product(ts: LabelledStructure, fsa: Automaton) -> ProductAutomaton:
     """The reachable part of ``T x A`` (Def. III.3), built breadth first.
 
     ``ts`` is any :class:`~quadlab.structure.TransitionStructure` with
-    ``state_letters`` (the letter ``L_T`` of each state), ``initial_index`` and
-    ``initial_prob``; ``fsa`` any automaton with ``states``, ``delta``,
-    ``letter_index``, ``initial`` and ``accepting``.
+    ``state_letters`` (the letter ``L_T`` of each state), ``initial`` (indices)
+    and ``initial_prob`` (:class:`LabelledStructure`); ``fsa`` any automaton with
+    ``number_of_states``, ``delta``, ``letter_index``, ``initial`` and
+    ``accepting`` (:class:`Automaton`).
 
     States are numbered in the order they are discovered (initial states first,
     in the order of ``Q_T^init``; then the successors of each state in index
     order, slot by slot); slots follow the order of ``T``'s slots, so ties
     between actions fall to the earlier target region in the file.
     """
-    n_fsa = int(fsa.states)
+    n_fsa = int(fsa.number_of_states)
     delta = np.asarray(fsa.delta, dtype=INDEX)
     letter = np.array([fsa.letter_index(L) for L in ts.state_letters], dtype=np.int64)  # per T state
     accepting = np.zeros(n_fsa, dtype=bool)
@@ -186,7 +252,7 @@ def product(ts, fsa) -> ProductAutomaton:
     set_id = np.full(ts.number_of_sets * n_fsa, -1, dtype=INDEX)  # key -> product set id (-1: not yet)
     states = _KeyIndex(ts.number_of_states * n_fsa)
 
-    init_t = np.asarray(ts.initial_index, dtype=np.int64)
+    init_t = np.asarray(ts.initial, dtype=np.int64)
     init_a = delta[fsa.initial, letter[init_t]].astype(np.int64)
     initial = states.add_new(init_t * n_fsa + init_a)
     first = np.unique(initial, return_index=True)[1]

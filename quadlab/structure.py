@@ -19,10 +19,20 @@ the worst (or the expected) successor value once per set, not once per
 transition.  ``succ_ptr``, ``succ`` and ``succ_prob`` give the same
 successors expanded per slot, for code that wants them that way.
 
+Every structure also has its initial states ``initial`` (indices), with
+``initial_prob`` (the probability of each; NaN where the environment chooses;
+None for a nondeterministic model), and its final states ``final`` (a mask, or
+None: none).
+
 ``T`` (Def. III.1: states ``(region, property)``, sets = the states over a
 region, probabilities from the environment), ``P`` (Def. III.3: built by
 :func:`quadlab.product.product` from any such structure and an automaton),
-and a team of quadrotors (states = tuples) are uses of this one structure.
+the budget product and a team of quadrotors (states = tuples) are uses of this
+one structure.  The solvers of :mod:`quadlab.objectives` read it through one
+view, :class:`Arrays` (``S.arrays``, computed once per structure):
+the state of each slot, which slots are the adversary's, the reverse index and
+the slot of each successor entry.  :meth:`TransitionStructure.from_successors`
+builds a structure from successor lists given per slot (one set per slot).
 
 Examples
 --------
@@ -35,6 +45,17 @@ Examples
 (2, 2, 4)
 >>> S.successors(1).tolist(), S.succ_ptr.tolist()
 ([0, 1], [0, 2, 4])
+
+The same kind of structure from its successors per slot, with probabilities,
+an initial and a final state, and the solvers' view of it:
+
+>>> S = TransitionStructure.from_successors(
+...     slot_ptr=np.array([0, 1, 1]), slot_weight=np.array([2.0]), succ_ptr=np.array([0, 2]),
+...     succ=np.array([0, 1]), succ_prob=np.array([0.5, 0.5]), initial=np.array([0]),
+...     initial_prob=np.array([1.0]), final=np.array([False, True]))
+>>> A = S.arrays
+>>> A.n, A.slot_state.tolist(), A.adversarial.tolist(), Arrays.of(S) is A
+(2, [0], [False], True)
 """
 
 from __future__ import annotations
@@ -44,7 +65,7 @@ from functools import cached_property
 
 import numpy as np
 
-__all__ = ["TransitionStructure", "ranges"]
+__all__ = ["Arrays", "TransitionStructure", "ranges"]
 
 #: Index arrays of states, slots and successor sets are int32 (half the memory of
 #: int64 on the large products); pointer arrays are int64.
@@ -88,6 +109,10 @@ class TransitionStructure:
         also take them to agree on being final, as states of ``P`` of one class
         do: a class of ``P`` includes the automaton state).  In the paper's
         ``T`` the class of a state is its region.  None: every state its own class.
+    initial : the initial states (indices).
+    initial_prob : float64 aligned with ``initial``: the probability of each (NaN
+        where the environment chooses), or None for a nondeterministic model.
+    final : bool per state (the accepting states), or None: no state is final.
     """
 
     slot_ptr: np.ndarray = field(repr=False)
@@ -98,6 +123,34 @@ class TransitionStructure:
     set_succ: np.ndarray = field(repr=False)
     set_prob: np.ndarray | None = field(default=None, repr=False)
     slot_class: np.ndarray | None = field(default=None, repr=False)
+    initial: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=INDEX), repr=False)
+    initial_prob: np.ndarray | None = field(default=None, repr=False)
+    final: np.ndarray | None = field(default=None, repr=False)
+
+    @classmethod
+    def from_successors(cls, slot_ptr: np.ndarray, slot_weight: np.ndarray, succ_ptr: np.ndarray, succ: np.ndarray,
+                        succ_prob: np.ndarray | None, initial: np.ndarray, initial_prob: np.ndarray | None,
+                        final: np.ndarray, slot_action: np.ndarray | None = None) -> TransitionStructure:
+        """A structure from the successors of each slot (``succ[succ_ptr[s] : succ_ptr[s+1]]``,
+        with ``succ_prob`` aligned): one successor set per slot."""
+        n_slots = len(succ_ptr) - 1
+        return cls(
+            slot_ptr=np.asarray(slot_ptr, dtype=np.int64),
+            slot_action=np.arange(n_slots, dtype=INDEX) if slot_action is None else np.asarray(slot_action),
+            slot_weight=np.asarray(slot_weight, dtype=float),
+            slot_set=np.arange(n_slots, dtype=INDEX),
+            set_ptr=np.asarray(succ_ptr, dtype=np.int64),
+            set_succ=np.asarray(succ).astype(INDEX, copy=False),
+            set_prob=None if succ_prob is None else np.asarray(succ_prob, dtype=float),
+            initial=np.asarray(initial),
+            initial_prob=None if initial_prob is None else np.asarray(initial_prob, dtype=float),
+            final=np.asarray(final, dtype=bool),
+        )
+
+    @cached_property
+    def arrays(self) -> Arrays:
+        """The solvers' view of the structure (:class:`Arrays`), computed once."""
+        return Arrays._build(self)
 
     # ------------------------------------------------------------------ sizes
     @property
@@ -133,6 +186,11 @@ class TransitionStructure:
         return int(self.slots_into @ self.set_size)
 
     # ------------------------------------------------------------------ per state / slot
+    def state(self, k: int):
+        """State ``k`` as its owner describes it (here: the index itself; ``T``, ``P``
+        and the budget product give their tuples)."""
+        return int(k)
+
     def slots(self, k: int) -> range:
         """The action slots of state ``k``."""
         return range(int(self.slot_ptr[k]), int(self.slot_ptr[k + 1]))
@@ -205,3 +263,109 @@ class TransitionStructure:
         ptr = np.zeros(self.number_of_sets + 1, dtype=np.int64)
         np.cumsum(self.slots_into, out=ptr[1:])
         return order, ptr
+
+
+@dataclass(frozen=True)
+class Arrays:
+    """A structure's arrays as the solvers read them (int64 indices, one
+    probability per successor entry: 0 on the adversary's entries) plus the
+    derived indices they share.  ``S.arrays`` (or ``Arrays.of(S)``) makes it
+    once per structure."""
+
+    n: int
+    slot_ptr: np.ndarray = field(repr=False)
+    slot_weight: np.ndarray = field(repr=False)
+    succ_ptr: np.ndarray = field(repr=False)
+    succ: np.ndarray = field(repr=False)
+    prob: np.ndarray = field(repr=False)  # per entry; 0 on adversarial entries
+    adversarial: np.ndarray = field(repr=False)  # per slot: its successor is the adversary's choice
+    slot_state: np.ndarray = field(repr=False)  # per slot: its state
+    entry_slot: np.ndarray = field(repr=False)  # per successor entry: its slot
+    rev_entry: np.ndarray = field(repr=False)  # entries sorted by successor state
+    rev_ptr: np.ndarray = field(repr=False)  # per state: its entries in rev_entry
+    final: np.ndarray = field(repr=False)
+    initial: np.ndarray = field(repr=False)
+    initial_prob: np.ndarray | None = field(repr=False)  # None: the adversary picks the initial state
+
+    @classmethod
+    def of(cls, S: TransitionStructure | Arrays) -> Arrays:
+        """The view of ``S`` (``S.arrays``, cached on the structure); a view as given."""
+        return S if isinstance(S, Arrays) else S.arrays
+
+    @classmethod
+    def _build(cls, S: TransitionStructure) -> Arrays:
+        slot_ptr = np.asarray(S.slot_ptr, dtype=np.int64)
+        succ_ptr = np.asarray(S.succ_ptr, dtype=np.int64)
+        succ = np.asarray(S.succ, dtype=np.int64)
+        n = len(slot_ptr) - 1
+        n_slots = len(succ_ptr) - 1
+        counts = np.diff(succ_ptr)
+        entry_slot = np.repeat(np.arange(n_slots), counts)
+        sp = S.succ_prob
+        if sp is None:
+            adversarial = counts > 1
+            prob = np.where(np.repeat(adversarial, counts), 0.0, 1.0)
+        else:
+            sp = np.asarray(sp, dtype=float)
+            nan = np.isnan(sp)
+            # a slot is the adversary's when its successors carry NaN (a single
+            # successor is certain whatever it carries)
+            adv_entries = np.zeros(n_slots, dtype=np.int64)
+            np.add.at(adv_entries, entry_slot[nan], 1)
+            adversarial = (adv_entries > 0) & (counts > 1)
+            prob = np.where(np.repeat(adversarial, counts), 0.0, np.where(nan, 1.0, sp))
+        order = np.argsort(succ, kind="stable")
+        rev_ptr = np.searchsorted(succ[order], np.arange(n + 1))
+        ip = S.initial_prob
+        initial = np.asarray(S.initial, dtype=np.int64)
+        if ip is not None:
+            ip = np.asarray(ip, dtype=float)
+            if len(ip) and (np.isnan(ip).any() and len(ip) > 1):
+                ip = None
+            elif len(ip) == 1:
+                ip = np.ones(1)
+        elif len(initial) == 1:
+            ip = np.ones(1)
+        return cls(
+            n=n,
+            slot_ptr=slot_ptr,
+            slot_weight=np.asarray(S.slot_weight, dtype=float),
+            succ_ptr=succ_ptr,
+            succ=succ,
+            prob=prob,
+            adversarial=adversarial,
+            slot_state=np.repeat(np.arange(n), np.diff(slot_ptr)),
+            entry_slot=entry_slot,
+            rev_entry=order,
+            rev_ptr=rev_ptr,
+            final=np.zeros(n, dtype=bool) if S.final is None else np.asarray(S.final, dtype=bool),
+            initial=initial,
+            initial_prob=ip,
+        )
+
+    def per_state(self, Q: np.ndarray, maximise: bool, empty: float) -> np.ndarray:
+        """Per state the max (or min) of ``Q`` over its slots; ``empty`` where it has none."""
+        counts = np.diff(self.slot_ptr)
+        has = counts > 0
+        out = np.full(self.n, empty, dtype=float)
+        if has.any():
+            out[has] = (np.maximum if maximise else np.minimum).reduceat(Q, self.slot_ptr[:-1][has])
+        return out
+
+    @property
+    def n_slots(self) -> int:
+        return len(self.succ_ptr) - 1
+
+    def start_value(self, values: np.ndarray, adversary: str) -> float:
+        """The value before the initial property is sensed: the expectation over
+        the initial distribution, or the adversary's pick (``"min"``/``"max"``)."""
+        v = values[self.initial]
+        if not len(v):
+            return 0.0 if adversary == "min" else float("inf")
+        if self.initial_prob is None:
+            return float(v.min() if adversary == "min" else v.max())
+        with np.errstate(invalid="ignore"):
+            p = self.initial_prob
+            if np.isinf(v[p > 0]).any():
+                return float("inf")
+            return float(np.dot(p[p > 0], v[p > 0]))

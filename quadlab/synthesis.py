@@ -102,12 +102,12 @@ class Synthesis:
     def first_actions(self) -> dict[str, tuple[str, str] | None]:
         """Per initial observation, the first move of the policy ``C`` runs (None: none)."""
         C = self.control_automaton
-        return {C.label(int(q))[1]: C.output(int(q)) for q in C.product.initial}
+        return {C.label(int(q)): C.output(int(q)) for q in C.product.initial}
 
     def sizes(self) -> dict[str, dict[str, int]]:
         return {
-            "ts": {"states": len(self.ts.states), "transitions": self.ts.number_of_transitions},
-            "fsa": {"states": int(self.fsa.states), "transitions": int(self.fsa.states) * len(self.fsa.alphabet)},
+            "ts": {"states": self.ts.number_of_states, "transitions": self.ts.number_of_transitions},
+            "fsa": {"states": self.fsa.number_of_states, "transitions": self.fsa.number_of_transitions},
             "product": {"states": self.product.number_of_states, "transitions": self.product.number_of_transitions},
         }
 

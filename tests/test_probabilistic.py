@@ -15,7 +15,7 @@ from quadlab.errors import InputError
 from quadlab.objectives.stochastic import evaluate_policy, expected_distance, max_probability
 from quadlab.objectives.stochastic.budget_product import budget_policy, budget_product
 from quadlab.objectives.stochastic.attractors import almost_sure, prob0
-from quadlab.objectives.stochastic.structure import Arrays, Structure
+from quadlab.structure import Arrays, TransitionStructure
 
 
 def random_structure(rng, n=8, game=False, int_weights=False, p_final=0.2, max_slots=3, max_succ=3):
@@ -45,7 +45,7 @@ def random_structure(rng, n=8, game=False, int_weights=False, p_final=0.2, max_s
     else:
         c = rng.integers(1, 5, size=ni)
         ip = c / c.sum()
-    return Structure(np.array(slot_ptr), np.array(w), np.array(succ_ptr), np.array(succ, dtype=np.int64),
+    return TransitionStructure.from_successors(np.array(slot_ptr), np.array(w), np.array(succ_ptr), np.array(succ, dtype=np.int64),
                      np.array(prob), init.astype(np.int64), ip, final)
 
 
@@ -152,7 +152,7 @@ def worst_adversary(S, choice, kind):
 def test_ties_prefer_progress_over_a_loop():
     # states 0 and 1: first slot to each other (the earlier region), second to final 2.
     # "ties to the earlier slot" alone gives 0 -> 1 -> 0 ... with probability 1 "on paper"
-    S = Structure(np.array([0, 2, 4, 4]), np.array([1.0, 5.0, 1.0, 5.0]), np.array([0, 1, 2, 3, 4]),
+    S = TransitionStructure.from_successors(np.array([0, 2, 4, 4]), np.array([1.0, 5.0, 1.0, 5.0]), np.array([0, 1, 2, 3, 4]),
                   np.array([1, 2, 0, 2]), np.array([1.0, 1.0, 1.0, 1.0]), np.array([0]), np.array([1.0]),
                   np.array([False, False, True]))
     r = max_probability(S)
@@ -164,7 +164,7 @@ def test_ties_prefer_progress_over_a_loop():
 
 def test_expected_distance_infinite_gives_the_max_probability_policy_and_a_reason():
     # 0 -> {final 1: 0.3, trap 2: 0.7}; or 0 -> {final 1: 0.6, trap 2: 0.4}
-    S = Structure(np.array([0, 2, 2, 2]), np.array([1.0, 3.0]), np.array([0, 2, 4]), np.array([1, 2, 1, 2]),
+    S = TransitionStructure.from_successors(np.array([0, 2, 2, 2]), np.array([1.0, 3.0]), np.array([0, 2, 4]), np.array([1, 2, 1, 2]),
                   np.array([0.3, 0.7, 0.6, 0.4]), np.array([0]), np.array([1.0]), np.array([False, True, False]))
     r = expected_distance(S)
     assert r.expected_distance is None and "probability 1" in r.reason
@@ -175,7 +175,7 @@ def test_expected_distance_infinite_gives_the_max_probability_policy_and_a_reaso
 
 def test_budget_exact_and_discretised_bounds():
     # 0 --1.4 m--> {final 1: 0.5, 0: 0.5}: within D the mission needs ceil-many tries
-    S = Structure(np.array([0, 1, 1]), np.array([1.4]), np.array([0, 2]), np.array([1, 0]),
+    S = TransitionStructure.from_successors(np.array([0, 1, 1]), np.array([1.4]), np.array([0, 2]), np.array([1, 0]),
                   np.array([0.5, 0.5]), np.array([0]), np.array([1.0]), np.array([False, True]))
     for D, p in ((1.3, 0.0), (1.4, 0.5), (2.8, 0.75), (4.2 - 1e-12, 0.875)):
         assert budget_policy(budget_product(S, D)).value == pytest.approx(p)
@@ -193,7 +193,7 @@ def test_budget_exact_and_discretised_bounds():
 
 def test_worst_case_policy_evaluated_against_its_own_adversaries():
     # a game: slot 0 of state 0 is adversarial between final 1 and the trap 2
-    S = Structure(np.array([0, 2, 2, 2]), np.array([1.0, 4.0]), np.array([0, 2, 4]), np.array([1, 2, 1, 2]),
+    S = TransitionStructure.from_successors(np.array([0, 2, 2, 2]), np.array([1.0, 4.0]), np.array([0, 2, 4]), np.array([1, 2, 1, 2]),
                   np.array([np.nan, np.nan, 0.9, 0.1]), np.array([0]), np.array([1.0]), np.array([False, True, False]))
     r = evaluate_policy(S, np.array([0, -1, -1]))
     assert r.probability == 0.0 and r.expected_distance is None

@@ -16,7 +16,7 @@ from quadlab.environment.definition import environment_from_dict
 from quadlab.errors import InputError
 from quadlab.environment.generate import city_dict
 from quadlab.objectives.stochastic.sampling import sample_runs
-from quadlab.objectives.stochastic.structure import Arrays
+from quadlab.structure import Arrays
 
 from conftest import DATA, SURVEILLANCE  # noqa: E402
 

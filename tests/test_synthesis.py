@@ -37,7 +37,7 @@ def test_transition_system_follows_def_III_1(paper):
     T = paper.ts
     env = paper.environment
     assert T.states == env.satisfaction
-    assert T.initial == (("r5", "base"),)
+    assert [T.state(k) for k in T.initial] == [("r5", "base")] and T.label(int(T.initial[0])) == "base"
     assert len(T.actions) == 2 * paper.graph.number_of_edges() == 20
     # an action (ri, rj) is enabled at every state over ri and leads to every state over rj
     assert T.enabled(("r2", "dmg1")) == (("r2", "r1"), ("r2", "r3"), ("r2", "r4"), ("r2", "r5"))
@@ -108,7 +108,7 @@ def test_probabilities_of_T_and_P_come_from_the_environment():
     assert T.model == "game"  # one probabilistic and one adversarial region
     nan = math.nan
     assert np.allclose(T.state_prob, [1.0, 0.7, 0.3, nan, nan, nan, 1 / 3, 2 / 3], equal_nan=True)
-    assert np.allclose(T.initial_prob, [1 / 3, 2 / 3]) and T.initial == (("c", "x"), ("c", "y"))
+    assert np.allclose(T.initial_prob, [1 / 3, 2 / 3]) and [T.state(k) for k in T.initial] == [("c", "x"), ("c", "y")]
     A = fsa_from_formula("F (g & F y)", props=T.props)
     P = product(T, A)
     assert np.allclose(P.initial_prob, T.initial_prob)
@@ -160,7 +160,7 @@ def _team_of_two(T):
     class Team(TransitionStructure):
         states: tuple
         state_letters: tuple
-        initial_index: np.ndarray
+        initial: np.ndarray
         initial_prob: None
         pairs: tuple
 
@@ -184,12 +184,12 @@ def _team_of_two(T):
         for j2 in range(m):
             members += [a * n + b for a in T.set_succ[T.set_ptr[j1] : T.set_ptr[j1 + 1]] for b in T.set_succ[T.set_ptr[j2] : T.set_ptr[j2 + 1]]]
             set_ptr.append(len(members))
-    init = [a * n + b for a in T.initial_index for b in T.initial_index]
+    init = [a * n + b for a in T.initial for b in T.initial]
     return Team(slot_ptr=np.array(slot_ptr), slot_action=np.array(acts, dtype=np.int32), slot_weight=np.array(weight),
                 slot_set=np.array(sets, dtype=np.int32), set_ptr=np.array(set_ptr), set_succ=np.array(members, dtype=np.int32),
                 states=tuple((T.states[a], T.states[b]) for a in range(n) for b in range(n)),
                 state_letters=tuple(frozenset({T.states[a][1], T.states[b][1]}) for a in range(n) for b in range(n)),
-                initial_index=np.array(init), initial_prob=None, pairs=tuple(pairs))
+                initial=np.array(init), initial_prob=None, pairs=tuple(pairs))
 
 
 def test_a_team_of_two_is_another_use_of_the_same_product(paper):
@@ -197,7 +197,7 @@ def test_a_team_of_two_is_another_use_of_the_same_product(paper):
     A = fsa_from_formula("F rwd3 & (!dmg1 U rwd3) & F (rwd1 | rwd2)", props=paper.ts.props, alphabet="powerset")
     P = product(team, A)
     # the product, searched breadth first straight from the team's definition
-    start = [(q, A.step(A.initial, team.state_letters[q])) for q in team.initial_index.tolist()]
+    start = [(q, A.step(A.initial, team.state_letters[q])) for q in team.initial.tolist()]
     seen, todo, edges = set(start), list(start), set()
     while todo:
         q, qa = todo.pop()

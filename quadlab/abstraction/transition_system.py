@@ -20,10 +20,10 @@ Examples
 >>> from quadlab import load_environment, environment_graph, transition_system
 >>> env = load_environment("data/surveillance.yaml")
 >>> T = transition_system(env, environment_graph(env))
->>> len(T.states), T.initial, T.number_of_transitions
-(9, (('r5', 'base'),), 62)
->>> T.label(("r2", "dmg1"))
-'dmg1'
+>>> T.number_of_states, T.initial.tolist(), T.state(8), T.number_of_transitions
+(9, [8], ('r5', 'base'), 62)
+>>> T.state(4), T.label(4)
+(('r2', 'dmg1'), 'dmg1')
 >>> [q for q in T.post(("r5", "base"), ("r5", "r1"))]
 [('r1', 'rwd1'), ('r1', 'rwd2')]
 >>> T.succ_prob is None  # the paper's environment is purely nondeterministic
@@ -61,8 +61,9 @@ class TransitionSystem(TransitionStructure):
     Attributes
     ----------
     regions : region ids in file order (the order that breaks ties).
-    states : ``Q_T``, the pairs ``(region, property)`` of ``~`` in file order.
-    initial : ``Q_T^init``, the states over the initial region.
+    states : ``Q_T``, the pairs ``(region, property)`` of ``~`` in file order
+        (``state(k)`` is ``states[k]``).
+    initial : ``Q_T^init`` (indices): the states over the initial region.
     props : ``Pi_T``.
     model : ``"nondeterministic"``, ``"mdp"`` or ``"game"`` (from the environment).
     actions, weights : ``A_T`` (the edges of ``E`` in both directions, ordered by
@@ -72,14 +73,13 @@ class TransitionSystem(TransitionStructure):
     index per state), ``region_ptr`` (the states over region ``k`` are
     ``region_ptr[k] .. region_ptr[k+1]-1``), ``region_action_ptr`` (the actions of
     region ``k``), ``action_source`` / ``action_target`` / ``action_weight`` per
-    action, ``initial_index`` and ``initial_prob`` (aligned with ``initial``),
+    action, ``initial_prob`` (aligned with ``initial``),
     ``state_prob`` (probability per state of being shown when its region is
     visited; NaN: adversarial; None: nondeterministic model).
     """
 
     regions: tuple[str, ...]
     states: tuple[State, ...]
-    initial: tuple[State, ...]
     props: tuple[str, ...]
     model: str = "nondeterministic"
     state_region: np.ndarray = field(repr=False)
@@ -89,8 +89,6 @@ class TransitionSystem(TransitionStructure):
     action_source: np.ndarray = field(repr=False)
     action_target: np.ndarray = field(repr=False)
     action_weight: np.ndarray = field(repr=False)
-    initial_index: np.ndarray = field(repr=False)
-    initial_prob: np.ndarray | None = field(default=None, repr=False)
     state_prob: np.ndarray | None = field(default=None, repr=False)
 
     # ------------------------------------------------------------------ the definition
@@ -108,9 +106,13 @@ class TransitionSystem(TransitionStructure):
         """Action number ``a`` as ``(r_i, r_j)``."""
         return self.regions[self.action_source[a]], self.regions[self.action_target[a]]
 
-    def label(self, q: State) -> str:
-        """``L_T(q)``: the property satisfied at state ``q``."""
-        return q[1]
+    def state(self, k: int) -> State:
+        """State ``k`` as ``(region, property)``."""
+        return self.states[k]
+
+    def label(self, k: int) -> str:
+        """``L_T``: the property satisfied at state ``k``."""
+        return self.states[k][1]
 
     @cached_property
     def state_letters(self) -> tuple[frozenset, ...]:
@@ -163,9 +165,10 @@ class TransitionSystem(TransitionStructure):
 
     def to_networkx(self) -> nx.MultiDiGraph:
         """``T`` as a networkx multigraph (edge attributes ``action``, ``weight``)."""
-        G = nx.MultiDiGraph(initial=self.initial)
+        initial = tuple(self.states[k] for k in self.initial.tolist())
+        G = nx.MultiDiGraph(initial=initial)
         for q in self.states:
-            G.add_node(q, label=self.label(q), initial=q in self.initial)
+            G.add_node(q, label=q[1], initial=q in initial)
         for q, a, q2, w in self.transitions:
             G.add_edge(q, q2, action=a, weight=w)
         return G
@@ -287,7 +290,6 @@ def transition_system(env: Environment, E: nx.Graph) -> TransitionSystem:
         slot_class=state_region,  # the states over a region share its actions
         regions=regions,
         states=states,
-        initial=tuple(states[i] for i in init_idx.tolist()),
         props=props,
         model=model,
         state_region=state_region,
@@ -297,7 +299,7 @@ def transition_system(env: Environment, E: nx.Graph) -> TransitionSystem:
         action_source=a_src,
         action_target=a_tgt,
         action_weight=a_w,
-        initial_index=init_idx,
+        initial=init_idx,
         initial_prob=None if state_prob is None else state_prob[init_idx],
         state_prob=state_prob,
     )

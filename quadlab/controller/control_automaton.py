@@ -96,20 +96,44 @@ class ControlAutomaton:
         P = self.policy.product
         object.__setattr__(self, "product", P)
         init = [int(q) for q in P.initial]
-        object.__setattr__(self, "initial_region", self.label(init[0])[0] if init else None)
+        object.__setattr__(self, "initial_region", self.state(init[0])[0] if init else None)
 
     # ------------------------------------------------------------------ the product, generically
     @cached_property
     def _ts_states(self):
         return self.product.ts.states
 
-    def label(self, q: int) -> tuple[str, str]:
-        """The ``(region, property)`` sensed in product state ``q``."""
+    def state(self, q: int) -> tuple[str, str]:
+        """The ``(region, property)`` sensed in state ``q`` (a product state index)."""
         return self._ts_states[int(self.product.state_ts[q])]
+
+    def label(self, q: int) -> str:
+        """The property sensed in state ``q``."""
+        return self.state(q)[1]
+
+    # ------------------------------------------------------------------ sizes (the vocabulary of T, A and P)
+    @property
+    def number_of_states(self) -> int:
+        """``|Q_C|``: the product's states and ``q_C^init``."""
+        return self.product.number_of_states + 1
+
+    @property
+    def number_of_transitions(self) -> int:
+        """The transitions of ``delta_C``: one per initial product state from
+        ``q_C^init``, one per successor of the chosen slot elsewhere."""
+        slots = np.asarray(self.policy.slot)
+        chosen = slots[slots >= 0]
+        P = self.product
+        return len(P.initial) + int(P.set_size[P.slot_set[chosen]].sum())
+
+    @property
+    def initial(self) -> np.ndarray:
+        """The initial state's index, ``[INITIAL]`` (``q_C^init``)."""
+        return np.array([INITIAL])
 
     @cached_property
     def _initial(self) -> dict[tuple[str, str], int]:
-        return {self.label(int(q)): int(q) for q in self.product.initial}
+        return {self.state(int(q)): int(q) for q in self.product.initial}
 
     @cached_property
     def _shows(self) -> dict[str, tuple[str, ...]]:
@@ -124,7 +148,7 @@ class ControlAutomaton:
 
     def _target(self, slot: int) -> str:
         """The region every successor of ``slot`` is over: where the action flies."""
-        return self.label(int(self._post(slot)[0]))[0]
+        return self.state(int(self._post(slot)[0]))[0]
 
     def _slot(self, q_c: int) -> int:
         if isinstance(q_c, bool) or not isinstance(q_c, (int, np.integer)) or not INITIAL <= q_c < len(self.policy.slot):
@@ -151,12 +175,12 @@ class ControlAutomaton:
         if slot < 0:
             if self.product.final[q_c]:
                 raise ObservationError("the mission is already accepted; start() a new run to fly it again")
-            raise ObservationError(f"the policy has no move from {self.label(q_c)[0]}")
+            raise ObservationError(f"the policy has no move from {self.state(q_c)[0]}")
         target = self._target(slot)
         if region != target:
             raise ObservationError(f"the policy sent the quadrotor to {target}, but it reports being at {region!r}")
         for q2 in self._post(slot):
-            if self.label(int(q2)) == (region, prop):
+            if self.state(int(q2)) == (region, prop):
                 return int(q2)
         raise ObservationError(self._cannot_show(region, prop))
 
@@ -164,7 +188,7 @@ class ControlAutomaton:
         """``psi_C(q_C) = mu_P*(q_C)``: the action ``(region, next region)``,
         undefined (None) at ``q_C^init`` and at final states."""
         slot = self._slot(q_c)
-        return None if slot < 0 else (self.label(q_c)[0], self._target(slot))
+        return None if slot < 0 else (self.state(q_c)[0], self._target(slot))
 
     def _next(self, q_c: int) -> str | None:
         """The region ``psi_C(q_C)`` flies to next (None: nothing to fly)."""
@@ -300,9 +324,9 @@ class ControlAutomaton:
         number = {q: k + 1 for k, q in enumerate(states)}  # 0 is q_C^init
         rows = []
         for q in states:
-            region, prop = self.label(q)
+            region, prop = self.state(q)
             s = int(self.policy.slot[q])
-            nxt = {} if s < 0 else {self.label(int(q2))[1]: number[int(q2)] for q2 in self._post(s)}
+            nxt = {} if s < 0 else {self.state(int(q2))[1]: number[int(q2)] for q2 in self._post(s)}
             value = float(self.policy.values[q])
             rows.append(
                 {
@@ -316,7 +340,7 @@ class ControlAutomaton:
                     "on_observation": nxt,
                 }
             )
-        init = {self.label(int(q))[1]: number[int(q)] for q in P.initial}
+        init = {self.state(int(q))[1]: number[int(q)] for q in P.initial}
         return {"initial_region": self.initial_region, "initial": {"id": 0, "on_observation": init}, "states": rows}
 
 

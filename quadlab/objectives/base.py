@@ -146,7 +146,7 @@ class Objective(ABC):
         """``{"first_action": move}``: the first move of ``C`` when every initial
         observation leads to the same one; otherwise ``first_action`` is None and
         ``first_actions`` gives the move per initial observation."""
-        moves = {C.label(int(q))[1]: C.output(int(q)) for q in C.product.initial}
+        moves = {C.label(int(q)): C.output(int(q)) for q in C.product.initial}
         unique = set(moves.values())
         first = unique.pop() if len(unique) == 1 else None
         return {"first_action": first} if first is not None else {"first_action": None, "first_actions": moves}

@@ -30,8 +30,8 @@ def product_networkx(ts, fsa) -> nx.MultiDiGraph:
         probability = dict(zip(ts.states, ts.state_prob.tolist()))
     G = nx.MultiDiGraph()
     initial = []
-    for qt in ts.initial:
-        q = (qt, fsa.step(fsa.initial, frozenset({ts.label(qt)})))
+    for qt in (ts.states[k] for k in ts.initial.tolist()):
+        q = (qt, fsa.step(fsa.initial, frozenset({qt[1]})))
         initial.append(q)
         G.add_node(q)
     queue = deque(initial)
@@ -42,7 +42,7 @@ def product_networkx(ts, fsa) -> nx.MultiDiGraph:
         for a in ts.enabled(qt):
             w = ts.weight(a)
             for qt2 in ts.post(qt, a):
-                q2 = (qt2, fsa.step(qa, frozenset({ts.label(qt2)})))
+                q2 = (qt2, fsa.step(qa, frozenset({qt2[1]})))
                 G.add_edge(q, q2, action=a, weight=w, prob=probability.get(qt2))
                 if q2 not in seen:
                     seen.add(q2)

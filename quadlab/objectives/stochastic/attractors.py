@@ -18,9 +18,9 @@ sweep costs O(transitions) plus a small cost per rank.
 Examples
 --------
 >>> import numpy as np
->>> from quadlab.objectives.stochastic.structure import Arrays, Structure
+>>> from quadlab.structure import Arrays, TransitionStructure
 >>> # 0 -a-> {1 (1/2), 0 (1/2)}; 1 final
->>> S = Structure(np.array([0, 1, 1]), np.array([1.0]), np.array([0, 2]), np.array([1, 0]),
+>>> S = TransitionStructure.from_successors(np.array([0, 1, 1]), np.array([1.0]), np.array([0, 2]), np.array([1, 0]),
 ...               np.array([0.5, 0.5]), np.array([0]), np.array([1.0]), np.array([False, True]))
 >>> win, strategy = almost_sure(Arrays.of(S))
 >>> win.tolist(), strategy.tolist()
@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from quadlab.objectives.stochastic.structure import Arrays, ranges
+from quadlab.structure import Arrays, ranges
 
 __all__ = ["attractor", "prob0", "almost_sure"]
 

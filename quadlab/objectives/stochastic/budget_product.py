@@ -23,9 +23,9 @@ Two ways to count the distance (``budget_method``):
 Examples
 --------
 >>> import numpy as np
->>> from quadlab.objectives.stochastic.structure import Structure
+>>> from quadlab.structure import TransitionStructure
 >>> # 0 --1.5 m--> {final 1: 0.5, 0: 0.5}
->>> S = Structure(np.array([0, 1, 1]), np.array([1.5]), np.array([0, 2]), np.array([1, 0]),
+>>> S = TransitionStructure.from_successors(np.array([0, 1, 1]), np.array([1.5]), np.array([0, 2]), np.array([1, 0]),
 ...               np.array([0.5, 0.5]), np.array([0]), np.array([1.0]), np.array([False, True]))
 >>> B = budget_product(S, 3.0)
 >>> B.number_of_states, B.state_spent.tolist()
@@ -40,12 +40,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
 from quadlab.errors import InputError
 from quadlab.structure import TransitionStructure
-from quadlab.objectives.stochastic.structure import Arrays, ranges
+from quadlab.structure import Arrays, ranges
 
 __all__ = ["BudgetError", "BudgetProduct", "budget_product", "budget_policy", "MAX_BUDGET_STATES"]
 
@@ -63,7 +64,8 @@ class BudgetError(InputError):
 class BudgetProduct(TransitionStructure):
     """The product augmented with the distance spent: a
     :class:`~quadlab.structure.TransitionStructure` (one successor set per slot)
-    with ``initial``, ``initial_prob`` and ``final`` like the product's.
+    whose ``initial_prob`` is the product's and whose ``final`` states are the
+    copies of the product's final states.
 
     ``state_base`` is the product state of each budget state and ``state_spent``
     the distance spent (m; in the discretised method, units times ``resolution``);
@@ -77,24 +79,37 @@ class BudgetProduct(TransitionStructure):
     state_base: np.ndarray = field(repr=False)
     state_spent: np.ndarray = field(repr=False)
     slot_base: np.ndarray = field(repr=False)
-    initial: np.ndarray = field(repr=False)
-    initial_prob: np.ndarray | None = field(repr=False)
-    final: np.ndarray = field(repr=False)
 
-    # per-state labels of the base product, so that code reading the product's
-    # state labels reads the budget product unchanged
-    def __getattr__(self, name):
-        if name.startswith("state_") and name not in ("state_base", "state_spent"):
-            arr = getattr(self.base, name)
-            return np.asarray(arr)[self.state_base]
-        if name in ("ts", "fsa", "environment"):
-            return getattr(self.base, name)
-        raise AttributeError(name)
+    # what the control automaton reads of a product (its T, its automaton and the
+    # two components of each state), from the product this one augments
+    @property
+    def ts(self):
+        """The transition system of the base product."""
+        return self.base.ts
+
+    @property
+    def fsa(self):
+        """The automaton of the base product."""
+        return self.base.fsa
+
+    @cached_property
+    def state_ts(self) -> np.ndarray:
+        """The ``T`` state of each budget state (that of its product state)."""
+        return np.asarray(self.base.state_ts)[self.state_base]
+
+    @cached_property
+    def state_fsa(self) -> np.ndarray:
+        """The automaton state of each budget state (that of its product state)."""
+        return np.asarray(self.base.state_fsa)[self.state_base]
 
     def state(self, k: int):
-        """``(product state, distance spent)`` of budget state ``k``."""
-        base = self.base.state(int(self.state_base[k])) if hasattr(self.base, "state") else int(self.state_base[k])
-        return base, float(self.state_spent[k])
+        """``(product state, distance spent)`` of budget state ``k`` (the product
+        state as ``base.state`` gives it)."""
+        return self.base.state(int(self.state_base[k])), float(self.state_spent[k])
+
+    def label(self, k: int) -> str:
+        """The property shown in budget state ``k`` (that of its product state)."""
+        return self.base.label(int(self.state_base[k]))
 
     def action(self, slot: int):
         return self.base.action(int(self.slot_base[slot]))
@@ -130,8 +145,7 @@ def budget_product(P, budget: float, *, resolution: float | None = None, max_sta
     else:
         step = np.ceil(w / delta - 1e-9).astype(np.int64).astype(float)
         limit = math.floor(D / delta + 1e-9)
-    sp = getattr(P, "succ_prob", None)
-    sp = None if sp is None else np.asarray(sp, dtype=float)
+    sp = None if P.succ_prob is None else np.asarray(P.succ_prob, dtype=float)
 
     index: dict = {}
     base_l, spent_l = [], []
@@ -195,7 +209,7 @@ def budget_product(P, budget: float, *, resolution: float | None = None, max_sta
     per_state = np.bincount(slot_state_arr, minlength=n)
     state_base = np.asarray(base_l, dtype=np.int64)
     spent = np.asarray(spent_l, dtype=float)
-    sa = getattr(P, "slot_action", None)
+    sa = P.slot_action
     return BudgetProduct(
         base=P,
         budget=D,
@@ -212,7 +226,7 @@ def budget_product(P, budget: float, *, resolution: float | None = None, max_sta
         set_succ=succ.astype(np.int32),
         set_prob=succ_prob,
         initial=init,
-        initial_prob=getattr(P, "initial_prob", None),
+        initial_prob=P.initial_prob,
         final=A.final[state_base],
     )
 

@@ -12,9 +12,9 @@ found on the graph first, so the system is always non-singular.
 Examples
 --------
 >>> import numpy as np
->>> from quadlab.objectives.stochastic.structure import Arrays, Structure
+>>> from quadlab.structure import Arrays, TransitionStructure
 >>> # 0 --(1 m)--> {1: 0.5, 0: 0.5}; 1 final.  P = 1, E[distance] = 2 m
->>> S = Structure(np.array([0, 1, 1]), np.array([1.0]), np.array([0, 2]), np.array([1, 0]),
+>>> S = TransitionStructure.from_successors(np.array([0, 1, 1]), np.array([1.0]), np.array([0, 2]), np.array([1, 0]),
 ...               np.array([0.5, 0.5]), np.array([0]), np.array([1.0]), np.array([False, True]))
 >>> A = Arrays.of(S)
 >>> choice = np.array([0, -1])
@@ -29,7 +29,7 @@ from __future__ import annotations
 import numpy as np
 
 from quadlab.objectives.stochastic.attractors import almost_sure, attractor
-from quadlab.objectives.stochastic.structure import Arrays, ranges
+from quadlab.structure import Arrays, ranges
 
 __all__ = ["chain_values", "slot_values", "best_response"]
 

@@ -36,7 +36,7 @@ import numpy as np
 from quadlab.objectives.base import Adversary
 from quadlab.objectives.minmax import Policy
 from quadlab.objectives.stochastic.attractors import fired_slots
-from quadlab.objectives.stochastic.structure import Arrays, ranges
+from quadlab.structure import Arrays, ranges
 
 if TYPE_CHECKING:  # pragma: no cover
     from quadlab.objectives.base import Objective
@@ -112,7 +112,7 @@ def chooser(sp: StochasticPolicy, C, *, adversary: Adversary | None = None, seed
     adv_values = sp.values
 
     def label(q: int) -> str:
-        return C.label(int(q))[1]
+        return C.label(int(q))
 
     def _adversarial_here(run) -> bool:
         if run.state == -1:

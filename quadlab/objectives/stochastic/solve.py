@@ -25,10 +25,10 @@ reported numbers are its own.
 Examples
 --------
 >>> import numpy as np
->>> from quadlab.objectives.stochastic.structure import Structure
+>>> from quadlab.structure import TransitionStructure
 >>> # state 0: slot 0 (1 m) -> final 1 w.p. 0.6, dead 2 w.p. 0.4;
 >>> #          slot 1 (5 m) -> final 1 surely.
->>> S = Structure(np.array([0, 2, 2, 2]), np.array([1.0, 5.0]), np.array([0, 2, 3]),
+>>> S = TransitionStructure.from_successors(np.array([0, 2, 2, 2]), np.array([1.0, 5.0]), np.array([0, 2, 3]),
 ...               np.array([1, 2, 1]), np.array([0.6, 0.4, 1.0]), np.array([0]), np.array([1.0]),
 ...               np.array([False, True, False]))
 >>> r = max_probability(S)
@@ -46,7 +46,7 @@ import numpy as np
 
 from quadlab.objectives.stochastic.evaluate import best_response, chain_values, slot_values
 from quadlab.objectives.stochastic.attractors import almost_sure, attractor, prob0
-from quadlab.objectives.stochastic.structure import Arrays
+from quadlab.structure import Arrays
 
 __all__ = ["StochasticPolicy", "max_probability", "expected_distance", "evaluate_policy"]
 

@@ -16,8 +16,8 @@ stormpy 2.0's bindings take no stochastic games, so this is for MDPs only.
 Examples
 --------
 >>> import numpy as np
->>> from quadlab.objectives.stochastic.structure import Structure
->>> S = Structure(np.array([0, 1, 1]), np.array([1.5]), np.array([0, 2]), np.array([1, 0]),
+>>> from quadlab.structure import TransitionStructure
+>>> S = TransitionStructure.from_successors(np.array([0, 1, 1]), np.array([1.5]), np.array([0, 2]), np.array([1, 0]),
 ...               np.array([0.5, 0.5]), np.array([0]), np.array([1.0]), np.array([False, True]))
 >>> print(to_prism(S))  # doctest: +NORMALIZE_WHITESPACE
 mdp
@@ -41,7 +41,7 @@ import numpy as np
 
 from quadlab.io.writing import write_text
 from quadlab.objectives import Objective, as_objective
-from quadlab.objectives.stochastic.structure import Arrays
+from quadlab.structure import Arrays
 
 __all__ = ["to_prism", "storm_value", "storm_model"]
 

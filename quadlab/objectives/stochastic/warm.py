@@ -13,9 +13,9 @@ only choose the first strategy, which is then evaluated and improved exactly.
 Examples
 --------
 >>> import numpy as np
->>> from quadlab.objectives.stochastic.structure import Arrays, Structure
+>>> from quadlab.structure import Arrays, TransitionStructure
 >>> # 0 --(1 m)--> {1: 0.5, 0: 0.5}; 1 final: the expected distance is 2 m
->>> S = Structure(np.array([0, 1, 1]), np.array([1.0]), np.array([0, 2]), np.array([1, 0]),
+>>> S = TransitionStructure.from_successors(np.array([0, 1, 1]), np.array([1.0]), np.array([0, 2]), np.array([1, 0]),
 ...               np.array([0.5, 0.5]), np.array([0]), np.array([1.0]), np.array([False, True]))
 >>> V = min_distance_sweeps(Arrays.of(S), np.zeros(2), np.array([True]), max_sweeps=200)
 >>> round(float(V[0]), 6)
@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from quadlab.objectives.stochastic.structure import Arrays
+from quadlab.structure import Arrays
 
 __all__ = ["min_distance_sweeps"]
 

@@ -34,7 +34,8 @@ class FSA:
     Attributes
     ----------
     states : int
-        Number of states; states are ``0 .. states-1``.
+        Number of states; states are ``0 .. states-1`` (also ``number_of_states``;
+        ``number_of_transitions`` is ``states * len(alphabet)``).
     initial : int
         The initial state (0 for automata built here).
     props : tuple of str
@@ -128,6 +129,17 @@ class FSA:
                 f"accepting={sorted(self.accepting)}, props={self.props!r}, "
                 f"alphabet={self.alphabet_kind!r} ({len(self.alphabet)} letters), "
                 f"acceptance={self.acceptance!r})")
+
+    # -- the vocabulary of T, P and C ------------------------------------------
+    @property
+    def number_of_states(self) -> int:
+        """``|Q_A|`` (the field ``states``)."""
+        return self.states
+
+    @property
+    def number_of_transitions(self) -> int:
+        """``|Q_A| x |Sigma_A|``: the automaton is complete, one transition per state and letter."""
+        return self.states * len(self.alphabet)
 
     # -- letters -------------------------------------------------------------
     @cached_property
