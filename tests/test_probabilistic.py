@@ -241,6 +241,10 @@ def test_discretised_budget_agrees_with_storm_on_the_rounded_model(seed, tmp_pat
     B = budget_product(S, D, resolution=delta)
     ours = budget_policy(B).value
     assert ours == pytest.approx(storm_value(S, tmp_path / "m.prism", "budget", budget=math.floor(D / delta + 1e-9), weights=units), abs=1e-9)
+    # the objective writes the same rounded model itself
+    from quadlab.objectives import Budget
+
+    assert ours == pytest.approx(storm_value(S, tmp_path / "b.prism", Budget(D, method="discretised", resolution=delta)), abs=1e-9)
     assert ours <= budget_policy(budget_product(S, D)).value + 1e-12  # a guaranteed lower bound
 
 

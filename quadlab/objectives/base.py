@@ -43,6 +43,8 @@ from typing import TYPE_CHECKING, Any, ClassVar, Literal, get_args
 from quadlab.errors import InputError
 
 if TYPE_CHECKING:  # pragma: no cover
+    import numpy as np
+
     from quadlab.controller.control_automaton import ControlAutomaton
     from quadlab.objectives.minmax import Policy
     from quadlab.objectives.stochastic.solve import StochasticPolicy
@@ -155,6 +157,11 @@ class Objective(ABC):
         """The objective's property in Storm's syntax, on the PRISM model of
         :func:`quadlab.objectives.stochastic.storm.to_prism`."""
         raise ObjectiveError(f"--objective: {self.name} has no Storm property")
+
+    def storm_terms(self, slot_weight: np.ndarray) -> tuple[str, np.ndarray | None]:
+        """``(property, weights)`` of the Storm check of a structure with these slot
+        weights: the property, and the rewards to write instead of the weights (None: the weights)."""
+        return self.storm_property(), None
 
     #: Storm's result is read at the initial state only
     storm_only_initial: ClassVar[bool] = False

@@ -30,6 +30,8 @@ from typing import TYPE_CHECKING, Any, ClassVar, Literal
 from quadlab.objectives.base import Adversary, MissionClass, ModelKind, Objective, ObjectiveError, ObjectiveName, Solution
 
 if TYPE_CHECKING:  # pragma: no cover
+    import numpy as np
+
     from quadlab.objectives.minmax import Policy
     from quadlab.product import ProductAutomaton
     from quadlab.synthesis import Synthesis
@@ -89,9 +91,19 @@ class Budget(Objective):
         sp = budget_policy(budget_product(P, self.distance, resolution=self.resolution))
         return Solution(sp, objective_policy(sp, self), int(sp.iterations))
 
-    def storm_property(self) -> str:
-        D = self.distance
+    def storm_property(self, bound: float | None = None) -> str:
+        D = self.distance if bound is None else float(bound)
         return f'Pmax=? [F{{"distance"}}<={int(D) if D.is_integer() else D} "accepting"]'
+
+    def storm_terms(self, slot_weight: np.ndarray) -> tuple[str, np.ndarray | None]:
+        """The exact method: the budget on the distances; the discretised one: the
+        budget in units on the distances in units (:func:`~quadlab.objectives.stochastic.budget_product.discretised`)."""
+        if self.resolution is None:
+            return self.storm_property(), None
+        from quadlab.objectives.stochastic.budget_product import discretised
+
+        units, limit = discretised(slot_weight, self.distance, self.resolution)
+        return self.storm_property(limit), units
 
     def summary_fields(self, s: Synthesis) -> dict[str, Any]:
         B = s.stochastic.structure if s.stochastic is not None else None

@@ -48,7 +48,7 @@ from quadlab.errors import InputError
 from quadlab.structure import TransitionStructure
 from quadlab.structure import Arrays, ranges
 
-__all__ = ["BudgetError", "BudgetProduct", "budget_product", "budget_policy", "MAX_BUDGET_STATES"]
+__all__ = ["BudgetError", "BudgetProduct", "budget_product", "budget_policy", "discretised", "MAX_BUDGET_STATES"]
 
 #: Tolerance (m) of "within D".
 TOLERANCE = 1e-9
@@ -133,6 +133,18 @@ def _check(budget, resolution):
     return D, None
 
 
+def discretised(weights: np.ndarray, budget: float, resolution: float) -> tuple[np.ndarray, int]:
+    """The discretised method's distances: each weight in whole units of
+    ``resolution`` (rounded up) and the budget in units (rounded down).
+
+    >>> units, limit = discretised(np.array([1.5, 0.5]), 3.0, 1.0)
+    >>> units.tolist(), limit
+    ([2.0, 1.0], 3)
+    """
+    units = np.ceil(np.asarray(weights, dtype=float) / resolution - 1e-9)
+    return units, math.floor(budget / resolution + 1e-9)
+
+
 def budget_product(P, budget: float, *, resolution: float | None = None, max_states: int = MAX_BUDGET_STATES) -> BudgetProduct:
     """The reachable part of ``P`` x {distances spent <= budget}, layer by layer."""
     D, delta = _check(budget, resolution)
@@ -143,8 +155,7 @@ def budget_product(P, budget: float, *, resolution: float | None = None, max_sta
         step = w
         limit = D + TOLERANCE
     else:
-        step = np.ceil(w / delta - 1e-9).astype(np.int64).astype(float)
-        limit = math.floor(D / delta + 1e-9)
+        step, limit = discretised(w, D, delta)
     sp = None if P.succ_prob is None else np.asarray(P.succ_prob, dtype=float)
 
     index: dict = {}

@@ -85,13 +85,18 @@ def to_prism(S, *, weights=None, denominator: int | None = 10**6) -> str:
 
 def storm_model(S, path, objective: Objective | str, *, budget=None, weights=None, exact: bool = True):
     """Write ``S`` to ``path`` as PRISM and build it in Storm with the objective's
-    property (:meth:`~quadlab.objectives.Objective.storm_property`; an objective
-    or its name and ``budget``); returns ``(model, property)``."""
+    property (:meth:`~quadlab.objectives.Objective.storm_terms`; an objective or
+    its name and ``budget``; a discretised :class:`~quadlab.objectives.Budget`
+    writes the distances in units); returns ``(model, property)``."""
     import stormpy
 
+    goal = as_objective(objective, budget=budget)
+    prop, units = goal.storm_terms(Arrays.of(S).slot_weight)
+    if weights is None:
+        weights = units
     write_text(path, to_prism(S, weights=weights))
     prog = stormpy.parse_prism_program(str(path))
-    props = stormpy.parse_properties(as_objective(objective, budget=budget).storm_property(), prog)
+    props = stormpy.parse_properties(prop, prog)
     model = stormpy.build_model[stormpy.Rational](prog, props) if exact else stormpy.build_model(prog, props)
     return model, props[0]
 
