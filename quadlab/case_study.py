@@ -33,10 +33,10 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from quadlab.errors import InputError
+from quadlab.errors import InputError, UnrealizableError
 
 __all__ = [
-    "DEFAULT_ENVIRONMENT", "PAPER_RUNS", "CaseStudy", "Flight", "MissionNotRealizable",
+    "DEFAULT_ENVIRONMENT", "PAPER_RUNS", "CaseStudy", "Flight",
     "check_case_study_folder", "compute_case_study", "write_case_study",
 ]
 
@@ -56,28 +56,6 @@ FIGURES = ("fig1_environment.png", "fig2_environment_graph.png", "configuration_
 EXPORTS = ("quadlab_policy.m", "policy.json", "policy.py")
 SUMMARY = "summary.json"
 
-
-class MissionNotRealizable(InputError):
-    """No policy guarantees the mission: nothing to export, run or fly.
-
-    ``details`` holds the environment's counter-strategy
-    (``Synthesis.witness().describe()``), which the command prints after the
-    one-line message.
-    """
-
-    def __init__(self, message: str, details: str):
-        super().__init__(message)
-        self.details = details
-
-    @classmethod
-    def check(cls, s, consequence: str) -> None:
-        """Raise for the synthesis ``s`` of an objective that needs a guarantee
-        (the paper's worst case) if no policy guarantees its mission;
-        ``consequence`` says what is not done (e.g. "nothing exported").  The
-        probabilistic objectives have a policy without that guarantee, so they pass."""
-        if s.objective.needs_guarantee and not s.minmax_policy.realizable:
-            raise cls(f"{s.environment.source}: no policy guarantees the mission {s.formula!r} (J* = infinity); "
-                      f"{consequence}. The environment's counter-strategy:", s.witness().describe())
 
 
 @dataclass
@@ -178,7 +156,7 @@ def compute_case_study(env=None, controllers=None, *, record=True, max_bytes=Non
 
     Raises
     ------
-    MissionNotRealizable
+    UnrealizableError
         No policy guarantees the mission; ``details`` is the counter-strategy.
 
     Examples
@@ -198,7 +176,7 @@ def compute_case_study(env=None, controllers=None, *, record=True, max_bytes=Non
     t0 = time.perf_counter()
     s = synthesize(env, **({} if max_states is None else {"max_states": max_states}))
     t_syn = time.perf_counter() - t0
-    MissionNotRealizable.check(s, "nothing to export or fly")
+    UnrealizableError.check(s, "nothing to export or fly")
     cs = CaseStudy(env, s, t_syn, solve_exact(s.product).worst_case, verify(s.control_automaton), controllers)
     if cs.nothing_to_fly:
         cs.skipped = {name: "the mission is accepted at the start" for name in PAPER_RUNS}

@@ -633,7 +633,8 @@ def test_state_limit_fails_fast_and_names_the_option():
     assert time.perf_counter() - start < 10
     assert isinstance(info.value, InputError)
     message = str(info.value)
-    assert "exceeds 20000 states" in message and "--max-states" in message and "\n" not in message
+    assert "exceeds 20000 states" in message and "max_states" in message and "\n" not in message
+    assert info.value.parameter == "max_states" and "--max-states" in info.value.message_with({"max_states": "--max-states"})
     assert DEFAULT_MAX_STATES == 100_000
     with pytest.raises(AutomatonTooLarge, match="exceeds 7 states"):
         fsa_from_formula("F a & F b & F c", max_states=7)

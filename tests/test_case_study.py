@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 from conftest import SURVEILLANCE
 
-from quadlab.case_study import MissionNotRealizable, compute_case_study, write_case_study
+from quadlab.case_study import compute_case_study, write_case_study
+from quadlab.errors import UnrealizableError
 from quadlab.cli import main
 
 pytestmark = pytest.mark.drake
@@ -159,7 +160,7 @@ def test_compute_prints_nothing_and_writes_nothing(tmp_path, capsys, monkeypatch
 
 def test_unrealizable_mission_is_refused_with_the_counter_strategy(cli, tmp_path):
     env = _env(tmp_path, "hopeless", "F goal", goal_props="[goal, base]")  # a2 may always show base
-    with pytest.raises(MissionNotRealizable) as exc:
+    with pytest.raises(UnrealizableError) as exc:
         compute_case_study(env)
     assert "no policy guarantees" in str(exc.value) and "\n" not in str(exc.value)
     res = cli("mission", "--env", env, "--out", tmp_path / "out")

@@ -186,12 +186,17 @@ def test_unreachable_mission_reports_zero_and_null():
 
 
 def test_bad_objective_options_are_one_line_errors():
-    with pytest.raises(InputError, match="--budget"):
+    # the library names its parameters; the command names its options (test_cli_objectives)
+    with pytest.raises(InputError, match="^budget: ") as info:
         synthesize(PROB, objective="budget")
-    with pytest.raises(InputError, match="--budget"):
+    assert info.value.parameter == "budget"
+    with pytest.raises(InputError, match="^budget: ") as info:
         synthesize(PROB, objective="max-probability", budget=3)
-    with pytest.raises(InputError, match="--objective"):
+    assert info.value.message_with({"budget": "--budget", "objective": "--objective"}).startswith(
+        "--budget: a budget applies only to --objective budget")
+    with pytest.raises(InputError, match="^objective: ") as info:
         synthesize(PROB, objective="fastest")
+    assert info.value.parameter == "objective"
 
 
 def test_cli_objectives(cli, tmp_path):
@@ -237,7 +242,7 @@ def test_an_objective_object_gives_what_its_name_gives():
         assert (by_object.policy is by_object.minmax_policy) == (obj == WorstCase())
     with pytest.raises(InputError, match="budget"):
         synthesize(PROB, objective=Budget(6.0), budget=6.0)
-    with pytest.raises(InputError, match="budget_resolution"):
+    with pytest.raises(InputError, match="^resolution: the discretised budget method needs a resolution"):
         Budget(6.0, method="discretised")
 
 

@@ -41,7 +41,7 @@ import networkx as nx
 import numpy as np
 
 from quadlab.environment.definition import Environment
-from quadlab.errors import InputError
+from quadlab.errors import InputError, GraphError
 from quadlab.structure import INDEX, TransitionStructure, ranges
 
 __all__ = ["GraphError", "TransitionSystem", "transition_system"]
@@ -49,9 +49,6 @@ __all__ = ["GraphError", "TransitionSystem", "transition_system"]
 State = tuple[str, str]
 Action = tuple[str, str]
 
-
-class GraphError(InputError):
-    """An environment graph ``E`` that does not fit the environment."""
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)

@@ -28,7 +28,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from quadlab.errors import InputError
+from quadlab.errors import CampaignError
 from quadlab.io.writing import write_text
 from quadlab.campaign.dataset import DatasetWriter, error_row
 from quadlab.campaign.spec import CampaignSpec, CampaignSpecError, load_spec
@@ -36,9 +36,6 @@ from quadlab.campaign.spec import CampaignSpec, CampaignSpecError, load_spec
 __all__ = ["CampaignError", "CampaignInterrupted", "CampaignResult", "Progress", "fly", "local_cluster", "prepare",
            "run_campaign", "synthesize_once"]
 
-
-class CampaignError(InputError):
-    """A campaign that cannot start (output folder, resume, cluster address)."""
 
 
 class CampaignInterrupted(Exception):

@@ -39,7 +39,7 @@ Examples
 >>> parse_spec({"name": "x", "environments": ["data/surveillance.yaml"], "faults": {"wind": [1]}}, "x.yaml", ".")
 Traceback (most recent call last):
 ...
-quadlab.campaign.spec.CampaignSpecError: x.yaml: faults.wind: unknown key (known: noise, dropout, latency, gust)
+quadlab.errors.CampaignSpecError: x.yaml: faults.wind: unknown key (known: noise, dropout, latency, gust)
 """
 
 from __future__ import annotations
@@ -52,7 +52,7 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from quadlab.errors import InputError
+from quadlab.errors import CampaignSpecError
 from quadlab.io.reading import show
 from quadlab.objectives import objective_class, objective_names
 
@@ -69,9 +69,6 @@ _GENERATORS = {"city": ("regions", "obstacles", "seeds"), "random": ("regions", 
 #: Most flights one campaign file may expand to.
 MAX_FLIGHTS = 10_000_000
 
-
-class CampaignSpecError(InputError):
-    """A bad campaign file; the message names the file and the field."""
 
 
 @dataclass(frozen=True)

@@ -33,7 +33,7 @@ from quadlab.cli import (
     graph_commands,
     synthesis_commands,
 )
-from quadlab.cli._common import EXIT_BUG, EXIT_INTERRUPTED, EXIT_USAGE, ArgumentParser, UsageError, escape_lines
+from quadlab.cli._common import EXIT_BUG, EXIT_INTERRUPTED, EXIT_USAGE, ArgumentParser, UsageError, escape_lines, message_of
 
 __all__ = ["build_parser", "main", "UsageError", "EXIT_USAGE", "EXIT_BUG"]
 
@@ -56,7 +56,7 @@ def report_input_error(exc, file=None) -> None:
     lines (a formula with a caret under the position, a counter-strategy), all
     escaped for the terminal."""
     file = sys.stderr if file is None else file
-    text = exc.pretty() if callable(getattr(exc, "pretty", None)) else str(exc)
+    text = exc.pretty() if callable(getattr(exc, "pretty", None)) else message_of(exc)
     lines = escape_lines(text) or [""]
     details = getattr(exc, "details", None)
     if details:

@@ -9,7 +9,7 @@ import contextlib
 import sys
 import warnings
 
-from quadlab.errors import InputError
+from quadlab.errors import InputError, UnrealizableError, UsageError
 
 EXIT_OK = 0
 EXIT_FAILED = 1  # a flight that did not accept the mission, or failed a check
@@ -17,17 +17,16 @@ EXIT_USAGE = 2  # the user's input: a file, a field, an option, a formula
 EXIT_BUG = 70  # EX_SOFTWARE: an exception quadlab did not expect
 EXIT_INTERRUPTED = 130  # Ctrl-C
 
+#: The one table from the library's parameter names to the command's options:
+#: a library message that names a parameter (``InputError.naming``) is shown
+#: with the option instead (``budget: ...`` -> ``--budget: ...``).
+OPTIONS = {"objective": "--objective", "budget": "--budget", "max_states": "--max-states"}
 
-class UsageError(InputError):
-    """A user error to report on one line with status 2.
 
-    ``details`` (optional) are further lines printed after the message, e.g.
-    the environment's counter-strategy when an export is refused.
-    """
+def message_of(exc: InputError) -> str:
+    """A user error's message as the command shows it: the options for the parameters (:data:`OPTIONS`)."""
+    return exc.message_with(OPTIONS)
 
-    def __init__(self, message: str, details: str | None = None):
-        super().__init__(message)
-        self.details = details
 
 
 # --------------------------------------------------------------------------
@@ -240,10 +239,8 @@ def size_lines(sizes: dict) -> list[str]:
 def refuse_unrealizable(s, consequence: str) -> None:
     """A one-line error and the environment's counter-strategy, if the objective
     needs a guarantee and no policy guarantees the mission
-    (``quadlab.case_study.MissionNotRealizable``)."""
-    from quadlab.case_study import MissionNotRealizable
-
-    MissionNotRealizable.check(s, consequence)
+    (:class:`quadlab.errors.UnrealizableError`)."""
+    UnrealizableError.check(s, consequence)
 
 
 def refuse_unflyable(s) -> None:

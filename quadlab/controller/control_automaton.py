@@ -46,16 +46,13 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from quadlab.errors import InputError
+from quadlab.errors import InputError, ObservationError
 from quadlab.objectives.minmax import TIE, Policy
 
 __all__ = ["ControlAutomaton", "ObservationError", "Run", "Verification", "verify"]  # and the exports, see __getattr__
 
 INITIAL = -1  # q_C^init
 
-
-class ObservationError(InputError):
-    """An observation that the control automaton cannot accept."""
 
 
 def _listing(names, limit: int = 12) -> str:
@@ -253,7 +250,7 @@ class ControlAutomaton:
         >>> C.run(["base", "rwd1"])
         Traceback (most recent call last):
         ...
-        quadlab.controller.control_automaton.ObservationError: the 2 observations ran out at r5 before the mission was accepted (visited r5 -> r1 -> r5)
+        quadlab.errors.ObservationError: the 2 observations ran out at r5 before the mission was accepted (visited r5 -> r1 -> r5)
         >>> C.run(choose=lambda run, region: C.possible_observations(region)[0]).history
         [('r5', 'base'), ('r1', 'rwd1'), ('r5', 'base')]
         """

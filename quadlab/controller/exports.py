@@ -52,7 +52,7 @@ import weakref
 from dataclasses import dataclass
 from pathlib import Path
 
-from quadlab.errors import InputError
+from quadlab.errors import InputError, UnrealizableError
 from quadlab.io.writing import check_output_path, write_text
 
 __all__ = [
@@ -84,9 +84,6 @@ MATLAB_BUILTINS = frozenset(
 
 _MATLAB_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]*\Z")
 
-
-class UnrealizableError(InputError):
-    """The mission is not realizable: no controller guarantees it, so none is exported."""
 
 
 # --------------------------------------------------------------------------- text

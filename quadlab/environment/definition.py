@@ -282,7 +282,7 @@ def load_environment(path: str | os.PathLike, *, max_bytes: int = DEFAULT_MAX_IN
     >>> load_environment("data/surveillance.yaml", max_bytes=100)
     Traceback (most recent call last):
     ...
-    quadlab.environment.fields.EnvironmentFileError: data/surveillance.yaml: the file is larger than 100 bytes, the input limit; raise it with --max-input-bytes
+    quadlab.errors.EnvironmentFileError: data/surveillance.yaml: the file is larger than 100 bytes, the input limit; raise it with --max-input-bytes
     """
     if not isinstance(path, (str, os.PathLike)):
         raise TypeError(f"load_environment: path must be a str or os.PathLike, got {type(path).__name__}")

@@ -14,7 +14,7 @@ Examples
 >>> v.number(1e300, "boundary[0][0]")
 Traceback (most recent call last):
 ...
-quadlab.environment.fields.EnvironmentFileError: x.yaml: boundary[0][0]: out of range: at most 1e+06 m in size, got 1e+300
+quadlab.errors.EnvironmentFileError: x.yaml: boundary[0][0]: out of range: at most 1e+06 m in size, got 1e+300
 """
 
 from __future__ import annotations
@@ -27,7 +27,8 @@ import numpy as np
 import shapely
 from shapely.geometry import Polygon
 
-from quadlab.io.reading import InputFileError, show
+from quadlab.errors import EnvironmentFileError
+from quadlab.io.reading import show
 
 __all__ = [
     "CSS_COLORS",
@@ -54,16 +55,6 @@ MAX_COORDINATE = 1e6
 MAX_POLYGON_VERTICES = 100_000
 #: How far from 1 the probabilities of one region may sum.
 PROBABILITY_SUM_TOLERANCE = Fraction(1, 10**9)
-
-class EnvironmentFileError(InputFileError):
-    """Bad environment input; the one-line message names the file and the field.
-
-    Examples
-    --------
-    >>> err = EnvironmentFileError("data/x.yaml", "regions[2].polygon", "polygon is self-intersecting")
-    >>> str(err)
-    'data/x.yaml: regions[2].polygon: polygon is self-intersecting'
-    """
 
 
 # --------------------------------------------------------------------------- colours

@@ -31,7 +31,7 @@ Examples
 >>> parse_yaml("a: 1\\na: 2\\n", "demo")
 Traceback (most recent call last):
 ...
-quadlab.io.reading.InputFileError: demo: line 2, column 1: invalid YAML: duplicate key 'a' (first at line 1)
+quadlab.errors.InputFileError: demo: line 2, column 1: invalid YAML: duplicate key 'a' (first at line 1)
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ import re
 import stat
 import sys
 
-from quadlab.errors import InputError
+from quadlab.errors import InputError, InputFileError
 
 __all__ = [
     "DEFAULT_MAX_INPUT_BYTES",
@@ -61,22 +61,6 @@ DEFAULT_MAX_INPUT_BYTES = 16 * 1024 * 1024
 #: The deepest YAML nesting accepted (libyaml's own limit is the same).
 MAX_YAML_DEPTH = 1000
 
-
-class InputFileError(InputError):
-    """A bad input file; the one-line message names the file and where in it.
-
-    Examples
-    --------
-    >>> str(InputFileError("x.yaml", "line 3, column 1", "invalid YAML: found a tab"))
-    'x.yaml: line 3, column 1: invalid YAML: found a tab'
-    """
-
-    def __init__(self, source: str, field_path: str, message: str):
-        self.source = source
-        self.field = field_path
-        self.message = message
-        where = f"{source}: {field_path}" if field_path else source
-        super().__init__(f"{where}: {message}")
 
 
 def show(value, limit: int = 60) -> str:
@@ -137,7 +121,7 @@ def read_text(path, *, max_bytes: int = DEFAULT_MAX_INPUT_BYTES, error=InputFile
     >>> read_text("/dev/zero")
     Traceback (most recent call last):
     ...
-    quadlab.io.reading.InputFileError: /dev/zero: cannot read file: not a regular file (a character device)
+    quadlab.errors.InputFileError: /dev/zero: cannot read file: not a regular file (a character device)
     """
     if not isinstance(path, (str, os.PathLike)):
         raise TypeError(f"read_text: path must be a str or os.PathLike, got {type(path).__name__}")

@@ -31,13 +31,10 @@ import stat
 import tempfile
 from pathlib import Path
 
-from quadlab.errors import InputError
+from quadlab.errors import OutputError
 
 __all__ = ["OutputError", "atomic_path", "check_output_folder", "check_output_path", "write_bytes", "write_text"]
 
-
-class OutputError(InputError):
-    """A file cannot be written where asked; the message names it."""
 
 
 def _umask() -> int:

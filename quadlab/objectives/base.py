@@ -31,7 +31,7 @@ Budget(6.0, method='discretised', resolution=0.5)
 >>> as_objective("fastest")
 Traceback (most recent call last):
 ...
-quadlab.objectives.base.ObjectiveError: --objective: 'fastest' is not one of worst-case, max-probability, expected-distance, budget
+quadlab.errors.ObjectiveError: objective: 'fastest' is not one of worst-case, max-probability, expected-distance, budget
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, ClassVar, Literal, get_args
 
-from quadlab.errors import InputError
+from quadlab.errors import ObjectiveError
 
 if TYPE_CHECKING:  # pragma: no cover
     import numpy as np
@@ -68,9 +68,6 @@ MissionClass = Literal["co-safe"]
 #: expected distance.
 Adversary = Literal["worst-observation", "minimise", "maximise"]
 
-
-class ObjectiveError(InputError):
-    """An unknown objective, or a budget given where it does not belong (or missing)."""
 
 
 @dataclass(frozen=True)
@@ -123,9 +120,11 @@ class Objective(ABC):
         """The objective of ``synthesize(objective=NAME, budget=..., budget_resolution=...)``;
         the budget's parameters are refused by the objectives that have none."""
         if budget is not None:
-            raise ObjectiveError(f"--budget: a budget applies only to --objective budget, not to {cls.name}")
+            raise ObjectiveError.naming("{budget}: a budget applies only to {objective} budget, not to {name}",
+                                        ("budget", "objective"), name=cls.name)
         if budget_resolution is not None:
-            raise ObjectiveError(f"budget_resolution: applies only to --objective budget, not to {cls.name}")
+            raise ObjectiveError.naming("{budget_resolution}: applies only to {objective} budget, not to {name}",
+                                        ("budget_resolution", "objective"), name=cls.name)
         return cls()
 
     # ------------------------------------------------------------------ what the rest of quadlab asks
@@ -133,9 +132,11 @@ class Objective(ABC):
         """Raise :class:`ObjectiveError` unless the objective applies to a model of
         this kind and a mission of this class."""
         if model not in self.models:
-            raise ObjectiveError(f"--objective: {self.name} does not apply to a {model} model")
+            raise ObjectiveError.naming("{objective}: {name} does not apply to a {model} model", ("objective",),
+                                        name=self.name, model=model)
         if mission_class not in self.mission_classes:
-            raise ObjectiveError(f"--objective: {self.name} does not apply to {mission_class} missions")
+            raise ObjectiveError.naming("{objective}: {name} does not apply to {mission_class} missions", ("objective",),
+                                        name=self.name, mission_class=mission_class)
 
     @abstractmethod
     def solve(self, P: ProductAutomaton, minmax: Policy, *, model: ModelKind,
@@ -156,7 +157,7 @@ class Objective(ABC):
     def storm_property(self) -> str:
         """The objective's property in Storm's syntax, on the PRISM model of
         :func:`quadlab.objectives.stochastic.storm.to_prism`."""
-        raise ObjectiveError(f"--objective: {self.name} has no Storm property")
+        raise ObjectiveError.naming("{objective}: {name} has no Storm property", ("objective",), name=self.name)
 
     def storm_terms(self, slot_weight: np.ndarray) -> tuple[str, np.ndarray | None]:
         """``(property, weights)`` of the Storm check of a structure with these slot
@@ -214,7 +215,8 @@ def objective_class(name: str) -> type[Objective]:
     """The class registered under ``name``; :class:`ObjectiveError` if none is."""
     cls = _REGISTRY.get(name) if isinstance(name, str) else None
     if cls is None:
-        raise ObjectiveError(f"--objective: {name!r} is not one of {', '.join(_REGISTRY)}")
+        raise ObjectiveError.naming("{objective}: {given} is not one of {names}", ("objective",), given=repr(name),
+                                    names=", ".join(_REGISTRY))
     return cls
 
 
@@ -225,8 +227,9 @@ def as_objective(objective: Objective | str, *, budget: float | None = None,
     ``"budget"``, refused elsewhere)."""
     if isinstance(objective, Objective):
         if budget is not None or budget_resolution is not None:
-            option = "--budget" if budget is not None else "budget_resolution"
-            raise ObjectiveError(f"{option}: give the budget in the objective ({objective!r}), not beside it")
+            parameter = "budget" if budget is not None else "budget_resolution"
+            raise ObjectiveError.naming("{" + parameter + "}: give the budget in the objective ({given}), not beside it",
+                                        (parameter,), given=repr(objective))
         return objective
     return objective_class(objective).from_parameters(budget=budget, budget_resolution=budget_resolution)
 

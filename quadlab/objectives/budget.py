@@ -20,7 +20,7 @@ Examples
 >>> Budget(6, method="exact", resolution=0.5)
 Traceback (most recent call last):
 ...
-quadlab.objectives.base.ObjectiveError: budget_resolution: the exact budget method takes no resolution (give method='discretised')
+quadlab.errors.ObjectiveError: resolution: the exact budget method takes no resolution (give method='discretised')
 """
 
 from __future__ import annotations
@@ -61,11 +61,13 @@ class Budget(Objective):
         from quadlab.objectives.stochastic.budget_product import _check
 
         if method not in ("exact", "discretised"):
-            raise ObjectiveError(f"budget method: {method!r} is not one of exact, discretised")
+            raise ObjectiveError.naming("{method}: {given} is not one of exact, discretised", ("method",), given=repr(method))
         if method == "exact" and resolution is not None:
-            raise ObjectiveError("budget_resolution: the exact budget method takes no resolution (give method='discretised')")
+            raise ObjectiveError.naming("{resolution}: the exact budget method takes no resolution (give method='discretised')",
+                                        ("resolution",))
         if method == "discretised" and resolution is None:
-            raise ObjectiveError("budget_resolution: the discretised budget method needs a resolution (metres)")
+            raise ObjectiveError.naming("{resolution}: the discretised budget method needs a resolution (metres)",
+                                        ("resolution",))
         self.distance, self.resolution = _check(distance, resolution)
         self.method: BudgetMethod = method
 
@@ -77,7 +79,7 @@ class Budget(Objective):
     @classmethod
     def from_parameters(cls, *, budget: float | None = None, budget_resolution: float | None = None) -> Budget:
         if budget is None:
-            raise ObjectiveError("--budget: the budget objective needs a distance budget D (metres)")
+            raise ObjectiveError.naming("{budget}: the budget objective needs a distance budget D (metres)", ("budget",))
         return cls(budget, "exact" if budget_resolution is None else "discretised", budget_resolution)
 
     def keyword_arguments(self) -> dict[str, Any]:

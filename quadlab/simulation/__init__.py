@@ -29,7 +29,7 @@ _LAZY = {
     "simulate": "flight",
     "dry_run": "flight",
     "SimulationResult": "flight",
-    "ObservationsError": "flight",
+    "ObservationError": "flight",
     "build_closed_loop": "loop",
     "ClosedLoop": "loop",
     "start_meshcat": "loop",

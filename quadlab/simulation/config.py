@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from quadlab.errors import InputError
+from quadlab.errors import FlightConfigError
 from quadlab.io.reading import show as _short
 
 __all__ = ["FlightConfigError", "Gust", "ImuConfig", "LqrWeights", "MocapConfig", "PidGains", "check_number",
@@ -24,9 +24,6 @@ __all__ = ["FlightConfigError", "Gust", "ImuConfig", "LqrWeights", "MocapConfig"
 MAX_SPEED = 5.0
 MAX_ACCELERATION = 5.0
 
-
-class FlightConfigError(InputError):
-    """A bad simulation setting; the message names the field."""
 
 
 def check_number(name: str, value, *, minimum: float | None = None, maximum: float | None = None,
@@ -42,7 +39,7 @@ def check_number(name: str, value, *, minimum: float | None = None, maximum: flo
     >>> check_number("speed", -1, minimum=0.0)
     Traceback (most recent call last):
     ...
-    quadlab.simulation.config.FlightConfigError: speed must be >= 0, got -1
+    quadlab.errors.FlightConfigError: speed must be >= 0, got -1
     """
     if isinstance(value, bool):
         raise FlightConfigError(f"{name} must be a number, got {value!r}")

@@ -17,7 +17,7 @@ import numpy as np
 from shapely.geometry import LineString, Point
 
 from quadlab.abstraction.environment_graph import path_length
-from quadlab.errors import InputError
+from quadlab.errors import ObservationError
 from quadlab.simulation.config import FlightConfigError, check_number
 from quadlab.simulation.flight_config import FlightConfig
 from quadlab.simulation.loop import build_closed_loop
@@ -128,17 +128,14 @@ class SimulationResult:
 # --------------------------------------------------------------------------- input checks
 
 
-class ObservationsError(InputError):
-    """Scripted observations that the mission cannot be flown with."""
-
 
 def _check_route_step(env, E, region: str, nxt) -> None:
     if nxt is None:
         return
     if nxt not in env.region_ids:
-        raise ObservationsError(f"the control automaton asked for unknown region {nxt!r}")
+        raise ObservationError(f"the control automaton asked for unknown region {nxt!r}")
     if not E.has_edge(region, nxt):
-        raise ObservationsError(f"the control automaton asked for {region} -> {nxt}, which is not an edge of E")
+        raise ObservationError(f"the control automaton asked for {region} -> {nxt}, which is not an edge of E")
 
 
 def dry_run(env, E, C, observations: Sequence[str]) -> list[str]:
@@ -148,7 +145,7 @@ def dry_run(env, E, C, observations: Sequence[str]) -> list[str]:
     whose ObservationError (an :class:`~quadlab.errors.InputError`) says in one
     line if an observation is one its region cannot show, the observations run
     out before acceptance or some are left over after it; a move that is not an
-    edge of ``E`` is an :class:`ObservationsError`.
+    edge of ``E`` is an :class:`ObservationError`.
     """
     run = C.run(list(observations))
     for region, nxt in zip(run.regions, run.regions[1:]):
@@ -212,7 +209,7 @@ def simulate(env, E, C, config: FlightConfig | None = None, *, meshcat=None,
         raise FlightConfigError(f"config must be a FlightConfig, got {type(config).__name__}")
     start = C.initial_region
     if start not in env.region_ids:
-        raise ObservationsError(f"the control automaton starts at unknown region {start!r}")
+        raise ObservationError(f"the control automaton starts at unknown region {start!r}")
     if config.projector.mode == "observe":
         dry_run(env, E, C, config.projector.observations)
 

@@ -32,7 +32,7 @@ True
 >>> FlightConfig.from_dict({"mocap": {"noise": 1}})
 Traceback (most recent call last):
 ...
-quadlab.simulation.config.FlightConfigError: flight config: unknown field 'mocap.noise' (known: rate, noise_std, latency, dropout, model, process_noise)
+quadlab.errors.FlightConfigError: flight config: unknown field 'mocap.noise' (known: rate, noise_std, latency, dropout, model, process_noise)
 """
 
 from __future__ import annotations

@@ -44,7 +44,7 @@ from functools import cached_property
 
 import numpy as np
 
-from quadlab.errors import InputError
+from quadlab.errors import BudgetError
 from quadlab.structure import TransitionStructure
 from quadlab.structure import Arrays, ranges
 
@@ -55,9 +55,6 @@ TOLERANCE = 1e-9
 #: Largest budget product built (states); beyond it, use a resolution.
 MAX_BUDGET_STATES = 4_000_000
 
-
-class BudgetError(InputError):
-    """A budget or resolution that cannot be used (one line, naming the option)."""
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)
@@ -119,16 +116,18 @@ def _check(budget, resolution):
     try:
         D = float(budget)
     except (TypeError, ValueError):
-        raise BudgetError(f"--budget: {budget!r} is not a number of metres") from None
+        raise BudgetError.naming("{budget}: {given} is not a number of metres", ("budget",), given=repr(budget)) from None
     if not math.isfinite(D) or D < 0:
-        raise BudgetError(f"--budget: {budget!r} must be a finite distance >= 0 (metres)")
+        raise BudgetError.naming("{budget}: {given} must be a finite distance >= 0 (metres)", ("budget",), given=repr(budget))
     if resolution is not None:
         try:
             r = float(resolution)
         except (TypeError, ValueError):
-            raise BudgetError(f"budget_resolution: {resolution!r} is not a number of metres") from None
+            raise BudgetError.naming("{budget_resolution}: {given} is not a number of metres", ("budget_resolution",),
+                                     given=repr(resolution)) from None
         if not math.isfinite(r) or r <= 0:
-            raise BudgetError(f"budget_resolution: {resolution!r} must be a positive distance (metres)")
+            raise BudgetError.naming("{budget_resolution}: {given} must be a positive distance (metres)", ("budget_resolution",),
+                                     given=repr(resolution))
         return D, r
     return D, None
 
@@ -175,10 +174,9 @@ def budget_product(P, budget: float, *, resolution: float | None = None, max_sta
         base_l.extend(new_b)
         spent_l.extend(new_s)
         if len(index) > max_states:
-            raise BudgetError(
-                f"--budget: the budget product would exceed {max_states} states; "
-                "use a coarser budget resolution (budget_resolution, metres)"
-            )
+            raise BudgetError.naming(
+                "{budget}: the budget product would exceed {limit} states; use a coarser budget resolution "
+                "({budget_resolution}, metres)", ("budget", "budget_resolution"), limit=max_states)
         return ids
 
     init = add(A.initial, np.zeros(len(A.initial)))

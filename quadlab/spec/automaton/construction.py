@@ -15,7 +15,7 @@ from collections.abc import Iterable
 import numpy as np
 
 from quadlab.spec import scltl
-from quadlab.errors import InputError
+from quadlab.errors import InputError, AutomatonTooLarge
 from quadlab.spec.scltl import Formula
 from quadlab.spec.automaton.fsa import ACCEPTANCE_MODES, ALPHABETS, FSA, frozen_table, powerset_letters
 from quadlab.spec.automaton.entailment import Entailment
@@ -35,17 +35,6 @@ DEFAULT_MAX_STATES = 100_000
 #: Bound on states x letters of the transition table (2^27 entries: 1 GiB of int64).
 MAX_TABLE_ENTRIES = 1 << 27
 
-
-class AutomatonTooLarge(InputError):
-    """The automaton of a formula would exceed a size limit (one line naming it).
-
-    Examples
-    --------
-    >>> fsa_from_formula("F a & F b & F c", max_states=4)
-    Traceback (most recent call last):
-      ...
-    quadlab.spec.automaton.construction.AutomatonTooLarge: the automaton of 'F a & F b & F c' exceeds 4 states (raise the limit with --max-states)
-    """
 
 
 def check_props(props) -> tuple[str, ...]:
@@ -99,8 +88,8 @@ def check_props(props) -> tuple[str, ...]:
 
 def _too_large(text: str, max_states: int) -> AutomatonTooLarge:
     shown = text if len(text) <= 80 else text[:77] + "..."
-    return AutomatonTooLarge(f"the automaton of {shown!r} exceeds {max_states} "
-                             f"states (raise the limit with --max-states)")
+    return AutomatonTooLarge.naming("the automaton of {shown} exceeds {limit} states (raise the limit with {max_states})",
+                                    ("max_states",), shown=repr(shown), limit=max_states)
 
 
 def _explore(ob: Obligations, init: Dnf, masks: list[int], powerset: bool, max_states: int,

@@ -58,7 +58,7 @@ Examples
 >>> parse_scltl("G p")
 Traceback (most recent call last):
   ...
-quadlab.spec.scltl.formula.NotCoSafeError: formula position 0: 'G p' is not syntactically co-safe: G (always) is not allowed in scLTL
+quadlab.errors.NotCoSafeError: formula position 0: 'G p' is not syntactically co-safe: G (always) is not allowed in scLTL
 >>> evaluate_lasso("F b", prefix=["a"], loop=["a", "b"])
 True
 """

@@ -8,7 +8,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass, field
 
-from quadlab.errors import InputError
+from quadlab.errors import FormulaError, NotCoSafeError
 
 __all__ = ["Formula", "FormulaError", "NotCoSafeError", "printable"]
 
@@ -55,85 +55,6 @@ def printable(text: str) -> str:
                    for c in text)
 
 
-class FormulaError(InputError):
-    """A formula that cannot be used, with the offending source position.
-
-    Parameters
-    ----------
-    formula : str
-        The formula text.
-    position : int
-        0-based offset (column) into ``formula``.
-    message : str
-        What is wrong, without the position.
-    length : int, optional
-        How many characters the offending part spans (for :meth:`pretty`).
-
-    Examples
-    --------
-    >>> from quadlab.spec.scltl import parse
-    >>> try:
-    ...     parse("(a & b c")
-    ... except FormulaError as err:
-    ...     print(err)
-    ...     print(err.pretty())
-    formula position 7: expected ')'
-    formula position 7: expected ')'
-        (a & b c
-               ^
-    """
-
-    def __init__(self, formula: str, position: int, message: str, length: int = 1):
-        self.formula = formula
-        self.position = position
-        self.message = message
-        self.length = max(1, length)
-        super().__init__(f"formula position {position}: {printable(message)}")
-
-    def pretty(self) -> str:
-        """The message, the formula line and a caret under the position.
-
-        Control characters in the line are shown escaped (``\\x1b``), and the
-        caret moves with them so that it stays under the offending part.
-
-        Examples
-        --------
-        >>> print(FormulaError("F a\x1b[2J #", 8, "unexpected character '#'").pretty())
-        formula position 8: unexpected character '#'
-            F a\\x1b[2J #
-                       ^
-        """
-        text = self.formula
-        start = text.rfind("\n", 0, self.position) + 1
-        end = text.find("\n", self.position)
-        end = len(text) if end < 0 else end
-        raw = text[start:end].replace("\t", " ")
-        col = max(0, self.position - start)
-        width = max(1, min(self.length, len(raw) - col))
-        line, before = printable(raw), len(printable(raw[:col]))
-        width = max(1, len(printable(raw[col:col + width])))
-        marker = " " * before + "^" + "~" * (width - 1)
-        return f"{self}\n    {line}\n    {marker}"
-
-
-class NotCoSafeError(FormulaError):
-    """A formula that is not syntactically co-safe after negation normal form.
-
-    Besides the :class:`FormulaError` attributes it has
-
-    * ``subformula``: the source text of the subformula that becomes a ``G``
-      or ``R`` in negation normal form (``position`` is where it starts);
-    * ``operator``: ``'G'`` or ``'R'``, what it becomes;
-    * ``negation``: position of the ``!`` or ``->`` whose negation turned an
-      ``F``/``U`` into ``G``/``R`` (``None`` when it was written as ``G``).
-    """
-
-    def __init__(self, formula: str, position: int, message: str, *, subformula: str,
-                 operator: str, negation: int | None):
-        super().__init__(formula, position, message, length=len(subformula))
-        self.subformula = subformula
-        self.operator = operator
-        self.negation = negation
 
 
 # --------------------------------------------------------------------------

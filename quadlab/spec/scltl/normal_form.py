@@ -125,7 +125,7 @@ def check_co_safe(formula: Formula | str) -> Formula:
     >>> check_co_safe("!(a U b)")
     Traceback (most recent call last):
       ...
-    quadlab.spec.scltl.formula.NotCoSafeError: formula position 2: 'a U b' is not syntactically co-safe: under the negation at position 0 it becomes a release (R) in negation normal form
+    quadlab.errors.NotCoSafeError: formula position 2: 'a U b' is not syntactically co-safe: under the negation at position 0 it becomes a release (R) in negation normal form
     """
     f = _coerce(formula)
     normal = nnf(f)
