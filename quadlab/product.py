@@ -58,7 +58,7 @@ from typing import Protocol
 import networkx as nx
 import numpy as np
 
-from quadlab.structure import INDEX, TransitionStructure, ranges
+from quadlab.structure import CHUNK_SLOTS, INDEX, TransitionStructure, ranges, slot_runs
 
 __all__ = ["Automaton", "LabelledStructure", "ProductAutomaton", "product"]
 
@@ -126,10 +126,6 @@ class Automaton(Protocol):
 #: Largest number of (T state, automaton state) pairs that get a dense index
 #: array (one int32 per pair, 200 MB at the limit); beyond it, a sorted index.
 DENSE_KEYS = 50_000_000
-
-#: Frontier states are expanded in chunks of about this many slots, so that the
-#: per-slot temporaries stay bounded.
-CHUNK_SLOTS = 1 << 19
 
 #: From this many slots per state on average, pass 2 copies each state's slots as
 #: blocks (one Python step per state) instead of gathering them slot by slot.
@@ -279,7 +275,7 @@ def product(ts: LabelledStructure, fsa: Automaton) -> ProductAutomaton:
         take = new_cls[np.unique(cid[new_cls], return_index=True)[1]]  # first state of each new class
         rt, ra = ft[take], fa[take]
         found_t, found_a = [], []
-        for lo, hi, t_slots in _slot_chunks(ts.slot_ptr, rt):
+        for lo, hi, _, t_slots in slot_runs(ts.slot_ptr, rt, CHUNK_SLOTS, INDEX):
             key = _set_keys(ts, t_slots, ra[lo:hi], rt[lo:hi], n_fsa, key_type)  # per slot, its product set
             fresh = set_id[key] < 0
             if not fresh.any():
@@ -336,7 +332,7 @@ def product(ts: LabelledStructure, fsa: Automaton) -> ProductAutomaton:
             else:
                 slot_set[a:b] = slot_set[f : f + b - a]
     else:
-        for lo, hi, t_slots in _slot_chunks(ts.slot_ptr, state_ts):
+        for lo, hi, _, t_slots in slot_runs(ts.slot_ptr, state_ts, CHUNK_SLOTS, INDEX):
             out = slice(slot_ptr[lo], slot_ptr[hi])
             np.take(ts.slot_action, t_slots, out=slot_action[out], mode="clip")  # (valid indices; "clip" avoids a buffered copy)
             np.take(ts.slot_weight, t_slots, out=slot_weight[out], mode="clip")
@@ -370,23 +366,6 @@ def _set_keys(ts, t_slots, q: np.ndarray, t: np.ndarray, n_fsa: int, key_type) -
     (state after state) are ``t_slots``."""
     deg = ts.slot_ptr[t + 1] - ts.slot_ptr[t]
     return ts.slot_set[t_slots].astype(key_type) * key_type(n_fsa) + np.repeat(q.astype(key_type), deg)
-
-
-def _slot_chunks(slot_ptr: np.ndarray, t: np.ndarray):
-    """Split the states ``t`` (of a structure with ``slot_ptr``) into consecutive runs
-    ``t[lo:hi]`` of about ``CHUNK_SLOTS`` slots; yield ``lo``, ``hi`` and the slots
-    of the run, state after state."""
-    deg = slot_ptr[t + 1] - slot_ptr[t]
-    ends = np.cumsum(deg)
-    cuts = np.searchsorted(ends, np.arange(CHUNK_SLOTS, int(ends[-1]) if len(ends) else 0, CHUNK_SLOTS), side="right")
-    bounds = [0, *np.unique(cuts).tolist(), len(t)]
-    for lo, hi in zip(bounds[:-1], bounds[1:]):
-        if hi > lo:
-            yield lo, hi, ranges(slot_ptr[t[lo:hi]], deg[lo:hi], dtype=INDEX)
-
-
-def _count(parts) -> int:
-    return sum(len(p) for p in parts)
 
 
 def _cat(parts, dtype) -> np.ndarray:

@@ -65,11 +65,14 @@ from functools import cached_property
 
 import numpy as np
 
-__all__ = ["Arrays", "TransitionStructure", "ranges"]
+__all__ = ["Arrays", "TransitionStructure", "ranges", "slot_runs"]
 
 #: Index arrays of states, slots and successor sets are int32 (half the memory of
 #: int64 on the large products); pointer arrays are int64.
 INDEX = np.int32
+
+#: The product and the sweeps visit slots in runs of about this many (bounded temporaries).
+CHUNK_SLOTS = 1 << 19
 
 
 def ranges(starts: np.ndarray, counts: np.ndarray, dtype=np.int64) -> np.ndarray:
@@ -87,6 +90,23 @@ def ranges(starts: np.ndarray, counts: np.ndarray, dtype=np.int64) -> np.ndarray
     out = np.arange(total, dtype=work)
     out += np.repeat((np.asarray(starts, dtype=np.int64) - offsets).astype(work, copy=False), counts)
     return out.astype(dtype, copy=False)
+
+
+def slot_runs(slot_ptr: np.ndarray, states: np.ndarray, chunk: int = CHUNK_SLOTS, dtype=np.int64):
+    """Split ``states`` (of a structure with ``slot_ptr``) into consecutive runs
+    ``states[lo:hi]`` of about ``chunk`` slots each; yield ``(lo, hi, counts, slots)``:
+    the number of slots of each state of the run and its slots, state after state.
+
+    >>> [(lo, hi, c.tolist(), s.tolist()) for lo, hi, c, s in slot_runs(np.array([0, 2, 3, 6]), np.array([0, 2, 1]), 3)]
+    [(0, 1, [2], [0, 1]), (1, 3, [3, 1], [3, 4, 5, 2])]
+    """
+    deg = slot_ptr[states + 1] - slot_ptr[states]
+    ends = np.cumsum(deg)
+    cuts = np.searchsorted(ends, np.arange(chunk, int(ends[-1]) if len(ends) else 0, chunk), side="right")
+    bounds = [0, *np.unique(cuts).tolist(), len(states)]
+    for lo, hi in zip(bounds[:-1], bounds[1:]):
+        if hi > lo:
+            yield lo, hi, deg[lo:hi], ranges(slot_ptr[states[lo:hi]], deg[lo:hi], dtype=dtype)
 
 
 @dataclass(frozen=True, eq=False)

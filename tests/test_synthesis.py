@@ -14,6 +14,7 @@ from quadlab import environment_graph, load_environment, synthesize, transition_
 from quadlab.errors import InputError
 from quadlab.spec.automaton import fsa_from_formula
 from quadlab.controller.control_automaton import ControlAutomaton, verify
+from quadlab.environment.definition import Environment, Region
 from quadlab.environment.generate import city, random_environment
 from quadlab.objectives.minmax import solve_exact, value_iteration, witness
 from quadlab.product import product
@@ -70,22 +71,28 @@ def test_transition_system_is_a_transition_structure(paper):
 
 
 class _Region:
-    def __init__(self, rid, props, probabilities=None, kind=None):
+    """A region with the probabilistic fields (duck-typed; ``kind`` derived as the library does)."""
+
+    kind = property(Region.kind.fget)
+
+    def __init__(self, rid, props, probabilities=None):
         self.id, self.properties, self.probabilities = rid, tuple(props), probabilities
-        if kind is not None:
-            self.kind = kind
 
 
 class _Env:
-    """An environment with the probabilistic fields of issue 9 (duck-typed)."""
+    """An environment with the probabilistic fields (duck-typed; ``model`` derived as the library does)."""
 
     def __init__(self, regions, initial, model=None):
         self.regions, self.initial_region = tuple(regions), initial
-        if model is not None:
-            self.model = model
+        self._model = model
         self.region_ids = tuple(r.id for r in self.regions)
         self.properties = tuple(dict.fromkeys(p for r in self.regions for p in r.properties))
         self.satisfaction = tuple((r.id, p) for r in self.regions for p in r.properties)
+
+    @property
+    def model(self):
+        """As given, else derived as ``Environment.model`` derives it."""
+        return self._model or Environment.model.fget(self)
 
 
 def _mixed_env(model=None):

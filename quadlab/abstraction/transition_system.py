@@ -171,26 +171,15 @@ class TransitionSystem(TransitionStructure):
         return G
 
 
-def _region_kind(region) -> str:
-    kind = getattr(region, "kind", None)
-    if kind is not None:
-        return kind
-    probs = getattr(region, "probabilities", None)
-    if probs is not None and len(region.properties) > 1:
-        return "probabilistic"
-    return "adversarial" if len(region.properties) > 1 else "deterministic"
-
-
 def _state_probabilities(env: Environment) -> tuple[str, np.ndarray | None]:
-    """The model and, unless it is nondeterministic, each state's probability."""
-    kinds = [_region_kind(r) for r in env.regions]
-    model = getattr(env, "model", None)
-    if model is None:
-        model = "nondeterministic" if "probabilistic" not in kinds else ("game" if "adversarial" in kinds else "mdp")
+    """The model (``env.model``, the one place it is derived) and, unless it is
+    nondeterministic, each state's probability."""
+    model = env.model
     if model == "nondeterministic":
         return model, None
     probs: list[float] = []
-    for r, kind in zip(env.regions, kinds):
+    for r in env.regions:
+        kind = r.kind
         if kind == "probabilistic":
             probs.extend(float(p) for p in r.probabilities)
         elif kind == "adversarial":
@@ -206,7 +195,7 @@ def _actions_from_graph(E: nx.Graph, regions: tuple[str, ...], rindex: dict[str,
     extra = [v for v in E.nodes if v not in rindex]
     if extra:
         raise GraphError(f"the environment graph E has a node {extra[0]!r} that is not a region of the environment")
-    adj = E._adj if isinstance(getattr(E, "_adj", None), dict) else E.adj  # networkx: node -> neighbour -> data (successors for a DiGraph)
+    adj = E.adj  # networkx: node -> neighbour -> data (successors for a DiGraph)
     src, tgt, wts = [], [], []
     for k, r in enumerate(regions):
         nbrs = adj.get(r)

@@ -1,5 +1,5 @@
 """``quadlab campaign`` and ``campaign-report``: many flights over the axes of a
-campaign file, on a local Dask cluster or an existing one (issue 10)."""
+campaign file, on a local Dask cluster or an existing one."""
 
 from __future__ import annotations
 

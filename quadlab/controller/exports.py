@@ -183,7 +183,7 @@ def export_json(C, path=None) -> dict:
     """The control automaton as JSON data (written to ``path`` if given).
 
     Keys: ``format`` (``quadlab-control-automaton-2``), ``formula``, ``objective``
-    (what the policy optimises, issue 9), ``worst_case_distance``, ``initial_region``,
+    (what the policy optimises), ``worst_case_distance``, ``initial_region``,
     ``initial`` and ``states`` (:meth:`ControlAutomaton.table`).
     """
     data, text = _json_source(C, path)

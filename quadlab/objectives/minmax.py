@@ -41,7 +41,7 @@ from quadlab.errors import InputError
 from quadlab.objectives.base import Objective
 from quadlab.objectives.worst_case import WorstCase
 from quadlab.product import ProductAutomaton
-from quadlab.structure import TransitionStructure, ranges
+from quadlab.structure import CHUNK_SLOTS, TransitionStructure, ranges, slot_runs
 
 __all__ = ["Policy", "Witness", "solve_exact", "value_iteration", "witness"]
 
@@ -103,10 +103,6 @@ def _set_worst(P: TransitionStructure, V: np.ndarray, sets: np.ndarray | None = 
     return np.maximum.reduceat(vals, np.cumsum(size) - size) if len(vals) else np.zeros(0)
 
 
-#: The sweeps visit the slots in runs of about this many (bounded temporaries).
-CHUNK_SLOTS = 1 << 19
-
-
 def _state_chunks(P: TransitionStructure, states: np.ndarray | None):
     """Runs of ``states`` (default: all, in order) with about ``CHUNK_SLOTS`` slots each.
 
@@ -121,13 +117,8 @@ def _state_chunks(P: TransitionStructure, states: np.ndarray | None):
             if hi > lo:
                 yield np.arange(lo, hi), np.diff(P.slot_ptr[lo : hi + 1]), slice(P.slot_ptr[lo], P.slot_ptr[hi])
         return
-    scnt = P.slot_ptr[states + 1] - P.slot_ptr[states]
-    ends = np.cumsum(scnt)
-    cuts = np.searchsorted(ends, np.arange(CHUNK_SLOTS, int(ends[-1]) if len(ends) else 0, CHUNK_SLOTS), side="right")
-    bounds = [0, *np.unique(cuts).tolist(), len(states)]
-    for lo, hi in zip(bounds[:-1], bounds[1:]):
-        if hi > lo:
-            yield states[lo:hi], scnt[lo:hi], ranges(P.slot_ptr[states[lo:hi]], scnt[lo:hi])
+    for lo, hi, scnt, sidx in slot_runs(P.slot_ptr, states, CHUNK_SLOTS):
+        yield states[lo:hi], scnt, sidx
 
 
 def _greedy(P: TransitionStructure, G: np.ndarray, states: np.ndarray | None = None, choose: bool = False):

@@ -1,10 +1,15 @@
-"""Probabilistic environments (issue 9): MDP and stochastic-game products.
+"""The solvers of the probabilistic objectives on MDP and stochastic-game products.
 
-* :mod:`.structure`: the generic transition structure as the solvers read it;
-* :mod:`.graph`: attractors, probability-0 and almost-sure sets;
+They read a :class:`quadlab.structure.TransitionStructure` through its solvers'
+view, :class:`quadlab.structure.Arrays`.
+
+* :mod:`.attractors`: attractors, probability-0 and almost-sure sets;
 * :mod:`.evaluate`: exact evaluation of fixed strategies, the adversary's best response;
 * :mod:`.solve`: max-probability and expected-distance policies;
-* :mod:`.budget`: the product augmented with the distance spent, and the budget objective.
+* :mod:`.warm`: the value-iteration warm start of the expected distance;
+* :mod:`.budget_product`: the product augmented with the distance spent, and the budget policy;
+* :mod:`.sampling`: the policy the control automaton runs, and sampled runs;
+* :mod:`.storm`: the PRISM model and Storm's values, for the tests.
 """
 
 from quadlab.objectives.stochastic.solve import StochasticPolicy, evaluate_policy, expected_distance, max_probability
