@@ -32,8 +32,15 @@ import json
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from quadlab.errors import InputError, UnrealizableError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from quadlab.controller.control_automaton import Verification
+    from quadlab.environment.definition import Environment
+    from quadlab.simulation import SimulationResult
+    from quadlab.synthesis import Synthesis
 
 __all__ = [
     "DEFAULT_ENVIRONMENT", "PAPER_RUNS", "CaseStudy", "Flight",
@@ -43,7 +50,7 @@ __all__ = [
 DEFAULT_ENVIRONMENT = Path(__file__).resolve().parent.parent / "data" / "surveillance.yaml"
 
 #: The runs of Sec. V: the properties the projector shows at each visit.
-PAPER_RUNS = {
+PAPER_RUNS: dict[str, dict[str, Any]] = {
     "run1": {"observe": ["base", "rwd1", "base"], "title": "Run 1 (Fig. 4 top)"},
     "run2": {"observe": ["base", "rwd2", "dmg1", "rwd3", "base"], "title": "Run 2 (Fig. 4 bottom)"},
     "adversary": {"projector": "adversary", "title": "adversarial environment"},
@@ -65,7 +72,7 @@ class Flight:
     run: str  # a key of PAPER_RUNS
     controller: str
     title: str
-    result: object  # quadlab.simulation.SimulationResult
+    result: SimulationResult
 
     @property
     def ok(self) -> bool:
@@ -82,11 +89,11 @@ class Flight:
 class CaseStudy:
     """Everything the case study computes; :meth:`summary` is ``summary.json``."""
 
-    environment: object  # Environment
-    synthesis: object  # Synthesis
+    environment: Environment
+    synthesis: Synthesis
     synthesis_seconds: float
     exact_worst_case: float
-    verification: object  # Verification
+    verification: Verification
     controllers: tuple[str, ...]
     flights: list[Flight] = field(default_factory=list)
     #: the runs of PAPER_RUNS flown (each with every controller), in order

@@ -53,7 +53,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Any, Protocol
 
 import networkx as nx
 import numpy as np
@@ -75,16 +75,55 @@ class LabelledStructure(Protocol):
     and ``C`` reads ``P.ts.states[k]`` as the sensed ``(region, property)``.
     """
 
-    slot_ptr: np.ndarray  # int64, n + 1
-    slot_action: np.ndarray  # per slot
-    slot_weight: np.ndarray  # per slot
-    slot_set: np.ndarray  # per slot: its successor set
-    set_ptr: np.ndarray  # int64, m + 1
-    set_succ: np.ndarray  # the members of the sets
-    set_prob: np.ndarray | None  # aligned with set_succ (NaN: adversarial), None: nondeterministic
-    slot_class: np.ndarray | None  # per state, or None
-    initial: np.ndarray  # the initial states (indices)
-    initial_prob: np.ndarray | None  # aligned with initial
+    @property
+    def slot_ptr(self) -> np.ndarray:
+        """Int64, n + 1."""
+        ...
+
+    @property
+    def slot_action(self) -> np.ndarray:
+        """Per slot."""
+        ...
+
+    @property
+    def slot_weight(self) -> np.ndarray:
+        """Per slot."""
+        ...
+
+    @property
+    def slot_set(self) -> np.ndarray:
+        """Per slot: its successor set."""
+        ...
+
+    @property
+    def set_ptr(self) -> np.ndarray:
+        """Int64, m + 1."""
+        ...
+
+    @property
+    def set_succ(self) -> np.ndarray:
+        """The members of the sets."""
+        ...
+
+    @property
+    def set_prob(self) -> np.ndarray | None:
+        """Aligned with set_succ (NaN: adversarial), None: nondeterministic."""
+        ...
+
+    @property
+    def slot_class(self) -> np.ndarray | None:
+        """Per state, or None."""
+        ...
+
+    @property
+    def initial(self) -> np.ndarray:
+        """The initial states (indices)."""
+        ...
+
+    @property
+    def initial_prob(self) -> np.ndarray | None:
+        """Aligned with initial."""
+        ...
 
     @property
     def number_of_states(self) -> int: ...
@@ -112,9 +151,16 @@ class Automaton(Protocol):
     them).  Letters are the ``state_letters`` of the structure.
     """
 
-    initial: int
-    accepting: frozenset[int]
-    delta: np.ndarray  # int, (number_of_states, letters): the successor per state and letter index
+    @property
+    def initial(self) -> int: ...
+
+    @property
+    def accepting(self) -> frozenset[int]: ...
+
+    @property
+    def delta(self) -> np.ndarray:
+        """Int, (number_of_states, letters): the successor per state and letter index."""
+        ...
 
     @property
     def number_of_states(self) -> int: ...
@@ -122,6 +168,7 @@ class Automaton(Protocol):
     def letter_index(self, letter: frozenset[str]) -> int:
         """The column of ``delta`` of a letter."""
         ...
+
 
 #: Largest number of (T state, automaton state) pairs that get a dense index
 #: array (one int32 per pair, 200 MB at the limit); beyond it, a sorted index.
@@ -136,11 +183,12 @@ BLOCK_DEGREE = 128
 class ProductAutomaton(TransitionStructure):
     """``P = (Q_P, Q_P^init, A_P, alpha_P, delta_P, Pi_P, L_P, w_P, F_P)`` (Def. III.3)."""
 
-    ts: object  # the transition system T (a TransitionStructure with states and actions)
-    fsa: object  # quadlab.spec.automaton.FSA
+    ts: Any  # T: a LabelledStructure whose states, state_index and action() name the states and actions
+    fsa: Any  # A: an Automaton (quadlab.spec.automaton.FSA)
     state_ts: np.ndarray = field(repr=False)  # the T state of each product state
     state_fsa: np.ndarray = field(repr=False)  # the automaton state of each product state
-    # (and from TransitionStructure: initial = Q_P^init as indices, initial_prob, final = F_P as a mask)
+    final: np.ndarray = field(repr=False)  # F_P as a mask
+    # (and from TransitionStructure: initial = Q_P^init as indices, initial_prob)
 
     def state(self, k: int):
         """Product state ``k`` as ``(T state, automaton state)``: ``((region, property), q_A)``."""
@@ -237,118 +285,32 @@ def product(ts: LabelledStructure, fsa: Automaton) -> ProductAutomaton:
     order, slot by slot); slots follow the order of ``T``'s slots, so ties
     between actions fall to the earlier target region in the file.
     """
-    n_fsa = int(fsa.number_of_states)
-    delta = np.asarray(fsa.delta, dtype=INDEX)
-    letter = np.array([fsa.letter_index(L) for L in ts.state_letters], dtype=np.int64)  # per T state
-    accepting = np.zeros(n_fsa, dtype=bool)
-    accepting[list(fsa.accepting)] = True
-    # a product successor set is named by the key (T set j, automaton state q) = j * n_fsa + q;
-    # a product state by (T state t, automaton state q) = t * n_fsa + q
-    key_type = np.int32 if ts.number_of_sets * n_fsa < 2**31 else np.int64
-    set_id = np.full(ts.number_of_sets * n_fsa, -1, dtype=INDEX)  # key -> product set id (-1: not yet)
-    states = _KeyIndex(ts.number_of_states * n_fsa)
-
-    init_t = np.asarray(ts.initial, dtype=np.int64)
-    init_a = delta[fsa.initial, letter[init_t]].astype(np.int64)
-    initial = states.add_new(init_t * n_fsa + init_a)
-    first = np.unique(initial, return_index=True)[1]
-    # the frontier (ft, fa): T and automaton components of the states found last, in id order
-    ft, fa = init_t[first], init_a[first]
+    b = _Build.start(ts, fsa)
+    initial, ft, fa = b.initial_states(fsa.initial)
     comp_t, comp_a = [ft], [fa]  # the components of every state, in id order
-    members, sizes, probs = [], [], []  # the product successor sets, in id order
-    n_sets = 0
-
-    # Product states (t, q) and (t', q) with t, t' of the same slot class in T have the
-    # same slots and successor sets: their class is (class of t, q) = cls * n_fsa + q.
-    t_class = ts.slot_class if ts.slot_class is not None else np.arange(ts.number_of_states)
-    t_class = np.unique(t_class, return_inverse=True)[1].reshape(-1).astype(np.int64)  # 0 .. classes-1
-    n_class_keys = (int(t_class.max()) + 1 if len(t_class) else 0) * n_fsa
-    expanded = _KeyIndex(n_class_keys)  # the product classes whose slots pass 1 has looked at
-
-    # pass 1, breadth first: the states and the successor sets.  Only the first state of
-    # each product class is expanded: a later one finds its sets made, and no new state.
+    # pass 1, breadth first: the states and the successor sets
     while len(ft):
-        ckey = t_class[ft] * n_fsa + fa
-        before = expanded.size
-        cid = expanded.add_new(ckey)
-        new_cls = np.flatnonzero(cid >= before)
-        take = new_cls[np.unique(cid[new_cls], return_index=True)[1]]  # first state of each new class
-        rt, ra = ft[take], fa[take]
-        found_t, found_a = [], []
-        for lo, hi, _, t_slots in slot_runs(ts.slot_ptr, rt, CHUNK_SLOTS, INDEX):
-            key = _set_keys(ts, t_slots, ra[lo:hi], rt[lo:hi], n_fsa, key_type)  # per slot, its product set
-            fresh = set_id[key] < 0
-            if not fresh.any():
-                continue
-            # the sets used for the first time, in order of first use; their members
-            # (t2, delta(q, L(t2))) in the order of the T set
-            uk, pos = np.unique(key[fresh], return_index=True)
-            uk = uk[np.argsort(pos, kind="stable")].astype(np.int64)
-            j, q = uk // n_fsa, uk % n_fsa
-            size = ts.set_ptr[j + 1] - ts.set_ptr[j]
-            where = ranges(ts.set_ptr[j], size)  # positions in T's set_succ
-            t2 = ts.set_succ[where].astype(np.int64)
-            q2 = delta[np.repeat(q, size), letter[t2]].astype(np.int64)
-            before = states.size
-            ids = states.add_new(t2 * n_fsa + q2)
-            new = np.flatnonzero(ids >= before)
-            firsts = new[np.unique(ids[new], return_index=True)[1]]  # first entry of each new state
-            found_t.append(t2[firsts])
-            found_a.append(q2[firsts])
-            set_id[uk] = np.arange(n_sets, n_sets + len(uk), dtype=INDEX)
-            n_sets += len(uk)
-            members.append(ids)
-            sizes.append(size)
-            if ts.set_prob is not None:
-                probs.append(ts.set_prob[where])
-        ft = np.concatenate(found_t) if found_t else np.zeros(0, np.int64)
-        fa = np.concatenate(found_a) if found_a else np.zeros(0, np.int64)
+        ft, fa = _expand_layer(b, ft, fa)
         comp_t.append(ft)
         comp_a.append(fa)
-
     # pass 2: the slots of every state, copied from its T state's, into arrays of the final size
     state_ts = np.concatenate(comp_t).astype(INDEX)
     state_fsa = np.concatenate(comp_a).astype(INDEX)
-    state_class = expanded.lookup(t_class[state_ts] * n_fsa + state_fsa).astype(INDEX)
-    deg = np.diff(ts.slot_ptr)[state_ts]
-    slot_ptr = np.zeros(len(state_ts) + 1, dtype=np.int64)
-    np.cumsum(deg, out=slot_ptr[1:])
-    n_slots = int(slot_ptr[-1])
-    slot_action = np.empty(n_slots, dtype=INDEX)
-    slot_weight = np.empty(n_slots, dtype=float)
-    slot_set = np.empty(n_slots, dtype=INDEX)
-    if n_slots >= BLOCK_DEGREE * max(len(state_ts), 1):
-        # many slots per state: copy each state's three blocks; the row of product
-        # sets is computed for the first state of a class and copied for the others
-        first = {}  # class -> where its first state's slots start
-        t_ptr = ts.slot_ptr.tolist()
-        for t, q, c, a, b in zip(state_ts.tolist(), state_fsa.tolist(), state_class.tolist(), slot_ptr[:-1].tolist(), slot_ptr[1:].tolist()):
-            lo, hi = t_ptr[t], t_ptr[t + 1]
-            slot_action[a:b] = ts.slot_action[lo:hi]
-            slot_weight[a:b] = ts.slot_weight[lo:hi]
-            f = first.setdefault(c, a)
-            if f == a:
-                slot_set[a:b] = set_id[ts.slot_set[lo:hi].astype(key_type) * key_type(n_fsa) + key_type(q)]
-            else:
-                slot_set[a:b] = slot_set[f : f + b - a]
-    else:
-        for lo, hi, _, t_slots in slot_runs(ts.slot_ptr, state_ts, CHUNK_SLOTS, INDEX):
-            out = slice(slot_ptr[lo], slot_ptr[hi])
-            np.take(ts.slot_action, t_slots, out=slot_action[out], mode="clip")  # (valid indices; "clip" avoids a buffered copy)
-            np.take(ts.slot_weight, t_slots, out=slot_weight[out], mode="clip")
-            np.take(set_id, _set_keys(ts, t_slots, state_fsa[lo:hi], state_ts[lo:hi], n_fsa, key_type), out=slot_set[out], mode="clip")
-    del set_id
-
-    set_ptr = np.zeros(n_sets + 1, dtype=np.int64)
-    np.cumsum(_cat(sizes, np.int64), out=set_ptr[1:])
+    state_class = b.expanded.lookup(b.t_class[state_ts] * b.n_fsa + state_fsa).astype(INDEX)
+    slot_ptr, slot_action, slot_weight, slot_set = _fill_slots(b, state_ts, state_fsa, state_class)
+    b.set_id = np.zeros(0, dtype=INDEX)  # (the key -> set table can be large: freed before the last copies)
+    set_ptr = np.zeros(b.n_sets + 1, dtype=np.int64)
+    np.cumsum(_cat(b.sizes, np.int64), out=set_ptr[1:])
+    accepting = np.zeros(b.n_fsa, dtype=bool)
+    accepting[list(fsa.accepting)] = True
     return ProductAutomaton(
         slot_ptr=slot_ptr,
         slot_action=slot_action,
         slot_weight=slot_weight,
         slot_set=slot_set,
         set_ptr=set_ptr,
-        set_succ=_cat(members, INDEX),
-        set_prob=None if ts.set_prob is None else _cat(probs, float),
+        set_succ=_cat(b.members, INDEX),
+        set_prob=None if ts.set_prob is None else _cat(b.probs, float),
         slot_class=state_class,
         ts=ts,
         fsa=fsa,
@@ -358,6 +320,143 @@ def product(ts: LabelledStructure, fsa: Automaton) -> ProductAutomaton:
         initial_prob=None if ts.initial_prob is None else np.asarray(ts.initial_prob, dtype=float),
         final=accepting[state_fsa],
     )
+
+
+@dataclass(eq=False)
+class _Build:
+    """What the two passes of :func:`product` share.
+
+    A product successor set is named by the key ``(T set j, automaton state q) =
+    j * n_fsa + q``, a product state by ``(T state t, q) = t * n_fsa + q``, and a
+    product slot class by ``(class of t, q)``: states ``(t, q)`` and ``(t', q)``
+    with ``t``, ``t'`` of one slot class in ``T`` have the same slots and sets.
+    """
+
+    ts: LabelledStructure
+    n_fsa: int
+    delta: np.ndarray  # the automaton's table
+    letter: np.ndarray  # per T state, its letter's column
+    key_type: type  # int32 while the set keys fit
+    set_id: np.ndarray  # set key -> product set id (-1: not yet)
+    states: _KeyIndex  # state key -> product state id
+    t_class: np.ndarray  # per T state, its slot class (0 .. classes-1)
+    expanded: _KeyIndex  # the product classes whose slots pass 1 has looked at
+    members: list[np.ndarray] = field(default_factory=list)  # the product successor sets, in id order
+    sizes: list[np.ndarray] = field(default_factory=list)
+    probs: list[np.ndarray] = field(default_factory=list)
+    n_sets: int = 0
+
+    @classmethod
+    def start(cls, ts: LabelledStructure, fsa: Automaton) -> _Build:
+        n_fsa = int(fsa.number_of_states)
+        t_class = ts.slot_class if ts.slot_class is not None else np.arange(ts.number_of_states)
+        t_class = np.unique(t_class, return_inverse=True)[1].reshape(-1).astype(np.int64)
+        return cls(
+            ts=ts, n_fsa=n_fsa, delta=np.asarray(fsa.delta, dtype=INDEX),
+            letter=np.array([fsa.letter_index(L) for L in ts.state_letters], dtype=np.int64),
+            key_type=np.int32 if ts.number_of_sets * n_fsa < 2**31 else np.int64,
+            set_id=np.full(ts.number_of_sets * n_fsa, -1, dtype=INDEX),
+            states=_KeyIndex(ts.number_of_states * n_fsa), t_class=t_class,
+            expanded=_KeyIndex((int(t_class.max()) + 1 if len(t_class) else 0) * n_fsa),
+        )
+
+    def initial_states(self, q0: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``Q_P^init`` (ids, in the order of ``Q_T^init``) and the first frontier:
+        the T and automaton components of the distinct initial states, in id order."""
+        init_t = np.asarray(self.ts.initial, dtype=np.int64)
+        init_a = self.delta[q0, self.letter[init_t]].astype(np.int64)
+        initial = self.states.add_new(init_t * self.n_fsa + init_a)
+        first = np.unique(initial, return_index=True)[1]
+        return initial, init_t[first], init_a[first]
+
+
+def _expand_layer(b: _Build, ft: np.ndarray, fa: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """One breadth-first step of pass 1 from the frontier ``(ft, fa)``: only the
+    first state of each new product class is expanded (a later one would find its
+    sets made, and no new state); returns the next frontier."""
+    ckey = b.t_class[ft] * b.n_fsa + fa
+    before = b.expanded.size
+    cid = b.expanded.add_new(ckey)
+    new_cls = np.flatnonzero(cid >= before)
+    take = new_cls[np.unique(cid[new_cls], return_index=True)[1]]  # first state of each new class
+    rt, ra = ft[take], fa[take]
+    found_t, found_a = [], []
+    for lo, hi, _, t_slots in slot_runs(b.ts.slot_ptr, rt, CHUNK_SLOTS, INDEX):
+        key = _set_keys(b.ts, t_slots, ra[lo:hi], rt[lo:hi], b.n_fsa, b.key_type)  # per slot, its product set
+        fresh = b.set_id[key] < 0
+        if fresh.any():
+            t2, q2 = _add_sets(b, key[fresh])
+            found_t.append(t2)
+            found_a.append(q2)
+    return (np.concatenate(found_t) if found_t else np.zeros(0, np.int64),
+            np.concatenate(found_a) if found_a else np.zeros(0, np.int64))
+
+
+def _add_sets(b: _Build, keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Make the product sets of ``keys`` (in order of first use): their members
+    ``(t2, delta(q, L(t2)))`` in the order of the T set; returns the components
+    of the states found for the first time."""
+    uk, pos = np.unique(keys, return_index=True)
+    uk = uk[np.argsort(pos, kind="stable")].astype(np.int64)
+    j, q = uk // b.n_fsa, uk % b.n_fsa
+    ts = b.ts
+    size = ts.set_ptr[j + 1] - ts.set_ptr[j]
+    where = ranges(ts.set_ptr[j], size)  # positions in T's set_succ
+    t2 = ts.set_succ[where].astype(np.int64)
+    q2 = b.delta[np.repeat(q, size), b.letter[t2]].astype(np.int64)
+    before = b.states.size
+    ids = b.states.add_new(t2 * b.n_fsa + q2)
+    new = np.flatnonzero(ids >= before)
+    firsts = new[np.unique(ids[new], return_index=True)[1]]  # first entry of each new state
+    b.set_id[uk] = np.arange(b.n_sets, b.n_sets + len(uk), dtype=INDEX)
+    b.n_sets += len(uk)
+    b.members.append(ids)
+    b.sizes.append(size)
+    if ts.set_prob is not None:
+        b.probs.append(ts.set_prob[where])
+    return t2[firsts], q2[firsts]
+
+
+def _fill_slots(b: _Build, state_ts: np.ndarray, state_fsa: np.ndarray, state_class: np.ndarray):
+    """Pass 2: ``(slot_ptr, slot_action, slot_weight, slot_set)`` of every product
+    state, copied from its T state's slots with the product set of each."""
+    ts = b.ts
+    deg = np.diff(ts.slot_ptr)[state_ts]
+    slot_ptr = np.zeros(len(state_ts) + 1, dtype=np.int64)
+    np.cumsum(deg, out=slot_ptr[1:])
+    n_slots = int(slot_ptr[-1])
+    slot_action = np.empty(n_slots, dtype=INDEX)
+    slot_weight = np.empty(n_slots, dtype=float)
+    slot_set = np.empty(n_slots, dtype=INDEX)
+    if n_slots >= BLOCK_DEGREE * max(len(state_ts), 1):
+        _copy_blocks(b, state_ts, state_fsa, state_class, slot_ptr, (slot_action, slot_weight, slot_set))
+    else:
+        for lo, hi, _, t_slots in slot_runs(ts.slot_ptr, state_ts, CHUNK_SLOTS, INDEX):
+            out = slice(slot_ptr[lo], slot_ptr[hi])
+            np.take(ts.slot_action, t_slots, out=slot_action[out], mode="clip")  # (valid indices; "clip" avoids a buffered copy)
+            np.take(ts.slot_weight, t_slots, out=slot_weight[out], mode="clip")
+            keys = _set_keys(ts, t_slots, state_fsa[lo:hi], state_ts[lo:hi], b.n_fsa, b.key_type)
+            np.take(b.set_id, keys, out=slot_set[out], mode="clip")
+    return slot_ptr, slot_action, slot_weight, slot_set
+
+
+def _copy_blocks(b: _Build, state_ts, state_fsa, state_class, slot_ptr, out) -> None:
+    """Pass 2 with many slots per state: copy each state's three blocks; the row of
+    product sets is computed for the first state of a class and copied for the others."""
+    ts, key_type = b.ts, b.key_type
+    slot_action, slot_weight, slot_set = out
+    first_of: dict[int, int] = {}  # class -> where its first state's slots start
+    t_ptr = ts.slot_ptr.tolist()
+    for t, q, c, lo_p, hi_p in zip(state_ts.tolist(), state_fsa.tolist(), state_class.tolist(), slot_ptr[:-1].tolist(),
+                                   slot_ptr[1:].tolist()):
+        lo, hi = t_ptr[t], t_ptr[t + 1]
+        slot_action[lo_p:hi_p] = ts.slot_action[lo:hi]
+        slot_weight[lo_p:hi_p] = ts.slot_weight[lo:hi]
+        f = first_of.setdefault(c, lo_p)
+        if f == lo_p:
+            slot_set[lo_p:hi_p] = b.set_id[ts.slot_set[lo:hi].astype(key_type) * key_type(b.n_fsa) + key_type(q)]
+        else:
+            slot_set[lo_p:hi_p] = slot_set[f : f + hi_p - lo_p]
 
 
 def _set_keys(ts, t_slots, q: np.ndarray, t: np.ndarray, n_fsa: int, key_type) -> np.ndarray:

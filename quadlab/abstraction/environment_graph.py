@@ -172,7 +172,7 @@ class ConfigurationSpace:
                 for ring in [poly.exterior, *poly.interiors]:
                     pts.extend((float(x), float(y)) for x, y in list(ring.coords)[:-1])
         uniq = list(dict.fromkeys(pts))
-        keep = self.covers(shapely.points(uniq[2:])) if len(uniq) > 2 else []
+        keep = self.covers(shapely.points(uniq[2:])) if len(uniq) > 2 else np.zeros(0, dtype=bool)
         return uniq[:2] + [p for p, k in zip(uniq[2:], keep) if k]
 
     def covers(self, geoms) -> np.ndarray:
@@ -353,11 +353,11 @@ def environment_graph(env: Environment, search: str = "trees") -> nx.Graph:
             prev_pts.append(tuple(q))
             next_pts.append(tuple(r))
     P = np.asarray(coords, dtype=float)
-    owner = np.asarray(owner)
-    prev_pts = np.asarray(prev_pts, dtype=float)
-    next_pts = np.asarray(next_pts, dtype=float)
+    node_owner = np.asarray(owner)
+    prev_at = np.asarray(prev_pts, dtype=float)
+    next_at = np.asarray(next_pts, dtype=float)
     n_nodes = len(P)
-    is_vertex = owner != -2
+    is_vertex = node_owner != -2
 
     # Node classification: outside the shrunk boundary or inside a grown obstacle
     # means never usable; inside grown regions records which ones.
@@ -368,7 +368,7 @@ def environment_graph(env: Environment, search: str = "trees") -> nx.Graph:
     node_in_region = np.zeros((n_nodes, n_regions), dtype=bool)
     for k, s in enumerate(region_shapes):
         node_in_region[:, k] = _points_inside(s, P)
-        node_in_region[owner == k, k] = False
+        node_in_region[node_owner == k, k] = False
     node_in_region[np.arange(n_regions), np.arange(n_regions)] = False  # a centre lies in its own grown region
     blockers_per_node = node_in_region.sum(axis=1)
     usable &= blockers_per_node <= 2
@@ -377,8 +377,8 @@ def environment_graph(env: Environment, search: str = "trees") -> nx.Graph:
     cand = np.nonzero(usable)[0]
     iu, iv = np.triu_indices(len(cand), k=1)
     u, v = cand[iu], cand[iv]
-    u, v = _tangent(P, prev_pts, next_pts, is_vertex, u, v)
-    u, v = _tangent(P, prev_pts, next_pts, is_vertex, v, u)
+    u, v = _tangent(P, prev_at, next_at, is_vertex, u, v)
+    u, v = _tangent(P, prev_at, next_at, is_vertex, v, u)
     # drop zero-length segments (coincident vertices of different shapes)
     a, b = P[u], P[v]
     nonzero = np.hypot(*(b - a).T) > 1e-12
@@ -433,7 +433,7 @@ def environment_graph(env: Environment, search: str = "trees") -> nx.Graph:
     one, two = np.nonzero(counts == 1)[0], np.nonzero(counts == 2)[0]
     single = _group(first[one], one, n_regions)
     double = {(int(k) // n_regions, int(k) % n_regions): c for k, c in _grouped(first[two] * n_regions + second[two], two)}
-    segments = _SegmentMatrix(u, v, w, n_nodes, counts == 0, owner)
+    segments = _SegmentMatrix(u, v, w, n_nodes, counts == 0, node_owner)
 
     # One Dijkstra per region k on the segments that need nothing or only r_k
     # removed.  For a pair of "clean" regions (see _clean_regions), the shortest
@@ -443,7 +443,7 @@ def environment_graph(env: Environment, search: str = "trees") -> nx.Graph:
     clean = _clean_regions(boundary, obstacle_shapes, region_shapes) if search == "trees" else np.zeros(n_regions, bool)
     dist = np.full((n_regions, n_nodes), np.inf)
     pred = np.full((n_regions, n_nodes), -9999, dtype=np.int64)
-    for k in np.nonzero(clean)[0]:
+    for k in np.nonzero(clean)[0].tolist():
         segments.allow(single[k])
         dist[k], pred[k] = segments.dijkstra(k)
 

@@ -180,7 +180,7 @@ def _state_probabilities(env: Environment) -> tuple[str, np.ndarray | None]:
     probs: list[float] = []
     for r in env.regions:
         kind = r.kind
-        if kind == "probabilistic":
+        if kind == "probabilistic" and r.probabilities is not None:
             probs.extend(float(p) for p in r.probabilities)
         elif kind == "adversarial":
             probs.extend([math.nan] * len(r.properties))
@@ -196,7 +196,9 @@ def _actions_from_graph(E: nx.Graph, regions: tuple[str, ...], rindex: dict[str,
     if extra:
         raise GraphError(f"the environment graph E has a node {extra[0]!r} that is not a region of the environment")
     adj = E.adj  # networkx: node -> neighbour -> data (successors for a DiGraph)
-    src, tgt, wts = [], [], []
+    src: list[np.ndarray] = []
+    tgt: list[np.ndarray] = []
+    wts: list[np.ndarray] = []
     for k, r in enumerate(regions):
         nbrs = adj.get(r)
         if not nbrs:
@@ -220,12 +222,12 @@ def _actions_from_graph(E: nx.Graph, regions: tuple[str, ...], rindex: dict[str,
         wts.append(w)
     if not src:
         return np.zeros(0, INDEX), np.zeros(0, INDEX), np.zeros(0)
-    src, tgt, wts = np.concatenate(src), np.concatenate(tgt), np.concatenate(wts)
-    key = src.astype(np.int64) * len(regions) + tgt
+    a_src, a_tgt, a_w = np.concatenate(src), np.concatenate(tgt), np.concatenate(wts)
+    key = a_src.astype(np.int64) * len(regions) + a_tgt
     if (key[1:] < key[:-1]).any():  # neighbours not already in file order
         order = np.argsort(key, kind="stable")
-        src, tgt, wts = src[order], tgt[order], wts[order]
-    return src, tgt, wts
+        a_src, a_tgt, a_w = a_src[order], a_tgt[order], a_w[order]
+    return a_src, a_tgt, a_w
 
 
 def transition_system(env: Environment, E: nx.Graph) -> TransitionSystem:

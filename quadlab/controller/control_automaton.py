@@ -43,11 +43,16 @@ from collections import deque
 from dataclasses import dataclass, field
 from functools import cached_property
 from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from quadlab.errors import InputError, ObservationError
 from quadlab.objectives.minmax import TIE, Policy
+
+if TYPE_CHECKING:  # pragma: no cover
+    from quadlab.objectives.stochastic.budget_product import BudgetProduct
+    from quadlab.product import ProductAutomaton
 
 __all__ = ["ControlAutomaton", "ObservationError", "Run", "Verification", "verify"]  # and the exports, see __getattr__
 
@@ -84,7 +89,7 @@ class ControlAutomaton:
     """
 
     policy: Policy
-    product: object = field(init=False, repr=False)
+    product: ProductAutomaton | BudgetProduct = field(init=False, repr=False)
     initial_region: str | None = field(init=False)
 
     def __post_init__(self):
@@ -216,8 +221,9 @@ class ControlAutomaton:
 
         It has the signature of ``choose`` in :meth:`run`."""
         self._check_run(run)
-        best, worst = None, -math.inf
-        for p in self.possible_observations(region):
+        shows = self.possible_observations(region)
+        best, worst = shows[0], -math.inf
+        for p in shows:
             v = float(self.policy.values[self.delta(run.state, (region, p))])
             if v > worst + TIE:
                 best, worst = p, v
@@ -280,7 +286,8 @@ class ControlAutomaton:
                                            f"(visited {' -> '.join(run.regions)})")
                 obs = observations[k]
             else:
-                obs = self.worst_observation(run, region) if adversary else choose(run, region)
+                assert adversary or choose is not None  # exactly one source (checked above)
+                obs = self.worst_observation(run, region) if adversary or choose is None else choose(run, region)
             if obs not in self.possible_observations(region):
                 raise ObservationError(f"observation {k + 1} ({obs!r}) cannot be shown at region {region} "
                                        f"(it shows {', '.join(self.possible_observations(region))})")
@@ -472,7 +479,8 @@ def verify(C: ControlAutomaton, fsa=None, weight=None, max_runs: int = 1_000_000
     ts = C.product.ts
     weight = weight if weight is not None else (lambda a, b: ts.weight((a, b)))
     failures: list[str] = []
-    worst, worst_run, runs = -math.inf, (), 0
+    worst, runs = -math.inf, 0
+    worst_run: tuple[tuple[str, str], ...] = ()
     bound = C.policy.worst_case
     if C.initial_region is None:
         return Verification(0, False, worst, (), bound, ("the control automaton has no initial state",))

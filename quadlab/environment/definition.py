@@ -54,7 +54,7 @@ import math
 import os
 from dataclasses import dataclass, field
 from fractions import Fraction
-from typing import Any
+from typing import Any, Literal
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -232,7 +232,7 @@ class Environment:
         return tuple((r.id, p) for r in self.regions for p in r.properties)
 
     @property
-    def model(self) -> str:
+    def model(self) -> Literal["nondeterministic", "mdp", "game"]:
         """What the file describes, whatever the objective: ``"nondeterministic"``
         when no region is probabilistic (an all-deterministic file included),
         ``"mdp"`` when some are and none is adversarial, ``"game"`` otherwise."""

@@ -30,6 +30,7 @@ from __future__ import annotations
 import inspect
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from shapely import affinity
@@ -167,7 +168,7 @@ def city_dict(
     cx = np.append(cx, total_w - W / 2.0)
     cy = np.append(ys[:-1] - W / 2.0, total_h - W / 2.0)
     crossings = [(x, y) for y in cy for x in cx]
-    along = []
+    along: list[tuple[float, float]] = []
     for ci in range(cols):  # horizontal streets: between crossing ci and ci + 1
         lo, hi = xs[ci], xs[ci] + widths[ci]
         m = int((hi - lo - pitch) // pitch)
@@ -368,7 +369,7 @@ def random_environment_dict(
         return None
 
     kinds = ["box", "convex", "L", "U", "T"]
-    obstacles = []
+    obstacles: list[dict[str, Any]] = []
     for k in range(n_obstacles):
         # the first two are non-convex, so every environment has some
         kind = ["L", "U"][k] if k < 2 else kinds[int(rng.integers(len(kinds)))]
@@ -381,7 +382,7 @@ def random_environment_dict(
             continue
         obstacles.append({"id": f"o{len(obstacles) + 1}", "polygon": _ring(poly)})
 
-    regions = []
+    regions: list[dict[str, Any]] = []
     for k in range(n_regions):
         for _ in range(20):
             shape, radius = _random_region(rng, L * rng.uniform(0.04, 0.1))
@@ -458,5 +459,6 @@ def _validated(d: dict) -> Environment:
 
 
 # the wrappers take exactly their twins' arguments
-city.__signature__ = inspect.signature(city_dict).replace(return_annotation=Environment)
-random_environment.__signature__ = inspect.signature(random_environment_dict).replace(return_annotation=Environment)
+city.__signature__ = inspect.signature(city_dict).replace(return_annotation=Environment)  # type: ignore[attr-defined]
+random_environment.__signature__ = inspect.signature(random_environment_dict).replace(  # type: ignore[attr-defined]
+    return_annotation=Environment)

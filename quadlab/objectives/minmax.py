@@ -34,12 +34,16 @@ from __future__ import annotations
 import heapq
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from quadlab.errors import InputError
 from quadlab.objectives.base import Objective
 from quadlab.objectives.worst_case import WorstCase
+
+if TYPE_CHECKING:  # pragma: no cover
+    from quadlab.objectives.stochastic.budget_product import BudgetProduct
 from quadlab.product import ProductAutomaton
 from quadlab.structure import CHUNK_SLOTS, TransitionStructure, ranges, slot_runs
 
@@ -68,7 +72,7 @@ class Policy:
         :class:`~quadlab.objectives.WorstCase` for value iteration).
     """
 
-    product: ProductAutomaton
+    product: ProductAutomaton | BudgetProduct  # (a budget product for the budget objective's policy)
     values: np.ndarray = field(repr=False)
     slot: np.ndarray = field(repr=False)
     iterations: int = 0
@@ -127,7 +131,7 @@ def _greedy(P: TransitionStructure, G: np.ndarray, states: np.ndarray | None = N
     slot within ``TIE`` of it (-1 for a state without slots)."""
     count = P.number_of_states if states is None else len(states)
     best = np.full(count, np.inf)
-    choice = np.full(count, -1, dtype=np.int64) if choose else None
+    choice = np.full(count, -1, dtype=np.int64) if choose else np.zeros(0, dtype=np.int64)
     at = 0  # where the run starts in best / choice
     for run, scnt, sidx in _state_chunks(P, states):
         js = P.slot_weight[sidx] + G[P.slot_set[sidx]]  # J(q, a) of the run's slots
@@ -167,8 +171,8 @@ class _Lower:
         self.P, self.states = P, states
         self.slots_into = P.slots_into  # per set, the slots leading to it
         self.sparse_sweeps = 0
-        self.index = None  # (slots sorted by set, per set pointer)
-        self.position = None  # per state of P, its position in ``states`` (-1: not there)
+        self.index: tuple[np.ndarray, np.ndarray] | None = None  # (slots sorted by set, per set pointer)
+        self.position: np.ndarray | None = None  # per state of P, its position in ``states`` (-1: not there)
 
     def __call__(self, G: np.ndarray, sets: np.ndarray) -> np.ndarray:
         P, states = self.P, self.states
@@ -181,9 +185,10 @@ class _Lower:
         after = INDEX_AFTER if INDEX_AFTER is not None else max(1, int(np.log2(max(P.number_of_slots, 2))))
         if self.index is None and self.sparse_sweeps >= after:
             self.index = P.slots_of_set()
-            self.position = np.full(P.number_of_states, -1, dtype=np.int64)
-            self.position[states] = np.arange(len(states))
-        if self.index is not None:
+            position = np.full(P.number_of_states, -1, dtype=np.int64)
+            position[states] = np.arange(len(states))
+            self.position = position
+        if self.index is not None and self.position is not None:
             by_set, ptr = self.index
             hit = np.sort(by_set[ranges(ptr[sets], ptr[sets + 1] - ptr[sets])])  # the slots into the sets
             where = self.position[np.searchsorted(P.slot_ptr, hit, side="right") - 1]  # their owners in states
@@ -406,8 +411,11 @@ class Witness:
 
 
 def witness(policy: Policy) -> Witness:
-    """The environment's counter-strategy on the states where ``J = inf``."""
+    """The environment's counter-strategy on the states where ``J = inf`` (of a
+    min-max policy: on a product automaton)."""
     P = policy.product
+    if not isinstance(P, ProductAutomaton):
+        raise InputError(f"witness: expected a policy on a product automaton, got one on a {type(P).__name__}")
     losing = ~np.isfinite(policy.values)
     counter = {}
     for q in np.flatnonzero(losing):

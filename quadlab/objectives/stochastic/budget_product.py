@@ -41,6 +41,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import Any
 
 import numpy as np
 
@@ -69,12 +70,13 @@ class BudgetProduct(TransitionStructure):
     ``slot_base`` the product slot each slot copies.
     """
 
-    base: object
+    base: Any  # the product augmented (ProductAutomaton, or any TransitionStructure)
     budget: float
     method: str
     resolution: float | None
     state_base: np.ndarray = field(repr=False)
     state_spent: np.ndarray = field(repr=False)
+    final: np.ndarray = field(repr=False)  # the copies of the product's final states
     slot_base: np.ndarray = field(repr=False)
 
     # what the control automaton reads of a product (its T, its automaton and the
@@ -145,79 +147,112 @@ def discretised(weights: np.ndarray, budget: float, resolution: float) -> tuple[
 
 
 def budget_product(P, budget: float, *, resolution: float | None = None, max_states: int = MAX_BUDGET_STATES) -> BudgetProduct:
-    """The reachable part of ``P`` x {distances spent <= budget}, layer by layer."""
+    """The reachable part of ``P`` x {distances spent <= budget}, layer by layer.
+
+    Raises :class:`~quadlab.errors.BudgetError` for a budget or resolution that is
+    not a usable distance, and before building more than ``max_states`` states."""
     D, delta = _check(budget, resolution)
     A = Arrays.of(P)
-    w = A.slot_weight
     if delta is None:
-        scale = 1e9  # identify sums that agree to 1e-9 m
-        step = w
-        limit = D + TOLERANCE
+        step, limit = A.slot_weight, D + TOLERANCE
     else:
-        step, limit = discretised(w, D, delta)
-    sp = None if P.succ_prob is None else np.asarray(P.succ_prob, dtype=float)
+        step, limit = discretised(A.slot_weight, D, delta)
+    states = _States(exact=delta is None, max_states=max_states)
+    init = states.add(A.initial, np.zeros(len(A.initial)))
+    layers = _Layers()
+    frontier = np.unique(init)
+    while len(frontier):
+        frontier = _expand(A, states, layers, frontier, step, limit)
+    return _assemble(P, A, states, layers, init, D, delta)
 
-    index: dict = {}
-    base_l, spent_l = [], []
 
-    def add(bases: np.ndarray, spent: np.ndarray) -> np.ndarray:
-        keys = np.round(spent * scale).astype(np.int64) if delta is None else spent.astype(np.int64)
+class _States:
+    """The budget states ``(product state, spent)`` found so far, numbered in order
+    of discovery; exact sums are identified up to 1e-9 m, units exactly."""
+
+    def __init__(self, exact: bool, max_states: int):
+        self.exact, self.max_states = exact, max_states
+        self.index: dict[tuple[int, int], int] = {}
+        self.base: list[int] = []
+        self.spent: list[float] = []
+
+    def __len__(self) -> int:
+        return len(self.index)
+
+    def add(self, bases: np.ndarray, spent: np.ndarray) -> np.ndarray:
+        """The ids of the states ``(bases[i], spent[i])``, adding the new ones."""
+        keys = np.round(spent * 1e9).astype(np.int64) if self.exact else spent.astype(np.int64)
         ids = np.empty(len(bases), dtype=np.int64)
-        new_b, new_s = [], []
+        index = self.index
         for i, (b, k) in enumerate(zip(bases.tolist(), keys.tolist())):
             j = index.get((b, k))
             if j is None:
                 j = index[(b, k)] = len(index)
-                new_b.append(b)
-                new_s.append(spent[i])
+                self.base.append(b)
+                self.spent.append(float(spent[i]))
             ids[i] = j
-        base_l.extend(new_b)
-        spent_l.extend(new_s)
-        if len(index) > max_states:
+        if len(index) > self.max_states:
             raise BudgetError.naming(
                 "{budget}: the budget product would exceed {limit} states; use a coarser budget resolution "
-                "({budget_resolution}, metres)", ("budget", "budget_resolution"), limit=max_states)
+                "({budget_resolution}, metres)", ("budget", "budget_resolution"), limit=self.max_states)
         return ids
 
-    init = add(A.initial, np.zeros(len(A.initial)))
-    rows_slot, rows_count, succ_parts, prob_parts, slot_state = [], [], [], [], []
-    frontier = np.unique(init)
-    while len(frontier):
-        fb = np.asarray(base_l, dtype=np.int64)[frontier]
-        fs = np.asarray(spent_l, dtype=float)[frontier]
-        live = ~A.final[fb]
-        frontier, fb, fs = frontier[live], fb[live], fs[live]
-        cnt = A.slot_ptr[fb + 1] - A.slot_ptr[fb]
-        slots = ranges(A.slot_ptr[fb], cnt)
-        owner = np.repeat(frontier, cnt)
-        spent2 = np.repeat(fs, cnt) + step[slots]
-        ok = spent2 <= limit
-        slots, owner, spent2 = slots[ok], owner[ok], spent2[ok]
-        ecnt = A.succ_ptr[slots + 1] - A.succ_ptr[slots]
-        ent = ranges(A.succ_ptr[slots], ecnt)
-        before = len(index)
-        ids = add(A.succ[ent], np.repeat(spent2, ecnt))
-        rows_slot.append(slots)
-        slot_state.append(owner)
-        rows_count.append(ecnt)
-        succ_parts.append(ids)
-        if sp is not None:
-            prob_parts.append(sp[ent])
-        frontier = np.arange(before, len(index))
 
-    n = len(index)
-    slot_state_arr = np.concatenate(slot_state) if slot_state else np.zeros(0, np.int64)
-    # slots grouped by state (stable, so each state's slots keep the product's order)
-    order = np.argsort(slot_state_arr, kind="stable")
-    slot_base = (np.concatenate(rows_slot) if rows_slot else np.zeros(0, np.int64))[order]
-    ecount = (np.concatenate(rows_count) if rows_count else np.zeros(0, np.int64))
+@dataclass
+class _Layers:
+    """The slots found layer after layer: the product slot each copies, its owner,
+    its number of successors, the successors' ids and the product entries they copy."""
+
+    slot: list[np.ndarray] = field(default_factory=list)
+    owner: list[np.ndarray] = field(default_factory=list)
+    count: list[np.ndarray] = field(default_factory=list)
+    succ: list[np.ndarray] = field(default_factory=list)
+    entry: list[np.ndarray] = field(default_factory=list)
+
+
+def _expand(A: Arrays, states: _States, layers: _Layers, frontier: np.ndarray, step: np.ndarray, limit: float) -> np.ndarray:
+    """One layer: the slots of the frontier's states that stay within the budget
+    (final states are not expanded) and their successors; returns the next frontier."""
+    fb = np.asarray(states.base, dtype=np.int64)[frontier]
+    fs = np.asarray(states.spent, dtype=float)[frontier]
+    live = ~A.final[fb]
+    frontier, fb, fs = frontier[live], fb[live], fs[live]
+    cnt = A.slot_ptr[fb + 1] - A.slot_ptr[fb]
+    slots = ranges(A.slot_ptr[fb], cnt)
+    owner = np.repeat(frontier, cnt)
+    spent2 = np.repeat(fs, cnt) + step[slots]
+    ok = spent2 <= limit
+    slots, owner, spent2 = slots[ok], owner[ok], spent2[ok]
+    ecnt = A.succ_ptr[slots + 1] - A.succ_ptr[slots]
+    ent = ranges(A.succ_ptr[slots], ecnt)
+    before = len(states)
+    layers.succ.append(states.add(A.succ[ent], np.repeat(spent2, ecnt)))
+    layers.slot.append(slots)
+    layers.owner.append(owner)
+    layers.count.append(ecnt)
+    layers.entry.append(ent)
+    return np.arange(before, len(states))
+
+
+def _assemble(P, A: Arrays, states: _States, layers: _Layers, init: np.ndarray, D: float,
+              delta: float | None) -> BudgetProduct:
+    """The budget product of the layers: slots grouped by state (stable, so each
+    state's slots keep the product's order), one successor set per slot."""
+    def cat(parts, dtype=np.int64):
+        return np.concatenate(parts) if parts else np.zeros(0, dtype)
+
+    slot_state = cat(layers.owner)
+    order = np.argsort(slot_state, kind="stable")
+    slot_base = cat(layers.slot)[order]
+    ecount = cat(layers.count)
     eptr = np.concatenate([[0], np.cumsum(ecount)]).astype(np.int64)
     ent = ranges(eptr[:-1][order], ecount[order])
-    succ = (np.concatenate(succ_parts) if succ_parts else np.zeros(0, np.int64))[ent]
-    succ_prob = (np.concatenate(prob_parts) if prob_parts else np.zeros(0))[ent] if sp is not None else None
-    per_state = np.bincount(slot_state_arr, minlength=n)
-    state_base = np.asarray(base_l, dtype=np.int64)
-    spent = np.asarray(spent_l, dtype=float)
+    succ = cat(layers.succ)[ent]
+    sp = None if P.succ_prob is None else np.asarray(P.succ_prob, dtype=float)
+    succ_prob = None if sp is None else sp[cat(layers.entry)][ent]
+    per_state = np.bincount(slot_state, minlength=len(states))
+    state_base = np.asarray(states.base, dtype=np.int64)
+    spent = np.asarray(states.spent, dtype=float)
     sa = P.slot_action
     return BudgetProduct(
         base=P,
@@ -229,7 +264,7 @@ def budget_product(P, budget: float, *, resolution: float | None = None, max_sta
         slot_ptr=np.concatenate([[0], np.cumsum(per_state)]).astype(np.int64),
         slot_action=(np.asarray(sa)[slot_base] if sa is not None else slot_base).astype(np.int32),
         slot_base=slot_base,
-        slot_weight=w[slot_base],
+        slot_weight=A.slot_weight[slot_base],
         slot_set=np.arange(len(slot_base), dtype=np.int32),
         set_ptr=np.concatenate([[0], np.cumsum(ecount[order])]).astype(np.int64),
         set_succ=succ.astype(np.int32),

@@ -137,8 +137,8 @@ def slot_values(A: Arrays, V: np.ndarray, kind: str) -> np.ndarray:
     return A.slot_weight + np.where(A.adversarial, ext, exp)
 
 
-def _adversary_pick(A: Arrays, V: np.ndarray, kind: str, slots: np.ndarray) -> np.ndarray:
-    """For each slot, the first entry with the adversary's best successor value."""
+def _adversary_pick(A: Arrays, V: np.ndarray, kind: str, slots: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For each slot, the first entry with the adversary's best successor value, and that value."""
     cnt = A.succ_ptr[slots + 1] - A.succ_ptr[slots]
     ent = ranges(A.succ_ptr[slots], cnt)
     vs = V[A.succ[ent]]

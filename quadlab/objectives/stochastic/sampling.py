@@ -29,7 +29,7 @@ Examples
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
@@ -39,6 +39,8 @@ from quadlab.objectives.stochastic.attractors import fired_slots
 from quadlab.structure import Arrays, ranges
 
 if TYPE_CHECKING:  # pragma: no cover
+    from quadlab.objectives.stochastic.budget_product import BudgetProduct
+    from quadlab.product import ProductAutomaton
     from quadlab.objectives.base import Objective
     from quadlab.objectives.stochastic.solve import StochasticPolicy
 
@@ -92,7 +94,7 @@ def objective_policy(sp: StochasticPolicy, objective: Objective) -> ObjectivePol
             prob = chain_values(A, choice, np.full(A.n_slots, -1), "probability")
     choice[(prob <= 0) | A.final] = -1
     values = worst_case_to_go(A, choice)
-    return ObjectivePolicy(S, values, choice, iterations=sp.iterations, method=objective.name, objective=objective,
+    return ObjectivePolicy(cast("ProductAutomaton | BudgetProduct", S), values, choice, iterations=sp.iterations, method=objective.name, objective=objective,
                            stochastic=sp)
 
 

@@ -46,7 +46,7 @@ import numpy as np
 
 from quadlab.objectives.stochastic.evaluate import best_response, chain_values, slot_values
 from quadlab.objectives.stochastic.attractors import almost_sure, attractor, prob0
-from quadlab.structure import Arrays
+from quadlab.structure import Arrays, TransitionStructure
 
 __all__ = ["StochasticPolicy", "max_probability", "expected_distance", "evaluate_policy"]
 
@@ -74,7 +74,7 @@ class StochasticPolicy:
     kind : what ``values`` holds, ``"probability"`` or ``"distance"``.
     """
 
-    structure: object
+    structure: TransitionStructure
     objective: str
     values: np.ndarray = field(repr=False)
     slot: np.ndarray = field(repr=False)

@@ -59,9 +59,11 @@ def shortest_word(a: FSA, b: FSA, found: Callable[[int, int], bool],
         if found(p, q):
             word = []
             node = pair
-            while parent[node] is not None:
-                node, j = parent[node]
+            step = parent[node]
+            while step is not None:
+                node, j = step
                 word.append(a.alphabet[j])
+                step = parent[node]
             return tuple(reversed(word)), pair
         if expand is not None and not expand(p, q):
             continue

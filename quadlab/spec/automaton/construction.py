@@ -134,7 +134,7 @@ def _explore(ob: Obligations, init: Dnf, masks: list[int], powerset: bool, max_s
             delta = np.concatenate([delta, np.empty((min(len(delta), limit + 1 - len(delta)),
                                                      letters), dtype=np.int64)])
         d = states[i]
-        if powerset:
+        if successors is not None:
             successors.fill_row(d, delta[i], target)
         else:
             # the successor depends only on the letter restricted to the support
@@ -145,7 +145,7 @@ def _explore(ob: Obligations, init: Dnf, masks: list[int], powerset: bool, max_s
                 k = m & support
                 t = cache.get(k)
                 if t is None:
-                    t = cache[k] = target(prog.progress(d, k))
+                    t = cache[k] = target(prog.progress(d, k))  # type: ignore[union-attr]  # (prog: not powerset)
                 row[j] = t
         i += 1
     return states, delta[:len(states)]

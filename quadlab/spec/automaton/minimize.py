@@ -68,7 +68,7 @@ def _moore(delta: np.ndarray, accepting: np.ndarray) -> np.ndarray:
             rows = np.empty((n, k + 1), dtype=np.int64)
             rows[:, 0] = cls
             rows[:, 1:] = succ
-            key = rows.view(np.dtype((np.void, 8 * (k + 1)))).ravel()
+            key = rows.view(np.dtype((np.void, 8 * (k + 1)))).ravel()  # type: ignore[assignment]  # (rows as opaque bytes)
         refined = np.unique(key, return_inverse=True)[1].reshape(-1)
         new_count = int(refined.max()) + 1 if n else 0
         if new_count == count:

@@ -129,9 +129,9 @@ class Obligations:
             elif op == scltl.FALSE:
                 done.append(FALSE)
             elif op == scltl.ATOM:
-                done.append(self.literal(node.name, True))
+                done.append(self.literal(str(node.name), True))
             elif op == scltl.NOT:
-                done.append(self.literal(node.args[0].name, False))
+                done.append(self.literal(str(node.args[0].name), False))
             elif op in (scltl.AND, scltl.OR, scltl.UNTIL):
                 b = done.pop()
                 a = done.pop()

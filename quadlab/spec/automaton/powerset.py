@@ -91,7 +91,9 @@ class PowersetSuccessors:
             vx, vy = self.var[x], self.var[y]
             if vx == _LEAF_VAR and vy == _LEAF_VAR:
                 op = self.ob.and_ if conj else self.ob.or_
-                d = op(self.leaf_dnf[x], self.leaf_dnf[y])
+                dx, dy = self.leaf_dnf[x], self.leaf_dnf[y]
+                assert dx is not None and dy is not None  # (leaves carry their DNF)
+                d = op(dx, dy)
                 r = self.leaf(d if self.reduce is None else self.reduce(d))
             else:
                 v = min(vx, vy)

@@ -105,6 +105,7 @@ class Formula:
     source: str | None = field(default=None, compare=False, repr=False)
     op_pos: int | None = field(default=None, compare=False, repr=False)
     negated_at: int | None = field(default=None, compare=False, repr=False)
+    _hash: int = field(init=False, compare=False, repr=False)
 
     # Structural hashing, equality and repr without recursion: the operands'
     # hashes are computed when they are built, so a node's is one step away.
