@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass
+from typing import Any
 
 import networkx as nx
 import numpy as np
@@ -333,14 +334,52 @@ def environment_graph(env: Environment, search: str = "trees") -> nx.Graph:
         raise TypeError(f"environment_graph: env must be an Environment, got {type(env).__name__}")
     if search not in ("trees", "pairs"):
         raise InputError(f"search: expected 'trees' or 'pairs', got {search!r}")
+    sc = _scene(env)
+    usable, node_in_region = _classify_nodes(sc)
+    u, v, a, b = _candidate_segments(sc, usable)
+    u, v, a, b, lines = _unblocked(sc, u, v, a, b)
+    u, v, counts, first, second = _regions_entered(sc, node_in_region, u, v, a, b, lines)
+    w = np.hypot(*(sc.P[v] - sc.P[u]).T)
+    # group segments by the set of regions they need removed
+    n_regions = sc.n_regions
+    one, two = np.nonzero(counts == 1)[0], np.nonzero(counts == 2)[0]
+    single = _group(first[one], one, n_regions)
+    double = {(int(k) // n_regions, int(k) % n_regions): c for k, c in _grouped(first[two] * n_regions + second[two], two)}
+    segments = _SegmentMatrix(u, v, w, sc.n_nodes, counts == 0, sc.node_owner)
+    clean, dist, pred = _region_trees(sc, segments, single, search)
+    return _pair_paths(env, sc, segments, single, double, (u, v, w), clean, dist, pred)
+
+
+@dataclass
+class _Scene:
+    """The shapes of :func:`environment_graph` and its nodes: the region centres
+    first (index k is region k), then the vertices of the grown obstacles, grown
+    regions and shrunk boundary, with their owner (region index, or -1 for
+    obstacles and the boundary; -2 for a centre) and ring neighbours."""
+
+    boundary: Any
+    obstacle_shapes: list
+    region_shapes: list
+    P: np.ndarray
+    node_owner: np.ndarray
+    prev_at: np.ndarray
+    next_at: np.ndarray
+
+    @property
+    def n_regions(self) -> int:
+        return len(self.region_shapes)
+
+    @property
+    def n_nodes(self) -> int:
+        return len(self.P)
+
+
+def _scene(env: Environment) -> _Scene:
     h = env.robot.inflation
     n_regions = len(env.regions)
     boundary = erode_square(env.boundary, h)
     obstacle_shapes = [_Shape(grow_square(o.polygon, h)) for o in env.obstacles]
     region_shapes = [_Shape(grow_square(r.polygon, h)) for r in env.regions]
-
-    # Nodes: centres first (index k is region k), then vertices with their owner
-    # (region index, or -1 for obstacles and the boundary) and ring neighbours.
     coords = [r.center for r in env.regions]
     owner = [-2] * n_regions
     prev_pts = [(np.nan, np.nan)] * n_regions
@@ -352,59 +391,71 @@ def environment_graph(env: Environment, search: str = "trees") -> nx.Graph:
             owner.append(who)
             prev_pts.append(tuple(q))
             next_pts.append(tuple(r))
-    P = np.asarray(coords, dtype=float)
-    node_owner = np.asarray(owner)
-    prev_at = np.asarray(prev_pts, dtype=float)
-    next_at = np.asarray(next_pts, dtype=float)
-    n_nodes = len(P)
-    is_vertex = node_owner != -2
+    return _Scene(boundary, obstacle_shapes, region_shapes, np.asarray(coords, dtype=float), np.asarray(owner),
+                  np.asarray(prev_pts, dtype=float), np.asarray(next_pts, dtype=float))
 
-    # Node classification: outside the shrunk boundary or inside a grown obstacle
-    # means never usable; inside grown regions records which ones.
-    shapely.prepare(boundary)
-    usable = shapely.covers(boundary, shapely.points(P)) if not boundary.is_empty else np.zeros(n_nodes, bool)
-    for s in obstacle_shapes:
+
+def _classify_nodes(sc: _Scene) -> tuple[np.ndarray, np.ndarray]:
+    """``(usable, node_in_region)``: outside the shrunk boundary or inside a grown
+    obstacle means never usable; inside grown regions records which ones (a node
+    inside more than two is never usable either)."""
+    P, n_nodes, n_regions = sc.P, sc.n_nodes, sc.n_regions
+    shapely.prepare(sc.boundary)
+    usable = shapely.covers(sc.boundary, shapely.points(P)) if not sc.boundary.is_empty else np.zeros(n_nodes, bool)
+    for s in sc.obstacle_shapes:
         usable &= ~_points_inside(s, P)
     node_in_region = np.zeros((n_nodes, n_regions), dtype=bool)
-    for k, s in enumerate(region_shapes):
+    for k, s in enumerate(sc.region_shapes):
         node_in_region[:, k] = _points_inside(s, P)
-        node_in_region[node_owner == k, k] = False
+        node_in_region[sc.node_owner == k, k] = False
     node_in_region[np.arange(n_regions), np.arange(n_regions)] = False  # a centre lies in its own grown region
-    blockers_per_node = node_in_region.sum(axis=1)
-    usable &= blockers_per_node <= 2
+    usable &= node_in_region.sum(axis=1) <= 2
+    return usable, node_in_region
 
-    # Candidate segments between usable nodes, tangent at polygon vertices.
+
+def _candidate_segments(sc: _Scene, usable: np.ndarray):
+    """Candidate segments ``(u, v, a, b)`` between usable nodes, tangent at polygon
+    vertices, without the zero-length ones (coincident vertices of different shapes)."""
+    P = sc.P
+    is_vertex = sc.node_owner != -2
     cand = np.nonzero(usable)[0]
     iu, iv = np.triu_indices(len(cand), k=1)
     u, v = cand[iu], cand[iv]
-    u, v = _tangent(P, prev_at, next_at, is_vertex, u, v)
-    u, v = _tangent(P, prev_at, next_at, is_vertex, v, u)
-    # drop zero-length segments (coincident vertices of different shapes)
+    u, v = _tangent(P, sc.prev_at, sc.next_at, is_vertex, u, v)
+    u, v = _tangent(P, sc.prev_at, sc.next_at, is_vertex, v, u)
     a, b = P[u], P[v]
     nonzero = np.hypot(*(b - a).T) > 1e-12
-    u, v, a, b = u[nonzero], v[nonzero], a[nonzero], b[nonzero]
+    return u[nonzero], v[nonzero], a[nonzero], b[nonzero]
 
-    # Which shapes each segment enters.  Most candidates are long segments
-    # that cross an obstacle: a few points along them fall inside it (by more
-    # than the tolerance).  The others get the exact test against the shapes
-    # whose envelopes their envelope meets (an STRtree), shape by shape.
-    keep = ~_surely_blocked([s.geom for s in obstacle_shapes], a, b)
+
+def _unblocked(sc: _Scene, u, v, a, b):
+    """The segments that leave the boundary and enter no obstacle, with their lines.
+
+    Most candidates are long segments that cross an obstacle: a few points along
+    them fall inside it (by more than the tolerance).  The others get the exact
+    test against the shapes whose envelopes their envelope meets (an STRtree),
+    shape by shape."""
+    keep = ~_surely_blocked([s.geom for s in sc.obstacle_shapes], a, b)
     u, v, a, b = u[keep], v[keep], a[keep], b[keep]
     lines = shapely.linestrings(np.stack([a, b], axis=1))
     blocked = np.zeros(len(u), dtype=bool)
-    if not _single_convex(boundary):
-        blocked |= ~shapely.covers(boundary, lines)
-    for s, sel in _candidates(obstacle_shapes, lines):
+    if not _single_convex(sc.boundary):
+        blocked |= ~shapely.covers(sc.boundary, lines)
+    for s, sel in _candidates(sc.obstacle_shapes, lines):
         sel = sel[~blocked[sel]]
         blocked[sel[_segments_enter(s, a[sel], b[sel])]] = True
     keep = ~blocked
-    u, v, a, b, lines = u[keep], v[keep], a[keep], b[keep], lines[keep]
-    # (segment, region) pairs: a segment is only ever used in pairs that remove
-    # every region it enters and every region its end nodes lie in; a centre
-    # is only a node for its own pair
+    return u[keep], v[keep], a[keep], b[keep], lines[keep]
+
+
+def _regions_entered(sc: _Scene, node_in_region, u, v, a, b, lines):
+    """Per segment, the regions that must be removed for it to be used (those it
+    enters, those its end nodes lie in, and a centre's own region): ``(u, v,
+    counts, first, second)`` for the segments that need at most two."""
+    n_regions, n_nodes = sc.n_regions, sc.n_nodes
     seg_hits, reg_hits = [], []
-    for k, sel in _candidates(region_shapes, lines, keys=True):
-        hit = sel[_segments_enter(region_shapes[k], a[sel], b[sel])]
+    for k, sel in _candidates(sc.region_shapes, lines, keys=True):
+        hit = sel[_segments_enter(sc.region_shapes[k], a[sel], b[sel])]
         seg_hits.append(hit)
         reg_hits.append(np.full(len(hit), k))
     node_k, region_k = np.nonzero(node_in_region)  # sorted by node
@@ -426,30 +477,34 @@ def environment_graph(env: Environment, search: str = "trees") -> nx.Graph:
     two_of = segs[counts[segs] >= 2]
     second[two_of] = reg_of[at[counts[segs] >= 2] + 1]
     keep = counts <= 2
-    u, v, counts, first, second = u[keep], v[keep], counts[keep], first[keep], second[keep]
-    w = np.hypot(*(P[v] - P[u]).T)
+    return u[keep], v[keep], counts[keep], first[keep], second[keep]
 
-    # group segments by the set of regions they need removed
-    one, two = np.nonzero(counts == 1)[0], np.nonzero(counts == 2)[0]
-    single = _group(first[one], one, n_regions)
-    double = {(int(k) // n_regions, int(k) % n_regions): c for k, c in _grouped(first[two] * n_regions + second[two], two)}
-    segments = _SegmentMatrix(u, v, w, n_nodes, counts == 0, node_owner)
 
-    # One Dijkstra per region k on the segments that need nothing or only r_k
-    # removed.  For a pair of "clean" regions (see _clean_regions), the shortest
-    # path of the pair is the best join of region i's tree and region j's at a
-    # node, or through one segment that needs both removed.  Other pairs run
-    # their own Dijkstra on exactly their segments.
-    clean = _clean_regions(boundary, obstacle_shapes, region_shapes) if search == "trees" else np.zeros(n_regions, bool)
+def _region_trees(sc: _Scene, segments, single, search: str):
+    """One Dijkstra per clean region ``k`` (see ``_clean_regions``; none for
+    ``search="pairs"``) on the segments that need nothing or only ``r_k`` removed:
+    ``(clean, dist, pred)``."""
+    n_regions, n_nodes = sc.n_regions, sc.n_nodes
+    clean = (_clean_regions(sc.boundary, sc.obstacle_shapes, sc.region_shapes) if search == "trees"
+             else np.zeros(n_regions, bool))
     dist = np.full((n_regions, n_nodes), np.inf)
     pred = np.full((n_regions, n_nodes), -9999, dtype=np.int64)
     for k in np.nonzero(clean)[0].tolist():
         segments.allow(single[k])
         dist[k], pred[k] = segments.dijkstra(k)
+    return clean, dist, pred
 
+
+def _pair_paths(env: Environment, sc: _Scene, segments, single, double, uvw, clean, dist, pred) -> nx.Graph:
+    """``E`` from the shortest path of every pair.  For a pair of clean regions it is
+    the best join of region i's tree and region j's at a node, or through one
+    segment that needs both removed; other pairs run their own Dijkstra on
+    exactly their segments."""
+    u, v, w = uvw
     E = _empty_graph(env)
     missing = []
     ids = env.region_ids
+    n_regions = sc.n_regions
     for i in range(n_regions - 1):
         if clean[i]:
             total = dist[i] + dist[i + 1 :]  # row j - i - 1: through each node z
@@ -475,7 +530,7 @@ def environment_graph(env: Environment, search: str = "trees") -> nx.Graph:
             if not np.isfinite(d):
                 missing.append((ids[i], ids[j]))
                 continue
-            path = _straighten(tuple((float(P[k, 0]), float(P[k, 1])) for k in chain))
+            path = _straighten(tuple((float(sc.P[k, 0]), float(sc.P[k, 1])) for k in chain))
             E.add_edge(ids[i], ids[j], weight=d, path=path, start=ids[i])
     E.graph["missing"] = missing
     return E
