@@ -32,18 +32,25 @@ import json
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
-from quadlab.errors import InputError
+from quadlab.errors import InputError, UnrealizableError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from quadlab.controller.control_automaton import Verification
+    from quadlab.environment.definition import Environment
+    from quadlab.simulation import SimulationResult
+    from quadlab.synthesis import Synthesis
 
 __all__ = [
-    "DEFAULT_ENVIRONMENT", "PAPER_RUNS", "CaseStudy", "Flight", "MissionNotRealizable",
+    "DEFAULT_ENVIRONMENT", "PAPER_RUNS", "CaseStudy", "Flight",
     "check_case_study_folder", "compute_case_study", "write_case_study",
 ]
 
 DEFAULT_ENVIRONMENT = Path(__file__).resolve().parent.parent / "data" / "surveillance.yaml"
 
 #: The runs of Sec. V: the properties the projector shows at each visit.
-PAPER_RUNS = {
+PAPER_RUNS: dict[str, dict[str, Any]] = {
     "run1": {"observe": ["base", "rwd1", "base"], "title": "Run 1 (Fig. 4 top)"},
     "run2": {"observe": ["base", "rwd2", "dmg1", "rwd3", "base"], "title": "Run 2 (Fig. 4 bottom)"},
     "adversary": {"projector": "adversary", "title": "adversarial environment"},
@@ -57,28 +64,6 @@ EXPORTS = ("quadlab_policy.m", "policy.json", "policy.py")
 SUMMARY = "summary.json"
 
 
-class MissionNotRealizable(InputError):
-    """No policy guarantees the mission: nothing to export, run or fly.
-
-    ``details`` holds the environment's counter-strategy
-    (``Synthesis.witness().describe()``), which the command prints after the
-    one-line message.
-    """
-
-    def __init__(self, message: str, details: str):
-        super().__init__(message)
-        self.details = details
-
-    @classmethod
-    def check(cls, s, consequence: str) -> None:
-        """Raise for the synthesis ``s`` of the worst-case objective (the
-        paper's) if no policy guarantees its mission; ``consequence`` says what
-        is not done (e.g. "nothing exported").  The probabilistic objectives
-        (issue 9) have a policy without that guarantee, so they pass."""
-        if s.objective == "worst-case" and not s.policy.realizable:
-            raise cls(f"{s.environment.source}: no policy guarantees the mission {s.formula!r} (J* = infinity); "
-                      f"{consequence}. The environment's counter-strategy:", s.witness().describe())
-
 
 @dataclass
 class Flight:
@@ -87,7 +72,7 @@ class Flight:
     run: str  # a key of PAPER_RUNS
     controller: str
     title: str
-    result: object  # quadlab.simulation.SimulationResult
+    result: SimulationResult
 
     @property
     def ok(self) -> bool:
@@ -104,11 +89,11 @@ class Flight:
 class CaseStudy:
     """Everything the case study computes; :meth:`summary` is ``summary.json``."""
 
-    environment: object  # Environment
-    synthesis: object  # Synthesis
+    environment: Environment
+    synthesis: Synthesis
     synthesis_seconds: float
     exact_worst_case: float
-    verification: object  # Verification
+    verification: Verification
     controllers: tuple[str, ...]
     flights: list[Flight] = field(default_factory=list)
     #: the runs of PAPER_RUNS flown (each with every controller), in order
@@ -178,7 +163,7 @@ def compute_case_study(env=None, controllers=None, *, record=True, max_bytes=Non
 
     Raises
     ------
-    MissionNotRealizable
+    UnrealizableError
         No policy guarantees the mission; ``details`` is the counter-strategy.
 
     Examples
@@ -198,7 +183,7 @@ def compute_case_study(env=None, controllers=None, *, record=True, max_bytes=Non
     t0 = time.perf_counter()
     s = synthesize(env, **({} if max_states is None else {"max_states": max_states}))
     t_syn = time.perf_counter() - t0
-    MissionNotRealizable.check(s, "nothing to export or fly")
+    UnrealizableError.check(s, "nothing to export or fly")
     cs = CaseStudy(env, s, t_syn, solve_exact(s.product).worst_case, verify(s.control_automaton), controllers)
     if cs.nothing_to_fly:
         cs.skipped = {name: "the mission is accepted at the start" for name in PAPER_RUNS}
@@ -292,7 +277,7 @@ def write_case_study(cs: CaseStudy, out_dir) -> list[Path]:
     ids = env.region_ids
     if len(ids) >= 2:
         figure("configuration_space.png", plot_configuration_space(env, ids[0], ids[1]))
-    figure("value_iteration.png", plot_value_iteration(s.policy, cs.exact_worst_case))
+    figure("value_iteration.png", plot_value_iteration(s.minmax_policy, cs.exact_worst_case))
     written += export_files(s.control_automaton, **{kind: out / name for kind, name in zip(("matlab", "json", "python"), EXPORTS)})
     trajectories, labels = [], []
     for f in cs.flights:

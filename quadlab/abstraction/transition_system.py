@@ -20,10 +20,10 @@ Examples
 >>> from quadlab import load_environment, environment_graph, transition_system
 >>> env = load_environment("data/surveillance.yaml")
 >>> T = transition_system(env, environment_graph(env))
->>> len(T.states), T.initial, T.number_of_transitions
-(9, (('r5', 'base'),), 62)
->>> T.label(("r2", "dmg1"))
-'dmg1'
+>>> T.number_of_states, T.initial.tolist(), T.state(8), T.number_of_transitions
+(9, [8], ('r5', 'base'), 62)
+>>> T.state(4), T.label(4)
+(('r2', 'dmg1'), 'dmg1')
 >>> [q for q in T.post(("r5", "base"), ("r5", "r1"))]
 [('r1', 'rwd1'), ('r1', 'rwd2')]
 >>> T.succ_prob is None  # the paper's environment is purely nondeterministic
@@ -41,7 +41,7 @@ import networkx as nx
 import numpy as np
 
 from quadlab.environment.definition import Environment
-from quadlab.errors import InputError
+from quadlab.errors import InputError, GraphError
 from quadlab.structure import INDEX, TransitionStructure, ranges
 
 __all__ = ["GraphError", "TransitionSystem", "transition_system"]
@@ -49,9 +49,6 @@ __all__ = ["GraphError", "TransitionSystem", "transition_system"]
 State = tuple[str, str]
 Action = tuple[str, str]
 
-
-class GraphError(InputError):
-    """An environment graph ``E`` that does not fit the environment."""
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)
@@ -61,8 +58,9 @@ class TransitionSystem(TransitionStructure):
     Attributes
     ----------
     regions : region ids in file order (the order that breaks ties).
-    states : ``Q_T``, the pairs ``(region, property)`` of ``~`` in file order.
-    initial : ``Q_T^init``, the states over the initial region.
+    states : ``Q_T``, the pairs ``(region, property)`` of ``~`` in file order
+        (``state(k)`` is ``states[k]``).
+    initial : ``Q_T^init`` (indices): the states over the initial region.
     props : ``Pi_T``.
     model : ``"nondeterministic"``, ``"mdp"`` or ``"game"`` (from the environment).
     actions, weights : ``A_T`` (the edges of ``E`` in both directions, ordered by
@@ -72,14 +70,13 @@ class TransitionSystem(TransitionStructure):
     index per state), ``region_ptr`` (the states over region ``k`` are
     ``region_ptr[k] .. region_ptr[k+1]-1``), ``region_action_ptr`` (the actions of
     region ``k``), ``action_source`` / ``action_target`` / ``action_weight`` per
-    action, ``initial_index`` and ``initial_prob`` (aligned with ``initial``),
+    action, ``initial_prob`` (aligned with ``initial``),
     ``state_prob`` (probability per state of being shown when its region is
     visited; NaN: adversarial; None: nondeterministic model).
     """
 
     regions: tuple[str, ...]
     states: tuple[State, ...]
-    initial: tuple[State, ...]
     props: tuple[str, ...]
     model: str = "nondeterministic"
     state_region: np.ndarray = field(repr=False)
@@ -89,8 +86,6 @@ class TransitionSystem(TransitionStructure):
     action_source: np.ndarray = field(repr=False)
     action_target: np.ndarray = field(repr=False)
     action_weight: np.ndarray = field(repr=False)
-    initial_index: np.ndarray = field(repr=False)
-    initial_prob: np.ndarray | None = field(default=None, repr=False)
     state_prob: np.ndarray | None = field(default=None, repr=False)
 
     # ------------------------------------------------------------------ the definition
@@ -108,9 +103,13 @@ class TransitionSystem(TransitionStructure):
         """Action number ``a`` as ``(r_i, r_j)``."""
         return self.regions[self.action_source[a]], self.regions[self.action_target[a]]
 
-    def label(self, q: State) -> str:
-        """``L_T(q)``: the property satisfied at state ``q``."""
-        return q[1]
+    def state(self, k: int) -> State:
+        """State ``k`` as ``(region, property)``."""
+        return self.states[k]
+
+    def label(self, k: int) -> str:
+        """``L_T``: the property satisfied at state ``k``."""
+        return self.states[k][1]
 
     @cached_property
     def state_letters(self) -> tuple[frozenset, ...]:
@@ -163,35 +162,25 @@ class TransitionSystem(TransitionStructure):
 
     def to_networkx(self) -> nx.MultiDiGraph:
         """``T`` as a networkx multigraph (edge attributes ``action``, ``weight``)."""
-        G = nx.MultiDiGraph(initial=self.initial)
+        initial = tuple(self.states[k] for k in self.initial.tolist())
+        G = nx.MultiDiGraph(initial=initial)
         for q in self.states:
-            G.add_node(q, label=self.label(q), initial=q in self.initial)
+            G.add_node(q, label=q[1], initial=q in initial)
         for q, a, q2, w in self.transitions:
             G.add_edge(q, q2, action=a, weight=w)
         return G
 
 
-def _region_kind(region) -> str:
-    kind = getattr(region, "kind", None)
-    if kind is not None:
-        return kind
-    probs = getattr(region, "probabilities", None)
-    if probs is not None and len(region.properties) > 1:
-        return "probabilistic"
-    return "adversarial" if len(region.properties) > 1 else "deterministic"
-
-
 def _state_probabilities(env: Environment) -> tuple[str, np.ndarray | None]:
-    """The model and, unless it is nondeterministic, each state's probability."""
-    kinds = [_region_kind(r) for r in env.regions]
-    model = getattr(env, "model", None)
-    if model is None:
-        model = "nondeterministic" if "probabilistic" not in kinds else ("game" if "adversarial" in kinds else "mdp")
+    """The model (``env.model``, the one place it is derived) and, unless it is
+    nondeterministic, each state's probability."""
+    model = env.model
     if model == "nondeterministic":
         return model, None
     probs: list[float] = []
-    for r, kind in zip(env.regions, kinds):
-        if kind == "probabilistic":
+    for r in env.regions:
+        kind = r.kind
+        if kind == "probabilistic" and r.probabilities is not None:
             probs.extend(float(p) for p in r.probabilities)
         elif kind == "adversarial":
             probs.extend([math.nan] * len(r.properties))
@@ -206,8 +195,10 @@ def _actions_from_graph(E: nx.Graph, regions: tuple[str, ...], rindex: dict[str,
     extra = [v for v in E.nodes if v not in rindex]
     if extra:
         raise GraphError(f"the environment graph E has a node {extra[0]!r} that is not a region of the environment")
-    adj = E._adj if isinstance(getattr(E, "_adj", None), dict) else E.adj  # networkx: node -> neighbour -> data (successors for a DiGraph)
-    src, tgt, wts = [], [], []
+    adj = E.adj  # networkx: node -> neighbour -> data (successors for a DiGraph)
+    src: list[np.ndarray] = []
+    tgt: list[np.ndarray] = []
+    wts: list[np.ndarray] = []
     for k, r in enumerate(regions):
         nbrs = adj.get(r)
         if not nbrs:
@@ -231,12 +222,12 @@ def _actions_from_graph(E: nx.Graph, regions: tuple[str, ...], rindex: dict[str,
         wts.append(w)
     if not src:
         return np.zeros(0, INDEX), np.zeros(0, INDEX), np.zeros(0)
-    src, tgt, wts = np.concatenate(src), np.concatenate(tgt), np.concatenate(wts)
-    key = src.astype(np.int64) * len(regions) + tgt
+    a_src, a_tgt, a_w = np.concatenate(src), np.concatenate(tgt), np.concatenate(wts)
+    key = a_src.astype(np.int64) * len(regions) + a_tgt
     if (key[1:] < key[:-1]).any():  # neighbours not already in file order
         order = np.argsort(key, kind="stable")
-        src, tgt, wts = src[order], tgt[order], wts[order]
-    return src, tgt, wts
+        a_src, a_tgt, a_w = a_src[order], a_tgt[order], a_w[order]
+    return a_src, a_tgt, a_w
 
 
 def transition_system(env: Environment, E: nx.Graph) -> TransitionSystem:
@@ -287,7 +278,6 @@ def transition_system(env: Environment, E: nx.Graph) -> TransitionSystem:
         slot_class=state_region,  # the states over a region share its actions
         regions=regions,
         states=states,
-        initial=tuple(states[i] for i in init_idx.tolist()),
         props=props,
         model=model,
         state_region=state_region,
@@ -297,7 +287,7 @@ def transition_system(env: Environment, E: nx.Graph) -> TransitionSystem:
         action_source=a_src,
         action_target=a_tgt,
         action_weight=a_w,
-        initial_index=init_idx,
+        initial=init_idx,
         initial_prob=None if state_prob is None else state_prob[init_idx],
         state_prob=state_prob,
     )

@@ -43,19 +43,21 @@ from collections import deque
 from dataclasses import dataclass, field
 from functools import cached_property
 from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from quadlab.errors import InputError
+from quadlab.errors import InputError, ObservationError
 from quadlab.objectives.minmax import TIE, Policy
+
+if TYPE_CHECKING:  # pragma: no cover
+    from quadlab.objectives.stochastic.budget_product import BudgetProduct
+    from quadlab.product import ProductAutomaton
 
 __all__ = ["ControlAutomaton", "ObservationError", "Run", "Verification", "verify"]  # and the exports, see __getattr__
 
 INITIAL = -1  # q_C^init
 
-
-class ObservationError(InputError):
-    """An observation that the control automaton cannot accept."""
 
 
 def _listing(names, limit: int = 12) -> str:
@@ -87,7 +89,7 @@ class ControlAutomaton:
     """
 
     policy: Policy
-    product: object = field(init=False, repr=False)
+    product: ProductAutomaton | BudgetProduct = field(init=False, repr=False)
     initial_region: str | None = field(init=False)
 
     def __post_init__(self):
@@ -96,20 +98,44 @@ class ControlAutomaton:
         P = self.policy.product
         object.__setattr__(self, "product", P)
         init = [int(q) for q in P.initial]
-        object.__setattr__(self, "initial_region", self.label(init[0])[0] if init else None)
+        object.__setattr__(self, "initial_region", self.state(init[0])[0] if init else None)
 
     # ------------------------------------------------------------------ the product, generically
     @cached_property
     def _ts_states(self):
         return self.product.ts.states
 
-    def label(self, q: int) -> tuple[str, str]:
-        """The ``(region, property)`` sensed in product state ``q``."""
+    def state(self, q: int) -> tuple[str, str]:
+        """The ``(region, property)`` sensed in state ``q`` (a product state index)."""
         return self._ts_states[int(self.product.state_ts[q])]
+
+    def label(self, q: int) -> str:
+        """The property sensed in state ``q``."""
+        return self.state(q)[1]
+
+    # ------------------------------------------------------------------ sizes (the vocabulary of T, A and P)
+    @property
+    def number_of_states(self) -> int:
+        """``|Q_C|``: the product's states and ``q_C^init``."""
+        return self.product.number_of_states + 1
+
+    @property
+    def number_of_transitions(self) -> int:
+        """The transitions of ``delta_C``: one per initial product state from
+        ``q_C^init``, one per successor of the chosen slot elsewhere."""
+        slots = np.asarray(self.policy.slot)
+        chosen = slots[slots >= 0]
+        P = self.product
+        return len(P.initial) + int(P.set_size[P.slot_set[chosen]].sum())
+
+    @property
+    def initial(self) -> np.ndarray:
+        """The initial state's index, ``[INITIAL]`` (``q_C^init``)."""
+        return np.array([INITIAL])
 
     @cached_property
     def _initial(self) -> dict[tuple[str, str], int]:
-        return {self.label(int(q)): int(q) for q in self.product.initial}
+        return {self.state(int(q)): int(q) for q in self.product.initial}
 
     @cached_property
     def _shows(self) -> dict[str, tuple[str, ...]]:
@@ -124,7 +150,7 @@ class ControlAutomaton:
 
     def _target(self, slot: int) -> str:
         """The region every successor of ``slot`` is over: where the action flies."""
-        return self.label(int(self._post(slot)[0]))[0]
+        return self.state(int(self._post(slot)[0]))[0]
 
     def _slot(self, q_c: int) -> int:
         if isinstance(q_c, bool) or not isinstance(q_c, (int, np.integer)) or not INITIAL <= q_c < len(self.policy.slot):
@@ -151,12 +177,12 @@ class ControlAutomaton:
         if slot < 0:
             if self.product.final[q_c]:
                 raise ObservationError("the mission is already accepted; start() a new run to fly it again")
-            raise ObservationError(f"the policy has no move from {self.label(q_c)[0]}")
+            raise ObservationError(f"the policy has no move from {self.state(q_c)[0]}")
         target = self._target(slot)
         if region != target:
             raise ObservationError(f"the policy sent the quadrotor to {target}, but it reports being at {region!r}")
         for q2 in self._post(slot):
-            if self.label(int(q2)) == (region, prop):
+            if self.state(int(q2)) == (region, prop):
                 return int(q2)
         raise ObservationError(self._cannot_show(region, prop))
 
@@ -164,7 +190,7 @@ class ControlAutomaton:
         """``psi_C(q_C) = mu_P*(q_C)``: the action ``(region, next region)``,
         undefined (None) at ``q_C^init`` and at final states."""
         slot = self._slot(q_c)
-        return None if slot < 0 else (self.label(q_c)[0], self._target(slot))
+        return None if slot < 0 else (self.state(q_c)[0], self._target(slot))
 
     def _next(self, q_c: int) -> str | None:
         """The region ``psi_C(q_C)`` flies to next (None: nothing to fly)."""
@@ -195,8 +221,9 @@ class ControlAutomaton:
 
         It has the signature of ``choose`` in :meth:`run`."""
         self._check_run(run)
-        best, worst = None, -math.inf
-        for p in self.possible_observations(region):
+        shows = self.possible_observations(region)
+        best, worst = shows[0], -math.inf
+        for p in shows:
             v = float(self.policy.values[self.delta(run.state, (region, p))])
             if v > worst + TIE:
                 best, worst = p, v
@@ -229,7 +256,7 @@ class ControlAutomaton:
         >>> C.run(["base", "rwd1"])
         Traceback (most recent call last):
         ...
-        quadlab.controller.control_automaton.ObservationError: the 2 observations ran out at r5 before the mission was accepted (visited r5 -> r1 -> r5)
+        quadlab.errors.ObservationError: the 2 observations ran out at r5 before the mission was accepted (visited r5 -> r1 -> r5)
         >>> C.run(choose=lambda run, region: C.possible_observations(region)[0]).history
         [('r5', 'base'), ('r1', 'rwd1'), ('r5', 'base')]
         """
@@ -259,7 +286,8 @@ class ControlAutomaton:
                                            f"(visited {' -> '.join(run.regions)})")
                 obs = observations[k]
             else:
-                obs = self.worst_observation(run, region) if adversary else choose(run, region)
+                assert adversary or choose is not None  # exactly one source (checked above)
+                obs = self.worst_observation(run, region) if adversary or choose is None else choose(run, region)
             if obs not in self.possible_observations(region):
                 raise ObservationError(f"observation {k + 1} ({obs!r}) cannot be shown at region {region} "
                                        f"(it shows {', '.join(self.possible_observations(region))})")
@@ -300,9 +328,9 @@ class ControlAutomaton:
         number = {q: k + 1 for k, q in enumerate(states)}  # 0 is q_C^init
         rows = []
         for q in states:
-            region, prop = self.label(q)
+            region, prop = self.state(q)
             s = int(self.policy.slot[q])
-            nxt = {} if s < 0 else {self.label(int(q2))[1]: number[int(q2)] for q2 in self._post(s)}
+            nxt = {} if s < 0 else {self.state(int(q2))[1]: number[int(q2)] for q2 in self._post(s)}
             value = float(self.policy.values[q])
             rows.append(
                 {
@@ -316,7 +344,7 @@ class ControlAutomaton:
                     "on_observation": nxt,
                 }
             )
-        init = {self.label(int(q))[1]: number[int(q)] for q in P.initial}
+        init = {self.state(int(q))[1]: number[int(q)] for q in P.initial}
         return {"initial_region": self.initial_region, "initial": {"id": 0, "on_observation": init}, "states": rows}
 
 
@@ -451,7 +479,8 @@ def verify(C: ControlAutomaton, fsa=None, weight=None, max_runs: int = 1_000_000
     ts = C.product.ts
     weight = weight if weight is not None else (lambda a, b: ts.weight((a, b)))
     failures: list[str] = []
-    worst, worst_run, runs = -math.inf, (), 0
+    worst, runs = -math.inf, 0
+    worst_run: tuple[tuple[str, str], ...] = ()
     bound = C.policy.worst_case
     if C.initial_region is None:
         return Verification(0, False, worst, (), bound, ("the control automaton has no initial state",))

@@ -52,7 +52,7 @@ import weakref
 from dataclasses import dataclass
 from pathlib import Path
 
-from quadlab.errors import InputError
+from quadlab.errors import InputError, UnrealizableError
 from quadlab.io.writing import check_output_path, write_text
 
 __all__ = [
@@ -84,9 +84,6 @@ MATLAB_BUILTINS = frozenset(
 
 _MATLAB_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]*\Z")
 
-
-class UnrealizableError(InputError):
-    """The mission is not realizable: no controller guarantees it, so none is exported."""
 
 
 # --------------------------------------------------------------------------- text
@@ -161,7 +158,7 @@ def _tables(C) -> _Tables:
     if t is not None:
         return t
     formula = C.product.fsa.formula
-    if not C.policy.realizable and getattr(C.policy, "objective", "worst-case") == "worst-case":
+    if not C.policy.realizable and C.policy.objective.needs_guarantee:
         raise UnrealizableError(f"the mission {ascii(formula)} is not realizable (J* = infinity): the environment can "
                                 "defeat every policy, so no controller is exported")
     data = C.table()
@@ -186,7 +183,7 @@ def export_json(C, path=None) -> dict:
     """The control automaton as JSON data (written to ``path`` if given).
 
     Keys: ``format`` (``quadlab-control-automaton-2``), ``formula``, ``objective``
-    (what the policy optimises, issue 9), ``worst_case_distance``, ``initial_region``,
+    (what the policy optimises), ``worst_case_distance``, ``initial_region``,
     ``initial`` and ``states`` (:meth:`ControlAutomaton.table`).
     """
     data, text = _json_source(C, path)
@@ -200,7 +197,7 @@ def _json_source(C, path):
         check_output_path(path)
     t = _tables(C)
     data = {"format": "quadlab-control-automaton-2", "formula": t.formula,
-            "objective": getattr(C.policy, "objective", "worst-case"), "worst_case_distance": _num(t.worst_case)}
+            "objective": C.policy.objective.name, "worst_case_distance": _num(t.worst_case)}
     data.update(json.loads(json.dumps(t.data)))  # a copy the caller may change
     return data, json.dumps(data, indent=2, ensure_ascii=True, allow_nan=False) + "\n"
 

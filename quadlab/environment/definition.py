@@ -54,7 +54,7 @@ import math
 import os
 from dataclasses import dataclass, field
 from fractions import Fraction
-from typing import Any
+from typing import Any, Literal
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -232,7 +232,7 @@ class Environment:
         return tuple((r.id, p) for r in self.regions for p in r.properties)
 
     @property
-    def model(self) -> str:
+    def model(self) -> Literal["nondeterministic", "mdp", "game"]:
         """What the file describes, whatever the objective: ``"nondeterministic"``
         when no region is probabilistic (an all-deterministic file included),
         ``"mdp"`` when some are and none is adversarial, ``"game"`` otherwise."""
@@ -282,7 +282,7 @@ def load_environment(path: str | os.PathLike, *, max_bytes: int = DEFAULT_MAX_IN
     >>> load_environment("data/surveillance.yaml", max_bytes=100)
     Traceback (most recent call last):
     ...
-    quadlab.environment.fields.EnvironmentFileError: data/surveillance.yaml: the file is larger than 100 bytes, the input limit; raise it with --max-input-bytes
+    quadlab.errors.EnvironmentFileError: data/surveillance.yaml: the file is larger than 100 bytes, the input limit; raise it with --max-input-bytes
     """
     if not isinstance(path, (str, os.PathLike)):
         raise TypeError(f"load_environment: path must be a str or os.PathLike, got {type(path).__name__}")

@@ -34,12 +34,18 @@ from __future__ import annotations
 import heapq
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from quadlab.errors import InputError
+from quadlab.objectives.base import Objective
+from quadlab.objectives.worst_case import WorstCase
+
+if TYPE_CHECKING:  # pragma: no cover
+    from quadlab.objectives.stochastic.budget_product import BudgetProduct
 from quadlab.product import ProductAutomaton
-from quadlab.structure import TransitionStructure, ranges
+from quadlab.structure import CHUNK_SLOTS, TransitionStructure, ranges, slot_runs
 
 __all__ = ["Policy", "Witness", "solve_exact", "value_iteration", "witness"]
 
@@ -61,14 +67,18 @@ class Policy:
         one is kept).
     iterations : the number of value-iteration sweeps (0 for the exact solver).
     history : per sweep, ``(max change, worst cost over the initial states)``.
+    method : the solver that made it.
+    objective : what it optimises (:mod:`quadlab.objectives`; the paper's
+        :class:`~quadlab.objectives.WorstCase` for value iteration).
     """
 
-    product: ProductAutomaton
+    product: ProductAutomaton | BudgetProduct  # (a budget product for the budget objective's policy)
     values: np.ndarray = field(repr=False)
     slot: np.ndarray = field(repr=False)
     iterations: int = 0
     history: tuple[tuple[float, float], ...] = field(default=(), repr=False)
     method: str = "value iteration"
+    objective: Objective = field(default_factory=WorstCase, repr=False)
 
     @property
     def worst_case(self) -> float:
@@ -97,10 +107,6 @@ def _set_worst(P: TransitionStructure, V: np.ndarray, sets: np.ndarray | None = 
     return np.maximum.reduceat(vals, np.cumsum(size) - size) if len(vals) else np.zeros(0)
 
 
-#: The sweeps visit the slots in runs of about this many (bounded temporaries).
-CHUNK_SLOTS = 1 << 19
-
-
 def _state_chunks(P: TransitionStructure, states: np.ndarray | None):
     """Runs of ``states`` (default: all, in order) with about ``CHUNK_SLOTS`` slots each.
 
@@ -115,13 +121,8 @@ def _state_chunks(P: TransitionStructure, states: np.ndarray | None):
             if hi > lo:
                 yield np.arange(lo, hi), np.diff(P.slot_ptr[lo : hi + 1]), slice(P.slot_ptr[lo], P.slot_ptr[hi])
         return
-    scnt = P.slot_ptr[states + 1] - P.slot_ptr[states]
-    ends = np.cumsum(scnt)
-    cuts = np.searchsorted(ends, np.arange(CHUNK_SLOTS, int(ends[-1]) if len(ends) else 0, CHUNK_SLOTS), side="right")
-    bounds = [0, *np.unique(cuts).tolist(), len(states)]
-    for lo, hi in zip(bounds[:-1], bounds[1:]):
-        if hi > lo:
-            yield states[lo:hi], scnt[lo:hi], ranges(P.slot_ptr[states[lo:hi]], scnt[lo:hi])
+    for lo, hi, scnt, sidx in slot_runs(P.slot_ptr, states, CHUNK_SLOTS):
+        yield states[lo:hi], scnt, sidx
 
 
 def _greedy(P: TransitionStructure, G: np.ndarray, states: np.ndarray | None = None, choose: bool = False):
@@ -130,7 +131,7 @@ def _greedy(P: TransitionStructure, G: np.ndarray, states: np.ndarray | None = N
     slot within ``TIE`` of it (-1 for a state without slots)."""
     count = P.number_of_states if states is None else len(states)
     best = np.full(count, np.inf)
-    choice = np.full(count, -1, dtype=np.int64) if choose else None
+    choice = np.full(count, -1, dtype=np.int64) if choose else np.zeros(0, dtype=np.int64)
     at = 0  # where the run starts in best / choice
     for run, scnt, sidx in _state_chunks(P, states):
         js = P.slot_weight[sidx] + G[P.slot_set[sidx]]  # J(q, a) of the run's slots
@@ -170,8 +171,8 @@ class _Lower:
         self.P, self.states = P, states
         self.slots_into = P.slots_into  # per set, the slots leading to it
         self.sparse_sweeps = 0
-        self.index = None  # (slots sorted by set, per set pointer)
-        self.position = None  # per state of P, its position in ``states`` (-1: not there)
+        self.index: tuple[np.ndarray, np.ndarray] | None = None  # (slots sorted by set, per set pointer)
+        self.position: np.ndarray | None = None  # per state of P, its position in ``states`` (-1: not there)
 
     def __call__(self, G: np.ndarray, sets: np.ndarray) -> np.ndarray:
         P, states = self.P, self.states
@@ -184,9 +185,10 @@ class _Lower:
         after = INDEX_AFTER if INDEX_AFTER is not None else max(1, int(np.log2(max(P.number_of_slots, 2))))
         if self.index is None and self.sparse_sweeps >= after:
             self.index = P.slots_of_set()
-            self.position = np.full(P.number_of_states, -1, dtype=np.int64)
-            self.position[states] = np.arange(len(states))
-        if self.index is not None:
+            position = np.full(P.number_of_states, -1, dtype=np.int64)
+            position[states] = np.arange(len(states))
+            self.position = position
+        if self.index is not None and self.position is not None:
             by_set, ptr = self.index
             hit = np.sort(by_set[ranges(ptr[sets], ptr[sets + 1] - ptr[sets])])  # the slots into the sets
             where = self.position[np.searchsorted(P.slot_ptr, hit, side="right") - 1]  # their owners in states
@@ -409,8 +411,11 @@ class Witness:
 
 
 def witness(policy: Policy) -> Witness:
-    """The environment's counter-strategy on the states where ``J = inf``."""
+    """The environment's counter-strategy on the states where ``J = inf`` (of a
+    min-max policy: on a product automaton)."""
     P = policy.product
+    if not isinstance(P, ProductAutomaton):
+        raise InputError(f"witness: expected a policy on a product automaton, got one on a {type(P).__name__}")
     losing = ~np.isfinite(policy.values)
     counter = {}
     for q in np.flatnonzero(losing):
