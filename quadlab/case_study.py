@@ -74,7 +74,7 @@ class MissionNotRealizable(InputError):
         """Raise for the synthesis ``s`` of the worst-case objective (the
         paper's) if no policy guarantees its mission; ``consequence`` says what
         is not done (e.g. "nothing exported").  The probabilistic objectives
-        (issue 9) have a policy without that guarantee, so they pass."""
+        (since 0.2.0) have a policy without that guarantee, so they pass."""
         if s.objective == "worst-case" and not s.policy.realizable:
             raise cls(f"{s.environment.source}: no policy guarantees the mission {s.formula!r} (J* = infinity); "
                       f"{consequence}. The environment's counter-strategy:", s.witness().describe())

@@ -9,7 +9,7 @@ Examples
 >>> round(s.policy.worst_case, 3), s.first_action
 (9.631, ('r5', 'r1'))
 
-With probabilities (issue 9) the same call answers three more questions:
+With probabilities (since 0.2.0) the same call answers three more questions:
 
 >>> m = synthesize("data/surveillance_probabilistic.yaml", objective="max-probability")
 >>> m.summary()["model"], m.summary()["probability"]
@@ -118,7 +118,12 @@ class Synthesis:
 
     def sample_run(self, seed=None, max_steps: int = 100_000):
         """One run of the control automaton against the sampled environment (it
-        stops, unaccepted, where acceptance has probability 0)."""
+        stops, unaccepted, where acceptance has probability 0).  ``seed``: None
+        or a whole number >= 0 (anything else is an ``InputError``)."""
+        if seed is not None:
+            from quadlab.simulation.config import check_int
+
+            seed = check_int("seed", seed)
         return self.control_automaton.run(choose=self.chooser(seed), max_steps=max_steps)
 
     @property
@@ -244,7 +249,7 @@ def synthesize(
     graph : a precomputed environment graph ``E``.
     thr : value-iteration threshold.
     objective : ``"worst-case"`` (the paper's min-max policy, default),
-        ``"max-probability"``, ``"expected-distance"`` or ``"budget"`` (issue 9:
+        ``"max-probability"``, ``"expected-distance"`` or ``"budget"`` (since 0.2.0:
         probabilities from the file; adversarial regions play against the
         policy).  The paper's value iteration runs for every objective, so
         ``policy`` and ``worst_case_distance`` keep their meaning; the

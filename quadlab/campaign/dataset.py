@@ -27,12 +27,15 @@ from __future__ import annotations
 
 import math
 import os
+import re
+import stat
 import uuid
 from pathlib import Path
 
+from quadlab.errors import InputError
 from quadlab.io.writing import atomic_path
 
-__all__ = ["COLUMNS", "STATUSES", "DatasetWriter", "error_row", "finished_flights", "read_rows", "schema"]
+__all__ = ["COLUMNS", "STATUSES", "DatasetError", "DatasetWriter", "error_row", "finished_flights", "read_rows", "schema"]
 
 _STR, _F64, _I64, _BOOL, _STRS = "string", "float64", "int64", "bool", "list<string>"
 #: The columns of a flight's row, in order, with their types: the key, the
@@ -88,6 +91,8 @@ class DatasetWriter:
 
     def __init__(self, path: str | os.PathLike):
         self.path = Path(path)
+        if self.path.is_symlink():  # a planted link would send the parts to its target
+            raise DatasetError(f"{self.path}: is a symlink, not the dataset's folder; refusing to write through it")
         self.path.mkdir(parents=True, exist_ok=True)
         self.written: set[int] = set(finished_flights(self.path))
 
@@ -113,19 +118,70 @@ class DatasetWriter:
         return len(fresh)
 
 
+class DatasetError(InputError):
+    """A campaign dataset that quadlab did not write (a tampered or foreign
+    part file); the message names the file."""
+
+
+#: The name of a part file quadlab writes: the first flight, a random tag.
+PART_NAME = re.compile(r"part-\d{8,}-[0-9a-f]{8}\.parquet\Z")
+
+
 def _parts(path: Path) -> list[Path]:
-    if not path.is_dir():
+    """The part files of the dataset, each checked before it is opened: a
+    regular file (not a symlink, FIFO or device) named as quadlab names them.
+    Hidden files (a part being written) are skipped; anything else is refused."""
+    try:
+        mode = os.lstat(path).st_mode
+    except FileNotFoundError:
         return []
-    return sorted(p for p in path.iterdir() if p.suffix == ".parquet" and not p.name.startswith((".", "_")))
+    except OSError as exc:
+        raise DatasetError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    if not stat.S_ISDIR(mode):
+        raise DatasetError(f"{path}: not a folder of part files (a symlink, a file or a device); "
+                           "not a dataset quadlab wrote")
+    parts = []
+    for p in sorted(path.iterdir()):
+        if p.name.startswith("."):
+            continue
+        st = os.lstat(p).st_mode
+        if not stat.S_ISREG(st):
+            raise DatasetError(f"{p}: not a regular file (a symlink, a folder, a FIFO or a device); "
+                               "remove it from the dataset")
+        if not PART_NAME.match(p.name):
+            raise DatasetError(f"{p}: not a part file quadlab writes (part-NNNNNNNN-XXXXXXXX.parquet); "
+                               "remove it from the dataset")
+        parts.append(p)
+    return parts
+
+
+def _read_part(part: Path, columns=None):
+    """One part as an Arrow table with :func:`schema`'s columns and types, or a
+    DatasetError naming it (not Parquet, another schema, ``flight`` not int64)."""
+    import pyarrow.parquet as pq
+
+    try:
+        found = pq.read_schema(part)
+    except Exception as exc:  # pyarrow raises several types for a file that is not Parquet
+        raise DatasetError(f"{part}: not a Parquet file ({type(exc).__name__}); remove it from the dataset") from None
+    want = schema()
+    names = set(found.names)
+    missing = [f.name for f in want if f.name not in names]
+    wrong = [f.name for f in want if f.name in names and found.field(f.name).type != f.type]
+    if missing or wrong:
+        detail = f"no column {', '.join(missing[:3])}" if missing else f"column {', '.join(wrong[:3])} of another type"
+        raise DatasetError(f"{part}: {detail}; not a part of a quadlab campaign dataset")
+    try:
+        return pq.read_table(part, columns=columns, schema=want if columns is None else None)
+    except Exception as exc:
+        raise DatasetError(f"{part}: unreadable Parquet ({type(exc).__name__}); remove it from the dataset") from None
 
 
 def finished_flights(path: str | os.PathLike) -> set[int]:
     """The flight numbers already in the dataset (reading only that column)."""
-    import pyarrow.parquet as pq
-
     done: set[int] = set()
     for part in _parts(Path(path)):
-        done.update(pq.read_table(part, columns=["flight"]).column("flight").to_pylist())
+        done.update(_read_part(part, columns=["flight"]).column("flight").to_pylist())
     return done
 
 
@@ -134,12 +190,11 @@ def read_rows(path: str | os.PathLike):
     (the first part file that holds it wins)."""
     import pandas as pd
     import pyarrow as pa
-    import pyarrow.parquet as pq
 
     parts = _parts(Path(path))
     if not parts:
         return schema().empty_table().to_pandas()
-    table = pa.concat_tables([pq.read_table(p, schema=schema()) for p in parts])
+    table = pa.concat_tables([_read_part(p) for p in parts])
     df = table.to_pandas()
     df = df.drop_duplicates("flight", keep="first").sort_values("flight", kind="stable").reset_index(drop=True)
     return df if isinstance(df, pd.DataFrame) else pd.DataFrame(df)

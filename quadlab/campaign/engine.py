@@ -19,6 +19,7 @@ dataset in batches (:mod:`quadlab.campaign.dataset`).
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import os
@@ -28,17 +29,15 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from quadlab.errors import InputError
-from quadlab.io.writing import write_text
-from quadlab.campaign.dataset import DatasetWriter, error_row
+from quadlab.campaign import folder
+from quadlab.campaign.cluster import check_where, connect, local_cluster
+from quadlab.campaign.dataset import DatasetWriter, error_row, finished_flights
+from quadlab.campaign.folder import CampaignError
 from quadlab.campaign.spec import CampaignSpec, CampaignSpecError, load_spec
+from quadlab.io.writing import write_text
 
 __all__ = ["CampaignError", "CampaignInterrupted", "CampaignResult", "Progress", "fly", "local_cluster", "prepare",
            "run_campaign", "synthesize_once"]
-
-
-class CampaignError(InputError):
-    """A campaign that cannot start (output folder, resume, cluster address)."""
 
 
 class CampaignInterrupted(Exception):
@@ -152,11 +151,21 @@ def _worker_name() -> str:
 @dataclass
 class _Prepared:
     spec: CampaignSpec
-    rows: list
     environments: dict  # name -> Environment
     texts: dict  # name -> YAML text (generated: written to DIR/environments)
     paths: dict  # name -> path in the rows
+    missions: dict  # name -> the file's mission
     digest: str
+
+    def iter_rows(self, limit: int | None = None):
+        """The rows in the expansion order (the first ``limit``), one at a time."""
+        rows = self.spec.iter_flights(self.paths, self.missions)
+        return rows if limit is None else itertools.islice(rows, limit)
+
+    @property
+    def rows(self) -> list:
+        """Every row (a list: for small campaigns and tests)."""
+        return list(self.iter_rows())
 
 
 def prepare(spec: CampaignSpec, out: Path) -> _Prepared:
@@ -164,12 +173,13 @@ def prepare(spec: CampaignSpec, out: Path) -> _Prepared:
     import yaml
 
     from quadlab.environment.definition import environment_from_dict, load_environment
+    from quadlab.io.reading import read_text
 
     envs, texts, paths, missions = {}, {}, {}, {}
-    for _k, axis in enumerate(spec.environments):
+    for axis in spec.environments:
         if axis.path is not None:
             env = load_environment(axis.path)
-            texts[axis.name] = Path(axis.path).read_text(encoding="utf-8")
+            texts[axis.name] = read_text(axis.path)
             paths[axis.name] = axis.path
         else:
             try:
@@ -187,8 +197,7 @@ def prepare(spec: CampaignSpec, out: Path) -> _Prepared:
             where = f"missions[{spec.missions.index('file')}]"
             raise CampaignSpecError(f"{spec.source}: {where}: 'file', but environment {axis.name} has no mission; "
                                     "give the missions as formulas")
-    rows = spec.flights(paths, missions)
-    return _Prepared(spec, rows, envs, texts, paths, spec.digest({k: v for k, v in texts.items()}))
+    return _Prepared(spec, envs, texts, paths, missions, spec.digest(texts))
 
 
 def _env_name_of(prepared: _Prepared) -> dict:
@@ -254,60 +263,31 @@ def _in_jupyter() -> bool:
 
 
 def _check_out(out: Path, resume: bool, digest: str) -> None:
-    meta = out / "campaign.json"
+    folder.check_out(out)
     if not resume:
-        if out.exists() and (not out.is_dir() or any(out.iterdir())):
-            raise CampaignError(f"{out}: the output folder is not empty; give --resume to continue the campaign "
-                                "there, or another folder")
+        if out.exists() and any(out.iterdir()):
+            raise CampaignError.worded("{path}: the output folder is not empty; give {resume} to continue the "
+                                       "campaign there, or another folder", path=out)
         return
-    if not meta.is_file():
+    if not (out / "campaign.json").exists():
         raise CampaignError(f"{out}: no campaign to resume there (no campaign.json)")
-    try:
-        old = json.loads(meta.read_text(encoding="utf-8"))["digest"]
-    except (OSError, ValueError, KeyError, TypeError):
-        raise CampaignError(f"{meta}: unreadable; cannot tell whether the campaign changed") from None
+    old = folder.read_metadata(out)["digest"]
     if old != digest:
-        raise CampaignError(f"{out}: the campaign file or its environments changed since the campaign started "
-                            f"(digest {old[:12]} there, {digest[:12]} now); --resume refuses it")
+        raise CampaignError.worded("{path}: the campaign file or its environments changed since the campaign "
+                                   "started (digest {old} there, {new} now); {resume} refuses it",
+                                   path=out, old=old[:12], new=digest[:12])
 
 
 def _write_metadata(out: Path, prepared: _Prepared, spec_text: str | None) -> None:
-    out.mkdir(parents=True, exist_ok=True)
     for axis in prepared.spec.environments:
         if axis.generate is not None:
-            (out / "environments").mkdir(exist_ok=True)
+            folder.make_part(out / "environments")
             write_text(prepared.paths[axis.name], prepared.texts[axis.name])
     if spec_text is not None:
         write_text(out / "spec.yaml", spec_text)
-    meta = {"name": prepared.spec.name, "digest": prepared.digest, "flights": len(prepared.rows),
+    meta = {"name": prepared.spec.name, "digest": prepared.digest, "flights": prepared.spec.count(),
             "source": prepared.spec.source}
     write_text(out / "campaign.json", json.dumps(meta, indent=2) + "\n")
-
-
-def _connect(workers, scheduler, client):
-    """(client, cluster or None, owned): a given client, an existing scheduler or a LocalCluster."""
-    from distributed import Client
-
-    if client is not None:
-        return client, None, False
-    if scheduler is not None:
-        try:
-            return Client(scheduler, timeout="10s"), None, True
-        except (OSError, TimeoutError, ValueError) as exc:
-            raise CampaignError(f"--scheduler {scheduler}: cannot connect: {_one_line(exc)}") from None
-    cluster = local_cluster(workers)
-    return Client(cluster), cluster, True
-
-
-def local_cluster(workers: int | None = None):
-    """A ``distributed.LocalCluster`` of ``workers`` single-threaded processes
-    (default: the number of cores), every server on 127.0.0.1, no dashboard
-    (the scheduler's bare HTTP endpoint on a free port, not 8787)."""
-    from distributed import LocalCluster
-
-    return LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
-                        host="127.0.0.1", dashboard_address=None, silence_logs=40,
-                        scheduler_kwargs={"dashboard_address": "127.0.0.1:0"})
 
 
 def run_campaign(spec: CampaignSpec | str | Path, out: str | Path, *, workers: int | None = None,
@@ -338,52 +318,92 @@ def run_campaign(spec: CampaignSpec | str | Path, out: str | Path, *, workers: i
     CampaignInterrupted
         On Ctrl-C, after saving every finished row.
     """
-    spec_text = None
-    if not isinstance(spec, CampaignSpec):
-        spec_text = Path(spec).read_text(encoding="utf-8") if Path(spec).is_file() else None
-        spec = load_spec(spec)
     out = Path(out)
     if limit is not None and (isinstance(limit, bool) or not isinstance(limit, int) or limit < 0):
-        raise CampaignError(f"--limit must be a whole number >= 0, got {limit!r}")
-    if out.exists() and not out.is_dir():
-        raise CampaignError(f"{out}: exists and is not a folder")
+        raise CampaignError.worded("{limit} must be a whole number >= 0, got {got}", got=repr(limit))
+    check_where(workers, scheduler, client)
+    spec_text = None
+    if not isinstance(spec, CampaignSpec):
+        spec = load_spec(spec)
+        from quadlab.io.reading import read_text
+
+        spec_text = read_text(spec.source)
     prepared = prepare(spec, out)
     _check_out(out, resume, prepared.digest)
-    _write_metadata(out, prepared, spec_text)
-    rows = prepared.rows[:limit] if limit is not None else prepared.rows
-    writer = DatasetWriter(out / "flights.parquet")
-    todo = [r for r in rows if r["flight"] not in writer.written]
-    result = CampaignResult(out=out, total=len(rows), skipped=len(rows) - len(todo))
+    total = spec.count() if limit is None else min(limit, spec.count())
+    done_before = {f for f in finished_flights(out / "flights.parquet") if f < total} if resume else set()
+    result = CampaignResult(out=out, total=total, skipped=len(done_before))
     if announce is not None:
         announce(result)
-    if not todo:
-        return result
-
-    client, cluster, owned = _connect(workers, scheduler, client)
-    bar = Progress(len(todo), enabled=progress)
-    pending: list[dict] = []
-    batch = batch_size or max(1, min(100, len(todo) // 20))
-    futures = []
+    if resume and total == len(done_before):
+        return result  # nothing to fly, nothing to write
+    # connect before anything is written: a dead scheduler leaves nothing behind
+    client, cluster, owned = connect(workers, scheduler, client) if total > len(done_before) else (None, None, False)
     try:
-        from distributed import as_completed
+        out.mkdir(parents=True, exist_ok=True)
+        with folder.FolderLock(out):
+            _write_metadata(out, prepared, spec_text)
+            writer = DatasetWriter(folder.make_part(out / "flights.parquet"))
+            result.skipped = sum(1 for f in writer.written if f < total)  # under the lock: what is there now
+            if client is not None and result.skipped < total:
+                _fly_all(client, prepared, writer, result, limit, progress=progress, batch_size=batch_size,
+                         flush_seconds=flush_seconds, on_row=on_row)
+    finally:
+        if owned:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    return result
 
-        result.workers = len(client.scheduler_info().get("workers", {}))
-        names = _env_name_of(prepared)
-        tag = prepared.digest[:10]
-        t0 = time.perf_counter()
-        syntheses = {}
-        for r in todo:
-            key = (r["environment"], r["mission"], r["objective"], r["budget"])
-            if key not in syntheses:
-                env = prepared.environments[names[r["environment"]]]
-                syntheses[key] = client.submit(synthesize_once, env, *key[1:], key=f"synthesis-{tag}-{len(syntheses)}",
-                                               pure=False)
-            futures.append(client.submit(fly, syntheses[key], r, spec.timeout_s, key=f"flight-{tag}-{r['flight']}",
-                                         pure=False))
-        result.syntheses = len(syntheses)
+
+#: Flights submitted ahead of the finished ones, per worker: the cluster stays
+#: busy while the driver holds only this window of rows and futures.
+WINDOW_PER_WORKER = 8
+
+
+def _fly_all(client, prepared: _Prepared, writer: DatasetWriter, result: CampaignResult, limit: int | None, *,
+             progress: bool, batch_size: int | None, flush_seconds: float, on_row) -> None:
+    """Submit the missing rows, a window at a time, and write their results."""
+    from distributed import as_completed
+
+    spec = prepared.spec
+    todo = (r for r in prepared.iter_rows(limit) if r["flight"] not in writer.written)
+    bar = Progress(result.total - result.skipped, enabled=progress)
+    pending: list[dict] = []
+    batch = batch_size or max(1, min(100, (result.total - result.skipped) // 20))
+    outstanding: dict = {}
+    result.workers = len(client.scheduler_info().get("workers", {}))
+    window = max(64, WINDOW_PER_WORKER * max(1, result.workers), 2 * batch)
+    names = _env_name_of(prepared)
+    tag = prepared.digest[:10]
+    syntheses: dict = {}
+    ahead = as_completed()
+
+    def submit_next() -> bool:
+        r = next(todo, None)
+        if r is None:
+            return False
+        key = (r["environment"], r["mission"], r["objective"], r["budget"])
+        if key not in syntheses:
+            env = prepared.environments[names[r["environment"]]]
+            syntheses[key] = client.submit(synthesize_once, env, *key[1:], key=f"synthesis-{tag}-{len(syntheses)}",
+                                           pure=False)
+        f = client.submit(fly, syntheses[key], r, spec.timeout_s, key=f"flight-{tag}-{r['flight']}", pure=False)
+        outstanding[f.key] = f
+        ahead.add(f)
+        return True
+
+    t0 = time.perf_counter()
+    try:
+        for _ in range(window):
+            if not submit_next():
+                break
         last_flush = time.perf_counter()
-        for future in as_completed(futures):
+        for future in ahead:
             row, seconds = future.result()
+            outstanding.pop(future.key, None)
+            future.release()
+            submit_next()
             now = time.perf_counter()
             if result.done == 0:
                 result.first_result = now - t0
@@ -399,14 +419,14 @@ def run_campaign(spec: CampaignSpec | str | Path, out: str | Path, *, workers: i
                 writer.write(pending)
                 pending, last_flush = [], now
             bar.update(result.done, result.failed + result.errors)
-            future.release()
+        result.syntheses = len(syntheses)
         writer.write(pending)
         pending = []
         result.wall = time.perf_counter() - t0
         bar.update(result.done, result.failed + result.errors, final=True)
     except KeyboardInterrupt:
         # every row that has finished, processed or not, is saved
-        for f in futures:
+        for f in outstanding.values():
             if f.status == "finished":
                 try:
                     row, _ = f.result(timeout=1)
@@ -418,10 +438,5 @@ def run_campaign(spec: CampaignSpec | str | Path, out: str | Path, *, workers: i
         writer.write(pending)
         raise CampaignInterrupted(result) from None
     finally:
-        for f in futures:
+        for f in outstanding.values():
             f.cancel()
-        if owned:
-            client.close()
-            if cluster is not None:
-                cluster.close()
-    return result

@@ -28,7 +28,7 @@ from quadlab.io.writing import atomic_path, write_text
 from quadlab.campaign.dataset import read_rows
 from quadlab.campaign.spec import FAULT_AXES
 
-__all__ = ["AXES", "summarize", "summary_markdown", "wilson_interval", "write_report"]
+__all__ = ["AXES", "markdown_text", "summarize", "summary_markdown", "wilson_interval", "write_report"]
 
 #: The parameter columns a campaign varies, in the expansion order.
 AXES = ("environment", "mission", "objective", "budget", "controller", "projector", "noise", "dropout", "latency",
@@ -109,14 +109,39 @@ def _cells(s: dict) -> list[str]:
             f(s["error_p90"] * 100, ".2f"), f(s["clearance_p10"], ".3f"), f(s["clearance_min"], ".3f")]
 
 
-def _md_escape(text: str) -> str:
-    return "".join(c if c.isprintable() else " " for c in str(text)).replace("|", "\\|").replace("`", "'")
+#: HTML's special characters as entities; Markdown's (emphasis, code, links,
+#: images, tables, strike-through) behind a backslash.
+_MD_ENTITIES = {"&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;"}
+_MD_SPECIAL = frozenset("\\`*_[]~|!#")
+
+
+def markdown_text(text) -> str:
+    """``text`` (a campaign's name, a path, a mission, any value from the input)
+    as inert Markdown: no HTML tag, no link or image, no emphasis or code, no
+    table cell break, on one line.
+
+    Examples
+    --------
+    >>> markdown_text("<img src=x onerror=alert(1)> [c](javascript:alert(1)) a|b")
+    '&lt;img src=x onerror=alert(1)&gt; \\\\[c\\\\](javascript:alert(1)) a\\\\|b'
+    """
+    out = []
+    for c in str(text):
+        if not c.isprintable():
+            out.append(" ")
+        elif c in _MD_ENTITIES:
+            out.append(_MD_ENTITIES[c])
+        elif c in _MD_SPECIAL:
+            out.append("\\" + c)
+        else:
+            out.append(c)
+    return "".join(out)
 
 
 def summary_markdown(df, name: str = "campaign") -> str:
     """The summary as Markdown tables: all flights, then one table per varying axis."""
     summary = summarize(df)
-    lines = [f"# Campaign {_md_escape(name)}", "",
+    lines = [f"# Campaign {markdown_text(name)}", "",
              f"{summary['all']['flights']} flights: {summary['all']['success']} successful, "
              f"{summary['all']['failed']} failed, {summary['all']['errors']} errors.", ""]
 
@@ -124,7 +149,7 @@ def summary_markdown(df, name: str = "campaign") -> str:
         lines.extend([f"## {title}", "", "| " + " | ".join((key, *_HEAD)) + " |",
                       "|" + "---|" * (len(_HEAD) + 1)])
         for value, s in groups:
-            lines.append("| " + " | ".join([_md_escape(value), *_cells(s)]) + " |")
+            lines.append("| " + " | ".join([markdown_text(value), *_cells(s)]) + " |")
         lines.append("")
 
     table("All flights", "", [("all", summary["all"])])
@@ -260,15 +285,15 @@ def _save(fig, path: Path) -> Path:
 def write_report(out: str | Path, name: str | None = None) -> dict:
     """Write ``summary.md`` and the figures of the campaign in ``out`` from its
     dataset alone; returns ``{"summary": markdown, "files": [paths]}``."""
-    import json
-
     out = Path(out)
     df = read_rows(out / "flights.parquet")
     if name is None:
+        from quadlab.campaign.folder import CampaignError, read_metadata
+
         try:
-            name = json.loads((out / "campaign.json").read_text(encoding="utf-8"))["name"]
-        except (OSError, ValueError, KeyError):
-            name = out.name
+            name = str(read_metadata(out).get("name", out.name))
+        except CampaignError:
+            name = out.name  # the summary escapes whatever the name is
     text = summary_markdown(df, name)
     files = [write_text(out / "summary.md", text + "\n")]
     if not len(df):

@@ -53,10 +53,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from quadlab.errors import InputError
-from quadlab.io.reading import show
+from quadlab.io.reading import show, show_kind
 
 __all__ = ["CampaignSpec", "CampaignSpecError", "EnvironmentAxis", "load_spec", "parse_spec", "FAULT_AXES",
-           "ROW_PARAMETERS"]
+           "GENERATOR_LIMITS", "MAX_FLIGHTS", "MAX_GENERATED_REGIONS", "ROW_PARAMETERS"]
 
 #: The fault axes and the default of each (that of ``quadlab simulate``).
 FAULT_AXES = {"noise": 0.0005, "dropout": 0.0, "latency": 0.0, "gust": None}
@@ -65,8 +65,16 @@ ROW_PARAMETERS = ("environment", "mission", "objective", "budget", "controller",
                   "latency", "gust", "seed")
 _TOP = ("name", "environments", "missions", "objective", "budget", "controllers", "projector", "faults", "timeout_s")
 _GENERATORS = {"city": ("regions", "obstacles", "seeds"), "random": ("regions", "obstacles", "seeds")}
-#: Most flights one campaign file may expand to.
-MAX_FLIGHTS = 10_000_000
+#: Most flights one campaign file may expand to (the rows are streamed, never
+#: all held in memory; the dataset of this many rows still fits a laptop).
+MAX_FLIGHTS = 1_000_000
+#: Largest generated environment, (regions, obstacles), per generator: sizes
+#: that generate and validate in a few seconds (``random`` places its regions
+#: by rejection, so it grows faster than ``city``).
+GENERATOR_LIMITS = {"city": (1_000, 500), "random": (50, 10)}
+#: Most regions over all the generated environments of one campaign (each seed
+#: is one environment, generated before anything runs, ``--dry-run`` included).
+MAX_GENERATED_REGIONS = 5_000
 
 
 class CampaignSpecError(InputError):
@@ -133,15 +141,20 @@ class CampaignSpec:
         return n
 
     def flights(self, environment_paths: dict | None = None, missions_of: dict | None = None) -> list[dict]:
-        """Every flight's parameters in the expansion order.
+        """Every flight's parameters in the expansion order (a list; see :meth:`iter_flights`).
 
         ``environment_paths`` maps an environment's name to the path written in
         the rows (default: its file, or ``environments/NAME.yaml``);
         ``missions_of`` maps it to its file's mission (for ``missions: [file]``).
         """
-        rows = []
+        return list(self.iter_flights(environment_paths, missions_of))
+
+    def iter_flights(self, environment_paths: dict | None = None, missions_of: dict | None = None):
+        """The rows of :meth:`flights` one at a time, so that a large campaign is
+        never held in memory (``campaign --dry-run``, the engine)."""
         fault_names = [name for name, _ in self.faults]
         defaults = {k: v for k, v in FAULT_AXES.items() if k not in fault_names}
+        n = 0
         for env in self.environments:
             path = (environment_paths or {}).get(env.name) or env.path or f"environments/{env.name}.yaml"
             for mission in self.missions:
@@ -150,12 +163,12 @@ class CampaignSpec:
                     for mode, replicates in self.projectors:
                         for seed in range(replicates):
                             for values in itertools.product(*(v for _, v in self.faults)):
-                                row = {"flight": len(rows), "environment": path, "mission": formula,
+                                row = {"flight": n, "environment": path, "mission": formula,
                                        "objective": objective, "budget": budget, "controller": controller,
                                        "projector": mode, **defaults, **dict(zip(fault_names, values)),
                                        "seed": seed}
-                                rows.append({k: row[k] for k in ("flight", *ROW_PARAMETERS)})
-        return rows
+                                n += 1
+                                yield {k: row[k] for k in ("flight", *ROW_PARAMETERS)}
 
     def digest(self, environment_texts: dict[str, str] | None = None) -> str:
         """SHA-256 of the parsed file and of the environment files it names
@@ -196,7 +209,7 @@ def parse_spec(data, source: str = "<memory>", base: str | Path = ".") -> Campai
     """Validate the parsed campaign mapping (see the module docstring)."""
     v = _Checker(source)
     if not isinstance(data, dict):
-        v.fail("", f"expected a mapping with at least 'name' and 'environments', got {show(data)}")
+        v.fail("", f"expected a mapping with at least 'name' and 'environments', got {show_kind(data)}")
     v.known(data, "", _TOP)
     if "name" not in data:
         v.fail("name", "missing (the campaign's name)")
@@ -220,6 +233,8 @@ def parse_spec(data, source: str = "<memory>", base: str | Path = ".") -> Campai
             v.fail("budget", "is only used with objective: budget")
         budgets = tuple(v.number(b, w, minimum=0.0, strict=True)
                         for b, w in v.items(data["budget"], "budget", scalar=True))
+        if len(set(budgets)) != len(budgets):
+            v.fail("budget", "a value is repeated")
     elif "budget" in objectives:
         v.fail("budget", "missing: objective 'budget' needs a budget (metres), one value or a list")
 
@@ -254,6 +269,7 @@ def _objectives() -> tuple[str, ...]:
 def _environments(v, value, base: Path) -> tuple[EnvironmentAxis, ...]:
     out: list[EnvironmentAxis] = []
     names: dict[str, str] = {}
+    generated = 0
     for item, where in v.items(value, "environments"):
         if isinstance(item, str):
             if not item.strip():
@@ -269,10 +285,15 @@ def _environments(v, value, base: Path) -> tuple[EnvironmentAxis, ...]:
             if kind not in _GENERATORS:
                 v.fail(f"{where}.generate", f"expected one of {', '.join(_GENERATORS)}, got {show(kind)}")
             v.known(item, where, ("generate", *_GENERATORS[kind]))
-            regions = v.integer(item.get("regions", 12), f"{where}.regions", minimum=1, maximum=100_000)
-            obstacles = v.integer(item.get("obstacles", 8), f"{where}.obstacles", minimum=0, maximum=100_000)
-            seeds = [v.integer(s, w, minimum=0, maximum=2 ** 32 - 1)
-                     for s, w in v.items(item.get("seeds", [0]), f"{where}.seeds", scalar=True)]
+            most_regions, most_obstacles = GENERATOR_LIMITS[kind]
+            regions = v.integer(item.get("regions", 12), f"{where}.regions", minimum=1, maximum=most_regions)
+            obstacles = v.integer(item.get("obstacles", 8), f"{where}.obstacles", minimum=0, maximum=most_obstacles)
+            seed_items = v.items(item.get("seeds", [0]), f"{where}.seeds", scalar=True)
+            generated += regions * len(seed_items)
+            if generated > MAX_GENERATED_REGIONS:
+                v.fail(f"{where}.seeds", f"the generated environments would have {generated} regions in all, more "
+                                         f"than the limit of {MAX_GENERATED_REGIONS} (fewer seeds or regions)")
+            seeds = [v.integer(s, w, minimum=0, maximum=2 ** 32 - 1) for s, w in seed_items]
             axes = [EnvironmentAxis(f"{kind}-r{regions}-o{obstacles}-s{s}", generate=(kind, regions, obstacles, s))
                     for s in seeds]
         else:
@@ -297,6 +318,8 @@ def _projectors(v, value) -> tuple[tuple[str, int], ...]:
             out.append((item, 1))
         else:
             v.fail(where, f"expected adversary, {{random: N}} or {{sample: N}}, got {show(item)}")
+        if out[-1][0] in (mode for mode, _ in out[:-1]):
+            v.fail(where, f"projector {out[-1][0]} is already given (its replicates would fly the same seeds again)")
     return tuple(out)
 
 
@@ -314,6 +337,8 @@ def _faults(v, value) -> tuple[tuple[str, tuple], ...]:
             else:
                 lo, hi = bounds[axis]
                 checked.append(v.number(item, where, minimum=lo, maximum=hi))
+        if len(set(map(repr, checked))) != len(checked):
+            v.fail(f"faults.{axis}", "a value is repeated (each would fly the same flights again)")
         out.append((axis, tuple(checked)))
     return tuple(out)
 

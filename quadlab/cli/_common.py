@@ -140,15 +140,16 @@ def parse_choices(option: str, text: str, choices) -> list[str]:
 
 def check_outputs(**targets) -> None:
     """Check every requested output file (``option=path``, None when not
-    requested) before any long work; the error names the file."""
-    from quadlab.io.writing import check_output_path
+    requested) before any long work; the error names the file.  ``figure``
+    must also name an image format that can be written."""
+    from quadlab.io.writing import check_figure_path, check_output_path
 
     for option, path in targets.items():
         if path is None:
             continue
         if str(path) == "":
             raise UsageError(f"--{option.replace('_', '-')}: expected a file name, got an empty string")
-        check_output_path(path)
+        (check_figure_path if option == "figure" else check_output_path)(path)
 
 
 # --------------------------------------------------------------------------
@@ -205,7 +206,9 @@ def load_environment_from_args(args, path=None):
 @contextlib.contextmanager
 def reported_warnings():
     """Print the library's warnings about the user's input (formula atoms that
-    no region shows) as ``quadlab: warning: ...`` lines, escaped."""
+    no region shows) as ``quadlab: warning: ...`` lines, escaped; pass every
+    other warning on once, after the recording block has ended (re-emitting it
+    inside the block would record it again, for ever)."""
     from quadlab.synthesis import UnknownAtomsWarning
 
     with warnings.catch_warnings(record=True) as caught:
@@ -213,11 +216,14 @@ def reported_warnings():
         try:
             yield
         finally:
-            for w in caught:
-                if issubclass(w.category, UnknownAtomsWarning):
-                    warn(w.message)
-                else:
-                    warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+            recorded = list(caught)
+    seen = set()
+    for w in recorded:
+        if issubclass(w.category, UnknownAtomsWarning):
+            warn(w.message)
+        elif (key := (str(w.message), w.category, w.filename, w.lineno)) not in seen:
+            seen.add(key)
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
 
 
 def synthesize_from_args(args, env=None):
@@ -246,7 +252,7 @@ def refuse_unrealizable(s, consequence: str) -> None:
 
 
 def objective_args(q) -> None:
-    """``--objective``, ``--budget`` and ``--budget-resolution`` (issue 9)."""
+    """``--objective``, ``--budget`` and ``--budget-resolution``."""
     from quadlab.synthesis import OBJECTIVES
 
     q.add_argument("--objective", choices=OBJECTIVES, default=OBJECTIVES[0],

@@ -1,5 +1,5 @@
 """``quadlab campaign`` and ``campaign-report``: many flights over the axes of a
-campaign file, on a local Dask cluster or an existing one (issue 10)."""
+campaign file, on a local Dask cluster or an existing one."""
 
 from __future__ import annotations
 
@@ -27,22 +27,31 @@ def register(sub) -> None:
 
 
 def cmd_campaign(args) -> int:
+    from quadlab.campaign import CampaignError
+
+    try:
+        return _campaign(args)
+    except CampaignError as exc:  # the library names its parameters; the command its options
+        raise UsageError(exc.cli) from None
+
+
+def _campaign(args) -> int:
     from pathlib import Path
 
     from quadlab.campaign import CampaignInterrupted, load_spec, run_campaign
     from quadlab.campaign.engine import prepare
     from quadlab.campaign.report import write_report
 
-    if args.workers is not None and not 1 <= args.workers <= 1024:
-        raise UsageError(f"--workers must be between 1 and 1024, got {args.workers}")
     if args.limit is not None and args.limit < 0:
         raise UsageError(f"--limit must be >= 0, got {args.limit}")
     spec = load_spec(args.spec)
     if args.dry_run:
-        rows = prepare(spec, Path(args.out)).rows
-        shown = rows[: args.limit] if args.limit is not None else rows
-        say("\n".join(" ".join(f"{k}={r[k]}" for k in r) for r in shown))
-        say(f"{spec.name}: {len(rows)} flights" + (f", {len(shown)} with --limit {args.limit}" if args.limit is not None else ""))
+        prepared = prepare(spec, Path(args.out))
+        shown = 0
+        for r in prepared.iter_rows(args.limit):  # streamed: a large campaign is never held in memory
+            say(" ".join(f"{k}={r[k]}" for k in r))
+            shown += 1
+        say(f"{spec.name}: {spec.count()} flights" + (f", {shown} with --limit {args.limit}" if args.limit is not None else ""))
         return 0
 
     def announce(result):
@@ -70,12 +79,18 @@ def cmd_campaign(args) -> int:
 def cmd_campaign_report(args) -> int:
     from pathlib import Path
 
+    from quadlab.campaign import CampaignError
+    from quadlab.campaign.folder import check_part
     from quadlab.campaign.report import write_report
 
     out = Path(args.dir)
-    if not (out / "flights.parquet").is_dir():
+    if not (out / "flights.parquet").exists() and not (out / "flights.parquet").is_symlink():
         raise UsageError(f"{out}: not a campaign folder (no flights.parquet)")
-    report = write_report(out)
+    try:
+        check_part(out / "flights.parquet")
+        report = write_report(out)
+    except CampaignError as exc:
+        raise UsageError(exc.cli) from None
     say(report["summary"])
     say(f"written in {out}: " + ", ".join(p.name for p in report["files"]))
     return 0

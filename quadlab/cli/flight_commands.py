@@ -8,6 +8,11 @@ import json
 from quadlab.cli._common import UsageError, check_outputs, objective_args, mission_args, parse_observations, refuse_unrealizable, say, synthesize_from_args
 
 
+#: What ``--random`` and ``--sample`` hold when given without a seed: not an
+#: int, so that no number given on the command line (-1 included) can mean it.
+_NO_SEED = object()
+
+
 def register(sub) -> None:
     from quadlab.simulation.flight_config import CONTROLLERS
 
@@ -17,9 +22,9 @@ def register(sub) -> None:
     grp = m.add_mutually_exclusive_group()
     grp.add_argument("--observe", help="properties shown at each visit, the initial first")
     grp.add_argument("--adversary", action="store_true", help="the policy's worst case at every visit (the default)")
-    grp.add_argument("--random", type=int, nargs="?", const=-1, metavar="SEED",
+    grp.add_argument("--random", type=int, nargs="?", const=_NO_SEED, metavar="SEED",
                      help="uniformly random properties (SEED: the same as --seed)")
-    grp.add_argument("--sample", type=int, nargs="?", const=-1, metavar="SEED",
+    grp.add_argument("--sample", type=int, nargs="?", const=_NO_SEED, metavar="SEED",
                      help="probabilistic regions draw from their probabilities, the others are adversarial "
                           "(SEED: the same as --seed)")
     m.add_argument("--seed", type=int, default=None,
@@ -45,7 +50,9 @@ def flight_config_from_args(args):
     seed = args.seed
     for option in ("random", "sample"):
         given = getattr(args, option)
-        if given is not None and given != -1:
+        if given is not None and given is not _NO_SEED:
+            if given < 0:
+                raise UsageError(f"--{option}: the seed must be a whole number >= 0, got {given}")
             if seed is not None and seed != given:
                 raise UsageError(f"--{option} {given} and --seed {seed}: give the seed once")
             seed = given

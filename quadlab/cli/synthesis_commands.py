@@ -84,7 +84,8 @@ def _report_modes(formula, fsa):
     """Say whether the tight automaton accepts earlier than the informative one."""
     from quadlab.spec.automaton import compare_acceptance
 
-    say(compare_acceptance(formula, props=fsa.props, alphabet=fsa.alphabet_kind).summary())
+    # a formula without atoms (true, false) has no props: the comparison takes its own (none)
+    say(compare_acceptance(formula, props=fsa.props or None, alphabet=fsa.alphabet_kind).summary())
 
 
 def cmd_synthesize(args) -> int:
@@ -108,8 +109,10 @@ def cmd_synthesize(args) -> int:
               f"value iteration: {s.policy.iterations} iterations"]
     if s.policy.realizable:
         lines.append(f"worst-case distance J* = {s.policy.worst_case:.3f} m")
-        if s.first_action is None:
+        if s.first_action is None and all(s.control_automaton.product.final[int(q)] for q in s.product.initial):
             lines.append("the mission is accepted at the start: nothing to fly")
+        elif s.first_action is None:
+            lines.append("no first action: the policy's first move depends on what the start shows, or it has none")
         else:
             lines.append(f"first action: {s.first_action[0]} -> {s.first_action[1]}")
     else:
@@ -146,12 +149,14 @@ def cmd_run(args) -> int:
     from quadlab.controller.control_automaton import ObservationError
 
     observations = parse_observations(args.observe) if args.observe is not None else None
+    if args.sample is not None and args.sample < 0:
+        raise UsageError(f"--sample: the seed must be a whole number >= 0, got {args.sample}")
     s = synthesize_from_args(args)
     C = s.control_automaton
+    refuse_unrealizable(s, "nothing to run")
     if args.sample is not None:
         run = s.sample_run(args.sample)
     else:
-        refuse_unrealizable(s, "nothing to run")
         try:
             run = C.run(observations) if observations is not None else C.run(adversary=True)
         except ObservationError as exc:

@@ -149,7 +149,8 @@ class _Tables:
     data: dict  # C.table(): the reachable automaton as plain data
     ids: tuple[int, ...]  # 0 is q_C^init
     transitions: dict  # id -> {observation: id}
-    expect: dict  # id -> the region of the next observation (0: the initial region; None: accepted)
+    expect: dict  # id -> the region of the next observation (0: the initial region; None: accepted or no move)
+    no_move: frozenset = frozenset()  # ids where the policy has no move and the mission is not accepted
 
 
 _CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
@@ -167,10 +168,13 @@ def _tables(C) -> _Tables:
     data = C.table()
     transitions = {0: data["initial"]["on_observation"]}
     expect = {0: data["initial_region"]}
+    no_move = set()
     for row in data["states"]:
         transitions[row["id"]] = row["on_observation"]
         expect[row["id"]] = row["next_region"]
-    t = _Tables(formula, float(C.policy.worst_case), data, tuple(expect), transitions, expect)
+        if row["next_region"] is None and not row["final"]:
+            no_move.add(row["id"])  # acceptance has probability 0 from here: not "accepted"
+    t = _Tables(formula, float(C.policy.worst_case), data, tuple(expect), transitions, expect, frozenset(no_move))
     _CACHE[C] = t
     return t
 
@@ -186,7 +190,7 @@ def export_json(C, path=None) -> dict:
     """The control automaton as JSON data (written to ``path`` if given).
 
     Keys: ``format`` (``quadlab-control-automaton-2``), ``formula``, ``objective``
-    (what the policy optimises, issue 9), ``worst_case_distance``, ``initial_region``,
+    (what the policy optimises), ``worst_case_distance``, ``initial_region``,
     ``initial`` and ``states`` (:meth:`ControlAutomaton.table`).
     """
     data, text = _json_source(C, path)
@@ -225,7 +229,7 @@ INITIAL_REGION = {initial}
 # state -> observation -> next state (0 is the initial state)
 TRANSITIONS = {transitions}
 # state -> the region where the next observation is expected (None: mission accepted)
-NEXT_REGION = {expect}
+NEXT_REGION = {expect}{no_move_table}
 
 _state = 0
 
@@ -245,9 +249,16 @@ def next_region(region, observation):
     options = TRANSITIONS[_state]
     if observation not in options:
         raise ValueError(f"region {{region}} cannot show {{observation!r}}; it shows one of {{', '.join(options)}}")
-    _state = options[observation]
+    _state = options[observation]{no_move_check}
     return NEXT_REGION[_state]
 '''
+
+#: What the Python export adds when the policy has states without a move that
+#: are not accepting (a policy whose probability of acceptance is 0 there).
+_PYTHON_NO_MOVE = '''
+    if _state in NO_MOVE:
+        raise RuntimeError(f"the mission cannot be accepted after {observation!r} at {region}: the policy has no move")'''
+_NO_MOVE_MESSAGE = "the mission cannot be accepted from here: the policy has no move"
 
 
 def export_python(C, path=None) -> str:
@@ -270,7 +281,10 @@ def _python_source(C, path) -> str:
         check_output_path(path)
     t = _tables(C)
     src = _PYTHON.format(comment_mission=plain_text(t.formula), worst=ascii(_num(t.worst_case)), mission=ascii(t.formula),
-                         initial=ascii(t.expect[0]), transitions=ascii(t.transitions), expect=ascii(t.expect))
+                         initial=ascii(t.expect[0]), transitions=ascii(t.transitions), expect=ascii(t.expect),
+                         no_move_table=("\n# states where the policy has no move: the mission is not accepted there\n"
+                                        "NO_MOVE = {" + ", ".join(map(str, sorted(t.no_move))) + "}") if t.no_move else "",
+                         no_move_check=_PYTHON_NO_MOVE if t.no_move else "")
     return src
 
 
@@ -331,6 +345,9 @@ def _matlab_source(C, path, name) -> str:
     ]
     for sid in t.ids:
         lines.append(f"  case {sid}")
+        if sid in t.no_move:
+            lines.append(f"    error('{name}:nomove', '{_NO_MOVE_MESSAGE}; call {name}(''reset'')');")
+            continue
         if t.expect[sid] is None:
             lines.append(f"    error('{name}:accepted', 'the mission is already accepted; call {name}(''reset'')');")
             continue
@@ -350,6 +367,9 @@ def _matlab_source(C, path, name) -> str:
     lines.append("switch state")
     for sid in t.ids[1:]:
         lines.append(f"  case {sid}")
+        if sid in t.no_move:
+            lines.append(f"    error('{name}:nomove', '{_NO_MOVE_MESSAGE}');")
+            continue
         lines.append(f"    next = {m(t.expect[sid] or '')};")
     lines.append("end")
     lines.append("end")

@@ -27,7 +27,7 @@ import numpy as np
 import shapely
 from shapely.geometry import Polygon
 
-from quadlab.io.reading import InputFileError, show
+from quadlab.io.reading import InputFileError, show, show_kind
 
 __all__ = [
     "CSS_COLORS",
@@ -54,6 +54,14 @@ MAX_COORDINATE = 1e6
 MAX_POLYGON_VERTICES = 100_000
 #: How far from 1 the probabilities of one region may sum.
 PROBABILITY_SUM_TOLERANCE = Fraction(1, 10**9)
+#: A probability written as a string: at most this many digits in each number
+#: (mantissa, numerator, denominator) and an exponent of at most this size, so
+#: that exact arithmetic on it stays cheap ("1e-99999999" is 11 characters).
+MAX_PROBABILITY_DIGITS = 40
+MAX_PROBABILITY_EXPONENT = 324
+_PROBABILITY_TEXT = re.compile(
+    r"\s*(?:(?P<num>\d+)\s*/\s*(?P<den>\d+)"
+    r"|(?P<int>\d*)(?:\.(?P<frac>\d*))?(?:[eE](?P<exp>[+-]?\d+))?)\s*\Z")
 
 class EnvironmentFileError(InputFileError):
     """Bad environment input; the one-line message names the file and the field.
@@ -139,7 +147,9 @@ class FieldValidator:
 
     def mapping(self, data, where, required, optional):
         if not isinstance(data, dict):
-            self.fail(where or "(top level)", f"expected a mapping, got {show(data)}")
+            # at the top level, a file that is not a mapping may be anything
+            # (/etc/passwd): say what it is, not what it holds
+            self.fail(where or "(top level)", f"expected a mapping, got {show(data) if where else show_kind(data)}")
         allowed = set(required) | set(optional)
         for key in data:  # unknown keys first: a misspelt key is named as such
             if key not in allowed:
@@ -281,15 +291,30 @@ class FieldValidator:
             # the shortest decimal that reads back as this float: 0.7 -> 7/10
             q = Fraction(repr(value)) if math.isfinite(value) else None
         elif isinstance(value, str) and len(value) <= 1000:
-            try:
-                q = Fraction(value.strip())
-            except (ValueError, ZeroDivisionError):
-                q = None
+            q = self._probability_text(value, where, rid)
         if q is None:
             self.fail(where, f"region {rid!r}: expected a probability (a number or a string such as \"1/3\"), got {_kind(value)}")
         if not 0 < q <= 1:
             self.fail(where, f"region {rid!r}: a probability must be in (0, 1], got {show(value)}")
         return q
+
+
+    def _probability_text(self, text: str, where, rid) -> Fraction | None:
+        """A decimal (``0.25``, ``2.5e-1``) or a fraction (``1/4``) read exactly,
+        refusing before any arithmetic more digits or a larger exponent than the
+        limits (:data:`MAX_PROBABILITY_DIGITS`, :data:`MAX_PROBABILITY_EXPONENT`)."""
+        m = _PROBABILITY_TEXT.match(text)
+        if m is None or (m["num"] is None and not (m["int"] or m["frac"])):
+            return None
+        digits = max(len(m["num"] or ""), len(m["den"] or ""), len((m["int"] or "") + (m["frac"] or "")))
+        exponent = m["exp"]
+        if digits > MAX_PROBABILITY_DIGITS or (exponent is not None and (
+                len(exponent.lstrip("+-").lstrip("0")) > 4 or abs(int(exponent)) > MAX_PROBABILITY_EXPONENT)):
+            self.fail(where, f"region {rid!r}: a probability of at most {MAX_PROBABILITY_DIGITS} digits and an "
+                             f"exponent of at most {MAX_PROBABILITY_EXPONENT}, got {show(text)}")
+        if m["num"] is not None:
+            return None if int(m["den"]) == 0 else Fraction(int(m["num"]), int(m["den"]))
+        return Fraction(f"{m['int'] or '0'}.{m['frac'] or '0'}e{exponent or '0'}")
 
 
 def _kind(value) -> str:

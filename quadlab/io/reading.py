@@ -45,6 +45,7 @@ import sys
 from quadlab.errors import InputError
 
 __all__ = [
+    "show_kind",
     "DEFAULT_MAX_INPUT_BYTES",
     "MAX_YAML_DEPTH",
     "InputFileError",
@@ -77,6 +78,22 @@ class InputFileError(InputError):
         self.message = message
         where = f"{source}: {field_path}" if field_path else source
         super().__init__(f"{where}: {message}")
+
+
+def show_kind(value) -> str:
+    """What ``value`` is, without any of its text: for a document that is not
+    the mapping expected (a file that is no YAML of ours, such as /etc/passwd).
+
+    >>> show_kind("root:x:0:0"), show_kind([1]), show_kind(3)
+    ('text (10 characters)', 'a list of 1', 'a number')
+    """
+    if isinstance(value, str):
+        return f"text ({len(value)} characters)"
+    if value is None or isinstance(value, (bool, list, tuple, dict)):
+        return show(value)
+    if isinstance(value, (int, float)):
+        return "a number"
+    return f"a {type(value).__name__}"
 
 
 def show(value, limit: int = 60) -> str:

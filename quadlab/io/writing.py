@@ -33,7 +33,8 @@ from pathlib import Path
 
 from quadlab.errors import InputError
 
-__all__ = ["OutputError", "atomic_path", "check_output_folder", "check_output_path", "write_bytes", "write_text"]
+__all__ = ["FIGURE_FORMATS", "OutputError", "atomic_path", "check_figure_path", "check_output_folder", "check_output_path",
+           "write_bytes", "write_text"]
 
 
 class OutputError(InputError):
@@ -73,6 +74,21 @@ def check_output_path(path: str | os.PathLike) -> Path:
     if not parent.is_dir():
         raise OutputError(f"{p}: {parent} is not a folder")
     _check_writable_folder(p, parent)
+    return p
+
+
+#: The image formats a figure can be written in, by the file's suffix (none: PNG).
+FIGURE_FORMATS = ("png", "pdf", "svg")
+
+
+def check_figure_path(path: str | os.PathLike) -> Path:
+    """:func:`check_output_path`, and a suffix naming one of :data:`FIGURE_FORMATS`
+    (checked before any figure is drawn)."""
+    p = check_output_path(path)
+    suffix = p.suffix.lstrip(".").lower()
+    if suffix and suffix not in FIGURE_FORMATS:
+        raise OutputError(f"{p}: unknown image format {suffix!r}; give a file name ending in "
+                          + ", ".join(f".{f}" for f in FIGURE_FORMATS))
     return p
 
 

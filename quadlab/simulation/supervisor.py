@@ -216,7 +216,12 @@ class Supervisor(LeafSystem):
         nxt = self.run.step(region, prop)
         s = replace(s.event(t, "sense", f"{region}:{prop}"), regions=s.regions + (region,),
                     observations=s.observations + (prop,), hover_since=math.nan)
-        if nxt is None or self.run.accepted:
+        if nxt is None and not self.run.accepted:
+            # the policy has no move here (acceptance has probability 0 from this
+            # state): the flight ends, unaccepted
+            return self._fail(t, s, f"the policy has no move from {region} after {prop}: "
+                                    "the mission cannot be accepted from here")
+        if self.run.accepted:
             s = replace(s.event(t, "accepted", region), accepted=True)
             x, y, z = s.plan.target
             if self.land:

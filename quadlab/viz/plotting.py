@@ -529,8 +529,9 @@ def save_figure(ax, path) -> None:
     """Save the figure of ``ax`` to ``path`` (PNG, PDF, SVG by suffix), atomically, and close it."""
     import matplotlib.pyplot as plt
 
-    from quadlab.io.writing import atomic_path
+    from quadlab.io.writing import atomic_path, check_figure_path
 
+    check_figure_path(path)
     fig = ax.figure
     fig.tight_layout()
     fmt = os.path.splitext(str(path))[1].lstrip(".").lower() or "png"

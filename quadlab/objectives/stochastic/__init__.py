@@ -1,4 +1,4 @@
-"""Probabilistic environments (issue 9): MDP and stochastic-game products.
+"""Probabilistic environments (since 0.2.0): MDP and stochastic-game products.
 
 * :mod:`.structure`: the generic transition structure as the solvers read it;
 * :mod:`.graph`: attractors, probability-0 and almost-sure sets;

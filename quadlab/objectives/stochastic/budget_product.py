@@ -18,7 +18,9 @@ Two ways to count the distance (``budget_method``):
   to a whole number of units of ``delta`` metres and the budget *down* to
   ``floor(D / delta + 1e-9)`` units, so the answer is a guaranteed lower bound of
   the exact one; the product then has at most ``floor(D/delta)+1`` copies of each
-  product state.
+  product state.  A resolution coarser than the budget, or so fine that the
+  budget holds more than :data:`MAX_BUDGET_UNITS` units, is an error: the bound
+  would not hold (or say nothing).
 
 Examples
 --------
@@ -47,7 +49,7 @@ from quadlab.errors import InputError
 from quadlab.structure import TransitionStructure
 from quadlab.objectives.stochastic.structure import Arrays, ranges
 
-__all__ = ["BudgetError", "BudgetProduct", "budget_product", "budget_policy", "MAX_BUDGET_STATES"]
+__all__ = ["BudgetError", "BudgetProduct", "budget_product", "budget_policy", "MAX_BUDGET_STATES", "MAX_BUDGET_UNITS"]
 
 #: Tolerance (m) of "within D".
 TOLERANCE = 1e-9
@@ -100,6 +102,11 @@ class BudgetProduct(TransitionStructure):
         return self.base.action(int(self.slot_base[slot]))
 
 
+#: Most units of ``resolution`` a discretised budget may hold: unit counts
+#: stay exact integers in float64 (and in int64) below it.
+MAX_BUDGET_UNITS = 2**52
+
+
 def _check(budget, resolution):
     try:
         D = float(budget)
@@ -114,8 +121,58 @@ def _check(budget, resolution):
             raise BudgetError(f"budget_resolution: {resolution!r} is not a number of metres") from None
         if not math.isfinite(r) or r <= 0:
             raise BudgetError(f"budget_resolution: {resolution!r} must be a positive distance (metres)")
+        # the discretised answer is a lower bound only while the units are exact
+        # whole numbers and the budget holds at least one of them
+        if D > 0 and r > D:
+            raise BudgetError(f"budget_resolution: {resolution!r} m is coarser than the budget {D:g} m "
+                              "(the budget would hold no unit); give a resolution <= the budget")
+        if D / r > MAX_BUDGET_UNITS:
+            raise BudgetError(f"budget_resolution: {resolution!r} m is too fine for the budget {D:g} m "
+                              f"({D / r:.3g} units; at most {MAX_BUDGET_UNITS} are counted exactly)")
         return D, r
     return D, None
+
+
+def _steps(w: np.ndarray, D: float, delta: float | None) -> tuple[np.ndarray, float]:
+    """``(cost of each slot, what the budget allows)`` in metres (exact) or in
+    whole units of ``delta`` (discretised: every edge rounded up, to at least
+    one unit, the budget down, so the answer is a lower bound of the exact one)."""
+    if delta is None:
+        return w, D + TOLERANCE
+    limit = math.floor(D / delta + 1e-9)
+    units = np.ceil(w / delta - 1e-9)
+    # a positive edge costs at least one unit; a cost above the budget is unaffordable
+    # whatever its size, so it is capped there (no int64 overflow)
+    units = np.minimum(np.maximum(units, np.where(w > 0, 1.0, 0.0)), limit + 1.0)
+    return units, float(limit)
+
+
+def _refuse_too_large(A, step: np.ndarray, limit: float, max_states: int) -> None:
+    """Refuse, before building anything, a budget whose product surely exceeds
+    ``max_states``: when a cycle of non-final states is reachable, a run can go
+    round it as long as the budget lasts, one new (state, spent) pair per slot,
+    so the product has at least ``limit / (largest slot cost)`` states."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import breadth_first_order, connected_components
+
+    positive = step[step > 0]
+    if not len(positive) or limit / float(positive.max()) <= max_states:
+        return
+    live = ~A.final[A.slot_state[A.entry_slot]]
+    src, dst = A.slot_state[A.entry_slot][live], A.succ[live]
+    graph = csr_matrix((np.ones(len(src)), (src, dst)), shape=(A.n, A.n))
+    reach = np.zeros(A.n, dtype=bool)
+    for i in np.unique(A.initial):
+        reach[breadth_first_order(graph, int(i), directed=True, return_predecessors=False)] = True
+    keep = reach[src] & reach[dst]
+    src, dst = src[keep], dst[keep]
+    n_comp, label = connected_components(csr_matrix((np.ones(len(src)), (src, dst)), shape=(A.n, A.n)),
+                                         directed=True, connection="strong")
+    sizes = np.bincount(label, minlength=n_comp)
+    if (src == dst).any() or (sizes[label[src]] > 1).any():
+        raise BudgetError(f"--budget: the budget product would exceed {max_states} states (a loop of the "
+                          f"mission fits about {limit / float(positive.max()):.3g} times in the budget); give a "
+                          "smaller budget or a coarser budget resolution (budget_resolution, metres)")
 
 
 def budget_product(P, budget: float, *, resolution: float | None = None, max_states: int = MAX_BUDGET_STATES) -> BudgetProduct:
@@ -123,13 +180,9 @@ def budget_product(P, budget: float, *, resolution: float | None = None, max_sta
     D, delta = _check(budget, resolution)
     A = Arrays.of(P)
     w = A.slot_weight
-    if delta is None:
-        scale = 1e9  # identify sums that agree to 1e-9 m
-        step = w
-        limit = D + TOLERANCE
-    else:
-        step = np.ceil(w / delta - 1e-9).astype(np.int64).astype(float)
-        limit = math.floor(D / delta + 1e-9)
+    step, limit = _steps(np.asarray(w, dtype=float), D, delta)
+    scale = 1e9  # exact method: identify sums that agree to 1e-9 m
+    _refuse_too_large(A, step, limit, max_states)
     sp = getattr(P, "succ_prob", None)
     sp = None if sp is None else np.asarray(sp, dtype=float)
 

@@ -86,6 +86,7 @@ from quadlab.spec.automaton.comparison import AcceptanceComparison, compare_acce
 from quadlab.spec.automaton.construction import (
     DEFAULT_MAX_STATES,
     MAX_POWERSET_PROPS,
+    MAX_PROPS,
     MAX_TABLE_ENTRIES,
     AutomatonTooLarge,
     check_props,
@@ -114,6 +115,7 @@ __all__ = [
     "ALPHABETS",
     "ACCEPTANCE_MODES",
     "MAX_POWERSET_PROPS",
+    "MAX_PROPS",
     "DEFAULT_MAX_STATES",
     "MAX_TABLE_ENTRIES",
 ]

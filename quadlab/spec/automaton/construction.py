@@ -25,11 +25,15 @@ from quadlab.spec.automaton.obligations import TRUE, Dnf, Obligations
 from quadlab.spec.automaton.powerset import PowersetSuccessors
 from quadlab.spec.automaton.progression import Progression
 
-__all__ = ["fsa_from_formula", "AutomatonTooLarge", "MAX_POWERSET_PROPS", "DEFAULT_MAX_STATES",
+__all__ = ["fsa_from_formula", "AutomatonTooLarge", "MAX_POWERSET_PROPS", "MAX_PROPS", "DEFAULT_MAX_STATES",
            "MAX_TABLE_ENTRIES", "check_props"]
 
 #: Largest number of propositions accepted for the powerset alphabet (2^16 letters).
 MAX_POWERSET_PROPS = 16
+#: Largest number of propositions (the formula's atoms, or ``props``): the
+#: construction compares the cubes of a state pairwise, so a formula naming
+#: thousands of atoms would run for minutes before any state limit is reached.
+MAX_PROPS = 64
 #: Default bound on the states of the progression automaton (``max_states``).
 DEFAULT_MAX_STATES = 100_000
 #: Bound on states x letters of the transition table (2^27 entries: 1 GiB of int64).
@@ -227,6 +231,9 @@ def fsa_from_formula(formula: str | Formula, props: Iterable[str] | None = None,
     text = formula if isinstance(formula, str) else str(formula)
     normal = scltl.check_co_safe(formula)
     props = scltl.atoms(normal) if props is None else check_props(props)
+    if len(props) > MAX_PROPS:
+        raise AutomatonTooLarge(f"the automaton of {text[:80]!r} would have {len(props)} propositions, more than "
+                                f"the limit of {MAX_PROPS}")
 
     if alphabet == "powerset":
         if len(props) > MAX_POWERSET_PROPS:

@@ -30,6 +30,9 @@ _SYMBOLS = {
     "U": UNTIL, "𝒰": UNTIL, "𝐔": UNTIL, "R": RELEASE, "(": "(", ")": ")",
 }
 _END = "end"
+#: What separates tokens: the space, the tab and the line breaks, nothing else (a
+#: control character such as ``\x1c``, which ``str.isspace`` accepts, is an error).
+WHITESPACE = frozenset(" \t\n\r")
 
 
 def _tokenize(text: str) -> list[tuple[str, str, int]]:
@@ -38,7 +41,7 @@ def _tokenize(text: str) -> list[tuple[str, str, int]]:
     i, n = 0, len(text)
     while i < n:
         c = text[i]
-        if c.isspace():
+        if c in WHITESPACE:
             i += 1
         elif c in _SYMBOLS:
             tokens.append((_SYMBOLS[c], c, i))
