@@ -19,6 +19,7 @@ dataset in batches (:mod:`quadlab.campaign.dataset`).
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import json
 import math
@@ -265,7 +266,7 @@ def _in_jupyter() -> bool:
 def _check_out(out: Path, resume: bool, digest: str) -> None:
     folder.check_out(out)
     if not resume:
-        if out.exists() and any(out.iterdir()):
+        if out.exists() and any(p.name != folder.LOCK_NAME for p in out.iterdir()):
             raise CampaignError.worded("{path}: the output folder is not empty; give {resume} to continue the "
                                        "campaign there, or another folder", path=out)
         return
@@ -337,23 +338,34 @@ def run_campaign(spec: CampaignSpec | str | Path, out: str | Path, *, workers: i
         announce(result)
     if resume and total == len(done_before):
         return result  # nothing to fly, nothing to write
-    # connect before anything is written: a dead scheduler leaves nothing behind
-    client, cluster, owned = connect(workers, scheduler, client) if total > len(done_before) else (None, None, False)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        with folder.FolderLock(out):
-            _write_metadata(out, prepared, spec_text)
-            writer = DatasetWriter(folder.make_part(out / "flights.parquet"))
-            result.skipped = sum(1 for f in writer.written if f < total)  # under the lock: what is there now
-            if client is not None and result.skipped < total:
-                _fly_all(client, prepared, writer, result, limit, progress=progress, batch_size=batch_size,
-                         flush_seconds=flush_seconds, on_row=on_row)
-    finally:
-        if owned:
-            client.close()
-            if cluster is not None:
-                cluster.close()
+    with contextlib.ExitStack() as stack:
+        # an existing folder is locked first (a second run is refused before it
+        # connects); a new one is made only once connected, so a dead scheduler
+        # leaves nothing behind
+        if out.exists():
+            stack.enter_context(folder.FolderLock(out))
+        if total > len(done_before):
+            client, cluster, owned = connect(workers, scheduler, client)
+            if owned:
+                stack.callback(_close, client, cluster)
+        else:
+            client = None
+        if not out.exists():
+            out.mkdir(parents=True, exist_ok=True)
+            stack.enter_context(folder.FolderLock(out))
+        _write_metadata(out, prepared, spec_text)
+        writer = DatasetWriter(folder.make_part(out / "flights.parquet"))
+        result.skipped = sum(1 for f in writer.written if f < total)  # under the lock: what is there now
+        if client is not None and result.skipped < total:
+            _fly_all(client, prepared, writer, result, limit, progress=progress, batch_size=batch_size,
+                     flush_seconds=flush_seconds, on_row=on_row)
     return result
+
+
+def _close(client, cluster) -> None:
+    client.close()
+    if cluster is not None:
+        cluster.close()
 
 
 #: Flights submitted ahead of the finished ones, per worker: the cluster stays

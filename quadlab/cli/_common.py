@@ -221,7 +221,7 @@ def reported_warnings():
     for w in recorded:
         if issubclass(w.category, UnknownAtomsWarning):
             warn(w.message)
-        elif (key := (str(w.message), w.category, w.filename, w.lineno)) not in seen:
+        elif (key := (str(w.message), w.category)) not in seen:
             seen.add(key)
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
 
