@@ -430,11 +430,11 @@ def test_nesting_beyond_the_limit_is_one_line():
 
 @pytest.mark.parametrize("text, position, shown, caret", [
     ("F a\x1b[2J #", 3, "F a\\x1b[2J #", 3),           # ESC: refused where it stands
-    ("F a\x1c\x1c& #", 7, "F a\\x1c\\x1c& #", 13),     # controls taken as spaces, before the error
+    ("F a\x1c\x1c& #", 3, "F a\\x1c\\x1c& #", 3),       # a separator control is no space: refused there
     ("a & b\x9b c", 5, "a & b\\x9b c", 5),             # a C1 control (CSI)
     ("X (a \u202e b", 5, "X (a \\u202e b", 5),         # a bidi override
-    ("(a\x0b& b", 6, "(a\\x0b& b", 9),                # at the end, after a vertical tab
-    ("G\x1c a", 0, "G\\x1c a", 0),                    # not co-safe
+    ("(a\x0b& b", 2, "(a\\x0b& b", 2),                # a vertical tab is no space either
+    ("G\x1c a", 1, "G\\x1c a", 1),                    # refused before the co-safety check
 ])
 def test_control_characters_are_escaped_and_the_caret_stays(text, position, shown, caret):
     from quadlab.errors import InputError
