@@ -55,6 +55,8 @@ __all__ = ["BudgetError", "BudgetProduct", "budget_product", "budget_policy", "M
 TOLERANCE = 1e-9
 #: Largest budget product built (states); beyond it, use a resolution.
 MAX_BUDGET_STATES = 4_000_000
+#: States of one layer expanded at a time (bounds the arrays of a wide layer).
+_CHUNK = 100_000
 
 
 class BudgetError(InputError):
@@ -192,48 +194,49 @@ def budget_product(P, budget: float, *, resolution: float | None = None, max_sta
     def add(bases: np.ndarray, spent: np.ndarray) -> np.ndarray:
         keys = np.round(spent * scale).astype(np.int64) if delta is None else spent.astype(np.int64)
         ids = np.empty(len(bases), dtype=np.int64)
-        new_b, new_s = [], []
         for i, (b, k) in enumerate(zip(bases.tolist(), keys.tolist())):
             j = index.get((b, k))
             if j is None:
                 j = index[(b, k)] = len(index)
-                new_b.append(b)
-                new_s.append(spent[i])
+                if j >= max_states:  # refused at the first state too many, not after the layer
+                    raise BudgetError(
+                        f"--budget: the budget product would exceed {max_states} states; "
+                        "use a coarser budget resolution (budget_resolution, metres)"
+                    )
+                base_l.append(b)
+                spent_l.append(spent[i])
             ids[i] = j
-        base_l.extend(new_b)
-        spent_l.extend(new_s)
-        if len(index) > max_states:
-            raise BudgetError(
-                f"--budget: the budget product would exceed {max_states} states; "
-                "use a coarser budget resolution (budget_resolution, metres)"
-            )
         return ids
 
     init = add(A.initial, np.zeros(len(A.initial)))
     rows_slot, rows_count, succ_parts, prob_parts, slot_state = [], [], [], [], []
     frontier = np.unique(init)
+    fb_all, fs_all = np.asarray(base_l, dtype=np.int64)[frontier], np.asarray(spent_l, dtype=float)[frontier]
     while len(frontier):
-        fb = np.asarray(base_l, dtype=np.int64)[frontier]
-        fs = np.asarray(spent_l, dtype=float)[frontier]
-        live = ~A.final[fb]
-        frontier, fb, fs = frontier[live], fb[live], fs[live]
-        cnt = A.slot_ptr[fb + 1] - A.slot_ptr[fb]
-        slots = ranges(A.slot_ptr[fb], cnt)
-        owner = np.repeat(frontier, cnt)
-        spent2 = np.repeat(fs, cnt) + step[slots]
-        ok = spent2 <= limit
-        slots, owner, spent2 = slots[ok], owner[ok], spent2[ok]
-        ecnt = A.succ_ptr[slots + 1] - A.succ_ptr[slots]
-        ent = ranges(A.succ_ptr[slots], ecnt)
         before = len(index)
-        ids = add(A.succ[ent], np.repeat(spent2, ecnt))
-        rows_slot.append(slots)
-        slot_state.append(owner)
-        rows_count.append(ecnt)
-        succ_parts.append(ids)
-        if sp is not None:
-            prob_parts.append(sp[ent])
+        for lo in range(0, len(frontier), _CHUNK):  # bounded arrays, whatever the layer's size
+            part, fb, fs = frontier[lo:lo + _CHUNK], fb_all[lo:lo + _CHUNK], fs_all[lo:lo + _CHUNK]
+            live = ~A.final[fb]
+            part, fb, fs = part[live], fb[live], fs[live]
+            cnt = A.slot_ptr[fb + 1] - A.slot_ptr[fb]
+            slots = ranges(A.slot_ptr[fb], cnt)
+            owner = np.repeat(part, cnt)
+            spent2 = np.repeat(fs, cnt) + step[slots]
+            ok = spent2 <= limit
+            slots, owner, spent2 = slots[ok], owner[ok], spent2[ok]
+            ecnt = A.succ_ptr[slots + 1] - A.succ_ptr[slots]
+            ent = ranges(A.succ_ptr[slots], ecnt)
+            ids = add(A.succ[ent], np.repeat(spent2, ecnt))
+            rows_slot.append(slots)
+            slot_state.append(owner)
+            rows_count.append(ecnt)
+            succ_parts.append(ids)
+            if sp is not None:
+                prob_parts.append(sp[ent])
+        # the next layer: the states this one added (only they are converted)
         frontier = np.arange(before, len(index))
+        fb_all = np.asarray(base_l[before:], dtype=np.int64)
+        fs_all = np.asarray(spent_l[before:], dtype=float)
 
     n = len(index)
     slot_state_arr = np.concatenate(slot_state) if slot_state else np.zeros(0, np.int64)
