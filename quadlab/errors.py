@@ -40,6 +40,7 @@ True
 
 from __future__ import annotations
 
+import string
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -63,6 +64,9 @@ class InputError(ValueError):
     parameter: str | None = None
     field: str | None = None
     position: int | None = None
+    #: How the library writes a parameter where its bare name would not do
+    #: (``resume`` -> ``resume=True``); the default is the name itself.
+    library_names: Mapping[str, str] = {}
     _template: tuple[str, tuple[str, ...], dict[str, Any]] | None = None
 
     def __init__(self, message: str = "", *, parameter: str | None = None, field: str | None = None,
@@ -82,7 +86,7 @@ class InputError(ValueError):
         (inserted as given, never parsed as a template).  The first parameter is
         the error's ``parameter``."""
         names = tuple(parameters)
-        exc = cls(_render(template, names, {}, values), parameter=names[0] if names else None)
+        exc = cls(_render(template, names, cls.library_names, values), parameter=names[0] if names else None)
         exc._template = (template, names, dict(values))
         return exc
 
@@ -92,7 +96,14 @@ class InputError(ValueError):
         if self._template is None:
             return str(self)
         template, parameters, values = self._template
-        return _render(template, parameters, names, values)
+        return _render(template, parameters, {**self.library_names, **names}, values)
+
+    @classmethod
+    def worded(cls, template: str, **values: Any):
+        """:meth:`naming` with every ``{name}`` of ``template`` that is not among
+        ``values`` taken as a parameter."""
+        fields = [f for _, f, _, _ in string.Formatter().parse(template) if f]
+        return cls.naming(template, [f for f in dict.fromkeys(fields) if f not in values], **values)
 
 
 def _render(template: str, parameters: tuple[str, ...], names: Mapping[str, str], values: dict[str, Any]) -> str:
@@ -295,7 +306,13 @@ class CampaignSpecError(InputError):
 
 
 class CampaignError(InputError):
-    """A campaign that cannot start (output folder, resume, cluster address)."""
+    """A campaign that cannot start (output folder, resume, cluster address).
+
+    Made with :meth:`InputError.worded`, its message names the library's
+    parameters (``resume=True``); the command shows its options (``--resume``).
+    """
+
+    library_names = {"resume": "resume=True"}
 
 
 class UsageError(InputError):

@@ -128,7 +128,12 @@ class Synthesis:
 
     def sample_run(self, seed: int | None = None, max_steps: int = 100_000) -> Run:
         """One run of the control automaton against the sampled environment (it
-        stops, unaccepted, where acceptance has probability 0)."""
+        stops, unaccepted, where acceptance has probability 0).  ``seed``: None
+        or a whole number >= 0 (anything else is an ``InputError``)."""
+        if seed is not None:
+            from quadlab.simulation.config import check_int
+
+            seed = check_int("seed", seed)
         return self.control_automaton.run(choose=self.chooser(seed), max_steps=max_steps)
 
     @property

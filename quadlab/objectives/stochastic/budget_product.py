@@ -18,7 +18,9 @@ Two ways to count the distance (``budget_method``):
   to a whole number of units of ``delta`` metres and the budget *down* to
   ``floor(D / delta + 1e-9)`` units, so the answer is a guaranteed lower bound of
   the exact one; the product then has at most ``floor(D/delta)+1`` copies of each
-  product state.
+  product state.  A resolution coarser than the budget, or so fine that the
+  budget holds more than :data:`MAX_BUDGET_UNITS` units, is an error: the bound
+  would not hold (or say nothing).
 
 Examples
 --------
@@ -49,12 +51,15 @@ from quadlab.errors import BudgetError
 from quadlab.structure import TransitionStructure
 from quadlab.structure import Arrays, ranges
 
-__all__ = ["BudgetError", "BudgetProduct", "budget_product", "budget_policy", "discretised", "MAX_BUDGET_STATES"]
+__all__ = ["BudgetError", "BudgetProduct", "budget_product", "budget_policy", "discretised", "MAX_BUDGET_STATES",
+           "MAX_BUDGET_UNITS"]
 
 #: Tolerance (m) of "within D".
 TOLERANCE = 1e-9
 #: Largest budget product built (states); beyond it, use a resolution.
 MAX_BUDGET_STATES = 4_000_000
+#: States of one layer expanded at a time (bounds the arrays of a wide layer).
+_CHUNK = 100_000
 
 
 
@@ -114,6 +119,11 @@ class BudgetProduct(TransitionStructure):
         return self.base.action(int(self.slot_base[slot]))
 
 
+#: Most units of ``resolution`` a discretised budget may hold: unit counts
+#: stay exact integers in float64 (and in int64) below it.
+MAX_BUDGET_UNITS = 2**52
+
+
 def _check(budget, resolution):
     try:
         D = float(budget)
@@ -130,20 +140,65 @@ def _check(budget, resolution):
         if not math.isfinite(r) or r <= 0:
             raise BudgetError.naming("{budget_resolution}: {given} must be a positive distance (metres)", ("budget_resolution",),
                                      given=repr(resolution))
+        # the discretised answer is a lower bound only while the units are exact
+        # whole numbers and the budget holds at least one of them
+        if D > 0 and r > D:
+            raise BudgetError.naming("{budget_resolution}: {given} m is coarser than the budget {D} m (the budget would "
+                                     "hold no unit); give a resolution <= the budget", ("budget_resolution",),
+                                     given=repr(resolution), D=f"{D:g}")
+        if D / r > MAX_BUDGET_UNITS:
+            raise BudgetError.naming("{budget_resolution}: {given} m is too fine for the budget {D} m ({units} units; at "
+                                     "most {top} are counted exactly)", ("budget_resolution",), given=repr(resolution),
+                                     D=f"{D:g}", units=f"{D / r:.3g}", top=MAX_BUDGET_UNITS)
         return D, r
     return D, None
 
 
 def discretised(weights: np.ndarray, budget: float, resolution: float) -> tuple[np.ndarray, int]:
     """The discretised method's distances: each weight in whole units of
-    ``resolution`` (rounded up) and the budget in units (rounded down).
+    ``resolution`` (rounded up, and a positive weight to at least one unit) and
+    the budget in units (rounded down), so the answer is a lower bound of the
+    exact one.  A weight above the budget is unaffordable whatever its size: it
+    is capped at one unit more than the budget (no int64 overflow).
 
-    >>> units, limit = discretised(np.array([1.5, 0.5]), 3.0, 1.0)
+    >>> units, limit = discretised(np.array([1.5, 0.5, 1e-12, 9.0]), 3.0, 1.0)
     >>> units.tolist(), limit
-    ([2.0, 1.0], 3)
+    ([2.0, 1.0, 1.0, 4.0], 3)
     """
-    units = np.ceil(np.asarray(weights, dtype=float) / resolution - 1e-9)
-    return units, math.floor(budget / resolution + 1e-9)
+    w = np.asarray(weights, dtype=float)
+    limit = math.floor(budget / resolution + 1e-9)
+    units = np.ceil(w / resolution - 1e-9)
+    units = np.minimum(np.maximum(units, np.where(w > 0, 1.0, 0.0)), limit + 1.0)
+    return units, limit
+
+
+def _refuse_too_large(A, step: np.ndarray, limit: float, max_states: int) -> None:
+    """Refuse, before building anything, a budget whose product surely exceeds
+    ``max_states``: when a cycle of non-final states is reachable, a run can go
+    round it as long as the budget lasts, one new (state, spent) pair per slot,
+    so the product has at least ``limit / (largest slot cost)`` states."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import breadth_first_order, connected_components
+
+    positive = step[step > 0]
+    if not len(positive) or limit / float(positive.max()) <= max_states:
+        return
+    live = ~A.final[A.slot_state[A.entry_slot]]
+    src, dst = A.slot_state[A.entry_slot][live], A.succ[live]
+    graph = csr_matrix((np.ones(len(src)), (src, dst)), shape=(A.n, A.n))
+    reach = np.zeros(A.n, dtype=bool)
+    for i in np.unique(A.initial):
+        reach[breadth_first_order(graph, int(i), directed=True, return_predecessors=False)] = True
+    keep = reach[src] & reach[dst]
+    src, dst = src[keep], dst[keep]
+    n_comp, label = connected_components(csr_matrix((np.ones(len(src)), (src, dst)), shape=(A.n, A.n)),
+                                         directed=True, connection="strong")
+    sizes = np.bincount(label, minlength=n_comp)
+    if (src == dst).any() or (sizes[label[src]] > 1).any():
+        raise BudgetError.naming(
+            "{budget}: the budget product would exceed {top} states (a loop of the mission fits about {loops} times "
+            "in the budget); give a smaller budget or a coarser budget resolution ({budget_resolution}, metres)",
+            ("budget", "budget_resolution"), top=max_states, loops=f"{limit / float(positive.max()):.3g}")
 
 
 def budget_product(P, budget: float, *, resolution: float | None = None, max_states: int = MAX_BUDGET_STATES) -> BudgetProduct:
@@ -156,13 +211,18 @@ def budget_product(P, budget: float, *, resolution: float | None = None, max_sta
     if delta is None:
         step, limit = A.slot_weight, D + TOLERANCE
     else:
-        step, limit = discretised(A.slot_weight, D, delta)
+        units, whole = discretised(A.slot_weight, D, delta)
+        step, limit = units, float(whole)
+    _refuse_too_large(A, step, limit, max_states)
     states = _States(exact=delta is None, max_states=max_states)
     init = states.add(A.initial, np.zeros(len(A.initial)))
     layers = _Layers()
     frontier = np.unique(init)
     while len(frontier):
-        frontier = _expand(A, states, layers, frontier, step, limit)
+        before = len(states)
+        for lo in range(0, len(frontier), _CHUNK):  # bounded arrays, whatever the layer's size
+            _expand(A, states, layers, frontier[lo:lo + _CHUNK], step, limit)
+        frontier = np.arange(before, len(states))  # the next layer: the states this one added
     return _assemble(P, A, states, layers, init, D, delta)
 
 
@@ -187,14 +247,14 @@ class _States:
         for i, (b, k) in enumerate(zip(bases.tolist(), keys.tolist())):
             j = index.get((b, k))
             if j is None:
+                if len(index) >= self.max_states:  # refused at the first state too many, not after the layer
+                    raise BudgetError.naming(
+                        "{budget}: the budget product would exceed {limit} states; use a coarser budget resolution "
+                        "({budget_resolution}, metres)", ("budget", "budget_resolution"), limit=self.max_states)
                 j = index[(b, k)] = len(index)
                 self.base.append(b)
                 self.spent.append(float(spent[i]))
             ids[i] = j
-        if len(index) > self.max_states:
-            raise BudgetError.naming(
-                "{budget}: the budget product would exceed {limit} states; use a coarser budget resolution "
-                "({budget_resolution}, metres)", ("budget", "budget_resolution"), limit=self.max_states)
         return ids
 
 
@@ -210,9 +270,10 @@ class _Layers:
     entry: list[np.ndarray] = field(default_factory=list)
 
 
-def _expand(A: Arrays, states: _States, layers: _Layers, frontier: np.ndarray, step: np.ndarray, limit: float) -> np.ndarray:
-    """One layer: the slots of the frontier's states that stay within the budget
-    (final states are not expanded) and their successors; returns the next frontier."""
+def _expand(A: Arrays, states: _States, layers: _Layers, frontier: np.ndarray, step: np.ndarray, limit: float) -> None:
+    """Part of one layer: the slots of the ``frontier`` states that stay within
+    the budget (final states are not expanded) and their successors, added to
+    ``states`` and ``layers``."""
     fb = np.asarray(states.base, dtype=np.int64)[frontier]
     fs = np.asarray(states.spent, dtype=float)[frontier]
     live = ~A.final[fb]
@@ -225,13 +286,11 @@ def _expand(A: Arrays, states: _States, layers: _Layers, frontier: np.ndarray, s
     slots, owner, spent2 = slots[ok], owner[ok], spent2[ok]
     ecnt = A.succ_ptr[slots + 1] - A.succ_ptr[slots]
     ent = ranges(A.succ_ptr[slots], ecnt)
-    before = len(states)
     layers.succ.append(states.add(A.succ[ent], np.repeat(spent2, ecnt)))
     layers.slot.append(slots)
     layers.owner.append(owner)
     layers.count.append(ecnt)
     layers.entry.append(ent)
-    return np.arange(before, len(states))
 
 
 def _assemble(P, A: Arrays, states: _States, layers: _Layers, init: np.ndarray, D: float,
