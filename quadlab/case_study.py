@@ -265,6 +265,7 @@ def write_case_study(cs: CaseStudy, out_dir) -> list[Path]:
     matplotlib.use("Agg")
     from quadlab.controller.exports import export_files
     from quadlab.io.writing import OutputError, write_text
+    from quadlab.viz.meshcat_page import annotated_page, flight_caption
     from quadlab.viz.notebook import playable_page
     from quadlab.viz.plotting import (
         plot_configuration_space,
@@ -294,14 +295,16 @@ def write_case_study(cs: CaseStudy, out_dir) -> list[Path]:
         figure("configuration_space.png", plot_configuration_space(env, ids[0], ids[1]))
     figure("value_iteration.png", plot_value_iteration(s.policy, cs.exact_worst_case))
     written += export_files(s.control_automaton, **{kind: out / name for kind, name in zip(("matlab", "json", "python"), EXPORTS)})
-    trajectories, labels = [], []
+    trajectories, labels, visits = [], [], []
     for f in cs.flights:
         if f.result.html:
             # the page plays once when opened, with a visible pause/replay button
-            written.append(write_text(out / f"{f.run}.html", playable_page(f.result.html)))
+            page = annotated_page(f.result.html, env, flight_caption(f.title, f.controller, f.result))
+            written.append(write_text(out / f"{f.run}.html", playable_page(page)))
             trajectories.append(f.result.position[:, :2])
-            labels.append(f"{f.title}: {' -> '.join(f.result.regions)}")
+            labels.append(f"{f.title}, flown by {f.controller}\nobserved {' '.join(f.result.observations)}")
+            visits.append(f.result.regions)
     if trajectories:
-        figure("fig4_trajectories.png", plot_runs(env, trajectories, labels=labels))
+        figure("fig4_trajectories.png", plot_runs(env, trajectories, labels=labels, visits=visits))
     written.append(write_text(out / SUMMARY, json.dumps(cs.summary(), indent=2) + "\n"))
     return written

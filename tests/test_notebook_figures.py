@@ -66,7 +66,7 @@ def test_property_colours_are_distinct_and_keep_the_papers(env):
     c = city(30, n_blocks=(3, 4), seed=0)
     colors = property_colors(c)
     assert set(colors) == set(c.properties) and len(set(colors.values())) == len(colors)
-    assert property_colors(env) == {p: env.color(p) for p in env.properties}
+    assert property_colors(env) == {p: matplotlib.colors.to_hex(env.color(p)) for p in sorted(env.properties)}
     # the legend swatches are those colours, not one grey
     ax = plot_environment(c)
     swatches = [matplotlib.colors.to_hex(h.get_facecolor()) for h in ax.get_legend().get_patches()]
@@ -96,9 +96,17 @@ def test_fig2_weights_along_the_paths_away_from_the_regions(env):
     for t in labels:
         p = Point(t.xy)
         assert not any(r.polygon.contains(p) for r in env.regions), t.get_text()
-        # on its own edge's path (within the lane offset)
+        # near its own edge's path, and tied to it by a leader line when it had to move off it
         edge = next((u, v) for u, v, d in E.edges(data=True) if f"{d['weight']:.3f}" == t.get_text())
-        assert LineString(E.edges[edge]["path"]).distance(p) < 0.2
+        own = LineString(E.edges[edge]["path"])
+        assert own.distance(p) < 0.45
+        if own.distance(p) > 0.1:
+            leaders = [ln for ln in ax.get_lines() if len(ln.get_xdata()) == 2 and
+                       Point(ln.get_xdata()[1], ln.get_ydata()[1]).distance(p) < 1e-9]
+            assert leaders and own.distance(Point(leaders[0].get_xdata()[0], leaders[0].get_ydata()[0])) < 0.25  # lanes
+        # off the bundle: no other edge's path under the label's centre
+        others = [LineString(d["path"]) for u, v, d in E.edges(data=True) if (u, v) != edge]
+        assert min(o.distance(p) for o in others) > 0.05, t.get_text()
     # every edge is drawn along its real path: a line through all of the path's vertices
     lines = [LineString(np.c_[ln.get_xdata(), ln.get_ydata()]) for ln in ax.get_lines() if len(ln.get_xdata()) > 1]
     for u, v, d in E.edges(data=True):
@@ -119,7 +127,7 @@ def test_value_iteration_draws_infinity_at_the_top(env):
     finite = hist[np.isfinite(hist)]
     lo, hi = ax.get_ylim()
     assert lo > 0.5 * finite.min()                         # fitted to the finite values, not from 0
-    inf_line = next(ln for ln in ax.get_lines() if "∞" in ln.get_label())
+    inf_line = next(ln for ln in ax.get_lines() if "\\infty" in ln.get_label())
     assert np.all(inf_line.get_ydata() > finite.max()) and np.all(inf_line.get_ydata() < hi)
     assert len(inf_line.get_xdata()) == np.isinf(hist).sum()
     assert "∞" in [t.get_text() for t in ax.get_yticklabels()]
@@ -133,7 +141,12 @@ def _dot_edges(source: str):
 
 def test_automaton_letters_merged_into_one_label_per_pair(fsa):
     pytest.importorskip("graphviz")
-    edges = _dot_edges(automaton_dot(fsa).source)
+    from quadlab.viz.automaton_figure import loop_guards
+
+    source = automaton_dot(fsa).source
+    loops = loop_guards(source)                 # self-loops are written inside their states, not on an edge
+    edges = _dot_edges(source) + [(q, q, g) for q, g in loops.items()]
+    assert loops and all(f"q{q} -> q{q}" not in source for q in loops)
     pairs = {(q, int(t)) for q in range(fsa.states) for t in fsa.delta[q]}
     assert sorted((a, b) for a, b, _ in edges) == sorted(pairs)       # one edge per pair, none missing
     for q, t, label in edges:

@@ -165,12 +165,28 @@ def _order(values):
     return sorted(set(values), key=key)
 
 
+def _gust_text(label: str) -> str:
+    """A gust value as a reader reads it: ``no gust``, or ``(0, 2.5) N, 6-6.5 s``."""
+    if label in ("none", "None", ""):
+        return "no gust"
+    try:
+        start, duration, *force = (float(x) for x in str(label).split(","))
+    except ValueError:
+        return _safe(label)
+    return f"({', '.join(f'{f:g}' for f in force)}) N, {start:g}-{start + duration:g} s"
+
+
+def _value_text(axis: str, value) -> str:
+    return _gust_text(value) if axis == "gust" else _safe(value)
+
+
 def plot_success_by(df, axis: str):
-    """Success rate against ``axis``, one curve per controller, Wilson 95 % intervals."""
+    """Success rate against ``axis``, one curve per controller, Wilson 95 % intervals;
+    every flight counts (a failed or errored flight is one without success)."""
     plt = _plt()
     df = _prepared(df)
     xs = _order(df[axis])
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
     controllers = _order(df["controller"])
     for j, c in enumerate(controllers):
         g = df[df["controller"] == c]
@@ -187,61 +203,103 @@ def plot_success_by(df, axis: str):
             highs.append(hi - p)
             pos.append(i + (j - (len(controllers) - 1) / 2) * 0.08)
         ax.errorbar(pos, rates, yerr=[lows, highs], marker="o", capsize=4, label=_safe(c))
-    ax.set_xticks(range(len(xs)), [_safe(x) for x in xs])
+    ax.set_xticks(range(len(xs)), [_value_text(axis, x) for x in xs])
     ax.set_ylim(-0.05, 1.05)
     ax.set_xlabel(_safe(axis) + {"noise": " (m)", "latency": " (s)", "dropout": " (probability)",
-                                 "gust": " (start,duration,fx,fy)"}.get(axis, ""))
+                                 "gust": ": force (fx, fy) and when"}.get(axis, ""))
     ax.set_ylabel("success rate (Wilson 95% interval)")
-    ax.set_title(_safe(f"success rate by {axis}"))
+    ax.set_title(_safe(f"success rate by {axis} ({len(df)} flights, failed and errored included)"), fontsize=10)
     ax.legend(title="controller")
     ax.grid(alpha=0.3)
     fig.tight_layout()
     return fig
 
 
+#: How each status is drawn in the flown-against-planned scatter.
+_STATUS_STYLE = {"success": ("tab:green", "o"), "failed": ("tab:red", "X"), "error": ("black", "s")}
+
+
+def _left_out(df, flown) -> list[str]:
+    """Why the flights of ``df`` that are not in ``flown`` are left out, by status."""
+    rest = df[~df.index.isin(flown.index)]
+    return [f"{len(g)} {status} flight{'s' if len(g) != 1 else ''} without a flown or planned distance"
+            for status, g in rest.groupby("status")]
+
+
 def plot_flown_vs_planned(df):
-    """Flown against planned distance (each flight), and the ratio's histogram."""
+    """Flown against planned distance (each flight with both distances, whatever
+    its status), and the ratio's histogram; what cannot be drawn is counted in
+    the figure with the reason."""
     plt = _plt()
     df = _prepared(df)
-    flown = df[df["flown_distance"].notna() & df["planned_distance"].notna() & (df["planned_distance"] > 0)]
-    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
-    for status, colour in (("success", "tab:green"), ("failed", "tab:red")):
+    flown = df[df["flown_distance"].notna() & df["planned_distance"].notna()]
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4.6))
+    for status in _order(df["status"]):
+        colour, marker = _STATUS_STYLE.get(status, ("tab:purple", "D"))
         g = flown[flown["status"] == status]
-        a.scatter(g["planned_distance"], g["flown_distance"], s=14, alpha=0.7, color=colour,
-                  label=f"{status} ({len(g)})")
+        drawn, total = len(g), int((df["status"] == status).sum())
+        a.scatter(g["planned_distance"], g["flown_distance"], s=22 if marker == "o" else 40, alpha=0.75,
+                  color=colour, marker=marker,
+                  label=_safe(f"{status} ({drawn} of {total})" if drawn < total else f"{status} ({total})"))
     if len(flown):
         hi = float(max(flown["planned_distance"].max(), flown["flown_distance"].max())) * 1.05
         a.plot([0, hi], [0, hi], "k--", lw=1, label="flown = planned")
     a.set_xlabel("planned distance (m)")
     a.set_ylabel("flown distance (m)")
-    a.legend()
+    a.legend(title=f"status ({len(df)} flights)")
     a.grid(alpha=0.3)
-    ratio = flown["ratio"]
+    with_ratio = flown[flown["planned_distance"] > 0]
+    ratio = with_ratio["ratio"]
     b.hist(ratio, bins=max(5, min(40, len(ratio) // 2 or 1)), color="tab:blue", alpha=0.8)
     b.axvline(1.0, color="k", ls="--", lw=1)
     b.set_xlabel("flown / planned")
     b.set_ylabel("flights")
+    from matplotlib.ticker import MaxNLocator
+
+    b.yaxis.set_major_locator(MaxNLocator(integer=True))
+    b.set_title(f"{len(ratio)} flights with a planned distance > 0", fontsize=9)
+    notes = _left_out(df, flown)
+    zero = len(flown) - len(with_ratio)
+    if zero:
+        notes.append(f"{zero} flight{'s' if zero != 1 else ''} planned 0 m (e.g. aborted before a path): "
+                     "in the scatter, not in the ratio")
+    if notes:
+        fig.text(0.5, 0.01, "left out: " + "; ".join(notes), ha="center", va="bottom", fontsize=8.5, color="0.25")
     fig.suptitle("flown against planned distance")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.05 if notes else 0, 1, 1))
     return fig
 
 
 def plot_tracking_error_vs_noise(df):
-    """Tracking error against motion-capture noise, one curve per controller."""
+    """Tracking error against motion-capture noise, one curve per controller,
+    and per gust when the gust varies (the gusts are not pooled with calm flights)."""
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(6, 4))
-    flown = df[df["max_tracking_error"].notna()]
-    for c in _order(flown["controller"].astype(str)):
-        g = flown[flown["controller"] == c].groupby("noise")["max_tracking_error"]
+    fig, ax = plt.subplots(figsize=(6.6, 4.4))
+    prepared = _prepared(df)
+    flown = prepared[prepared["max_tracking_error"].notna()]
+    gusts = _order(prepared["gust"]) if prepared["gust"].nunique() > 1 else []
+    dashes = ("-", "--", ":", "-.")
+    groups = [(c, gust) for c in _order(flown["controller"].astype(str)) for gust in (gusts or [None])]
+    for k, (c, gust) in enumerate(groups):
+        sel = flown[(flown["controller"] == c) & ((flown["gust"] == gust) if gust is not None else True)]
+        if not len(sel):
+            continue
+        g = sel.assign(noise=sel["noise"].astype(float)).groupby("noise")["max_tracking_error"]
         med, lo, hi = g.median(), g.quantile(0.1), g.quantile(0.9)
-        x = med.index.to_numpy() * 1000
+        x = med.index.to_numpy() * 1000 * (1 + 0.015 * (k - (len(groups) - 1) / 2))
+        label = _safe(c) if gust is None else f"{_safe(c)}, {_gust_text(gust)}"
         ax.errorbar(x, med.to_numpy() * 100, yerr=[(med - lo).to_numpy() * 100, (hi - med).to_numpy() * 100],
-                    marker="o", capsize=4, label=_safe(c))
+                    marker="o", capsize=4, label=label,
+                    linestyle=dashes[gusts.index(gust) % len(dashes)] if gust is not None else "-")
     ax.set_xlabel("motion-capture noise std (mm)")
     ax.set_ylabel("max tracking error (cm): median, p10-p90")
-    ax.set_title("tracking error against noise")
+    ax.set_title("tracking error against noise" + (", by gust" if gusts else ""))
+    left = len(prepared) - len(flown)
+    if left:
+        ax.text(0.99, 0.01, f"{left} flight{'s' if left != 1 else ''} without a tracking error (not flown) left out",
+                transform=ax.transAxes, ha="right", va="bottom", fontsize=8, color="0.3")
     if ax.get_legend_handles_labels()[0]:
-        ax.legend(title="controller")
+        ax.legend(title="controller" + (", gust" if gusts else ""), fontsize=8)
     else:
         ax.text(0.5, 0.5, "no flight flew a path", ha="center", va="center", transform=ax.transAxes)
     ax.grid(alpha=0.3)

@@ -193,6 +193,8 @@ def build_closed_loop(env, E, C, config: FlightConfig | None = None, *, meshcat=
         log_mocap=LogVectorOutput(mocap_block.get_output_port(), builder, 1.0 / config.mocap.rate),
         record=config.record,
     )
+    for name in ("log_state", "log_estimate", "log_setpoint", "log_mocap"):   # named in the diagram, not by address
+        getattr(loop, name).set_name(name)
     if meshcat is not None or config.record:
         if meshcat is None:
             meshcat = start_meshcat(meshcat_host, 0)
@@ -241,7 +243,9 @@ def _add_meshcat(builder, meshcat, env, params, plant, projector, supervisor, re
     vis_params.prefix = "vehicle"
     visualizer = MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat, vis_params)
     colours = builder.AddNamedSystem("region_colors", RegionColorPainter(meshcat, env, recording=record))
-    builder.Connect(projector.GetOutputPort("properties"), colours.get_input_port())
+    builder.Connect(projector.GetOutputPort("properties"), colours.GetInputPort("properties"))
+    builder.Connect(supervisor.GetOutputPort("sensing"), colours.GetInputPort("sensing"))
+    builder.Connect(projector.GetOutputPort("acknowledged_visit"), colours.GetInputPort("acknowledged_visit"))
     painter = builder.AddNamedSystem("flight_painter", FlightPainter(meshcat, recording=record))
     builder.Connect(supervisor.GetOutputPort("plan"), painter.GetInputPort("plan"))
     builder.Connect(plant.get_output_port(0), painter.GetInputPort("state"))

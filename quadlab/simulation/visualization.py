@@ -7,11 +7,18 @@ This module draws the rest:
 * :func:`draw_environment`: boundary outline, regions as flat triangulated
   meshes, obstacles as prisms of their height (boxes for rectangles);
 * :class:`RegionColorPainter`: colours each region by the property the
-  projector currently shows;
-* :class:`FlightPainter`: each commanded path as a line and the flown trail.
+  projector currently shows, once the vehicle has sensed it; before that a
+  region that may show more than one property is drawn in the neutral
+  :data:`~quadlab.viz.palette.NOT_SENSED` grey;
+* :class:`FlightPainter`: each commanded path as a line, the flown trail, and
+  the vehicle's ground track and shadow on the floor (from above at an angle
+  a vehicle at 1 m height seems to fly beside the region it is over: the
+  shadow shows where it is).
 
-Each region is drawn once per property it may show, in that property's
-colour, and only the copy of the property it currently shows is visible.
+The colours are those of the figures (:mod:`quadlab.viz.palette`, one palette
+for matplotlib, meshcat and the legends).  Each region is drawn once per
+property it may show, in that property's colour, plus once unsensed, and only
+the copy of what it currently shows is visible.
 When meshcat is recording, every change is also written into the animation at
 the simulation time as ``visible`` keys: a colour change is a sharp step (an
 animated ``material.color`` would blend between keys and renders the colour
@@ -28,10 +35,14 @@ from pydrake.common.value import AbstractValue
 from pydrake.geometry import Rgba
 from pydrake.systems.framework import LeafSystem
 
+from quadlab.viz.palette import PLAN_COLOR, TRACK_COLOR, TRAIL_COLOR
+
 __all__ = ["FlightPainter", "RegionColorPainter", "draw_environment", "polygon_mesh"]
 
 PREFIX = "/quadlab"
 REGION_HEIGHT = 0.003
+#: The name of the copy of a region drawn before it is sensed.
+UNSENSED = "_not_sensed"
 
 
 def polygon_mesh(polygon, z: float = 0.0):
@@ -79,31 +90,50 @@ def region_path(region_id: str, prop: str, prefix: str = PREFIX) -> str:
     return f"{prefix}/regions/{region_id}/{prop}"
 
 
+def sensed_from_start(env) -> dict[str, bool]:
+    """Whether each region's property is known before it is sensed: only when it may show one property."""
+    return {r.id: len(r.properties) == 1 for r in env.regions}
+
+
+def camera_pose(env):
+    """Meshcat's starting camera: its position and target, from the south and
+    high above the map (so that a vehicle at 1 m appears close to the spot it
+    is over) and close enough that the map fills the frame (meshcat's vertical
+    field of view is 75 degrees)."""
+    x0, y0, x1, y1 = env.boundary.bounds
+    size = max(x1 - x0, y1 - y0)
+    cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
+    return np.array([cx, cy - 0.22 * size, 0.78 * size]), np.array([cx, cy + 0.02 * size, 0.0])
+
+
 def draw_environment(meshcat, env, shown: dict[str, str] | None = None, prefix: str = PREFIX,
                      set_camera: bool = True) -> None:
-    """Draw the static map: boundary, regions (coloured by ``shown``, default
-    each region's first property), obstacles; hide the grid and look at the map."""
-    shown = shown or {r.id: r.properties[0] for r in env.regions}
+    """Draw the static map: boundary, regions, obstacles; hide the grid and look at the map.
+
+    ``shown`` maps region ids to the property each shows (default: none is
+    sensed yet, so a region that may show several properties is drawn in the
+    neutral :data:`~quadlab.viz.palette.NOT_SENSED` grey and one that may show
+    only one in that property's colour)."""
+    from quadlab.viz.palette import NOT_SENSED, property_colors
+
+    known = sensed_from_start(env)
+    shown = shown or {r.id: r.properties[0] if known[r.id] else UNSENSED for r in env.regions}
     meshcat.Delete(prefix)
     if set_camera:
         meshcat.SetProperty("/Grid", "visible", False)
         meshcat.SetProperty("/Axes", "visible", False)
-        x0, y0, x1, y1 = env.boundary.bounds
-        size = max(x1 - x0, y1 - y0)
-        cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
-        # from the south and high enough that the obstacles hide no region, close
-        # enough that the map fills the frame (meshcat's vertical field of view is 75 degrees)
-        meshcat.SetCameraPose(np.array([cx, cy - 0.40 * size, 0.58 * size]), np.array([cx, cy, 0.0]))
+        meshcat.SetCameraPose(*camera_pose(env))
     ring = np.asarray(env.boundary.exterior.coords)
     meshcat.SetLine(f"{prefix}/boundary", np.c_[ring, np.zeros(len(ring))].T, 3.0, Rgba(0.1, 0.1, 0.1, 1))
     V, F = polygon_mesh(env.boundary, -0.002)
-    meshcat.SetTriangleMesh(f"{prefix}/floor", V, F, Rgba(0.95, 0.95, 0.95, 1.0))
-    from quadlab.viz.plotting import property_colors
-
-    colors = property_colors(env)             # the figures' colours, distinct for every property
+    meshcat.SetTriangleMesh(f"{prefix}/floor", V, F, Rgba(0.97, 0.97, 0.97, 1.0))
+    colors = {**property_colors(env), UNSENSED: NOT_SENSED}
     for r in env.regions:
         V, F = polygon_mesh(r.polygon, REGION_HEIGHT)
-        for p in r.properties:
+        ring = np.asarray(r.polygon.exterior.coords)
+        meshcat.SetLine(f"{prefix}/outlines/{r.id}", np.c_[ring, np.full(len(ring), 2 * REGION_HEIGHT)].T, 2.0,
+                        Rgba(0.2, 0.2, 0.2, 1))
+        for p in (*r.properties, *(() if known[r.id] else (UNSENSED,))):
             path = region_path(r.id, p, prefix)
             meshcat.SetTriangleMesh(path, V, F, _rgba(colors[p]))
             meshcat.SetProperty(path, "visible", p == shown[r.id])
@@ -113,7 +143,9 @@ def draw_environment(meshcat, env, shown: dict[str, str] | None = None, prefix: 
 
 
 class RegionColorPainter(LeafSystem):
-    """Shows each region in meshcat in the colour of the property it shows.
+    """Shows each region in meshcat in the colour of the property it shows,
+    from the moment the vehicle has sensed it (before that, a region that may
+    show several properties is "not yet sensed", in a neutral grey).
 
     Parameters
     ----------
@@ -127,7 +159,11 @@ class RegionColorPainter(LeafSystem):
 
     Input ports
     -----------
-    properties : n_regions-vector of indices into ``env.properties``.
+    properties : n_regions-vector of indices into ``env.properties`` (the projector's).
+    sensing : 2-vector ``(region index or -1, visit number)`` (the supervisor's).
+    acknowledged_visit : 1-vector, the last visit the projector has answered.
+    A region counts as sensed once the projector has answered a visit to it;
+    with ``sensing`` not connected every region counts as sensed.
     """
 
     def __init__(self, meshcat, env, *, recording: bool = False, rate: float = 32.0, prefix: str = PREFIX):
@@ -135,8 +171,12 @@ class RegionColorPainter(LeafSystem):
         self._meshcat, self._env, self._prefix = meshcat, env, prefix
         self._recording = recording
         self._props = env.properties
-        self._painted: list[int] | None = None
+        self._known = sensed_from_start(env)
+        self._painted: list[str] | None = None
+        self._sensed: set[int] = set()
         self._port = self.DeclareVectorInputPort("properties", len(env.regions))
+        self._sensing_port = self.DeclareVectorInputPort("sensing", 2)
+        self._ack_port = self.DeclareVectorInputPort("acknowledged_visit", 1)
         self.DeclarePeriodicPublishEvent(1.0 / rate, 0.0, self._publish)
 
     def _show(self, region, prop: str, visible: bool, t: float):
@@ -146,19 +186,29 @@ class RegionColorPainter(LeafSystem):
         else:
             self._meshcat.SetProperty(path, "visible", visible)
 
+    def _wanted(self, context) -> list[str]:
+        shown = [self._props[int(round(v))] for v in self._port.Eval(context)]
+        if not self._sensing_port.HasValue(context):
+            return shown
+        region, visit = self._sensing_port.Eval(context)
+        if region >= 0 and self._ack_port.HasValue(context) and self._ack_port.Eval(context)[0] >= visit:
+            self._sensed.add(int(round(region)))
+        return [p if self._known[r.id] or i in self._sensed else UNSENSED
+                for i, (r, p) in enumerate(zip(self._env.regions, shown))]
+
     def _publish(self, context):
         t = context.get_time()
-        shown = [int(round(v)) for v in self._port.Eval(context)]
+        wanted = self._wanted(context)
         if self._painted is None:
-            for r, k in zip(self._env.regions, shown):
-                for p in r.properties:
-                    self._show(r, p, p == self._props[k], t)
+            for r, w in zip(self._env.regions, wanted):
+                for p in (*r.properties, *(() if self._known[r.id] else (UNSENSED,))):
+                    self._show(r, p, p == w, t)
         else:
-            for r, old, new in zip(self._env.regions, self._painted, shown):
+            for r, old, new in zip(self._env.regions, self._painted, wanted):
                 if new != old:
-                    self._show(r, self._props[old], False, t)
-                    self._show(r, self._props[new], True, t)
-        self._painted = shown
+                    self._show(r, old, False, t)
+                    self._show(r, new, True, t)
+        self._painted = wanted
 
 
 class FlightPainter(LeafSystem):
@@ -173,11 +223,18 @@ class FlightPainter(LeafSystem):
     """
 
     def __init__(self, meshcat, *, recording: bool = False, rate: float = 20.0, chunk: int = 20,
-                 prefix: str = PREFIX, plan_rgba=Rgba(0.9, 0.4, 0.0, 1.0), trail_rgba=Rgba(0.1, 0.2, 0.9, 1.0)):
+                 prefix: str = PREFIX, plan_rgba=None, trail_rgba=None, shadow: bool = True):
         super().__init__()
         self._meshcat, self._prefix, self._recording = meshcat, prefix, recording
         self._chunk = chunk
-        self._plan_rgba, self._trail_rgba = plan_rgba, trail_rgba
+        self._plan_rgba = plan_rgba or _rgba(PLAN_COLOR)
+        self._trail_rgba = trail_rgba or _rgba(TRAIL_COLOR)
+        self._shadow = shadow
+        if shadow:
+            from pydrake.geometry import Cylinder
+
+            # the vehicle's shadow: a dark disc on the floor under it, moved with it
+            meshcat.SetObject(f"{prefix}/shadow", Cylinder(0.12, 0.002), Rgba(0.1, 0.1, 0.1, 0.45))
         self._last_plan = None
         self._plans = 0
         self._trail: list[tuple[float, float, float]] = []
@@ -205,6 +262,14 @@ class FlightPainter(LeafSystem):
                 self._plans += 1
         x = self._state_port.Eval(context)
         self._trail.append((x[0], x[1], x[2]))
+        if self._shadow:
+            from pydrake.math import RigidTransform
+
+            pose = RigidTransform([x[0], x[1], 2.5 * REGION_HEIGHT])
+            if self._recording:
+                self._meshcat.SetTransform(f"{self._prefix}/shadow", pose, time_in_recording=t)
+            else:
+                self._meshcat.SetTransform(f"{self._prefix}/shadow", pose)
         if len(self._trail) > self._chunk:
             self.flush(t)
 
@@ -213,7 +278,13 @@ class FlightPainter(LeafSystem):
         if len(self._trail) < 2:
             return
         path = f"{self._prefix}/trail/{self._trails}"
-        self._meshcat.SetLine(path, np.asarray(self._trail, dtype=float).T, 3.0, self._trail_rgba)
+        pts = np.asarray(self._trail, dtype=float).T
+        self._meshcat.SetLine(path, pts, 3.0, self._trail_rgba)
         self._appear(path, t)
+        if self._shadow:                       # the ground track: the trail projected on the floor
+            track = f"{self._prefix}/track/{self._trails}"
+            self._meshcat.SetLine(track, np.vstack([pts[:2], np.full(pts.shape[1], 2 * REGION_HEIGHT)]), 2.0,
+                                  _rgba(TRACK_COLOR))
+            self._appear(track, t)
         self._trails += 1
         self._trail = self._trail[-1:]
