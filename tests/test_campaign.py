@@ -220,3 +220,63 @@ def test_the_local_cluster_listens_on_localhost_only():
         assert all(w.startswith("tcp://127.0.0.1:") for w in cluster.scheduler_info["workers"])
         http = [s.getsockname() for s in cluster.scheduler.http_server._sockets.values()]
         assert http and all(host == "127.0.0.1" and port != 8787 for host, port, *_ in http)
+
+
+def _report_rows():
+    """36 flights as a campaign stores them: 3 gusts x 2 controllers x 3 noises x 2, with one
+    failed flight that aborted before its first path (planned 0 m), one failed that flew, one error."""
+    import pandas as pd
+
+    rows = []
+    for i in range(36):
+        gust = [None, "6,0.5,0,2.5", "6,0.5,0,3.5"][i % 3]
+        row = {name: None for name, _ in COLUMNS}
+        row.update(flight=i, environment="e.yaml", mission="F r1", objective="worst-case", controller=["pid", "lqr"][i % 2],
+                   projector="random", noise=[0.0005, 0.002, 0.005][(i // 6) % 3], dropout=0.1, latency=0.0,
+                   gust=gust, status="success", planned_distance=9.631, flown_distance=9.7,
+                   max_tracking_error=0.06 if gust else 0.01)
+        rows.append(row)
+    rows[5].update(status="failed", planned_distance=0.0, flown_distance=0.4)
+    rows[7].update(status="failed")
+    rows[8].update(status="error", planned_distance=None, flown_distance=None, max_tracking_error=None)
+    return pd.DataFrame(rows)
+
+
+def test_report_figures_count_failed_and_errored_flights():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from quadlab.campaign.report import plot_flown_vs_planned
+
+    fig = plot_flown_vs_planned(_report_rows())
+    scatter = fig.axes[0]
+    labels = scatter.get_legend_handles_labels()[1]
+    assert "failed (2)" in labels and "success (33)" in labels and "error (0 of 1)" in labels
+    drawn = {lab: len(c.get_offsets()) for c, lab in zip(scatter.collections, labels)}
+    assert drawn["failed (2)"] == 2                           # the aborted flight (planned 0 m) is drawn too
+    note = " ".join(t.get_text() for t in fig.texts)
+    assert "1 error flight without a flown or planned distance" in note and "1 flight planned 0 m" in note
+    assert sum(p.get_height() for p in fig.axes[1].patches) == 34   # the ratio: flights with planned > 0
+    plt.close(fig)
+
+
+def test_report_gust_figures_read_as_text_and_keep_gusts_apart():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from quadlab.campaign.report import plot_success_by, plot_tracking_error_vs_noise
+
+    df = _report_rows()
+    fig = plot_success_by(df, "gust")
+    ticks = [t.get_text() for t in fig.axes[0].get_xticklabels()]
+    assert ticks == ["no gust", "(0, 2.5) N, 6-6.5 s", "(0, 3.5) N, 6-6.5 s"]
+    plt.close(fig)
+    fig = plot_tracking_error_vs_noise(df)
+    labels = fig.axes[0].get_legend_handles_labels()[1]
+    assert sorted(labels) == sorted(f"{c}, {g}" for c in ("lqr", "pid") for g in ticks)   # not pooled
+    assert any("1 flight without a tracking error" in t.get_text() for t in fig.axes[0].texts)
+    plt.close(fig)

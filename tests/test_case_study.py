@@ -85,10 +85,30 @@ def test_meshcat_animation_renders_and_shows_the_projector(mission, tmp_path):
         # a rendered scene, not a blank or single-colour page
         assert len(np.unique(img.reshape(-1, 3), axis=0)) > 200
         assert img.std() > 10
-    green = (0, 200, 0)
-    assert _colour_pixels(before, green) > 100
-    assert _colour_pixels(after, green) < _colour_pixels(before, green) / 10
+    # r1 is "not yet sensed" (neutral grey, not its first property's green) until it is sensed as rwd2:
+    # then it is cyan (as meshcat's lights render it)
+    green, lit_cyan = (0, 200, 0), (190, 239, 237)
+    assert _colour_pixels(before, green) < 20 and _colour_pixels(after, green) < 20
+    assert _colour_pixels(after, lit_cyan) > 100
+    assert _colour_pixels(before, lit_cyan) < _colour_pixels(after, lit_cyan) / 10
     assert np.abs(before - after).max(axis=2).astype(bool).sum() > 500  # the quadrotor moved
+
+
+def test_meshcat_pages_carry_a_caption_and_the_colour_legend(mission):
+    from quadlab import load_environment
+    from quadlab.viz.palette import NOT_SENSED, property_colors
+
+    _, out, summary = mission
+    env = load_environment(SURVEILLANCE)
+    for row in summary["runs"]:
+        page = (out / f"{row['run']}.html").read_text(encoding="utf-8")
+        caption = page.split('class="quadlab-caption"', 1)[1].split("</div>", 1)[0]
+        # which run, which controller, what was observed
+        assert "flown by pid" in caption and " ".join(row["observations"]) in caption, caption
+        legend = page.split('class="quadlab-legend"', 1)[1].split("</span></div></div>", 1)[0]
+        for prop, colour in property_colors(env).items():
+            assert prop in legend and colour in legend, prop
+        assert "not yet sensed" in legend and NOT_SENSED in legend and "ground track" in legend
 
 
 def test_simulate_command_json(cli, tmp_path):

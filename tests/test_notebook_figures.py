@@ -189,3 +189,101 @@ def test_save_figure_is_atomic(env, tmp_path):
     with pytest.raises(OutputError):
         save_figure(plot_environment(env), tmp_path / "missing" / "fig.png")
     plt.close("all")
+
+
+def test_fig2_edges_have_a_key_and_no_property_colour(env):
+    E = environment_graph(env)
+    ax_graph = plot_environment_graph(env, E)
+    fig = ax_graph.figure
+    props = {matplotlib.colors.to_hex(c) for c in property_colors(env).values()}
+    key = fig.legends[0]
+    entries = [t.get_text() for t in key.get_texts()]
+    assert len(entries) == E.number_of_edges()
+    for u, v, d in E.edges(data=True):
+        a, b = sorted((u, v))
+        assert any(e.startswith((f"{a}–{b}:", f"{b}–{a}:")) and f"{d['weight']:.3f}" in e for e in entries), (u, v)
+    for ax in fig.axes:
+        for ln in ax.get_lines():                           # the edges' paths (and the labels' leaders)
+            assert matplotlib.colors.to_hex(ln.get_color()) not in props
+    styles = {(matplotlib.colors.to_hex(ln.get_color()), ln.get_linestyle()) for ln in fig.axes[0].get_lines()}
+    assert len(fig.axes[0].get_lines()) == len(styles) == E.number_of_edges()   # each edge its own colour and dash
+    # the margin legend sits inside the left panel's axes
+    ax_paths = fig.axes[0]
+    fig.canvas.draw()
+    assert ax_paths.get_window_extent().contains(*ax_paths.get_legend().get_window_extent().p0)
+    plt.close("all")
+
+
+def test_keep_right_separates_a_leg_flown_back():
+    from quadlab.viz.flight_figure import keep_right
+
+    out = np.c_[np.zeros(50), np.linspace(0, 1, 50)]
+    xy = np.vstack([out, out[::-1]])                        # up and back down the same line
+    moved = keep_right(xy, 0.04)
+    assert np.allclose(moved[10:40, 0], 0.04) and np.allclose(moved[60:90, 0], -0.04)
+    assert np.allclose(moved[:, 1], xy[:, 1])
+
+
+def test_fig4_has_a_key_direction_markers_and_the_controller(env):
+    from quadlab.viz.flight_figure import plot_runs
+
+    s = synthesize(env)
+    route = ["r5", "r1", "r5"]
+    xy = np.vstack([np.asarray(s.graph.edges[a, b]["path"] if (a, b) in s.graph.edges else
+                               s.graph.edges[b, a]["path"][::-1]) for a, b in zip(route, route[1:])])
+    ax = plot_runs(env, [xy, xy], labels=["Run 1, flown by pid", "Run 1, flown by lqr"], visits=[route, route])
+    fig = ax.figure
+    assert [a.get_title() for a in fig.axes[:2]] == ["Run 1, flown by pid", "Run 1, flown by lqr"]
+    entries = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert {"start", "end"} <= set(entries) and any("direction of flight" in e for e in entries)
+    arrows = [c for c in ax.get_children() if isinstance(c, matplotlib.text.Annotation) and c.arrow_patch is not None]
+    assert len(arrows) >= 2
+    assert {t.get_text() for t in ax.texts} >= {"1,3", "2"}  # r5 visited first and third, r1 second
+    plt.close("all")
+
+
+def test_legends_list_properties_in_natural_order():
+    c = city(30, n_blocks=(3, 4), seed=0)
+    assert list(c.properties) != sorted(c.properties)         # the file's order is not the legend's
+    ax = plot_environment(c)
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert labels == ["base", "p0", "p1", "p2", "p3", "p4", "p5"]
+    plt.close("all")
+
+
+def test_small_regions_are_drawn_large_enough_to_see_their_stripes():
+    c = city(30, n_blocks=(3, 4), seed=0)
+    fig, ax = plt.subplots(figsize=(11, 9))
+    plot_environment(c, ax=ax)
+    fig.canvas.draw()
+    colours = set(property_colors(c).values())
+    widths = [p.get_window_extent().width for p in ax.patches
+              if matplotlib.colors.to_hex(p.get_facecolor()) in colours]
+    assert min(widths) >= 7                                    # pixels: every stripe can be told apart
+    plt.close(fig)
+
+
+def test_configuration_space_stripes_other_regions_by_all_their_properties(env):
+    from quadlab.viz.plotting import plot_configuration_space
+
+    ax = plot_configuration_space(env, "r1", "r5")
+    colours = property_colors(env)
+    drawn = {matplotlib.colors.to_hex(p.get_facecolor()) for p in ax.patches}
+    for r in env.regions:
+        if r.id not in ("r1", "r5"):
+            for p in r.properties:                              # r2 shows rwd2, rwd3 and dmg1: three stripes
+                assert colours[p] in drawn, (r.id, p)
+    plt.close("all")
+
+
+def test_value_iteration_legend_below_and_math_labels(env):
+    s = synthesize(env)
+    ax = plot_value_iteration(s.policy, solve_exact(s.product).worst_case)
+    fig = ax.figure
+    fig.canvas.draw()
+    legend = ax.get_legend()
+    assert legend.get_window_extent().y1 < ax.get_window_extent().y0    # below the axes: covers no data
+    labels = [t.get_text() for t in legend.get_texts()]
+    assert any("$J^k$" in t for t in labels)
+    assert not any("J^k" in part for t in labels for part in t.split("$")[::2])   # J^k only inside $...$
+    plt.close("all")

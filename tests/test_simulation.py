@@ -549,3 +549,98 @@ def test_wall_clock_timeout_stops_a_flight(env, E):
     r = simulate(env, E, control_automaton(env), config(RUN2), wall_timeout=0.05)
     assert not r.accepted and r.sim_time < 39.0
     assert r.failures[0].startswith("wall-clock timeout: stopped after 0.05 s")
+
+
+class _RecordingMeshcat:
+    """Stands in for a Meshcat: records what the painters set."""
+
+    def __init__(self):
+        self.visible: dict[str, bool] = {}
+        self.meshes: dict[str, tuple] = {}
+
+    def SetProperty(self, path, prop, value, time_in_recording=None):
+        if prop == "visible":
+            self.visible[path] = value
+
+    def SetTriangleMesh(self, path, V, F, rgba, *args, **kwargs):
+        self.meshes[path] = (rgba.r(), rgba.g(), rgba.b())
+
+    def __getattr__(self, name):  # Delete, SetLine, SetCameraPose, SetObject, SetTransform: not looked at here
+        return lambda *args, **kwargs: None
+
+
+def test_region_painter_shows_not_yet_sensed_until_the_projector_answers(env):
+    from quadlab.simulation.visualization import UNSENSED, RegionColorPainter, region_path
+
+    mc = _RecordingMeshcat()
+    painter = RegionColorPainter(mc, env)
+    ctx = painter.CreateDefaultContext()
+    shown = [env.properties.index(r.properties[0]) for r in env.regions]
+    painter.GetInputPort("properties").FixValue(ctx, np.array(shown, dtype=float))
+    painter.GetInputPort("sensing").FixValue(ctx, np.array([-1.0, 0.0]))
+    painter.GetInputPort("acknowledged_visit").FixValue(ctx, np.array([0.0]))
+    painter.ForcedPublish(ctx)
+    r1, r3 = env.region("r1"), env.region("r3")           # r1 may show rwd1 or rwd2; r3 only rwd3
+    assert mc.visible[region_path("r1", UNSENSED)] and not mc.visible[region_path("r1", r1.properties[0])]
+    assert mc.visible[region_path("r3", "rwd3")] and region_path("r3", UNSENSED) not in mc.visible
+    # the vehicle hovers over r1 (visit 1), the projector shows rwd2 there but has not answered yet
+    i = env.region_ids.index("r1")
+    shown[i] = env.properties.index("rwd2")
+    painter.GetInputPort("properties").FixValue(ctx, np.array(shown, dtype=float))
+    painter.GetInputPort("sensing").FixValue(ctx, np.array([float(i), 1.0]))
+    painter.ForcedPublish(ctx)
+    assert mc.visible[region_path("r1", UNSENSED)]
+    painter.GetInputPort("acknowledged_visit").FixValue(ctx, np.array([1.0]))
+    painter.ForcedPublish(ctx)
+    assert mc.visible[region_path("r1", "rwd2")] and not mc.visible[region_path("r1", UNSENSED)]
+    assert not mc.visible[region_path("r1", "rwd1")]
+    # and it stays sensed when the vehicle flies on
+    painter.GetInputPort("sensing").FixValue(ctx, np.array([-1.0, 1.0]))
+    painter.ForcedPublish(ctx)
+    assert mc.visible[region_path("r1", "rwd2")] and not mc.visible[region_path("r1", UNSENSED)]
+    assert r3.properties == ("rwd3",)
+
+
+def test_meshcat_paints_with_the_figures_palette(env):
+    from matplotlib.colors import to_rgb
+
+    from quadlab.simulation import visualization
+    from quadlab.viz import meshcat_page, palette, plotting
+
+    # one palette: the figures, the meshcat scene and the legends all read the same function
+    assert plotting.property_colors is palette.property_colors is meshcat_page.property_colors
+    mc = _RecordingMeshcat()
+    visualization.draw_environment(mc, env)
+    colours = palette.property_colors(env)
+    for r in env.regions:
+        for p in r.properties:
+            assert mc.meshes[visualization.region_path(r.id, p)] == pytest.approx(to_rgb(colours[p])), (r.id, p)
+        if len(r.properties) > 1:
+            assert mc.meshes[visualization.region_path(r.id, visualization.UNSENSED)] == pytest.approx(
+                to_rgb(palette.NOT_SENSED))
+    assert palette.NOT_SENSED not in colours.values()
+    assert meshcat_page.meshcat_legend(env) == {**colours, "not yet sensed": palette.NOT_SENSED}
+
+
+def test_live_meshcat_draws_the_ground_track_and_the_shadow(env, E):
+    from pydrake.geometry import Meshcat, MeshcatParams
+
+    params = MeshcatParams()
+    params.host, params.port = "localhost", 0
+    meshcat = Meshcat(params)
+    r = simulate(env, E, control_automaton(env), config(RUN1), meshcat=meshcat)
+    assert r.success
+    for path in ("/quadlab/shadow", "/quadlab/track/0", "/quadlab/regions/r1/_not_sensed", "/quadlab/outlines/r4"):
+        assert meshcat.HasPath(path), path
+
+
+def test_diagram_loggers_have_names(env, E):
+    from quadlab.simulation import build_closed_loop
+    from quadlab.viz.diagram import readable_diagram
+
+    loop = build_closed_loop(env, E, control_automaton(env), config(RUN1))
+    names = {s.get_name() for s in loop.diagram.GetSystems()}
+    assert {"log_state", "log_estimate", "log_setpoint", "log_mocap"} <= names
+    assert not any("@" in n or "0x" in n for n in names)
+    dot = readable_diagram(loop.diagram.GetGraphvizString(max_depth=1))
+    assert "rankdir=TB" in dot and "quadlab.simulation." not in dot and "<B>Supervisor</B>" in dot

@@ -178,6 +178,7 @@ class RegionColorPainter(LeafSystem):
         self._sensing_port = self.DeclareVectorInputPort("sensing", 2)
         self._ack_port = self.DeclareVectorInputPort("acknowledged_visit", 1)
         self.DeclarePeriodicPublishEvent(1.0 / rate, 0.0, self._publish)
+        self.DeclareForcedPublishEvent(self._publish)
 
     def _show(self, region, prop: str, visible: bool, t: float):
         path = region_path(region.id, prop, self._prefix)

@@ -30,6 +30,7 @@ def keep_right(xy, offset: float, window: int = 15):
     if len(xy) < 3 or offset == 0:
         return xy.copy()
     d = np.gradient(xy, axis=0)
+    window = max(1, min(window, len(xy)))
     kernel = np.ones(window) / window
     d = np.c_[np.convolve(d[:, 0], kernel, "same"), np.convolve(d[:, 1], kernel, "same")]
     speed = np.linalg.norm(d, axis=1)
