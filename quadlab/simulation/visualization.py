@@ -188,11 +188,11 @@ class RegionColorPainter(LeafSystem):
             self._meshcat.SetProperty(path, "visible", visible)
 
     def _wanted(self, context) -> list[str]:
-        shown = [self._props[int(round(v))] for v in self._port.Eval(context)]
+        shown = [self._props[int(round(v))] for v in np.asarray(self._port.Eval(context))]
         if not self._sensing_port.HasValue(context):
             return shown
-        region, visit = self._sensing_port.Eval(context)
-        if region >= 0 and self._ack_port.HasValue(context) and self._ack_port.Eval(context)[0] >= visit:
+        region, visit = (float(v) for v in np.asarray(self._sensing_port.Eval(context)))
+        if region >= 0 and self._ack_port.HasValue(context) and float(np.asarray(self._ack_port.Eval(context))[0]) >= visit:
             self._sensed.add(int(round(region)))
         return [p if self._known[r.id] or i in self._sensed else UNSENSED
                 for i, (r, p) in enumerate(zip(self._env.regions, shown))]

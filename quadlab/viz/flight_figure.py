@@ -59,10 +59,20 @@ def _arrows(ax, xy, color, every: float, zorder: int):
                     arrowprops=dict(arrowstyle="-|>", color=color, lw=0, mutation_scale=13))
 
 
+def _dense(xy, step: float):
+    """``xy`` with points at most ``step`` apart (a planned path has only its corners)."""
+    xy = np.asarray(xy, dtype=float)
+    out = [xy[:1]]
+    for a, b in zip(xy[:-1], xy[1:]):
+        n = max(1, int(np.ceil(np.linalg.norm(b - a) / step)))
+        out.append(a + (b - a) * (np.arange(1, n + 1) / n)[:, None])
+    return np.vstack(out)
+
+
 def _draw_run(ax, env, xy, color, visits=None):
     x0, y0, x1, y1 = env.boundary.bounds
     size = max(x1 - x0, y1 - y0)
-    moved = keep_right(xy, KEEP_RIGHT * size)
+    moved = keep_right(_dense(xy, 0.004 * size), KEEP_RIGHT * size)
     ax.plot(moved[:, 0], moved[:, 1], color=color, linewidth=1.6, zorder=8)
     _arrows(ax, moved, color, every=0.12 * size, zorder=9)
     # above the region labels: a run often starts and ends in the same region, at its label

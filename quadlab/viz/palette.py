@@ -26,6 +26,7 @@ True
 from __future__ import annotations
 
 import re
+from typing import Literal
 
 __all__ = ["EDGE_STYLES", "NOT_SENSED", "PLAN_COLOR", "SPARE", "TRACK_COLOR", "TRAIL_COLOR", "legend_order", "property_colors", "to_hex"]
 
@@ -45,7 +46,7 @@ PLAN_COLOR, TRAIL_COLOR, TRACK_COLOR = "#e07b00", "#7b2d8e", "#555555"
 #: (colour, dash) of the paths of the environment graph, in turn: dark colours
 #: that are none of the paper's property colours (green, cyan, blue, red,
 #: yellow, grey), solid and then dashed.
-EDGE_STYLES = tuple((c, ls) for ls in ("-", "--") for c in
+EDGE_STYLES: tuple[tuple[str, Literal["-", "--"]], ...] = tuple((c, ls) for ls in ("-", "--") for c in
                     ("#222222", "#7b2d8e", "#e07b00", "#8c510a", "#d6278d", "#6b8e23"))
 
 
