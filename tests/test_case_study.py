@@ -64,10 +64,6 @@ def _screenshot(browser, html: Path, budget_ms: int, png: Path):
     return np.asarray(Image.open(png).convert("RGB")).astype(int)
 
 
-def _colour_pixels(img, rgb, tol=40):
-    return int((np.abs(img - np.array(rgb)).max(axis=2) < tol).sum())
-
-
 def test_meshcat_animation_renders_and_shows_the_projector(mission, tmp_path):
     browser = _chromium()
     if browser is None:
@@ -76,7 +72,7 @@ def test_meshcat_animation_renders_and_shows_the_projector(mission, tmp_path):
         pytest.skip("headless Chromium is not installed (apt-get install chromium)")
     _, out, summary = mission
     run2 = next(r for r in summary["runs"] if r["run"] == "run2")
-    # the projector shows rwd1 (green) at r1 until the quadrotor senses rwd2 (cyan) there
+    # the projector shows rwd2 (cyan) at r1 when the quadrotor senses it there
     t_sense = next(t for t, kind, detail in run2["events"] if kind == "sense" and detail == "r1:rwd2")
     before = _screenshot(browser, out / "run2.html", int((t_sense - 4.0) * 1000), tmp_path / "before.png")
     after = _screenshot(browser, out / "run2.html", int((t_sense + 6.0) * 1000), tmp_path / "after.png")
@@ -86,11 +82,15 @@ def test_meshcat_animation_renders_and_shows_the_projector(mission, tmp_path):
         assert len(np.unique(img.reshape(-1, 3), axis=0)) > 200
         assert img.std() > 10
     # r1 is "not yet sensed" (neutral grey, not its first property's green) until it is sensed as rwd2:
-    # then it is cyan (as meshcat's lights render it)
-    green, lit_cyan = (0, 200, 0), (190, 239, 237)
-    assert _colour_pixels(before, green) < 20 and _colour_pixels(after, green) < 20
-    assert _colour_pixels(after, lit_cyan) > 100
-    assert _colour_pixels(before, lit_cyan) < _colour_pixels(after, lit_cyan) / 10
+    # then it is cyan, however meshcat's lights brighten it; before, only the legend's swatches have those hues
+    def hue_pixels(img, hue):
+        r, g, b = img[..., 0], img[..., 1], img[..., 2]
+        mask = ((g - r > 30) & (b - r > 30) & (np.abs(g - b) < 25)) if hue == "cyan" else ((g - r > 60) & (g - b > 60))
+        return int(mask.sum())
+
+    swatch = 20 * 20                                       # at most one legend swatch of each colour
+    assert hue_pixels(before, "green") <= swatch and hue_pixels(after, "green") <= swatch
+    assert hue_pixels(before, "cyan") <= swatch < hue_pixels(after, "cyan") - 1000
     assert np.abs(before - after).max(axis=2).astype(bool).sum() > 500  # the quadrotor moved
 
 

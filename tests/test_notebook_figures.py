@@ -100,7 +100,7 @@ def test_fig2_weights_along_the_paths_away_from_the_regions(env):
         edge = next((u, v) for u, v, d in E.edges(data=True) if f"{d['weight']:.3f}" == t.get_text())
         own = LineString(E.edges[edge]["path"])
         assert own.distance(p) < 0.45
-        if own.distance(p) > 0.1:
+        if own.distance(p) > 0.2:                          # further than its lane: moved off, with a leader
             leaders = [ln for ln in ax.get_lines() if len(ln.get_xdata()) == 2 and
                        Point(ln.get_xdata()[1], ln.get_ydata()[1]).distance(p) < 1e-9]
             assert leaders and own.distance(Point(leaders[0].get_xdata()[0], leaders[0].get_ydata()[0])) < 0.25  # lanes

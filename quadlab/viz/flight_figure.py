@@ -154,7 +154,9 @@ def plot_runs(env, runs, ax=None, labels=None, paper: bool | None = None, visits
     for k, xy in enumerate(runs):
         _draw_run(ax, env, xy, colors[k], visits[k])
     region_labels(ax, env, beside=_ends(env, runs))
-    ax.legend(handles=_run_key(colors, labels, any(visits)), loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=9)
+    handles = _run_key(colors, labels, any(visits))
+    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.1), fontsize=9, frameon=False,
+              ncol=min(3, len(handles)))
     ax.set_title(f"{literal(env.name)}: flown trajectories{fig_suffix(env, 4, paper)}")
     return ax
 

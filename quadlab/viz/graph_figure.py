@@ -35,9 +35,18 @@ def edge_lanes(paths, lane: float):
         if k == 0 or li.length == 0:
             out.append(np.asarray(li.coords))
             continue
-        moved = li.offset_curve(k * lane, join_style="mitre", mitre_limit=3.0)
-        out.append(np.asarray(moved.coords) if moved.geom_type == "LineString" and not moved.is_empty
-                   else np.asarray(li.coords))
+        # offset in one frame for all paths (left to right), so that paths running opposite ways
+        # along a shared corridor with opposite lanes do not land on the same side
+        pts = np.asarray(li.coords)
+        d = pts[-1] - pts[0]
+        flip = bool(d[0] < 0 or (d[0] == 0 and d[1] < 0))
+        base = LineString(pts[::-1]) if flip else li
+        moved = base.offset_curve(k * lane, join_style="mitre", mitre_limit=3.0)
+        if moved.geom_type != "LineString" or moved.is_empty:
+            out.append(pts)
+            continue
+        m = np.asarray(moved.coords)
+        out.append(m[::-1] if flip else m)
     return out
 
 
@@ -144,6 +153,6 @@ def plot_environment_graph(env, E, ax=None, weights=True, paper: bool | None = N
         rows = math.ceil(len(key) / 5)
         fig.legend(handles=key, loc="lower center", ncol=min(5, len(key)), fontsize=8.5, frameon=False,
                    title="edges of E (the same style in both panels)", title_fontsize=9)
-        fig.set_layout_engine("tight", rect=(0, 0.035 * (rows + 1.5), 1, 0.96))
+        fig.set_layout_engine("tight", rect=(0, 0.04 * (rows + 2), 1, 0.96))
     fig.suptitle(f"{literal(env.name)}: environment graph{fig_suffix(env, 2, paper)}")
     return ax_graph

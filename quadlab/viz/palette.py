@@ -31,8 +31,8 @@ from typing import Literal
 __all__ = ["EDGE_STYLES", "NOT_SENSED", "PLAN_COLOR", "SPARE", "TRACK_COLOR", "TRAIL_COLOR", "legend_order", "property_colors", "to_hex"]
 
 #: The colour of a region whose property has not been sensed yet: a light
-#: neutral grey, lighter than any property colour and than the paper's "base" grey.
-NOT_SENSED = "#e3e3e3"
+#: neutral grey, lighter than the paper's "base" grey and darker than the floor.
+NOT_SENSED = "#bdbdbd"
 
 #: Colours for properties that neither the file nor the defaults colour
 #: (Okabe and Ito's colour-blind safe set, then Tol's muted set): distinct, none grey.
