@@ -27,14 +27,17 @@ def test_committed_clean(path):
             assert cell.outputs == [] and cell.execution_count is None, f"{path.name}: cell {k} has outputs"
 
 
-@pytest.mark.parametrize("name", ["02_environment_graph.ipynb", "03_mission.ipynb", "05_control_automaton.ipynb"])
+@pytest.mark.parametrize("name", ["02_environment_graph.ipynb", "03_mission.ipynb", "05_control_automaton.ipynb",
+                                  "09_probabilistic_environment.ipynb"])
 def test_widget_callbacks_show_their_errors(name):
     """Every callback a widget calls is wrapped in shows_errors (its errors reach the reader)."""
     import re
 
     nb = nbformat.read(ROOT / "notebooks" / name, as_version=4)
     code = "\n".join(c.source for c in nb.cells if c.cell_type == "code")
-    callbacks = set(re.findall(r"\.(?:observe|on_click)\((\w+)", code))
+    # w.observe(f), w.on_click(f), and f connected through a wrapper: later = debounced(f, ...); w.observe(later)
+    wrapped = dict(re.findall(r"(\w+) = debounced\((\w+)", code))
+    callbacks = {wrapped.get(cb, cb) for cb in re.findall(r"\.(?:observe|on_click)\((\w+)", code)}
     assert callbacks, name
     for cb in callbacks:
         assert re.search(rf"@shows_errors\(\w+\)[^\n]*\ndef {cb}\(", code), f"{name}: {cb} is not wrapped in shows_errors"
