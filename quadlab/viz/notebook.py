@@ -12,6 +12,8 @@ Nothing here computes anything about the paper; it only shows results:
   tables) by setting its ``outputs`` from the kernel;
 * :func:`shows_errors`: wrap a widget callback so that whatever it raises is
   shown inside the widget's ``Output`` (not only in JupyterLab's log console);
+* :func:`debounced`: a widget callback that runs once a burst of changes has
+  stopped (ten quick presses on a slider recompute once, not ten times);
 * :func:`export_html`: execute a notebook and export it as a page whose widgets
   render offline in their saved state (``make html``), with the widget manager
   fetched once from the npm registry by :func:`fetch_widget_manager`;
@@ -40,6 +42,7 @@ True
 
 from __future__ import annotations
 
+import asyncio
 import functools
 import html as _html
 import math
@@ -52,8 +55,8 @@ from pathlib import Path
 from typing import Any
 from collections.abc import Iterable, Sequence
 
-__all__ = ["Table", "data_file", "export_html", "fetch_widget_manager", "graphviz_view", "meshcat_iframe", "playable_page",
-           "show_in", "shows_errors"]
+__all__ = ["Table", "data_file", "debounced", "export_html", "fetch_widget_manager", "graphviz_view", "meshcat_iframe",
+           "playable_page", "show_in", "shows_errors"]
 
 
 def _cell(value: Any, floatfmt: str, nested: bool = False) -> str:
@@ -323,6 +326,45 @@ def shows_errors(out):
     return wrap
 
 
+def debounced(callback=None, *, seconds: float = 0.3):
+    """A widget callback that runs once changes have stopped for ``seconds``.
+
+    Every call schedules ``callback`` on the kernel's event loop and cancels
+    the call scheduled before it, so a burst of slider steps runs it once, with
+    the last arguments.  Outside a running event loop (a plain script, a test)
+    it runs at once.  Use it where the callback is connected
+    (``w.observe(debounced(redraw), names="value")``) and keep ``redraw``
+    itself for direct calls.
+
+    >>> calls = []
+    >>> later = debounced(calls.append)
+    >>> later(1), calls                 # no event loop here: at once
+    (None, [1])
+    >>> async def burst():
+    ...     for k in range(10):
+    ...         later(k)
+    ...     await asyncio.sleep(0.5)
+    >>> asyncio.run(burst()); calls
+    [1, 9]
+    """
+    if callback is None:
+        return functools.partial(debounced, seconds=seconds)
+    pending: list[asyncio.TimerHandle] = []
+
+    @functools.wraps(callback)
+    def schedule(*args, **kwargs) -> None:
+        try:
+            loop = asyncio.get_running_loop()
+        except RuntimeError:
+            callback(*args, **kwargs)
+            return
+        while pending:
+            pending.pop().cancel()
+        pending.append(loop.call_later(seconds, functools.partial(callback, *args, **kwargs)))
+
+    return schedule
+
+
 # ---------------------------------------------------------------------------- exported pages
 
 #: The widget manager that draws saved widget state in an exported page, and
@@ -362,14 +404,62 @@ def fetch_widget_manager(static: str | Path) -> Path:
     return static
 
 
+#: The page template: JupyterLab's, without MathJax and Mermaid (no notebook
+#: writes TeX or Mermaid diagrams in its text, and both scripts come from a CDN).
+PAGE_TEMPLATE = """{%- extends 'lab/index.html.j2' -%}
+{%- block html_head_js_mathjax -%}{%- endblock html_head_js_mathjax -%}
+{%- block html_head_js_mermaidjs -%}{%- endblock html_head_js_mermaidjs -%}
+"""
+
+#: Shown above every widget in an exported page.
+SNAPSHOT_NOTE = ('<p class="quadlab-snapshot" style="font:13px sans-serif;color:#555;margin:4px 0">'
+                 "<b>Saved snapshot.</b> These controls show the state the notebook's run left them in. "
+                 "Nothing runs behind this page, so changing them does not recompute anything; "
+                 "open the notebook in JupyterLab (<code>make lab</code>) to use them.</p>")
+
+WIDGET_VIEW = "application/vnd.jupyter.widget-view+json"
+
+
+def note_widget_snapshots(nb) -> int:
+    """Put :data:`SNAPSHOT_NOTE` before the first widget output of every cell
+    that shows widgets; returns the number of such cells."""
+    import nbformat
+
+    noted = 0
+    for cell in nb.cells:
+        outputs = cell.get("outputs", [])
+        at = next((k for k, o in enumerate(outputs) if WIDGET_VIEW in o.get("data", {})), None)
+        if at is not None:
+            outputs.insert(at, nbformat.v4.new_output("display_data", data={"text/html": SNAPSHOT_NOTE}))
+            noted += 1
+    return noted
+
+
+def _execute(nb, folder: Path, timeout: int) -> None:
+    """Run ``nb`` in ``folder`` in a fresh ``python3`` kernel that talks to this
+    process over Unix sockets (ZeroMQ's IPC transport) in a private temporary
+    folder, not over TCP: nothing listens on a port, and the kernel has no
+    reason to warn that its TCP traffic is unencrypted."""
+    from nbclient import NotebookClient
+    from traitlets.config import Config
+
+    with tempfile.TemporaryDirectory(prefix="quadlab-kernel-") as sockets:
+        ipc = Config({"KernelManager": {"transport": "ipc", "ip": str(Path(sockets) / "kernel")}})
+        NotebookClient(nb, timeout=timeout, kernel_name="python3", store_widget_state=True, config=ipc,
+                       resources={"metadata": {"path": str(folder)}}).execute()
+
+
 def export_html(notebook: str | Path, out_dir: str | Path, static: str = "_static", execute: bool = True,
                 timeout: int = 900) -> Path:
     """Execute ``notebook`` (in its own folder) and write ``out_dir/<name>.html``.
 
     The page loads its widget manager and ``require.js`` from ``out_dir/static``
     (see :func:`fetch_widget_manager`), not from a CDN, so the widgets render
-    offline in the state the run left them in.  Returns the page's path.
+    offline in the state the run left them in; a note above each widget says
+    so (:func:`note_widget_snapshots`).  The page loads no MathJax and makes no
+    network request.  Returns the page's path.
     """
+    import jinja2
     import nbformat
     from nbconvert import HTMLExporter
 
@@ -379,12 +469,12 @@ def export_html(notebook: str | Path, out_dir: str | Path, static: str = "_stati
     fetch_widget_manager(out_dir / static)
     nb = nbformat.read(notebook, as_version=4)
     if execute:
-        from nbclient import NotebookClient
-
-        NotebookClient(nb, timeout=timeout, kernel_name="python3", store_widget_state=True,
-                       resources={"metadata": {"path": str(notebook.parent.resolve())}}).execute()
+        _execute(nb, notebook.parent.resolve(), timeout)
+    note_widget_snapshots(nb)
     exporter = HTMLExporter(template_name="lab", widget_renderer_url=f"{static}/embed-amd.js",
-                            require_js_url=f"{static}/require.js")
+                            require_js_url=f"{static}/require.js",
+                            extra_loaders=[jinja2.DictLoader({"quadlab-page.html.j2": PAGE_TEMPLATE})],
+                            template_file="quadlab-page.html.j2")
     body, _ = exporter.from_notebook_node(nb, resources={"metadata": {"name": notebook.stem}})
     return write_text(out_dir / f"{notebook.stem}.html", body)
 
