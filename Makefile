@@ -2,7 +2,7 @@
 #   make run   the paper's case study end to end (figures, animations, exports in out/)
 #   make test  the whole test suite (unit tests, property tests, notebooks via nbval)
 #   make lab   JupyterLab on notebooks/ (localhost, with its token) and the project's kernel
-#   make html  the notebooks executed and exported to build/html/, widgets drawn offline
+#   make html  the notebooks executed and exported to build/html/, widgets drawn offline (snapshots)
 # Each creates .venv and installs the package into it on first use.
 
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
@@ -43,10 +43,15 @@ $(NB_STAMP): $(STAMP)
 
 # The kernel spec goes into the venv (--sys-prefix), not the user's account; the
 # server listens on localhost only and keeps the token it prints in its URL.
+# Kernels talk to the server (lab) or to the exporter (html) over Unix sockets
+# (ZeroMQ's IPC transport, KernelManager.transport=ipc) in a private folder, so
+# no kernel port is open and Jupyter has no reason to print its "Kernel is
+# running over TCP without encryption" warning.
 lab: $(NB_STAMP)
-	$(BIN)/jupyter lab --ServerApp.ip=127.0.0.1 --ServerApp.root_dir=notebooks $(if $(filter 0,$(shell id -u)),--allow-root)
+	$(BIN)/jupyter lab --ServerApp.ip=127.0.0.1 --KernelManager.transport=ipc --ServerApp.root_dir=notebooks $(if $(filter 0,$(shell id -u)),--allow-root)
 
 # Pages in build/html/; the widget manager is fetched once with npm into build/html/_static/.
+# The pages make no network request; their widgets are saved snapshots (each page says so).
 html: $(NB_STAMP)
 	$(BIN)/python -m quadlab.viz.notebook --out build/html notebooks/*.ipynb
 

@@ -399,8 +399,9 @@ def fetch_widget_manager(static: str | Path) -> Path:
                     name = m.name.split("/", 1)[-1]
                     keep = (name.startswith("dist/") and not name.endswith((".map", "embed.js", "libembed-amd.js"))
                             and "/" not in name[5:]) or name == "require.js"
-                    if m.isfile() and keep:
-                        write_bytes(static / Path(name).name, tar.extractfile(m).read())
+                    data = tar.extractfile(m) if m.isfile() and keep else None
+                    if data is not None:
+                        write_bytes(static / Path(name).name, data.read())
     return static
 
 
