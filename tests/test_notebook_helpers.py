@@ -111,3 +111,16 @@ def test_graphviz_view_draws_or_says_dot_is_missing(monkeypatch):
     fallback = graphviz_view(source).data
     assert "not installed" in fallback and "<svg" not in fallback
     assert html.escape(source) in fallback and "<x>" not in fallback
+
+
+def test_data_file_is_found_next_to_the_package_from_any_folder(tmp_path, monkeypatch):
+    """A notebook copied elsewhere (as the browser test's JupyterLab serves them) still finds data/."""
+    from pathlib import Path
+
+    import quadlab
+    from quadlab.viz.notebook import data_file
+
+    monkeypatch.chdir(tmp_path)
+    assert data_file("surveillance.yaml") == Path(quadlab.__file__).resolve().parents[1] / "data" / "surveillance.yaml"
+    with pytest.raises(FileNotFoundError, match="nowhere.yaml"):
+        data_file("nowhere.yaml")

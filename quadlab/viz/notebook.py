@@ -272,9 +272,11 @@ def show_in(out, *items, clear: bool = True) -> None:
 
 def data_file(name: str) -> Path:
     """``data/<name>`` of the repository: looked up from the working directory
-    upwards, then next to the installed package."""
+    upwards, then next to the installed package (the folder holding ``quadlab/``)."""
+    import quadlab
+
     here = Path.cwd().resolve()
-    for d in (here, *here.parents, Path(__file__).resolve().parents[1]):
+    for d in (here, *here.parents, Path(quadlab.__file__).resolve().parents[1]):
         p = d / "data" / name
         if p.exists():
             return p
