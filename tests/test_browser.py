@@ -1,10 +1,13 @@
 """The notebooks as a person sees them, in Chromium driven by Playwright.
 
 * an exported page (``make html``) opened with the network off still draws its
-  widgets in their saved state;
-* a real JupyterLab server on 127.0.0.1 runs notebook 5, where the observation
-  widget is played through Run 2; notebook 2's pair selector redraws its
-  figure; notebook 7's meshcat iframe draws a non-blank canvas.
+  widgets in their saved state, says that they are a snapshot, and asks for
+  nothing but its own files;
+* a real JupyterLab server on 127.0.0.1 (its kernels on Unix sockets) runs
+  notebook 5, where the observation widget is played through Run 2 and shows a
+  refused observation; notebook 2's pair selector redraws its figure; notebook
+  7's meshcat iframe draws a non-blank canvas; notebook 9's slider redraws the
+  policy's route at two values; notebook 10's campaign cell runs a second time.
 
 Debian's ``chromium`` is the browser (no Playwright download).  Under
 ``CI=true`` a missing browser fails; elsewhere these tests skip with the reason.
@@ -90,6 +93,7 @@ def test_exported_page_draws_its_widgets_offline(browser, tmp_path):
     text = page.read_text()
     assert "application/vnd.jupyter.widget-state+json" in text            # the saved state is in the page
     assert "unpkg.com" not in text and "_static/embed-amd.js" in text      # and its renderer is beside it
+    assert "mathjax" not in text.lower() and "mermaid.esm" not in text    # no script from a CDN
 
     ctx = browser.new_context(offline=True)
     asked = []
@@ -106,8 +110,12 @@ def test_exported_page_draws_its_widgets_offline(browser, tmp_path):
     table = pg.locator(".widget-output table")
     table.wait_for(timeout=10_000)
     assert "picked" in table.inner_text() and "r2" in table.inner_text()
+    note = pg.locator(".quadlab-snapshot")
+    assert note.count() == 1 and "Saved snapshot" in note.inner_text()     # once, where the widget is
+    assert note.evaluate("(e, sel) => !!e.closest('.jp-Cell').querySelector(sel)", ".widget-dropdown")
     assert any(u.endswith("_static/embed-amd.js") for u in asked)
-    assert all(u.startswith("file:") for u in asked if "embed-amd" in u or "require" in u)
+    pg.wait_for_load_state("networkidle")
+    assert [u for u in asked if not u.startswith(("file:", "data:"))] == []  # the page asks for nothing else
     ctx.close()
 
 
@@ -128,7 +136,8 @@ def lab(browser, tmp_path_factory):
     except ImportError:
         _need(False, "jupyterlab is not installed (make lab installs it)")
     root = tmp_path_factory.mktemp("lab")
-    for nb in ("02_environment_graph.ipynb", "05_control_automaton.ipynb", "07_mission_in_the_loop.ipynb"):
+    for nb in ("02_environment_graph.ipynb", "05_control_automaton.ipynb", "07_mission_in_the_loop.ipynb",
+               "09_probabilistic_environment.ipynb", "10_campaign.ipynb"):
         shutil.copy(ROOT / "notebooks" / nb, root / nb)
     # every cell rendered (no windowing, so that the page holds every cell), no news pop-up
     settings = root / ".jupyter" / "lab" / "user-settings" / "@jupyterlab"
@@ -143,6 +152,7 @@ def lab(browser, tmp_path_factory):
     server = subprocess.Popen(
         [sys.executable, "-m", "jupyterlab", "--no-browser", f"--port={port}", "--ServerApp.ip=127.0.0.1",
          f"--IdentityProvider.token={token}", f"--ServerApp.root_dir={root}", "--ServerApp.open_browser=False",
+         "--KernelManager.transport=ipc",                                  # as make lab: no kernel port
          "--LabApp.news_url=", "--allow-root"],
         cwd=root, env=env, stdout=log, stderr=subprocess.STDOUT)
     base = f"http://127.0.0.1:{port}"
@@ -157,7 +167,9 @@ def lab(browser, tmp_path_factory):
                     pytest.fail(f"JupyterLab did not start: {(root / 'lab.log').read_text()[-2000:]}")
                 time.sleep(0.3)
         ctx = browser.new_context(viewport={"width": 1400, "height": 1000})
-        yield lambda name: _open(ctx, f"{base}/lab/tree/{name}?reset&token={token}")
+        opener = lambda name: _open(ctx, f"{base}/lab/tree/{name}?reset&token={token}")  # noqa: E731
+        opener.root = root
+        yield opener
         ctx.close()
     finally:
         server.terminate()
@@ -166,6 +178,8 @@ def lab(browser, tmp_path_factory):
         except subprocess.TimeoutExpired:
             server.kill()
         log.close()
+        if os.environ.get("QUADLAB_BROWSER_SHOTS"):                       # kept for a failure's post-mortem
+            shutil.copy(root / "lab.log", Path(os.environ["QUADLAB_BROWSER_SHOTS"]) / "quadlab-lab.log")
 
 
 def _open(ctx, url):
@@ -218,11 +232,28 @@ def _no_errors(pg):
     assert errors.count() == 0, errors.first.inner_text()[:2000]
 
 
+def _run_in_new_cell(pg, code: str):
+    """Type ``code`` into a new cell at the end of the notebook and run it, as a
+    reader would (the kernel's state is the notebook's)."""
+    pg.locator(f"{NB} .jp-Cell").last.click()
+    pg.keyboard.press("Escape")                     # command mode
+    pg.keyboard.press("b")                          # a new cell below, in edit mode
+    pg.wait_for_timeout(300)
+    pg.keyboard.press("Enter")
+    pg.keyboard.insert_text(code)
+    before = len(pg.evaluate(_COUNTS))
+    pg.keyboard.press("Shift+Enter")
+    pg.wait_for_function("([sel, n]) => { const p = [...document.querySelectorAll(sel)];"
+                         " return p.length > n - 1 && /\\d+/.test(p[n - 1].textContent)"
+                         " && document.querySelector(\".jp-Notebook-ExecutionIndicator[data-status='idle']\") !== null; }",
+                         arg=[f"{NB} .jp-CodeCell .jp-InputPrompt", before], timeout=60_000, polling=250)
+
+
 def test_notebook5_widget_plays_run2_in_jupyterlab(lab):
     from quadlab import synthesize
 
     s = synthesize(SURVEILLANCE)
-    C, J = s.control_automaton, s.policy.worst_case
+    C, J, E = s.control_automaton, s.policy.worst_case, s.graph
     run2 = C.run(["base", "rwd2", "dmg1", "rwd3", "base"])
 
     pg = lab("05_control_automaton.ipynb")
@@ -255,13 +286,37 @@ def test_notebook5_widget_plays_run2_in_jupyterlab(lab):
         box.locator(".widget-output tbody tr").nth(k).wait_for(timeout=10_000)
     box.locator(f"text=mission accepted after {J:.3f} m").wait_for(timeout=10_000)
     assert f"{J:.3f}" == "9.631"                                     # the paper's map, as the issue states it
+    # the run tables' columns, with the same meaning: flown on arrival is the distance
+    # flown when the quadrotor reaches the region (the sum of E's weights so far)
+    head = [th.strip() for th in box.locator(".widget-output thead th").all_inner_texts()]
+    assert head == ["region", "observation", "next region", "automaton state", "flown on arrival (m)",
+                    "worst case still to fly (m)"]
     rows = box.locator(".widget-output tbody tr")
     assert rows.count() == len(run2.history)
     cells_text = [[td.strip() for td in rows.nth(k).locator("td").all_inner_texts()] for k in range(rows.count())]
     nxt = run2.regions[1:] + ["(accepted)"]
     assert [(c[0], c[1], c[2]) for c in cells_text] == [(r, o, n) for (r, o), n in zip(run2.history, nxt)]
-    assert cells_text[-1][4] == f"{run2.distance:.3f}"
+    arrival = [0.0]
+    for a, b in zip(run2.regions, run2.regions[1:]):
+        arrival.append(arrival[-1] + E[a][b]["weight"])
+    assert [c[4] for c in cells_text] == [f"{d:.3f}" for d in arrival]
+    assert cells_text[0][4] == "0.000" and cells_text[-1][4] == f"{run2.distance:.3f}"
     assert sense.is_disabled()
+    box.locator("button:text-is('reset')").click()
+    box.locator(f"text=the quadrotor hovers over {C.initial_region}").wait_for(timeout=10_000)
+    assert menu.input_value() == C.possible_observations(C.initial_region)[0]
+    assert box.locator(".widget-output table").count() == 0
+
+    # an observation the region cannot show (the menu never offers one: forced from a cell),
+    # then "sense" clicked: the refusal is shown inside the widget, in one line
+    _run_in_new_cell(pg, 'choice.options = ("dmg2",)')
+    assert menu.input_value() == "dmg2"
+    sense.click()
+    refused = box.locator(".widget-output").filter(has_text="ObservationError")
+    refused.wait_for(timeout=10_000)
+    text = refused.inner_text().strip()
+    assert "r5" in text and "dmg2" in text and "Traceback" not in text, text
+    assert box.locator(".widget-output table").count() == 0               # nothing was logged
     box.locator("button:text-is('reset')").click()
     box.locator(f"text=the quadrotor hovers over {C.initial_region}").wait_for(timeout=10_000)
     assert menu.input_value() == C.possible_observations(C.initial_region)[0]
@@ -324,4 +379,73 @@ def test_notebook7_meshcat_frame_draws_the_scene(lab):
     assert colours > 40 and pixels.std() > 20, (colours, pixels.std())
     greenish = ((pixels[..., 1] > 100) & (pixels[..., 0] < 80) & (pixels[..., 2] < 80)).sum()
     assert greenish > 100                                              # r1, drawn in rwd1's green
+    pg.close()
+
+
+def test_notebook9_slider_redraws_the_policys_route(lab):
+    """The slider typed to two values: the map's route and the decision table
+    are those of the policy computed here for that probability."""
+    from test_notebook_widgets import most_likely_route
+
+    pg = lab("09_probabilistic_environment.ipynb")
+    _run(pg, "Run All Cells", timeout_s=300)
+    _no_errors(pg)
+    box = pg.locator(f"{NB} .widget-vbox").filter(has=pg.locator(".widget-slider")).first
+    readout = box.locator(".widget-readout")
+    img = box.locator(".widget-output img").first
+    img.wait_for(timeout=30_000)
+    seen = {img.get_attribute("src")}
+    for p in (0.05, 0.9):
+        route, s = most_likely_route(p)
+        C = s.control_automaton
+        readout.click()
+        pg.keyboard.press("Control+A")
+        pg.keyboard.type(f"{p:.2f}")
+        pg.keyboard.press("Enter")
+        status = f"P(r1: rwd1) = {p:.2f}: most likely route {' → '.join(route)}"
+        box.locator(".widget-output").filter(has_text=status).wait_for(timeout=60_000)
+        src = box.locator(".widget-output img").first.get_attribute("src")
+        assert src not in seen and src.startswith("data:image/png")          # a new map was drawn
+        seen.add(src)
+        rows = box.locator(".widget-output tbody tr")
+        shown = {tuple(td.strip() for td in rows.nth(k).locator("td").all_inner_texts()) for k in range(rows.count())}
+        policy = {(*C.label(q), C.output(q)[1]) for q in C.reachable_states() if C.output(q)}
+        assert shown == policy
+    assert "Error" not in box.locator(".widget-output").first.inner_text()
+    pg.close()
+
+
+def test_notebook10_campaign_cell_runs_again_on_the_same_cluster(lab):
+    """Running the campaign cell a second time: no error, the notebook's own
+    cluster again (no second LocalCluster), and nothing flown twice."""
+    import nbformat
+
+    pg = lab("10_campaign.ipynb")
+    _run(pg, "Run All Cells", timeout_s=600)
+    _no_errors(pg)
+    cells = nbformat.read(ROOT / "notebooks" / "10_campaign.ipynb", as_version=4).cells
+    k = next(k for k, c in enumerate(cells) if "run_campaign(" in c.source and c.cell_type == "code")
+    cell = pg.locator(f"{NB} .jp-Cell").nth(k)
+    first = cell.locator(".jp-OutputArea").inner_text()
+    address = re.search(r"cluster (tcp://127\.0\.0\.1:\d+), 2 workers", first)
+    assert address and re.search(r"\d+ flights in [\d.]+ s", first), first
+    # the last cell closed the cluster: the campaign cell starts one, then a second run reuses it
+    for attempt in range(2):
+        cell.locator(".jp-InputArea-prompt").click()
+        before = cell.locator(".jp-InputPrompt").inner_text()
+        pg.keyboard.press("Control+Enter")
+        pg.wait_for_function("([el, before]) => el.textContent !== before && /\\d/.test(el.textContent)"
+                             " && document.querySelector(\".jp-Notebook-ExecutionIndicator[data-status='idle']\") !== null",
+                             arg=[cell.locator(".jp-InputPrompt").element_handle(), before], timeout=180_000, polling=250)
+        _no_errors(pg)
+        text = cell.locator(".jp-OutputArea").inner_text()
+        assert "nothing to fly" in text and "Error" not in text, text
+        again = re.search(r"cluster (tcp://127\.0\.0\.1:\d+), 2 workers", text)
+        assert again, text
+        if attempt == 0:
+            reopened = again.group(1)
+        else:
+            assert again.group(1) == reopened                     # the same cluster, not a second one
+    assert "without encryption" not in (lab.root / "lab.log").read_text()     # kernels on Unix sockets
+    assert not list(lab.root.glob("kernel-ipc*"))                              # and not in the notebooks' folder
     pg.close()
