@@ -61,6 +61,8 @@ def cmd_automaton(args) -> int:
     from quadlab.spec.scltl import check_co_safe, parse, unknown_atoms
 
     props = parse_props(args.props)
+    if _persistent_automaton(args, props):
+        return 0
     fsa = fsa_from_formula(args.formula, props=props, alphabet=args.alphabet, acceptance=args.acceptance,
                            **state_limits(args))
     if props is not None:
@@ -78,6 +80,17 @@ def cmd_automaton(args) -> int:
         say(format_table(fsa))
         _report_modes(args.formula, fsa)
     return 0
+
+
+def _persistent_automaton(args, props) -> bool:
+    """Print the Büchi automaton if the formula is a persistent mission (True), else do nothing."""
+    from quadlab.spec.buchi import classify
+    from quadlab.spec.buchi.cli import print_automaton
+
+    mission = classify(args.formula)
+    if mission.persistent:
+        print_automaton(mission, args, props)
+    return mission.persistent
 
 
 def _report_modes(formula, fsa):
