@@ -212,6 +212,7 @@ class Environment:
     mission: str | None = None
     colors: Mapping[str, str] = field(default_factory=dict)
     source: str = "<memory>"
+    optimise: str | None = None  # pi of a persistent mission (its ``optimise`` field)
 
     @property
     def region_ids(self) -> tuple[str, ...]:
@@ -292,7 +293,7 @@ def load_environment(path: str | os.PathLike, *, max_bytes: int = DEFAULT_MAX_IN
 
 
 _TOP_REQUIRED = ("name", "boundary", "robot", "initial_region", "regions")
-_TOP_OPTIONAL = ("units", "mission", "obstacles", "colors")
+_TOP_OPTIONAL = ("units", "mission", "obstacles", "colors", "optimise")
 
 
 def environment_from_dict(data: Any, source: str = "<memory>") -> Environment:
@@ -391,6 +392,10 @@ def environment_from_dict(data: Any, source: str = "<memory>") -> Environment:
         if bad:
             v.fail("mission", f"control character {bad.group()!r} in the formula")
 
+    optimise = data.get("optimise")
+    if optimise is not None and (not isinstance(optimise, str) or _CONTROL.search(optimise)):
+        v.fail("optimise", f"expected the g of a recurrence conjunct G F g of the mission, got {show(optimise)}")
+
     colors_data = data.get("colors")
     colors_data = {} if colors_data is None else colors_data
     if not isinstance(colors_data, dict):
@@ -414,6 +419,7 @@ def environment_from_dict(data: Any, source: str = "<memory>") -> Environment:
         mission=mission,
         colors=colors,
         source=source,
+        optimise=optimise,
     )
 
 

@@ -1,0 +1,384 @@
+"""The control automaton of a persistent mission: a finite-memory machine whose runs never end.
+
+Its states are the pairs (product state, memory) that the solver's strategy can
+reach, numbered from 1 in breadth-first order (0 is ``q_C^init``, before the
+initial property is sensed); each has the region it is at, the observation
+sensed there, the memory, the next region and its successor per observation.
+The table is built once; the machine is immutable and a
+:class:`PersistentRun` holds one flight.  :func:`verify_persistent` checks a
+machine against ``T`` and the Büchi automaton without the solver.
+
+Examples
+--------
+>>> from quadlab.objectives.persistent.synthesis import synthesize_persistent
+>>> s = synthesize_persistent("data/surveillance.yaml", "G F rwd1 & G F base")
+>>> C = s.control_automaton
+>>> run = C.run(adversary=True, visits=5)
+>>> run.regions[:5], run.accepted
+(['r5', 'r1', 'r5', 'r1', 'r5'], None)
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+
+from quadlab.controller.control_automaton import ObservationError, _listing
+from quadlab.errors import InputError
+from quadlab.objectives.minmax import TIE
+
+__all__ = ["PersistentControlAutomaton", "PersistentRun", "PersistentVerification", "verify_persistent"]
+
+
+@dataclass(frozen=True, eq=False)
+class PersistentControlAutomaton:
+    """The finite-memory control automaton (immutable).
+
+    Parameters
+    ----------
+    product : the product ``T x B`` (a :class:`quadlab.product.ProductAutomaton`).
+    strategy : an object with ``initial_memory``, ``update(m, q)``, ``slot(m, q)`` and
+        ``describe(m)`` (the solvers' strategies).
+    pi : the optimising proposition's formula (None: no gaps are measured).
+    value : per (product state, memory) the value the adversary plays against
+        (larger is worse for the controller), or None for the first observation.
+    objective : what the strategy optimises (``"worst-case"`` or ``"max-probability"``).
+    """
+
+    product: object = field(repr=False)
+    strategy: object = field(repr=False)
+    pi: object = None
+    value: Callable[[int, int], float] | None = field(default=None, repr=False)
+    objective: str = "worst-case"
+    formula: str = ""
+
+    # ------------------------------------------------------------------ the table
+    @cached_property
+    def _table(self):
+        P, st = self.product, self.strategy
+        ts = P.ts
+        pairs: dict[tuple[int, int], int] = {}
+        order: list[tuple[int, int]] = []
+
+        def node(q: int, m: int) -> int:
+            key = (q, st.update(m, q))
+            if key not in pairs:
+                pairs[key] = len(order) + 1
+                order.append(key)
+            return pairs[key]
+
+        initial = {ts.states[int(P.state_ts[q])][1]: node(int(q), st.initial_memory) for q in P.initial}
+        rows = []
+        k = 0
+        while k < len(order):
+            q, m = order[k]
+            region, prop = ts.states[int(P.state_ts[q])]
+            s = st.slot(m, q)
+            nxt, on = None, {}
+            if s >= 0:
+                post = P.successors(s).tolist()
+                nxt = ts.states[int(P.state_ts[post[0]])][0]
+                on = {ts.states[int(P.state_ts[q2])][1]: node(int(q2), m) for q2 in post}
+            rows.append({"id": k + 1, "region": region, "observation": prop, "memory": int(m),
+                         "memory_meaning": st.describe(m), "product_state": int(q), "next_region": nxt,
+                         "weight": None if s < 0 else float(P.slot_weight[s]), "on_observation": on})
+            k += 1
+        init_region = ts.states[int(P.state_ts[int(P.initial[0])])][0] if len(P.initial) else None
+        return init_region, initial, rows
+
+    @property
+    def initial_region(self) -> str | None:
+        return self._table[0]
+
+    @property
+    def number_of_states(self) -> int:
+        """States of C, ``q_C^init`` included."""
+        return len(self._table[2]) + 1
+
+    @property
+    def memory_size(self) -> int:
+        return int(self.strategy.memory_size)
+
+    def table(self) -> dict:
+        """The machine as plain data: ``initial_region``, ``initial`` (id 0) and ``states``."""
+        region, initial, rows = self._table
+        return {"initial_region": region, "initial": {"id": 0, "on_observation": dict(initial)},
+                "states": [{**r, "on_observation": dict(r["on_observation"])} for r in rows]}
+
+    def row(self, c: int) -> dict:
+        return self._table[2][c - 1]
+
+    @cached_property
+    def _shows(self) -> dict[str, tuple[str, ...]]:
+        shows: dict[str, list[str]] = {}
+        for region, prop in self.product.ts.states:
+            shows.setdefault(region, []).append(prop)
+        return {r: tuple(p) for r, p in shows.items()}
+
+    def possible_observations(self, region: str) -> tuple[str, ...]:
+        shows = self._shows.get(region) if isinstance(region, str) else None
+        if shows is None:
+            raise ObservationError(f"unknown region {region!r}; regions are {_listing(self._shows)}")
+        return shows
+
+    def delta(self, c: int, region: str, observation: str) -> int:
+        """The next state on sensing ``observation`` at ``region``."""
+        if c == 0:
+            expected, on = self.initial_region, self._table[1]
+        else:
+            r = self.row(c)
+            expected, on = r["next_region"], r["on_observation"]
+            if expected is None:
+                raise ObservationError(f"the policy has no move from {r['region']}")
+        if region != expected:
+            raise ObservationError(f"the policy sent the quadrotor to {expected}, but it reports being at {region!r}")
+        if observation not in on:
+            raise ObservationError(f"region {region} cannot show {observation!r}; it shows one of "
+                                   f"{', '.join(self.possible_observations(region))}")
+        return on[observation]
+
+    # ------------------------------------------------------------------ runs
+    def start(self) -> PersistentRun:
+        if self.initial_region is None:
+            raise InputError("the control automaton has no initial state (the initial region shows no property)")
+        return PersistentRun(self)
+
+    def worst_observation(self, run: PersistentRun, region: str) -> str:
+        """The adversary: the observation that leaves the largest value (ties: the earlier one)."""
+        best, worst = None, -math.inf
+        for p in self.possible_observations(region):
+            c = self.delta(run.state, region, p)
+            r = self.row(c)
+            v = self.value(r["product_state"], r["memory"]) if self.value is not None else 0.0
+            if v > worst + TIE:
+                best, worst = p, v
+        return best  # type: ignore[return-value]
+
+    def run(self, observations: Sequence[str] | None = None, adversary: bool = False,
+            choose: Callable | None = None, visits: int | None = None) -> PersistentRun:
+        """Play a finite prefix of a run that never ends.
+
+        Give exactly one of ``observations`` (a finite prefix, consumed in order),
+        ``adversary=True`` or ``choose(run, region) -> observation``; the last two
+        need ``visits`` (how many observations, the initial one included).
+        """
+        given = (observations is not None) + bool(adversary) + (choose is not None)
+        if given != 1:
+            raise InputError("run: give exactly one of observations=[...], adversary=True or choose=f")
+        if observations is not None:
+            if isinstance(observations, (str, bytes)) or not all(isinstance(o, str) for o in observations):
+                raise InputError(f"run: observations must be a list of property names, got {observations!r}")
+            if visits is not None:
+                raise InputError("run: visits applies to adversary=True or choose=f; observations are a finite prefix")
+            limit = len(observations)
+        else:
+            if visits is None:
+                raise InputError("run: the mission is persistent, so a run never ends: give visits=N "
+                                 "(the number of observations to play)")
+            if isinstance(visits, bool) or not isinstance(visits, int) or visits < 1:
+                raise InputError(f"run: visits must be a positive whole number, got {visits!r}")
+            if choose is not None and not callable(choose):
+                raise InputError(f"run: choose must be a callable (run, region) -> observation, got {choose!r}")
+            limit = visits
+        run = self.start()
+        while run.region is not None and len(run.observations) < limit:
+            region, k = run.region, len(run.observations)
+            if observations is not None:
+                obs = observations[k]
+            else:
+                obs = self.worst_observation(run, region) if adversary else choose(run, region)  # type: ignore[misc]
+            if obs not in self.possible_observations(region):
+                raise ObservationError(f"observation {k + 1} ({obs!r}) cannot be shown at region {region} "
+                                       f"(it shows {', '.join(self.possible_observations(region))})")
+            run.step(region, obs)
+        if observations is not None and len(run.observations) < len(observations):
+            raise ObservationError(f"the policy has no move after {len(run.observations)} observations "
+                                   f"({len(observations) - len(run.observations)} left over)")
+        return run
+
+
+def _holds(g, prop: str) -> bool:
+    from quadlab.spec.scltl import evaluate_lasso
+
+    return evaluate_lasso(g, [], [frozenset((prop,))])
+
+
+@dataclass(eq=False)
+class PersistentRun:
+    """A finite prefix of a run of a :class:`PersistentControlAutomaton`.
+
+    ``accepted`` is None (a persistent mission is never accepted after finitely
+    many visits); ``gaps`` are the gaps completed so far (metres between
+    successive pi-visits, the first from the start).
+    """
+
+    machine: PersistentControlAutomaton = field(repr=False)
+    state: int = 0
+    regions: list[str] = field(default_factory=list)
+    observations: list[str] = field(default_factory=list)
+    distance: float = 0.0
+    gaps: list[float] = field(default_factory=list)
+    _since: float = 0.0
+
+    def __post_init__(self):
+        if not self.regions:
+            self.regions.append(self.machine.initial_region)  # type: ignore[arg-type]
+
+    @property
+    def region(self) -> str | None:
+        return self.regions[-1] if len(self.regions) > len(self.observations) else None
+
+    @property
+    def history(self) -> list[tuple[str, str]]:
+        return list(zip(self.regions, self.observations))
+
+    @property
+    def accepted(self) -> None:
+        return None
+
+    def step(self, region: str, observation: str) -> str | None:
+        C = self.machine
+        c2 = C.delta(self.state, region, observation)
+        if self.state != 0:
+            w = C.row(self.state)["weight"]
+            self.distance += w
+            self._since += w
+        if C.pi is not None and _holds(C.pi, observation):
+            self.gaps.append(self._since)
+            self._since = 0.0
+        self.state = c2
+        self.observations.append(observation)
+        nxt = C.row(c2)["next_region"]
+        if nxt is not None:
+            self.regions.append(nxt)
+        return nxt
+
+    def to_dict(self) -> dict:
+        return {"regions": list(self.regions), "observations": list(self.observations), "distance": float(self.distance),
+                "accepted": None, "gaps": [round(g, 9) for g in self.gaps]}
+
+
+# --------------------------------------------------------------------------- verification
+
+
+@dataclass(frozen=True)
+class PersistentVerification:
+    """:func:`verify_persistent`: the worst-case gap over every behaviour, and
+    whether every reachable cycle of ``C x T`` satisfies the acceptance."""
+
+    nodes: int
+    worst_case_gap: float
+    all_cycles_accepted: bool
+    failures: tuple[str, ...]
+
+    @property
+    def ok(self) -> bool:
+        return self.all_cycles_accepted and not self.failures
+
+
+def _has_cycle(nodes: list, succ: dict) -> bool:
+    """Whether the subgraph induced by ``nodes`` has a cycle (Kahn's algorithm)."""
+    inside = set(nodes)
+    indeg = {u: 0 for u in nodes}
+    for u in nodes:
+        for v, _ in succ[u]:
+            if v in inside:
+                indeg[v] += 1
+    queue = deque(u for u in nodes if indeg[u] == 0)
+    done = 0
+    while queue:
+        u = queue.popleft()
+        done += 1
+        for v, _ in succ[u]:
+            if v in inside:
+                indeg[v] -= 1
+                if indeg[v] == 0:
+                    queue.append(v)
+    return done < len(nodes)
+
+
+def verify_persistent(C: PersistentControlAutomaton, buchi=None, pi=None, weight=None) -> PersistentVerification:
+    """Check ``C`` on ``C x T``, reading the observations with the Büchi automaton itself.
+
+    Nodes are (C state, Büchi state); every property ``T`` lets a region show
+    is followed.  The worst-case gap is the longest pi-free path (infinite if a
+    pi-free cycle is reachable); every reachable cycle must visit every
+    acceptance set (for each set, the nodes outside it have no cycle) and the
+    sink is never reached.
+    """
+    B = buchi if buchi is not None else C.product.fsa
+    pi = pi if pi is not None else C.pi
+    ts = C.product.ts
+    weight = weight if weight is not None else (lambda a, b: ts.weight((a, b)))
+    failures: list[str] = []
+    start = []
+    succ: dict = {}
+    obs_of: dict = {}
+    queue: deque = deque()
+    for p in C.possible_observations(C.initial_region):  # type: ignore[arg-type]
+        c = C.delta(0, C.initial_region, p)  # type: ignore[arg-type]
+        node = (c, B.step(B.initial, frozenset((p,))))
+        obs_of[node] = p
+        start.append(node)
+        queue.append(node)
+    while queue:
+        u = queue.popleft()
+        if u in succ:
+            continue
+        c, b = u
+        if b == B.sink:
+            failures.append(f"the run reaches the automaton's rejecting sink at C state {c}")
+        r = C.row(c)
+        succ[u] = []
+        if r["next_region"] is None:
+            failures.append(f"the policy has no move from C state {c} at {r['region']}")
+            continue
+        w = weight(r["region"], r["next_region"])
+        for p in C.possible_observations(r["next_region"]):
+            v = (C.delta(c, r["next_region"], p), B.step(b, frozenset((p,))))
+            obs_of[v] = p
+            succ[u].append((v, w))
+            queue.append(v)
+    nodes = list(succ)
+    ok = True
+    for i, F in enumerate(B.acceptance_sets):
+        if _has_cycle([u for u in nodes if u[1] not in F], succ):
+            ok = False
+            failures.append(f"a reachable cycle never visits acceptance set {i} ({B.set_names[i]})")
+    gap = _longest_pi_free(nodes, start, succ, {u: pi is not None and _holds(pi, obs_of[u]) for u in nodes})
+    return PersistentVerification(len(nodes), gap, ok, tuple(failures[:20]))
+
+
+def _longest_pi_free(nodes, start, succ, is_pi) -> float:
+    """The longest distance from the start or a pi-node to the next pi-node."""
+    free = [u for u in nodes if not is_pi[u]]
+    if _has_cycle(free, succ):
+        return math.inf
+    seg: dict = {}
+    for root in free:  # iterative post-order DFS over the pi-free DAG
+        if root in seg:
+            continue
+        stack = [(root, False)]
+        while stack:
+            u, ready = stack.pop()
+            if u in seg:
+                continue
+            if not ready:
+                stack.append((u, True))
+                stack.extend((v, False) for v, _ in succ[u] if not is_pi[v] and v not in seg)
+                continue
+            seg[u] = max((w + (0.0 if is_pi[v] else seg[v]) for v, w in succ[u]), default=-math.inf)
+
+    def out(u):
+        return max((w + (0.0 if is_pi[v] else seg[v]) for v, w in succ[u]), default=-math.inf)
+
+    worst = max((0.0 if is_pi[u] else seg[u] for u in start), default=math.inf)
+    for u in nodes:
+        if is_pi[u]:
+            worst = max(worst, out(u))
+    return float(np.float64(worst))

@@ -1,0 +1,267 @@
+"""The persistent pipeline: environment -> E -> T -> Büchi automaton B -> P = T x B -> solver -> C.
+
+:func:`synthesize_persistent` is what :func:`quadlab.synthesize` runs for a
+persistent mission; its result :class:`PersistentSynthesis` has the same
+reading vocabulary (``summary()``, ``sizes()``, ``control_automaton``,
+``first_action``, ``realizable``, ``probability``, ``witness()``).
+
+Examples
+--------
+>>> s = synthesize_persistent("data/surveillance.yaml", "G F rwd1 & G F base")
+>>> s.mission_class, s.optimise, round(s.worst_case_gap, 3), s.first_action
+('persistent', 'rwd1', 4.0, ('r5', 'r1'))
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from quadlab.controller.persistent import PersistentControlAutomaton
+from quadlab.environment.definition import Environment, load_environment
+from quadlab.errors import InputError
+from quadlab.objectives.minmax import Policy, Witness, witness
+from quadlab.objectives.persistent.gap import GapSolution, solve_gap
+from quadlab.objectives.persistent.probability import ProbabilitySolution, persistent_max_probability
+from quadlab.spec.automaton import DEFAULT_MAX_STATES
+from quadlab.spec.buchi import BuchiAutomaton, Mission, buchi_from_mission, classify, mission_key
+from quadlab.spec.scltl import FormulaError, Formula
+
+__all__ = ["PersistentSynthesis", "optimising_index", "synthesize_persistent"]
+
+#: What a persistent mission can be solved for.
+PERSISTENT_OBJECTIVES = ("worst-case", "max-probability")
+
+
+def optimising_index(mission: Mission, optimise: str | None, where: str = "optimise") -> int | None:
+    """The recurrence conjunct whose ``g`` is pi: ``optimise`` compared with each
+    ``g`` up to whitespace and parentheses; default the first (None: there is none)."""
+    recs = mission.recurrences
+    if optimise is None:
+        return 0 if recs else None
+    if not isinstance(optimise, str):
+        raise InputError(f"{where}: expected the g of a recurrence conjunct G F g, got {optimise!r}")
+    key = mission_key(optimise)
+    for i, g in enumerate(recs):
+        if mission_key(g.text) == key or mission_key(str(g)) == key:
+            return i
+    listed = ", ".join(f"G F {g.text}" for g in recs) or "none"
+    raise InputError(f"{where}: {optimise!r} is not the g of a recurrence conjunct of the mission "
+                     f"(its recurrence conjuncts: {listed})")
+
+
+def check_objective(mission: Mission, objective: str) -> None:
+    """Refuse the objectives a persistent mission cannot have, saying why."""
+    if objective in ("expected-distance", "budget"):
+        raise InputError(f"objective: {objective} measures the distance flown until a co-safe mission is accepted; "
+                         f"{mission.formula.text!r} is persistent (its runs never end and are never accepted after "
+                         f"finitely many visits), so use worst-case or max-probability")
+    if objective == "worst-case" and not mission.recurrences:
+        raise InputError(f"objective: {mission.formula.text!r} is not co-safe, and worst-case needs a recurrence "
+                         f"conjunct G F g to optimise (the gaps between visits of g); max-probability accepts it")
+
+
+@dataclass
+class PersistentSynthesis:
+    """Every object of the persistent pipeline for one environment and mission."""
+
+    environment: Environment
+    formula: str
+    mission: Mission
+    graph: object
+    ts: object
+    fsa: BuchiAutomaton  # the Büchi automaton B (named as on co-safe syntheses)
+    product: object
+    objective: str
+    pi_index: int | None
+    solution: GapSolution | ProbabilitySolution
+    control_automaton: PersistentControlAutomaton | None
+    policy: Policy  # the winning region as values (0 / inf), for the counter-strategy
+    timings: dict = field(default_factory=dict)
+    unknown_atoms: tuple[str, ...] = ()
+    mission_class: str = "persistent"
+    acceptance: str = "informative"
+    budget: None = None
+
+    @property
+    def pi(self) -> Formula | None:
+        return None if self.pi_index is None else self.mission.recurrences[self.pi_index]
+
+    @property
+    def optimise(self) -> str | None:
+        return None if self.pi is None else str(self.pi)
+
+    @property
+    def model(self) -> str:
+        return self.environment.model
+
+    @property
+    def realizable(self) -> bool:
+        if isinstance(self.solution, GapSolution):
+            return self.solution.realizable
+        return self.policy.realizable
+
+    @property
+    def worst_case_gap(self) -> float:
+        return self.solution.worst_case_gap if isinstance(self.solution, GapSolution) else math.inf
+
+    @property
+    def probability(self) -> float:
+        if isinstance(self.solution, ProbabilitySolution):
+            return self.solution.probability
+        return 1.0 if self.realizable else 0.0
+
+    @property
+    def first_actions(self) -> dict:
+        C = self.control_automaton
+        if C is None:
+            return {}
+        data = C.table()
+        out = {}
+        for obs, c in data["initial"]["on_observation"].items():
+            r = C.row(c)
+            out[obs] = None if r["next_region"] is None else (r["region"], r["next_region"])
+        return out
+
+    @property
+    def first_action(self) -> tuple[str, str] | None:
+        moves = set(self.first_actions.values())
+        return moves.pop() if len(moves) == 1 else None
+
+    def witness(self) -> Witness:
+        return witness(self.policy)
+
+    def sizes(self) -> dict:
+        B = self.fsa
+        return {
+            "ts": {"states": len(self.ts.states), "transitions": self.ts.number_of_transitions},
+            "fsa": {"states": B.number_of_states, "transitions": B.number_of_transitions,
+                    "acceptance_sets": len(B.acceptance_sets)},
+            "product": {"states": self.product.number_of_states, "transitions": self.product.number_of_transitions},
+        }
+
+    def summary(self) -> dict:
+        """The JSON summary that ``quadlab synthesize --json`` prints."""
+        sol = self.solution
+        gap = self.worst_case_gap
+        fa = self.first_action
+        rounds = sol.rounds if isinstance(sol, GapSolution) else int(sol.reach.iterations)
+        out = {
+            "formula": self.formula,
+            "acceptance": self.fsa.acceptance_name,
+            "mission_class": "persistent",
+            "sizes": self.sizes(),
+            "worst_case_distance": None,
+            "value_iteration_iterations": sol.sweeps if isinstance(sol, GapSolution) else 0,
+            "first_action": list(fa) if fa and self.realizable else None,
+            "realizable": self.realizable,
+            "objective": self.objective,
+            "model": self.model,
+            "probability": round(float(self.probability), 12),
+            "expected_distance": None,
+            "solver_iterations": rounds,
+            "optimise": self.optimise,
+            "worst_case_gap": round(gap, 9) if math.isfinite(gap) else None,
+        }
+        if out["first_action"] is None and self.objective != "worst-case":
+            out["first_actions"] = {k: (list(v) if v else None) for k, v in self.first_actions.items()}
+        return out
+
+    def sample_run(self, seed=None, visits: int = 100):
+        """A run of ``visits`` observations: probabilistic regions drawn (seeded),
+        adversarial ones played by the adversary."""
+        C = self._require_controller()
+        rng = np.random.default_rng(seed)
+        regions = {r.id: r for r in self.environment.regions}
+
+        def choose(run, region):
+            r = regions[region]
+            if r.kind != "probabilistic":
+                return C.worst_observation(run, region)
+            p = np.array([float(x) for x in r.probabilities], dtype=float)
+            return r.properties[int(rng.choice(len(p), p=p / p.sum()))]
+
+        return C.run(choose=choose, visits=visits)
+
+    def _require_controller(self) -> PersistentControlAutomaton:
+        if self.control_automaton is None:
+            raise InputError(f"{self.environment.source}: no policy guarantees the mission {self.formula!r}; "
+                             "there is no controller")
+        return self.control_automaton
+
+
+def _product_masks(P, B: BuchiAutomaton):
+    alive = np.ones(P.number_of_states, dtype=bool) if B.sink is None else P.state_fsa != B.sink
+    sets = B.acceptance_mask[:, P.state_fsa] & alive
+    return sets, alive
+
+
+def synthesize_persistent(env: Environment | str | Path, formula: str | None = None, *, mission: Mission | None = None,
+                          objective: str = "worst-case", optimise: str | None = None, alphabet: str = "singleton",
+                          max_states: int = DEFAULT_MAX_STATES, graph=None, strict: bool = False,
+                          unknown_atoms: tuple[str, ...] = ()) -> PersistentSynthesis:
+    """Solve a persistent mission for ``objective`` (worst-case gap or max-probability).
+
+    ``optimise`` names pi (default: the file's ``optimise`` when the file's
+    mission is used, else the first recurrence's ``g``).
+
+    Raises
+    ------
+    FormulaError
+        A formula outside the fragment (or a co-safe one: use ``quadlab.synthesize``).
+    InputError
+        An objective the mission cannot have, or an ``optimise`` that is no recurrence's ``g``.
+    """
+    from quadlab.abstraction.environment_graph import environment_graph
+    from quadlab.abstraction.transition_system import transition_system
+    from quadlab.product import product
+
+    if not isinstance(env, Environment):
+        env = load_environment(env)
+    where = "--optimise" if optimise is not None else "optimise"
+    if formula is None:
+        formula = env.mission
+        if optimise is None:
+            optimise, where = env.optimise, f"{env.source}: optimise"
+    if formula is None:
+        raise InputError(f"{env.source}: mission: no formula given, and the environment has no 'mission' field")
+    mission = mission if mission is not None else classify(formula)
+    if not mission.persistent:
+        raise FormulaError(formula, 0, "the mission is co-safe (scLTL): use quadlab.synthesize")
+    if objective not in PERSISTENT_OBJECTIVES:
+        check_objective(mission, objective)
+        raise InputError(f"objective: {objective!r} is not one of {', '.join(PERSISTENT_OBJECTIVES)}")
+    check_objective(mission, objective)
+    index = optimising_index(mission, optimise, where)
+    t0 = time.perf_counter()
+    E = graph if graph is not None else environment_graph(env)
+    T = transition_system(env, E)
+    B = buchi_from_mission(mission, env.properties, alphabet, max_states=max_states)
+    P = product(T, B)
+    t1 = time.perf_counter()
+    sets, alive = _product_masks(P, B)
+    if objective == "worst-case":
+        assert index is not None
+        sol: GapSolution | ProbabilitySolution = solve_gap(P, sets[index], sets, P.initial)
+        winning = sol.winning
+        value = sol.value
+    else:
+        sol = persistent_max_probability(P, sets, alive)
+        winning = sol.strategy.region
+        vals = sol.values
+        value = lambda q, m: -float(vals[q])  # noqa: E731  (the adversary lowers the probability)
+    t2 = time.perf_counter()
+    policy = Policy(P, np.where(winning, 0.0, np.inf), np.full(P.number_of_states, -1, dtype=np.int64),
+                    method="persistent (winning region)")
+    strategy = sol.strategy
+    C = None
+    if strategy is not None and (objective != "worst-case" or sol.worst_case_gap < math.inf):  # type: ignore[union-attr]
+        pi = None if index is None else mission.recurrences[index]
+        C = PersistentControlAutomaton(P, strategy, pi, value, objective, formula)
+    timings = {"product": t1 - t0, "solver": t2 - t1}
+    return PersistentSynthesis(env, formula, mission, E, T, B, P, objective, index, sol, C, policy, timings,
+                               tuple(unknown_atoms))
