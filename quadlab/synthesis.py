@@ -228,6 +228,7 @@ def synthesize(
     objective: str = "worst-case",
     budget: float | None = None,
     budget_resolution: float | None = None,
+    optimise: str | None = None,
 ) -> Synthesis:
     """Compute the optimal satisfying control policy for a mission (Prob. II.2).
 
@@ -257,12 +258,20 @@ def synthesize(
     Raises
     ------
     FormulaError
-        Syntax errors, formulas that are not co-safe, or (with ``strict``)
-        unknown propositions; the message gives the position.
+        Syntax errors, formulas outside both scLTL and the persistent fragment, or
+        (with ``strict``) unknown propositions; the message gives the position.
+
+    A persistent mission (``G F g``, ``G (p -> F q)``, ``G s`` conjuncts) is solved
+    by :func:`quadlab.objectives.persistent.persistent_synthesis.synthesize_persistent`
+    (``optimise`` names its optimising proposition) and returns its
+    ``PersistentSynthesis``.
     """
     _check_objective(objective, budget, budget_resolution)
     if not isinstance(env, Environment):
         env = load_environment(env)
+    persistent = _persistent(env, formula, objective, acceptance, alphabet, strict, max_states, graph, optimise)
+    if persistent is not None:
+        return persistent
     if formula is None:
         if not env.mission:
             raise InputError(f"{env.source}: mission: no formula given, and the environment has no 'mission' field")
@@ -300,3 +309,22 @@ def synthesize(
     return Synthesis(
         env, formula, acceptance, E, T, A, P, mu, C, timings, unknown, objective, sp, None if budget is None else float(budget)
     )
+
+
+def _persistent(env, formula, objective, acceptance, alphabet, strict, max_states, graph, optimise):
+    """The persistent pipeline's result for a persistent mission; None for an scLTL one
+    (after refusing an ``optimise`` that would have no meaning there)."""
+    from quadlab.objectives.persistent.persistent_synthesis import persistent_mission, synthesize_persistent
+
+    mission = persistent_mission(env, formula, optimise, acceptance)
+    if mission is None:
+        return None
+    unknown = unknown_atoms(mission.formula, env.properties)
+    if unknown:
+        msg = f"the formula names {', '.join(unknown)}, which no region of {env.name} shows"
+        if strict:
+            first = next(n for n in mission.formula.walk() if n.op == "atom" and n.name in unknown)
+            raise FormulaError(mission.formula.source or "", first.pos or 0, msg, length=len(unknown[0]))
+        warnings.warn(msg, UnknownAtomsWarning, stacklevel=3)
+    return synthesize_persistent(env, formula, mission=mission, objective=objective, optimise=optimise, alphabet=alphabet,
+                                 max_states=max_states, graph=graph, unknown_atoms=unknown)

@@ -192,6 +192,8 @@ def mission_args(q) -> None:
     q.add_argument("--formula", help="scLTL mission (default: the file's 'mission')")
     automaton_args(q)
     q.add_argument("--strict", action="store_true", help="unknown propositions are an error, not a warning")
+    q.add_argument("--optimise", metavar="G", help="persistent missions: the g of the recurrence G F g whose gaps "
+                   "worst-case minimises (default: the file's 'optimise', else the first)")
     limit_args(q)
 
 
@@ -228,7 +230,8 @@ def synthesize_from_args(args, env=None):
     with reported_warnings():
         return synthesize(env, args.formula, acceptance=args.acceptance, alphabet=args.alphabet, strict=args.strict,
                           objective=getattr(args, "objective", "worst-case"), budget=getattr(args, "budget", None),
-                          budget_resolution=getattr(args, "budget_resolution", None), **state_limits(args))
+                          budget_resolution=getattr(args, "budget_resolution", None),
+                          optimise=getattr(args, "optimise", None), **state_limits(args))
 
 
 def size_lines(sizes: dict) -> list[str]:

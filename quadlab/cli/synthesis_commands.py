@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 
+from quadlab.cli import persistent_commands
 from quadlab.cli._common import (
     UsageError,
     automaton_args,
@@ -14,6 +15,7 @@ from quadlab.cli._common import (
     objective_args,
     parse_observations,
     parse_props,
+    positive_int,
     refuse_unrealizable,
     say,
     size_lines,
@@ -52,6 +54,8 @@ def register(sub) -> None:
     grp.add_argument("--adversary", action="store_true", help="the environment picks the worst property")
     grp.add_argument("--sample", type=int, metavar="SEED",
                      help="draw probabilistic regions' properties (seeded); adversarial ones play the objective's adversary")
+    r.add_argument("--visits", type=positive_int, metavar="N",
+                   help="persistent missions: play N visits (observations, the initial one included)")
     r.add_argument("--json", action="store_true")
     r.set_defaults(func=cmd_run)
 
@@ -85,7 +89,7 @@ def cmd_automaton(args) -> int:
 def _persistent_automaton(args, props) -> bool:
     """Print the Büchi automaton if the formula is a persistent mission (True), else do nothing."""
     from quadlab.spec.buchi import classify
-    from quadlab.spec.buchi.cli import print_automaton
+    from quadlab.cli.persistent_commands import print_automaton
 
     mission = classify(args.formula)
     if mission.persistent:
@@ -108,6 +112,8 @@ def cmd_synthesize(args) -> int:
                (args.export_python, "python", "Python module")]
     exports = [(path, fn, what) for path, fn, what in exports if path is not None]
     s = synthesize_from_args(args)
+    if persistent_commands.is_persistent(s):
+        return persistent_commands.synthesize_output(s, args, exports)
     if exports:
         refuse_unrealizable(s, "nothing exported")
         export_files(s.control_automaton, **{kind: path for path, kind, _ in exports})
@@ -160,6 +166,10 @@ def cmd_run(args) -> int:
 
     observations = parse_observations(args.observe) if args.observe is not None else None
     s = synthesize_from_args(args)
+    if persistent_commands.is_persistent(s):
+        return persistent_commands.run_output(s, args, observations)
+    if args.visits is not None:
+        raise UsageError("--visits: applies to persistent missions (runs that never end); this mission is co-safe")
     C = s.control_automaton
     if args.sample is not None:
         run = s.sample_run(args.sample)

@@ -10,12 +10,12 @@ machine against ``T`` and the Büchi automaton without the solver.
 
 Examples
 --------
->>> from quadlab.objectives.persistent.synthesis import synthesize_persistent
->>> s = synthesize_persistent("data/surveillance.yaml", "G F rwd1 & G F base")
+>>> from quadlab.objectives.persistent.persistent_synthesis import synthesize_persistent
+>>> s = synthesize_persistent("data/surveillance.yaml", "G F rwd3 & G F base")
 >>> C = s.control_automaton
 >>> run = C.run(adversary=True, visits=5)
->>> run.regions[:5], run.accepted
-(['r5', 'r1', 'r5', 'r1', 'r5'], None)
+>>> run.regions, run.accepted, [round(g, 3) for g in run.gaps]
+(['r5', 'r3', 'r5', 'r3', 'r5', 'r3'], None, [4.168, 8.336])
 """
 
 from __future__ import annotations
@@ -56,6 +56,7 @@ class PersistentControlAutomaton:
     value: Callable[[int, int], float] | None = field(default=None, repr=False)
     objective: str = "worst-case"
     formula: str = ""
+    worst_case_gap: float = math.inf
 
     # ------------------------------------------------------------------ the table
     @cached_property

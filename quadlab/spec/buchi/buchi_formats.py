@@ -29,7 +29,7 @@ State: 1 "seen a" {0}
 from __future__ import annotations
 
 from quadlab.spec.automaton.formats import _edges, _escape, _guard, _quote
-from quadlab.spec.buchi.automaton import BuchiAutomaton
+from quadlab.spec.buchi.buchi_automaton import BuchiAutomaton
 from quadlab.spec.scltl import printable
 
 __all__ = ["format_table", "to_dot", "to_hoa", "to_json"]

@@ -7,9 +7,9 @@ reading vocabulary (``summary()``, ``sizes()``, ``control_automaton``,
 
 Examples
 --------
->>> s = synthesize_persistent("data/surveillance.yaml", "G F rwd1 & G F base")
+>>> s = synthesize_persistent("data/surveillance.yaml", "G F rwd3 & G F base")
 >>> s.mission_class, s.optimise, round(s.worst_case_gap, 3), s.first_action
-('persistent', 'rwd1', 4.0, ('r5', 'r1'))
+('persistent', 'rwd3', 8.336, ('r5', 'r3'))
 """
 
 from __future__ import annotations
@@ -21,10 +21,10 @@ from pathlib import Path
 
 import numpy as np
 
-from quadlab.controller.persistent import PersistentControlAutomaton
+from quadlab.controller.persistent_control import PersistentControlAutomaton
 from quadlab.environment.definition import Environment, load_environment
 from quadlab.errors import InputError
-from quadlab.objectives.minmax import Policy, Witness, witness
+from quadlab.objectives.minmax import Policy, Witness
 from quadlab.objectives.persistent.gap import GapSolution, solve_gap
 from quadlab.objectives.persistent.probability import ProbabilitySolution, persistent_max_probability
 from quadlab.spec.automaton import DEFAULT_MAX_STATES
@@ -133,7 +133,20 @@ class PersistentSynthesis:
         return moves.pop() if len(moves) == 1 else None
 
     def witness(self) -> Witness:
-        return witness(self.policy)
+        """The environment's counter-strategy: it keeps the run in the losing region,
+        preferring the successor in the fewest acceptance sets."""
+        P = self.product
+        losing = ~np.isfinite(self.policy.values)
+        sets, _ = _product_masks(P, self.fsa)
+        score = sets.sum(axis=0)
+        counter = {}
+        for q in np.flatnonzero(losing).tolist():
+            for s in P.slots(q):
+                succ = P.successors(s)
+                bad = succ[losing[succ]]
+                pool = bad if len(bad) else succ
+                counter[s] = int(pool[np.argmin(score[pool])])
+        return Witness(P, losing, counter)
 
     def sizes(self) -> dict:
         B = self.fsa
@@ -192,6 +205,30 @@ class PersistentSynthesis:
             raise InputError(f"{self.environment.source}: no policy guarantees the mission {self.formula!r}; "
                              "there is no controller")
         return self.control_automaton
+
+
+def persistent_mission(env: Environment, formula: str | None, optimise: str | None, acceptance: str) -> Mission | None:
+    """The classified mission if it is persistent (None if it is scLTL).
+
+    Raises for ``optimise`` on an scLTL mission (given, or the file's when the
+    file's mission is used) and for tight acceptance on a persistent one.
+    """
+    text = env.mission if formula is None else formula
+    if text is None:
+        return None
+    mission = classify(text)
+    if not mission.persistent:
+        if optimise is not None:
+            raise InputError(f"optimise: {optimise!r}: the mission {text!r} is co-safe (scLTL); optimise names the g "
+                             f"of a recurrence conjunct G F g of a persistent mission")
+        if formula is None and env.optimise is not None:
+            raise InputError(f"{env.source}: optimise: the file's mission is co-safe (scLTL); optimise names the g "
+                             f"of a recurrence conjunct G F g of a persistent mission")
+        return None
+    if acceptance == "tight":
+        raise InputError("acceptance: tight acceptance is for co-safe (scLTL) missions; this mission is persistent "
+                         "(its runs never end), so it has a Büchi automaton")
+    return mission
 
 
 def _product_masks(P, B: BuchiAutomaton):
@@ -261,7 +298,8 @@ def synthesize_persistent(env: Environment | str | Path, formula: str | None = N
     C = None
     if strategy is not None and (objective != "worst-case" or sol.worst_case_gap < math.inf):  # type: ignore[union-attr]
         pi = None if index is None else mission.recurrences[index]
-        C = PersistentControlAutomaton(P, strategy, pi, value, objective, formula)
+        C = PersistentControlAutomaton(P, strategy, pi, value, objective, formula,
+                                       sol.worst_case_gap if isinstance(sol, GapSolution) else math.inf)
     timings = {"product": t1 - t0, "solver": t2 - t1}
     return PersistentSynthesis(env, formula, mission, E, T, B, P, objective, index, sol, C, policy, timings,
                                tuple(unknown_atoms))

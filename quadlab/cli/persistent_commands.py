@@ -1,0 +1,117 @@
+"""``quadlab synthesize`` and ``quadlab run`` on a persistent mission (runs that never end)."""
+
+from __future__ import annotations
+
+import json
+import math
+
+from quadlab.cli._common import UsageError, say, size_lines, state_limits
+
+__all__ = ["is_persistent", "print_automaton", "run_output", "synthesize_output"]
+
+
+def is_persistent(s) -> bool:
+    """Whether the synthesis is of a persistent mission."""
+    from quadlab.objectives.persistent.persistent_synthesis import PersistentSynthesis
+
+    return isinstance(s, PersistentSynthesis)
+
+
+def _refuse_without_controller(s, consequence: str) -> None:
+    from quadlab.case_study import MissionNotRealizable
+
+    if s.control_automaton is None:
+        raise MissionNotRealizable(f"{s.environment.source}: no policy guarantees the mission {s.formula!r} "
+                                   f"(worst-case gap = infinity); {consequence}. The environment's counter-strategy "
+                                   f"(it keeps the run where the mission is lost):", s.witness().describe())
+
+
+def synthesize_output(s, args, exports) -> int:
+    from quadlab.controller.persistent_exports import export_files
+
+    if exports:
+        _refuse_without_controller(s, "nothing exported")
+        export_files(s.control_automaton, **{kind: path for path, kind, _ in exports})
+    d = s.summary()
+    if args.json:
+        print(json.dumps(d, indent=2))
+        return 0
+    sizes = {**d["sizes"], "fsa": {k: v for k, v in d["sizes"]["fsa"].items() if k != "acceptance_sets"}}
+    lines = [f"mission: {s.formula}", f"mission class: persistent ({d['acceptance']} acceptance, "
+             f"{d['sizes']['fsa']['acceptance_sets']} acceptance set{'s' if d['sizes']['fsa']['acceptance_sets'] != 1 else ''})", *size_lines(sizes),
+             f"objective: {d['objective']} (model: {d['model']}, {d['solver_iterations']} solver rounds)"]
+    if s.optimise is not None:
+        lines.append(f"optimising proposition: {s.optimise}")
+    if d["objective"] == "worst-case":
+        if s.realizable:
+            lines.append(f"worst-case gap = {s.worst_case_gap:.3f} m")
+        else:
+            lines.append("no policy guarantees the mission (worst-case gap = infinity); the environment can defeat "
+                         "every policy:")
+            lines.append(s.witness().describe())
+    else:
+        lines.append(f"probability of the mission {d['probability']:.6f}")
+    for obs, a in s.first_actions.items():
+        lines.append(f"first action if the start shows {obs}: {'none' if a is None else ' -> '.join(a)}")
+    lines += [f"{what} written to {path}" for path, _, what in exports]
+    say("\n".join(lines))
+    return 0
+
+
+def run_output(s, args, observations) -> int:
+    from quadlab.controller.control_automaton import ObservationError
+
+    _refuse_without_controller(s, "nothing to run")
+    C = s.control_automaton
+    if observations is None and args.visits is None:
+        raise UsageError(f"--visits: the mission is persistent, so a run never ends: give --visits N with "
+                         f"{'--adversary' if args.adversary else '--sample'}")
+    if observations is not None and args.visits is not None:
+        raise UsageError("--visits: applies to --adversary and --sample; --observe is the prefix itself")
+    try:
+        if observations is not None:
+            run = C.run(observations)
+        elif args.sample is not None:
+            run = s.sample_run(args.sample, visits=args.visits)
+        else:
+            run = C.run(adversary=True, visits=args.visits)
+    except ObservationError as exc:
+        raise UsageError(f"--observe: {exc}") from None
+    out = run.to_dict()
+    out["distance"] = round(out["distance"], 9)
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    lines = [f"{k:>3}  at {r:<6} observe {o}" for k, (r, o) in enumerate(run.history)]
+    gaps = ", ".join(f"{g:.3f}" for g in run.gaps) or "none yet"
+    lines.append(f"route: {' -> '.join(run.regions)}   distance {run.distance:.3f} m")
+    lines.append(f"the mission is persistent: a finite prefix is never accepted; "
+                 f"gaps of {s.optimise} so far (m): {gaps}" if s.optimise is not None else
+                 "the mission is persistent: a finite prefix is never accepted")
+    if math.isfinite(s.worst_case_gap):
+        lines.append(f"worst-case gap guaranteed: {s.worst_case_gap:.3f} m")
+    say("\n".join(lines))
+    return 0
+
+
+def refuse_tight(args) -> None:
+    """``--acceptance tight`` means nothing for an infinite-word automaton."""
+    if getattr(args, "acceptance", "informative") == "tight":
+        raise UsageError("--acceptance: tight acceptance is for co-safe (scLTL) missions; this mission is persistent "
+                         "(its runs never end), so it has a Büchi automaton")
+
+
+def print_automaton(mission, args, props) -> None:
+    """``quadlab automaton`` on a persistent mission: the Büchi automaton in the format asked for."""
+    from quadlab.spec.buchi import buchi_from_mission, format_table, to_dot, to_hoa, to_json
+
+    refuse_tight(args)
+    B = buchi_from_mission(mission, props, args.alphabet, **state_limits(args))
+    if args.format == "json":
+        print(json.dumps(to_json(B), indent=2))
+    elif args.format == "dot":
+        print(to_dot(B))
+    elif args.format == "hoa":
+        print(to_hoa(B))
+    else:
+        say(format_table(B))
