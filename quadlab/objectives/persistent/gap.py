@@ -32,29 +32,48 @@ rounds then ask for a strictly smaller threshold until none is feasible.
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from quadlab.objectives.minmax import TIE
-from quadlab.structure import TransitionStructure
+from quadlab.structure import TransitionStructure, ranges
 
 __all__ = ["GapSolution", "GapStrategy", "budget_sweeps", "solve_gap"]
 
 
-def _bellman(P: TransitionStructure, J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per slot ``w + max_{q' in Post} J(q')``, and per state the least over its slots (inf: none)."""
-    if P.number_of_sets:
-        worst = np.maximum.reduceat(J[P.set_succ], P.set_ptr[:-1])
-    else:
-        worst = np.zeros(0)
-    slot_val = P.slot_weight + worst[P.slot_set]
-    counts = np.diff(P.slot_ptr)
-    has = counts > 0
-    best = np.full(P.number_of_states, np.inf)
-    if has.any():
-        best[has] = np.minimum.reduceat(slot_val, P.slot_ptr[:-1][has])
-    return slot_val, best
+class _Sweeper:
+    """Bellman values of the slot-class representatives only (the states of a class
+    have the same slots), spread to every state."""
+
+    def __init__(self, P: TransitionStructure):
+        reps, self.of = P.class_representatives
+        count = P.slot_ptr[reps + 1] - P.slot_ptr[reps]
+        idx = ranges(P.slot_ptr[reps], count)
+        self.weight, self.sets = P.slot_weight[idx], P.slot_set[idx]
+        self.has = count > 0
+        self.starts = (np.cumsum(count) - count)[self.has]
+        self.n_reps = len(reps)
+        self.P = P
+
+    def best(self, J: np.ndarray) -> np.ndarray:
+        P = self.P
+        worst = np.maximum.reduceat(J[P.set_succ], P.set_ptr[:-1]) if P.number_of_sets else np.zeros(0)
+        out = np.full(self.n_reps, np.inf)
+        if self.has.any():
+            out[self.has] = np.minimum.reduceat(self.weight + worst[self.sets], self.starts)
+        return out[self.of]
+
+
+_SWEEPERS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _sweeper(P: TransitionStructure) -> _Sweeper:
+    sw = _SWEEPERS.get(P)
+    if sw is None:
+        sw = _SWEEPERS[P] = _Sweeper(P)
+    return sw
 
 
 def _within(x: np.ndarray, D: float) -> np.ndarray:
@@ -67,41 +86,45 @@ def budget_sweeps(P: TransitionStructure, fixed: np.ndarray, base: np.ndarray):
     least fixpoint of ``J(q) = min_a max_{q'} (w + J(q'))`` (Bellman sweeps from
     infinity; with positive weights this is the value).
 
-    Returns ``(J, best, slot_val, sweeps)``: the values, per state
-    ``min_a max (w + J)`` (on fixed states too: the budget needed to start from
-    there), per slot ``w + max J``, and the number of sweeps.
+    Returns ``(J, best, sweeps)``: the values, per state ``min_a max (w + J)``
+    (on fixed states too: the budget needed to start from there), and the number
+    of sweeps.
     """
     J = np.where(fixed, base, np.inf)
     sweeps = 0
+    sweeper = _sweeper(P)
     while True:
         sweeps += 1
-        slot_val, best = _bellman(P, J)
+        best = sweeper.best(J)
         new = np.where(fixed, base, best)
         if np.array_equal(new, J):
-            return J, best, slot_val, sweeps
+            return J, best, sweeps
         J = new
 
 
-def _argmin(P: TransitionStructure, slot_val: np.ndarray, best: np.ndarray) -> np.ndarray:
-    """Per state the first slot within ``TIE`` of its best value (-1: none or infinite)."""
-    out = np.full(P.number_of_states, -1, dtype=np.int64)
-    owner = P.slot_state.astype(np.int64)
-    cand = np.flatnonzero(np.isfinite(slot_val) & (slot_val <= best[owner] + TIE))
-    if len(cand):
-        states, first = np.unique(owner[cand], return_index=True)
-        out[states] = cand[first]
-    return out
+def best_slot(P: TransitionStructure, J: np.ndarray, q: int) -> int:
+    """The first slot of ``q`` within ``TIE`` of ``min_a (w + max_{q'} J(q'))`` (-1: none finite)."""
+    lo, hi = int(P.slot_ptr[q]), int(P.slot_ptr[q + 1])
+    if lo == hi:
+        return -1
+    sets = P.slot_set[lo:hi]
+    size = P.set_size[sets]
+    worst = np.maximum.reduceat(J[P.set_succ[ranges(P.set_ptr[sets], size)]], np.cumsum(size) - size)
+    val = P.slot_weight[lo:hi] + worst
+    k = int(np.argmin(val))
+    if not np.isfinite(val[k]):
+        return -1
+    return lo + int(np.flatnonzero(val <= val[k] + TIE)[0])
 
 
 @dataclass(frozen=True)
 class _Levels:
     """For one acceptance set ``F_j``: the level of each pi-state of ``Z`` (0: none) and,
-    per level ``l``, the values, fresh-start budgets and slots of its segments."""
+    per level ``l``, the values and fresh-start budgets of its segments."""
 
     level: np.ndarray
     values: list
     best: list
-    slots: list
     sweeps: int
 
 
@@ -111,33 +134,32 @@ def _seek_levels(P, pi: np.ndarray, Z: np.ndarray, F: np.ndarray, h: np.ndarray,
     established = np.zeros(n, dtype=bool)
     fixed = F | pi
     on_F = np.where(pi, np.where(Z, 0.0, np.inf), h)
-    values, bests, slots = [], [], []
+    values, bests = [], []
     sweeps = 0
     while True:
-        J, best, val, s = budget_sweeps(P, fixed, np.where(F, on_F, np.where(established, 0.0, np.inf)))
+        J, best, s = budget_sweeps(P, fixed, np.where(F, on_F, np.where(established, 0.0, np.inf)))
         sweeps += s
         values.append(J)
         bests.append(best)
-        slots.append(_argmin(P, val, best))
         new = pi & Z & (level == 0) & _within(best, D)
         level[new] = len(values)
         if not (new & ~F).any():
-            return _Levels(level, values, bests, slots, sweeps)
+            return _Levels(level, values, bests, sweeps)
         established |= new & ~F
 
 
 def _feasible(P, pi: np.ndarray, sets: np.ndarray, D: float):
-    """The fixpoint ``Z`` for threshold ``D``: ``(Z, (h, h_slots), levels per set, sweeps)``."""
+    """The fixpoint ``Z`` for threshold ``D``: ``(Z, h, levels per set, sweeps)``."""
     Z = pi.copy()
     sweeps = 0
     while True:
-        h, hbest, hval, s = budget_sweeps(P, pi, np.where(Z, 0.0, np.inf))
+        h, _, s = budget_sweeps(P, pi, np.where(Z, 0.0, np.inf))
         sweeps += s
         levels = [_seek_levels(P, pi, Z, F, h, D) for F in sets]
         sweeps += sum(lv.sweeps for lv in levels)
         keep = Z & np.logical_and.reduce([lv.level > 0 for lv in levels])
         if np.array_equal(keep, Z):
-            return Z, (h, _argmin(P, hval, hbest)), levels, sweeps
+            return Z, h, levels, sweeps
         Z = keep
 
 
@@ -147,12 +169,14 @@ class GapStrategy:
     ``F_m``; ``m = k + j L + (l - 1)``: seeking ``F_j`` from a level-``l`` origin.
     Initially returning, with ``F_0`` next."""
 
+    product: TransitionStructure = field(repr=False)
     pi: np.ndarray = field(repr=False)  # per product state: shows pi
     sets: np.ndarray = field(repr=False)  # (k, n): the acceptance sets
     level: np.ndarray = field(repr=False)  # (k, n): the level of each pi-state of Z per set
-    return_slot: np.ndarray = field(repr=False)
-    seek_slot: np.ndarray = field(repr=False)  # (k, L, n)
+    return_values: np.ndarray = field(repr=False)  # h
+    seek_values: np.ndarray = field(repr=False)  # (k, L, n): the values of each level's segments
     initial_memory: int = 0
+    _slots: dict = field(default_factory=dict, repr=False, compare=False)  # (values row, q) -> slot
 
     @property
     def k(self) -> int:
@@ -160,7 +184,7 @@ class GapStrategy:
 
     @property
     def levels(self) -> int:
-        return self.seek_slot.shape[1]
+        return self.seek_values.shape[1]
 
     @property
     def memory_size(self) -> int:
@@ -187,7 +211,12 @@ class GapStrategy:
 
     def slot(self, m: int, q: int) -> int:
         j, lv = self._decode(m)
-        return int(self.seek_slot[j, lv - 1, q] if lv else self.return_slot[q])
+        key = (j, lv, q)
+        s = self._slots.get(key)
+        if s is None:
+            J = self.seek_values[j, lv - 1] if lv else self.return_values
+            s = self._slots[key] = best_slot(self.product, J, q)
+        return s
 
     def describe(self, m: int) -> str:
         j, lv = self._decode(m)
@@ -265,20 +294,20 @@ def solve_gap(P: TransitionStructure, pi: np.ndarray, sets: np.ndarray, initial:
     initial = np.asarray(initial, dtype=np.int64)
     while rounds < max_rounds:
         rounds += 1
-        Z, (h, h_slot), levels, s = _feasible(P, pi, sets, D)
+        Z, h, levels, s = _feasible(P, pi, sets, D)
         sweeps += s
         if rounds == 1:
             winning = np.isfinite(h)
         if not len(initial) or not _within(h[initial], D).all():
             break
-        L = max(len(lv.slots) for lv in levels)
-        seek_slot = np.stack([_pad(lv.slots, L, -1) for lv in levels])
+        L = max(len(lv.values) for lv in levels)
+        seek_values = np.stack([_pad(lv.values, L, np.inf) for lv in levels])
         seek_best = np.stack([_pad(lv.best, L, np.inf) for lv in levels])
-        st = GapStrategy(pi, sets, np.stack([lv.level for lv in levels]), h_slot, seek_slot)
+        st = GapStrategy(P, pi, sets, np.stack([lv.level for lv in levels]), h, seek_values)
         gap = _strategy_gap(P, st, h, seek_best, initial.tolist())
         if not math.isfinite(gap):  # pragma: no cover - a feasible threshold has a bounded strategy
             raise RuntimeError("the gap strategy of a feasible threshold has an unbounded gap")
-        best = (st, gap, h, np.stack([_pad(lv.values, L, np.inf) for lv in levels]), seek_best)
+        best = (st, gap, h, seek_values, seek_best)
         thresholds.append(gap)
         D = gap - 2 * TIE
         if D < 0:
