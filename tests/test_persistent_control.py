@@ -237,3 +237,37 @@ def test_co_safe_missions_are_unchanged(capsys):
     alone = synthesize_persistent(PAPER, "G F rwd3")  # r3 and r4 back and forth, after the approach r5 -> r3
     assert alone.worst_case_gap == pytest.approx(verify_persistent(alone.control_automaton).worst_case_gap)
     assert alone.control_automaton.run(adversary=True, visits=4).regions[:4] == ["r5", "r3", "r4", "r3"]
+
+
+# ---------------------------------------------------------------- flights of N cycles
+
+
+def test_cycle_limit_ends_after_n_pi_visits(persistent):
+    from quadlab.controller.persistent_control import CycleLimit
+
+    limit = CycleLimit(persistent.control_automaton, 2)
+    run = limit.start()
+    while run.region is not None:
+        run.step(run.region, run.worst_observation(run.region))
+    assert run.accepted and sum(o == "rwd3" for o in run.observations[1:]) == 2
+    assert len(run.gaps) == 2 and limit.last_run is run
+    scripted = limit.run(run.observations)
+    assert scripted.regions == run.regions
+    with pytest.raises(InputError, match="ran out"):
+        limit.run(run.observations[:-1])
+    with pytest.raises(InputError, match="left over"):
+        limit.run(run.observations + ["base"])
+
+
+def test_simulate_needs_cycles_on_a_persistent_mission(capsys):
+    assert main(["simulate", str(PAPER), "--formula", MISSION]) == 2
+    assert capsys.readouterr().err.startswith("quadlab: --cycles")
+    assert main(["simulate", str(PAPER), "--cycles", "2"]) == 2  # the file's co-safe mission
+    assert "co-safe" in capsys.readouterr().err
+
+
+def test_simulate_flies_n_cycles_in_drake(capsys):
+    pytest.importorskip("pydrake")
+    assert main(["simulate", str(PAPER), "--formula", "G F rwd3 & G F base", "--cycles", "1", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["success"] and out["observations"] == ["base", "rwd3"] and out["gaps"] == [pytest.approx(4.16816176)]

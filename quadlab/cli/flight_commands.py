@@ -5,7 +5,18 @@ from __future__ import annotations
 
 import json
 
-from quadlab.cli._common import UsageError, check_outputs, objective_args, mission_args, parse_observations, refuse_unrealizable, say, synthesize_from_args
+from quadlab.cli import persistent_commands
+from quadlab.cli._common import (
+    UsageError,
+    check_outputs,
+    mission_args,
+    objective_args,
+    parse_observations,
+    positive_int,
+    refuse_unrealizable,
+    say,
+    synthesize_from_args,
+)
 
 
 def register(sub) -> None:
@@ -34,6 +45,8 @@ def register(sub) -> None:
     m.add_argument("--html", metavar="FILE", help="write the meshcat animation")
     m.add_argument("--meshcat-host", default="localhost",
                    help="where the meshcat server listens (default localhost; 0.0.0.0 for every interface)")
+    m.add_argument("--cycles", type=positive_int, metavar="N",
+                   help="persistent missions: fly until the optimising proposition has been shown N times after the start")
     m.add_argument("--json", action="store_true")
     m.set_defaults(func=cmd_simulate)
 
@@ -88,11 +101,19 @@ def cmd_simulate(args) -> int:
     config = flight_config_from_args(args)
     check_outputs(html=args.html)
     s = synthesize_from_args(args)
-    refuse_unrealizable(s, "nothing to fly")
-    res = simulate(s.environment, s.graph, s.control_automaton, config, meshcat_host=args.meshcat_host)
+    C, limit = s.control_automaton, None
+    if persistent_commands.is_persistent(s):
+        C = limit = persistent_commands.cycle_limit(s, args.cycles)
+    elif args.cycles is not None:
+        raise UsageError("--cycles: applies to persistent missions (runs that never end); this mission is co-safe")
+    else:
+        refuse_unrealizable(s, "nothing to fly")
+    res = simulate(s.environment, s.graph, C, config, meshcat_host=args.meshcat_host)
     if args.html and res.html:
         write_text(args.html, res.html)
     out = res.to_dict()
+    if limit is not None:
+        out["gaps"] = [round(g, 9) for g in limit.last_run.gaps] if limit.last_run is not None else []
     if args.json:
         print(json.dumps(out, indent=2))
     else:

@@ -7,7 +7,7 @@ import math
 
 from quadlab.cli._common import UsageError, say, size_lines, state_limits
 
-__all__ = ["is_persistent", "print_automaton", "run_output", "synthesize_output"]
+__all__ = ["cycle_limit", "is_persistent", "print_automaton", "run_output", "synthesize_output"]
 
 
 def is_persistent(s) -> bool:
@@ -24,6 +24,19 @@ def _refuse_without_controller(s, consequence: str) -> None:
         raise MissionNotRealizable(f"{s.environment.source}: no policy guarantees the mission {s.formula!r} "
                                    f"(worst-case gap = infinity); {consequence}. The environment's counter-strategy "
                                    f"(it keeps the run where the mission is lost):", s.witness().describe())
+
+
+def cycle_limit(s, cycles):
+    """``quadlab simulate --cycles N``: the control automaton as a flight that ends after N cycles."""
+    from quadlab.controller.persistent_control import CycleLimit
+
+    _refuse_without_controller(s, "nothing to fly")
+    if cycles is None:
+        raise UsageError("--cycles: the mission is persistent, so a flight never ends: give --cycles N (the number "
+                         f"of times {s.optimise or 'the optimising proposition'} is shown after the start)")
+    if s.control_automaton.pi is None:
+        raise UsageError("--cycles: the mission has no recurrence conjunct G F g whose visits could be counted")
+    return CycleLimit(s.control_automaton, cycles)
 
 
 def synthesize_output(s, args, exports) -> int:

@@ -383,3 +383,78 @@ def _longest_pi_free(nodes, start, succ, is_pi) -> float:
         if is_pi[u]:
             worst = max(worst, out(u))
     return float(np.float64(worst))
+
+
+# --------------------------------------------------------------------------- a flight of N cycles
+
+
+class CycleLimit:
+    """``C`` seen by the closed loop as a mission that ends after ``cycles`` pi-visits
+    after the start: its runs return no next region once pi has been shown that
+    many times (and are then ``accepted``).  ``last_run`` is the run started last."""
+
+    def __init__(self, C: PersistentControlAutomaton, cycles: int):
+        if C.pi is None:
+            raise InputError("cycles: the mission has no recurrence conjunct G F g whose visits could be counted")
+        if isinstance(cycles, bool) or not isinstance(cycles, int) or cycles < 1:
+            raise InputError(f"cycles: expected a positive whole number, got {cycles!r}")
+        self.machine, self.cycles = C, cycles
+        self.initial_region = C.initial_region
+        self.last_run: CycleRun | None = None
+
+    def possible_observations(self, region: str) -> tuple[str, ...]:
+        return self.machine.possible_observations(region)
+
+    def start(self) -> CycleRun:
+        self.last_run = CycleRun(self, self.machine.start())
+        return self.last_run
+
+    def run(self, observations: Sequence[str]) -> CycleRun:
+        """Play scripted observations until pi has been shown ``cycles`` times after the start."""
+        run = self.start()
+        for k, obs in enumerate(observations):
+            if run.region is None:
+                raise ObservationError(f"the {self.cycles} cycles were flown after {k} observations; "
+                                       f"{len(observations) - k} left over")
+            run.step(run.region, obs)
+        if run.region is not None:
+            raise ObservationError(f"the {len(observations)} observations ran out at {run.region} before pi was shown "
+                                   f"{self.cycles} times after the start")
+        return run
+
+
+class CycleRun:
+    """A :class:`PersistentRun` that ends after the machine's number of cycles."""
+
+    def __init__(self, limit: CycleLimit, inner: PersistentRun):
+        self.limit, self.inner, self.shown = limit, inner, 0
+
+    @property
+    def regions(self) -> list[str]:
+        return self.inner.regions if self.region is not None else self.inner.regions[:len(self.inner.observations)]
+
+    @property
+    def observations(self) -> list[str]:
+        return self.inner.observations
+
+    @property
+    def gaps(self) -> list[float]:
+        return self.inner.gaps
+
+    @property
+    def accepted(self) -> bool:
+        return self.shown >= self.limit.cycles
+
+    @property
+    def region(self) -> str | None:
+        return None if self.accepted else self.inner.region
+
+    def step(self, region: str, observation: str) -> str | None:
+        first = not self.inner.observations
+        nxt = self.inner.step(region, observation)
+        if not first and _holds(self.limit.machine.pi, observation):
+            self.shown += 1
+        return None if self.accepted else nxt
+
+    def worst_observation(self, region: str) -> str:
+        return self.limit.machine.worst_observation(self.inner, region)
