@@ -204,61 +204,11 @@ def test_the_optimum_needs_a_detour_through_other_pi_visits():
 # ---------------------------------------------------------------- MDPs: Storm and Monte Carlo
 
 
-def _prism_ltl(f) -> str:
-    """The formula in PRISM's LTL syntax, atoms as labels."""
-    out = []
-    stack = [f]
-    while stack:
-        item = stack.pop()
-        if isinstance(item, str):
-            out.append(item)
-            continue
-        op = item.op
-        if op == "atom":
-            out.append(f'"{item.name}"')
-        elif op in ("true", "false"):
-            out.append(op)
-        elif len(item.args) == 1:
-            stack.extend([")", item.operand, "(", {"!": "!", "X": "X ", "F": "F ", "G": "G "}[op]])
-        elif op == "->":  # (Storm's path formulas take no =>)
-            stack.extend([")", item.right, " | ", ")", item.left, "(!("])
-        else:
-            stack.extend([")", item.right, f" {op} ", item.left, "("])
-    return "".join(out)
-
-
-def mdp_of_T(T, env) -> str:
-    """PRISM text of the MDP of T: one command per state and action, a start state
-    drawing the initial region's property; one label per property."""
-    n = len(T.states)
-    lines = ["mdp", "module m", f"  s : [0..{n}] init {n};"]
-    prob = {(r.id, p): (Fraction(1) if r.probabilities is None else r.probabilities[i])
-            for r in env.regions for i, p in enumerate(r.properties)}
-    for k, q in enumerate(T.states):
-        for a in T.enabled(q):
-            post = T.post(q, a)
-            upd = " + ".join(f"{prob[q2]}:(s'={T.state_index[q2]})" for q2 in post)
-            lines.append(f"  [] s={k} -> {upd};")
-    upd = " + ".join(f"{prob[q]}:(s'={T.state_index[q]})" for q in T.initial)
-    lines += [f"  [] s={n} -> {upd};", "endmodule"]
-    for p in PROPS:
-        ks = [k for k, q in enumerate(T.states) if q[1] == p]
-        lines.append(f'label "{p}" = ' + (" | ".join(f"s={k}" for k in ks) if ks else "false") + ";")
-    return "\n".join(lines) + "\n"
-
-
 def storm_pmax(T, env, formula, tmp_path) -> float:
     pytest.importorskip("stormpy")
-    import stormpy
-    import stormpy.environments
+    from quadlab.objectives.persistent.storm_ltl import storm_max_probability
 
-    path = tmp_path / "mdp.prism"
-    path.write_text(mdp_of_T(T, env))
-    prog = stormpy.parse_prism_program(str(path))
-    props = stormpy.parse_properties(f"Pmax=? [X ({_prism_ltl(parse(formula))})]", prog)
-    model = stormpy.build_model[stormpy.Rational](prog, props)
-    res = stormpy.model_checking(model, props[0], environment=stormpy.environments.exact())
-    return float(Fraction(str(res.get_value(model.initial_states[0]))))
+    return storm_max_probability(T, env, formula, tmp_path / "mdp.prism")
 
 
 def _chain(C, T, env, B):

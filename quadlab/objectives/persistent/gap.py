@@ -201,7 +201,9 @@ class GapStrategy:
         """The memory after arriving at product state ``q`` with memory ``m``."""
         j, lv = self._decode(m)
         if self.pi[q]:
-            if self.sets[j, q]:
+            for _ in range(max(1, self.k - 1)):  # the sets visited here, leaving one to seek
+                if not self.sets[j, q]:
+                    break
                 j = (j + 1) % self.k
             new = int(self.level[j, q])
             return self.k + j * self.levels + new - 1 if new > 0 else m
