@@ -25,6 +25,7 @@ from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import Any
 
 import numpy as np
 
@@ -50,9 +51,9 @@ class PersistentControlAutomaton:
     objective : what the strategy optimises (``"worst-case"`` or ``"max-probability"``).
     """
 
-    product: object = field(repr=False)
-    strategy: object = field(repr=False)
-    pi: object = None
+    product: Any = field(repr=False)
+    strategy: Any = field(repr=False)
+    pi: Any = None
     value: Callable[[int, int], float] | None = field(default=None, repr=False)
     objective: str = "worst-case"
     formula: str = ""
@@ -228,7 +229,7 @@ class PersistentRun:
 
     def __post_init__(self):
         if not self.regions:
-            self.regions.append(self.machine.initial_region)  # type: ignore[arg-type]
+            self.regions.append(self.machine.initial_region)
 
     @property
     def region(self) -> str | None:

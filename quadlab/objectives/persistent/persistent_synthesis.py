@@ -18,6 +18,7 @@ import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -72,10 +73,10 @@ class PersistentSynthesis:
     environment: Environment
     formula: str
     mission: Mission
-    graph: object
-    ts: object
+    graph: Any
+    ts: Any
     fsa: BuchiAutomaton  # the Büchi automaton B (named as on co-safe syntheses)
-    product: object
+    product: Any
     objective: str
     pi_index: int | None
     solution: GapSolution | ProbabilitySolution
@@ -283,13 +284,12 @@ def synthesize_persistent(env: Environment | str | Path, formula: str | None = N
     sets, alive = _product_masks(P, B)
     if objective == "worst-case":
         assert index is not None
-        sol: GapSolution | ProbabilitySolution = solve_gap(P, sets[index], sets, P.initial)
-        winning = sol.winning
-        value = sol.value
+        gap = solve_gap(P, sets[index], sets, P.initial)
+        sol: GapSolution | ProbabilitySolution = gap
+        winning, value = gap.winning, gap.value
     else:
-        sol = persistent_max_probability(P, sets, alive)
-        winning = sol.strategy.region
-        vals = sol.values
+        prob = persistent_max_probability(P, sets, alive)
+        sol, winning, vals = prob, prob.strategy.region, prob.values
         value = lambda q, m: -float(vals[q])  # noqa: E731  (the adversary lowers the probability)
     t2 = time.perf_counter()
     policy = Policy(P, np.where(winning, 0.0, np.inf), np.full(P.number_of_states, -1, dtype=np.int64),

@@ -77,13 +77,24 @@ class BuchiAutomaton:
             raise ValueError("one name per acceptance set, and at least one set")
         object.__setattr__(self, "delta", delta)
 
-    # the letters work exactly as on the co-safe automaton
+    # the letters work exactly as on the co-safe automaton (its methods, reused)
     _letter_map = FSA.__dict__["_letter_map"]
     alphabet_kind = FSA.__dict__["alphabet_kind"]
-    letter_index = FSA.letter_index
-    letter_text = FSA.letter_text
-    step = FSA.step
-    run = FSA.run
+
+    def letter_index(self, letter: str | Iterable[str]) -> int:
+        """Column of ``letter`` in ``delta`` (:meth:`FSA.letter_index`)."""
+        return FSA.letter_index(self, letter)  # type: ignore[arg-type]
+
+    def letter_text(self, j: int) -> str:
+        return FSA.letter_text(self, j)  # type: ignore[arg-type]
+
+    def step(self, q: int, letter: str | Iterable[str]) -> int:
+        """The successor of ``q`` on ``letter``."""
+        return FSA.step(self, q, letter)  # type: ignore[arg-type]
+
+    def run(self, word: Iterable) -> list[int]:
+        """The states on ``word``, the initial first."""
+        return FSA.run(self, word)  # type: ignore[arg-type]
 
     @property
     def number_of_states(self) -> int:
@@ -188,7 +199,7 @@ def buchi_from_mission(mission: Mission, props: Iterable[str] | None = None, alp
 
     def successor(s: tuple, j: int) -> tuple | None:
         c = None if co is None else int(co.delta[s[0], j])
-        if c is not None and c == co.sink:
+        if co is not None and c == co.sink:
             return None
         qs = tuple(int(A.delta[q, j]) for A, q in zip(inv, s[1]))
         if any(q in A.accepting for A, q in zip(inv, qs)):
