@@ -206,6 +206,7 @@ def synthesize(
     objective: Objective | ObjectiveName = "worst-case",
     budget: float | None = None,
     budget_resolution: float | None = None,
+    optimise: str | None = None,
 ) -> Synthesis:
     """Compute the optimal satisfying control policy for a mission (Prob. II.2).
 
@@ -248,16 +249,25 @@ def synthesize(
     InputError
         No formula is given and the environment has no ``mission``.
     FormulaError
-        Syntax errors, formulas that are not co-safe (``NotCoSafeError``), or
-        (with ``strict``) unknown propositions; the message gives the position.
+        Syntax errors, formulas outside both scLTL and the persistent fragment
+        (``NotCoSafeError`` for a formula that is neither), or (with ``strict``)
+        unknown propositions; the message gives the position.
     AutomatonTooLarge
         The automaton would exceed ``max_states``.
     GraphError
         A given ``graph`` does not fit the environment.
+
+    A persistent mission (``G F g``, ``G (p -> F q)``, ``G s`` conjuncts) is solved
+    by :func:`quadlab.objectives.persistent.persistent_synthesis.synthesize_persistent`
+    (``optimise`` names its optimising proposition) and returns its
+    ``PersistentSynthesis``.
     """
     goal = as_objective(objective, budget=budget, budget_resolution=budget_resolution)
     if not isinstance(env, Environment):
         env = load_environment(env)
+    persistent = _persistent(env, formula, goal.name, acceptance, alphabet, strict, max_states, graph, optimise)
+    if persistent is not None:
+        return persistent
     formula = _mission(env, formula)
     mission_class: MissionClass = "co-safe"
     goal.check_model(env.model, mission_class)
@@ -301,12 +311,29 @@ def _mission(env: Environment, formula: str | None) -> str:
 def _check_formula(env: Environment, formula: str, strict: bool) -> tuple[str, ...]:
     """Parse the mission, check that it is co-safe, and warn (or, ``strict``,
     raise) about the propositions that no region shows; returns them."""
-    tree = check_co_safe(parse(formula))
+    return _unknown_atoms(env, check_co_safe(parse(formula)), formula, strict)
+
+
+def _unknown_atoms(env: Environment, tree, formula: str, strict: bool) -> tuple[str, ...]:
+    """The propositions of ``tree`` that no region shows: a warning, or (``strict``) an error at the first."""
     unknown = unknown_atoms(tree, env.properties)
     if unknown:
         msg = f"the formula names {', '.join(unknown)}, which no region of {env.name} shows"
         if strict:
-            first = next(n for n in parse(formula).walk() if n.op == "atom" and n.name in unknown)
+            first = next(n for n in tree.walk() if n.op == "atom" and n.name in unknown)
             raise FormulaError(formula, first.pos or 0, msg, length=len(unknown[0]))
-        warnings.warn(msg, UnknownAtomsWarning, stacklevel=3)
+        warnings.warn(msg, UnknownAtomsWarning, stacklevel=4)
     return unknown
+
+
+def _persistent(env, formula, objective, acceptance, alphabet, strict, max_states, graph, optimise):
+    """The persistent pipeline's result for a persistent mission; None for an scLTL one
+    (after refusing an ``optimise`` that would have no meaning there)."""
+    from quadlab.objectives.persistent.persistent_synthesis import persistent_mission, synthesize_persistent
+
+    mission = persistent_mission(env, formula, optimise, acceptance)
+    if mission is None:
+        return None
+    unknown = _unknown_atoms(env, mission.formula, mission.formula.source or "", strict)
+    return synthesize_persistent(env, formula, mission=mission, objective=objective, optimise=optimise, alphabet=alphabet,
+                                 max_states=max_states, graph=graph, unknown_atoms=unknown)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 
+from quadlab.cli import persistent_commands
 from quadlab.cli._common import (
     UsageError,
     automaton_args,
@@ -14,6 +15,7 @@ from quadlab.cli._common import (
     objective_args,
     parse_observations,
     parse_props,
+    positive_int,
     refuse_unrealizable,
     say,
     size_lines,
@@ -52,6 +54,8 @@ def register(sub) -> None:
     grp.add_argument("--adversary", action="store_true", help="the environment picks the worst property")
     grp.add_argument("--sample", type=int, metavar="SEED",
                      help="draw probabilistic regions' properties (seeded); adversarial ones play the objective's adversary")
+    r.add_argument("--visits", type=positive_int, metavar="N",
+                   help="persistent missions: play N visits (observations, the initial one included)")
     r.add_argument("--json", action="store_true")
     r.set_defaults(func=cmd_run)
 
@@ -61,6 +65,8 @@ def cmd_automaton(args) -> int:
     from quadlab.spec.scltl import check_co_safe, parse, unknown_atoms
 
     props = parse_props(args.props)
+    if _persistent_automaton(args, props):
+        return 0
     fsa = fsa_from_formula(args.formula, props=props, alphabet=args.alphabet, acceptance=args.acceptance,
                            **state_limits(args))
     if props is not None:
@@ -80,6 +86,17 @@ def cmd_automaton(args) -> int:
     return 0
 
 
+def _persistent_automaton(args, props) -> bool:
+    """Print the Büchi automaton if the formula is a persistent mission (True), else do nothing."""
+    from quadlab.spec.buchi import classify
+    from quadlab.cli.persistent_commands import print_automaton
+
+    mission = classify(args.formula)
+    if mission.persistent:
+        print_automaton(mission, args, props)
+    return mission.persistent
+
+
 def _report_modes(formula, fsa):
     """Say whether the tight automaton accepts earlier than the informative one."""
     from quadlab.spec.automaton import compare_acceptance
@@ -96,6 +113,8 @@ def cmd_synthesize(args) -> int:
                (args.export_python, "python", "Python module")]
     exports = [(path, fn, what) for path, fn, what in exports if path is not None]
     s = synthesize_from_args(args)
+    if persistent_commands.is_persistent(s):
+        return persistent_commands.synthesize_output(s, args, exports)
     if exports:
         refuse_unrealizable(s, "nothing exported")
         export_files(s.control_automaton, **{kind: path for path, kind, _ in exports})
@@ -153,6 +172,10 @@ def cmd_run(args) -> int:
     if args.sample is not None and args.sample < 0:
         raise UsageError(f"--sample: the seed must be a whole number >= 0, got {args.sample}")
     s = synthesize_from_args(args)
+    if persistent_commands.is_persistent(s):
+        return persistent_commands.run_output(s, args, observations)
+    if args.visits is not None:
+        raise UsageError("--visits: applies to persistent missions (runs that never end); this mission is co-safe")
     C = s.control_automaton
     refuse_unrealizable(s, "nothing to run")
     if args.sample is not None:
