@@ -228,6 +228,9 @@ def synthesize(
     objective: str = "worst-case",
     budget: float | None = None,
     budget_resolution: float | None = None,
+    team=None,
+    team_separation: float | None = None,
+    cost: str | None = None,
 ) -> Synthesis:
     """Compute the optimal satisfying control policy for a mission (Prob. II.2).
 
@@ -253,6 +256,10 @@ def synthesize(
         refused elsewhere).
     budget_resolution : None (exact distances, default) or a resolution delta (m)
         for the discretised budget method (edge lengths rounded up, D down).
+    team, team_separation, cost : a team of quadrotors (issue 17; ``"q1@r5,q2@r3"``
+        or :class:`~quadlab.environment.team_fields.Vehicle`s), overriding the
+        file's; see :mod:`quadlab.team_synthesis`.  With none of them, no ``team``
+        in the file and no ``p@q1`` atom, the result is exactly the single vehicle's.
 
     Raises
     ------
@@ -267,6 +274,12 @@ def synthesize(
         if not env.mission:
             raise InputError(f"{env.source}: mission: no formula given, and the environment has no 'mission' field")
         formula = env.mission
+    from quadlab.team_synthesis import synthesize_team, wants_team
+
+    if wants_team(env, formula, team, team_separation, cost):
+        return synthesize_team(env, formula, team=team, team_separation=team_separation, cost=cost, acceptance=acceptance,
+                               alphabet=alphabet, strict=strict, max_states=max_states, graph=graph, thr=thr,
+                               objective=objective, budget=budget, budget_resolution=budget_resolution)
     timings = {}
     t0 = time.perf_counter()
     tree = check_co_safe(parse(formula))

@@ -75,6 +75,7 @@ __all__ = [
     "environment_graph_reference",
     "erode_square",
     "grow_square",
+    "nearest_neighbours",
     "path_length",
     "visibility_graph",
 ]
@@ -286,7 +287,32 @@ def environment_graph_reference(env: Environment, pairs=None) -> nx.Graph:
             continue
         E.add_edge(ri, rj, weight=path_length(path), path=tuple(path), start=ri)
     E.graph["missing"] = missing
+    if getattr(env, "graph_neighbours", None) is not None:  # the file's graph: {neighbours: k} (issue 17)
+        E = nearest_neighbours(E, env.graph_neighbours)
     return E
+
+
+def nearest_neighbours(E: nx.Graph, k: int) -> nx.Graph:
+    """``E`` with, for each region, only the edges to its ``k`` nearest regions by path
+    length (ties: the earlier region in file order), made symmetric: an edge stays
+    when either end keeps it.  The road maps of teams (issue 17).
+
+    Examples
+    --------
+    >>> from quadlab import load_environment
+    >>> E = environment_graph(load_environment("data/surveillance.yaml"))
+    >>> sorted(nearest_neighbours(E, 1).edges)
+    [('r1', 'r2'), ('r1', 'r5'), ('r3', 'r4')]
+    """
+    order = {r: i for i, r in enumerate(E.graph.get("regions", tuple(E.nodes)))}
+    keep = set()
+    for r in E.nodes:
+        near = sorted(E.adj[r], key=lambda s: (E.adj[r][s]["weight"], order.get(s, len(order))))[:k]
+        keep.update(frozenset((r, s)) for s in near)
+    out = E.copy()
+    out.remove_edges_from([(a, b) for a, b in E.edges if frozenset((a, b)) not in keep])
+    out.graph["neighbours"] = k
+    return out
 
 
 # --------------------------------------------------------------------------- all pairs, fast
@@ -478,7 +504,32 @@ def environment_graph(env: Environment, search: str = "trees") -> nx.Graph:
             path = _straighten(tuple((float(P[k, 0]), float(P[k, 1])) for k in chain))
             E.add_edge(ids[i], ids[j], weight=d, path=path, start=ids[i])
     E.graph["missing"] = missing
+    if getattr(env, "graph_neighbours", None) is not None:  # the file's graph: {neighbours: k} (issue 17)
+        E = nearest_neighbours(E, env.graph_neighbours)
     return E
+
+
+def nearest_neighbours(E: nx.Graph, k: int) -> nx.Graph:
+    """``E`` with, for each region, only the edges to its ``k`` nearest regions by path
+    length (ties: the earlier region in file order), made symmetric: an edge stays
+    when either end keeps it.  The road maps of teams (issue 17).
+
+    Examples
+    --------
+    >>> from quadlab import load_environment
+    >>> E = environment_graph(load_environment("data/surveillance.yaml"))
+    >>> sorted(nearest_neighbours(E, 1).edges)
+    [('r1', 'r2'), ('r1', 'r5'), ('r3', 'r4')]
+    """
+    order = {r: i for i, r in enumerate(E.graph.get("regions", tuple(E.nodes)))}
+    keep = set()
+    for r in E.nodes:
+        near = sorted(E.adj[r], key=lambda s: (E.adj[r][s]["weight"], order.get(s, len(order))))[:k]
+        keep.update(frozenset((r, s)) for s in near)
+    out = E.copy()
+    out.remove_edges_from([(a, b) for a, b in E.edges if frozenset((a, b)) not in keep])
+    out.graph["neighbours"] = k
+    return out
 
 
 def edge_path(E: nx.Graph, a: str, b: str) -> tuple[tuple[float, float], ...]:

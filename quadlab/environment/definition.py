@@ -72,6 +72,7 @@ from quadlab.environment.fields import (
     field_key,
     is_color,
 )
+from quadlab.environment.team_fields import TEAM_KEYS, Vehicle, team_settings
 from quadlab.io.reading import DEFAULT_MAX_INPUT_BYTES, parse_yaml, read_text, show
 
 __all__ = [
@@ -212,6 +213,12 @@ class Environment:
     mission: str | None = None
     colors: Mapping[str, str] = field(default_factory=dict)
     source: str = "<memory>"
+    #: issue 17 (quadlab.environment.team_fields): the file's team, team_separation,
+    #: cost and graph.neighbours; None where the file does not say
+    team: tuple[Vehicle, ...] | None = None
+    team_separation: float | None = None
+    cost: str | None = None
+    graph_neighbours: int | None = None
 
     @property
     def region_ids(self) -> tuple[str, ...]:
@@ -292,7 +299,7 @@ def load_environment(path: str | os.PathLike, *, max_bytes: int = DEFAULT_MAX_IN
 
 
 _TOP_REQUIRED = ("name", "boundary", "robot", "initial_region", "regions")
-_TOP_OPTIONAL = ("units", "mission", "obstacles", "colors")
+_TOP_OPTIONAL = ("units", "mission", "obstacles", "colors", *TEAM_KEYS)
 
 
 def environment_from_dict(data: Any, source: str = "<memory>") -> Environment:
@@ -313,7 +320,9 @@ def environment_from_dict(data: Any, source: str = "<memory>") -> Environment:
     if not isinstance(source, str):
         raise TypeError(f"environment_from_dict: source must be a str, got {type(source).__name__}")
     v = FieldValidator(source)
-    v.mapping(data, "", _TOP_REQUIRED, _TOP_OPTIONAL)
+    with_team = isinstance(data, dict) and data.get("team") is not None  # issue 17: the team gives the initial region
+    v.mapping(data, "", tuple(k for k in _TOP_REQUIRED if k != "initial_region" or not with_team),
+              _TOP_OPTIONAL + (("initial_region",) if with_team else ()))
     name = v.title(data["name"], "name")
     units = data.get("units", "m")
     if units != "m":
@@ -376,7 +385,8 @@ def environment_from_dict(data: Any, source: str = "<memory>") -> Environment:
         heights.append((oid, v.number(od.get("height", 0.5), f"{where}.height", minimum=0.0, strict=True)))
     obstacles = [Obstacle(oid, poly, height) for (oid, height), poly in zip(heights, v.polygons(fields))]
 
-    initial = data["initial_region"]
+    team = team_settings(v, data, [r.id for r in regions], {p for r in regions for p in r.properties})
+    initial = data["initial_region"] if "initial_region" in data else team["team"][0].initial_region
     if not isinstance(initial, str) or initial not in {r.id for r in regions}:
         known = ", ".join(r.id for r in regions[:20]) + (f", ... ({len(regions)} regions)" if len(regions) > 20 else "")
         v.fail("initial_region", f"unknown region {show(initial)}; regions are {known}")
@@ -414,6 +424,7 @@ def environment_from_dict(data: Any, source: str = "<memory>") -> Environment:
         mission=mission,
         colors=colors,
         source=source,
+        **team,
     )
 
 

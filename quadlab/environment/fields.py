@@ -270,6 +270,12 @@ class FieldValidator:
             self.fail(where, f"property {p!r} listed twice")
         return p
 
+    def vehicle_name(self, value, where):
+        """A team member's name (issue 17): ``[a-z][a-z0-9_]*``, at most 64 characters."""
+        if not isinstance(value, str) or not PROPERTY_NAME.match(value) or len(value) > MAX_NAME_LENGTH:
+            self.fail(where, f"vehicle names are [a-z][a-z0-9_]*, at most {MAX_NAME_LENGTH} characters, got {show(value)}")
+        return value
+
     def probability(self, value, where, rid) -> Fraction:
         """An exact probability in (0, 1] from a number or a decimal/fraction string."""
         q = None

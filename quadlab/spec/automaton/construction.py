@@ -90,6 +90,14 @@ def check_props(props) -> tuple[str, ...]:
     seen: list[str] = []
     for i, p in enumerate(names):
         try:
+            if isinstance(p, str) and p.count("@") == 1:  # p@q1: a property observed by one vehicle (issue 17)
+                prop, vehicle = p.split("@")
+                rule.property_name(prop, f"props[{i}]", [])
+                rule.vehicle_name(vehicle, f"props[{i}]")
+                if p in seen:
+                    rule.fail(f"props[{i}]", f"property {p!r} listed twice")
+                seen.append(p)
+                continue
             seen.append(rule.property_name(p, f"props[{i}]", seen))
         except EnvironmentFileError as exc:
             hint = " (props must be distinct)" if p in seen else ""

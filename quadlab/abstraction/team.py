@@ -1,0 +1,394 @@
+"""A team of quadrotors as one labelled transition structure (issue 17).
+
+The team moves in synchronous *rounds*: in each, every vehicle flies one edge of
+``E`` or holds, and at least one flies.  A vehicle that arrives observes its
+region's property (chosen by the environment, as in ``T``); one that holds
+observes nothing new; at time 0 every vehicle observes its initial region.  The
+mission reads one letter per round: the set of its atoms that hold, where ``p``
+holds when some vehicle observed ``p`` and ``p@q1`` when vehicle ``q1`` did.
+
+Safety between vehicles (a joint move breaking one is not an action):
+
+1. no two vehicles share a region at the start or at the end of a round;
+2. no two vehicles fly one edge in opposite directions;
+3. no two legs of the round come closer than ``team_separation`` metres along
+   their paths in ``E``, and no leg comes closer than that to the centre of a
+   vehicle that holds (conservative: independent of timing; ``0`` turns rule 3 off).
+
+All three are a property of a *pair of options* (an option is "hold at r" or
+"fly the edge (r, s)"), so they are one boolean matrix over options, computed
+once (:func:`option_clashes`: shapely's STRtree and exact distances), and a joint
+move is safe iff no pair of its options clashes.
+
+The structure (a :class:`quadlab.structure.TransitionStructure`):
+
+* a *state* is ``(positions, letter)``: where each vehicle is and the letter
+  (a bit mask over the mission's atoms, bit ``i`` = ``atoms[i]``, which is the
+  powerset alphabet's order) observed in the round that led there.  The letter
+  is all the product needs of the observations: what comes next depends only on
+  the positions and the automaton state, so states that show the same letter
+  are lumped (exactly: a bisimulation, probabilities summed);
+* the slot class of a state is its positions; its slots are the safe joint
+  moves, with weight the sum of the legs (``total-distance``) or the longest
+  leg (``makespan``);
+* a successor set is named by the target positions and which vehicles moved;
+  its members are the letters the environment can show, with, on an mdp file,
+  their probabilities (independent per visit).
+
+**Symmetry.**  When the mission names no vehicle (only anonymous atoms), the
+vehicles are interchangeable: the robot, the costs, the safety rules and the
+letters do not depend on which vehicle is where.  Positions are then kept as a
+sorted tuple (a multiset: vehicle ``i`` of a state is the one on its ``i``-th
+region in file order), which divides the joint positions by ``n!``; the team
+control automaton (:mod:`quadlab.controller.team_control`) tracks which real
+vehicle stands on which sorted place.  Values are those of the full structure
+(the quotient by the permutation group is a bisimulation); the tests check it.
+
+Examples
+--------
+>>> from quadlab import load_environment, environment_graph
+>>> from quadlab.environment.team_fields import Vehicle
+>>> env = load_environment("data/surveillance.yaml")
+>>> S = team_structure(env, environment_graph(env), (Vehicle("q1", "r5"), Vehicle("q2", "r3")), ("rwd1", "rwd3", "base"))
+>>> S.symmetric, S.number_of_classes, S.number_of_states
+(True, 9, 30)
+>>> S.action(int(S.slot_action[0]))
+(('r3', 'r2'), ('r5', None))
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import networkx as nx
+import numpy as np
+import shapely
+
+from quadlab.abstraction.environment_graph import edge_path
+from quadlab.environment.team_fields import COSTS, Vehicle, default_separation
+from quadlab.errors import InputError
+from quadlab.product import _KeyIndex
+from quadlab.structure import INDEX, TransitionStructure, ranges
+
+__all__ = ["MAX_TEAM_SLOTS", "TeamStructure", "TeamTooLarge", "option_clashes", "team_options", "team_structure"]
+
+#: Refuse, before building, a team whose joint moves (positions x moves, estimated
+#: from the graph's degrees) exceed this; the estimate is an upper bound.
+MAX_TEAM_SLOTS = 200_000_000
+
+
+class TeamTooLarge(InputError):
+    """The team's joint structure would exceed :data:`MAX_TEAM_SLOTS` (one line, before any work)."""
+
+
+@dataclass(frozen=True)
+class Options:
+    """Per region, its options: first "hold", then the edges of ``E`` by target in file order."""
+
+    ptr: np.ndarray  # the options of region r are ptr[r] .. ptr[r+1]-1
+    src: np.ndarray
+    tgt: np.ndarray  # = src for "hold"
+    length: np.ndarray  # 0 for "hold"
+
+    @property
+    def hold(self) -> np.ndarray:
+        return self.src == self.tgt
+
+
+def team_options(E: nx.Graph, regions: tuple[str, ...]) -> Options:
+    """The options of every region of ``E`` (see :class:`Options`)."""
+    index = {r: k for k, r in enumerate(regions)}
+    src, tgt, length, ptr = [], [], [], [0]
+    for k, r in enumerate(regions):
+        nbrs = sorted(index[s] for s in E.adj[r]) if r in E else []
+        src += [k] * (len(nbrs) + 1)
+        tgt += [k, *nbrs]
+        length += [0.0, *(float(E.adj[r][regions[s]]["weight"]) for s in nbrs)]
+        ptr.append(len(src))
+    return Options(np.array(ptr, np.int64), np.array(src, np.int64), np.array(tgt, np.int64), np.array(length))
+
+
+def option_clashes(env, E: nx.Graph, regions: tuple[str, ...], opts: Options, separation: float) -> np.ndarray:
+    """``clash[a, b]``: options ``a`` and ``b`` of two vehicles (on different regions)
+    cannot be taken in one round: same end region (rule 1), an edge flown both ways
+    (rule 2), or, with ``separation > 0``, two legs, or a leg and a holding
+    vehicle's centre, closer than ``separation`` (rule 3)."""
+    same_end = opts.tgt[:, None] == opts.tgt[None, :]
+    swap = (opts.tgt[:, None] == opts.src[None, :]) & (opts.src[:, None] == opts.tgt[None, :]) & ~opts.hold[:, None]
+    clash = same_end | swap
+    if separation > 0:
+        centres = {r.id: r.center for r in env.regions}
+        geoms = np.array([shapely.Point(centres[regions[s]]) if s == t else shapely.LineString(edge_path(E, regions[s], regions[t]))
+                          for s, t in zip(opts.src.tolist(), opts.tgt.tolist())], dtype=object)
+        a, b = shapely.STRtree(geoms).query(geoms, predicate="dwithin", distance=separation)
+        close = shapely.distance(geoms[a], geoms[b]) < separation
+        a, b = a[close], b[close]
+        legs = ~(opts.hold[a] & opts.hold[b])  # two holding vehicles stand on their own regions
+        clash[a[legs], b[legs]] = True
+    return clash
+
+
+@dataclass(frozen=True, eq=False, kw_only=True)
+class TeamStructure(TransitionStructure):
+    """The team's labelled structure (see the module's docstring).
+
+    Attributes
+    ----------
+    vehicles : the team's names, in order.
+    regions : region ids in file order.
+    atoms : the mission's atoms; bit ``i`` of a letter is ``atoms[i]``.
+    cost : ``"total-distance"`` or ``"makespan"``.
+    symmetric : whether positions are sorted (the vehicles are interchangeable).
+    class_pos : per slot class, the region of each (sorted) place.
+    state_letter : per state, its letter as a bit mask.
+    move_opt : per action, the option of each (sorted) place.
+    options : :class:`Options`.
+    """
+
+    vehicles: tuple[str, ...]
+    regions: tuple[str, ...]
+    atoms: tuple[str, ...]
+    cost: str
+    separation: float
+    symmetric: bool
+    model: str
+    class_pos: np.ndarray = field(repr=False)
+    state_letter: np.ndarray = field(repr=False)
+    move_opt: np.ndarray = field(repr=False)
+    options: Options = field(repr=False)
+    initial_index: np.ndarray = field(repr=False)
+    initial_prob: np.ndarray | None = field(default=None, repr=False)
+    #: per vehicle (file order), its place in the initial state's sorted positions
+    initial_place: tuple[int, ...] = ()
+    #: per region id, the properties it may show
+    region_properties: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def number_of_classes(self) -> int:
+        return len(self.class_pos)
+
+    def letter(self, mask: int) -> frozenset:
+        """The atoms of a letter's bit mask."""
+        return frozenset(a for i, a in enumerate(self.atoms) if mask >> i & 1)
+
+    @cached_property
+    def state_letters(self) -> tuple[frozenset, ...]:
+        cache: dict[int, frozenset] = {}
+        return tuple(cache.setdefault(m, self.letter(m)) for m in self.state_letter.tolist())
+
+    def positions(self, k: int) -> tuple[str, ...]:
+        """The regions of state ``k``'s (sorted) places."""
+        return tuple(self.regions[r] for r in self.class_pos[self.slot_class[k]].tolist())
+
+    @property
+    def states(self):
+        """Lazily, state ``k`` as ``(positions, letter)`` (for ``ProductAutomaton.state``)."""
+        return _States(self)
+
+    def action(self, a: int) -> tuple[tuple[str, str | None], ...]:
+        """Joint move ``a``: per (sorted) place, ``(from, to)`` or ``(from, None)`` for hold."""
+        o = self.options
+        out = []
+        for k in self.move_opt[a].tolist():
+            s, t = int(o.src[k]), int(o.tgt[k])
+            out.append((self.regions[s], None if s == t else self.regions[t]))
+        return tuple(out)
+
+
+class _States:
+    def __init__(self, S: TeamStructure):
+        self.S = S
+
+    def __len__(self) -> int:
+        return self.S.number_of_states
+
+    def __getitem__(self, k):
+        return self.S.positions(int(k)), self.S.state_letters[int(k)]
+
+
+def _contributions(env, regions, vehicles, atoms):
+    """Per region: its properties' probabilities (NaN: adversarial) and, per vehicle,
+    the letter bits each property sets."""
+    index = {a: i for i, a in enumerate(atoms)}
+    ptr, prob, bits = [0], [], []
+    for r in env.regions:
+        n = len(r.properties)
+        probs = r.probabilities if r.probabilities is not None else ([1] if n == 1 else [np.nan] * n)
+        prob += [float(p) for p in probs]
+        for p in r.properties:
+            row = []
+            for v in vehicles:
+                b = (1 << index[p]) if p in index else 0
+                b |= (1 << index[f"{p}@{v}"]) if f"{p}@{v}" in index else 0
+                row.append(b)
+            bits.append(row)
+        ptr.append(ptr[-1] + n)
+    return np.array(ptr, np.int64), np.array(prob), np.array(bits, np.int64).reshape(-1, len(vehicles))
+
+
+def _check_size(opts: Options, n_regions: int, n: int, symmetric: bool) -> None:
+    from math import comb, perm
+
+    places = comb(n_regions, n) if symmetric else perm(n_regions, n)
+    moves = float(np.mean(np.diff(opts.ptr))) ** n if n_regions else 0.0
+    if places * moves > MAX_TEAM_SLOTS:
+        raise TeamTooLarge(f"a team of {n} on {n_regions} regions has about {places * moves:.3g} joint moves "
+                           f"(limit {MAX_TEAM_SLOTS:g}); keep fewer neighbours with graph: {{neighbours: k}}")
+
+
+def _expand(F: np.ndarray, opts: Options, clash: np.ndarray):
+    """For positions ``F`` (m x n): the safe joint moves, as (row of F, options m' x n)."""
+    m, n = F.shape
+    row = np.arange(m)
+    choice = np.zeros((m, 0), np.int64)
+    nopt = np.diff(opts.ptr)
+    for i in range(n):
+        reg = F[row, i]
+        cnt = nopt[reg]
+        new = ranges(opts.ptr[reg], cnt)
+        row = np.repeat(row, cnt)
+        choice = np.concatenate([np.repeat(choice, cnt, axis=0), new[:, None]], axis=1)
+        ok = np.ones(len(row), bool)
+        for j in range(i):
+            ok &= ~clash[choice[:, j], new]
+        row, choice = row[ok], choice[ok]
+    flies = ~opts.hold[choice].all(axis=1)
+    return row[flies], choice[flies]
+
+
+def team_structure(env, E: nx.Graph, vehicles: tuple[Vehicle, ...], atoms: tuple[str, ...], *,
+                   separation: float | None = None, cost: str = "total-distance",
+                   symmetric: bool | None = None) -> TeamStructure:
+    """The team's structure for a mission over ``atoms`` (see the module's docstring).
+
+    ``symmetric``: sort positions (default: whenever no atom names a vehicle).
+    Refuses (:class:`TeamTooLarge`) from the graph's degrees before building.
+    """
+    if cost not in COSTS:
+        raise InputError(f"cost: expected one of {', '.join(COSTS)}, got {cost!r}")
+    regions = env.region_ids
+    names = tuple(v.name for v in vehicles)
+    n, R = len(vehicles), len(regions)
+    if symmetric is None:
+        symmetric = not any("@" in a for a in atoms)
+    sep = default_separation(env.robot) if separation is None else float(separation)
+    opts = team_options(E, regions)
+    _check_size(opts, R, n, symmetric)
+    clash = option_clashes(env, E, regions, opts, sep)
+    rindex = {r: k for k, r in enumerate(regions)}
+    start = np.array([rindex[v.initial_region] for v in vehicles], np.int64)
+    place = np.argsort(np.argsort(start)) if symmetric else np.arange(n)  # vehicle -> its sorted place
+    base = R ** np.arange(n, dtype=np.int64)
+
+    classes = _KeyIndex(R**n)
+    init_pos = np.sort(start) if symmetric else start
+    classes.add_new(np.array([init_pos @ base]))
+    frontier = init_pos[None, :]
+    deg, moves, weights, set_keys = [], [], [], []
+    while len(frontier):
+        row, choice = _expand(frontier, opts, clash)
+        deg.append(np.bincount(row, minlength=len(frontier)))
+        moves.append(choice)
+        leg = opts.length[choice]
+        weights.append(leg.sum(axis=1) if cost == "total-distance" else leg.max(axis=1))
+        tgt = opts.tgt[choice]
+        moved = ~opts.hold[choice]
+        if symmetric:
+            order = np.argsort(tgt, axis=1, kind="stable")
+            tgt = np.take_along_axis(tgt, order, 1)
+            moved = np.take_along_axis(moved, order, 1)
+        code = tgt @ base
+        set_keys.append(code * (1 << n) + moved @ (1 << np.arange(n, dtype=np.int64)))
+        before = classes.size
+        ids = classes.add_new(code)
+        new = np.flatnonzero(ids >= before)
+        firsts = new[np.unique(ids[new], return_index=True)[1]]
+        frontier = tgt[firsts]
+    class_codes = np.zeros(classes.size, np.int64)
+    all_keys = np.concatenate(set_keys)
+    class_deg = np.concatenate(deg)
+    move_opt = np.concatenate(moves)
+    move_w = np.concatenate(weights)
+    # codes of the classes, in id order
+    known = np.unique(np.concatenate([[init_pos @ base], all_keys >> n]))
+    class_codes[classes.lookup(known)] = known
+    class_pos = (class_codes[:, None] // base) % R
+
+    uniq, move_set = np.unique(all_keys, return_inverse=True)
+    cptr, cprob, cbits = _contributions(env, regions, names, atoms)
+    nbits = max(len(atoms), 1)
+    set_class = classes.lookup(uniq >> n).astype(np.int64)
+    set_moved = (uniq[:, None] >> np.arange(n)) & 1
+    columns = np.zeros(n, np.int64) if symmetric else np.arange(n)  # whose letter bits place i sets
+    mem_set, mem_letter, mem_prob = _letters(class_pos[set_class], set_moved.astype(bool), cptr, cprob, cbits, columns)
+    # the initial observations: every vehicle observes its initial region
+    _, i_letter, i_prob = _letters(class_pos[[0]], np.ones((1, n), bool), cptr, cprob, cbits, columns)
+    L = 1 << nbits
+    state_keys = np.unique(np.concatenate([set_class[mem_set] * L + mem_letter, i_letter]))
+    state_class = (state_keys // L).astype(INDEX)
+    state_letter = state_keys % L
+    sdeg = class_deg[state_class]
+    cslot_ptr = np.zeros(len(class_deg) + 1, np.int64)
+    np.cumsum(class_deg, out=cslot_ptr[1:])
+    slot_ptr = np.zeros(len(state_keys) + 1, np.int64)
+    np.cumsum(sdeg, out=slot_ptr[1:])
+    slot_action = ranges(cslot_ptr[state_class], sdeg, dtype=INDEX)
+    set_ptr = np.zeros(len(uniq) + 1, np.int64)
+    np.cumsum(np.bincount(mem_set, minlength=len(uniq)), out=set_ptr[1:])
+    set_succ = np.searchsorted(state_keys, set_class[mem_set] * L + mem_letter).astype(INDEX)
+    probabilistic = env.model == "mdp"
+    init_index = np.searchsorted(state_keys, i_letter).astype(INDEX)
+    return TeamStructure(
+        slot_ptr=slot_ptr,
+        slot_action=slot_action,
+        slot_weight=move_w[slot_action],
+        slot_set=move_set.reshape(-1).astype(INDEX)[slot_action],
+        set_ptr=set_ptr,
+        set_succ=set_succ,
+        set_prob=mem_prob if probabilistic else None,
+        slot_class=state_class,
+        vehicles=names,
+        regions=regions,
+        atoms=tuple(atoms),
+        cost=cost,
+        separation=sep,
+        symmetric=symmetric,
+        model=env.model,
+        class_pos=class_pos,
+        state_letter=state_letter,
+        move_opt=move_opt,
+        options=opts,
+        initial_index=init_index,
+        initial_prob=i_prob if probabilistic else None,
+        initial_place=tuple(int(p) for p in place),
+        region_properties={r.id: r.properties for r in env.regions},
+    )
+
+
+def _letters(pos, moved, cptr, cprob, cbits, columns):
+    """Per successor set (its positions ``pos`` and which places ``moved``): the
+    letters the environment can show, with their probabilities summed (independent
+    per vehicle), sorted by (set, letter).  Place ``i`` sets the bits of vehicle
+    ``columns[i]`` (under symmetry every vehicle sets the same bits).  Returns the
+    (set, letter, probability) arrays."""
+    m, n = pos.shape
+    row = np.arange(m)
+    bits = np.zeros(m, np.int64)
+    prob = np.ones(m)
+    nprops = np.diff(cptr)
+    for i in range(n):
+        reg = pos[row, i]
+        mv = moved[row, i]
+        cnt = np.where(mv, nprops[reg], 1)
+        which = ranges(cptr[reg], cnt)
+        mv2 = np.repeat(mv, cnt)
+        bits = np.repeat(bits, cnt) | np.where(mv2, cbits[which, columns[i]], 0)
+        prob = np.repeat(prob, cnt) * np.where(mv2, cprob[which], 1.0)
+        row = np.repeat(row, cnt)
+    order = np.lexsort((bits, row))
+    row, bits, prob = row[order], bits[order], prob[order]
+    first = np.ones(len(row), bool)
+    first[1:] = (row[1:] != row[:-1]) | (bits[1:] != bits[:-1])
+    starts = np.flatnonzero(first)
+    return row[starts], bits[starts], np.add.reduceat(prob, starts) if len(prob) else prob

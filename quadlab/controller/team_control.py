@@ -1,0 +1,266 @@
+"""The team control automaton (issue 17): one centralised controller for every vehicle.
+
+Its input is a round's observations (the property each arriving vehicle sensed),
+its output every vehicle's next region, or ``None`` for "hold".  It runs a policy
+on the team product ``P = Team x A`` (or on the budget product over it), exactly
+as :class:`quadlab.controller.control_automaton.ControlAutomaton` does on ``T x A``.
+
+Under symmetry (:mod:`quadlab.abstraction.team`) a product state only knows the
+*sorted* places of the team; a run keeps ``places``: per vehicle (in team order),
+its place in the state, and re-sorts after each round.
+
+Examples
+--------
+>>> from quadlab import synthesize
+>>> C = synthesize("data/surveillance.yaml", team="q1@r5,q2@r3").control_automaton
+>>> run = C.run([{"q1": "base", "q2": "rwd3"}, {"q1": "rwd2"}, {"q1": "dmg1"}, {"q1": "rwd2"}, {"q1": "base"}])
+>>> run.regions["q1"], run.accepted
+(['r5', 'r1', 'r2', 'r4', 'r5'], True)
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from quadlab.errors import InputError
+
+__all__ = ["TeamControlAutomaton", "TeamRun", "TeamVerification", "verify_team"]
+
+
+class TeamObservationError(InputError):
+    """Observations that do not fit the round (a vehicle that did not arrive, a property its region cannot show)."""
+
+
+@dataclass
+class TeamRun:
+    """One run: per round, where each vehicle is and what it observed (None: held)."""
+
+    vehicles: tuple[str, ...]
+    rounds: list[dict] = field(default_factory=list)
+    cost: float = 0.0
+    accepted: bool = False
+
+    @property
+    def regions(self) -> dict[str, list[str]]:
+        """Per vehicle, the regions it visited (holding adds nothing)."""
+        out: dict[str, list[str]] = {v: [] for v in self.vehicles}
+        for rnd in self.rounds:
+            for v, (r, o) in rnd.items():
+                if o is not None:
+                    out[v].append(r)
+        return out
+
+    def to_dict(self) -> dict:
+        return {
+            "vehicles": list(self.vehicles),
+            "rounds": [{v: {"region": r, "observe": o} for v, (r, o) in rnd.items()} for rnd in self.rounds],
+            "regions": self.regions,
+            "cost": round(self.cost, 9),
+            "accepted": self.accepted,
+        }
+
+
+class TeamControlAutomaton:
+    """The policy on the team product as a controller (see the module docstring)."""
+
+    def __init__(self, policy, structure, team):
+        self.policy = policy
+        self.product = policy.product
+        self.structure = structure
+        self.vehicles = tuple(v.name for v in team)
+        self.initial_regions = {v.name: v.initial_region for v in team}
+        self._atom = {a: i for i, a in enumerate(structure.atoms)}
+
+    # ------------------------------------------------------------------ the state
+    def _team_state(self, k: int) -> int:
+        return int(self.product.state_ts[k])
+
+    def positions(self, k: int) -> tuple[str, ...]:
+        """The regions of product state ``k``'s sorted places."""
+        return self.structure.positions(self._team_state(k))
+
+    def initial_places(self, k: int) -> tuple[int, ...]:
+        return self.structure.initial_place
+
+    def bits(self, observations: Mapping[str, str]) -> int:
+        """The letter (bit mask over the mission's atoms) of a round's observations."""
+        out = 0
+        for v, p in observations.items():
+            for name in (p, f"{p}@{v}"):
+                if name in self._atom:
+                    out |= 1 << self._atom[name]
+        return out
+
+    def output(self, k: int, places: Sequence[int]) -> dict[str, str | None] | None:
+        """Per vehicle, its next region (None: hold); None at the end (accepted, or no action)."""
+        slot = int(self.policy.slot[k])
+        if slot < 0:
+            return None
+        move = self.structure.action(int(self.product.slot_action[slot]))
+        return {v: move[places[i]][1] for i, v in enumerate(self.vehicles)}
+
+    def _regions_of(self, k: int, places) -> dict[str, str]:
+        pos = self.positions(k)
+        return {v: pos[places[i]] for i, v in enumerate(self.vehicles)}
+
+    def _places(self, where: Mapping[str, str]) -> tuple[int, ...]:
+        S = self.structure
+        if not S.symmetric:
+            return tuple(range(len(self.vehicles)))
+        index = {r: i for i, r in enumerate(S.regions)}
+        ranks = np.argsort(np.argsort([index[where[v]] for v in self.vehicles]))
+        return tuple(int(x) for x in ranks)
+
+    def _shown(self, region: str) -> tuple[str, ...]:
+        return self.structure.region_properties[region]
+
+    def _pick(self, candidates, mask: int, what: str) -> int:
+        S = self.structure
+        for k in candidates:
+            if int(S.state_letter[self._team_state(int(k))]) == mask:
+                return int(k)
+        raise TeamObservationError(f"{what}: these observations are not a letter the environment can show here")
+
+    def _check(self, observations: Mapping[str, str], where: Mapping[str, str], arriving, what: str) -> None:
+        if not isinstance(observations, Mapping):
+            raise TeamObservationError(f"{what}: expected VEHICLE=PROPERTY pairs, got {observations!r}")
+        if set(observations) != set(arriving):
+            names = ", ".join(sorted(arriving)) or "none"
+            raise TeamObservationError(f"{what}: the vehicles that arrive are {names}; got observations for "
+                                       f"{', '.join(sorted(map(str, observations))) or 'none'}")
+        for v in arriving:
+            shown = self._shown(where[v])
+            if observations[v] not in shown:
+                raise TeamObservationError(f"{what}: {v} is at {where[v]}, which shows {', '.join(shown)}, "
+                                           f"not {observations[v]!r}")
+
+    def _worst(self, slot, candidates) -> int:
+        values = self.policy.values
+        return max((int(k) for k in candidates), key=lambda k: values[k])
+
+    def _observations_for(self, k: int, where: Mapping[str, str], arriving) -> dict[str, str]:
+        """Observations of the arriving vehicles that give state ``k``'s letter."""
+        mask = int(self.structure.state_letter[self._team_state(k)])
+        for combo in itertools.product(*(self._shown(where[v]) for v in arriving)):
+            obs = dict(zip(arriving, combo))
+            if self.bits(obs) == mask:
+                return obs
+        raise AssertionError("no observations give the state's letter")  # pragma: no cover
+
+    # ------------------------------------------------------------------ runs
+    def run(self, observations: Sequence[Mapping[str, str]] | None = None, adversary: bool = False, choose=None,
+            max_rounds: int = 100_000) -> TeamRun:
+        """Play rounds: given ``observations`` (the first round: every vehicle's initial
+        observation), against the adversary (the worst successor by the policy's
+        values), or with ``choose(candidates) -> product state``."""
+        P = self.product
+        run = TeamRun(self.vehicles)
+        where = dict(self.initial_regions)
+        rounds = iter(observations) if observations is not None else None
+        pick = choose if choose is not None else self._worst
+        init = [int(k) for k in P.initial]
+        if rounds is not None:
+            obs = next(rounds, None)
+            if obs is None:
+                raise TeamObservationError("round 1: give the initial observation of every vehicle")
+            self._check(obs, where, self.vehicles, "round 1")
+            k = self._pick(init, self.bits(obs), "round 1")
+        else:
+            k = pick(None, np.asarray(init))
+            obs = self._observations_for(k, where, self.vehicles)
+        places = self.structure.initial_place
+        run.rounds.append({v: (where[v], obs[v]) for v in self.vehicles})
+        for n in range(2, max_rounds + 2):
+            slot = int(self.policy.slot[k])
+            if slot < 0:
+                break
+            move = self.output(k, places)
+            arriving = [v for v in self.vehicles if move[v] is not None]
+            where = {v: move[v] or where[v] for v in self.vehicles}
+            succ = P.successors(slot)
+            if rounds is not None:
+                obs = next(rounds, None)
+                if obs is None:
+                    break
+                self._check(obs, where, arriving, f"round {n}")
+                k = self._pick(succ, self.bits(obs), f"round {n}")
+            else:
+                k = pick(slot, succ)
+                obs = self._observations_for(k, where, arriving)
+            run.cost += float(P.slot_weight[slot])
+            places = self._places(where)
+            assert self._regions_of(k, places) == where
+            run.rounds.append({v: (where[v], obs.get(v)) for v in self.vehicles})
+        run.accepted = bool(P.final[k])
+        return run
+
+    def sampler(self, seed=None):
+        """``choose`` for :meth:`run`: the round's letter drawn with the product's
+        probabilities (each arriving vehicle's region independently); where the
+        environment chooses (a nondeterministic model), the adversary plays."""
+        rng = np.random.default_rng(seed)
+        P = self.product
+
+        def choose(slot, candidates):
+            p = P.initial_prob if slot is None else P.probabilities(slot)
+            if p is None or np.isnan(p).any():
+                return self._worst(slot, candidates)
+            return int(candidates[rng.choice(len(candidates), p=np.asarray(p) / np.sum(p))])
+
+        return choose
+
+
+@dataclass
+class TeamVerification:
+    """Every behaviour of the environment against the team automaton, enumerated."""
+
+    runs: int
+    accepted: int
+    worst_cost: float
+    guaranteed: float
+
+    @property
+    def ok(self) -> bool:
+        return self.runs == self.accepted and self.worst_cost <= self.guaranteed + 1e-9
+
+
+def verify_team(C: TeamControlAutomaton, max_runs: int = 1_000_000) -> TeamVerification:
+    """Enumerate every behaviour of the environment against ``C``: every initial
+    observation of every vehicle and, in every round, every property each arriving
+    vehicle's region can show, fed to ``C`` as observations; check that each run
+    ends accepted within the guaranteed cost ``J*``."""
+    P = C.product
+    values = C.policy.values
+    guaranteed = float(max(values[int(k)] for k in P.initial))
+    runs = accepted = 0
+    worst = 0.0
+    init = [int(k) for k in P.initial]
+    where0 = dict(C.initial_regions)
+    stack = []
+    for combo in itertools.product(*(C._shown(where0[v]) for v in C.vehicles)):
+        k = C._pick(init, C.bits(dict(zip(C.vehicles, combo))), "round 1")
+        stack.append((k, C.structure.initial_place, where0, 0.0, 0))
+    while stack:
+        k, places, where, cost, depth = stack.pop()
+        slot = int(C.policy.slot[k])
+        if slot < 0 or depth > P.number_of_states:
+            runs += 1
+            accepted += bool(P.final[k])
+            worst = max(worst, cost)
+            if runs >= max_runs:
+                raise InputError(f"more than {max_runs} behaviours to enumerate")
+            continue
+        move = C.output(k, places)
+        arriving = [v for v in C.vehicles if move[v] is not None]
+        nxt = {v: move[v] or where[v] for v in C.vehicles}
+        nplaces = C._places(nxt)
+        succ = P.successors(slot)
+        w = float(P.slot_weight[slot])
+        for combo in itertools.product(*(C._shown(nxt[v]) for v in arriving)):
+            k2 = C._pick(succ, C.bits(dict(zip(arriving, combo))), f"round {depth + 2}")
+            stack.append((k2, nplaces, nxt, cost + w, depth + 1))
+    return TeamVerification(runs, accepted, worst, guaranteed)

@@ -1,0 +1,241 @@
+"""Synthesis for a team of quadrotors (issue 17): team -> A -> P -> the objective -> team C.
+
+:func:`synthesize_team` is what :func:`quadlab.synthesize` calls when a team is
+involved (the file's ``team``, ``--team``, a ``cost``, a ``team_separation``, or a
+mission naming a vehicle, ``p@q1``).  It reuses the whole single-vehicle pipeline
+on the team structure of :mod:`quadlab.abstraction.team`: :func:`quadlab.product.product`,
+:func:`quadlab.objectives.minmax.value_iteration`, and the stochastic objectives
+through the same generic structure.  A team of one *is* the single-vehicle
+pipeline (with the vehicle's initial region and ``p@q1`` read as ``p``), so its
+results are today's; its summary only adds ``team`` and ``cost``.
+
+Examples
+--------
+>>> from quadlab import synthesize
+>>> s = synthesize("data/surveillance.yaml", team="q1@r5,q2@r3")
+>>> s.summary()["team"], s.summary()["first_action"]
+(['q1', 'q2'], {'q1': 'r1', 'q2': None})
+>>> round(s.summary()["worst_case_distance"], 3)
+9.631
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+import time
+import warnings
+from dataclasses import dataclass, field
+
+import networkx as nx
+
+from quadlab.environment.team_fields import COSTS, Vehicle, parse_team_option
+from quadlab.errors import InputError
+from quadlab.spec.scltl import FormulaError, atoms, check_co_safe, parse
+
+__all__ = ["TeamSynthesis", "TeamOfOne", "synthesize_team", "wants_team"]
+
+_VEHICLE_ATOM = re.compile(r"\b([a-z][a-z0-9_]*)@([a-z][a-z0-9_]*)")
+
+
+def wants_team(env, formula: str | None, team, team_separation, cost) -> bool:
+    """Whether :func:`quadlab.synthesize` takes the team path (otherwise: exactly today's)."""
+    named = formula if formula is not None else env.mission
+    return (team is not None or team_separation is not None or cost is not None or env.team is not None
+            or (isinstance(named, str) and "@" in named))
+
+
+@dataclass
+class TeamSynthesis:
+    """Every object of the team's pipeline (two or more vehicles)."""
+
+    environment: object
+    formula: str
+    acceptance: str
+    team: tuple[Vehicle, ...]
+    cost: str
+    graph: nx.Graph  # E
+    structure: object  # quadlab.abstraction.team.TeamStructure
+    fsa: object
+    product: object
+    policy: object  # mu_P* (min-max, on the chosen cost)
+    control_automaton: object  # quadlab.controller.team_control.TeamControlAutomaton
+    timings: dict = field(default_factory=dict)
+    unknown_atoms: tuple[str, ...] = ()
+    objective: str = "worst-case"
+    stochastic: object = None
+    budget: float | None = None
+
+    @property
+    def model(self) -> str:
+        return self.environment.model
+
+    @property
+    def first_action(self) -> dict | None:
+        """Per vehicle, its first region (None: hold), from the worst initial state."""
+        C = self.control_automaton
+        P = C.product
+        if not len(P.initial):
+            return None
+        values = C.policy.values
+        worst = max((int(k) for k in P.initial), key=lambda k: values[k])
+        return C.output(worst, C.initial_places(worst))
+
+    def sizes(self) -> dict:
+        S, A, P = self.structure, self.fsa, self.product
+        return {
+            "team": {"states": S.number_of_states, "transitions": S.number_of_transitions, "positions": S.number_of_classes},
+            "fsa": {"states": int(A.states), "transitions": int(A.states) * len(A.alphabet)},
+            "product": {"states": P.number_of_states, "transitions": P.number_of_transitions},
+        }
+
+    def summary(self) -> dict:
+        wc = self.policy.worst_case
+        ok = self.policy.realizable
+        key = "worst_case_makespan" if self.cost == "makespan" else "worst_case_distance"
+        sp = self.stochastic
+        out = {
+            "formula": self.formula,
+            "acceptance": self.acceptance,
+            "team": [v.name for v in self.team],
+            "cost": self.cost,
+            "sizes": self.sizes(),
+            key: round(wc, 9) if ok else None,
+            "value_iteration_iterations": self.policy.iterations,
+            "first_action": self.first_action if ok or sp is not None else None,
+            "realizable": ok,
+            "objective": self.objective,
+            "model": self.model,
+            "probability": _round(1.0 if ok else 0.0) if sp is None else _round(sp.probability),
+            "expected_distance": (_round(wc) if ok else None) if sp is None else _round(sp.expected_distance),
+        }
+        if self.objective == "budget":
+            B = sp.structure
+            out.update({"budget": self.budget, "probability_within_budget": out["probability"], "budget_method": B.method,
+                        "budget_resolution": B.resolution})
+        return out
+
+
+def _round(x):
+    return None if x is None else round(float(x), 12)
+
+
+def _fields(s) -> dict:
+    return {f.name: getattr(s, f.name) for f in dataclasses.fields(s)}
+
+
+def team_of_one_class():
+    from quadlab.synthesis import Synthesis
+
+    @dataclass
+    class TeamOfOne(Synthesis):
+        """The single-vehicle pipeline's :class:`~quadlab.synthesis.Synthesis`, named as a team of one."""
+
+        team: tuple[Vehicle, ...] = ()
+        cost: str = "total-distance"
+
+        def summary(self) -> dict:
+            out = super().summary()
+            out["team"] = [v.name for v in self.team]
+            out["cost"] = self.cost
+            if self.cost == "makespan":  # one leg per round: the longest leg is the distance
+                out["worst_case_makespan"] = out["worst_case_distance"]
+            return out
+
+    return TeamOfOne
+
+
+def __getattr__(name):
+    if name == "TeamOfOne":
+        return team_of_one_class()
+    raise AttributeError(name)
+
+
+def _check_vehicle_atoms(formula: str, tree, team) -> None:
+    """``p@qX`` for a vehicle not in the team: a formula error at the atom."""
+    names = {v.name for v in team}
+    for node in tree.walk():
+        if node.op == "atom" and "@" in node.name and node.name.split("@")[1] not in names:
+            raise FormulaError(formula, node.pos or 0, f"{node.name}: no vehicle {node.name.split('@')[1]!r} in the team "
+                               f"({', '.join(sorted(names))})", length=len(node.name))
+
+
+def synthesize_team(env, formula: str, *, team=None, team_separation=None, cost=None, acceptance="informative",
+                    strict=False, max_states=None, graph=None, thr=0.0, objective="worst-case", budget=None,
+                    budget_resolution=None, **single):
+    """The team's synthesis; ``env`` is a loaded environment and ``formula`` the mission text."""
+    from quadlab.synthesis import ObjectiveError, UnknownAtomsWarning, synthesize
+
+    if isinstance(team, str):
+        team = parse_team_option(team, env)
+    team = tuple(team) if team is not None else (env.team or (Vehicle("q1", env.initial_region),))
+    cost = cost if cost is not None else (env.cost or "total-distance")
+    if cost not in COSTS:
+        raise InputError(f"--cost: expected one of {', '.join(COSTS)}, got {cost!r}")
+    if cost == "makespan" and objective != "worst-case":
+        raise ObjectiveError(f"--cost: the makespan cost applies to the worst-case objective only, not to {objective}")
+    if team_separation is not None and (isinstance(team_separation, bool) or not team_separation >= 0):
+        raise InputError(f"--team-separation: expected a distance >= 0 (m), got {team_separation!r}")
+    sep = team_separation if team_separation is not None else env.team_separation
+    tree = check_co_safe(parse(formula))
+    _check_vehicle_atoms(formula, tree, team)
+    limits = {} if max_states is None else {"max_states": max_states}
+    common = dict(acceptance=acceptance, strict=strict, graph=graph, thr=thr, objective=objective, budget=budget,
+                  budget_resolution=budget_resolution, **limits, **single)
+    if len(team) == 1:
+        plain = dataclasses.replace(env, initial_region=team[0].initial_region, team=None, team_separation=None, cost=None)
+        text = _VEHICLE_ATOM.sub(lambda m: m.group(1), formula)
+        with warnings.catch_warnings():
+            warnings.simplefilter("always", UnknownAtomsWarning)
+            s = synthesize(plain, text, **common)
+        s.formula = formula
+        return team_of_one_class()(**_fields(s), team=team, cost=cost)
+    return _synthesize_many(env, formula, tree, team, cost, sep, common)
+
+
+def _synthesize_many(env, formula, tree, team, cost, sep, common) -> TeamSynthesis:
+    from quadlab.abstraction.environment_graph import environment_graph
+    from quadlab.abstraction.team import team_structure
+    from quadlab.controller.team_control import TeamControlAutomaton
+    from quadlab.objectives.minmax import value_iteration
+    from quadlab.product import product
+    from quadlab.spec.automaton import DEFAULT_MAX_STATES, fsa_from_formula
+    from quadlab.synthesis import ObjectiveError, UnknownAtomsWarning, _check_objective, _solve_objective
+
+    objective = common["objective"]
+    _check_objective(objective, common["budget"], common["budget_resolution"])
+    if objective != "worst-case" and env.model == "game":
+        raise ObjectiveError(f"--objective: {objective} for a team needs every region probabilistic or deterministic "
+                             f"(an mdp file); this file has adversarial and probabilistic regions")
+    unknown = tuple(a for a in atoms(tree) if a.split("@")[0] not in env.properties)
+    if unknown:
+        msg = f"the formula names {', '.join(unknown)}, which no region of {env.name} shows"
+        if common["strict"]:
+            first = next(n for n in tree.walk() if n.op == "atom" and n.name in unknown)
+            raise FormulaError(formula, first.pos or 0, msg, length=len(unknown[0]))
+        warnings.warn(msg, UnknownAtomsWarning, stacklevel=3)
+    t0 = time.perf_counter()
+    E = common["graph"] if common["graph"] is not None else environment_graph(env)
+    t1 = time.perf_counter()
+    props = atoms(tree) or None
+    A = fsa_from_formula(formula, props=props, alphabet="powerset", acceptance=common["acceptance"],
+                         max_states=common.get("max_states", DEFAULT_MAX_STATES))
+    t2 = time.perf_counter()
+    S = team_structure(env, E, team, A.props, separation=sep, cost=cost)
+    t3 = time.perf_counter()
+    P = product(S, A)
+    t4 = time.perf_counter()
+    mu = value_iteration(P, thr=common["thr"])
+    t5 = time.perf_counter()
+    sp, run_policy = None, mu
+    if objective != "worst-case" or env.model == "mdp":
+        sp, run_policy = _solve_objective(objective, P, mu, common["budget"], common["budget_resolution"])
+    t6 = time.perf_counter()
+    C = TeamControlAutomaton(run_policy, S, team)
+    timings = {"environment_graph": t1 - t0, "automaton": t2 - t1, "team_structure": t3 - t2, "product": t4 - t3,
+               "value_iteration": t5 - t4}
+    if sp is not None:
+        timings["objective"] = t6 - t5
+    budget = common["budget"]
+    return TeamSynthesis(env, formula, common["acceptance"], team, cost, E, S, A, P, mu, C, timings, unknown, objective, sp,
+                         None if budget is None else float(budget))
