@@ -109,6 +109,8 @@ class TeamSynthesis:
             "probability": _round(1.0 if ok else 0.0) if sp is None else _round(sp.probability),
             "expected_distance": (_round(wc) if ok else None) if sp is None else _round(sp.expected_distance),
         }
+        if self.cost == "makespan":  # the expected *distance* is not what this policy optimises or measures
+            del out["expected_distance"]
         if self.objective == "budget":
             B = sp.structure
             out.update({"budget": self.budget, "probability_within_budget": out["probability"], "budget_method": B.method,

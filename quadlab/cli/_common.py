@@ -221,6 +221,7 @@ def reported_warnings():
 
 
 def synthesize_from_args(args, env=None):
+    from quadlab.cli.team_commands import team_kwargs
     from quadlab.synthesis import synthesize
 
     if env is None:
@@ -228,7 +229,8 @@ def synthesize_from_args(args, env=None):
     with reported_warnings():
         return synthesize(env, args.formula, acceptance=args.acceptance, alphabet=args.alphabet, strict=args.strict,
                           objective=getattr(args, "objective", "worst-case"), budget=getattr(args, "budget", None),
-                          budget_resolution=getattr(args, "budget_resolution", None), **state_limits(args))
+                          budget_resolution=getattr(args, "budget_resolution", None), **state_limits(args),
+                          **team_kwargs(args))
 
 
 def size_lines(sizes: dict) -> list[str]:

@@ -21,6 +21,7 @@ from quadlab.cli._common import (
     synthesize_from_args,
     warn,
 )
+from quadlab.cli.team_commands import is_team, one_vehicle_rounds, team_args, team_run, team_synthesize
 
 #: What ``quadlab automaton --format`` prints.
 FORMATS = ("table", "dot", "hoa", "json")
@@ -42,6 +43,7 @@ def register(sub) -> None:
     s.add_argument("--export-matlab", metavar="FILE.m")
     s.add_argument("--export-json", metavar="FILE.json")
     s.add_argument("--export-python", metavar="FILE.py")
+    team_args(s)
     s.set_defaults(func=cmd_synthesize)
 
     r = sub.add_parser("run", help="run the control automaton on observations")
@@ -53,6 +55,7 @@ def register(sub) -> None:
     grp.add_argument("--sample", type=int, metavar="SEED",
                      help="draw probabilistic regions' properties (seeded); adversarial ones play the objective's adversary")
     r.add_argument("--json", action="store_true")
+    team_args(r)
     r.set_defaults(func=cmd_run)
 
 
@@ -95,6 +98,8 @@ def cmd_synthesize(args) -> int:
                (args.export_python, "python", "Python module")]
     exports = [(path, fn, what) for path, fn, what in exports if path is not None]
     s = synthesize_from_args(args)
+    if is_team(s):
+        return team_synthesize(s, args, exports)
     if exports:
         refuse_unrealizable(s, "nothing exported")
         export_files(s.control_automaton, **{kind: path for path, kind, _ in exports})
@@ -145,8 +150,13 @@ def _objective_lines(s) -> list[str]:
 def cmd_run(args) -> int:
     from quadlab.controller.control_automaton import ObservationError
 
-    observations = parse_observations(args.observe) if args.observe is not None else None
+    rounds = args.observe is not None and ("=" in args.observe or "/" in args.observe)  # issue 17: a team's rounds
+    observations = parse_observations(args.observe) if args.observe is not None and not rounds else None
     s = synthesize_from_args(args)
+    if is_team(s):
+        return team_run(s, args, args.observe)
+    if rounds:
+        observations = one_vehicle_rounds(args.observe, s)
     C = s.control_automaton
     if args.sample is not None:
         run = s.sample_run(args.sample)
