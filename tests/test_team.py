@@ -260,3 +260,114 @@ def test_sampled_team_runs_on_an_mdp_are_accepted():
         run = C.run(choose=C.sampler(seed))
         assert run.accepted
     np.testing.assert_allclose(s.product.initial_prob.sum(), 1.0)
+
+
+# --------------------------------------------------------------------------- against Storm (mdp files)
+def _mdp(env, seed: int):
+    """``env`` with every region's properties given random probabilities (an mdp file)."""
+    from fractions import Fraction
+
+    rng = np.random.default_rng(seed)
+    regions = []
+    for r in env.regions:
+        if len(r.properties) > 1:
+            w = rng.integers(1, 5, len(r.properties))
+            probs = tuple(Fraction(int(x), int(w.sum())) for x in w)
+            r = dataclasses.replace(r, probabilities=probs)
+        regions.append(r)
+    return dataclasses.replace(env, regions=tuple(regions))
+
+
+def team_prism(env, formula: str, team, sep: float, E, unit: float | None = None) -> str:
+    """A PRISM mdp with one module per vehicle (its region and what it observed),
+    one module for the mission's automaton, and one synchronised command per safe
+    joint move (the reference's rounds).  Phase 2: the initial observations;
+    phase 0: the team moves; phase 1: the automaton reads the round's letter.
+    With ``unit``, rewards are whole units (each round's distance rounded up)."""
+    A = fsa_from_formula(formula, alphabet="powerset")
+    atoms = set(A.props)
+    names = [v.name for v in team]
+    ids = list(env.region_ids)
+    props = list(env.properties)
+    none = len(props)
+    reg = {r.id: r for r in env.regions}
+
+    def observe(i, r):
+        R = reg[r]
+        probs = R.probabilities or (1,) * len(R.properties)
+        return " + ".join(f"{p.numerator}/{p.denominator}:(o{i}'={props.index(x)})" if hasattr(p, "numerator") and not isinstance(p, int)
+                          else f"1:(o{i}'={props.index(x)})" for x, p in zip(R.properties, probs))
+
+    lines = ["mdp"]
+    moves = []  # (label, where, targets, weight)
+    positions = set(itertools.permutations(ids, len(team)))
+    for where in sorted(positions):
+        for targets in _rounds(env, E, where, sep):
+            legs = [E.edges[a, b]["weight"] if a != b else 0.0 for a, b in zip(where, targets)]
+            moves.append((f"m{len(moves)}", where, targets, sum(legs)))
+    for i, v in enumerate(team):
+        lines += [f"module veh{i}", f"  x{i} : [0..{len(ids) - 1}] init {ids.index(v.initial_region)};",
+                  f"  o{i} : [0..{none}] init {none};",
+                  f"  [start] true -> {observe(i, v.initial_region)};"]
+        for label, where, targets, _ in moves:
+            if targets[i] == where[i]:
+                lines.append(f"  [{label}] x{i}={ids.index(where[i])} -> (o{i}'={none});")
+            else:
+                upd = observe(i, targets[i]).replace(":(o", f":(x{i}'={ids.index(targets[i])})&(o")
+                lines.append(f"  [{label}] x{i}={ids.index(where[i])} -> {upd};")
+        lines.append("endmodule")
+    lines += ["module mission", f"  q : [0..{A.states - 1}] init {A.initial};", "  ph : [0..2] init 2;",
+              "  [start] ph=2 -> (ph'=1);"]
+    lines += [f"  [{label}] ph=0 -> (ph'=1);" for label, *_ in moves]
+    for combo in itertools.product(range(none + 1), repeat=len(team)):
+        letter = _letter(names, [props[c] if c < none else None for c in combo], atoms)
+        guard = " & ".join(f"o{i}={c}" for i, c in enumerate(combo))
+        for q in range(A.states):
+            lines.append(f"  [] ph=1 & q={q} & {guard} -> (q'={A.step(q, letter)})&(ph'=0);")
+    lines.append("endmodule")
+    acc = " | ".join(f"q={q}" for q in sorted(A.accepting)) or "false"
+    lines.append(f'label "accepting" = ph=0 & ({acc});')
+    lines.append('rewards "distance"')
+    lines += [f"  [{label}] true : {repr(w) if unit is None else math.ceil(w / unit - 1e-9)};" for label, _, _, w in moves]
+    lines.append("endrewards")
+    return "\n".join(lines) + "\n"
+
+
+def _storm(text: str, prop: str, path) -> float:
+    stormpy = pytest.importorskip("stormpy")
+    path.write_text(text)
+    prog = stormpy.parse_prism_program(str(path))
+    props = stormpy.parse_properties(prop, prog)
+    model = stormpy.build_model(prog, props)
+    res = stormpy.model_checking(model, props[0], only_initial_states=True)
+    return float(res.get_value(model.initial_states[0]))
+
+
+@pytest.mark.parametrize("seed", [0, 2, 5])
+def test_team_objectives_on_mdp_files_equal_storms(seed, tmp_path):
+    env = _mdp(random_environment(seed), seed)
+    assert env.model == "mdp"
+    ids = env.region_ids
+    team = (Vehicle("q1", ids[0]), Vehicle("q2", ids[-1]))
+    E = environment_graph(env)
+    for formula in _missions(env):
+        text = team_prism(env, formula, team, 2 * env.robot.inflation, E)
+        mp = synthesize(env, formula, team=team, objective="max-probability", graph=E).summary()["probability"]
+        assert mp == pytest.approx(_storm(text, 'Pmax=? [F "accepting"]', tmp_path / "m.prism"), abs=1e-6)
+        ed = synthesize(env, formula, team=team, objective="expected-distance", graph=E).summary()["expected_distance"]
+        ref = _storm(text, 'R{"distance"}min=? [F "accepting"]', tmp_path / "m.prism")
+        assert (ed is None and math.isinf(ref)) or ed == pytest.approx(ref, rel=1e-5), formula
+
+
+def test_surveillance_team_on_the_probabilistic_file_equals_storm(tmp_path):
+    env = load_environment("data/surveillance_probabilistic.yaml")
+    team = parse_team_option("q1@r5,q2@r3", env)
+    E = environment_graph(env)
+    text = team_prism(env, env.mission, team, 2 * env.robot.inflation, E)
+    ed = synthesize(env, team=team, objective="expected-distance", graph=E).summary()
+    assert ed["probability"] == pytest.approx(_storm(text, 'Pmax=? [F "accepting"]', tmp_path / "m.prism"), abs=1e-6)
+    assert ed["expected_distance"] == pytest.approx(_storm(text, 'R{"distance"}min=? [F "accepting"]', tmp_path / "m.prism"), rel=1e-5)
+    # the discretised budget (Storm's reward bounds want whole units): rounds rounded up to 0.5 m, D = 5 m = 10 units
+    b = synthesize(env, team=team, objective="budget", budget=5.0, budget_resolution=0.5, graph=E).summary()
+    units = team_prism(env, env.mission, team, 2 * env.robot.inflation, E, unit=0.5)
+    assert b["probability_within_budget"] == pytest.approx(_storm(units, 'Pmax=? [F{"distance"}<=10 "accepting"]', tmp_path / "m.prism"), abs=1e-6)
