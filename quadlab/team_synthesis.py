@@ -15,8 +15,8 @@ Examples
 >>> s = synthesize("data/surveillance.yaml", team="q1@r5,q2@r3")
 >>> s.summary()["team"], s.summary()["first_action"]
 (['q1', 'q2'], {'q1': 'r1', 'q2': None})
->>> round(s.summary()["worst_case_distance"], 3)
-9.631
+>>> round(s.summary()["worst_case_distance"], 3), round(synthesize("data/surveillance.yaml").policy.worst_case, 3)
+(6.709, 9.631)
 """
 
 from __future__ import annotations
@@ -223,7 +223,7 @@ def _synthesize_many(env, formula, tree, team, cost, sep, common) -> TeamSynthes
     A = fsa_from_formula(formula, props=props, alphabet="powerset", acceptance=common["acceptance"],
                          max_states=common.get("max_states", DEFAULT_MAX_STATES))
     t2 = time.perf_counter()
-    S = team_structure(env, E, team, A.props, separation=sep, cost=cost)
+    S = team_structure(env, E, team, A.props, separation=sep, cost=cost, fsa=A)
     t3 = time.perf_counter()
     P = product(S, A)
     t4 = time.perf_counter()

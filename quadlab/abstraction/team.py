@@ -51,9 +51,9 @@ Examples
 >>> env = load_environment("data/surveillance.yaml")
 >>> S = team_structure(env, environment_graph(env), (Vehicle("q1", "r5"), Vehicle("q2", "r3")), ("rwd1", "rwd3", "base"))
 >>> S.symmetric, S.number_of_classes, S.number_of_states
-(True, 9, 30)
->>> S.action(int(S.slot_action[0]))
-(('r3', 'r2'), ('r5', None))
+(True, 10, 29)
+>>> S.action(int(S.slot_action[0]))  # place 0 is the vehicle on r3 (file order), place 1 the one on r5
+(('r3', None), ('r5', 'r1'))
 """
 
 from __future__ import annotations
@@ -163,6 +163,8 @@ class TeamStructure(TransitionStructure):
     initial_place: tuple[int, ...] = ()
     #: per region id, the properties it may show
     region_properties: dict = field(default_factory=dict, repr=False)
+    #: per letter mask, the mask kept for it (letters the automaton cannot tell apart are one), or None
+    letter_class: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def number_of_classes(self) -> int:
@@ -174,8 +176,13 @@ class TeamStructure(TransitionStructure):
 
     @cached_property
     def state_letters(self) -> tuple[frozenset, ...]:
-        cache: dict[int, frozenset] = {}
-        return tuple(cache.setdefault(m, self.letter(m)) for m in self.state_letter.tolist())
+        masks, inverse = np.unique(self.state_letter, return_inverse=True)
+        letters = [self.letter(int(m)) for m in masks]
+        return tuple(letters[i] for i in inverse.reshape(-1).tolist())
+
+    def representative(self, mask: int) -> int:
+        """The letter the structure keeps for the letter ``mask`` (see ``letter_class``)."""
+        return mask if self.letter_class is None else int(self.letter_class[mask])
 
     def positions(self, k: int) -> tuple[str, ...]:
         """The regions of state ``k``'s (sorted) places."""
@@ -259,10 +266,13 @@ def _expand(F: np.ndarray, opts: Options, clash: np.ndarray):
 
 def team_structure(env, E: nx.Graph, vehicles: tuple[Vehicle, ...], atoms: tuple[str, ...], *,
                    separation: float | None = None, cost: str = "total-distance",
-                   symmetric: bool | None = None) -> TeamStructure:
+                   symmetric: bool | None = None, fsa=None) -> TeamStructure:
     """The team's structure for a mission over ``atoms`` (see the module's docstring).
 
     ``symmetric``: sort positions (default: whenever no atom names a vehicle).
+    ``fsa``: the mission's automaton over the powerset of ``atoms``; letters it
+    cannot tell apart (equal columns of its table) are then kept as one, the
+    smallest (exact: the product's successors depend only on the automaton's step).
     Refuses (:class:`TeamTooLarge`) from the graph's degrees before building.
     """
     if cost not in COSTS:
@@ -325,6 +335,11 @@ def team_structure(env, E: nx.Graph, vehicles: tuple[Vehicle, ...], atoms: tuple
     # the initial observations: every vehicle observes its initial region
     _, i_letter, i_prob = _letters(class_pos[[0]], np.ones((1, n), bool), cptr, cprob, cbits, columns)
     L = 1 << nbits
+    letter_class = _letter_classes(fsa, atoms)
+    if letter_class is not None:
+        mem_letter, i_letter = letter_class[mem_letter], letter_class[i_letter]
+        mem_set, mem_letter, mem_prob = _merge(mem_set, mem_letter, mem_prob)
+        _, i_letter, i_prob = _merge(np.zeros(len(i_letter), np.int64), i_letter, i_prob)
     state_keys = np.unique(np.concatenate([set_class[mem_set] * L + mem_letter, i_letter]))
     state_class = (state_keys // L).astype(INDEX)
     state_letter = state_keys % L
@@ -363,7 +378,28 @@ def team_structure(env, E: nx.Graph, vehicles: tuple[Vehicle, ...], atoms: tuple
         initial_prob=i_prob if probabilistic else None,
         initial_place=tuple(int(p) for p in place),
         region_properties={r.id: r.properties for r in env.regions},
+        letter_class=letter_class,
     )
+
+
+def _letter_classes(fsa, atoms) -> np.ndarray | None:
+    """Per letter mask, the smallest mask with the same column of ``fsa``'s table (None: no fsa)."""
+    if fsa is None:
+        return None
+    if tuple(fsa.props) != tuple(atoms) or len(fsa.alphabet) != 1 << len(atoms):
+        raise InputError("team_structure: the automaton must have the powerset alphabet over the atoms")
+    _, first, inverse = np.unique(np.asarray(fsa.delta).T, axis=0, return_index=True, return_inverse=True)
+    return first[inverse.reshape(-1)].astype(np.int64)
+
+
+def _merge(row, bits, prob):
+    """Sum the probabilities of equal (row, letter) entries, sorted."""
+    order = np.lexsort((bits, row))
+    row, bits, prob = row[order], bits[order], prob[order]
+    first = np.ones(len(row), bool)
+    first[1:] = (row[1:] != row[:-1]) | (bits[1:] != bits[:-1])
+    starts = np.flatnonzero(first)
+    return row[starts], bits[starts], np.add.reduceat(prob, starts) if len(prob) else prob
 
 
 def _letters(pos, moved, cptr, cprob, cbits, columns):
@@ -386,9 +422,4 @@ def _letters(pos, moved, cptr, cprob, cbits, columns):
         bits = np.repeat(bits, cnt) | np.where(mv2, cbits[which, columns[i]], 0)
         prob = np.repeat(prob, cnt) * np.where(mv2, cprob[which], 1.0)
         row = np.repeat(row, cnt)
-    order = np.lexsort((bits, row))
-    row, bits, prob = row[order], bits[order], prob[order]
-    first = np.ones(len(row), bool)
-    first[1:] = (row[1:] != row[:-1]) | (bits[1:] != bits[:-1])
-    starts = np.flatnonzero(first)
-    return row[starts], bits[starts], np.add.reduceat(prob, starts) if len(prob) else prob
+    return _merge(row, bits, prob)

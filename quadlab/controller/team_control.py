@@ -13,9 +13,9 @@ Examples
 --------
 >>> from quadlab import synthesize
 >>> C = synthesize("data/surveillance.yaml", team="q1@r5,q2@r3").control_automaton
->>> run = C.run([{"q1": "base", "q2": "rwd3"}, {"q1": "rwd2"}, {"q1": "dmg1"}, {"q1": "rwd2"}, {"q1": "base"}])
->>> run.regions["q1"], run.accepted
-(['r5', 'r1', 'r2', 'r4', 'r5'], True)
+>>> run = C.run([{"q1": "base", "q2": "rwd3"}, {"q1": "rwd2"}, {"q2": "rwd2"}, {"q2": "rwd3"}, {"q1": "base"}])
+>>> run.regions, run.accepted
+({'q1': ['r5', 'r1', 'r5'], 'q2': ['r3', 'r4', 'r3']}, True)
 """
 
 from __future__ import annotations
@@ -87,13 +87,14 @@ class TeamControlAutomaton:
         return self.structure.initial_place
 
     def bits(self, observations: Mapping[str, str]) -> int:
-        """The letter (bit mask over the mission's atoms) of a round's observations."""
+        """The letter (bit mask over the mission's atoms) of a round's observations,
+        as the structure keeps it."""
         out = 0
         for v, p in observations.items():
             for name in (p, f"{p}@{v}"):
                 if name in self._atom:
                     out |= 1 << self._atom[name]
-        return out
+        return self.structure.representative(out)
 
     def output(self, k: int, places: Sequence[int]) -> dict[str, str | None] | None:
         """Per vehicle, its next region (None: hold); None at the end (accepted, or no action)."""
