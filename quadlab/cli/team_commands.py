@@ -69,9 +69,12 @@ def _names(move) -> str:
 
 
 def team_synthesize(s, args, exports) -> int:
+    from quadlab.controller.team_exports import export_team_files
+
     if exports:
-        raise UsageError("--export-matlab/--export-json/--export-python: exports of a team's control automaton are not "
-                         "available yet")
+        if s.objective == "worst-case" and not s.policy.realizable:
+            raise UsageError(f"{escape(s.environment.source)}: no joint policy guarantees the mission (J* = infinity); nothing exported")
+        export_team_files(s.control_automaton, **{kind: path for path, kind, _ in exports})
     d = s.summary()
     if args.json:
         print(json.dumps(d, indent=2))
@@ -99,6 +102,7 @@ def team_synthesize(s, args, exports) -> int:
                      f"expected distance {ed}")
         if s.objective == "budget":
             lines.append(f"budget D = {d['budget']} m: probability within budget {d['probability_within_budget']:.6f}")
+    lines += [f"{what} written to {path} (format quadlab-team-control-automaton-1)" for path, _, what in exports]
     say("\n".join(lines))
     return 0
 

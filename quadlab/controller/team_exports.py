@@ -1,0 +1,278 @@
+"""The team control automaton written out (issue 17): JSON, a Python module, a Matlab/Octave function.
+
+The format is ``quadlab-team-control-automaton-1``: states ``0`` (the start:
+every vehicle observes its initial region) and one per reachable controller
+state; each state has its ``move`` (per vehicle, its next region or ``None``
+for hold; ``None`` for the whole move once the mission is accepted) and, per
+round's observations, the next state.  A round's observations are written
+``q1=base,q2=rwd3``: the vehicles that arrive, in team order.
+
+The same rules as :mod:`quadlab.controller.exports` keep input text out of code
+(they share its helpers): comments are :func:`plain_text`, Python values
+:func:`ascii` literals, Matlab strings :func:`_matlab_string`, the Matlab
+function name :func:`check_matlab_name`.
+
+Examples
+--------
+>>> from quadlab import synthesize
+>>> C = synthesize("data/surveillance.yaml", team="q1@r5,q2@r3").control_automaton
+>>> ns = {}
+>>> exec(export_team_python(C), ns)
+>>> ns["next_round"]("q1=base,q2=rwd3")
+{'q1': 'r1', 'q2': None}
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import keyword
+import math
+import weakref
+from dataclasses import dataclass
+
+from quadlab.controller.exports import UnrealizableError, _check_suffix, _matlab_string, check_matlab_name, plain_text
+from quadlab.errors import InputError
+from quadlab.io.writing import check_output_path, write_text
+
+__all__ = ["TEAM_FORMAT", "export_team_files", "export_team_json", "export_team_matlab", "export_team_python", "team_table"]
+
+TEAM_FORMAT = "quadlab-team-control-automaton-1"
+
+
+@dataclass(frozen=True)
+class _Table:
+    formula: str
+    vehicles: tuple[str, ...]
+    worst_case: float
+    cost: str
+    moves: dict  # id -> {vehicle: region or None} or None (accepted); 0: the start (None)
+    transitions: dict  # id -> {"q1=p,q2=p'": id}
+    initial_regions: dict
+
+
+_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _key(observations: dict, vehicles) -> str:
+    return ",".join(f"{v}={observations[v]}" for v in vehicles if v in observations)
+
+
+def team_table(C) -> _Table:
+    """The reachable states of the team automaton, numbered breadth first (0: the start)."""
+    t = _CACHE.get(C)
+    if t is not None:
+        return t
+    S = C.structure
+    formula = C.product.fsa.formula
+    if not C.policy.realizable and getattr(C.policy, "objective", "worst-case") == "worst-case":
+        raise UnrealizableError(f"the mission {ascii(formula)} is not realizable (J* = infinity): no controller is exported")
+    vehicles = C.vehicles
+    ids: dict = {}
+    moves: dict = {0: None}
+    transitions: dict = {0: {}}
+    todo = []
+
+    def state(k, places, where):
+        key = (k, places)
+        if key not in ids:
+            ids[key] = len(ids) + 1
+            moves[ids[key]] = C.output(k, places)
+            todo.append((k, places, where))
+        return ids[key]
+
+    where0 = dict(C.initial_regions)
+    init = [int(k) for k in C.product.initial]
+    for combo in itertools.product(*(S.region_properties[where0[v]] for v in vehicles)):
+        obs = dict(zip(vehicles, combo))
+        transitions[0][_key(obs, vehicles)] = state(C._pick(init, C.bits(obs), "round 1"), S.initial_place, where0)
+    while todo:
+        k, places, where = todo.pop(0)
+        sid = ids[(k, places)]
+        move = moves[sid]
+        transitions[sid] = {}
+        if move is None:
+            continue
+        slot = int(C.policy.slot[k])
+        arriving = [v for v in vehicles if move[v] is not None]
+        nxt = {v: move[v] or where[v] for v in vehicles}
+        succ = C.product.successors(slot)
+        for combo in itertools.product(*(S.region_properties[nxt[v]] for v in arriving)):
+            obs = dict(zip(arriving, combo))
+            transitions[sid][_key(obs, vehicles)] = state(C._pick(succ, C.bits(obs), "round"), C._places(nxt), nxt)
+    t = _Table(formula, vehicles, float(C.policy.worst_case), S.cost, moves, transitions, where0)
+    _CACHE[C] = t
+    return t
+
+
+def _num(x: float):
+    return None if not math.isfinite(x) else round(float(x), 9)
+
+
+def export_team_json(C, path=None) -> dict:
+    """The team automaton as data: ``format``, ``formula``, ``vehicles``, ``initial_regions``,
+    ``cost``, ``worst_case`` and ``states`` (``id``, ``move``, ``on_observations``)."""
+    data, text = _json_source(C, path)
+    if path is not None:
+        write_text(path, text)
+    return data
+
+
+def _json_source(C, path):
+    if path is not None:
+        check_output_path(path)
+    t = team_table(C)
+    data = {"format": TEAM_FORMAT, "formula": t.formula, "vehicles": list(t.vehicles), "initial_regions": t.initial_regions,
+            "cost": t.cost, "objective": getattr(C.policy, "objective", "worst-case"), "worst_case": _num(t.worst_case),
+            "states": [{"id": s, "move": t.moves[s], "on_observations": t.transitions[s]} for s in sorted(t.moves)]}
+    return data, json.dumps(data, indent=2, ensure_ascii=True, allow_nan=False) + "\n"
+
+
+_PYTHON = '''"""Team control automaton exported by quadlab (issue 17).
+
+Call ``next_round(observations)`` with a round's observations, written
+``"q1=base,q2=rwd3"`` (the vehicles that arrived, in team order; the first call:
+every vehicle at its initial region).  It returns, per vehicle, the region to
+fly to next or None to hold; None once the mission is accepted.  ``reset()``
+starts over.  No quadlab is needed to run it.
+"""
+
+# Mission: {comment_mission}
+# Worst case ({cost}): {worst} m
+
+MISSION = {mission}
+VEHICLES = {vehicles}
+INITIAL_REGIONS = {initial}
+WORST_CASE = {worst}
+# state -> a round's observations -> next state (0 is the start)
+TRANSITIONS = {transitions}
+# state -> per vehicle, its next region (None: hold); None: the mission is accepted
+MOVES = {moves}
+
+_state = 0
+
+
+def reset():
+    global _state
+    _state = 0
+
+
+def next_round(observations):
+    global _state
+    options = TRANSITIONS[_state]
+    if not options:
+        raise ValueError("the mission is already accepted; call reset()")
+    if observations not in options:
+        raise ValueError(f"expected one of {{', '.join(options)}}, got {{observations!r}}")
+    _state = options[observations]
+    return MOVES[_state]
+'''
+
+
+def export_team_python(C, path=None) -> str:
+    """A self-contained Python module with ``reset()`` and ``next_round(observations)``."""
+    if path is not None:
+        _check_module_path(path)
+    src = _python_source(C)
+    if path is not None:
+        write_text(path, src)
+    return src
+
+
+def _check_module_path(path) -> None:
+    p = _check_suffix(path, ".py", "Python module")
+    if not (p.stem.isascii() and p.stem.isidentifier()) or keyword.iskeyword(p.stem):
+        raise InputError(f"{path}: {ascii(p.stem)} is not an importable module name (an ASCII identifier, not a keyword)")
+    check_output_path(path)
+
+
+def _python_source(C) -> str:
+    t = team_table(C)
+    return _PYTHON.format(comment_mission=plain_text(t.formula), cost=t.cost, worst=ascii(_num(t.worst_case)),
+                          mission=ascii(t.formula), vehicles=ascii(t.vehicles), initial=ascii(t.initial_regions),
+                          transitions=ascii(t.transitions), moves=ascii(t.moves))
+
+
+def export_team_matlab(C, path=None, name: str | None = None) -> str:
+    """A Matlab/Octave function ``next = NAME(observations)``: ``observations`` is a
+    round's text (``'q1=base,q2=rwd3'``); ``next`` a cell array with each vehicle's
+    next region in team order (``''``: hold), ``{}`` once the mission is accepted;
+    ``NAME('reset')`` starts over."""
+    if path is not None:
+        name = _check_matlab_path(path, name)
+    src = _matlab_source(C, check_matlab_name("quadlab_team_policy" if name is None else name))
+    if path is not None:
+        write_text(path, src)
+    return src
+
+
+def _matlab_source(C, name: str) -> str:
+    t = team_table(C)
+    m = _matlab_string
+    lines = [
+        f"function next = {name}(observations)",
+        f"% {name.upper()} team control automaton exported by quadlab (issue 17).",
+        f"%   next = {name}(observations) takes a round's observations, e.g. 'q1=base,q2=rwd3',",
+        "%   and returns each vehicle's next region in team order ('' to hold), {} once accepted.",
+        f"%   {name}('reset') starts over.",
+        f"%   Vehicles: {plain_text(', '.join(t.vehicles))}",
+        f"%   Mission: {plain_text(t.formula)}",
+        f"%   Worst case ({t.cost}): {_num(t.worst_case)} m",
+        "persistent state",
+        "if isempty(state)",
+        "  state = 0;",
+        "end",
+        "if strcmp(observations, 'reset')",
+        "  state = 0;",
+        "  next = {};",
+        "  return",
+        "end",
+        "switch state",
+    ]
+    for sid in sorted(t.moves):
+        lines.append(f"  case {sid}")
+        if not t.transitions[sid]:
+            lines.append(f"    error('{name}:accepted', 'the mission is already accepted; call {name}(''reset'')');")
+            continue
+        lines.append("    switch observations")
+        for obs, nxt in t.transitions[sid].items():
+            lines += [f"      case {m(obs)}", f"        state = {int(nxt)};"]
+        lines.append("      otherwise")
+        lines.append(f"        error('{name}:observation', 'expected one of %s, got %s', {m(' or '.join(t.transitions[sid]))}, observations);")
+        lines.append("    end")
+    lines.append("end")
+    lines.append("switch state")
+    for sid in sorted(t.moves):
+        if sid == 0:
+            continue
+        move = t.moves[sid]
+        cells = "{}" if move is None else "{" + ", ".join(m(move[v] or "") for v in t.vehicles) + "}"
+        lines += [f"  case {sid}", f"    next = {cells};"]
+    lines += ["end", "end"]
+    return "\n".join(lines) + "\n"
+
+
+def export_team_files(C, *, matlab=None, json=None, python=None) -> list:
+    """Write the exports asked for; every name and text is checked and built before the first write."""
+    texts = []
+    if matlab is not None:
+        texts.append((matlab, _matlab_source(C, _check_matlab_path(matlab, None))))
+    if json is not None:
+        texts.append((json, _json_source(C, json)[1]))
+    if python is not None:
+        _check_module_path(python)
+        texts.append((python, _python_source(C)))
+    return [write_text(path, text) for path, text in texts]
+
+
+def _check_matlab_path(path, name: str | None) -> str:
+    """The function name for ``path`` (``name``, which must match the file, or the file's stem), checked."""
+    p = _check_suffix(path, ".m", "Matlab function")
+    if name is not None and name != p.stem:
+        raise InputError(f"{path}: the function {ascii(name)} must be in a file of its name ({name}.m)")
+    try:
+        check_matlab_name(p.stem)
+    except InputError as exc:
+        raise InputError(f"{path}: {exc}") from None
+    check_output_path(path)
+    return p.stem
