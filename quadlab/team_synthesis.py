@@ -26,6 +26,7 @@ import re
 import time
 import warnings
 from dataclasses import dataclass, field
+from typing import Any
 
 import networkx as nx
 
@@ -33,7 +34,7 @@ from quadlab.environment.team_fields import COSTS, Vehicle, parse_team_option
 from quadlab.errors import InputError
 from quadlab.spec.scltl import FormulaError, atoms, check_co_safe, parse
 
-__all__ = ["TeamSynthesis", "TeamOfOne", "synthesize_team", "wants_team"]
+__all__ = ["TeamSynthesis", "synthesize_team", "team_of_one_class", "wants_team"]
 
 _VEHICLE_ATOM = re.compile(r"\b([a-z][a-z0-9_]*)@([a-z][a-z0-9_]*)")
 
@@ -49,21 +50,21 @@ def wants_team(env, formula: str | None, team, team_separation, cost) -> bool:
 class TeamSynthesis:
     """Every object of the team's pipeline (two or more vehicles)."""
 
-    environment: object
+    environment: Any
     formula: str
     acceptance: str
     team: tuple[Vehicle, ...]
     cost: str
     graph: nx.Graph  # E
-    structure: object  # quadlab.abstraction.team.TeamStructure
-    fsa: object
-    product: object
-    policy: object  # mu_P* (min-max, on the chosen cost)
-    control_automaton: object  # quadlab.controller.team_control.TeamControlAutomaton
+    structure: Any  # quadlab.abstraction.team.TeamStructure
+    fsa: Any
+    product: Any
+    policy: Any  # mu_P* (min-max, on the chosen cost)
+    control_automaton: Any  # quadlab.controller.team_control.TeamControlAutomaton
     timings: dict = field(default_factory=dict)
     unknown_atoms: tuple[str, ...] = ()
     objective: str = "worst-case"
-    stochastic: object = None
+    stochastic: Any = None
     budget: float | None = None
 
     @property

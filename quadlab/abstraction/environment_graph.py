@@ -292,29 +292,6 @@ def environment_graph_reference(env: Environment, pairs=None) -> nx.Graph:
     return E
 
 
-def nearest_neighbours(E: nx.Graph, k: int) -> nx.Graph:
-    """``E`` with, for each region, only the edges to its ``k`` nearest regions by path
-    length (ties: the earlier region in file order), made symmetric: an edge stays
-    when either end keeps it.  The road maps of teams (issue 17).
-
-    Examples
-    --------
-    >>> from quadlab import load_environment
-    >>> E = environment_graph(load_environment("data/surveillance.yaml"))
-    >>> sorted(nearest_neighbours(E, 1).edges)
-    [('r1', 'r2'), ('r1', 'r5'), ('r3', 'r4')]
-    """
-    order = {r: i for i, r in enumerate(E.graph.get("regions", tuple(E.nodes)))}
-    keep = set()
-    for r in E.nodes:
-        near = sorted(E.adj[r], key=lambda s: (E.adj[r][s]["weight"], order.get(s, len(order))))[:k]
-        keep.update(frozenset((r, s)) for s in near)
-    out = E.copy()
-    out.remove_edges_from([(a, b) for a, b in E.edges if frozenset((a, b)) not in keep])
-    out.graph["neighbours"] = k
-    return out
-
-
 # --------------------------------------------------------------------------- all pairs, fast
 
 

@@ -182,11 +182,14 @@ class TeamStructure(TransitionStructure):
 
     def representative(self, mask: int) -> int:
         """The letter the structure keeps for the letter ``mask`` (see ``letter_class``)."""
-        return mask if self.letter_class is None else int(self.letter_class[mask])
+        classes = self.letter_class
+        return mask if classes is None else int(classes[mask])
 
     def positions(self, k: int) -> tuple[str, ...]:
         """The regions of state ``k``'s (sorted) places."""
-        return tuple(self.regions[r] for r in self.class_pos[self.slot_class[k]].tolist())
+        cls = self.slot_class
+        assert cls is not None  # (a team structure always has its classes: the positions)
+        return tuple(self.regions[r] for r in self.class_pos[cls[k]].tolist())
 
     @property
     def states(self):

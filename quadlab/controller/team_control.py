@@ -180,6 +180,7 @@ class TeamControlAutomaton:
             if slot < 0:
                 break
             move = self.output(k, places)
+            assert move is not None  # (slot >= 0)
             arriving = [v for v in self.vehicles if move[v] is not None]
             where = {v: move[v] or where[v] for v in self.vehicles}
             succ = P.successors(slot)
@@ -256,6 +257,7 @@ def verify_team(C: TeamControlAutomaton, max_runs: int = 1_000_000) -> TeamVerif
                 raise InputError(f"more than {max_runs} behaviours to enumerate")
             continue
         move = C.output(k, places)
+        assert move is not None  # (slot >= 0)
         arriving = [v for v in C.vehicles if move[v] is not None]
         nxt = {v: move[v] or where[v] for v in C.vehicles}
         nplaces = C._places(nxt)
