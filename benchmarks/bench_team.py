@@ -45,7 +45,7 @@ t = time.perf_counter()
 s = synthesize(env, formula, team=team)
 total = time.perf_counter() - t
 z = s.summary()["sizes"]
-team_sizes = z.get("team", {"states": z["ts"]["states"], "positions": n})
+team_sizes = z["team"] if "team" in z else {"states": z["ts"]["states"], "positions": n}
 print(json.dumps({"regions": n, "vehicles": k, "edges": s.graph.number_of_edges(), "positions": team_sizes["positions"],
                   "team_states": team_sizes["states"], "product_states": z["product"]["states"],
                   "product_transitions": z["product"]["transitions"], "J": s.policy.worst_case, "seconds": total,
