@@ -104,6 +104,16 @@ class TeamControlAutomaton:
         move = self.structure.action(int(self.product.slot_action[slot]))
         return {v: move[places[i]][1] for i, v in enumerate(self.vehicles)}
 
+    def next_round(self, k: int, places, where: Mapping[str, str]):
+        """The round the policy plays from ``k``: ``(slot, arriving vehicles, where each
+        vehicle ends)``, or None at the end (accepted, or no action)."""
+        slot = int(self.policy.slot[k])
+        move = self.output(k, places)
+        if move is None:
+            return None
+        arriving = [v for v in self.vehicles if move[v] is not None]
+        return slot, arriving, {v: move[v] or where[v] for v in self.vehicles}
+
     def _regions_of(self, k: int, places) -> dict[str, str]:
         pos = self.positions(k)
         return {v: pos[places[i]] for i, v in enumerate(self.vehicles)}
@@ -176,13 +186,10 @@ class TeamControlAutomaton:
         places = self.structure.initial_place
         run.rounds.append({v: (where[v], obs[v]) for v in self.vehicles})
         for n in range(2, max_rounds + 2):
-            slot = int(self.policy.slot[k])
-            if slot < 0:
+            step = self.next_round(k, places, where)
+            if step is None:
                 break
-            move = self.output(k, places)
-            assert move is not None  # (slot >= 0)
-            arriving = [v for v in self.vehicles if move[v] is not None]
-            where = {v: move[v] or where[v] for v in self.vehicles}
+            slot, arriving, where = step
             succ = P.successors(slot)
             if rounds is not None:
                 obs = next(rounds, None)
@@ -248,18 +255,15 @@ def verify_team(C: TeamControlAutomaton, max_runs: int = 1_000_000) -> TeamVerif
         stack.append((k, C.structure.initial_place, where0, 0.0, 0))
     while stack:
         k, places, where, cost, depth = stack.pop()
-        slot = int(C.policy.slot[k])
-        if slot < 0 or depth > P.number_of_states:
+        step = C.next_round(k, places, where)
+        if step is None or depth > P.number_of_states:
             runs += 1
             accepted += bool(P.final[k])
             worst = max(worst, cost)
             if runs >= max_runs:
                 raise InputError(f"more than {max_runs} behaviours to enumerate")
             continue
-        move = C.output(k, places)
-        assert move is not None  # (slot >= 0)
-        arriving = [v for v in C.vehicles if move[v] is not None]
-        nxt = {v: move[v] or where[v] for v in C.vehicles}
+        slot, arriving, nxt = step
         nplaces = C._places(nxt)
         succ = P.successors(slot)
         w = float(P.slot_weight[slot])

@@ -89,13 +89,11 @@ def team_table(C) -> _Table:
     while todo:
         k, places, where = todo.pop(0)
         sid = ids[(k, places)]
-        move = moves[sid]
         transitions[sid] = {}
-        if move is None:
+        step = C.next_round(k, places, where)
+        if step is None:
             continue
-        slot = int(C.policy.slot[k])
-        arriving = [v for v in vehicles if move[v] is not None]
-        nxt = {v: move[v] or where[v] for v in vehicles}
+        slot, arriving, nxt = step
         succ = C.product.successors(slot)
         for combo in itertools.product(*(S.region_properties[nxt[v]] for v in arriving)):
             obs = dict(zip(arriving, combo))
