@@ -34,7 +34,7 @@ from quadlab.environment.team_fields import COSTS, Vehicle, parse_team_option
 from quadlab.errors import InputError
 from quadlab.spec.scltl import FormulaError, atoms, check_co_safe, parse
 
-__all__ = ["TeamSynthesis", "synthesize_team", "team_of_one_class", "wants_team"]
+__all__ = ["TeamSynthesis", "refuse_team_flight", "synthesize_team", "team_of_one_class", "wants_team"]
 
 _VEHICLE_ATOM = re.compile(r"\b([a-z][a-z0-9_]*)@([a-z][a-z0-9_]*)")
 
@@ -117,6 +117,13 @@ class TeamSynthesis:
             out.update({"budget": self.budget, "probability_within_budget": out["probability"], "budget_method": B.method,
                         "budget_resolution": B.resolution})
         return out
+
+
+def refuse_team_flight(s) -> None:
+    """A team of two or more is not flown in Drake yet: one line (status 2), before any simulation."""
+    if isinstance(s, TeamSynthesis):
+        raise InputError(f"{s.environment.source}: a team of {len(s.team)} quadrotors is synthesised and run "
+                         "(quadlab synthesize/run), but not flown in Drake yet; fly a team of one")
 
 
 def _round(x):

@@ -101,6 +101,9 @@ def synthesize_once(env, formula: str, objective: str, budget: float | None) -> 
     try:
         kw = {} if objective == "worst-case" else {"objective": objective, "budget": budget}
         s = synthesize(env, formula, **kw)
+        from quadlab.team_synthesis import refuse_team_flight
+
+        refuse_team_flight(s)  # issue 17: an environment with a team of two or more
     except Exception as exc:  # a row's error, not a crash of the campaign
         return _Synthesis(error=_one_line(exc))
     wc = float(s.policy.worst_case)

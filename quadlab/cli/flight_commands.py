@@ -88,6 +88,9 @@ def cmd_simulate(args) -> int:
     config = flight_config_from_args(args)
     check_outputs(html=args.html)
     s = synthesize_from_args(args)
+    from quadlab.team_synthesis import refuse_team_flight
+
+    refuse_team_flight(s)  # issue 17: a file with a team of two or more
     refuse_unrealizable(s, "nothing to fly")
     res = simulate(s.environment, s.graph, s.control_automaton, config, meshcat_host=args.meshcat_host)
     if args.html and res.html:
