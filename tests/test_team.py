@@ -371,3 +371,27 @@ def test_surveillance_team_on_the_probabilistic_file_equals_storm(tmp_path):
     b = synthesize(env, team=team, objective="budget", budget=5.0, budget_resolution=0.5, graph=E).summary()
     units = team_prism(env, env.mission, team, 2 * env.robot.inflation, E, unit=0.5)
     assert b["probability_within_budget"] == pytest.approx(_storm(units, 'Pmax=? [F{"distance"}<=10 "accepting"]', tmp_path / "m.prism"), abs=1e-6)
+
+
+def test_three_vehicles_match_the_reference_and_map_places_to_vehicles():
+    env = load_environment(SURVEILLANCE)
+    team = parse_team_option("q1@r5,q2@r2,q3@r1", env)
+    for formula, cost in [("F rwd3 & F (rwd2 | dmg2)", "total-distance"), ("F rwd3 & F (rwd2 | dmg2)", "makespan"),
+                          ("F rwd3@q1", "total-distance")]:
+        if True:
+            s = synthesize(env, formula, team=team, cost=cost, team_separation=0.0)
+            ref = reference_value(env, formula, team, cost, 0.0)
+            assert math.isfinite(ref) and s.policy.worst_case == pytest.approx(ref, abs=1e-9), (formula, cost)
+            assert verify_team(s.control_automaton).ok
+    # under symmetry the vehicle on r2 (q2, place 1 in file order) is the one sent to r3
+    s = synthesize(env, "F rwd3", team=team, team_separation=0.0)
+    assert s.structure.symmetric and s.first_action == {"q1": None, "q2": "r3", "q3": None}
+
+
+@pytest.mark.parametrize("objective, budget", [("worst-case", None), ("max-probability", None),
+                                               ("expected-distance", None), ("budget", 9.0)])
+def test_a_team_of_one_on_the_probabilistic_file_gives_todays_results(objective, budget):
+    path = "data/surveillance_probabilistic.yaml"
+    today = synthesize(path, objective=objective, budget=budget).summary()
+    one = synthesize(path, objective=objective, budget=budget, team="q1@r5").summary()
+    assert one.pop("team") == ["q1"] and one.pop("cost") == "total-distance" and one == today
