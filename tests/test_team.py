@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
+import re
 
 import networkx as nx
 import numpy as np
@@ -177,8 +178,10 @@ def test_a_team_of_one_is_the_single_vehicle_pipeline(seed):
         got = value_iteration(product(S, A)).worst_case
         want = single.policy.worst_case
         assert (math.isinf(got) and math.isinf(want)) or got == pytest.approx(want, abs=1e-9)
-        vehicle = synthesize(env, formula.replace("p", "p").replace(")", ")"), team="q1@" + env.initial_region, graph=E)
-        assert vehicle.policy.worst_case == single.policy.worst_case
+        named = re.sub(r"\b(p[0-9]|base)\b", r"\1@q1", formula)  # the same mission, naming the vehicle
+        assert "@q1" in named
+        vehicle = synthesize(env, named, team="q1@" + env.initial_region, graph=E)
+        assert vehicle.policy.worst_case == single.policy.worst_case and vehicle.formula == named
 
 
 def test_without_a_team_nothing_changes():
@@ -378,11 +381,10 @@ def test_three_vehicles_match_the_reference_and_map_places_to_vehicles():
     team = parse_team_option("q1@r5,q2@r2,q3@r1", env)
     for formula, cost in [("F rwd3 & F (rwd2 | dmg2)", "total-distance"), ("F rwd3 & F (rwd2 | dmg2)", "makespan"),
                           ("F rwd3@q1", "total-distance")]:
-        if True:
-            s = synthesize(env, formula, team=team, cost=cost, team_separation=0.0)
-            ref = reference_value(env, formula, team, cost, 0.0)
-            assert math.isfinite(ref) and s.policy.worst_case == pytest.approx(ref, abs=1e-9), (formula, cost)
-            assert verify_team(s.control_automaton).ok
+        s = synthesize(env, formula, team=team, cost=cost, team_separation=0.0)
+        ref = reference_value(env, formula, team, cost, 0.0)
+        assert math.isfinite(ref) and s.policy.worst_case == pytest.approx(ref, abs=1e-9), (formula, cost)
+        assert verify_team(s.control_automaton).ok
     # under symmetry the vehicle on r2 (q2, place 1 in file order) is the one sent to r3
     s = synthesize(env, "F rwd3", team=team, team_separation=0.0)
     assert s.structure.symmetric and s.first_action == {"q1": None, "q2": "r3", "q3": None}
