@@ -207,6 +207,9 @@ def synthesize(
     budget: float | None = None,
     budget_resolution: float | None = None,
     optimise: str | None = None,
+    team=None,
+    team_separation: float | None = None,
+    cost: str | None = None,
 ) -> Synthesis:
     """Compute the optimal satisfying control policy for a mission (Prob. II.2).
 
@@ -235,6 +238,12 @@ def synthesize(
     budget_resolution : with ``objective="budget"``, None (exact distances,
         default) or a resolution delta (m) for the discretised budget method
         (edge lengths rounded up, D down).
+    optimise : the optimising proposition of a persistent mission (default: the
+        file's ``optimise``, else the first recurrence conjunct's).
+    team, team_separation, cost : a team of quadrotors (``"q1@r5,q2@r3"``
+        or :class:`~quadlab.environment.team_fields.Vehicle`s), overriding the
+        file's; see :mod:`quadlab.team_synthesis`.  With none of them, no ``team``
+        in the file and no ``p@q1`` atom, the result is exactly the single vehicle's.
 
     Raises
     ------
@@ -269,6 +278,12 @@ def synthesize(
     if persistent is not None:
         return persistent
     formula = _mission(env, formula)
+    from quadlab.team_synthesis import synthesize_team, wants_team
+
+    if wants_team(env, formula, team, team_separation, cost):
+        return synthesize_team(env, formula, team=team, team_separation=team_separation, cost=cost, acceptance=acceptance,
+                               alphabet=alphabet, strict=strict, max_states=max_states, graph=graph, thr=thr,
+                               objective=goal)  # the goal carries the budget
     mission_class: MissionClass = "co-safe"
     goal.check_model(env.model, mission_class)
     timings: dict[str, float] = {}

@@ -100,6 +100,9 @@ def synthesize_once(env, formula: str, objective: str, budget: float | None) -> 
 
     try:
         s = synthesize(env, formula, objective=objective, budget=budget)
+        from quadlab.team_synthesis import refuse_team_flight
+
+        refuse_team_flight(s)  # a team of two or more is not flown yet
     except Exception as exc:  # a row's error, not a crash of the campaign
         return _Synthesis(error=_one_line(exc))
     wc = float(s.minmax_policy.worst_case)

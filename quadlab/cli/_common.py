@@ -229,6 +229,7 @@ def reported_warnings():
 
 
 def synthesize_from_args(args, env=None):
+    from quadlab.cli.team_commands import team_kwargs
     from quadlab.synthesis import synthesize
 
     if env is None:
@@ -237,7 +238,7 @@ def synthesize_from_args(args, env=None):
         return synthesize(env, args.formula, acceptance=args.acceptance, alphabet=args.alphabet, strict=args.strict,
                           objective=getattr(args, "objective", "worst-case"), budget=getattr(args, "budget", None),
                           budget_resolution=getattr(args, "budget_resolution", None),
-                          optimise=getattr(args, "optimise", None), **state_limits(args))
+                          optimise=getattr(args, "optimise", None), **state_limits(args), **team_kwargs(args))
 
 
 def size_lines(sizes: dict) -> list[str]:

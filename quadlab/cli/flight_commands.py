@@ -108,6 +108,9 @@ def cmd_simulate(args) -> int:
     config = flight_config_from_args(args)
     check_outputs(html=args.html)
     s = synthesize_from_args(args)
+    from quadlab.team_synthesis import refuse_team_flight
+
+    refuse_team_flight(s)  # a team of two or more is not flown yet
     C, limit = s.control_automaton, None
     if persistent_commands.is_persistent(s):
         C = limit = persistent_commands.cycle_limit(s, args.cycles)

@@ -23,6 +23,7 @@ from quadlab.cli._common import (
     synthesize_from_args,
     warn,
 )
+from quadlab.cli.team_commands import is_team, one_vehicle_rounds, team_args, team_run, team_synthesize
 
 #: What ``quadlab automaton --format`` prints.
 FORMATS = ("table", "dot", "hoa", "json")
@@ -44,6 +45,7 @@ def register(sub) -> None:
     s.add_argument("--export-matlab", metavar="FILE.m")
     s.add_argument("--export-json", metavar="FILE.json")
     s.add_argument("--export-python", metavar="FILE.py")
+    team_args(s)
     s.set_defaults(func=cmd_synthesize)
 
     r = sub.add_parser("run", help="run the control automaton on observations")
@@ -57,6 +59,7 @@ def register(sub) -> None:
     r.add_argument("--visits", type=positive_int, metavar="N",
                    help="persistent missions: play N visits (observations, the initial one included)")
     r.add_argument("--json", action="store_true")
+    team_args(r)
     r.set_defaults(func=cmd_run)
 
 
@@ -115,6 +118,8 @@ def cmd_synthesize(args) -> int:
     s = synthesize_from_args(args)
     if persistent_commands.is_persistent(s):
         return persistent_commands.synthesize_output(s, args, exports)
+    if is_team(s):
+        return team_synthesize(s, args, exports)
     if exports:
         refuse_unrealizable(s, "nothing exported")
         export_files(s.control_automaton, **{kind: path for path, kind, _ in exports})
@@ -168,14 +173,19 @@ def _objective_lines(s) -> list[str]:
 def cmd_run(args) -> int:
     from quadlab.controller.control_automaton import ObservationError
 
-    observations = parse_observations(args.observe) if args.observe is not None else None
+    rounds = args.observe is not None and ("=" in args.observe or "/" in args.observe)  # a team's rounds
+    observations = parse_observations(args.observe) if args.observe is not None and not rounds else None
     if args.sample is not None and args.sample < 0:
         raise UsageError(f"--sample: the seed must be a whole number >= 0, got {args.sample}")
     s = synthesize_from_args(args)
+    if is_team(s):
+        return team_run(s, args, args.observe)
     if persistent_commands.is_persistent(s):
         return persistent_commands.run_output(s, args, observations)
     if args.visits is not None:
         raise UsageError("--visits: applies to persistent missions (runs that never end); this mission is co-safe")
+    if rounds:
+        observations = one_vehicle_rounds(args.observe, s)
     C = s.control_automaton
     refuse_unrealizable(s, "nothing to run")
     if args.sample is not None:
