@@ -155,7 +155,7 @@ def test_a_resolution_that_breaks_the_lower_bound_is_an_error(capsys, resolution
 def _chain(weights, probs):
     """A small structure: state k moves to k+1 at weights[k] with probs[k], else
     stays (a loop); the last state is final."""
-    from quadlab.objectives.stochastic.structure import Structure
+    from quadlab.structure import TransitionStructure
 
     n = len(weights) + 1
     slot_ptr = np.concatenate([np.arange(n), [n - 1]])
@@ -166,7 +166,7 @@ def _chain(weights, probs):
         succ_ptr.append(len(succ))
     final = np.zeros(n, dtype=bool)
     final[-1] = True
-    return Structure(slot_ptr, np.asarray(weights, float), np.asarray(succ_ptr), np.asarray(succ),
+    return TransitionStructure.from_successors(slot_ptr, np.asarray(weights, float), np.asarray(succ_ptr), np.asarray(succ),
                      np.asarray(prob), np.array([0]), np.array([1.0]), final)
 
 

@@ -26,7 +26,7 @@ from quadlab.abstraction.transition_system import transition_system
 from quadlab.controller.persistent_control import PersistentControlAutomaton, verify_persistent
 from quadlab.objectives.persistent import almost_sure_region, persistent_max_probability, solve_gap
 from quadlab.objectives.persistent.persistent_synthesis import _product_masks
-from quadlab.objectives.stochastic.structure import Arrays
+from quadlab.structure import Arrays
 from quadlab.product import product
 from quadlab.spec.buchi import buchi_from_formula, classify
 from quadlab.spec.scltl import parse

@@ -24,13 +24,13 @@ import numpy as np
 
 from quadlab.objectives.stochastic import StochasticPolicy, max_probability
 from quadlab.objectives.stochastic.attractors import _stays, almost_sure
-from quadlab.objectives.stochastic.structure import Arrays, Structure
+from quadlab.structure import Arrays, TransitionStructure
 
 __all__ = ["ProbabilityStrategy", "almost_sure_region", "persistent_max_probability"]
 
 
 def _structure(P, final: np.ndarray) -> Structure:
-    return Structure(slot_ptr=P.slot_ptr, slot_weight=P.slot_weight, succ_ptr=P.succ_ptr, succ=P.succ,
+    return TransitionStructure.from_successors(slot_ptr=P.slot_ptr, slot_weight=P.slot_weight, succ_ptr=P.succ_ptr, succ=P.succ,
                      succ_prob=P.succ_prob, initial=P.initial, initial_prob=P.initial_prob, final=final)
 
 
