@@ -133,16 +133,15 @@ def test_exports_of_a_policy_with_no_move_do_not_say_accepted():
     assert "NO_MOVE" not in export_python(paper) and "nomove" not in export_matlab(paper)
 
 
-def test_a_flight_with_no_move_is_not_accepted(capsys):
-    pytest.importorskip("pydrake")
-    import json
-
+def test_a_policy_with_no_move_is_neither_flown_nor_accepted(capsys):
+    """Probability 0 within a 0.1 m budget: the one flyability rule refuses the
+    flight before it starts (status 2), so nothing is reported as accepted."""
     capsys.readouterr()
     code = main(["simulate", str(PROBABILISTIC), "--objective", "budget", "--budget", "0.1", "--json",
                  "--max-time", "30"])
-    out = json.loads(capsys.readouterr().out)
-    assert code == 1 and out["accepted"] is False and out["success"] is False
-    assert any("no move" in f for f in out["failures"])
+    out, err = capsys.readouterr()
+    assert code == 2 and out == ""
+    assert err.startswith("quadlab: ") and "no move" in err and "nothing to fly" in err and len(err.splitlines()) == 1
 
 
 @pytest.mark.parametrize("resolution", ["1e10", "1e9", "10", "1e-300", "1e-20"])
