@@ -114,7 +114,7 @@ def test_exported_page_draws_its_widgets_offline(browser, tmp_path):
     assert note.count() == 1 and "Saved snapshot" in note.inner_text()     # once, where the widget is
     assert note.evaluate("(e, sel) => !!e.closest('.jp-Cell').querySelector(sel)", ".widget-dropdown")
     assert any(u.endswith("_static/embed-amd.js") for u in asked)
-    pg.wait_for_load_state("networkidle")
+    pg.wait_for_timeout(2000)                       # anything the page's scripts would still fetch
     assert [u for u in asked if not u.startswith(("file:", "data:"))] == []  # the page asks for nothing else
     ctx.close()
 
