@@ -15,15 +15,20 @@ arrays.
 Run::
 
     PYTHONPATH=. .venv/bin/python benchmarks/bench_probabilistic.py            # 10^4 .. 10^6 transitions
-    PYTHONPATH=. .venv/bin/python benchmarks/bench_probabilistic.py --sizes 20 65
+    PYTHONPATH=. .venv/bin/python benchmarks/bench_probabilistic.py --sizes 204 646 --repeat 1   # 10^6, 10^7
 
 Prints one row per (size, objective): transitions, our time, Storm's time, the
-ratio ours/Storm, and both values (they must agree to Storm's precision).
+ratio ours/Storm, both values (they must agree to Storm's precision), and the
+memory each used: every run is a forked child process, and its memory is its
+peak resident set less what it had when forked (ours: the solver's working
+memory; Storm's: parsing, building and checking the model).
 """
 
 from __future__ import annotations
 
 import argparse
+import multiprocessing
+import resource
 import sys
 import tempfile
 import time
@@ -105,6 +110,35 @@ def grid_prism(N: int, traps: np.ndarray | None) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _rss_mb() -> float:
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * resource.getpagesize() / 2**20
+
+
+def _child(conn, fn, args):
+    start = _rss_mb()
+    out = fn(*args)
+    conn.send((out, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024 - start))
+    conn.close()
+
+
+def in_child(fn, *args):
+    """``fn(*args)`` in a forked child process: its result and the child's memory (MB)."""
+    ctx = multiprocessing.get_context("fork")
+    here, there = ctx.Pipe(duplex=False)
+    p = ctx.Process(target=_child, args=(there, fn, args))
+    p.start()
+    out = here.recv()
+    p.join()
+    return out
+
+
+def our_time(solver, S):
+    t = time.perf_counter()
+    r = solver(S)
+    return time.perf_counter() - t, r.value
+
+
 def storm_time(text: str, prop: str, folder: Path):
     import stormpy
 
@@ -134,8 +168,10 @@ def main(argv=None) -> int:
     except ImportError:
         have_storm = False
         print("stormpy is not installed: our times only")
-    print("command: PYTHONPATH=. .venv/bin/python benchmarks/bench_probabilistic.py --sizes " + " ".join(map(str, args.sizes)))
-    print(f"{'N':>4} {'objective':<18} {'transitions':>12} {'ours (s)':>9} {'Storm (s)':>9} {'ratio':>6} {'ours':>14} {'Storm':>14}")
+    print("command: PYTHONPATH=. .venv/bin/python benchmarks/bench_probabilistic.py --sizes "
+          + " ".join(map(str, args.sizes)) + f" --repeat {args.repeat}")
+    print(f"{'N':>4} {'objective':<18} {'transitions':>12} {'ours (s)':>9} {'Storm (s)':>9} {'ratio':>6} {'ours':>14} {'Storm':>14}"
+          f" {'ours MB':>8} {'Storm MB':>8}")
     with tempfile.TemporaryDirectory() as tmp:
         for N in args.sizes:
             for objective, traps, solver, prop in (
@@ -143,20 +179,16 @@ def main(argv=None) -> int:
                 ("expected-distance", None, expected_distance, 'R{"distance"}min=? [F "accepting"]'),
             ):
                 S = grid_structure(N, traps)
-                best, value = float("inf"), None
-                for _ in range(args.repeat):
-                    t = time.perf_counter()
-                    r = solver(S)
-                    best = min(best, time.perf_counter() - t)
-                    value = r.value
+                runs = [in_child(our_time, solver, S) for _ in range(args.repeat)]
+                best, value = min(r[0][0] for r in runs), runs[0][0][1]
+                mem = max(r[1] for r in runs)
                 if have_storm:
-                    st = min(storm_time(grid_prism(N, traps), prop, Path(tmp))[0] for _ in range(1))
-                    st_runs = [storm_time(grid_prism(N, traps), prop, Path(tmp)) for _ in range(args.repeat - 1)] if args.repeat > 1 else []
-                    _, sv, _ = storm_time(grid_prism(N, traps), prop, Path(tmp))
-                    st = min([st] + [x[0] for x in st_runs])
-                    print(f"{N:>4} {objective:<18} {len(S.succ):>12} {best:>9.3f} {st:>9.3f} {best / st:>6.2f} {value:>14.9f} {sv:>14.9f}")
+                    sruns = [in_child(storm_time, grid_prism(N, traps), prop, Path(tmp)) for _ in range(args.repeat)]
+                    st, sv = min(r[0][0] for r in sruns), sruns[0][0][1]
+                    smem = max(r[1] for r in sruns)
+                    print(f"{N:>4} {objective:<18} {len(S.succ):>12} {best:>9.3f} {st:>9.3f} {best / st:>6.2f} {value:>14.9f} {sv:>14.9f} {mem:>8.0f} {smem:>8.0f}")
                 else:
-                    print(f"{N:>4} {objective:<18} {len(S.succ):>12} {best:>9.3f} {'-':>9} {'-':>6} {value:>14.9f} {'-':>14}")
+                    print(f"{N:>4} {objective:<18} {len(S.succ):>12} {best:>9.3f} {'-':>9} {'-':>6} {value:>14.9f} {'-':>14} {mem:>8.0f} {'-':>8}")
                 sys.stdout.flush()
     return 0
 

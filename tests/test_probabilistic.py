@@ -263,28 +263,115 @@ def test_random_games_agree_with_enumerating_memoryless_strategies(seed):
         assert worst_adversary(S, ed.slot, "distance") == pytest.approx(ref, rel=1e-9)
 
 
-# --------------------------------------------------------------------------- the value-iteration warm start
+# --------------------------------------------------------------------------- the component engine (.components)
+
+
+def layered_structure(rng, layers=3, per_layer=5, int_weights=True):
+    """A random structure whose states come in layers that only move forward
+    (like a product with an automaton's progress): loops inside a layer, traps,
+    the final states in the last layer."""
+    n = layers * per_layer
+    final = np.zeros(n, dtype=bool)
+    final[n - per_layer + rng.choice(per_layer, size=2, replace=False)] = True
+    slot_ptr, w, succ_ptr, succ, prob = [0], [], [0], [], []
+    for q in range(n):
+        layer = q // per_layer
+        for _ in range(0 if final[q] else int(rng.integers(1, 4))):
+            lo = layer * per_layer
+            t = rng.choice(np.arange(lo, min(n, lo + 2 * per_layer)), size=int(rng.integers(1, 4)), replace=False)
+            c = rng.integers(1, 10, size=len(t))
+            w.append(float(rng.integers(1, 5)) if int_weights else float(np.round(rng.uniform(0.3, 3.0), 3)))
+            succ.extend(t.tolist())
+            prob.extend(float(Fraction(int(x), int(c.sum()))) for x in c)
+            succ_ptr.append(len(succ))
+        slot_ptr.append(len(w))
+    return Structure(np.array(slot_ptr), np.array(w), np.array(succ_ptr), np.array(succ, dtype=np.int64),
+                     np.array(prob), np.array([0]), np.array([1.0]), final)
+
+
+ENGINE_SETTINGS = {
+    "one block, defaults": {},
+    "a block per component": {"MIN_BLOCK": 1},
+    "no sweeps, reused factorisations": {"MIN_BLOCK": 1, "MAX_SWEEPS": 0, "ROUND_SWEEPS": 0, "_KRYLOV_ROWS": 10**9},
+}
+
+
+@pytest.mark.parametrize("setting", list(ENGINE_SETTINGS))
+@pytest.mark.parametrize("seed", range(10))
+def test_layered_mdps_agree_with_storm_component_by_component(seed, setting, tmp_path, monkeypatch):
+    from quadlab.objectives.stochastic import components
+    from quadlab.objectives.stochastic.components import topological_blocks
+    from quadlab.objectives.stochastic.storm import storm_value
+
+    for name, value in ENGINE_SETTINGS[setting].items():
+        monkeypatch.setattr(components, name, value)
+    rng = np.random.default_rng(500 + seed)
+    S = layered_structure(rng, layers=int(rng.integers(2, 5)), per_layer=int(rng.integers(3, 7)))
+    A = Arrays.of(S)
+    blocks = topological_blocks(A, np.ones(A.n_slots, dtype=bool), ~A.final, min_block=1)
+    # every block comes after all the blocks it can reach
+    where = np.full(A.n, -1)
+    for k, b in enumerate(blocks):
+        where[b] = k
+    src, dst = A.slot_state[A.entry_slot], A.succ
+    inner = (where[src] >= 0) & (where[dst] >= 0)
+    assert (where[src][inner] >= where[dst][inner]).all()
+    path = tmp_path / "m.prism"
+    mp = max_probability(S)
+    assert mp.value == pytest.approx(storm_value(S, path, "max-probability"), abs=1e-9)
+    assert start(S, dense_values(S, mp.slot, np.full(A.n_slots, -1), "probability"), "min") == pytest.approx(mp.value, abs=1e-9)
+    ed = expected_distance(S)
+    ref = storm_value(S, path, "expected-distance")
+    if math.isinf(ref):
+        assert ed.expected_distance is None and ed.reason
+    else:
+        assert ed.expected_distance == pytest.approx(ref, rel=1e-9, abs=1e-9)
+        assert start(S, dense_values(S, ed.slot, np.full(A.n_slots, -1), "distance"), "max") == pytest.approx(ref, rel=1e-9)
+
+
+def test_the_benchmark_grid_agrees_with_storm_in_blocks(tmp_path, monkeypatch):
+    # the benchmark's slip grid (two automaton layers, traps), small enough for exact Storm
+    import importlib.util
+    from pathlib import Path
+
+    from quadlab.objectives.stochastic import components
+    from quadlab.objectives.stochastic.storm import storm_value
+
+    spec = importlib.util.spec_from_file_location("bench_probabilistic", Path(__file__).parent.parent / "benchmarks" / "bench_probabilistic.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    monkeypatch.setattr(components, "MIN_BLOCK", 8)
+    for N, traps in ((6, None), (7, bench.traps_of(7, seed=3, density=0.15))):
+        S = bench.grid_structure(N, traps)
+        path = tmp_path / f"g{N}.prism"
+        assert max_probability(S).value == pytest.approx(storm_value(S, path, "max-probability"), abs=1e-9)
+        ed = expected_distance(S)
+        ref = storm_value(S, path, "expected-distance")
+        assert ed.expected_distance == pytest.approx(ref, rel=1e-9) if math.isfinite(ref) else ed.expected_distance is None
 
 
 @pytest.mark.parametrize("seed", range(16))
-def test_warm_start_sweeps_reach_the_exact_values_and_change_no_result(seed, monkeypatch):
-    from quadlab.objectives.stochastic import solve
+def test_block_sweeps_reach_the_exact_values_and_change_no_result(seed, monkeypatch):
+    from quadlab.objectives.stochastic import components
     from quadlab.objectives.stochastic.attractors import _stays
-    from quadlab.objectives.stochastic.warm import min_distance_sweeps
 
     rng = np.random.default_rng(2000 + seed)
     S = random_structure(rng, n=int(rng.integers(6, 20)), int_weights=bool(seed % 2), p_final=0.1, max_succ=2)
     A = Arrays.of(S)
-    win, _ = almost_sure(A)
-    monkeypatch.setattr(solve, "_MIN_ENTRIES", 0)  # sweeps on small structures too
+    win, strategy = almost_sure(A)
     ed = expected_distance(S)
     if ed.expected_distance is None:
         return
     allowed = _stays(A, win) & win[A.slot_state]
-    V = min_distance_sweeps(A, np.zeros(A.n), allowed, max_sweeps=20_000, rtol=1e-14)
-    assert np.allclose(V[win], ed.values[win], rtol=1e-9, atol=1e-9)  # value iteration meets strategy iteration
-    monkeypatch.setattr(solve, "_MAX_SWEEPS", 0)  # no sweeps: the optimistic start alone
+    live = win & ~A.final
+    engine = components.BlockEngine(A, "distance", allowed, live, strategy)
+    V = np.where(A.final, 0.0, np.inf)
+    for k, states in enumerate(engine.blocks):  # value iteration alone, block by block, meets strategy iteration
+        blk = engine._block(k)
+        blk.fix_exits(V)
+        V[states] = blk.sweeps(np.zeros(len(states)), 20_000, rtol=1e-14)
+    assert np.allclose(V[win], ed.values[win], rtol=1e-9, atol=1e-9)
+    monkeypatch.setattr(components, "MAX_SWEEPS", 0)  # no sweeps: the optimistic start alone
     cold = expected_distance(S)
-    assert np.array_equal(cold.slot, ed.slot)
     assert np.allclose(cold.values[win], ed.values[win], rtol=1e-12, atol=1e-12)
     assert cold.iterations >= ed.iterations

@@ -46,6 +46,7 @@ import numpy as np
 
 from quadlab.objectives.stochastic.evaluate import best_response, chain_values, slot_values
 from quadlab.objectives.stochastic.attractors import almost_sure, attractor, prob0
+from quadlab.objectives.stochastic.components import BlockEngine
 from quadlab.objectives.stochastic.structure import Arrays
 
 __all__ = ["StochasticPolicy", "max_probability", "expected_distance", "evaluate_policy"]
@@ -135,25 +136,11 @@ def _evaluate(A: Arrays, choice: np.ndarray, kind: str):
     return V, adv
 
 
-# the value-iteration warm start of expected_distance (see .warm): at most this
-# many sweeps, and only on structures with at least this many successor entries
-# (below that, strategy iteration's exact rounds cost less than the sweeps)
-_MAX_SWEEPS = 2000
-_MIN_ENTRIES = 20_000
-
-
-def _heuristic_start(A: Arrays, choice: np.ndarray, kind: str, allowed: np.ndarray | None):
-    """A first strategy close to optimal, so that strategy iteration needs few
-    exact evaluations: per state the slot with the smallest expected optimistic
-    distance to go ``w + sum p h(successor)``, where ``h`` is the shortest
-    distance to acceptance when every successor could be chosen (Dijkstra on
-    the reversed graph; for probabilities, the number of moves).  Where that
-    strategy would not reach acceptance (distance), the progress strategy
-    ``choice`` is kept; strategy iteration then only improves.  For distances
-    the optimistic ``h`` is first refined by value iteration (:mod:`.warm`).
-
-    Returns ``(strategy, evaluation)``: the evaluation ``(V, adv)`` of that
-    strategy when it is already known (else None), for :func:`_iterate`."""
+def _optimistic(A: Arrays, kind: str, allowed: np.ndarray | None) -> np.ndarray | None:
+    """Per state the shortest distance to acceptance when every successor could
+    be chosen (Dijkstra on the reversed graph; for probabilities, the number of
+    moves); unreachable states get a large finite number.  None without final
+    states or slots."""
     import scipy.sparse as sp
     from scipy.sparse.csgraph import dijkstra
 
@@ -163,7 +150,7 @@ def _heuristic_start(A: Arrays, choice: np.ndarray, kind: str, allowed: np.ndarr
     w = A.slot_weight if kind == "distance" else np.ones(A.n_slots)
     finals = np.flatnonzero(A.final)
     if not len(finals) or not A.n_slots:
-        return choice, None
+        return None
     # reversed graph: successor -> state, plus a virtual source n -> every final state
     r = np.concatenate([A.succ[ent_ok], np.full(len(finals), n)])
     c = np.concatenate([A.slot_state[A.entry_slot[ent_ok]], finals])
@@ -172,14 +159,23 @@ def _heuristic_start(A: Arrays, choice: np.ndarray, kind: str, allowed: np.ndarr
     h = dijkstra(G, directed=True, indices=n)[:n]
     h[A.final] = 0.0
     big = 2 * np.nanmax(np.where(np.isfinite(h), h, 0)) + 1
-    h = np.where(np.isfinite(h), h, big)
-    if kind == "distance" and len(A.succ) >= _MIN_ENTRIES:
-        # refine the optimistic distances by Bellman sweeps (about two per move
-        # of the longest shortest path, at most _MAX_SWEEPS): see .warm
-        from quadlab.objectives.stochastic.warm import min_distance_sweeps
+    return np.where(np.isfinite(h), h, big)
 
-        moves = np.nanmax(np.where(np.isfinite(h) & (h < big), h, 0)) / max(float(w[ok].min()), 1e-300) if ok.any() else 0.0
-        h = min_distance_sweeps(A, h, ok, int(min(2 * moves + 100, _MAX_SWEEPS)), rtol=1e-10)
+
+def _heuristic_start(A: Arrays, choice: np.ndarray, kind: str, allowed: np.ndarray | None):
+    """A first strategy close to optimal, so that strategy iteration needs few
+    exact evaluations: per state the slot with the smallest expected optimistic
+    distance to go ``w + sum p h(successor)`` (:func:`_optimistic`).  Where that
+    strategy would not reach acceptance (distance), the progress strategy
+    ``choice`` is kept; strategy iteration then only improves.
+
+    Returns ``(strategy, evaluation)``: the evaluation ``(V, adv)`` of that
+    strategy when it is already known (else None), for :func:`_iterate`."""
+    h = _optimistic(A, kind, allowed)
+    if h is None:
+        return choice, None
+    ok = np.ones(A.n_slots, dtype=bool) if allowed is None else allowed
+    w = A.slot_weight if kind == "distance" else np.ones(A.n_slots)
     Q = w + np.add.reduceat(h[A.succ] * A.prob, A.succ_ptr[:-1])
     Q = np.where(ok, Q, np.inf)
     best = A.per_state(Q, False, np.inf)
@@ -249,23 +245,33 @@ def _tie_break(A: Arrays, V: np.ndarray, kind: str, allowed) -> np.ndarray:
         choice = np.where(inside, slot, -1)
     else:
         choice = np.full(A.n, -1, dtype=np.int64)
-    rest = (choice < 0) & ~A.final & (np.diff(A.slot_ptr) > 0)
+    rest = np.flatnonzero((choice < 0) & ~A.final & (np.diff(A.slot_ptr) > 0))
     # elsewhere: the first optimal slot (or the first slot at all)
-    for q in np.flatnonzero(rest):
-        lo, hi = A.slot_ptr[q], A.slot_ptr[q + 1]
-        good = np.flatnonzero(ok[lo:hi])
-        if len(good):
-            choice[q] = lo + good[0]
-        elif allowed is None or kind == "probability":
-            choice[q] = lo
+    cand = np.flatnonzero(ok)
+    lo, hi = A.slot_ptr[rest], A.slot_ptr[rest + 1]
+    i = np.searchsorted(cand, lo)
+    found = i < len(cand)
+    found[found] = cand[i[found]] < hi[found]
+    choice[rest[found]] = cand[i[found]]
+    if allowed is None or kind == "probability":
+        choice[rest[~found]] = lo[~found]
     return choice
 
 
-def _finish(A, S, objective, kind, choice, V, adv, rounds, allowed):
-    """Tie-break, re-evaluate, keep the better of the two, and fill in both figures."""
+def _finish(A, S, objective, kind, choice, V, adv, rounds, allowed, engine=None):
+    """Tie-break, re-evaluate, keep the tie-broken strategy if it is as good,
+    and fill in both figures.  A strategy found by a
+    :class:`.components.BlockEngine` is kept as it is: among near-equal slots
+    it already took the first, and it leaves every block with positive
+    probability (progress); re-evaluating another would cost a factorisation
+    per block."""
+    if engine is not None:
+        return np.where(A.final, -1, choice), V, adv
     tb = _tie_break(A, V, kind, allowed)
     if allowed is not None and len(allowed):
         tb = np.where((tb >= 0) & ~allowed[np.maximum(tb, 0)], choice, tb)
+    if np.array_equal(tb, choice):
+        return np.where(A.final, -1, choice), V, adv
     V2, adv2 = _evaluate(A, tb, kind)
     fin = np.isfinite(V)
     with np.errstate(invalid="ignore"):
@@ -291,10 +297,18 @@ def max_probability(S, *, max_rounds: int = 100_000) -> StochasticPolicy:
     # value-0 states: any slot (their first), so that a run can go on
     z = zero & (np.diff(A.slot_ptr) > 0) & ~A.final
     choice[z] = A.slot_ptr[:-1][z]
-    if not A.adversarial.any() and not A1.final.all():
-        choice = np.where(zero, choice, _heuristic_start(A1, choice, "probability", None)[0])
-    choice, V, adv, rounds = _iterate(A1, choice, "probability", None, max_rounds)
-    choice, V, adv = _finish(A, S, "max-probability", "probability", choice, V, adv, rounds, None)
+    engine = None
+    if not A.adversarial.any():
+        # an MDP: component by component (.components)
+        start = np.where(zero, choice, _heuristic_start(A1, choice, "probability", None)[0])
+        live = ~zero & ~A.final
+        engine = BlockEngine(A, "probability", np.ones(A.n_slots, dtype=bool), live, slot)
+        V, found, rounds = engine.solve(A.final.astype(float), start, None)
+        choice = np.where(live, found, choice)
+        adv = np.full(A.n_slots, -1, dtype=np.int64)
+    else:
+        choice, V, adv, rounds = _iterate(A1, choice, "probability", None, max_rounds)
+    choice, V, adv = _finish(A, S, "max-probability", "probability", choice, V, adv, rounds, None, engine)
     return _policy(A, S, "max-probability", choice, V, adv, rounds, None)
 
 
@@ -319,11 +333,17 @@ def expected_distance(S, *, max_rounds: int = 100_000) -> StochasticPolicy:
     from quadlab.objectives.stochastic.attractors import _stays
 
     allowed = _stays(A, win) & win[A.slot_state]
-    choice, known = strategy.copy(), None
+    engine = None
     if not A.adversarial.any():
-        choice, known = _heuristic_start(A, choice, "distance", allowed)
-    choice, V, adv, rounds = _iterate(A, choice, "distance", allowed, max_rounds, known)
-    choice, V, adv = _finish(A, S, "expected-distance", "distance", choice, V, adv, rounds, allowed)
+        # an MDP: component by component (.components), value iteration from
+        # the optimistic distances inside each block, then strategy iteration
+        h = _optimistic(A, "distance", allowed)
+        engine = BlockEngine(A, "distance", allowed, win & ~A.final, strategy)
+        V, choice, rounds = engine.solve(np.where(A.final, 0.0, np.inf), strategy, h)
+        adv = np.full(A.n_slots, -1, dtype=np.int64)
+    else:
+        choice, V, adv, rounds = _iterate(A, strategy.copy(), "distance", allowed, max_rounds)
+    choice, V, adv = _finish(A, S, "expected-distance", "distance", choice, V, adv, rounds, allowed, engine)
     # outside the almost-sure states: the max-probability slot keeps a run going
     out = ~win & ~A.final & (np.diff(A.slot_ptr) > 0)
     if out.any():

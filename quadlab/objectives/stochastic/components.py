@@ -1,0 +1,300 @@
+"""Max-probability and expected-distance MDPs solved component by component.
+
+The product of a transition system with an automaton is layered: the
+automaton only moves forward, so its strongly connected components (SCCs) come
+in a topological order (the last layer first).  Each *block* of consecutive
+components (small ones merged, so that the Python work stays per block, not
+per state) is solved once everything it can reach is solved, with the values
+of its exits fixed:
+
+1. (distance) Jacobi value iteration on the block only, from the optimistic
+   distances, for about half as many sweeps as the block is wide in moves;
+2. strategy iteration on the block: the greedy strategy (made to leave the
+   block with positive probability from every state, by the progress slots
+   where it would not), evaluated exactly, then improved where strictly better;
+3. each evaluation is a sparse LU factorisation of the block's chain
+   ``M = I - P`` (minimum degree on ``M + M^T``, no pivoting: a chain that
+   leaves the block makes ``M`` a non-singular M-matrix), reused: a later
+   strategy's chain is solved by GMRES preconditioned with the factorisation
+   of an earlier one (when at most a few states switched), accepted only
+   when its residual is at rounding level, else the block is factorised anew.
+
+Nothing approximate decides a result: the values of the last strategy solve
+its linear system to rounding, and no slot improves on them (the same fixed
+point as :mod:`.solve`'s whole-structure strategy iteration).
+
+Examples
+--------
+>>> import numpy as np
+>>> from quadlab.objectives.stochastic.structure import Arrays, Structure
+>>> # 0 --(1 m)--> {1: 0.5, 0: 0.5} --> 1 --(2 m)--> 2 (final): two blocks
+>>> S = Structure(np.array([0, 1, 2, 2]), np.array([1.0, 2.0]), np.array([0, 2, 3]),
+...               np.array([1, 0, 2]), np.array([0.5, 0.5, 1.0]), np.array([0]), np.array([1.0]),
+...               np.array([False, False, True]))
+>>> A = Arrays.of(S)
+>>> live = ~A.final
+>>> [b.tolist() for b in topological_blocks(A, np.ones(2, bool), live, min_block=1)]
+[[1], [0]]
+>>> E = BlockEngine(A, "distance", np.ones(2, bool), live, np.array([0, 1, -1]), min_block=1)
+>>> V, choice, rounds = E.solve(np.array([0.0, 0.0, 0.0]), np.array([0, 1, -1]), np.zeros(3))
+>>> V.tolist(), choice.tolist()
+([4.0, 2.0, 0.0], [0, 1, -1])
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from quadlab.objectives.stochastic.structure import Arrays, ranges
+
+__all__ = ["BlockEngine", "topological_blocks"]
+
+#: blocks hold at least this many states (consecutive SCCs are merged up to it)
+MIN_BLOCK = 4096
+#: value-iteration sweeps per move of a block's width (distance), and their cap
+SWEEPS_PER_MOVE = 0.5
+MAX_SWEEPS = 2000
+#: sweeps after each exact evaluation of the first rounds, before the greedy
+#: improvement (more made the grids' max-probability rounds flip more states)
+ROUND_SWEEPS = 50
+_LOOKAHEAD_ROUNDS = 3
+#: GMRES on a reused factorisation: only when at most this many states switched
+#: since it was made (a rank-k change takes about k iterations), and at most
+#: this many iterations before the block is factorised anew
+_KRYLOV_ROWS = 25
+_KRYLOV_RESTART = 30
+_KRYLOV_CYCLES = 1
+#: a solution is accepted when ``|b - M x| <= _RESIDUAL * (1 + |x|)`` (max norms)
+_RESIDUAL = 1e-13
+
+
+def topological_blocks(A: Arrays, ok: np.ndarray, live: np.ndarray, min_block: int = MIN_BLOCK) -> list[np.ndarray]:
+    """The ``live`` states in blocks of consecutive strongly connected components
+    (of the graph of the ``ok`` slots' positive-probability successors), every
+    block after all the blocks it can reach; each block sorted."""
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
+
+    states = np.flatnonzero(live)
+    if not len(states):
+        return []
+    slots = np.flatnonzero(ok & live[A.slot_state])
+    cnt = A.succ_ptr[slots + 1] - A.succ_ptr[slots]
+    ent = ranges(A.succ_ptr[slots], cnt)
+    src, dst = np.repeat(A.slot_state[slots], cnt), A.succ[ent]
+    keep = (A.prob[ent] > 0) & live[dst] & (src != dst)
+    src, dst = src[keep], dst[keep]
+    G = sp.csr_matrix((np.ones(len(src), dtype=np.int8), (src, dst)), shape=(A.n, A.n))
+    _, lab = connected_components(G, directed=True, connection="strong")
+    # scipy numbers the components as they complete, successors first; where a
+    # version does not, one block is still correct (only slower)
+    if not (lab[src] >= lab[dst]).all():
+        return [states]
+    order = states[np.argsort(lab[states], kind="stable")]
+    lo = lab[order]
+    starts = np.flatnonzero(np.r_[True, lo[1:] != lo[:-1]])
+    group = starts // max(int(min_block), 1)
+    cuts = starts[np.flatnonzero(np.r_[True, group[1:] != group[:-1]])]
+    bounds = np.r_[cuts, len(order)]
+    return [np.sort(order[a:b]) for a, b in zip(bounds[:-1], bounds[1:])]
+
+
+class _Block:
+    """One block: its allowed slots, their successors inside (a sparse matrix)
+    and the fixed contribution of those outside, and a reusable factorisation."""
+
+    def __init__(self, A: Arrays, states: np.ndarray, ok: np.ndarray, kind: str, pos: np.ndarray):
+        import scipy.sparse as sp
+
+        self.kind, self.states = kind, states
+        pos[states] = np.arange(len(states))
+        all_slots = ranges(A.slot_ptr[states], A.slot_ptr[states + 1] - A.slot_ptr[states])
+        sl = all_slots[ok[all_slots]]
+        self.slots = sl
+        owner = pos[A.slot_state[sl]]
+        self.first = np.flatnonzero(np.r_[True, owner[1:] != owner[:-1]])
+        if len(self.first) != len(states):
+            raise ValueError("every state of a block needs an allowed slot")
+        self.owner = owner
+        count = np.diff(np.r_[self.first, len(sl)])
+        # per rank j the position of each state's j-th slot (or of a pad past the
+        # end): a few gathers and minimums beat minimum.reduceat over short runs
+        self.cols = [np.where(j < count, self.first + j, len(sl)) for j in range(int(count.max()))] if count.max() <= 8 else None
+        self._pad = np.full(len(sl) + 1, np.inf if kind == "distance" else -np.inf)
+        ecnt = A.succ_ptr[sl + 1] - A.succ_ptr[sl]
+        ent = ranges(A.succ_ptr[sl], ecnt)
+        eslot = np.repeat(np.arange(len(sl)), ecnt)
+        t, p = A.succ[ent], A.prob[ent]
+        tl = pos[t]
+        inside = (tl >= 0) & (p > 0)
+        out = (tl < 0) & (p > 0)
+        self.P = sp.csr_matrix((p[inside], (eslot[inside], tl[inside])), shape=(len(sl), len(states)))
+        self.out_slot, self.out_succ, self.out_prob = eslot[out], t[out], p[out]
+        self.exit = np.bincount(self.out_slot, weights=self.out_prob, minlength=len(sl)) > 0
+        self.weight = A.slot_weight[sl] if kind == "distance" else np.zeros(len(sl))
+        self.lu, self.lu_choice = None, None
+        pos[states] = -1
+
+    def fix_exits(self, V: np.ndarray) -> None:
+        """The constant part of each slot's value: its distance and its successors outside."""
+        self.c = self.weight + np.bincount(self.out_slot, weights=self.out_prob * V[self.out_succ], minlength=len(self.slots))
+
+    def q(self, x: np.ndarray) -> np.ndarray:
+        return self.c + self.P @ x
+
+    def best(self, Q: np.ndarray) -> np.ndarray:
+        op = np.minimum if self.kind == "distance" else np.maximum
+        if self.cols is None:
+            return op.reduceat(Q, self.first)
+        q = self._pad
+        q[:-1] = Q
+        out = q[self.cols[0]]
+        for c in self.cols[1:]:
+            op(out, q[c], out=out)
+        return out
+
+    def sweeps(self, x: np.ndarray, count: int, rtol: float = 1e-9) -> np.ndarray:
+        for k in range(1, count + 1):
+            new = self.best(self.q(x))
+            if k % 10 == 0 and np.all(np.abs(new - x) <= rtol * (1 + np.abs(new))):
+                return new
+            x = new
+        return x
+
+    def greedy(self, x: np.ndarray, choice: np.ndarray | None):
+        """Per state the first slot within rounding of the best; with ``choice``,
+        only where that is strictly better than the current slot."""
+        Q = self.q(x)
+        b = self.best(Q)
+        sign = 1.0 if self.kind == "distance" else -1.0
+        scale = 1 + np.abs(b)
+        near = sign * (Q - b[self.owner]) <= 1e-12 * scale[self.owner]
+        cand = np.flatnonzero(near)
+        pick = cand[np.searchsorted(cand, self.first)]
+        if choice is None:
+            return pick, True
+        better = sign * (Q[choice] - b) > 1e-11 * scale
+        if not better.any():
+            return choice, False
+        return np.where(better, pick, choice), True
+
+    def proper(self, choice: np.ndarray, fallback: np.ndarray) -> np.ndarray:
+        """``choice`` with the progress slot ``fallback`` wherever the chain would
+        not leave the block (so that its system is non-singular)."""
+        while True:
+            reach = self.leaves(choice)
+            if reach.all():
+                return choice
+            fixed = np.where(reach, choice, fallback)
+            if np.array_equal(fixed, choice):
+                raise ValueError("the progress slots do not leave the block")
+            choice = fixed
+
+    def leaves(self, choice: np.ndarray) -> np.ndarray:
+        """Per state whether the chain of ``choice`` can leave the block from it."""
+        from quadlab.objectives.stochastic.evaluate import _backward
+
+        C = self.P[choice].tocoo()
+        return _backward(len(choice), C.row, C.col, self.exit[choice])
+
+    def evaluate(self, choice: np.ndarray, x0: np.ndarray) -> np.ndarray:
+        import scipy.sparse as sp
+        from scipy.sparse.linalg import splu
+
+        M = (sp.identity(len(choice), format="csr") - self.P[choice]).tocsc()
+        b = self.c[choice]
+        if self.lu is not None and (choice != self.lu_choice).sum() <= _KRYLOV_ROWS:
+            x = self._krylov(M, b, x0)
+            if x is not None:
+                return x
+        self.lu, self.lu_choice = splu(M, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True}), choice.copy()
+        return self.lu.solve(b)
+
+    def _krylov(self, M, b: np.ndarray, x0: np.ndarray) -> np.ndarray | None:
+        from scipy.sparse.linalg import LinearOperator, gmres
+
+        lu = self.lu
+        pre = LinearOperator(M.shape, matvec=lu.solve, dtype=float)
+        x, _ = gmres(M, b, x0=x0, M=pre, rtol=1e-15, atol=0.0, restart=_KRYLOV_RESTART, maxiter=_KRYLOV_CYCLES)
+        # one refinement step with the old factorisation, then the acceptance test
+        x = x + lu.solve(b - M @ x)
+        r = np.abs(b - M @ x).max() if len(b) else 0.0
+        return x if r <= _RESIDUAL * (1 + np.abs(x).max()) else None
+
+
+class BlockEngine:
+    """The blocks of an MDP objective, solved in topological order.
+
+    Parameters
+    ----------
+    A : the structure's arrays (no adversarial slots).
+    kind : ``"distance"`` (minimise) or ``"probability"`` (maximise).
+    ok : per slot whether it may be chosen.
+    live : per state whether its value is unknown (the other states' values are
+        given to :meth:`solve`).
+    fallback : per state a progress slot (an ``ok`` slot along which the target
+        is reached with positive probability).
+    """
+
+    def __init__(self, A: Arrays, kind: str, ok: np.ndarray, live: np.ndarray, fallback: np.ndarray,
+                 min_block: int = MIN_BLOCK):
+        self.A, self.kind, self.ok = A, kind, ok
+        self.fallback = fallback
+        self.blocks = topological_blocks(A, ok, live, min_block)
+        self._pos = np.full(A.n, -1, dtype=np.int64)
+        self._made: dict[int, _Block] = {}
+
+    def _block(self, i: int) -> _Block:
+        if i not in self._made:
+            self._made[i] = _Block(self.A, self.blocks[i], self.ok, self.kind, self._pos)
+        return self._made[i]
+
+    def _local(self, blk: _Block, global_slots: np.ndarray) -> np.ndarray:
+        return np.searchsorted(blk.slots, global_slots)
+
+    def solve(self, V: np.ndarray, start: np.ndarray, h: np.ndarray | None):
+        """Optimal values and slots. ``V``: the values of the states that are not
+        live (updated in place with the others); ``start``: per state a first
+        slot (used where it is ``ok``); ``h``: optimistic distances to start
+        value iteration from (distance), or None (no sweeps).
+
+        Returns ``(V, choice, rounds)``, rounds the most any block needed."""
+        choice = np.full(self.A.n, -1, dtype=np.int64)
+        most = 0
+        w_min = float(self.A.slot_weight[self.ok].min()) if self.ok.any() else 1.0
+        for i, states in enumerate(self.blocks):
+            blk = self._block(i)
+            blk.fix_exits(V)
+            fb = self._local(blk, self.fallback[states])
+            if h is not None:
+                x = h[states].astype(float)
+                width = (x.max() - x.min()) / max(w_min, 1e-300) if len(x) else 0.0
+                x = blk.sweeps(x, int(min(SWEEPS_PER_MOVE * width + 20, MAX_SWEEPS)))
+                ch, _ = blk.greedy(x, None)
+            else:
+                st = start[states]
+                loc = self._local(blk, np.maximum(st, 0))
+                valid = (st >= 0) & (loc < len(blk.slots))
+                valid[valid] = blk.slots[loc[valid]] == st[valid]
+                ch = np.where(valid, loc, fb)
+                x = np.zeros(len(states))
+            rounds = 0
+            while True:
+                rounds += 1
+                ch = blk.proper(ch, fb)
+                x = blk.evaluate(ch, x)
+                improved, changed = blk.greedy(x, ch)
+                if not changed:
+                    break
+                ch = improved
+                if rounds <= _LOOKAHEAD_ROUNDS:
+                    # look further than one step: sweeps from the exact values
+                    # (monotone towards the optimum), then their greedy strategy;
+                    # only in the first rounds (it need not improve, so strategy
+                    # iteration alone has the last word and terminates)
+                    ahead, moved = blk.greedy(blk.sweeps(x, ROUND_SWEEPS, rtol=0.0), ch)
+                    ch = ahead if moved else improved
+            most = max(most, rounds)
+            V[states] = x
+            choice[states] = blk.slots[ch]
+        return V, choice, most
