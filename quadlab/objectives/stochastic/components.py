@@ -43,6 +43,8 @@ Examples
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from quadlab.objectives.stochastic.structure import Arrays, ranges
@@ -132,7 +134,8 @@ class _Block:
         self.out_slot, self.out_succ, self.out_prob = eslot[out], t[out], p[out]
         self.exit = np.bincount(self.out_slot, weights=self.out_prob, minlength=len(sl)) > 0
         self.weight = A.slot_weight[sl] if kind == "distance" else np.zeros(len(sl))
-        self.lu, self.lu_choice = None, None
+        self.lu: Any = None  # scipy's SuperLU object of the last factorised chain
+        self.lu_choice: Any = None  # and the strategy it belongs to
         pos[states] = -1
 
     def fix_exits(self, V: np.ndarray) -> None:

@@ -2,25 +2,29 @@
 
 Both solvers are strategy iteration with exact evaluation:
 
-1. the graph pre-computations of :mod:`.graph` give the states of value 0
+1. the graph pre-computations of :mod:`.attractors` give the states of value 0
    (max-probability) or the almost-sure states and the slots that keep the play
    in them (expected-distance), and a first strategy that makes progress
-   (attractor rank), improved greedily on optimistic distances (for
-   expected distances on large structures, refined by value iteration,
-   :mod:`.warm`, so that step 3 rarely needs more than one round);
-2. the strategy is evaluated exactly (:func:`.evaluate.chain_values`, against
-   the adversary's best response on a game);
-3. each state switches to a strictly better slot, until none is better.
+   (attractor rank), improved greedily on optimistic distances;
+2. on an MDP (no adversarial slot) the states are then solved block by block,
+   strongly connected components in topological order (:mod:`.components`:
+   value iteration inside a block for distances, then strategy iteration with
+   exact evaluations that reuse the block's LU factorisation);
+3. on a game, the strategy is evaluated exactly on the whole structure
+   (:func:`.evaluate.chain_values`, against the adversary's best response) and
+   each state switches to a strictly better slot, until none is better.
 
 The values of the last strategy are a fixed point of the Bellman operator that
 is attained by that strategy, so they are the optimum (for the probability:
 the least fixed point is the value and is below any attained value; for the
 distance: the fixed point on the almost-sure states is unique with positive
 weights).  ``residual`` reports how far the Bellman operator moves them
-(rounding only).  Among optimal slots the policy prefers progress (attractor
-rank among the optimal slots, for probabilities), then the earlier slot, i.e.
-the earlier region in the file; the final policy is evaluated again and the
-reported numbers are its own.
+(rounding only).  On games, among optimal slots the policy prefers progress
+(attractor rank among the optimal slots, for probabilities), then the earlier
+slot, i.e. the earlier region in the file, and the final policy is evaluated
+again; on MDPs the block engine's strategy is kept (it took the first slot
+within rounding of the best wherever it switched, and leaves every block with
+positive probability).  The reported numbers are the policy's own.
 
 Examples
 --------
@@ -69,7 +73,8 @@ class StochasticPolicy:
     value : the value at the start, before the initial property is sensed.
     probability, expected_distance : of the policy against, each, its own worst
         adversary (expected_distance None when infinite).
-    iterations : strategy-improvement rounds of the controller.
+    iterations : strategy-improvement rounds of the controller (on an MDP,
+        the most rounds any block of :mod:`.components` needed).
     residual : ``max |B(V) - V|`` over the states (the Bellman residual).
     reason : why ``expected_distance`` is infinite, if it is.
     """
@@ -162,22 +167,15 @@ def _optimistic(A: Arrays, kind: str, allowed: np.ndarray | None) -> np.ndarray 
     return np.where(np.isfinite(h), h, big)
 
 
-def _heuristic_start(A: Arrays, choice: np.ndarray, kind: str, allowed: np.ndarray | None):
-    """A first strategy close to optimal, so that strategy iteration needs few
-    exact evaluations: per state the slot with the smallest expected optimistic
-    distance to go ``w + sum p h(successor)`` (:func:`_optimistic`).  Where that
-    strategy would not reach acceptance (distance), the progress strategy
-    ``choice`` is kept; strategy iteration then only improves.
-
-    Returns ``(strategy, evaluation)``: the evaluation ``(V, adv)`` of that
-    strategy when it is already known (else None), for :func:`_iterate`."""
-    h = _optimistic(A, kind, allowed)
+def _heuristic_start(A: Arrays, choice: np.ndarray) -> np.ndarray:
+    """A first max-probability strategy close to optimal, so that strategy
+    iteration needs few exact evaluations: per state (where ``choice`` has a
+    slot) the slot with the fewest expected optimistic moves to go
+    ``1 + sum p h(successor)`` (:func:`_optimistic`)."""
+    h = _optimistic(A, "probability", None)
     if h is None:
-        return choice, None
-    ok = np.ones(A.n_slots, dtype=bool) if allowed is None else allowed
-    w = A.slot_weight if kind == "distance" else np.ones(A.n_slots)
-    Q = w + np.add.reduceat(h[A.succ] * A.prob, A.succ_ptr[:-1])
-    Q = np.where(ok, Q, np.inf)
+        return choice
+    Q = 1.0 + np.add.reduceat(h[A.succ] * A.prob, A.succ_ptr[:-1])
     best = A.per_state(Q, False, np.inf)
     has = (np.diff(A.slot_ptr) > 0) & ~A.final
     near = Q <= best[A.slot_state] + 1e-12 * (1 + np.abs(best[A.slot_state]))
@@ -186,13 +184,7 @@ def _heuristic_start(A: Arrays, choice: np.ndarray, kind: str, allowed: np.ndarr
     greedy = choice.copy()
     if len(states):
         greedy[states] = cand[np.searchsorted(cand, A.slot_ptr[states])]
-    if kind == "probability":
-        greedy = np.where(choice < 0, choice, greedy)
-    if kind == "distance":
-        Vg, adv = _evaluate(A, greedy, kind)
-        kept = np.where(np.isfinite(Vg) | A.final, greedy, choice)
-        return kept, ((Vg, adv) if np.array_equal(kept, greedy) else None)
-    return greedy, None
+    return np.where(choice < 0, choice, greedy)
 
 
 def _iterate(A: Arrays, choice: np.ndarray, kind: str, allowed: np.ndarray | None, max_rounds: int, known=None):
@@ -300,7 +292,7 @@ def max_probability(S, *, max_rounds: int = 100_000) -> StochasticPolicy:
     engine = None
     if not A.adversarial.any():
         # an MDP: component by component (.components)
-        start = np.where(zero, choice, _heuristic_start(A1, choice, "probability", None)[0])
+        start = np.where(zero, choice, _heuristic_start(A1, choice))
         live = ~zero & ~A.final
         engine = BlockEngine(A, "probability", np.ones(A.n_slots, dtype=bool), live, slot)
         V, found, rounds = engine.solve(A.final.astype(float), start, None)
