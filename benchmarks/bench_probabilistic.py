@@ -157,6 +157,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[20, 65, 204], help="grid sides N (about 24 N^2 transitions)")
     ap.add_argument("--repeat", type=int, default=3, help="best of this many runs of each solver")
+    ap.add_argument("--objectives", nargs="+", choices=["max-probability", "expected-distance"],
+                    default=["max-probability", "expected-distance"], help="the objectives to run")
     args = ap.parse_args(argv)
     import scipy.sparse.csgraph  # noqa: F401  (imported before timing: not part of a solve)
     import scipy.sparse.linalg  # noqa: F401
@@ -169,7 +171,7 @@ def main(argv=None) -> int:
         have_storm = False
         print("stormpy is not installed: our times only")
     print("command: PYTHONPATH=. .venv/bin/python benchmarks/bench_probabilistic.py --sizes "
-          + " ".join(map(str, args.sizes)) + f" --repeat {args.repeat}")
+          + " ".join(map(str, args.sizes)) + f" --repeat {args.repeat} --objectives " + " ".join(args.objectives))
     print(f"{'N':>4} {'objective':<18} {'transitions':>12} {'ours (s)':>9} {'Storm (s)':>9} {'ratio':>6} {'ours':>14} {'Storm':>14}"
           f" {'ours MB':>8} {'Storm MB':>8}")
     with tempfile.TemporaryDirectory() as tmp:
@@ -178,6 +180,8 @@ def main(argv=None) -> int:
                 ("max-probability", traps_of(N), max_probability, 'Pmax=? [F "accepting"]'),
                 ("expected-distance", None, expected_distance, 'R{"distance"}min=? [F "accepting"]'),
             ):
+                if objective not in args.objectives:
+                    continue
                 S = grid_structure(N, traps)
                 runs = [in_child(our_time, solver, S) for _ in range(args.repeat)]
                 best, value = min(r[0][0] for r in runs), runs[0][0][1]
