@@ -5,6 +5,7 @@ view, :class:`quadlab.structure.Arrays`.
 
 * :mod:`.attractors`: attractors, probability-0 and almost-sure sets;
 * :mod:`.evaluate`: exact evaluation of fixed strategies, the adversary's best response;
+* :mod:`.components`: MDPs solved component by component (SCCs in topological order);
 * :mod:`.solve`: max-probability and expected-distance policies;
 * :mod:`.warm`: the value-iteration warm start of the expected distance;
 * :mod:`.budget_product`: the product augmented with the distance spent, and the budget policy;
