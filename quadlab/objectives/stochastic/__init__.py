@@ -7,7 +7,7 @@ view, :class:`quadlab.structure.Arrays`.
 * :mod:`.evaluate`: exact evaluation of fixed strategies, the adversary's best response;
 * :mod:`.components`: MDPs solved component by component (SCCs in topological order);
 * :mod:`.solve`: max-probability and expected-distance policies;
-* :mod:`.warm`: the value-iteration warm start of the expected distance;
+* :mod:`.components`: the solvers of the MDP objectives block by block (strongly connected components in topological order);
 * :mod:`.budget_product`: the product augmented with the distance spent, and the budget policy;
 * :mod:`.sampling`: the policy the control automaton runs, and sampled runs;
 * :mod:`.storm`: the PRISM model and Storm's values, for the tests.
