@@ -1,18 +1,23 @@
-"""Speed of the closed-loop Drake simulation (quadlab.simulation).
+"""Speed of the closed-loop Drake simulation (quadlab.simulation), as ratios to a C++ baseline.
 
 Flies the paper's long run (Run 2: r5 -> r1 -> r2 -> r3 -> r5, the worst case of
-the optimal policy) with each controller and prints simulated seconds per
-wall-clock second of the closed loop (``SimulationResult.wall_time`` covers
-``Simulator.AdvanceTo`` only; building the diagram is listed separately).
-Goal (issue 10): 100x faster than real time with PID and without recording.
+the optimal policy) with each fidelity and controller and, in the same run, a
+pure-C++ baseline of the same route (issue 18): Drake's QuadrotorPlant, an LQR
+``AffineSystem`` about hover, a 200 Hz ``ZeroOrderHold``, a ``TrajectorySource``
+of the route flown, RK3 at accuracy 1e-4 with a 5 ms maximum step.  Only
+``Simulator.AdvanceTo`` is timed (``SimulationResult.wall_time``).  Each loop's
+wall time per simulated second is printed as a ratio to the baseline's (medians
+over the repeats, the baseline timed between the flights so that the machine's
+load hits both alike).  Goals: fast <= 3.5x the baseline, exact <= 7x.
 
 Usage::
 
-    .venv/bin/python benchmarks/bench_simulation.py [--repeat N] [--extra] [--profile]
+    .venv/bin/python benchmarks/bench_simulation.py [--repeat N] [--extra] [--camera] [--profile]
 
 ``--extra`` adds rows for a run with a gust (the Python disturbance plant), the
-constant-velocity filter and a meshcat recording.  ``--profile`` prints where
-the time of one PID flight goes (cProfile, by own time): what limits the speed.
+constant-velocity filter and a meshcat recording; ``--camera`` the flights that
+sense with the onboard camera (and the cost of one frame).  ``--profile`` prints
+where the time of one exact PID flight goes (cProfile, by own time).
 """
 
 from __future__ import annotations
@@ -22,13 +27,14 @@ import statistics
 import time
 from pathlib import Path
 
+import numpy as np
+
 from quadlab import environment_graph, load_environment
-from quadlab.simulation import FlightConfig, Gust, MocapConfig, ProjectorConfig, simulate
+from quadlab.simulation import FlightConfig, Gust, LqrWeights, MocapConfig, Profile, ProjectorConfig, simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 RUN2 = ["base", "rwd2", "dmg1", "rwd3", "base"]
 ROUTE2 = ["r5", "r1", "r2", "r3", "r5"]
-GOAL = 100.0
 
 
 class ScriptedRoute:
@@ -70,60 +76,160 @@ class _RouteRun:
 
 
 def measure(env, E, repeat: int, **kw):
+    """``repeat`` flights of Run 2 with FlightConfig fields ``kw``: (sim_time, wall_time, build, result)."""
     rows = []
     config = FlightConfig(projector=ProjectorConfig("observe", tuple(RUN2)), **kw)
     for _ in range(repeat):
-        t0, c0 = time.perf_counter(), time.process_time()
+        t0 = time.perf_counter()
         r = simulate(env, E, ScriptedRoute(ROUTE2), config)
-        total, cpu = time.perf_counter() - t0, time.process_time() - c0
+        total = time.perf_counter() - t0
         assert r.regions == ROUTE2, r.failures
-        r.cpu_time = cpu  # the whole call's CPU time: what a loaded machine does not inflate
         rows.append((r.sim_time, r.wall_time, total - r.wall_time, r))
     return rows
+
+
+def route_trajectory(env, E, result, profile=Profile()):
+    """The setpoints of a flight of Run 2 as one PiecewisePolynomial (the plans at the times the
+    supervisor adopted them: take-off, the paths, the landing)."""
+    from pydrake.trajectories import PiecewisePolynomial
+
+    from quadlab.abstraction.environment_graph import edge_path
+    from quadlab.simulation.trajectory import path_plan, vertical_plan
+
+    p = profile
+    x0, y0 = env.region(ROUTE2[0]).center
+    plans = [vertical_plan((x0, y0), 0.0, p.altitude, 0.0, p.climb_speed, p.max_acceleration)]
+    for t, kind, detail in result.events:
+        if kind == "path":
+            a, b = detail.split("->")
+            plans.append(path_plan(edge_path(E, a, b), p.altitude, t, p.cruise_speed, p.max_acceleration))
+        elif kind == "accepted":
+            x, y = env.region(detail).center
+            plans.append(vertical_plan((x, y), p.altitude, 0.0, t, p.climb_speed, p.max_acceleration))
+    breaks, pos, vel = [], [], []
+    for plan in plans:
+        b, q, v = plan.knots()
+        keep = [k for k, t in enumerate(b) if not breaks or t > breaks[-1] + 1e-9]
+        breaks += [b[k] for k in keep]
+        pos += [q[:, k] for k in keep]
+        vel += [v[:, k] for k in keep]
+    return PiecewisePolynomial.CubicHermite(breaks, np.array(pos).T, np.array(vel).T)
+
+
+def baseline(trajectory, sim_time: float) -> float:
+    """Wall time of ``AdvanceTo`` of the pure-C++ loop flying ``trajectory`` for ``sim_time``."""
+    from pydrake.examples import QuadrotorPlant
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import AffineSystem, Multiplexer, TrajectorySource, ZeroOrderHold
+
+    from quadlab.simulation.fast_loop import _reference
+    from quadlab.simulation.quadrotor import quadrotor_parameters
+    from quadlab.simulation.tracking import lqr_gain
+
+    builder = DiagramBuilder()
+    plant = builder.AddSystem(QuadrotorPlant())
+    params = quadrotor_parameters(plant)
+    K = lqr_gain(QuadrotorPlant(), params, LqrWeights())
+    source = builder.AddSystem(TrajectorySource(trajectory, 2, True))
+    mux = builder.AddSystem(Multiplexer([12, 9]))
+    D = np.hstack([-K, K @ _reference(params)])
+    D[:, 12 + 8] += params.m / (4 * params.kF)
+    lqr = builder.AddSystem(AffineSystem(np.zeros((0, 0)), np.zeros((0, 21)), np.zeros(0), np.zeros((4, 0)), D,
+                                         np.full(4, params.hover_input)))
+    zoh = builder.AddSystem(ZeroOrderHold(0.005, 4))
+    builder.Connect(plant.get_output_port(0), mux.get_input_port(0))
+    builder.Connect(source.get_output_port(), mux.get_input_port(1))
+    builder.Connect(mux.get_output_port(), lqr.get_input_port())
+    builder.Connect(lqr.get_output_port(), zoh.get_input_port())
+    builder.Connect(zoh.get_output_port(), plant.get_input_port(0))
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    root = simulator.get_mutable_context()
+    x0 = trajectory.value(0.0).ravel()
+    plant.GetMyMutableContextFromRoot(root).SetContinuousState(np.r_[x0, np.zeros(9)])
+    zoh.SetVectorState(zoh.GetMyMutableContextFromRoot(root), np.full(4, params.hover_input))
+    integ = simulator.get_mutable_integrator()
+    from pydrake.systems.analysis import ResetIntegratorFromFlags
+
+    ResetIntegratorFromFlags(simulator, "runge_kutta3", 0.005)
+    integ = simulator.get_mutable_integrator()
+    integ.set_target_accuracy(1e-4)
+    integ.set_maximum_step_size(0.005)
+    simulator.Initialize()
+    t0 = time.perf_counter()
+    simulator.AdvanceTo(sim_time, False)
+    wall = time.perf_counter() - t0
+    err = np.linalg.norm(plant.GetMyContextFromRoot(root).get_continuous_state_vector().CopyToVector()[:3]
+                         - trajectory.value(sim_time).ravel())
+    assert err < 0.05, f"the baseline did not follow the route ({err:.3f} m off at the end)"
+    return wall
+
+
+CASES = [("fast pid", dict(fidelity="fast", controller="pid")), ("fast lqr", dict(fidelity="fast", controller="lqr")),
+         ("exact pid", dict(controller="pid")), ("exact lqr", dict(controller="lqr"))]
+GOALS = {"fast": 3.5, "exact": 7.0}
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--extra", action="store_true", help="also time a gust, the 'cv' filter and recording")
-    parser.add_argument("--profile", action="store_true", help="where the time of one PID flight goes")
+    parser.add_argument("--camera", action="store_true", help="also fly with the onboard camera")
+    parser.add_argument("--profile", action="store_true", help="where the time of one exact PID flight goes")
     args = parser.parse_args(argv)
 
     env = load_environment(ROOT / "data" / "surveillance.yaml")
     E = environment_graph(env)
-    cases = [("pid", {}), ("lqr", {})]
+    cases = list(CASES)
     if args.extra:
         cases += [
-            ("pid + gust", dict(gust=Gust(28.0, 1.0, (0.0, 0.3)))),
-            ("lqr + gust", dict(controller="lqr", gust=Gust(28.0, 1.0, (0.0, 0.3)))),
-            ("pid + cv filter", dict(mocap=MocapConfig(model="cv"))),
-            ("pid + recording", dict(record=True)),
+            ("exact pid + gust", dict(gust=Gust(28.0, 1.0, (0.0, 0.3)))),
+            ("fast pid + gust", dict(fidelity="fast", gust=Gust(28.0, 1.0, (0.0, 0.3)))),
+            ("exact pid + cv", dict(mocap=MocapConfig(model="cv"))),
+            ("exact pid + record", dict(record=True)),
         ]
-    print(f"Run 2 route {' -> '.join(ROUTE2)}, {args.repeat} repeats, goal >= {GOAL:.0f}x real time")
-    header = (f"{'case':18s} {'sim [s]':>8s} {'wall best':>10s} {'wall median':>12s} {'x real time':>12s} "
-              f"{'x (CPU)':>8s} {'build [s]':>10s}  ok")
+    if args.camera:
+        cases += [(f"{f} {c} + camera", dict(fidelity=f, controller=c, sensing="camera"))
+                  for f in ("fast", "exact") for c in ("pid", "lqr")]
+    first = measure(env, E, 1, fidelity="fast")[0][3]
+    trajectory = route_trajectory(env, E, first)
+    sim_base = first.sim_time
+    baseline(trajectory, sim_base)  # warm
+    times: dict = {name: [] for name, _ in cases}
+    base: list = []
+    flights: dict = {}
+    for _ in range(args.repeat):
+        for name, kw in cases:
+            base.append(baseline(trajectory, sim_base) / sim_base)
+            (sim, wall, build, r), = measure(env, E, 1, **kw)
+            times[name].append(wall / sim)
+            flights[name] = r
+    b = statistics.median(base)
+    print(f"Run 2 route {' -> '.join(ROUTE2)}, {args.repeat} repeats (medians)")
+    print(f"baseline (C++ QuadrotorPlant + LQR AffineSystem + 200 Hz ZOH + TrajectorySource, RK3 1e-4, max step 5 ms): "
+          f"{1 / b:.0f}x real time, {1000 * b:.2f} ms per simulated s")
+    header = (f"{'case':24s} {'ms/sim s':>9s} {'x real time':>12s} {'x baseline':>11s} {'goal':>6s} "
+              f"{'flown/plan':>11s} {'max err cm':>11s}  ok")
     print(header)
     print("-" * len(header))
-    worst = float("inf")
-    for name, kw in cases:
-        kw = dict(kw)
-        kw.setdefault("controller", name.split()[0])
-        rows = measure(env, E, args.repeat, **kw)
-        sim = rows[0][0]
-        walls = [w for _, w, _, _ in rows]
-        build = statistics.median(b for _, _, b, _ in rows)
-        best = min(walls)
-        factor = sim / best
-        if name in ("pid", "lqr"):
-            worst = min(worst, factor)
-        ok = "yes" if factor >= GOAL else "NO"
-        cpu = min(r.cpu_time for _, _, _, r in rows)
-        print(f"{name:18s} {sim:8.2f} {best:10.3f} {statistics.median(walls):12.3f} {factor:12.1f} {sim / cpu:8.1f} "
-              f"{build:10.3f}  {ok}")
-    print("x (CPU): simulated seconds per CPU second of the whole simulate call (build and figures included)")
-    print(f"\nslowest controller: {worst:.1f}x real time ({'meets' if worst >= GOAL else 'misses'} the {GOAL:.0f}x goal)")
+    for name, _ in cases:
+        m = statistics.median(times[name])
+        r = flights[name]
+        goal = GOALS.get(name.split()[0]) if name in dict(CASES) else None
+        ok = "" if goal is None else ("yes" if m / b <= goal else "NO")
+        print(f"{name:24s} {1000 * m:9.2f} {1 / m:12.1f} {m / b:11.2f} {'' if goal is None else f'<= {goal:g}':>6s} "
+              f"{r.flown_distance / r.planned_distance:11.4f} {100 * r.max_tracking_error:11.2f}  {ok}")
+        if getattr(r, "camera_frames", None):
+            print(f"{'':24s} camera: {r.camera_frames} frames, {r.misreads} misreads, "
+                  f"start-up {r.camera_startup_s:.2f} s (not in wall time)")
+    if args.camera:
+        for f in ("fast", "exact"):
+            for c in ("pid", "lqr"):
+                ratio = statistics.median(times[f"{f} {c} + camera"]) / statistics.median(times[f"{f} {c}"])
+                print(f"camera / projector flight time, {f} {c}: {ratio:.3f} (goal <= 1.2)")
     print("reproduce: .venv/bin/python benchmarks/bench_simulation.py" + (" --extra" if args.extra else "")
-          + f" --repeat {args.repeat}")
+          + (" --camera" if args.camera else "") + f" --repeat {args.repeat}")
     if args.profile:
         profile(env, E)
 

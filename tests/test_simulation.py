@@ -319,6 +319,8 @@ def test_paper_runs(env, E, controller, observe, route):
     assert_clean(r, env, E, route)
     assert r.observations == observe
     assert r.max_tracking_error < 0.05
+    if route == ROUTE2:  # issue 18's flight quality on Run 2 (the fast loop's is in test_fast_loop.py)
+        assert abs(r.flown_distance / r.planned_distance - 1) < 0.02 and r.max_tracking_error < 0.02
     assert r.controller == controller
     assert len(r.t) == len(r.position) == len(r.estimate) == len(r.setpoint) > 100
     kinds = [k for _, k, _ in r.events]

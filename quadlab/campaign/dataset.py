@@ -32,7 +32,7 @@ from pathlib import Path
 
 from quadlab.io.writing import atomic_path
 
-__all__ = ["COLUMNS", "STATUSES", "DatasetWriter", "error_row", "finished_flights", "read_rows", "schema"]
+__all__ = ["COLUMNS", "OPTIONAL_COLUMNS", "STATUSES", "DatasetWriter", "error_row", "finished_flights", "read_rows", "schema"]
 
 _STR, _F64, _I64, _BOOL, _STRS = "string", "float64", "int64", "bool", "list<string>"
 #: The columns of a flight's row, in order, with their types: the key, the
@@ -48,30 +48,39 @@ COLUMNS = (
     ("sim_time", _F64), ("wall_time", _F64), ("failures", _STRS),
     ("worst_case_distance", _F64), ("status", _STR), ("error", _STR), ("worker", _STR),
 )
+#: Columns a part file has only when its rows carry them: the optional axes of the
+#: campaign file (``fidelity``, ``sensing``) and the camera's figures.
+OPTIONAL_COLUMNS = (("fidelity", _STR), ("sensing", _STR), ("camera_frames", _I64), ("misreads", _I64),
+                    ("camera_startup_s", _F64))
 #: ``status`` values: accepted with no failure, flown but failed, or the flight raised.
 STATUSES = ("success", "failed", "error")
 
 
-def schema():
-    """The pyarrow schema of :data:`COLUMNS` (every column nullable)."""
+def schema(optional=()):
+    """The pyarrow schema of :data:`COLUMNS` and the ``optional`` ones of
+    :data:`OPTIONAL_COLUMNS` (every column nullable)."""
     import pyarrow as pa
 
     types = {_STR: pa.string(), _F64: pa.float64(), _I64: pa.int64(), _BOOL: pa.bool_(), _STRS: pa.list_(pa.string())}
-    return pa.schema([(name, types[t]) for name, t in COLUMNS])
+    return pa.schema([(name, types[t]) for name, t in _columns(optional)])
+
+
+def _columns(optional=()) -> tuple:
+    return COLUMNS + tuple(c for c in OPTIONAL_COLUMNS if c[0] in optional)
 
 
 def error_row(params: dict, message: str, worker: str | None = None, worst_case: float | None = None) -> dict:
     """The row of a flight that raised: its parameters, status ``error`` and the message."""
     row = {name: None for name, _ in COLUMNS}
-    row.update({k: params[k] for k in params if k in row})
+    row.update({k: params[k] for k in params if k in row or k in dict(OPTIONAL_COLUMNS)})
     row.update(status="error", error=message, worker=worker, worst_case_distance=worst_case)
     return row
 
 
-def _clean(row: dict) -> dict:
+def _clean(row: dict, optional=()) -> dict:
     """JSON-style values for Arrow: non-finite floats become null (as in ``--json``)."""
     out = {}
-    for name, t in COLUMNS:
+    for name, t in _columns(optional):
         v = row.get(name)
         if t == _F64 and v is not None:
             v = float(v)
@@ -97,15 +106,16 @@ class DatasetWriter:
         import pyarrow.parquet as pq
 
         fresh, seen = [], set()
+        optional = tuple(name for name, _ in OPTIONAL_COLUMNS if any(name in r for r in rows))
         for r in rows:
             n = int(r["flight"])
             if n not in self.written and n not in seen:
                 seen.add(n)
-                fresh.append(_clean(r))
+                fresh.append(_clean(r, optional))
         if not fresh:
             return 0
         fresh.sort(key=lambda r: r["flight"])
-        table = pa.Table.from_pylist(fresh, schema=schema())
+        table = pa.Table.from_pylist(fresh, schema=schema(optional))
         name = f"part-{fresh[0]['flight']:08d}-{uuid.uuid4().hex[:8]}.parquet"
         with atomic_path(self.path / name) as tmp:
             pq.write_table(table, tmp)
@@ -139,7 +149,8 @@ def read_rows(path: str | os.PathLike):
     parts = _parts(Path(path))
     if not parts:
         return schema().empty_table().to_pandas()
-    table = pa.concat_tables([pq.read_table(p, schema=schema()) for p in parts])
+    optional = {name for p in parts for name in pq.read_schema(p).names if name in dict(OPTIONAL_COLUMNS)}
+    table = pa.concat_tables([pq.read_table(p, schema=schema(optional)) for p in parts])
     df = table.to_pandas()
     df = df.drop_duplicates("flight", keep="first").sort_values("flight", kind="stable").reset_index(drop=True)
     return df if isinstance(df, pd.DataFrame) else pd.DataFrame(df)

@@ -119,7 +119,8 @@ def fly(synthesis: _Synthesis, params: dict, timeout_s: float | None) -> tuple[d
 
     t0 = time.perf_counter()
     try:
-        config = FlightConfig.from_parameters(**{k: params[k] for k in FlightConfig.PARAMETERS})
+        names = (*FlightConfig.PARAMETERS, *(k for k in FlightConfig.OPTIONAL_PARAMETERS if k in params))
+        config = FlightConfig.from_parameters(**{k: params[k] for k in names})
         result = simulate(synthesis.environment, synthesis.graph, synthesis.control_automaton, config,
                           wall_timeout=timeout_s)
     except Exception as exc:

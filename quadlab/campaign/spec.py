@@ -11,6 +11,8 @@ Cartesian product, one flight per combination::
     objective: worst-case       # one value or a list (an axis)
     budget: [8.0, 10.0]         # with objective budget: one value or a list
     controllers: [pid, lqr]
+    fidelity: [exact, fast]     # optional: the closed loop (rows carry it only when given)
+    sensing: [projector, camera]  # optional: how the vehicle reads a region
     projector: [adversary, {random: 20}]   # 20 replicates; {sample: N} too
     faults:
       noise: [0.0005, 0.002]
@@ -21,8 +23,10 @@ Cartesian product, one flight per combination::
 
 Every axis but ``environments`` is optional, with the default of ``quadlab
 simulate``.  Flights are numbered in a fixed order: environments, missions,
-objectives, budgets, controllers, projectors (with their replicates), then the
-fault axes in the order written.  Paths are relative to the campaign file.
+objectives, budgets, controllers, fidelities, sensing, projectors (with their
+replicates), then the fault axes in the order written.  A fidelity and a fault
+value the fast loop cannot model (a dropout or a latency) are refused, naming
+both axes.  Paths are relative to the campaign file.
 Every error is one line naming the file and the field
 (:class:`CampaignSpecError`).
 
@@ -56,14 +60,17 @@ from quadlab.errors import InputError
 from quadlab.io.reading import show
 
 __all__ = ["CampaignSpec", "CampaignSpecError", "EnvironmentAxis", "load_spec", "parse_spec", "FAULT_AXES",
-           "ROW_PARAMETERS"]
+           "OPTIONAL_AXES", "ROW_PARAMETERS"]
 
 #: The fault axes and the default of each (that of ``quadlab simulate``).
 FAULT_AXES = {"noise": 0.0005, "dropout": 0.0, "latency": 0.0, "gust": None}
 #: The columns of a row that are its parameters, in the expansion order.
 ROW_PARAMETERS = ("environment", "mission", "objective", "budget", "controller", "projector", "noise", "dropout",
                   "latency", "gust", "seed")
-_TOP = ("name", "environments", "missions", "objective", "budget", "controllers", "projector", "faults", "timeout_s")
+_TOP = ("name", "environments", "missions", "objective", "budget", "controllers", "fidelity", "sensing", "projector",
+        "faults", "timeout_s")
+#: Optional axes: a row carries its value only when the campaign file names the axis.
+OPTIONAL_AXES = ("fidelity", "sensing")
 _GENERATORS = {"city": ("regions", "obstacles", "seeds"), "random": ("regions", "obstacles", "seeds")}
 #: Most flights one campaign file may expand to.
 MAX_FLIGHTS = 10_000_000
@@ -114,6 +121,7 @@ class CampaignSpec:
     faults: tuple[tuple[str, tuple], ...]  # (axis, values) in the order written
     timeout_s: float | None
     data: dict = field(repr=False, compare=False, default_factory=dict)
+    options: tuple[tuple[str, tuple[str, ...]], ...] = ()  # (optional axis, values) given in the file
 
     # ------------------------------------------------------------------ expansion
     def _per_mission(self) -> list[tuple]:
@@ -128,6 +136,8 @@ class CampaignSpec:
         """The number of flights, without expanding them."""
         n = len(self.environments) * len(self.missions) * len(self._per_mission()) * len(self.controllers)
         n *= sum(k for _, k in self.projectors)
+        for _, values in self.options:
+            n *= len(values)
         for _, values in self.faults:
             n *= len(values)
         return n
@@ -141,12 +151,14 @@ class CampaignSpec:
         """
         rows = []
         fault_names = [name for name, _ in self.faults]
+        option_names = [name for name, _ in self.options]
         defaults = {k: v for k, v in FAULT_AXES.items() if k not in fault_names}
         for env in self.environments:
             path = (environment_paths or {}).get(env.name) or env.path or f"environments/{env.name}.yaml"
             for mission in self.missions:
                 formula = (missions_of or {}).get(env.name, "file") if mission == "file" else mission
-                for (objective, budget), controller in itertools.product(self._per_mission(), self.controllers):
+                for (objective, budget), controller, options in itertools.product(
+                        self._per_mission(), self.controllers, itertools.product(*(v for _, v in self.options))):
                     for mode, replicates in self.projectors:
                         for seed in range(replicates):
                             for values in itertools.product(*(v for _, v in self.faults)):
@@ -154,7 +166,9 @@ class CampaignSpec:
                                        "objective": objective, "budget": budget, "controller": controller,
                                        "projector": mode, **defaults, **dict(zip(fault_names, values)),
                                        "seed": seed}
-                                rows.append({k: row[k] for k in ("flight", *ROW_PARAMETERS)})
+                                row = {k: row[k] for k in ("flight", *ROW_PARAMETERS)}
+                                row.update(zip(option_names, options))
+                                rows.append(row)
         return rows
 
     def digest(self, environment_texts: dict[str, str] | None = None) -> str:
@@ -231,12 +245,13 @@ def parse_spec(data, source: str = "<memory>", base: str | Path = ".") -> Campai
             v.fail(f"controllers[{k}]", f"unknown controller {show(c)} (choose from {', '.join(CONTROLLERS)})")
     projectors = _projectors(v, data.get("projector", ["adversary"]))
     faults = _faults(v, data.get("faults", {}))
+    options = _options(v, data, faults)
     timeout = data.get("timeout_s", 300)
     timeout = None if timeout is None else v.number(timeout, "timeout_s", minimum=0.0, strict=True)
 
     spec = CampaignSpec(name=name, source=source, environments=envs, missions=missions, objectives=objectives,
                         budgets=budgets, controllers=controllers, projectors=projectors, faults=faults,
-                        timeout_s=timeout, data=json.loads(json.dumps(data, default=str)))
+                        timeout_s=timeout, data=json.loads(json.dumps(data, default=str)), options=options)
     n = spec.count()
     if n == 0:
         v.fail("", "the campaign has no flights (an axis is an empty list)")
@@ -315,6 +330,32 @@ def _faults(v, value) -> tuple[tuple[str, tuple], ...]:
                 lo, hi = bounds[axis]
                 checked.append(v.number(item, where, minimum=lo, maximum=hi))
         out.append((axis, tuple(checked)))
+    return tuple(out)
+
+
+def _options(v, data: dict, faults) -> tuple[tuple[str, tuple[str, ...]], ...]:
+    """The optional axes given (fidelity, sensing), checked; a fidelity with a fault
+    value it cannot model is refused, naming both."""
+    from quadlab.simulation.flight_config import FIDELITIES, SENSING
+
+    out = []
+    for axis, choices in (("fidelity", FIDELITIES), ("sensing", SENSING)):
+        if axis not in data:
+            continue
+        values = v.list_of(data[axis], axis, _string, scalar=True)
+        for k, value in enumerate(values):
+            if value not in choices:
+                where = f"{axis}[{k}]" if isinstance(data[axis], list) else axis
+                v.fail(where, f"unknown {axis} {show(value)} (choose from {', '.join(choices)})")
+        out.append((axis, values))
+    fidelities = dict(out).get("fidelity", ())
+    if "fast" in fidelities:
+        where = f"fidelity[{fidelities.index('fast')}]" if isinstance(data["fidelity"], list) else "fidelity"
+        for axis, what in (("dropout", "motion-capture dropouts"), ("latency", "motion-capture latency")):
+            for j, value in enumerate(dict(faults).get(axis, ())):
+                if value:
+                    v.fail(where, f"fast with faults.{axis}[{j}] = {value:g}: fidelity fast cannot model {what} "
+                                  "(fly it with fidelity exact)")
     return tuple(out)
 
 

@@ -9,7 +9,7 @@ from quadlab.cli._common import UsageError, check_outputs, objective_args, missi
 
 
 def register(sub) -> None:
-    from quadlab.simulation.flight_config import CONTROLLERS
+    from quadlab.simulation.flight_config import CONTROLLERS, FIDELITIES, SENSING
 
     m = sub.add_parser("simulate", help="fly the mission in the Drake closed loop")
     mission_args(m)
@@ -25,6 +25,16 @@ def register(sub) -> None:
     m.add_argument("--seed", type=int, default=None,
                    help="seed of everything random in the flight: projector draws and sensor noise (default 0)")
     m.add_argument("--controller", choices=CONTROLLERS, default=CONTROLLERS[0])
+    m.add_argument("--fidelity", choices=FIDELITIES, default=FIDELITIES[0],
+                   help="exact: the faithful loop (faults, time-varying filter); fast: Drake's C++ systems, "
+                        "no dropout or latency (default exact)")
+    m.add_argument("--sensing", choices=SENSING, default=SENSING[0],
+                   help="projector: read what the projector shows; camera: an onboard camera's frame "
+                        "(default projector)")
+    m.add_argument("--camera-noise", type=float, default=None,
+                   help="camera pixel noise std, on colours in [0, 1] (with --sensing camera; default 0)")
+    m.add_argument("--camera-resolution", type=int, default=None,
+                   help="camera image side in pixels (with --sensing camera; default 64)")
     m.add_argument("--speed", type=float, default=0.5, help="cruise speed (m/s)")
     m.add_argument("--noise", type=float, default=0.0005, help="motion-capture noise std (m)")
     m.add_argument("--dropout", type=float, default=0.0, help="motion-capture dropout probability")
@@ -57,17 +67,21 @@ def flight_config_from_args(args):
         projector, observations = "sample", ()
     else:
         projector, observations = "adversary", ()
+    camera = {k: v for k, v in (("camera_noise", args.camera_noise), ("camera_resolution", args.camera_resolution))
+              if v is not None}
     try:
         return FlightConfig.from_parameters(
             controller=args.controller, projector=projector, observations=observations, noise=args.noise,
             dropout=args.dropout, latency=args.latency, gust=args.gust, seed=0 if seed is None else seed,
-            profile=Profile(cruise_speed=args.speed), max_time=args.max_time, record=bool(args.html))
+            profile=Profile(cruise_speed=args.speed), max_time=args.max_time, record=bool(args.html),
+            fidelity=args.fidelity, sensing=args.sensing, **camera)
     except ValueError as exc:
         raise UsageError(_name_the_option(str(exc))) from None
 
 
 _OPTIONS = {"mocap.noise_std": "--noise", "mocap.dropout": "--dropout", "mocap.latency": "--latency", "gust": "--gust",
-            "seed": "--seed", "max_time": "--max-time", "profile.cruise_speed": "--speed"}
+            "seed": "--seed", "max_time": "--max-time", "profile.cruise_speed": "--speed", "fidelity": "--fidelity",
+            "sensing": "--sensing", "camera_noise": "--camera-noise", "camera_resolution": "--camera-resolution"}
 
 
 def _name_the_option(message: str) -> str:

@@ -19,7 +19,7 @@ from shapely.geometry import LineString, Point
 from quadlab.abstraction.environment_graph import path_length
 from quadlab.errors import InputError
 from quadlab.simulation.config import FlightConfigError, check_number
-from quadlab.simulation.flight_config import FlightConfig
+from quadlab.simulation.flight_config import FAST_RATES, FlightConfig
 from quadlab.simulation.loop import build_closed_loop
 
 __all__ = ["SimulationResult", "dry_run", "simulate"]
@@ -73,6 +73,20 @@ class SimulationResult:
         taken (k,) and the measured positions (k, 3); lost samples are absent.
     html : str or None
         Self-contained meshcat page of the recording (``record_html=True``).
+    fidelity : str
+        The loop flown (``exact`` or ``fast``); in the JSON only when ``fast``.
+    sensing : str
+        ``projector`` or ``camera``; the camera's figures below are in the JSON
+        only with ``camera``.
+    camera_frames, misreads : int
+        Frames the camera took (refused ones included); readings passed on that
+        differ from what the projector showed.
+    camera_startup_s : float
+        The renderer's start-up before the flight (s; not part of ``wall_time``).
+    readings : list of dict
+        Per visit: ``region``, ``shown``, ``reading``, ``confidence``, ``frames``.
+    camera_images : list of (time, region, image (h, w, 3) uint8, Reading, shown)
+        Every frame, as classified (noise included); not in the JSON.
     """
 
     regions: list
@@ -97,7 +111,15 @@ class SimulationResult:
     measurement_t: np.ndarray = field(default=None, repr=False)
     measurement: np.ndarray = field(default=None, repr=False)
     html: str | None = field(default=None, repr=False)
+    fidelity: str = "exact"
+    sensing: str = "projector"
+    camera_frames: int = 0
+    misreads: int = 0
+    camera_startup_s: float = 0.0
+    readings: list = field(default_factory=list, repr=False)
+    camera_images: list = field(default_factory=list, repr=False)
 
+    #: The JSON's keys (``fidelity`` and the camera's keys are added when used).
     SUMMARY_KEYS = ("regions", "observations", "accepted", "success", "planned_distance", "flown_distance",
                     "max_tracking_error", "min_obstacle_clearance", "min_boundary_clearance",
                     "entered_other_regions", "sim_time", "wall_time", "failures", "controller")
@@ -118,6 +140,11 @@ class SimulationResult:
             elif isinstance(v, (list, tuple)):
                 v = list(v)
             out[k] = v
+        if self.fidelity != "exact":  # new keys only when their feature is used
+            out["fidelity"] = self.fidelity
+        if self.sensing == "camera":
+            out.update(sensing=self.sensing, camera_frames=self.camera_frames, misreads=self.misreads,
+                       camera_startup_s=self.camera_startup_s, readings=[dict(r) for r in self.readings])
         return out
 
     def to_json(self, indent: int | None = None) -> str:
@@ -220,9 +247,14 @@ def simulate(env, E, C, config: FlightConfig | None = None, *, meshcat=None,
     rates = config.loop
     simulator = Simulator(loop.diagram)
     root = simulator.get_mutable_context()
+    if loop.initialise is not None:
+        loop.initialise(root)
     loop.plant.GetMyMutableContextFromRoot(root).SetContinuousState(np.r_[loop.start, np.zeros(9)])
+    fast = config.fidelity == "fast"
+    integrator, step = (FAST_RATES["integrator"], FAST_RATES["step"]) if fast else (rates.integrator,
+                                                                                   1.0 / rates.control_rate)
     try:
-        ResetIntegratorFromFlags(simulator, rates.integrator, 1.0 / rates.control_rate)
+        ResetIntegratorFromFlags(simulator, integrator, step)
     except RuntimeError:
         raise FlightConfigError(f"loop.integrator: unknown integrator {rates.integrator!r} "
                                 "(e.g. runge_kutta2, runge_kutta3)") from None
@@ -252,9 +284,15 @@ def simulate(env, E, C, config: FlightConfig | None = None, *, meshcat=None,
         loop.meshcat.DeleteRecording()
         loop.visualizer.StartRecording(False)
     simulator.Initialize()
+    startup = 0.0
+    if loop.camera_sensor is not None:  # the renderer's one-time start-up, outside wall_time
+        t0 = time.perf_counter()
+        loop.camera_sensor.color_image_output_port().Eval(loop.camera_sensor.GetMyContextFromRoot(root))
+        startup = time.perf_counter() - t0
     wall0 = time.perf_counter()
     try:
-        simulator.AdvanceTo(config.max_time + 2.0 / rates.supervisor_rate)  # the supervisor ends it earlier
+        supervisor_rate = FAST_RATES["supervisor_rate"] if fast else rates.supervisor_rate
+        simulator.AdvanceTo(config.max_time + 2.0 / supervisor_rate, False)  # the supervisor ends it earlier
     except RuntimeError as exc:  # integrator failure on a runaway state
         failures.append(f"simulation failed: {str(exc).splitlines()[0]}")
     wall_time = time.perf_counter() - wall0
@@ -283,10 +321,21 @@ def simulate(env, E, C, config: FlightConfig | None = None, *, meshcat=None,
     _, est = series(loop.log_estimate)
     _, sp = series(loop.log_setpoint)
     result = _figures(env, E, status, t, X, est, sp, failures)
-    _, samples = series(loop.log_mocap)  # (t_taken, x, y, z, sequence), held between samples
-    fresh = np.r_[True, np.diff(samples[:, 4]) > 0] & (samples[:, 4] > 0) if len(samples) else np.zeros(0, bool)
+    t_mocap, samples = series(loop.log_mocap)
+    if fast:  # the measurement the filter reads at each of its ticks
+        measurement_t, measurement = t_mocap[1:], samples[1:, :3]
+    else:  # (t_taken, x, y, z, sequence), held between samples
+        fresh = np.r_[True, np.diff(samples[:, 4]) > 0] & (samples[:, 4] > 0) if len(samples) else np.zeros(0, bool)
+        measurement_t, measurement = samples[fresh, 0], samples[fresh, 1:4]
+    if loop.camera is not None:
+        readings = [{"region": r, "shown": shown, "reading": read, "confidence": round(float(c), 4), "frames": n}
+                    for r, shown, read, c, n in status.readings]
+        result.update(sensing="camera", camera_frames=len(loop.camera.frames), camera_startup_s=startup,
+                      misreads=sum(r["reading"] != r["shown"] for r in readings), readings=readings,
+                      camera_images=list(loop.camera.frames))
     result.update(sim_time=sim_time, wall_time=wall_time, controller=config.controller, html=html,
-                  velocity_estimate=est[:, 3:6], measurement_t=samples[fresh, 0], measurement=samples[fresh, 1:4])
+                  fidelity=config.fidelity,
+                  velocity_estimate=est[:, 3:6], measurement_t=measurement_t, measurement=measurement)
     return SimulationResult(**result)
 
 

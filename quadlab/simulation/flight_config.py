@@ -13,6 +13,11 @@ field):
 ``gust``               :class:`~quadlab.simulation.config.Gust` or None (faults)
 ``projector``          :class:`ProjectorConfig`: what the regions show
 ``loop``               :class:`LoopConfig`: rates and integrator
+``fidelity``           ``'exact'`` (the loop below) or ``'fast'`` (Drake's C++
+                       systems, its own rates: :data:`FAST_RATES`)
+``sensing``            ``'projector'`` (read what it shows) or ``'camera'``
+                       (an onboard camera), with ``camera_noise`` and
+                       ``camera_resolution``
 ``record``             record the flight in meshcat (``result.html``)
 ``max_time``, ``seed`` time limit; the seed of everything random in the flight
 =====================  ========================================================
@@ -54,13 +59,24 @@ from quadlab.simulation.config import (
     check_profile,
 )
 
-__all__ = ["CONTROLLERS", "PROJECTOR_MODES", "FlightConfig", "LoopConfig", "Profile", "ProjectorConfig"]
+__all__ = ["CONTROLLERS", "FAST_RATES", "FIDELITIES", "PROJECTOR_MODES", "SENSING", "FlightConfig", "LoopConfig",
+           "Profile", "ProjectorConfig"]
 
 #: The position controllers (``quadlab.simulation.tracking``).
 CONTROLLERS = ("pid", "lqr")
 #: What the projector shows at each visit: the control automaton's adversary,
 #: uniformly at random, drawn from the regions' probabilities, or scripted.
 PROJECTOR_MODES = ("adversary", "random", "sample", "observe")
+#: The closed loops: ``exact`` (Python blocks, time-varying filter, faults) and
+#: ``fast`` (Drake's C++ systems, :mod:`quadlab.simulation.fast_loop`).
+FIDELITIES = ("exact", "fast")
+#: How the supervisor learns what a region shows: from the projector, or from
+#: an onboard camera's frame (:mod:`quadlab.simulation.camera`).
+SENSING = ("projector", "camera")
+#: The fast loop's own rates (Hz) and integrator (fixed step, s); the exact
+#: loop's (:class:`LoopConfig`, ``MocapConfig.rate``) cannot be set with it.
+FAST_RATES = {"control_rate": 200.0, "mocap_rate": 100.0, "supervisor_rate": 10.0, "integrator": "runge_kutta2",
+              "step": 0.005}
 #: Highest flight altitude accepted (m).
 MAX_ALTITUDE = 20.0
 
@@ -206,6 +222,10 @@ class FlightConfig:
     record: bool = False
     max_time: float = 300.0
     seed: int = 0
+    fidelity: str = "exact"
+    sensing: str = "projector"
+    camera_noise: float = 0.0
+    camera_resolution: int = 64
 
     def __post_init__(self):
         if self.controller not in CONTROLLERS:
@@ -227,13 +247,52 @@ class FlightConfig:
         object.__setattr__(self, "seed", check_int("seed", self.seed))
         if self.seed >= 2 ** 63:
             raise FlightConfigError(f"seed must be < 2**63, got {self.seed}")
+        self._check_fidelity()
+        self._check_sensing()
+
+    def _check_fidelity(self) -> None:
+        if self.fidelity not in FIDELITIES:
+            raise FlightConfigError(f"fidelity must be one of {', '.join(FIDELITIES)}, got {_short(self.fidelity)}")
+        if self.fidelity != "fast":
+            return
+        own = (f"fidelity fast runs at its own rates (control {FAST_RATES['control_rate']:g} Hz, motion capture "
+               f"{FAST_RATES['mocap_rate']:g} Hz, supervisor {FAST_RATES['supervisor_rate']:g} Hz, "
+               f"{FAST_RATES['integrator']} at {FAST_RATES['step'] * 1000:g} ms)")
+        exact = LoopConfig()
+        for name in ("control_rate", "supervisor_rate", "integrator", "accuracy"):
+            if getattr(self.loop, name) != getattr(exact, name):
+                raise FlightConfigError(f"loop.{name}: {own}; the exact loop's rates cannot be set with it")
+        if self.mocap.rate != MocapConfig().rate:
+            raise FlightConfigError(f"mocap.rate: {own}; the exact loop's rates cannot be set with it")
+        for name, what in (("dropout", "motion-capture dropouts"), ("latency", "motion-capture latency")):
+            if getattr(self.mocap, name):
+                raise FlightConfigError(f"mocap.{name}: fidelity fast cannot model {what} (use fidelity exact)")
+        if self.imu.noisy:
+            raise FlightConfigError("imu: fidelity fast cannot model IMU noise (use fidelity exact)")
+
+    def _check_sensing(self) -> None:
+        if self.sensing not in SENSING:
+            raise FlightConfigError(f"sensing must be one of {', '.join(SENSING)}, got {_short(self.sensing)}")
+        object.__setattr__(self, "camera_noise", check_number("camera_noise", self.camera_noise, minimum=0.0,
+                                                              maximum=1.0))
+        res = check_int("camera_resolution", self.camera_resolution, minimum=8)
+        if res > MAX_CAMERA_RESOLUTION:
+            raise FlightConfigError(f"camera_resolution must be <= {MAX_CAMERA_RESOLUTION}, got {res}")
+        object.__setattr__(self, "camera_resolution", res)
+        if self.sensing != "camera":
+            for name in ("camera_noise", "camera_resolution"):
+                if getattr(self, name) != _DEFAULTS[name]:
+                    raise FlightConfigError(f"{name} is only for sensing camera, not {self.sensing!r}")
 
     # ------------------------------------------------------------------ dicts
     def to_dict(self) -> dict:
-        """Plain, JSON-compatible nested dicts (tuples become lists)."""
+        """Plain, JSON-compatible nested dicts (tuples become lists); the fidelity
+        and sensing fields only when they differ from their defaults."""
         out = {}
         for f in fields(self):
             v = getattr(self, f.name)
+            if f.name in _DEFAULTS and v == _DEFAULTS[f.name]:
+                continue
             if dataclasses.is_dataclass(v):
                 v = {g.name: _plain(getattr(v, g.name)) for g in fields(v)}
             out[f.name] = v
@@ -270,6 +329,8 @@ class FlightConfig:
     # ------------------------------------------------------------------ flat parameters
     #: The flat parameters of a campaign row and of ``quadlab simulate``'s options.
     PARAMETERS = ("controller", "projector", "noise", "dropout", "latency", "gust", "seed")
+    #: Flat parameters a row carries only when its campaign has that axis.
+    OPTIONAL_PARAMETERS = ("fidelity", "sensing")
 
     @classmethod
     def from_parameters(cls, *, controller: str = "pid", projector: str = "adversary", noise: float = 0.0005,
@@ -296,14 +357,23 @@ class FlightConfig:
                    gust=gust, seed=seed, **changes)
 
     def parameters(self) -> dict:
-        """The flat parameters (:attr:`PARAMETERS`), the inverse of :meth:`from_parameters`."""
-        return {"controller": self.controller, "projector": self.projector.mode, "noise": self.mocap.noise_std,
-                "dropout": self.mocap.dropout, "latency": self.mocap.latency,
-                "gust": None if self.gust is None else self.gust.label(), "seed": self.seed}
+        """The flat parameters (:attr:`PARAMETERS`, and :attr:`OPTIONAL_PARAMETERS`
+        that differ from their defaults), the inverse of :meth:`from_parameters`."""
+        out = {"controller": self.controller, "projector": self.projector.mode, "noise": self.mocap.noise_std,
+               "dropout": self.mocap.dropout, "latency": self.mocap.latency,
+               "gust": None if self.gust is None else self.gust.label(), "seed": self.seed}
+        out.update({k: getattr(self, k) for k in self.OPTIONAL_PARAMETERS if getattr(self, k) != _DEFAULTS[k]})
+        return out
 
     def replace(self, **changes) -> FlightConfig:
         """A copy with some fields changed (checked again)."""
         return dataclasses.replace(self, **changes)
+
+
+#: Fields left out of :meth:`FlightConfig.to_dict` at these values (output compatibility).
+_DEFAULTS = {"fidelity": "exact", "sensing": "projector", "camera_noise": 0.0, "camera_resolution": 64}
+#: Largest camera image side (pixels).
+MAX_CAMERA_RESOLUTION = 1024
 
 
 def _plain(v):

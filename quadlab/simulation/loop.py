@@ -4,17 +4,18 @@ The diagram (one block, one job)::
 
                   plan                  setpoint            u
     Supervisor ---------> Trajectory ------------> Controller ----+---> Quadrotor --+ state
-      |    ^ ^            Generator                  ^    ^       |                 |
+      |    ^ ^            Source (C++)               ^    ^       |                 |
       |    | | estimate                     estimate |    | attitude                |
       |    | +------------------------ PositionKalman-+    +------ Imu <-------------+
       |    |                           Filter <-- MotionCapture <-------------------+
       |    | properties                  ^ acceleration
-      v    |                             +--- ThrustAcceleration <-- u, attitude
+      v    |                             +--- thrust acceleration (C++) <-- u, attitude
     Projector (sensing request / acknowledged visit)
 
 Rates: controller 200 Hz, motion capture and filter 120 Hz, supervisor and
 projector 50 Hz, logs 100 Hz (all in :class:`~quadlab.simulation.LoopConfig`);
-the quadrotor is continuous.  Without a gust it is Drake's ``QuadrotorPlant``;
+the quadrotor is continuous.  The supervisor hands each new plan to Drake's
+``TrajectorySource`` (``UpdateTrajectory``), which gives the setpoints.  Without a gust it is Drake's ``QuadrotorPlant``;
 with one it is :class:`~quadlab.simulation.quadrotor.QuadrotorWithDisturbance`
 (the same equations plus an external force) fed by a piecewise-constant force
 source.
@@ -38,7 +39,7 @@ from quadlab.simulation.flight_config import FlightConfig
 from quadlab.simulation.projector import Projector
 from quadlab.simulation.sensing import Imu, MotionCapture, PositionKalmanFilter
 from quadlab.simulation.supervisor import Supervisor
-from quadlab.simulation.trajectory import TrajectoryGenerator, hold_plan
+from quadlab.simulation.trajectory import add_plan_source, vertical_plan
 
 __all__ = ["ClosedLoop", "build_closed_loop", "start_meshcat"]
 
@@ -85,6 +86,7 @@ class ClosedLoop:
 
     diagram: object
     plant: object
+    env: object
     supervisor: Supervisor
     run: object
     start: np.ndarray
@@ -96,11 +98,17 @@ class ClosedLoop:
     visualizer: object = None
     flight_painter: object = None
     record: bool = False
+    fidelity: str = "exact"
+    projector: object = None
+    initialise: object = None  # callable(root context): seeds what the plant's state does not (fast loop)
+    camera: object = None  # CameraReader (sensing camera)
+    camera_sensor: object = None  # its RgbdSensor
 
 
 def build_closed_loop(env, E, C, config: FlightConfig | None = None, *, meshcat=None,
                       meshcat_host: str = "localhost") -> ClosedLoop:
-    """Assemble the Drake diagram of a flight (see the module docstring).
+    """Assemble the Drake diagram of a flight (see the module docstring; with
+    ``config.fidelity == 'fast'`` the loop of :mod:`quadlab.simulation.fast_loop`).
 
     Parameters
     ----------
@@ -118,19 +126,89 @@ def build_closed_loop(env, E, C, config: FlightConfig | None = None, *, meshcat=
     -------
     ClosedLoop
     """
-    from pydrake.examples import QuadrotorPlant
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import LogVectorOutput
 
-    from quadlab.simulation.quadrotor import QuadrotorWithDisturbance, ThrustAcceleration, quadrotor_parameters
+    from quadlab.simulation.quadrotor import add_thrust_acceleration
 
     config = FlightConfig() if config is None else config
     if not isinstance(config, FlightConfig):
         raise FlightConfigError(f"config must be a FlightConfig, got {type(config).__name__}")
-    run = C.start()
+    if config.fidelity == "fast":
+        from quadlab.simulation.fast_loop import build_fast_loop
+
+        return build_fast_loop(env, E, C, config, meshcat=meshcat, meshcat_host=meshcat_host)
     rates = config.loop
     max_time = config.max_time
     builder = DiagramBuilder()
+    plant, drake_plant, params, p0 = _add_vehicle(builder, env, C, config)
+    state = plant.get_output_port(0)
+    add = builder.AddNamedSystem
+    mission = _add_mission(builder, env, E, C, config, plant, params, p0, rates.supervisor_rate, yaw=True)
+    run, supervisor, projector, setpoint = mission.run, mission.supervisor, mission.projector, mission.setpoint
+    mocap_block = add("mocap", MotionCapture(config.mocap, p0, max_time + 1.0, seed=config.seed))
+    kf = add("kalman_filter", PositionKalmanFilter(config.mocap, p0))
+    imu_block = add("imu", Imu(config.imu, max_time + 1.0, seed=config.seed) if config.imu.noisy else _true_attitude())
+    if config.controller == "pid":
+        ctrl = add("controller", PidController(params, config.gains or PidGains(), rate=rates.control_rate))
+    else:
+        ctrl = add("controller", LqrController(drake_plant, params, config.gains or LqrWeights(),
+                                               rate=rates.control_rate))
+    thrust_u, thrust_attitude, thrust_acc = add_thrust_acceleration(builder, params)
+
+    connect = builder.Connect
+    # sensing
+    connect(state, mocap_block.get_input_port())
+    connect(state, imu_block.get_input_port())
+    connect(mocap_block.get_output_port(), kf.GetInputPort("sample"))
+    connect(ctrl.get_output_port(), thrust_u)
+    connect(imu_block.get_output_port(), thrust_attitude)
+    connect(thrust_acc, kf.GetInputPort("acceleration"))
+    # control
+    connect(kf.get_output_port(), ctrl.GetInputPort("estimate"))
+    connect(imu_block.get_output_port(), ctrl.GetInputPort("attitude"))
+    connect(setpoint, ctrl.GetInputPort("setpoint"))
+    connect(ctrl.get_output_port(), plant.get_input_port(0))
+    # mission
+    connect(kf.get_output_port(), supervisor.GetInputPort("estimate"))
+
+    period = 1.0 / rates.log_rate
+    loop = ClosedLoop(
+        diagram=None, plant=plant, env=env, supervisor=supervisor, run=run, start=p0,
+        log_state=LogVectorOutput(state, builder, period),
+        log_estimate=LogVectorOutput(kf.get_output_port(), builder, period),
+        log_setpoint=LogVectorOutput(setpoint, builder, period),
+        log_mocap=LogVectorOutput(mocap_block.get_output_port(), builder, 1.0 / config.mocap.rate),
+        record=config.record, projector=projector, camera=mission.camera, camera_sensor=mission.sensor,
+    )
+    _add_drawing(loop, builder, mission, config, meshcat, meshcat_host)
+    loop.diagram = builder.Build()
+    loop.diagram.set_name("quadlab_closed_loop")
+    return loop
+
+
+@dataclass
+class _Mission:
+    """The blocks both loops share: the trajectory source, supervisor, projector and camera."""
+
+    run: object
+    supervisor: Supervisor
+    projector: Projector
+    setpoint: object  # the trajectory source's output port
+    camera: object = None
+    sensor: object = None
+    scene: tuple | None = None  # (SceneGraph, QuadrotorGeometrySource) when the camera or meshcat needs them
+    plant: object = None
+    params: object = None
+
+
+def _add_vehicle(builder, env, C, config: FlightConfig):
+    """The quadrotor (Drake's plant, or the disturbance plant fed by the gust):
+    ``(plant, QuadrotorPlant, parameters, take-off point)``."""
+    from pydrake.examples import QuadrotorPlant
+
+    from quadlab.simulation.quadrotor import QuadrotorWithDisturbance, quadrotor_parameters
+
     drake_plant = QuadrotorPlant()
     params = quadrotor_parameters(drake_plant)
     cx, cy = env.region(C.initial_region).center
@@ -142,65 +220,66 @@ def build_closed_loop(env, E, C, config: FlightConfig | None = None, *, meshcat=
         builder.Connect(builder.AddSystem(_gust_source(config.gust)).get_output_port(),
                         plant.GetInputPort("external_force"))
     plant.set_name("quadrotor")
-    state = plant.get_output_port(0)
+    return plant, drake_plant, params, p0
 
-    add = builder.AddNamedSystem
+
+def _add_mission(builder, env, E, C, config: FlightConfig, plant, params, p0, rate: float, yaw: bool) -> _Mission:
+    """Trajectory source, supervisor and projector connected (and the camera with
+    ``sensing: camera``); the supervisor's estimate input is left to the loop."""
     pr = config.profile
-    mocap_block = add("mocap", MotionCapture(config.mocap, p0, max_time + 1.0, seed=config.seed))
-    kf = add("kalman_filter", PositionKalmanFilter(config.mocap, p0))
-    imu_block = add("imu", Imu(config.imu, max_time + 1.0, seed=config.seed) if config.imu.noisy else _true_attitude())
-    supervisor = add("supervisor", Supervisor(
+    run = C.start()
+    _, setpoint, on_plan = add_plan_source(builder, vertical_plan(p0[:2], 0.0, pr.altitude, 0.0, pr.climb_speed,
+                                                                  pr.max_acceleration), yaw=yaw)
+    camera = None
+    if config.sensing == "camera":
+        from quadlab.simulation.camera import CameraReader
+
+        camera = CameraReader(env, config.camera_noise, seed=config.seed)
+    supervisor = builder.AddNamedSystem("supervisor", Supervisor(
         env, E, run, start=C.initial_region, altitude=pr.altitude, cruise_speed=pr.cruise_speed,
         max_acceleration=pr.max_acceleration, climb_speed=pr.climb_speed, hover_time=pr.hover_time,
-        tolerance=pr.tolerance, rest_speed=pr.rest_speed, land=pr.land, max_time=max_time,
-        abort_distance=pr.abort_distance, rate=rates.supervisor_rate))
-    projector = add("projector", Projector(env, config.projector, seed=config.seed, run=run,
-                                           rate=rates.supervisor_rate))
-    trajectory = add("trajectory", TrajectoryGenerator(hold_plan(p0)))
-    if config.controller == "pid":
-        ctrl = add("controller", PidController(params, config.gains or PidGains(), rate=rates.control_rate))
-    else:
-        ctrl = add("controller", LqrController(drake_plant, params, config.gains or LqrWeights(),
-                                               rate=rates.control_rate))
-    thrust_acc = add("thrust_acceleration", ThrustAcceleration(params))
-
+        tolerance=pr.tolerance, rest_speed=pr.rest_speed, land=pr.land, max_time=config.max_time,
+        abort_distance=pr.abort_distance, rate=rate, on_plan=on_plan, camera=camera))
+    projector = builder.AddNamedSystem("projector", Projector(env, config.projector, seed=config.seed, run=run,
+                                                              rate=rate))
     connect = builder.Connect
-    # sensing
-    connect(state, mocap_block.get_input_port())
-    connect(state, imu_block.get_input_port())
-    connect(mocap_block.get_output_port(), kf.GetInputPort("sample"))
-    connect(ctrl.get_output_port(), thrust_acc.GetInputPort("propeller_force"))
-    connect(imu_block.get_output_port(), thrust_acc.GetInputPort("attitude"))
-    connect(thrust_acc.get_output_port(), kf.GetInputPort("acceleration"))
-    # control
-    connect(kf.get_output_port(), ctrl.GetInputPort("estimate"))
-    connect(imu_block.get_output_port(), ctrl.GetInputPort("attitude"))
-    connect(trajectory.get_output_port(), ctrl.GetInputPort("setpoint"))
-    connect(ctrl.get_output_port(), plant.get_input_port(0))
-    # mission
-    connect(supervisor.GetOutputPort("plan"), trajectory.get_input_port())
-    connect(kf.get_output_port(), supervisor.GetInputPort("estimate"))
     connect(projector.GetOutputPort("properties"), supervisor.GetInputPort("properties"))
     connect(projector.GetOutputPort("acknowledged_visit"), supervisor.GetInputPort("acknowledged_visit"))
     connect(supervisor.GetOutputPort("sensing"), projector.get_input_port())
+    mission = _Mission(run, supervisor, projector, setpoint, camera=camera, plant=plant, params=params)
+    if camera is not None:
+        from quadlab.simulation.camera import add_camera
 
-    period = 1.0 / rates.log_rate
-    loop = ClosedLoop(
-        diagram=None, plant=plant, supervisor=supervisor, run=run, start=p0,
-        log_state=LogVectorOutput(state, builder, period),
-        log_estimate=LogVectorOutput(kf.get_output_port(), builder, period),
-        log_setpoint=LogVectorOutput(trajectory.get_output_port(), builder, period),
-        log_mocap=LogVectorOutput(mocap_block.get_output_port(), builder, 1.0 / config.mocap.rate),
-        record=config.record,
-    )
-    if meshcat is not None or config.record:
-        if meshcat is None:
-            meshcat = start_meshcat(meshcat_host, 0)
-        loop.meshcat, loop.visualizer, loop.flight_painter = _add_meshcat(builder, meshcat, env, params, plant,
-                                                                          projector, supervisor, config.record)
-    loop.diagram = builder.Build()
-    loop.diagram.set_name("quadlab_closed_loop")
-    return loop
+        scene_graph, geometry = _scene(builder, mission)
+        mission.sensor = add_camera(builder, scene_graph, geometry.frame_id, env,
+                                    projector.GetOutputPort("properties"), pr.altitude, config.camera_resolution)
+        connect(mission.sensor.color_image_output_port(), supervisor.GetInputPort("frame"))
+    return mission
+
+
+def _scene(builder, mission: _Mission):
+    """The SceneGraph with the quadrotor's geometry (made once, for the camera and meshcat)."""
+    if mission.scene is None:
+        from pydrake.geometry import SceneGraph
+
+        from quadlab.simulation.quadrotor import QuadrotorGeometrySource
+
+        scene_graph = builder.AddSystem(SceneGraph())
+        geometry = builder.AddNamedSystem("quadrotor_geometry", QuadrotorGeometrySource(scene_graph, mission.params))
+        builder.Connect(mission.plant.get_output_port(0), geometry.get_input_port())
+        builder.Connect(geometry.get_output_port(), scene_graph.get_source_pose_port(geometry.source_id))
+        mission.scene = (scene_graph, geometry)
+    return mission.scene
+
+
+def _add_drawing(loop: ClosedLoop, builder, mission: _Mission, config: FlightConfig, meshcat, meshcat_host: str):
+    """Meshcat drawing when a meshcat is given or the flight is recorded."""
+    if meshcat is None and not config.record:
+        return
+    if meshcat is None:
+        meshcat = start_meshcat(meshcat_host, 0)
+    loop.meshcat, loop.visualizer, loop.flight_painter = _add_meshcat(builder, meshcat, config.record, mission,
+                                                                      loop.env)
 
 
 def _true_attitude():
@@ -226,23 +305,19 @@ def _gust_source(gust):
     return source
 
 
-def _add_meshcat(builder, meshcat, env, params, plant, projector, supervisor, record):
-    from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams, SceneGraph
+def _add_meshcat(builder, meshcat, record, mission: _Mission, env):
+    from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams
 
-    from quadlab.simulation.quadrotor import QuadrotorGeometrySource
     from quadlab.simulation.visualization import FlightPainter, RegionColorPainter, draw_environment
 
     draw_environment(meshcat, env)
-    scene_graph = builder.AddSystem(SceneGraph())
-    geometry = builder.AddNamedSystem("quadrotor_geometry", QuadrotorGeometrySource(scene_graph, params))
-    builder.Connect(plant.get_output_port(0), geometry.get_input_port())
-    builder.Connect(geometry.get_output_port(), scene_graph.get_source_pose_port(geometry.source_id))
+    scene_graph, _ = _scene(builder, mission)
     vis_params = MeshcatVisualizerParams()
     vis_params.prefix = "vehicle"
     visualizer = MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat, vis_params)
     colours = builder.AddNamedSystem("region_colors", RegionColorPainter(meshcat, env, recording=record))
-    builder.Connect(projector.GetOutputPort("properties"), colours.get_input_port())
+    builder.Connect(mission.projector.GetOutputPort("properties"), colours.get_input_port())
     painter = builder.AddNamedSystem("flight_painter", FlightPainter(meshcat, recording=record))
-    builder.Connect(supervisor.GetOutputPort("plan"), painter.GetInputPort("plan"))
-    builder.Connect(plant.get_output_port(0), painter.GetInputPort("state"))
+    builder.Connect(mission.supervisor.GetOutputPort("plan"), painter.GetInputPort("plan"))
+    builder.Connect(mission.plant.get_output_port(0), painter.GetInputPort("state"))
     return meshcat, visualizer, painter

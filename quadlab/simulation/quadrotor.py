@@ -25,6 +25,7 @@ __all__ = [
     "QuadrotorParameters",
     "QuadrotorWithDisturbance",
     "ThrustAcceleration",
+    "add_thrust_acceleration",
     "quadrotor_parameters",
 ]
 
@@ -189,6 +190,11 @@ class QuadrotorGeometrySource(LeafSystem):
     def source_id(self):
         return self._source_id
 
+    @property
+    def frame_id(self):
+        """The body frame (an onboard camera's parent frame)."""
+        return self._frame_id
+
     def _calc_pose(self, context, output):
         x = self._state_port.Eval(context)
         poses = output.get_mutable_value()
@@ -200,6 +206,29 @@ def _pose_value():
     from pydrake.common.value import AbstractValue
 
     return AbstractValue.Make(FramePoseVector())
+
+
+def add_thrust_acceleration(builder, params: QuadrotorParameters, name: str = "thrust_acceleration"):
+    """:class:`ThrustAcceleration`'s equation as Drake's C++ ``SymbolicVectorSystem``
+    (no Python call per evaluation) behind a ``Multiplexer`` of its two inputs.
+
+    Returns ``(propeller_force input, attitude input, acceleration output)`` ports."""
+    from pydrake.symbolic import MakeVectorVariable, cos, sin
+    from pydrake.systems.primitives import Multiplexer, SymbolicVectorSystem
+
+    w = MakeVectorVariable(10, "w")
+    r, p, y = w[4], w[5], w[6]
+    a = params.kF / params.m * (w[0] + w[1] + w[2] + w[3])
+    out = [a * (cos(y) * sin(p) * cos(r) + sin(y) * sin(r)), a * (sin(y) * sin(p) * cos(r) - cos(y) * sin(r)),
+           a * cos(p) * cos(r) - params.g]
+    mux = builder.AddNamedSystem(f"{name}_inputs", Multiplexer([4, 6]))
+    # a constant dummy continuous state: without one, Drake aborts when a diagram with
+    # continuous state asks this system for its (empty) derivatives
+    dummy = MakeVectorVariable(1, "s")
+    block = builder.AddNamedSystem(name, SymbolicVectorSystem(state=dummy, input=w, dynamics=[0.0 * dummy[0]],
+                                                              output=out))
+    builder.Connect(mux.get_output_port(), block.get_input_port())
+    return mux.get_input_port(0), mux.get_input_port(1), block.get_output_port()
 
 
 class ThrustAcceleration(LeafSystem):

@@ -159,9 +159,9 @@ class PositionKalmanFilter(LeafSystem):
         X0 = np.zeros((n, 3))
         X0[0] = np.asarray(initial_position, dtype=float)
         P0 = np.diag([self._r, 1e-4, 1e-2][:n])
-        self._x = self.DeclareDiscreteState(X0.ravel())
-        self._P = self.DeclareDiscreteState(P0.ravel())
-        self._meta = self.DeclareDiscreteState(np.array([0.0, 0.0]))  # time stamp, last sequence
+        # one state vector (fewer Drake calls per update): X (n x 3), P (n x n), time stamp, last sequence
+        self._nx, self._nP = 3 * n, 3 * n + n * n
+        self._state = self.DeclareDiscreteState(np.r_[X0.ravel(), P0.ravel(), 0.0, 0.0])
         self._sample_port = self.DeclareVectorInputPort("sample", 5)
         self._accel_port = self.DeclareVectorInputPort("acceleration", 3)
         self.DeclareVectorOutputPort("estimate", BasicVector(6), self._calc_estimate,
@@ -169,27 +169,24 @@ class PositionKalmanFilter(LeafSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(1.0 / config.rate, 0.0, self._update)
 
     def _update(self, context, discrete_state):
-        meta = context.get_discrete_state(self._meta).get_value()
+        v = context.get_discrete_state(self._state).get_value()
         z = self._sample_port.Eval(context)
-        if z[4] <= meta[1]:
+        if z[4] <= v[-1]:
             return  # no new sample (dropped or delayed): skip the update
-        n = self._n
-        X = context.get_discrete_state(self._x).get_value().reshape(n, 3)
-        P = context.get_discrete_state(self._P).get_value().reshape(n, n)
-        dt = max(z[0] - meta[0], 0.0)
+        n, nx = self._n, self._nx
+        X = v[:nx].reshape(n, 3)
+        P = v[nx:self._nP].reshape(n, n)
+        dt = max(z[0] - v[-2], 0.0)
         F, FT, Q = self._transition(dt)
         a_in = self._accel_port.Eval(context)
         X = F @ X
         X[0] += 0.5 * dt * dt * a_in
         X[1] += dt * a_in
         P = F @ P @ FT + Q
-        S = P[0, 0] + self._r
-        K = P[:, 0] / S
-        X = X + np.outer(K, z[1:4] - X[0])
-        P = P - np.outer(K, P[0])
-        discrete_state.get_mutable_vector(self._x).SetFromVector(X.ravel())
-        discrete_state.get_mutable_vector(self._P).SetFromVector(P.ravel())
-        discrete_state.get_mutable_vector(self._meta).SetFromVector((z[0], z[4]))
+        K = P[:, 0:1] / (P[0, 0] + self._r)
+        X += K * (z[1:4] - X[0])
+        P -= K * P[0]
+        discrete_state.get_mutable_vector(self._state).SetFromVector(np.r_[X.ravel(), P.ravel(), z[0], z[4]])
 
     def _transition(self, dt: float):
         """F, F^T and Q for a step of ``dt`` (memoised: steps are whole sample periods)."""
@@ -203,15 +200,14 @@ class PositionKalmanFilter(LeafSystem):
         return hit
 
     def _calc_estimate(self, context, output):
-        t_est = context.get_discrete_state(self._meta).get_value()[0]
-        X = context.get_discrete_state(self._x).get_value()
-        dt = context.get_time() - t_est
+        v = context.get_discrete_state(self._state).get_value()
+        dt = context.get_time() - v[-2]
         a = self._accel_port.Eval(context)
         if self._n == 3:
-            a = a + X[6:9]
+            a = a + v[6:9]
         out = output.get_mutable_value()
-        out[:3] = X[:3] + dt * X[3:6] + 0.5 * dt * dt * a
-        out[3:] = X[3:6] + dt * a
+        out[:3] = v[:3] + dt * v[3:6] + 0.5 * dt * dt * a
+        out[3:] = v[3:6] + dt * a
 
 
 class Imu(LeafSystem):

@@ -47,6 +47,11 @@ class MissionStatus:
         'takeoff', 'path', 'arrive', 'sense', 'accepted', 'end', 'failure'.
     accepted : bool
     failure : str or None
+    attempts : int
+        Frames refused so far at the current visit (camera sensing).
+    readings : tuple of (region, shown, read, confidence, frames)
+        Camera sensing: per visit, what the projector showed, what the camera
+        read, the reading's confidence and the frames it took.
     """
 
     phase: str
@@ -59,6 +64,8 @@ class MissionStatus:
     events: tuple = ()
     accepted: bool = False
     failure: str | None = None
+    attempts: int = 0
+    readings: tuple = ()
 
     def __deepcopy__(self, memo):
         return self
@@ -102,12 +109,21 @@ class Supervisor(LeafSystem):
         setpoint (m).
     rate : float
         Update rate (Hz).
+    on_plan : callable, optional
+        Called with each new plan as the supervisor adopts it (it hands it to
+        Drake's ``TrajectorySource``).
+    camera : CameraReader, optional
+        Sense with the onboard camera (:mod:`quadlab.simulation.camera`): the
+        ``frame`` input is rendered and classified at each sensing; a refused
+        reading is sensed again at the next update, up to ``MAX_ATTEMPTS``
+        frames.  Without it the supervisor reads the projector's state.
 
     Input ports
     -----------
     estimate : 6-vector (position, velocity).
     properties : n_regions-vector from the projector.
     acknowledged_visit : 1-vector from the projector.
+    frame : ImageRgba8U, the camera's colour image (with ``camera`` only).
 
     Output ports
     ------------
@@ -118,8 +134,11 @@ class Supervisor(LeafSystem):
     def __init__(self, env, E, run, *, start: str, altitude: float = 1.0, cruise_speed: float = 0.5,
                  max_acceleration: float = 0.5, climb_speed: float = 0.3, hover_time: float = 1.0,
                  tolerance: float = 0.05, rest_speed: float = 0.05, land: bool = True, final_hold: float = 1.0,
-                 max_time: float = 300.0, abort_distance: float = 0.5, rate: float = 50.0):
+                 max_time: float = 300.0, abort_distance: float = 0.5, rate: float = 50.0, on_plan=None,
+                 camera=None):
         super().__init__()
+        self._on_plan = on_plan
+        self.camera = camera
         check_profile(cruise_speed, max_acceleration)
         check_profile(climb_speed, max_acceleration, "climb")
         self.env, self.E, self.run = env, E, run
@@ -137,6 +156,10 @@ class Supervisor(LeafSystem):
         self._estimate_port = self.DeclareVectorInputPort("estimate", 6)
         self._properties_port = self.DeclareVectorInputPort("properties", len(self._ids))
         self._ack_port = self.DeclareVectorInputPort("acknowledged_visit", 1)
+        if camera is not None:
+            from pydrake.systems.sensors import ImageRgba8U
+
+            self._frame_port = self.DeclareAbstractInputPort("frame", AbstractValue.Make(ImageRgba8U()))
         ticket = {self.abstract_state_ticket(self._status)}
         self.DeclareAbstractOutputPort("plan", lambda: AbstractValue.Make(takeoff), self._calc_plan, ticket)
         self.DeclareVectorOutputPort("sensing", BasicVector(2), self._calc_sensing, ticket)
@@ -162,6 +185,8 @@ class Supervisor(LeafSystem):
         new = self._step(t, s, est, context)
         if new is not s:
             state.get_mutable_abstract_state(self._status).set_value(new)
+            if self._on_plan is not None and new.plan is not s.plan:
+                self._on_plan(new.plan)
         if new.phase == "end":
             return EventStatus.ReachedTermination(self, new.failure or "mission over")
         return EventStatus.Succeeded()
@@ -211,8 +236,18 @@ class Supervisor(LeafSystem):
 
     def _sense(self, t: float, s: MissionStatus, context) -> MissionStatus:
         region = s.target
-        shown = self._properties_port.Eval(context)
-        prop = self._props[int(round(shown[self._ids.index(region)]))]
+        shown = self._props[int(round(self._properties_port.Eval(context)[self._ids.index(region)]))]
+        prop = shown
+        if self.camera is not None:
+            from quadlab.simulation.camera import MAX_ATTEMPTS
+
+            reading = self.camera.read(t, region, self._frame_port.Eval(context), s.visit, s.attempts, shown)
+            if reading.refused and s.attempts + 1 < MAX_ATTEMPTS:
+                return replace(s.event(t, "refused", f"{region}:{reading.prop}:{reading.confidence:.2f}"),
+                               attempts=s.attempts + 1)
+            prop = reading.prop
+            s = replace(s, attempts=0,
+                        readings=s.readings + ((region, shown, prop, reading.confidence, s.attempts + 1),))
         nxt = self.run.step(region, prop)
         s = replace(s.event(t, "sense", f"{region}:{prop}"), regions=s.regions + (region,),
                     observations=s.observations + (prop,), hover_since=math.nan)

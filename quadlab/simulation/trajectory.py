@@ -26,9 +26,11 @@ __all__ = [
     "SETPOINT_SIZE",
     "FlightPlan",
     "TrajectoryGenerator",
+    "add_plan_source",
     "check_profile",
     "hold_plan",
     "path_plan",
+    "plan_trajectory",
     "vertical_plan",
 ]
 
@@ -124,6 +126,22 @@ class FlightPlan:
         return out
 
 
+    def knots(self) -> tuple[list[float], np.ndarray, np.ndarray]:
+        """Times where the acceleration changes, with the position and velocity
+        there: ``(breaks, positions (3, k), velocities (3, k))``.  Between two
+        knots the plan is a quadratic, so the cubic Hermite interpolation of
+        these knots (``PiecewisePolynomial.CubicHermite``) is the plan itself."""
+        times = [self.t_start]
+        for start, (_, _, _, _, t_acc, t_flat, duration) in zip(self._starts, self._moves):
+            for tau in (t_acc, t_acc + t_flat, duration):
+                if start + tau > times[-1] + 1e-9:
+                    times.append(start + tau)
+        if len(times) == 1:
+            times.append(self.t_start + 1.0)
+        values = np.array([self.evaluate(t) for t in times]).T
+        return times, values[0:3], values[3:6]
+
+
 def path_plan(path_xy: Sequence[Sequence[float]], altitude: float, t_start: float, speed: float,
               acceleration: float) -> FlightPlan:
     """A plan along a horizontal polyline at a fixed altitude."""
@@ -140,6 +158,35 @@ def vertical_plan(xy: Sequence[float], z_from: float, z_to: float, t_start: floa
 def hold_plan(point: Sequence[float], t_start: float = 0.0) -> FlightPlan:
     """A plan that holds one point."""
     return FlightPlan([point], t_start, 1.0, 1.0)
+
+
+def plan_trajectory(plan: FlightPlan):
+    """The plan's position as a ``PiecewisePolynomial`` (cubic Hermite on its knots:
+    exactly the plan, which is piecewise quadratic)."""
+    from pydrake.trajectories import PiecewisePolynomial
+
+    breaks, pos, vel = plan.knots()
+    return PiecewisePolynomial.CubicHermite(breaks, pos, vel)
+
+
+def add_plan_source(builder, plan: FlightPlan, name: str = "trajectory", yaw: bool = True):
+    """Drake's C++ ``TrajectorySource`` of ``plan`` (position, velocity, acceleration)
+    in ``builder``, for a :class:`~quadlab.simulation.supervisor.Supervisor`'s
+    ``on_plan`` to update.  Returns ``(source, output port, on_plan)``; with
+    ``yaw`` the port is the 10-vector setpoint of :class:`TrajectoryGenerator`
+    (a zero yaw appended by a ``MatrixGain``), else the 9-vector."""
+    from pydrake.systems.primitives import MatrixGain, TrajectorySource
+
+    source = builder.AddNamedSystem(name, TrajectorySource(plan_trajectory(plan), 2, True))
+
+    def on_plan(new: FlightPlan) -> None:
+        source.UpdateTrajectory(plan_trajectory(new))
+
+    if not yaw:
+        return source, source.get_output_port(), on_plan
+    gain = builder.AddNamedSystem(f"{name}_setpoint", MatrixGain(np.eye(SETPOINT_SIZE, 9)))
+    builder.Connect(source.get_output_port(), gain.get_input_port())
+    return source, gain.get_output_port(), on_plan
 
 
 class TrajectoryGenerator(LeafSystem):
