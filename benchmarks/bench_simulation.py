@@ -116,8 +116,8 @@ def route_trajectory(env, E, result, profile=Profile()):
     return PiecewisePolynomial.CubicHermite(breaks, np.array(pos).T, np.array(vel).T)
 
 
-def baseline(trajectory, sim_time: float) -> float:
-    """Wall time of ``AdvanceTo`` of the pure-C++ loop flying ``trajectory`` for ``sim_time``."""
+def baseline(trajectory, sim_time: float) -> tuple[float, float]:
+    """Wall and CPU time of ``AdvanceTo`` of the pure-C++ loop flying ``trajectory`` for ``sim_time``."""
     from pydrake.examples import QuadrotorPlant
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import DiagramBuilder
@@ -157,13 +157,13 @@ def baseline(trajectory, sim_time: float) -> float:
     integ.set_target_accuracy(1e-4)
     integ.set_maximum_step_size(0.005)
     simulator.Initialize()
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     simulator.AdvanceTo(sim_time, False)
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     err = np.linalg.norm(plant.GetMyContextFromRoot(root).get_continuous_state_vector().CopyToVector()[:3]
                          - trajectory.value(sim_time).ravel())
     assert err < 0.05, f"the baseline did not follow the route ({err:.3f} m off at the end)"
-    return wall
+    return wall, cpu
 
 
 CASES = [("fast pid", dict(fidelity="fast", controller="pid")), ("fast lqr", dict(fidelity="fast", controller="lqr")),
@@ -196,38 +196,47 @@ def main(argv=None):
     trajectory = route_trajectory(env, E, first)
     sim_base = first.sim_time
     baseline(trajectory, sim_base)  # warm
+    if args.camera:
+        measure(env, E, 1, fidelity="fast", sensing="camera")  # the renderer's one-time start-up in this process
     times: dict = {name: [] for name, _ in cases}
-    base: list = []
+    cpus: dict = {name: [] for name, _ in cases}
+    base, base_cpu = [], []
     flights: dict = {}
     for _ in range(args.repeat):
         for name, kw in cases:
-            base.append(baseline(trajectory, sim_base) / sim_base)
+            wall, cpu = baseline(trajectory, sim_base)
+            base.append(wall / sim_base)
+            base_cpu.append(cpu / sim_base)
             (sim, wall, build, r), = measure(env, E, 1, **kw)
             times[name].append(wall / sim)
+            cpus[name].append(r.cpu_time / sim)
             flights[name] = r
-    b = statistics.median(base)
+    b, bc = statistics.median(base), statistics.median(base_cpu)
     print(f"Run 2 route {' -> '.join(ROUTE2)}, {args.repeat} repeats (medians)")
     print(f"baseline (C++ QuadrotorPlant + LQR AffineSystem + 200 Hz ZOH + TrajectorySource, RK3 1e-4, max step 5 ms): "
-          f"{1 / b:.0f}x real time, {1000 * b:.2f} ms per simulated s")
-    header = (f"{'case':24s} {'ms/sim s':>9s} {'x real time':>12s} {'x baseline':>11s} {'goal':>6s} "
+          f"{1 / b:.0f}x real time, {1000 * b:.2f} ms per simulated s (CPU {1000 * bc:.2f} ms)")
+    header = (f"{'case':24s} {'ms/sim s':>9s} {'x real time':>12s} {'x baseline':>11s} {'(CPU)':>6s} {'goal':>6s} "
               f"{'flown/plan':>11s} {'max err cm':>11s}  ok")
     print(header)
     print("-" * len(header))
     for name, _ in cases:
-        m = statistics.median(times[name])
+        m, mc = statistics.median(times[name]), statistics.median(cpus[name])
         r = flights[name]
         goal = GOALS.get(name.split()[0]) if name in dict(CASES) else None
         ok = "" if goal is None else ("yes" if m / b <= goal else "NO")
-        print(f"{name:24s} {1000 * m:9.2f} {1 / m:12.1f} {m / b:11.2f} {'' if goal is None else f'<= {goal:g}':>6s} "
+        print(f"{name:24s} {1000 * m:9.2f} {1 / m:12.1f} {m / b:11.2f} {mc / bc:6.2f} "
+              f"{'' if goal is None else f'<= {goal:g}':>6s} "
               f"{r.flown_distance / r.planned_distance:11.4f} {100 * r.max_tracking_error:11.2f}  {ok}")
         if getattr(r, "camera_frames", None):
             print(f"{'':24s} camera: {r.camera_frames} frames, {r.misreads} misreads, "
                   f"start-up {r.camera_startup_s:.2f} s (not in wall time)")
+    print("x baseline: wall time per simulated s over the baseline's; (CPU): the same with CPU times")
     if args.camera:
         for f in ("fast", "exact"):
             for c in ("pid", "lqr"):
                 ratio = statistics.median(times[f"{f} {c} + camera"]) / statistics.median(times[f"{f} {c}"])
-                print(f"camera / projector flight time, {f} {c}: {ratio:.3f} (goal <= 1.2)")
+                rc = statistics.median(cpus[f"{f} {c} + camera"]) / statistics.median(cpus[f"{f} {c}"])
+                print(f"camera / projector flight time, {f} {c}: {ratio:.3f} wall, {rc:.3f} CPU (goal <= 1.2)")
     print("reproduce: .venv/bin/python benchmarks/bench_simulation.py" + (" --extra" if args.extra else "")
           + (" --camera" if args.camera else "") + f" --repeat {args.repeat}")
     if args.profile:

@@ -215,6 +215,25 @@ def _check_objective(objective, budget, budget_resolution):
             raise ObjectiveError(f"budget_resolution: applies only to --objective budget, not to {objective}")
 
 
+class PerceptionIgnoredWarning(UserWarning):
+    """The environment's ``perception`` table is not used (sensing is not ``camera``)."""
+
+
+def _sensed(env: Environment, sensing: str) -> Environment:
+    """The environment synthesis plans against: as the camera reports it with ``sensing="camera"``."""
+    if sensing not in ("projector", "camera"):
+        raise InputError(f"sensing must be projector or camera, got {sensing!r}")
+    if not getattr(env, "perception", None):
+        return env
+    if sensing == "camera":
+        from quadlab.environment.perception import perceived_environment
+
+        return perceived_environment(env)
+    warnings.warn(f"{env.source}: perception: the camera's error model is ignored without sensing camera",
+                  PerceptionIgnoredWarning, stacklevel=3)
+    return env
+
+
 def synthesize(
     env: Environment | str | Path,
     formula: str | None = None,
@@ -228,6 +247,7 @@ def synthesize(
     objective: str = "worst-case",
     budget: float | None = None,
     budget_resolution: float | None = None,
+    sensing: str = "projector",
 ) -> Synthesis:
     """Compute the optimal satisfying control policy for a mission (Prob. II.2).
 
@@ -253,6 +273,11 @@ def synthesize(
         refused elsewhere).
     budget_resolution : None (exact distances, default) or a resolution delta (m)
         for the discretised budget method (edge lengths rounded up, D down).
+    sensing : ``"projector"`` (default) or ``"camera"``: with ``"camera"`` the
+        policy plans against what the onboard camera reports, the file's
+        ``perception`` table composed with the regions
+        (:func:`quadlab.environment.perception.perceived_environment`); without
+        it a table is ignored, with a warning.
 
     Raises
     ------
@@ -263,6 +288,7 @@ def synthesize(
     _check_objective(objective, budget, budget_resolution)
     if not isinstance(env, Environment):
         env = load_environment(env)
+    env = _sensed(env, sensing)
     if formula is None:
         if not env.mission:
             raise InputError(f"{env.source}: mission: no formula given, and the environment has no 'mission' field")

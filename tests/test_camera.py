@@ -17,6 +17,20 @@ from quadlab.simulation import FlightConfig, FlightConfigError, ProjectorConfig,
 
 pytestmark = pytest.mark.drake
 
+
+def _egl() -> bool:
+    import ctypes.util
+    import os
+
+    found = ctypes.util.find_library("EGL") is not None
+    if not found and os.environ.get("CI") == "true":
+        pytest.fail("libEGL is missing: the camera tests need Debian's libegl1 and libgl1-mesa-dri (.ci/run)")
+    return found
+
+
+needs_egl = pytest.mark.skipif(not _egl(), reason="no libEGL (Debian's libegl1, libgl1-mesa-dri): Drake's VTK "
+                                                   "renderer cannot render headless")
+
 RUN1 = ("base", "rwd1", "base")
 RUN2 = ("base", "rwd2", "dmg1", "rwd3", "base")
 
@@ -81,6 +95,7 @@ def test_tiles_lie_inside_their_regions_and_the_camera_sees_only_the_tile():
     assert half_view == pytest.approx(0.5 * min(h for _, h in tiles.values()))
 
 
+@needs_egl
 def test_camera_flight_reads_every_shown_property_at_zero_noise(case):
     r = _fly(case, RUN2, fidelity="fast")
     assert r.success and r.regions == ["r5", "r1", "r2", "r3", "r5"]
@@ -88,7 +103,7 @@ def test_camera_flight_reads_every_shown_property_at_zero_noise(case):
     assert r.observations == list(RUN2) and r.misreads == 0
     assert all(v["confidence"] == 1.0 and v["frames"] == 1 for v in r.readings)
     assert r.camera_frames == len(r.camera_images) == 5 and r.camera_startup_s > 0
-    for t, region, image, reading, shown in r.camera_images:  # the frames themselves: the tile's colour
+    for _t, _region, image, reading, shown in r.camera_images:  # the frames themselves: the tile's colour
         assert image.shape == (64, 64, 3) and reading.prop == shown
     d = json.loads(r.to_json())
     assert {"sensing", "camera_frames", "misreads", "camera_startup_s", "readings"} <= set(d)
@@ -96,6 +111,7 @@ def test_camera_flight_reads_every_shown_property_at_zero_noise(case):
                                                              "confidence": 1.0, "frames": 1}
 
 
+@needs_egl
 def test_noisy_camera_refuses_and_senses_again_within_the_bound(case):
     """At heavy pixel noise some frames are refused and sensed again (at most
     MAX_ATTEMPTS a visit); what is passed on is what the classifier says of the
@@ -115,11 +131,13 @@ def test_noisy_camera_refuses_and_senses_again_within_the_bound(case):
     assert [e for e in r.events if e[1] == "refused"]
 
 
+@needs_egl
 def test_camera_on_the_exact_loop(case):
     r = _fly(case, RUN1, controller="lqr")
     assert r.success and r.misreads == 0 and [v["reading"] for v in r.readings] == list(RUN1)
 
 
+@needs_egl
 def test_camera_settings_and_output_compatibility(case, cli):
     with pytest.raises(FlightConfigError, match="camera_noise is only for sensing camera"):
         FlightConfig(camera_noise=0.1)

@@ -13,7 +13,7 @@ pytest.importorskip("pydrake")
 
 from conftest import SURVEILLANCE  # noqa: E402
 
-from quadlab import ControlAutomaton, environment_graph, load_environment, synthesize  # noqa: E402
+from quadlab import ControlAutomaton, load_environment, synthesize  # noqa: E402
 from quadlab.simulation import (FlightConfig, FlightConfigError, LoopConfig, MocapConfig, ImuConfig,  # noqa: E402
                                 ProjectorConfig, simulate)
 

@@ -94,19 +94,23 @@ class _Synthesis:
     error: str | None = None
 
 
-def synthesize_once(env, formula: str, objective: str, budget: float | None) -> _Synthesis:
-    """The synthesis shared by every flight of one (environment, mission, objective, budget)."""
+def synthesize_once(env, formula: str, objective: str, budget: float | None,
+                    sensing: str = "projector") -> _Synthesis:
+    """The synthesis shared by every flight of one (environment, mission, objective, budget, sensing)."""
     from quadlab.synthesis import synthesize
 
     try:
         kw = {} if objective == "worst-case" else {"objective": objective, "budget": budget}
+        if sensing != "projector":
+            kw["sensing"] = sensing
         s = synthesize(env, formula, **kw)
     except Exception as exc:  # a row's error, not a crash of the campaign
         return _Synthesis(error=_one_line(exc))
     wc = float(s.policy.worst_case)
     if not s.policy.realizable:
         return _Synthesis(worst_case=None, error="no policy guarantees this mission (J* = infinity); nothing to fly")
-    return _Synthesis(s.environment, s.graph, s.control_automaton, wc if math.isfinite(wc) else None)
+    # the flights' floor shows the file's properties (with the camera, the policy reads what it reports)
+    return _Synthesis(env, s.graph, s.control_automaton, wc if math.isfinite(wc) else None)
 
 
 def fly(synthesis: _Synthesis, params: dict, timeout_s: float | None) -> tuple[dict, float]:
@@ -374,7 +378,7 @@ def run_campaign(spec: CampaignSpec | str | Path, out: str | Path, *, workers: i
         t0 = time.perf_counter()
         syntheses = {}
         for r in todo:
-            key = (r["environment"], r["mission"], r["objective"], r["budget"])
+            key = (r["environment"], r["mission"], r["objective"], r["budget"], r.get("sensing", "projector"))
             if key not in syntheses:
                 env = prepared.environments[names[r["environment"]]]
                 syntheses[key] = client.submit(synthesize_once, env, *key[1:], key=f"synthesis-{tag}-{len(syntheses)}",

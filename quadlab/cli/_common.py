@@ -205,19 +205,21 @@ def load_environment_from_args(args, path=None):
 @contextlib.contextmanager
 def reported_warnings():
     """Print the library's warnings about the user's input (formula atoms that
-    no region shows) as ``quadlab: warning: ...`` lines, escaped."""
-    from quadlab.synthesis import UnknownAtomsWarning
+    no region shows, a perception table ignored) as ``quadlab: warning: ...`` lines, escaped."""
+    from quadlab.synthesis import PerceptionIgnoredWarning, UnknownAtomsWarning
 
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", UnknownAtomsWarning)
-        try:
+    caught: list = []
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", UnknownAtomsWarning)
+            warnings.simplefilter("always", PerceptionIgnoredWarning)
             yield
-        finally:
-            for w in caught:
-                if issubclass(w.category, UnknownAtomsWarning):
-                    warn(w.message)
-                else:
-                    warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    finally:  # outside the recording: a warning passed on is not recorded again (it looped)
+        for w in caught:
+            if issubclass(w.category, (UnknownAtomsWarning, PerceptionIgnoredWarning)):
+                warn(w.message)
+            else:
+                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
 
 
 def synthesize_from_args(args, env=None):
@@ -228,7 +230,8 @@ def synthesize_from_args(args, env=None):
     with reported_warnings():
         return synthesize(env, args.formula, acceptance=args.acceptance, alphabet=args.alphabet, strict=args.strict,
                           objective=getattr(args, "objective", "worst-case"), budget=getattr(args, "budget", None),
-                          budget_resolution=getattr(args, "budget_resolution", None), **state_limits(args))
+                          budget_resolution=getattr(args, "budget_resolution", None),
+                          sensing=getattr(args, "sensing", "projector"), **state_limits(args))
 
 
 def size_lines(sizes: dict) -> list[str]:

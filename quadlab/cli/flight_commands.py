@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import json
 
-from quadlab.cli._common import UsageError, check_outputs, objective_args, mission_args, parse_observations, refuse_unrealizable, say, synthesize_from_args
+from quadlab.cli._common import (UsageError, check_outputs, load_environment_from_args, mission_args, objective_args,
+                                 parse_observations, refuse_unrealizable, say, synthesize_from_args)
 
 
 def register(sub) -> None:
@@ -101,9 +102,11 @@ def cmd_simulate(args) -> int:
 
     config = flight_config_from_args(args)
     check_outputs(html=args.html)
-    s = synthesize_from_args(args)
+    env = load_environment_from_args(args)
+    s = synthesize_from_args(args, env=env)  # with --sensing camera: against what the camera reports
     refuse_unrealizable(s, "nothing to fly")
-    res = simulate(s.environment, s.graph, s.control_automaton, config, meshcat_host=args.meshcat_host)
+    # the flight's floor shows the file's properties; the policy reads the camera
+    res = simulate(env, s.graph, s.control_automaton, config, meshcat_host=args.meshcat_host)
     if args.html and res.html:
         write_text(args.html, res.html)
     out = res.to_dict()

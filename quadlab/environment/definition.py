@@ -201,6 +201,9 @@ class Environment:
     mission : str or None, the default scLTL mission.
     colors : mapping property -> matplotlib colour name.
     source : str, where it was read from (for messages).
+    perception : mapping shown -> {read: probability} or None, the onboard
+        camera's error model (used by ``synthesize(..., sensing="camera")``;
+        a shown property without a row is always read right).
     """
 
     name: str
@@ -212,6 +215,7 @@ class Environment:
     mission: str | None = None
     colors: Mapping[str, str] = field(default_factory=dict)
     source: str = "<memory>"
+    perception: Mapping[str, Mapping[str, Fraction]] | None = None
 
     @property
     def region_ids(self) -> tuple[str, ...]:
@@ -292,7 +296,7 @@ def load_environment(path: str | os.PathLike, *, max_bytes: int = DEFAULT_MAX_IN
 
 
 _TOP_REQUIRED = ("name", "boundary", "robot", "initial_region", "regions")
-_TOP_OPTIONAL = ("units", "mission", "obstacles", "colors")
+_TOP_OPTIONAL = ("units", "mission", "obstacles", "colors", "perception")
 
 
 def environment_from_dict(data: Any, source: str = "<memory>") -> Environment:
@@ -403,8 +407,14 @@ def environment_from_dict(data: Any, source: str = "<memory>") -> Environment:
             v.fail(f"colors.{p}", f"not a colour: {show(c)}")
         colors[p] = c
 
+    perception = None
+    if data.get("perception") is not None:
+        seen_props = tuple(dict.fromkeys(p for r in regions for p in r.properties))
+        perception = v.perception(data["perception"], seen_props)
+
     _check_relations(v, boundary, regions, obstacles)
     return Environment(
+        perception=perception,
         name=name,
         boundary=boundary,
         regions=tuple(regions),

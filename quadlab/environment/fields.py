@@ -285,11 +285,35 @@ class FieldValidator:
                 q = Fraction(value.strip())
             except (ValueError, ZeroDivisionError):
                 q = None
+        whose = f"region {rid!r}: " if rid is not None else ""
         if q is None:
-            self.fail(where, f"region {rid!r}: expected a probability (a number or a string such as \"1/3\"), got {_kind(value)}")
+            self.fail(where, f"{whose}expected a probability (a number or a string such as \"1/3\"), got {_kind(value)}")
         if not 0 < q <= 1:
-            self.fail(where, f"region {rid!r}: a probability must be in (0, 1], got {show(value)}")
+            self.fail(where, f"{whose}a probability must be in (0, 1], got {show(value)}")
         return q
+
+    def perception(self, value, properties) -> dict[str, dict[str, Fraction]]:
+        """The ``perception`` table ``{shown: {read: probability}}`` over the file's properties."""
+        if not isinstance(value, dict) or not value:
+            self.fail("perception", f"expected a mapping shown property -> {{read property: probability}}, got {show(value)}")
+        table: dict[str, dict[str, Fraction]] = {}
+        for shown, row in value.items():
+            where = f"perception.{field_key(shown)}"
+            if shown not in properties:
+                self.fail(where, f"{show(shown)} is not a property of the file's regions ({', '.join(properties)})")
+            if not isinstance(row, dict) or not row:
+                self.fail(where, f"expected a mapping read property -> probability, got {show(row)}")
+            reads: dict[str, Fraction] = {}
+            for read, q in row.items():
+                here = f"{where}.{field_key(read)}"
+                if read not in properties:
+                    self.fail(here, f"{show(read)} is not a property of the file's regions ({', '.join(properties)})")
+                reads[read] = self.probability(q, here, None)
+            total = sum(reads.values())
+            if abs(total - 1) > PROBABILITY_SUM_TOLERANCE:
+                self.fail(where, f"the probabilities sum to {float(total):.12g}, not 1")
+            table[shown] = reads
+        return table
 
 
 def _kind(value) -> str:

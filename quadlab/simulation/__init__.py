@@ -3,7 +3,9 @@
 This is the only part of quadlab that imports pydrake.  A flight's whole
 configuration is one :class:`FlightConfig` (controller, :class:`Profile`,
 :class:`MocapConfig`, :class:`ImuConfig`, :class:`Gust`, :class:`ProjectorConfig`,
-:class:`LoopConfig`, recording, time limit and seed); these records import
+:class:`LoopConfig`, recording, time limit and seed, the ``fidelity`` of the loop
+(``exact`` or ``fast``, :mod:`~quadlab.simulation.fast_loop`) and its ``sensing``
+(``projector`` or an onboard ``camera``, :mod:`~quadlab.simulation.camera`)); these records import
 without Drake, everything else loads pydrake on first access.
 :func:`build_closed_loop` gives the Drake diagram itself (``GetGraphvizString``).
 
@@ -23,7 +25,8 @@ from __future__ import annotations
 import importlib
 
 from quadlab.simulation.config import FlightConfigError, Gust, ImuConfig, LqrWeights, MocapConfig, PidGains
-from quadlab.simulation.flight_config import CONTROLLERS, PROJECTOR_MODES, FlightConfig, LoopConfig, Profile, ProjectorConfig
+from quadlab.simulation.flight_config import (CONTROLLERS, FAST_RATES, FIDELITIES, PROJECTOR_MODES, SENSING, FlightConfig,
+                                              LoopConfig, Profile, ProjectorConfig)
 
 _LAZY = {
     "simulate": "flight",
@@ -31,6 +34,9 @@ _LAZY = {
     "SimulationResult": "flight",
     "ObservationsError": "flight",
     "build_closed_loop": "loop",
+    "build_fast_loop": "fast_loop",
+    "CameraReader": "camera",
+    "ColorClassifier": "camera",
     "ClosedLoop": "loop",
     "start_meshcat": "loop",
     "FlightPlan": "trajectory",
@@ -53,7 +59,7 @@ _LAZY = {
     "draw_environment": "visualization",
 }
 
-__all__ = ["CONTROLLERS", "PROJECTOR_MODES", "FlightConfig", "FlightConfigError", "Gust", "ImuConfig", "LoopConfig",
+__all__ = ["CONTROLLERS", "FAST_RATES", "FIDELITIES", "PROJECTOR_MODES", "SENSING", "FlightConfig", "FlightConfigError", "Gust", "ImuConfig", "LoopConfig",
            "LqrWeights", "MocapConfig", "PidGains", "Profile", "ProjectorConfig", *_LAZY]
 
 

@@ -30,6 +30,10 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.geometry import Box, FramePoseVector, GeometryFrame, GeometryInstance, PerceptionProperties, RenderLabel, Rgba
+from pydrake.math import RigidTransform
+from pydrake.systems.framework import LeafSystem
 
 __all__ = ["CONFIDENCE_THRESHOLD", "MAX_ATTEMPTS", "CameraReader", "ColorClassifier", "FloorTiles", "Reading",
            "add_camera", "palette", "srgb_to_lab"]
@@ -156,70 +160,52 @@ def field_of_view(env, altitude: float) -> float:
     return 2.0 * math.atan(half / altitude)
 
 
-def _floor_tiles_class():
-    from pydrake.common.value import AbstractValue
-    from pydrake.geometry import Box, FramePoseVector, GeometryFrame, GeometryInstance, PerceptionProperties, Rgba
-    from pydrake.geometry import RenderLabel
-    from pydrake.math import RigidTransform
-    from pydrake.systems.framework import LeafSystem
+class FloorTiles(LeafSystem):
+    """One tile per (region, property); the shown one on the floor, the others far below.
 
-    class FloorTiles(LeafSystem):
-        """One tile per (region, property); the shown one on the floor, the others far below.
+    Input ports
+    -----------
+    properties : n_regions-vector from the projector (index into ``env.properties``).
 
-        Input ports
-        -----------
-        properties : n_regions-vector from the projector (index into ``env.properties``).
+    Output ports
+    ------------
+    geometry_pose : FramePoseVector (to ``scene_graph.get_source_pose_port``).
+    """
 
-        Output ports
-        ------------
-        geometry_pose : FramePoseVector (to ``scene_graph.get_source_pose_port``).
-        """
+    def __init__(self, scene_graph, env):
+        super().__init__()
+        self._source_id = scene_graph.RegisterSource("floor_tiles")
+        colors = palette(env)
+        self._frames = []  # (region index, property index, frame id, centre)
+        label = 1
+        for k, r in enumerate(env.regions):
+            centre, half = _tiles(env)[r.id]
+            for p in r.properties:
+                frame = scene_graph.RegisterFrame(self._source_id, GeometryFrame(f"tile_{r.id}_{p}"))
+                inst = GeometryInstance(RigidTransform([0, 0, -0.001]), Box(2 * half, 2 * half, 0.002),
+                                        f"tile_{r.id}_{p}")
+                props = PerceptionProperties()
+                props.AddProperty("phong", "diffuse", Rgba(*colors[p], 1.0))
+                props.AddProperty("label", "id", RenderLabel(label))
+                label += 1
+                inst.set_perception_properties(props)
+                scene_graph.RegisterGeometry(self._source_id, frame, inst)
+                self._frames.append((k, env.properties.index(p), frame, centre))
+        self._shown_port = self.DeclareVectorInputPort("properties", len(env.regions))
+        self.DeclareAbstractOutputPort("geometry_pose", lambda: AbstractValue.Make(FramePoseVector()),
+                                       self._calc_pose)
 
-        def __init__(self, scene_graph, env):
-            super().__init__()
-            self._source_id = scene_graph.RegisterSource("floor_tiles")
-            colors = palette(env)
-            self._frames = []  # (region index, property index, frame id, centre)
-            label = 1
-            for k, r in enumerate(env.regions):
-                centre, half = _tiles(env)[r.id]
-                for p in r.properties:
-                    frame = scene_graph.RegisterFrame(self._source_id, GeometryFrame(f"tile_{r.id}_{p}"))
-                    inst = GeometryInstance(RigidTransform([0, 0, -0.001]), Box(2 * half, 2 * half, 0.002),
-                                            f"tile_{r.id}_{p}")
-                    props = PerceptionProperties()
-                    props.AddProperty("phong", "diffuse", Rgba(*colors[p], 1.0))
-                    props.AddProperty("label", "id", RenderLabel(label))
-                    label += 1
-                    inst.set_perception_properties(props)
-                    scene_graph.RegisterGeometry(self._source_id, frame, inst)
-                    self._frames.append((k, env.properties.index(p), frame, centre))
-            self._shown_port = self.DeclareVectorInputPort("properties", len(env.regions))
-            self.DeclareAbstractOutputPort("geometry_pose", lambda: AbstractValue.Make(FramePoseVector()),
-                                           self._calc_pose)
-            self._RigidTransform = RigidTransform
+    @property
+    def source_id(self):
+        return self._source_id
 
-        @property
-        def source_id(self):
-            return self._source_id
-
-        def _calc_pose(self, context, output):
-            shown = self._shown_port.Eval(context)
-            poses = output.get_mutable_value()
-            poses.clear()
-            for k, p, frame, (x, y) in self._frames:
-                z = 0.0 if int(round(shown[k])) == p else -HIDDEN_DEPTH
-                poses.set_value(frame, self._RigidTransform([x, y, z]))
-
-    return FloorTiles
-
-
-def __getattr__(name: str):
-    if name == "FloorTiles":
-        cls = _floor_tiles_class()
-        globals()["FloorTiles"] = cls
-        return cls
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    def _calc_pose(self, context, output):
+        shown = self._shown_port.Eval(context)
+        poses = output.get_mutable_value()
+        poses.clear()
+        for k, p, frame, (x, y) in self._frames:
+            z = 0.0 if int(round(shown[k])) == p else -HIDDEN_DEPTH
+            poses.set_value(frame, RigidTransform([x, y, z]))
 
 
 def add_camera(builder, scene_graph, body_frame_id, env, projector_properties, altitude: float, resolution: int):
@@ -227,11 +213,11 @@ def add_camera(builder, scene_graph, body_frame_id, env, projector_properties, a
     ``body_frame_id``; returns the sensor (its ``color_image_output_port()`` renders)."""
     from pydrake.geometry import (ClippingRange, ColorRenderCamera, DepthRange, DepthRenderCamera,
                                   MakeRenderEngineVtk, RenderCameraCore, RenderEngineVtkParams)
-    from pydrake.math import RigidTransform, RollPitchYaw
+    from pydrake.math import RollPitchYaw
     from pydrake.systems.sensors import CameraInfo, RgbdSensor
 
     scene_graph.AddRenderer("vtk", MakeRenderEngineVtk(RenderEngineVtkParams()))
-    tiles = builder.AddNamedSystem("floor_tiles", __getattr__("FloorTiles")(scene_graph, env))
+    tiles = builder.AddNamedSystem("floor_tiles", FloorTiles(scene_graph, env))
     builder.Connect(projector_properties, tiles.get_input_port())
     builder.Connect(tiles.get_output_port(), scene_graph.get_source_pose_port(tiles.source_id))
     far = 2.0 * altitude + 1.0

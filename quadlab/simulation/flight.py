@@ -87,6 +87,9 @@ class SimulationResult:
         Per visit: ``region``, ``shown``, ``reading``, ``confidence``, ``frames``.
     camera_images : list of (time, region, image (h, w, 3) uint8, Reading, shown)
         Every frame, as classified (noise included); not in the JSON.
+    cpu_time : float
+        The process's CPU time over the same span as ``wall_time`` (s; not in
+        the JSON): what a loaded machine inflates less.
     """
 
     regions: list
@@ -118,6 +121,7 @@ class SimulationResult:
     camera_startup_s: float = 0.0
     readings: list = field(default_factory=list, repr=False)
     camera_images: list = field(default_factory=list, repr=False)
+    cpu_time: float = float("nan")
 
     #: The JSON's keys (``fidelity`` and the camera's keys are added when used).
     SUMMARY_KEYS = ("regions", "observations", "accepted", "success", "planned_distance", "flown_distance",
@@ -289,13 +293,13 @@ def simulate(env, E, C, config: FlightConfig | None = None, *, meshcat=None,
         t0 = time.perf_counter()
         loop.camera_sensor.color_image_output_port().Eval(loop.camera_sensor.GetMyContextFromRoot(root))
         startup = time.perf_counter() - t0
-    wall0 = time.perf_counter()
+    wall0, cpu0 = time.perf_counter(), time.process_time()
     try:
         supervisor_rate = FAST_RATES["supervisor_rate"] if fast else rates.supervisor_rate
         simulator.AdvanceTo(config.max_time + 2.0 / supervisor_rate, False)  # the supervisor ends it earlier
     except RuntimeError as exc:  # integrator failure on a runaway state
         failures.append(f"simulation failed: {str(exc).splitlines()[0]}")
-    wall_time = time.perf_counter() - wall0
+    wall_time, cpu_time = time.perf_counter() - wall0, time.process_time() - cpu0
     sim_time = root.get_time()
     html = None
     if loop.visualizer is not None:
@@ -333,7 +337,7 @@ def simulate(env, E, C, config: FlightConfig | None = None, *, meshcat=None,
         result.update(sensing="camera", camera_frames=len(loop.camera.frames), camera_startup_s=startup,
                       misreads=sum(r["reading"] != r["shown"] for r in readings), readings=readings,
                       camera_images=list(loop.camera.frames))
-    result.update(sim_time=sim_time, wall_time=wall_time, controller=config.controller, html=html,
+    result.update(sim_time=sim_time, wall_time=wall_time, cpu_time=cpu_time, controller=config.controller, html=html,
                   fidelity=config.fidelity,
                   velocity_estimate=est[:, 3:6], measurement_t=measurement_t, measurement=measurement)
     return SimulationResult(**result)

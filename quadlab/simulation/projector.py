@@ -105,6 +105,9 @@ class Projector(LeafSystem):
             prop = props[int(rng.choice(len(props), p=p / p.sum()))]
         else:  # the adversary, and the adversarial regions of a sampled flight
             prop = self.run.worst_observation(region_id)
+            if prop not in props:  # a camera's misreading (perception table): show what is most often read so
+                table = getattr(self.env, "perception", None) or {}
+                prop = max(props, key=lambda s: table.get(s, {s: 1}).get(prop, 0))
         self._check(region_id, prop)
         return prop
 
