@@ -199,3 +199,14 @@ def test_simulate_command_fidelity(cli):
     assert code == 0, err
     assert data["regions"] == ROUTE2 and data["fidelity"] == "fast"
     assert not math.isnan(data["flown_distance"])
+
+
+def test_fast_loop_survives_the_gust_with_the_disturbance_plant(case):
+    """A gust is modelled in the fast loop too (the Python disturbance plant, the
+    rest in C++): the exact loop's gust test, the same margins."""
+    from quadlab.simulation import Gust
+
+    env, E, _ = case
+    r = _fly(case, gust=Gust(28.0, 1.0, (0.0, 0.3)))
+    assert r.regions == ROUTE2 and r.failures == []
+    assert r.min_obstacle_clearance >= env.robot.radius and r.max_tracking_error < 0.05
