@@ -210,3 +210,23 @@ def test_fast_loop_survives_the_gust_with_the_disturbance_plant(case):
     r = _fly(case, gust=Gust(28.0, 1.0, (0.0, 0.3)))
     assert r.regions == ROUTE2 and r.failures == []
     assert r.min_obstacle_clearance >= env.robot.radius and r.max_tracking_error < 0.05
+
+
+def test_dataset_keeps_optional_columns_only_where_used(tmp_path):
+    """Rows of a campaign with a fidelity axis and camera figures keep them; a part
+    file without them reads back as nulls; a campaign without them has none."""
+    from quadlab.campaign.dataset import COLUMNS, DatasetWriter, error_row, read_rows
+
+    base = {name: None for name, _ in COLUMNS}
+    plain = DatasetWriter(tmp_path / "plain")
+    plain.write([dict(base, flight=0, status="success")])
+    assert list(read_rows(tmp_path / "plain").columns) == [name for name, _ in COLUMNS]
+    mixed = DatasetWriter(tmp_path / "mixed")
+    mixed.write([dict(base, flight=0, fidelity="fast", sensing="camera", camera_frames=5, misreads=1,
+                      camera_startup_s=0.3)])
+    mixed.write([error_row({"flight": 1, "controller": "pid", "fidelity": "exact"}, "boom")])
+    mixed.write([dict(base, flight=2)])
+    df = read_rows(tmp_path / "mixed")
+    assert list(df["flight"]) == [0, 1, 2]
+    assert list(df["fidelity"][:2]) == ["fast", "exact"] and df["fidelity"].isna()[2]
+    assert int(df["camera_frames"][0]) == 5 and df["camera_frames"].isna()[1]
