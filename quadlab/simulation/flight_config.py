@@ -75,7 +75,7 @@ FIDELITIES = ("exact", "fast")
 SENSING = ("projector", "camera")
 #: The fast loop's own rates (Hz) and integrator (fixed step, s); the exact
 #: loop's (:class:`LoopConfig`, ``MocapConfig.rate``) cannot be set with it.
-FAST_RATES = {"control_rate": 200.0, "mocap_rate": 100.0, "supervisor_rate": 10.0, "integrator": "runge_kutta2",
+FAST_RATES: dict = {"control_rate": 200.0, "mocap_rate": 100.0, "supervisor_rate": 10.0, "integrator": "runge_kutta2",
               "step": 0.005}
 #: Highest flight altitude accepted (m).
 MAX_ALTITUDE = 20.0

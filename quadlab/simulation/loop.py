@@ -30,6 +30,7 @@ A notebook draws the diagram as Drake's tutorials do:
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -191,15 +192,15 @@ def build_closed_loop(env, E, C, config: FlightConfig | None = None, *, meshcat=
 class _Mission:
     """The blocks both loops share: the trajectory source, supervisor, projector and camera."""
 
-    run: object
+    run: Any
     supervisor: Supervisor
     projector: Projector
-    setpoint: object  # the trajectory source's output port
-    camera: object = None
-    sensor: object = None
+    setpoint: Any  # the trajectory source's output port
+    camera: Any = None
+    sensor: Any = None
     scene: tuple | None = None  # (SceneGraph, QuadrotorGeometrySource) when the camera or meshcat needs them
-    plant: object = None
-    params: object = None
+    plant: Any = None
+    params: Any = None
 
 
 def _add_vehicle(builder, env, C, config: FlightConfig):
