@@ -193,6 +193,25 @@ def _round(x: float | None) -> float | None:
     return None if x is None else round(float(x), 12)
 
 
+class PerceptionIgnoredWarning(UserWarning):
+    """The environment's ``perception`` table is not used (sensing is not ``camera``)."""
+
+
+def _sensed(env: Environment, sensing: str) -> Environment:
+    """The environment synthesis plans against: as the camera reports it with ``sensing="camera"``."""
+    if sensing not in ("projector", "camera"):
+        raise InputError(f"sensing must be projector or camera, got {sensing!r}", parameter="sensing")
+    if not getattr(env, "perception", None):
+        return env
+    if sensing == "camera":
+        from quadlab.environment.perception import perceived_environment
+
+        return perceived_environment(env)
+    warnings.warn(f"{env.source}: perception: the camera's error model is ignored without sensing camera",
+                  PerceptionIgnoredWarning, stacklevel=3)
+    return env
+
+
 def synthesize(
     env: Environment | str | Path,
     formula: str | None = None,
@@ -210,6 +229,7 @@ def synthesize(
     team=None,
     team_separation: float | None = None,
     cost: str | None = None,
+    sensing: str = "projector",
 ) -> Synthesis:
     """Compute the optimal satisfying control policy for a mission (Prob. II.2).
 
@@ -244,6 +264,11 @@ def synthesize(
         or :class:`~quadlab.environment.team_fields.Vehicle`s), overriding the
         file's; see :mod:`quadlab.team_synthesis`.  With none of them, no ``team``
         in the file and no ``p@q1`` atom, the result is exactly the single vehicle's.
+    sensing : ``"projector"`` (default) or ``"camera"``: with ``"camera"`` the
+        policy plans against what the onboard camera reports, the file's
+        ``perception`` table composed with the regions
+        (:func:`quadlab.environment.perception.perceived_environment`); without
+        it a table is ignored, with a warning.
 
     Raises
     ------
@@ -274,6 +299,7 @@ def synthesize(
     goal = as_objective(objective, budget=budget, budget_resolution=budget_resolution)
     if not isinstance(env, Environment):
         env = load_environment(env)
+    env = _sensed(env, sensing)
     persistent = _persistent(env, formula, goal.name, acceptance, alphabet, strict, max_states, graph, optimise)
     if persistent is not None:
         return persistent

@@ -94,12 +94,14 @@ class _Synthesis:
     error: str | None = None
 
 
-def synthesize_once(env, formula: str, objective: str, budget: float | None) -> _Synthesis:
-    """The synthesis shared by every flight of one (environment, mission, objective, budget)."""
+def synthesize_once(env, formula: str, objective: str, budget: float | None,
+                    sensing: str = "projector") -> _Synthesis:
+    """The synthesis shared by every flight of one (environment, mission, objective, budget, sensing)."""
     from quadlab.synthesis import synthesize
 
     try:
-        s = synthesize(env, formula, objective=objective, budget=budget)
+        kw = {"sensing": sensing} if sensing != "projector" else {}
+        s = synthesize(env, formula, objective=objective, budget=budget, **kw)
         from quadlab.team_synthesis import refuse_team_flight
 
         refuse_team_flight(s)  # a team of two or more is not flown yet
@@ -109,7 +111,8 @@ def synthesize_once(env, formula: str, objective: str, budget: float | None) -> 
     refusal = s.flight_refusal()  # the rule of ``quadlab simulate`` too
     if refusal is not None:
         return _Synthesis(worst_case=None, error=refusal)
-    return _Synthesis(s.environment, s.graph, s.control_automaton, wc if math.isfinite(wc) else None)
+    # the flights' floor shows the file's properties (with the camera, the policy reads what it reports)
+    return _Synthesis(env, s.graph, s.control_automaton, wc if math.isfinite(wc) else None)
 
 
 def fly(synthesis: _Synthesis, params: dict, timeout_s: float | None) -> tuple[dict, float]:
@@ -122,7 +125,8 @@ def fly(synthesis: _Synthesis, params: dict, timeout_s: float | None) -> tuple[d
 
     t0 = time.perf_counter()
     try:
-        config = FlightConfig.from_parameters(**{k: params[k] for k in FlightConfig.PARAMETERS})
+        names = (*FlightConfig.PARAMETERS, *(k for k in FlightConfig.OPTIONAL_PARAMETERS if k in params))
+        config = FlightConfig.from_parameters(**{k: params[k] for k in names})
         result = simulate(synthesis.environment, synthesis.graph, synthesis.control_automaton, config,
                           wall_timeout=timeout_s)
     except Exception as exc:
@@ -398,11 +402,12 @@ def _fly_all(client, prepared: _Prepared, writer: DatasetWriter, result: Campaig
         r = next(todo, None)
         if r is None:
             return False
-        key = (r["environment"], r["mission"], r["objective"], r["budget"])
+        key = (r["environment"], r["mission"], r["objective"], r["budget"], r.get("sensing", "projector"))
         if key not in syntheses:
             env = prepared.environments[names[r["environment"]]]
             syntheses[key] = client.submit(synthesize_once, env, *key[1:], key=f"synthesis-{tag}-{len(syntheses)}",
                                            pure=False)
+            result.syntheses = len(syntheses)
         f = client.submit(fly, syntheses[key], r, spec.timeout_s, key=f"flight-{tag}-{r['flight']}", pure=False)
         outstanding[f.key] = f
         ahead.add(f)

@@ -208,24 +208,25 @@ def load_environment_from_args(args, path=None):
 @contextlib.contextmanager
 def reported_warnings():
     """Print the library's warnings about the user's input (formula atoms that
-    no region shows) as ``quadlab: warning: ...`` lines, escaped; pass every
-    other warning on once, after the recording block has ended (re-emitting it
-    inside the block would record it again, for ever)."""
-    from quadlab.synthesis import UnknownAtomsWarning
+    no region shows, a perception table ignored) as ``quadlab: warning: ...``
+    lines, escaped; pass every other warning on once, after the recording block
+    has ended (re-emitting it inside the block would record it again, for ever)."""
+    from quadlab.synthesis import PerceptionIgnoredWarning, UnknownAtomsWarning
 
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", UnknownAtomsWarning)
-        try:
+    caught: list = []
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", UnknownAtomsWarning)
+            warnings.simplefilter("always", PerceptionIgnoredWarning)
             yield
-        finally:
-            recorded = list(caught)
-    seen = set()
-    for w in recorded:
-        if issubclass(w.category, UnknownAtomsWarning):
-            warn(w.message)
-        elif (key := (str(w.message), w.category)) not in seen:
-            seen.add(key)
-            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    finally:  # outside the recording: a warning passed on is not recorded again (it looped)
+        seen = set()
+        for w in caught:
+            if issubclass(w.category, (UnknownAtomsWarning, PerceptionIgnoredWarning)):
+                warn(w.message)
+            elif (key := (str(w.message), w.category)) not in seen:
+                seen.add(key)
+                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
 
 
 def synthesize_from_args(args, env=None):
@@ -238,7 +239,8 @@ def synthesize_from_args(args, env=None):
         return synthesize(env, args.formula, acceptance=args.acceptance, alphabet=args.alphabet, strict=args.strict,
                           objective=getattr(args, "objective", "worst-case"), budget=getattr(args, "budget", None),
                           budget_resolution=getattr(args, "budget_resolution", None),
-                          optimise=getattr(args, "optimise", None), **state_limits(args), **team_kwargs(args))
+                          optimise=getattr(args, "optimise", None), sensing=getattr(args, "sensing", "projector"),
+                          **state_limits(args), **team_kwargs(args))
 
 
 def size_lines(sizes: dict) -> list[str]:

@@ -9,6 +9,7 @@ from quadlab.cli import persistent_commands
 from quadlab.cli._common import (
     UsageError,
     check_outputs,
+    load_environment_from_args,
     mission_args,
     objective_args,
     parse_observations,
@@ -25,7 +26,7 @@ _NO_SEED = object()
 
 
 def register(sub) -> None:
-    from quadlab.simulation.flight_config import CONTROLLERS
+    from quadlab.simulation.flight_config import CONTROLLERS, FIDELITIES, SENSING
 
     m = sub.add_parser("simulate", help="fly the mission in the Drake closed loop")
     mission_args(m)
@@ -41,6 +42,16 @@ def register(sub) -> None:
     m.add_argument("--seed", type=int, default=None,
                    help="seed of everything random in the flight: projector draws and sensor noise (default 0)")
     m.add_argument("--controller", choices=CONTROLLERS, default=CONTROLLERS[0])
+    m.add_argument("--fidelity", choices=FIDELITIES, default=FIDELITIES[0],
+                   help="exact: the faithful loop (faults, time-varying filter); fast: Drake's C++ systems, "
+                        "no dropout or latency (default exact)")
+    m.add_argument("--sensing", choices=SENSING, default=SENSING[0],
+                   help="projector: read what the projector shows; camera: an onboard camera's frame "
+                        "(default projector)")
+    m.add_argument("--camera-noise", type=float, default=None,
+                   help="camera pixel noise std, on colours in [0, 1] (with --sensing camera; default 0)")
+    m.add_argument("--camera-resolution", type=int, default=None,
+                   help="camera image side in pixels (with --sensing camera; default 64)")
     m.add_argument("--speed", type=float, default=0.5, help="cruise speed (m/s)")
     m.add_argument("--noise", type=float, default=0.0005, help="motion-capture noise std (m)")
     m.add_argument("--dropout", type=float, default=0.0, help="motion-capture dropout probability")
@@ -77,17 +88,21 @@ def flight_config_from_args(args):
         projector, observations = "sample", ()
     else:
         projector, observations = "adversary", ()
+    camera = {k: v for k, v in (("camera_noise", args.camera_noise), ("camera_resolution", args.camera_resolution))
+              if v is not None}
     try:
         return FlightConfig.from_parameters(
             controller=args.controller, projector=projector, observations=observations, noise=args.noise,
             dropout=args.dropout, latency=args.latency, gust=args.gust, seed=0 if seed is None else seed,
-            profile=Profile(cruise_speed=args.speed), max_time=args.max_time, record=bool(args.html))
+            profile=Profile(cruise_speed=args.speed), max_time=args.max_time, record=bool(args.html),
+            fidelity=args.fidelity, sensing=args.sensing, **camera)
     except ValueError as exc:
         raise UsageError(_name_the_option(str(exc))) from None
 
 
 _OPTIONS = {"mocap.noise_std": "--noise", "mocap.dropout": "--dropout", "mocap.latency": "--latency", "gust": "--gust",
-            "seed": "--seed", "max_time": "--max-time", "profile.cruise_speed": "--speed"}
+            "seed": "--seed", "max_time": "--max-time", "profile.cruise_speed": "--speed", "fidelity": "--fidelity",
+            "sensing": "--sensing", "camera_noise": "--camera-noise", "camera_resolution": "--camera-resolution"}
 
 
 def _name_the_option(message: str) -> str:
@@ -107,7 +122,8 @@ def cmd_simulate(args) -> int:
 
     config = flight_config_from_args(args)
     check_outputs(html=args.html)
-    s = synthesize_from_args(args)
+    env = load_environment_from_args(args)
+    s = synthesize_from_args(args, env=env)  # with --sensing camera: against what the camera reports
     from quadlab.team_synthesis import refuse_team_flight
 
     refuse_team_flight(s)  # a team of two or more is not flown yet
@@ -118,7 +134,8 @@ def cmd_simulate(args) -> int:
         raise UsageError("--cycles: applies to persistent missions (runs that never end); this mission is co-safe")
     else:
         refuse_unflyable(s)
-    res = simulate(s.environment, s.graph, C, config, meshcat_host=args.meshcat_host)
+    # the flight's floor shows the file's properties; the policy reads the camera
+    res = simulate(env, s.graph, C, config, meshcat_host=args.meshcat_host)
     if args.html and res.html:
         write_text(args.html, res.html)
     out = res.to_dict()

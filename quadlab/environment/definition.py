@@ -202,6 +202,9 @@ class Environment:
     mission : str or None, the default scLTL mission.
     colors : mapping property -> matplotlib colour name.
     source : str, where it was read from (for messages).
+    perception : mapping shown -> {read: probability} or None, the onboard
+        camera's error model (used by ``synthesize(..., sensing="camera")``;
+        a shown property without a row is always read right).
     """
 
     name: str
@@ -220,6 +223,7 @@ class Environment:
     team_separation: float | None = None
     cost: str | None = None
     graph_neighbours: int | None = None
+    perception: Mapping[str, Mapping[str, Fraction]] | None = None
 
     @property
     def region_ids(self) -> tuple[str, ...]:
@@ -300,7 +304,7 @@ def load_environment(path: str | os.PathLike, *, max_bytes: int = DEFAULT_MAX_IN
 
 
 _TOP_REQUIRED = ("name", "boundary", "robot", "initial_region", "regions")
-_TOP_OPTIONAL = ("units", "mission", "obstacles", "colors", "optimise", *TEAM_KEYS)
+_TOP_OPTIONAL = ("units", "mission", "obstacles", "colors", "optimise", "perception", *TEAM_KEYS)
 
 
 def environment_from_dict(data: Any, source: str = "<memory>") -> Environment:
@@ -418,8 +422,14 @@ def environment_from_dict(data: Any, source: str = "<memory>") -> Environment:
             v.fail(f"colors.{p}", f"not a colour: {show(c)}")
         colors[p] = c
 
+    perception = None
+    if data.get("perception") is not None:
+        seen_props = tuple(dict.fromkeys(p for r in regions for p in r.properties))
+        perception = v.perception(data["perception"], seen_props)
+
     _check_relations(v, boundary, regions, obstacles)
     return Environment(
+        perception=perception,
         name=name,
         boundary=boundary,
         regions=tuple(regions),
