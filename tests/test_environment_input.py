@@ -412,7 +412,9 @@ def test_control_characters_are_escaped_in_messages(tmp_path):
     fails(SMALL + 'mission: "F a \\e[2J"\n', tmp_path, "mission", "control character")
     long_key = "k" * 1000  # YAML allows implicit keys of up to 1024 characters
     err = fails(SMALL + f"{long_key}: 1\n", tmp_path, None, "unknown key")
-    assert len(str(err)) < 300
+    # the key is cut short; the rest is the path and the list of the known keys
+    known = str(err).rsplit("(known: ", 1)[-1]
+    assert "k" * 100 not in str(err) and len(str(err)) - len(known) - len(str(tmp_path)) < 150
 
 
 def test_initial_region_message_is_bounded(tmp_path):
