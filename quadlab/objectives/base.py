@@ -154,6 +154,14 @@ class Objective(ABC):
         first = unique.pop() if len(unique) == 1 else None
         return {"first_action": first} if first is not None else {"first_action": None, "first_actions": moves}
 
+    def _solution_of(self, sp: StochasticPolicy) -> Solution:
+        """The :class:`Solution` of a solver's result: ``C`` runs the policy ``sp``
+        chooses, with no move where acceptance has probability 0
+        (:func:`~quadlab.objectives.stochastic.sampling.objective_policy`)."""
+        from quadlab.objectives.stochastic.sampling import objective_policy
+
+        return Solution(sp, objective_policy(sp, self), int(sp.iterations))
+
     def storm_property(self) -> str:
         """The objective's property in Storm's syntax, on the PRISM model of
         :func:`quadlab.objectives.stochastic.storm.to_prism`."""

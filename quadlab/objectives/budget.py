@@ -88,10 +88,8 @@ class Budget(Objective):
     def solve(self, P: ProductAutomaton, minmax: Policy, *, model: ModelKind,
               mission_class: MissionClass = "co-safe") -> Solution:
         from quadlab.objectives.stochastic.budget_product import budget_policy, budget_product
-        from quadlab.objectives.stochastic.sampling import objective_policy
 
-        sp = budget_policy(budget_product(P, self.distance, resolution=self.resolution))
-        return Solution(sp, objective_policy(sp, self), int(sp.iterations))
+        return self._solution_of(budget_policy(budget_product(P, self.distance, resolution=self.resolution)))
 
     def storm_property(self, bound: float | None = None) -> str:
         D = self.distance if bound is None else float(bound)

@@ -36,11 +36,9 @@ class ExpectedDistance(Objective):
 
     def solve(self, P: ProductAutomaton, minmax: Policy, *, model: ModelKind,
               mission_class: MissionClass = "co-safe") -> Solution:
-        from quadlab.objectives.stochastic.sampling import objective_policy
         from quadlab.objectives.stochastic.solve import expected_distance
 
-        sp = expected_distance(P)
-        return Solution(sp, objective_policy(sp, self), int(sp.iterations))
+        return self._solution_of(expected_distance(P))
 
     def storm_property(self) -> str:
         return 'R{"distance"}min=? [F "accepting"]'

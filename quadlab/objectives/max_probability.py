@@ -35,11 +35,9 @@ class MaxProbability(Objective):
 
     def solve(self, P: ProductAutomaton, minmax: Policy, *, model: ModelKind,
               mission_class: MissionClass = "co-safe") -> Solution:
-        from quadlab.objectives.stochastic.sampling import objective_policy
         from quadlab.objectives.stochastic.solve import max_probability
 
-        sp = max_probability(P)
-        return Solution(sp, objective_policy(sp, self), int(sp.iterations))
+        return self._solution_of(max_probability(P))
 
     def storm_property(self) -> str:
         return 'Pmax=? [F "accepting"]'
