@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 import re
 from fractions import Fraction
+from typing import NoReturn
 
 import numpy as np
 import shapely
@@ -142,7 +143,7 @@ class FieldValidator:
     def __init__(self, source: str):
         self.source = source
 
-    def fail(self, field_path: str, message: str):
+    def fail(self, field_path: str, message: str) -> NoReturn:
         raise EnvironmentFileError(self.source, field_path, message)
 
     def mapping(self, data, where, required, optional):
