@@ -15,6 +15,13 @@ dataset in batches (:mod:`quadlab.campaign.dataset`).
   scheduler; the dataset keeps each flight once, by its ``flight`` number.
 * Ctrl-C (KeyboardInterrupt) saves every finished row, then raises
   :class:`CampaignInterrupted`; ``resume=True`` flies only the missing rows.
+* The rows are streamed: a window of flights (:data:`WINDOW_PER_WORKER` per
+  worker) is submitted ahead of the finished ones, so a large campaign never
+  sits in the driver's memory.
+* Everything is checked before anything is written: the parameters, the
+  folder and its parts (:mod:`quadlab.campaign.folder`), the scheduler's
+  address (:mod:`quadlab.campaign.cluster`, probed before Dask connects).  One
+  run at a time holds the folder's lock.
 """
 
 from __future__ import annotations
@@ -400,6 +407,7 @@ def _fly_all(client, prepared: _Prepared, writer: DatasetWriter, result: Campaig
             env = prepared.environments[names[r["environment"]]]
             syntheses[key] = client.submit(synthesize_once, env, *key[1:], key=f"synthesis-{tag}-{len(syntheses)}",
                                            pure=False)
+            result.syntheses = len(syntheses)
         f = client.submit(fly, syntheses[key], r, spec.timeout_s, key=f"flight-{tag}-{r['flight']}", pure=False)
         outstanding[f.key] = f
         ahead.add(f)
@@ -431,7 +439,6 @@ def _fly_all(client, prepared: _Prepared, writer: DatasetWriter, result: Campaig
                 writer.write(pending)
                 pending, last_flush = [], now
             bar.update(result.done, result.failed + result.errors)
-        result.syntheses = len(syntheses)
         writer.write(pending)
         pending = []
         result.wall = time.perf_counter() - t0
