@@ -15,6 +15,13 @@ dataset in batches (:mod:`quadlab.campaign.dataset`).
   scheduler; the dataset keeps each flight once, by its ``flight`` number.
 * Ctrl-C (KeyboardInterrupt) saves every finished row, then raises
   :class:`CampaignInterrupted`; ``resume=True`` flies only the missing rows.
+* The rows are streamed: a window of flights (:data:`WINDOW_PER_WORKER` per
+  worker) is submitted ahead of the finished ones, so a large campaign never
+  sits in the driver's memory.
+* Everything is checked before anything is written: the parameters, the
+  folder and its parts (:mod:`quadlab.campaign.folder`), the scheduler's
+  address (:mod:`quadlab.campaign.cluster`, probed before Dask connects).  One
+  run at a time holds the folder's lock.
 """
 
 from __future__ import annotations
@@ -439,7 +446,6 @@ def _fly_all(client, prepared: _Prepared, writer: DatasetWriter, result: Campaig
                 writer.write(pending)
                 pending, last_flush = [], now
             bar.update(result.done, result.failed + result.errors)
-        result.syntheses = len(syntheses)
         writer.write(pending)
         pending = []
         result.wall = time.perf_counter() - t0
