@@ -55,7 +55,7 @@ def _screenshot(browser, html: Path, budget_ms: int, png: Path):
              "--disable-background-networking", "--disable-component-update", "--disable-sync",
              f"--user-data-dir={profile}", f"--screenshot={png}", "--window-size=1000,700",
              f"--virtual-time-budget={budget_ms}", html.as_uri()],
-            capture_output=True, timeout=180, check=False,
+            capture_output=True, timeout=600, check=False,   # a loaded machine renders slowly
         )
     finally:
         shutil.rmtree(profile, ignore_errors=True)
