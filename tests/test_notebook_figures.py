@@ -74,11 +74,19 @@ def test_property_colours_are_distinct_and_keep_the_papers(env):
     plt.close("all")
 
 
-def test_city_labels_only_where_they_fit():
+@pytest.fixture
+def city_map():
+    """Notebook 08's city drawn at the notebook's size: (environment, figure, axes)."""
     c = city(30, n_blocks=(3, 4), seed=0)
     fig, ax = plt.subplots(figsize=(11, 9))
     plot_environment(c, ax=ax)
     fig.canvas.draw()
+    yield c, fig, ax
+    plt.close(fig)
+
+
+def test_city_labels_only_where_they_fit(city_map):
+    c, fig, ax = city_map
     r = fig.canvas.get_renderer()
     ids = set(c.region_ids)
     boxes = [t.get_window_extent(r) for t in ax.texts if t.get_text() in ids]
@@ -251,11 +259,8 @@ def test_legends_list_properties_in_natural_order():
     plt.close("all")
 
 
-def test_small_regions_are_drawn_large_enough_to_see_their_stripes():
-    c = city(30, n_blocks=(3, 4), seed=0)
-    fig, ax = plt.subplots(figsize=(11, 9))
-    plot_environment(c, ax=ax)
-    fig.canvas.draw()
+def test_small_regions_are_drawn_large_enough_to_see_their_stripes(city_map):
+    c, fig, ax = city_map
     colours = set(property_colors(c).values())
     widths = [p.get_window_extent().width for p in ax.patches
               if matplotlib.colors.to_hex(p.get_facecolor()) in colours]
