@@ -23,7 +23,7 @@ The classes, by stage (each is importable from the module that raises it too):
 :class:`UnrealizableError` no policy guarantees the mission: nothing exported, run or flown
 :class:`ObservationError`  observations that the control automaton (or the flight) cannot take
 :class:`FlightConfigError` a bad simulation setting
-:class:`CampaignSpecError` a bad campaign file (``CampaignError``: a campaign that cannot start)
+:class:`CampaignSpecError` a bad campaign file (``CampaignError``: a campaign that cannot start; ``DatasetError``: a tampered dataset)
 :class:`OutputError`       a file that cannot be written where asked
 :class:`UsageError`        a bad command line
 =========================  ====================================================
@@ -45,7 +45,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 __all__ = [
-    "AutomatonTooLarge", "BudgetError", "CampaignError", "CampaignSpecError", "EnvironmentFileError", "FlightConfigError",
+    "AutomatonTooLarge", "BudgetError", "CampaignError", "CampaignSpecError", "DatasetError", "EnvironmentFileError", "FlightConfigError",
     "FormulaError", "GraphError", "InputError", "InputFileError", "NotCoSafeError", "ObjectiveError", "ObservationError",
     "OutputError", "UnrealizableError", "UsageError",
 ]
@@ -313,6 +313,11 @@ class CampaignError(InputError):
     """
 
     library_names = {"resume": "resume=True"}
+
+
+class DatasetError(InputError):
+    """A campaign dataset that quadlab did not write (a tampered or foreign
+    part file); the message names the file."""
 
 
 class UsageError(InputError):

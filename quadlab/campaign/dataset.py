@@ -32,7 +32,7 @@ import stat
 import uuid
 from pathlib import Path
 
-from quadlab.errors import InputError
+from quadlab.errors import DatasetError, InputError
 from quadlab.io.writing import atomic_path
 
 __all__ = ["COLUMNS", "OPTIONAL_COLUMNS", "STATUSES", "DatasetError", "DatasetWriter", "error_row", "finished_flights",
@@ -127,11 +127,6 @@ class DatasetWriter:
             pq.write_table(table, tmp)
         self.written |= seen
         return len(fresh)
-
-
-class DatasetError(InputError):
-    """A campaign dataset that quadlab did not write (a tampered or foreign
-    part file); the message names the file."""
 
 
 #: The name of a part file quadlab writes: the first flight, a random tag.
