@@ -32,7 +32,7 @@ import stat
 import uuid
 from pathlib import Path
 
-from quadlab.errors import DatasetError, InputError
+from quadlab.errors import DatasetError
 from quadlab.io.writing import atomic_path
 
 __all__ = ["COLUMNS", "OPTIONAL_COLUMNS", "STATUSES", "DatasetError", "DatasetWriter", "error_row", "finished_flights",
