@@ -274,7 +274,7 @@ def synthesize(
     goal = as_objective(objective, budget=budget, budget_resolution=budget_resolution)
     if not isinstance(env, Environment):
         env = load_environment(env)
-    persistent = _persistent(env, formula, goal.name, acceptance, alphabet, strict, max_states, graph, optimise)
+    persistent = _persistent(env, formula, goal, acceptance, alphabet, strict, max_states, graph, optimise)
     if persistent is not None:
         return persistent
     formula = _mission(env, formula)
@@ -341,9 +341,10 @@ def _unknown_atoms(env: Environment, tree, formula: str, strict: bool) -> tuple[
     return unknown
 
 
-def _persistent(env, formula, objective, acceptance, alphabet, strict, max_states, graph, optimise):
-    """The persistent pipeline's result for a persistent mission; None for an scLTL one
-    (after refusing an ``optimise`` that would have no meaning there)."""
+def _persistent(env, formula, objective: Objective, acceptance, alphabet, strict, max_states, graph, optimise):
+    """The persistent pipeline's result for a persistent mission (the objective
+    solves it by its mission class); None for an scLTL one (after refusing an
+    ``optimise`` that would have no meaning there)."""
     from quadlab.objectives.persistent.persistent_synthesis import persistent_mission, synthesize_persistent
 
     mission = persistent_mission(env, formula, optimise, acceptance)

@@ -96,6 +96,40 @@ def test_objectives_that_a_persistent_mission_refuses():
         synthesize(PAPER, MISSION, acceptance="tight")
 
 
+def test_the_objective_object_chooses_the_persistent_solver(persistent):
+    """WorstCase and MaxProbability solve persistent missions (their mission classes);
+    the objects are what the result and C carry, the JSON keeps the names."""
+    from quadlab.objectives import Budget, ExpectedDistance, MaxProbability, ObjectiveError, WorstCase
+    from quadlab.objectives.persistent import persistent_max_probability, solve_gap
+    from quadlab.objectives.persistent.gap import GapSolution
+    from quadlab.objectives.persistent.persistent_synthesis import _product_masks
+    from quadlab.objectives.persistent.probability import ProbabilitySolution
+
+    assert "persistent" in WorstCase.mission_classes and "persistent" in MaxProbability.mission_classes
+    assert "persistent" not in ExpectedDistance.mission_classes and "persistent" not in Budget.mission_classes
+    s = synthesize(PAPER, MISSION, objective=WorstCase())
+    assert s.objective == WorstCase() == persistent.objective and isinstance(s.solution, GapSolution)
+    assert s.summary() == persistent.summary() and s.summary()["objective"] == "worst-case"
+    assert export_json(s.control_automaton)["objective"] == "worst-case"
+    sets, alive = _product_masks(s.product, s.fsa)
+    direct = solve_gap(s.product, sets[s.pi_index], sets, s.product.initial)  # the solver called directly
+    assert WorstCase().solve_persistent(s.product, sets, alive, s.pi_index).worst_case_gap == direct.worst_case_gap
+    assert direct.worst_case_gap == s.worst_case_gap == pytest.approx(verify_persistent(s.control_automaton).worst_case_gap, abs=1e-9)
+    m = synthesize(PROB, MISSION, objective=MaxProbability())
+    assert m.objective == MaxProbability() and isinstance(m.solution, ProbabilitySolution)
+    assert m.summary()["objective"] == "max-probability" == export_json(m.control_automaton)["objective"]
+    sets, alive = _product_masks(m.product, m.fsa)
+    assert m.probability == persistent_max_probability(m.product, sets, alive).probability
+    for goal in (ExpectedDistance(), Budget(10.0)):
+        with pytest.raises(ObjectiveError, match="this mission is persistent .*never accepted.*max-probability") as e:
+            synthesize(PROB, MISSION, objective=goal)
+        assert e.value.parameter == "objective" and goal.name in str(e.value)
+        with pytest.raises(ObjectiveError, match="never accepted"):
+            goal.solve_persistent(m.product, sets, alive, 0)
+    with pytest.raises(ObjectiveError, match="recurrence conjunct G F g"):
+        WorstCase().solve_persistent(m.product, sets, alive, None)
+
+
 def test_unrealizable_mission_has_no_controller():
     s = synthesize(PAPER, "G F rwd1")  # r1 may always show rwd2
     assert not s.realizable and s.control_automaton is None and s.summary()["worst_case_gap"] is None
@@ -164,6 +198,7 @@ def test_exports_replay_the_run_in_octave_and_python(persistent, tmp_path):
 def test_hostile_names_and_missions_are_data(tmp_path):
     from quadlab.abstraction.transition_system import transition_system
     from quadlab.controller.persistent_control import PersistentControlAutomaton
+    from quadlab.objectives import WorstCase
     from quadlab.objectives.persistent import solve_gap
     from quadlab.objectives.persistent.persistent_synthesis import _product_masks
     from quadlab.product import product
@@ -185,7 +220,7 @@ def test_hostile_names_and_missions_are_data(tmp_path):
     sets, _ = _product_masks(P, B)
     sol = solve_gap(P, sets[0], sets, P.initial)
     hostile = f"G F g & G F base\nexit ')\"; system('touch {sentinel}')"
-    C = PersistentControlAutomaton(P, sol.strategy, parse("g"), sol.value, "worst-case", hostile, sol.worst_case_gap)
+    C = PersistentControlAutomaton(P, sol.strategy, parse("g"), sol.value, WorstCase(), hostile, sol.worst_case_gap)
     run = C.run(adversary=True, visits=9)
     assert x in run.regions and y in run.regions
     for src in (export_matlab(C), export_python(C)):

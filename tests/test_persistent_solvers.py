@@ -23,6 +23,7 @@ import numpy as np
 import pytest
 
 from quadlab.abstraction.transition_system import transition_system
+from quadlab.environment.definition import Environment, Region
 from quadlab.controller.persistent_control import PersistentControlAutomaton, verify_persistent
 from quadlab.objectives.persistent import almost_sure_region, persistent_max_probability, solve_gap
 from quadlab.objectives.persistent.persistent_synthesis import _product_masks
@@ -38,6 +39,8 @@ class _Region:
     def __init__(self, rid, props, probabilities=None):
         self.id, self.properties, self.probabilities = rid, tuple(props), probabilities
 
+    kind = Region.kind  # what T reads of a region, derived as on a real one
+
 
 class _Env:
     def __init__(self, regions, initial):
@@ -45,6 +48,8 @@ class _Env:
         self.region_ids = tuple(r.id for r in self.regions)
         self.properties = PROPS
         self.satisfaction = tuple((r.id, p) for r in self.regions for p in r.properties)
+
+    model = Environment.model  # the model kind, derived as on a real environment
 
 
 def random_instance(rng: random.Random, probabilistic: bool = False):

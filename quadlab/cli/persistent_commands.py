@@ -6,6 +6,7 @@ import json
 import math
 
 from quadlab.cli._common import UsageError, say, size_lines, state_limits
+from quadlab.errors import UnrealizableError
 
 __all__ = ["cycle_limit", "is_persistent", "print_automaton", "run_output", "synthesize_output"]
 
@@ -18,10 +19,8 @@ def is_persistent(s) -> bool:
 
 
 def _refuse_without_controller(s, consequence: str) -> None:
-    from quadlab.case_study import MissionNotRealizable
-
     if s.control_automaton is None:
-        raise MissionNotRealizable(f"{s.environment.source}: no policy guarantees the mission {s.formula!r} "
+        raise UnrealizableError(f"{s.environment.source}: no policy guarantees the mission {s.formula!r} "
                                    f"(worst-case gap = infinity); {consequence}. The environment's counter-strategy "
                                    f"(it keeps the run where the mission is lost):", s.witness().describe())
 
@@ -55,7 +54,7 @@ def synthesize_output(s, args, exports) -> int:
              f"objective: {d['objective']} (model: {d['model']}, {d['solver_iterations']} solver rounds)"]
     if s.optimise is not None:
         lines.append(f"optimising proposition: {s.optimise}")
-    if d["objective"] == "worst-case":
+    if s.objective.needs_guarantee:  # the worst case: the guaranteed gap, or the counter-strategy
         if s.realizable:
             lines.append(f"worst-case gap = {s.worst_case_gap:.3f} m")
         else:

@@ -31,6 +31,7 @@ import numpy as np
 
 from quadlab.controller.control_automaton import ObservationError, _listing
 from quadlab.errors import InputError
+from quadlab.objectives import Objective, WorstCase
 from quadlab.objectives.minmax import TIE
 
 __all__ = ["PersistentControlAutomaton", "PersistentRun", "PersistentVerification", "verify_persistent"]
@@ -48,14 +49,15 @@ class PersistentControlAutomaton:
     pi : the optimising proposition's formula (None: no gaps are measured).
     value : per (product state, memory) the value the adversary plays against
         (larger is worse for the controller), or None for the first observation.
-    objective : what the strategy optimises (``"worst-case"`` or ``"max-probability"``).
+    objective : what the strategy optimises (an objective of :mod:`quadlab.objectives`:
+        ``WorstCase()`` or ``MaxProbability()``).
     """
 
     product: Any = field(repr=False)
     strategy: Any = field(repr=False)
     pi: Any = None
     value: Callable[[int, int], float] | None = field(default=None, repr=False)
-    objective: str = "worst-case"
+    objective: Objective = field(default_factory=WorstCase)
     formula: str = ""
     worst_case_gap: float = math.inf
 
@@ -63,7 +65,6 @@ class PersistentControlAutomaton:
     @cached_property
     def _table(self):
         P, st = self.product, self.strategy
-        ts = P.ts
         pairs: dict[tuple[int, int], int] = {}
         order: list[tuple[int, int]] = []
 
@@ -74,23 +75,23 @@ class PersistentControlAutomaton:
                 order.append(key)
             return pairs[key]
 
-        initial = {ts.states[int(P.state_ts[q])][1]: node(int(q), st.initial_memory) for q in P.initial}
+        initial = {P.label(int(q)): node(int(q), st.initial_memory) for q in P.initial}
         rows = []
         k = 0
         while k < len(order):
             q, m = order[k]
-            region, prop = ts.states[int(P.state_ts[q])]
+            (region, prop), _ = P.state(q)
             s = st.slot(m, q)
             nxt, on = None, {}
             if s >= 0:
                 post = P.successors(s).tolist()
-                nxt = ts.states[int(P.state_ts[post[0]])][0]
-                on = {ts.states[int(P.state_ts[q2])][1]: node(int(q2), m) for q2 in post}
+                nxt = P.state(post[0])[0][0]
+                on = {P.label(q2): node(int(q2), m) for q2 in post}
             rows.append({"id": k + 1, "region": region, "observation": prop, "memory": int(m),
                          "memory_meaning": st.describe(m), "product_state": int(q), "next_region": nxt,
                          "weight": None if s < 0 else float(P.slot_weight[s]), "on_observation": on})
             k += 1
-        init_region = ts.states[int(P.state_ts[int(P.initial[0])])][0] if len(P.initial) else None
+        init_region = P.state(int(P.initial[0]))[0][0] if len(P.initial) else None
         return init_region, initial, rows
 
     @property

@@ -45,7 +45,7 @@ def _tables(C):
 
 def _header(C) -> dict:
     gap = getattr(C, "worst_case_gap", math.inf)
-    return {"format": FORMAT, "formula": C.formula, "objective": C.objective, "mission_class": "persistent",
+    return {"format": FORMAT, "formula": C.formula, "objective": C.objective.name, "mission_class": "persistent",
             "optimise": None if C.pi is None else str(C.pi),
             "worst_case_gap": round(gap, 9) if math.isfinite(gap) else None, "memory_size": C.memory_size}
 

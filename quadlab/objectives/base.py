@@ -6,10 +6,12 @@ everything the rest of quadlab needs to ask about it:
 
 * :meth:`Objective.check_model`: whether it applies to a model kind
   (``"nondeterministic"``, ``"mdp"``, ``"game"``) and a mission class
-  (``"co-safe"``; the persistent missions add theirs);
-* :meth:`Objective.solve`: its solver on the product, given the paper's min-max
-  policy, the model kind and the mission class, returning a :class:`Solution` (the solver's result and the policy
-  the control automaton runs);
+  (``"co-safe"`` or ``"persistent"``: :attr:`Objective.mission_classes`);
+* its solver for each mission class it has: :meth:`Objective.solve` on the
+  product of a co-safe mission, given the paper's min-max policy and the model
+  kind, returning a :class:`Solution` (the solver's result and the policy the
+  control automaton runs); :meth:`Objective.solve_persistent` on the product
+  ``T x B`` of a persistent mission (:mod:`quadlab.objectives.persistent`);
 * :attr:`Objective.adversary`: how the adversarial regions play in a sampled
   run of ``C`` (:func:`quadlab.objectives.stochastic.sampling.chooser`);
 * :meth:`Objective.storm_property`: its Storm property;
@@ -47,6 +49,8 @@ if TYPE_CHECKING:  # pragma: no cover
 
     from quadlab.controller.control_automaton import ControlAutomaton
     from quadlab.objectives.minmax import Policy
+    from quadlab.objectives.persistent.gap import GapSolution
+    from quadlab.objectives.persistent.probability import ProbabilitySolution
     from quadlab.objectives.stochastic.solve import StochasticPolicy
     from quadlab.product import ProductAutomaton
     from quadlab.synthesis import Synthesis
@@ -61,7 +65,12 @@ ObjectiveName = Literal["worst-case", "max-probability", "expected-distance", "b
 #: What an environment file describes (:attr:`quadlab.Environment.model`).
 ModelKind = Literal["nondeterministic", "mdp", "game"]
 #: The class of a mission; the solvers of an objective are chosen by it.
-MissionClass = Literal["co-safe"]
+MissionClass = Literal["co-safe", "persistent"]
+#: What a mission of each class is, as a refusal says it.
+_MISSION_CLASS_MEANING: dict[str, str] = {
+    "co-safe": "a finite flight satisfies it",
+    "persistent": "its runs never end and are never accepted after finitely many visits",
+}
 #: How an adversarial region plays in a sampled run of ``C``: the min-max
 #: adversary (``ControlAutomaton.worst_observation``), or the successor the
 #: solver's adversary picks, which minimises the probability or maximises the
@@ -101,6 +110,8 @@ class Objective(ABC):
     #: the model kinds and mission classes it applies to
     models: ClassVar[tuple[ModelKind, ...]] = get_args(ModelKind)
     mission_classes: ClassVar[tuple[MissionClass, ...]] = ("co-safe",)
+    #: what it measures, as the refusal of a mission class it lacks says it (None: nothing more to say)
+    measures: ClassVar[str | None] = None
 
     # ------------------------------------------------------------------ identity
     def __repr__(self) -> str:
@@ -135,15 +146,35 @@ class Objective(ABC):
             raise ObjectiveError.naming("{objective}: {name} does not apply to a {model} model", ("objective",),
                                         name=self.name, model=model)
         if mission_class not in self.mission_classes:
-            raise ObjectiveError.naming("{objective}: {name} does not apply to {mission_class} missions", ("objective",),
-                                        name=self.name, mission_class=mission_class)
+            raise self._class_refusal(mission_class)
+
+    def _class_refusal(self, mission_class: str) -> ObjectiveError:
+        """The error for a mission of a class the objective does not apply to:
+        what it measures, what such a mission is, and the objectives that apply."""
+        does = f"measures {self.measures}" if self.measures else f"does not apply to {mission_class} missions"
+        fits = " or ".join(n for n, c in _REGISTRY.items() if mission_class in c.mission_classes) or "none"
+        return ObjectiveError.naming("{objective}: {name} {does}; this mission is {mission_class} ({meaning}), "
+                                     "so use {fits}", ("objective",), name=self.name, does=does,
+                                     mission_class=mission_class, meaning=_MISSION_CLASS_MEANING.get(mission_class, ""),
+                                     fits=fits)
 
     @abstractmethod
     def solve(self, P: ProductAutomaton, minmax: Policy, *, model: ModelKind,
               mission_class: MissionClass = "co-safe") -> Solution:
-        """The objective's solution on the product ``P`` of a ``model`` environment;
-        ``minmax`` is the paper's min-max policy on ``P`` (value iteration), which
-        every objective has.  A subclass chooses its solver by ``mission_class``."""
+        """The objective's solution on the product ``P`` of a ``model`` environment
+        and a co-safe mission; ``minmax`` is the paper's min-max policy on ``P``
+        (value iteration), which every objective has.  A persistent mission has
+        its own solver (:meth:`solve_persistent`)."""
+
+    def solve_persistent(self, P: ProductAutomaton, sets: np.ndarray, alive: np.ndarray,
+                         pi: int | None) -> GapSolution | ProbabilitySolution:
+        """The objective's solution of a persistent mission (mission class
+        ``"persistent"``) on the product ``P = T x B`` of its Büchi automaton:
+        ``sets`` are the acceptance sets as masks over the product states,
+        ``alive`` the states off the rejecting sink, ``pi`` the acceptance set of
+        the optimising proposition (None: the mission has no recurrence).  The
+        objectives without ``"persistent"`` in :attr:`mission_classes` refuse."""
+        raise self._class_refusal("persistent")
 
     def first_moves(self, C: ControlAutomaton) -> dict[str, Any]:
         """``{"first_action": move}``: the first move of ``C`` when every initial

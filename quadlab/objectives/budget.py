@@ -6,7 +6,8 @@ on the product augmented with the distance spent
 (:func:`~quadlab.objectives.stochastic.budget_product.budget_product`), with the
 distances counted exactly (``method="exact"``) or in whole units of
 ``resolution`` metres (``method="discretised"``: edges rounded up, ``D`` down,
-a guaranteed lower bound).
+a guaranteed lower bound).  A persistent mission is never accepted, so it is
+refused (``check_model``).
 
 Examples
 --------
@@ -56,6 +57,7 @@ class Budget(Objective):
     takes_budget: ClassVar[bool] = True
     adversary: ClassVar[Adversary] = "minimise"
     storm_only_initial: ClassVar[bool] = True
+    measures: ClassVar[str | None] = "the probability that a co-safe mission is accepted within a distance flown"
 
     def __init__(self, distance: float, method: BudgetMethod = "exact", resolution: float | None = None):
         from quadlab.objectives.stochastic.budget_product import _check

@@ -4,7 +4,8 @@
 The solver is :func:`quadlab.objectives.stochastic.expected_distance` on the
 product (adversarial regions maximise the distance, and play so in sampled
 runs); where no policy accepts with probability 1 it returns the
-max-probability policy with a ``reason``.
+max-probability policy with a ``reason``.  A persistent mission is never
+accepted, so it is refused (``check_model``).
 
 Examples
 --------
@@ -33,6 +34,7 @@ class ExpectedDistance(Objective):
 
     name: ClassVar[ObjectiveName] = "expected-distance"
     adversary: ClassVar[Adversary] = "maximise"
+    measures: ClassVar[str | None] = "the distance flown until a co-safe mission is accepted"
 
     def solve(self, P: ProductAutomaton, minmax: Policy, *, model: ModelKind,
               mission_class: MissionClass = "co-safe") -> Solution:

@@ -4,6 +4,9 @@ The solver is :func:`quadlab.objectives.stochastic.max_probability` on the
 product (adversarial regions minimise the probability, and play so in sampled
 runs); the control automaton runs its policy, with no move where acceptance
 has probability 0 (:func:`~quadlab.objectives.stochastic.sampling.objective_policy`).
+On a persistent mission the solver is
+:func:`quadlab.objectives.persistent.persistent_max_probability` on ``T x B``
+(the almost-sure region of the Büchi acceptance, then reachability).
 
 Examples
 --------
@@ -21,7 +24,10 @@ from typing import TYPE_CHECKING, ClassVar
 from quadlab.objectives.base import Adversary, MissionClass, ModelKind, Objective, ObjectiveName, Solution
 
 if TYPE_CHECKING:  # pragma: no cover
+    import numpy as np
+
     from quadlab.objectives.minmax import Policy
+    from quadlab.objectives.persistent.probability import ProbabilitySolution
     from quadlab.product import ProductAutomaton
 
 __all__ = ["MaxProbability"]
@@ -32,6 +38,7 @@ class MaxProbability(Objective):
 
     name: ClassVar[ObjectiveName] = "max-probability"
     adversary: ClassVar[Adversary] = "minimise"
+    mission_classes: ClassVar[tuple[MissionClass, ...]] = ("co-safe", "persistent")
 
     def solve(self, P: ProductAutomaton, minmax: Policy, *, model: ModelKind,
               mission_class: MissionClass = "co-safe") -> Solution:
@@ -40,6 +47,13 @@ class MaxProbability(Objective):
 
         sp = max_probability(P)
         return Solution(sp, objective_policy(sp, self), int(sp.iterations))
+
+    def solve_persistent(self, P: ProductAutomaton, sets: np.ndarray, alive: np.ndarray,
+                         pi: int | None) -> ProbabilitySolution:
+        """The largest probability that the run visits every acceptance set infinitely often."""
+        from quadlab.objectives.persistent.probability import persistent_max_probability
+
+        return persistent_max_probability(P, sets, alive)
 
     def storm_property(self) -> str:
         return 'Pmax=? [F "accepting"]'

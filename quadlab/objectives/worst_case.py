@@ -1,5 +1,9 @@
 """The paper's objective: the policy with the least worst-case distance (Prob. II.2).
 
+On a persistent mission (runs that never end) it is the policy that satisfies
+the mission against every behaviour with the least worst-case gap between
+visits of the optimising proposition (:func:`quadlab.objectives.persistent.solve_gap`).
+
 Its solver is value iteration (:func:`quadlab.objectives.minmax.value_iteration`),
 which :func:`quadlab.synthesize` runs for every objective; on a probabilistic
 environment the min-max policy is also evaluated under the file's
@@ -21,11 +25,14 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any, ClassVar
 
-from quadlab.objectives.base import Adversary, MissionClass, ModelKind, Objective, ObjectiveName, Solution
+from quadlab.objectives.base import Adversary, MissionClass, ModelKind, Objective, ObjectiveError, ObjectiveName, Solution
 
 if TYPE_CHECKING:  # pragma: no cover
+    import numpy as np
+
     from quadlab.controller.control_automaton import ControlAutomaton
     from quadlab.objectives.minmax import Policy
+    from quadlab.objectives.persistent.gap import GapSolution
     from quadlab.product import ProductAutomaton
     from quadlab.synthesis import Synthesis
 
@@ -38,6 +45,7 @@ class WorstCase(Objective):
     name: ClassVar[ObjectiveName] = "worst-case"
     adversary: ClassVar[Adversary] = "worst-observation"
     needs_guarantee: ClassVar[bool] = True
+    mission_classes: ClassVar[tuple[MissionClass, ...]] = ("co-safe", "persistent")
 
     def solve(self, P: ProductAutomaton, minmax: Policy, *, model: ModelKind,
               mission_class: MissionClass = "co-safe") -> Solution:
@@ -46,6 +54,16 @@ class WorstCase(Objective):
         from quadlab.objectives.stochastic.solve import evaluate_policy
 
         return Solution(evaluate_policy(P, minmax.slot, self.name), minmax, minmax.iterations)
+
+    def solve_persistent(self, P: ProductAutomaton, sets: np.ndarray, alive: np.ndarray,
+                         pi: int | None) -> GapSolution:
+        """The gap solver: the least worst-case gap between visits of the set ``pi``."""
+        from quadlab.objectives.persistent.gap import solve_gap
+
+        if pi is None:
+            raise ObjectiveError.naming("{objective}: worst-case needs a recurrence conjunct G F g to optimise",
+                                        ("objective",))
+        return solve_gap(P, sets[pi], sets, P.initial)
 
     def first_moves(self, C: ControlAutomaton) -> dict[str, Any]:
         """The move from the worst initial state (the adversary shows it); None

@@ -3,7 +3,10 @@
 :func:`synthesize_persistent` is what :func:`quadlab.synthesize` runs for a
 persistent mission; its result :class:`PersistentSynthesis` has the same
 reading vocabulary (``summary()``, ``sizes()``, ``control_automaton``,
-``first_action``, ``realizable``, ``probability``, ``witness()``).
+``first_action``, ``realizable``, ``probability``, ``witness()``).  The
+objective (an :class:`~quadlab.objectives.Objective` whose ``mission_classes``
+include ``"persistent"``) checks that it applies and solves the product
+(:meth:`~quadlab.objectives.Objective.solve_persistent`).
 
 Examples
 --------
@@ -25,17 +28,18 @@ import numpy as np
 from quadlab.controller.persistent_control import PersistentControlAutomaton
 from quadlab.environment.definition import Environment, load_environment
 from quadlab.errors import InputError
+from quadlab.objectives.base import MissionClass, ModelKind, Objective, ObjectiveError, ObjectiveName, as_objective
 from quadlab.objectives.minmax import Policy, Witness
-from quadlab.objectives.persistent.gap import GapSolution, solve_gap
-from quadlab.objectives.persistent.probability import ProbabilitySolution, persistent_max_probability
+from quadlab.objectives.persistent.gap import GapSolution
+from quadlab.objectives.persistent.probability import ProbabilitySolution
 from quadlab.spec.automaton import DEFAULT_MAX_STATES
 from quadlab.spec.buchi import BuchiAutomaton, Mission, buchi_from_mission, classify, mission_key
 from quadlab.spec.scltl import FormulaError, Formula
 
 __all__ = ["PersistentSynthesis", "optimising_index", "synthesize_persistent"]
 
-#: What a persistent mission can be solved for.
-PERSISTENT_OBJECTIVES = ("worst-case", "max-probability")
+#: The class of every mission this pipeline solves.
+PERSISTENT: MissionClass = "persistent"
 
 
 def optimising_index(mission: Mission, optimise: str | None, where: str = "optimise") -> int | None:
@@ -55,15 +59,16 @@ def optimising_index(mission: Mission, optimise: str | None, where: str = "optim
                      f"(its recurrence conjuncts: {listed})")
 
 
-def check_objective(mission: Mission, objective: str) -> None:
-    """Refuse the objectives a persistent mission cannot have, saying why."""
-    if objective in ("expected-distance", "budget"):
-        raise InputError(f"objective: {objective} measures the distance flown until a co-safe mission is accepted; "
-                         f"{mission.formula.text!r} is persistent (its runs never end and are never accepted after "
-                         f"finitely many visits), so use worst-case or max-probability")
-    if objective == "worst-case" and not mission.recurrences:
-        raise InputError(f"objective: {mission.formula.text!r} is not co-safe, and worst-case needs a recurrence "
-                         f"conjunct G F g to optimise (the gaps between visits of g); max-probability accepts it")
+def check_objective(mission: Mission, objective: Objective, model: ModelKind) -> None:
+    """Refuse, before any work, an objective that a persistent mission cannot
+    have, saying why: one without the persistent mission class (the objective's
+    own refusal), or one that needs a guarantee (the worst-case gap between
+    visits of a recurrence's ``g``) on a mission without a recurrence."""
+    objective.check_model(model, PERSISTENT)
+    if objective.needs_guarantee and not mission.recurrences:
+        raise ObjectiveError.naming("{objective}: {formula} is not co-safe, and {name} needs a recurrence conjunct "
+                                    "G F g to optimise (the gaps between visits of g); max-probability accepts it",
+                                    ("objective",), formula=repr(mission.formula.text), name=objective.name)
 
 
 @dataclass
@@ -77,14 +82,14 @@ class PersistentSynthesis:
     ts: Any
     fsa: BuchiAutomaton  # the Büchi automaton B (named as on co-safe syntheses)
     product: Any
-    objective: str
+    objective: Objective
     pi_index: int | None
     solution: GapSolution | ProbabilitySolution
     control_automaton: PersistentControlAutomaton | None
     policy: Policy  # the winning region as values (0 / inf), for the counter-strategy
     timings: dict = field(default_factory=dict)
     unknown_atoms: tuple[str, ...] = ()
-    mission_class: str = "persistent"
+    mission_class: MissionClass = PERSISTENT
     acceptance: str = "informative"
     budget: None = None
 
@@ -152,7 +157,7 @@ class PersistentSynthesis:
     def sizes(self) -> dict:
         B = self.fsa
         return {
-            "ts": {"states": len(self.ts.states), "transitions": self.ts.number_of_transitions},
+            "ts": {"states": self.ts.number_of_states, "transitions": self.ts.number_of_transitions},
             "fsa": {"states": B.number_of_states, "transitions": B.number_of_transitions,
                     "acceptance_sets": len(B.acceptance_sets)},
             "product": {"states": self.product.number_of_states, "transitions": self.product.number_of_transitions},
@@ -167,13 +172,13 @@ class PersistentSynthesis:
         out = {
             "formula": self.formula,
             "acceptance": self.fsa.acceptance_name,
-            "mission_class": "persistent",
+            "mission_class": self.mission_class,
             "sizes": self.sizes(),
             "worst_case_distance": None,
             "value_iteration_iterations": sol.sweeps if isinstance(sol, GapSolution) else 0,
             "first_action": list(fa) if fa and self.realizable else None,
             "realizable": self.realizable,
-            "objective": self.objective,
+            "objective": self.objective.name,
             "model": self.model,
             "probability": round(float(self.probability), 12),
             "expected_distance": None,
@@ -181,7 +186,7 @@ class PersistentSynthesis:
             "optimise": self.optimise,
             "worst_case_gap": round(gap, 9) if math.isfinite(gap) else None,
         }
-        if out["first_action"] is None and self.objective != "worst-case":
+        if out["first_action"] is None and not self.objective.needs_guarantee:  # no guarantee: each start's move
             out["first_actions"] = {k: (list(v) if v else None) for k, v in self.first_actions.items()}
         return out
 
@@ -239,10 +244,13 @@ def _product_masks(P, B: BuchiAutomaton):
 
 
 def synthesize_persistent(env: Environment | str | Path, formula: str | None = None, *, mission: Mission | None = None,
-                          objective: str = "worst-case", optimise: str | None = None, alphabet: str = "singleton",
+                          objective: Objective | ObjectiveName = "worst-case", optimise: str | None = None,
+                          alphabet: str = "singleton",
                           max_states: int = DEFAULT_MAX_STATES, graph=None, strict: bool = False,
                           unknown_atoms: tuple[str, ...] = ()) -> PersistentSynthesis:
-    """Solve a persistent mission for ``objective`` (worst-case gap or max-probability).
+    """Solve a persistent mission for ``objective`` (an objective of
+    :mod:`quadlab.objectives` or its name whose mission classes include
+    ``"persistent"``: worst-case gap or max-probability).
 
     ``optimise`` names pi (default: the file's ``optimise`` when the file's
     mission is used, else the first recurrence's ``g``).
@@ -251,13 +259,16 @@ def synthesize_persistent(env: Environment | str | Path, formula: str | None = N
     ------
     FormulaError
         A formula outside the fragment (or a co-safe one: use ``quadlab.synthesize``).
+    ObjectiveError
+        An objective the mission cannot have (why is said).
     InputError
-        An objective the mission cannot have, or an ``optimise`` that is no recurrence's ``g``.
+        An ``optimise`` that is no recurrence's ``g``.
     """
     from quadlab.abstraction.environment_graph import environment_graph
     from quadlab.abstraction.transition_system import transition_system
     from quadlab.product import product
 
+    goal = as_objective(objective)
     if not isinstance(env, Environment):
         env = load_environment(env)
     where = "--optimise" if optimise is not None else "optimise"
@@ -270,10 +281,7 @@ def synthesize_persistent(env: Environment | str | Path, formula: str | None = N
     mission = mission if mission is not None else classify(formula)
     if not mission.persistent:
         raise FormulaError(formula, 0, "the mission is co-safe (scLTL): use quadlab.synthesize")
-    if objective not in PERSISTENT_OBJECTIVES:
-        check_objective(mission, objective)
-        raise InputError(f"objective: {objective!r} is not one of {', '.join(PERSISTENT_OBJECTIVES)}")
-    check_objective(mission, objective)
+    check_objective(mission, goal, env.model)
     index = optimising_index(mission, optimise, where)
     t0 = time.perf_counter()
     E = graph if graph is not None else environment_graph(env)
@@ -282,24 +290,15 @@ def synthesize_persistent(env: Environment | str | Path, formula: str | None = N
     P = product(T, B)
     t1 = time.perf_counter()
     sets, alive = _product_masks(P, B)
-    if objective == "worst-case":
-        assert index is not None
-        gap = solve_gap(P, sets[index], sets, P.initial)
-        sol: GapSolution | ProbabilitySolution = gap
-        winning, value = gap.winning, gap.value
-    else:
-        prob = persistent_max_probability(P, sets, alive)
-        sol, winning, vals = prob, prob.strategy.region, prob.values
-        value = lambda q, m: -float(vals[q])  # noqa: E731  (the adversary lowers the probability)
+    sol = goal.solve_persistent(P, sets, alive, index)
     t2 = time.perf_counter()
-    policy = Policy(P, np.where(winning, 0.0, np.inf), np.full(P.number_of_states, -1, dtype=np.int64),
-                    method="persistent (winning region)")
-    strategy = sol.strategy
+    policy = Policy(P, np.where(sol.winning, 0.0, np.inf), np.full(P.number_of_states, -1, dtype=np.int64),
+                    method="persistent (winning region)", objective=goal)
     C = None
-    if strategy is not None and (objective != "worst-case" or sol.worst_case_gap < math.inf):  # type: ignore[union-attr]
+    if sol.strategy is not None:  # (a gap strategy exists only for a finite worst-case gap)
         pi = None if index is None else mission.recurrences[index]
-        C = PersistentControlAutomaton(P, strategy, pi, value, objective, formula,
+        C = PersistentControlAutomaton(P, sol.strategy, pi, sol.value, goal, formula,
                                        sol.worst_case_gap if isinstance(sol, GapSolution) else math.inf)
     timings = {"product": t1 - t0, "solver": t2 - t1}
-    return PersistentSynthesis(env, formula, mission, E, T, B, P, objective, index, sol, C, policy, timings,
+    return PersistentSynthesis(env, formula, mission, E, T, B, P, goal, index, sol, C, policy, timings,
                                tuple(unknown_atoms))

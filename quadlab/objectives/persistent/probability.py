@@ -29,7 +29,7 @@ from quadlab.structure import Arrays, TransitionStructure
 __all__ = ["ProbabilityStrategy", "almost_sure_region", "persistent_max_probability"]
 
 
-def _structure(P, final: np.ndarray) -> Structure:
+def _structure(P, final: np.ndarray) -> TransitionStructure:
     return TransitionStructure.from_successors(slot_ptr=P.slot_ptr, slot_weight=P.slot_weight, succ_ptr=P.succ_ptr, succ=P.succ,
                      succ_prob=P.succ_prob, initial=P.initial, initial_prob=P.initial_prob, final=final)
 
@@ -99,10 +99,23 @@ class ProbabilityStrategy:
 
 @dataclass(frozen=True)
 class ProbabilitySolution:
+    """The max-probability strategy, the probability from the initial states and
+    per product state (``values``), and the reachability policy into ``W``."""
+
     strategy: ProbabilityStrategy
     probability: float
     values: np.ndarray = field(repr=False)
     reach: StochasticPolicy = field(repr=False)
+
+    @property
+    def winning(self) -> np.ndarray:
+        """The product states from which the mission is won with probability 1 (``W``)."""
+        return self.strategy.region
+
+    def value(self, q: int, m: int) -> float:
+        """What the adversary plays against at product state ``q`` (larger is worse
+        for the controller): the probability of the mission, negated."""
+        return -float(self.values[q])
 
 
 def persistent_max_probability(P, sets: np.ndarray, alive: np.ndarray) -> ProbabilitySolution:

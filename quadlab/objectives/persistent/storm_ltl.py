@@ -56,7 +56,7 @@ def mdp_of_T(T, env) -> str:
         for a in T.enabled(q):
             upd = " + ".join(f"{prob[q2]}:(s'={T.state_index[q2]})" for q2 in T.post(q, a))
             lines.append(f"  [] s={k} -> {upd};")
-    lines.append(f"  [] s={n} -> " + " + ".join(f"{prob[q]}:(s'={T.state_index[q]})" for q in T.initial) + ";")
+    lines.append(f"  [] s={n} -> " + " + ".join(f"{prob[T.state(k)]}:(s'={k})" for k in T.initial.tolist()) + ";")
     lines.append("endmodule")
     for p in T.props:
         ks = [k for k, q in enumerate(T.states) if q[1] == p]

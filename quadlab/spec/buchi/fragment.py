@@ -23,7 +23,7 @@ Examples
 >>> classify("F G a")
 Traceback (most recent call last):
 ...
-quadlab.spec.scltl.formula.FormulaError: formula position 2: 'F G a' is outside both scLTL and the persistent fragment (a conjunction of scLTL formulas, G s with s propositional and X, G F g and G (p -> F q) with g, p, q propositional): G (always) is not allowed here
+quadlab.errors.FormulaError: formula position 2: 'F G a' is outside both scLTL and the persistent fragment (a conjunction of scLTL formulas, G s with s propositional and X, G F g and G (p -> F q) with g, p, q propositional): G (always) is not allowed here
 """
 
 from __future__ import annotations
