@@ -22,17 +22,27 @@ Examples
 from __future__ import annotations
 
 import dataclasses
+import functools
 import re
 import time
 import warnings
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import networkx as nx
 
 from quadlab.environment.team_fields import COSTS, Vehicle, parse_team_option
-from quadlab.errors import InputError
+from quadlab.errors import InputError, ObjectiveError
+from quadlab.objectives import Objective, WorstCase, as_objective
 from quadlab.spec.scltl import FormulaError, atoms, check_co_safe, parse
+
+if TYPE_CHECKING:  # pragma: no cover
+    from quadlab.abstraction.team import TeamStructure
+    from quadlab.controller.team_control import TeamControlAutomaton
+    from quadlab.environment.definition import Environment
+    from quadlab.objectives.minmax import Policy
+    from quadlab.product import ProductAutomaton
+    from quadlab.spec.automaton import FSA
 
 __all__ = ["TeamSynthesis", "refuse_team_flight", "synthesize_team", "team_of_one_class", "wants_team"]
 
@@ -46,30 +56,48 @@ def wants_team(env, formula: str | None, team, team_separation, cost) -> bool:
             or (isinstance(named, str) and "@" in named))
 
 
-@dataclass
+@dataclass(kw_only=True, eq=False)
 class TeamSynthesis:
-    """Every object of the team's pipeline (two or more vehicles)."""
+    """Every object of the team's pipeline (two or more vehicles).
 
-    environment: Any
+    As in :class:`quadlab.synthesis.Synthesis`, ``minmax_policy`` is the min-max
+    policy on the chosen cost (value iteration) and ``policy`` the policy the team
+    control automaton runs (the min-max policy for the worst case, the objective's
+    solution otherwise).
+    """
+
+    environment: Environment
     formula: str
     acceptance: str
     team: tuple[Vehicle, ...]
     cost: str
     graph: nx.Graph  # E
-    structure: Any  # quadlab.abstraction.team.TeamStructure
-    fsa: Any
-    product: Any
-    policy: Any  # mu_P* (min-max, on the chosen cost)
-    control_automaton: Any  # quadlab.controller.team_control.TeamControlAutomaton
+    structure: TeamStructure
+    fsa: FSA  # A
+    product: ProductAutomaton  # P = team x A
+    minmax_policy: Policy  # mu_P* (min-max, on the chosen cost)
+    policy: Policy  # the policy C runs
+    control_automaton: TeamControlAutomaton  # C
     timings: dict = field(default_factory=dict)
     unknown_atoms: tuple[str, ...] = ()
-    objective: Any = None  # the quadlab.objectives.Objective solved
-    stochastic: Any = None
-    budget: float | None = None
+    objective: Objective = field(default_factory=WorstCase)  # the objective solved
+    stochastic: Any = None  # its solver's StochasticPolicy (None: the worst case on a nondeterministic or game file)
 
     @property
     def model(self) -> str:
         return self.environment.model
+
+    @property
+    def budget(self) -> float | None:
+        """The distance budget D (m) of a budget objective (None for the others)."""
+        return self.objective.keyword_arguments().get("budget")
+
+    @property
+    def probability(self) -> float:
+        """The probability of acceptance under the policy ``C`` runs."""
+        if self.stochastic is None:
+            return 1.0 if self.minmax_policy.realizable else 0.0
+        return float(self.stochastic.probability)
 
     @property
     def first_action(self) -> dict | None:
@@ -86,13 +114,13 @@ class TeamSynthesis:
         S, A, P = self.structure, self.fsa, self.product
         return {
             "team": {"states": S.number_of_states, "transitions": S.number_of_transitions, "positions": S.number_of_classes},
-            "fsa": {"states": int(A.states), "transitions": int(A.states) * len(A.alphabet)},
+            "fsa": {"states": A.number_of_states, "transitions": A.number_of_transitions},
             "product": {"states": P.number_of_states, "transitions": P.number_of_transitions},
         }
 
     def summary(self) -> dict:
-        wc = self.policy.worst_case
-        ok = self.policy.realizable
+        mu = self.minmax_policy
+        wc, ok = mu.worst_case, mu.realizable
         key = "worst_case_makespan" if self.cost == "makespan" else "worst_case_distance"
         sp = self.stochastic
         out = {
@@ -102,20 +130,19 @@ class TeamSynthesis:
             "cost": self.cost,
             "sizes": self.sizes(),
             key: round(wc, 9) if ok else None,
-            "value_iteration_iterations": self.policy.iterations,
+            "value_iteration_iterations": mu.iterations,
             "first_action": self.first_action if ok or sp is not None else None,
             "realizable": ok,
             "objective": self.objective.name,
             "model": self.model,
-            "probability": _round(1.0 if ok else 0.0) if sp is None else _round(sp.probability),
+            "probability": _round(self.probability),
             "expected_distance": (_round(wc) if ok else None) if sp is None else _round(sp.expected_distance),
         }
         if self.cost == "makespan":  # the expected *distance* is not what this policy optimises or measures
             del out["expected_distance"]
-        if self.objective.takes_budget:
-            B = sp.structure
-            out.update({"budget": self.budget, "probability_within_budget": out["probability"], "budget_method": B.method,
-                        "budget_resolution": B.resolution})
+        # the objective's own keys (the budget's), as in Synthesis.summary(); they read sizes(), probability
+        # and stochastic, which a team's synthesis has as a single vehicle's does
+        out.update(self.objective.summary_fields(self))  # type: ignore[arg-type]
         return out
 
 
@@ -134,10 +161,13 @@ def _fields(s) -> dict:
     return {f.name: getattr(s, f.name) for f in dataclasses.fields(s)}
 
 
+@functools.cache
 def team_of_one_class():
+    """The class of a team of one's synthesis (made once: it subclasses :class:`~quadlab.synthesis.Synthesis`,
+    which imports this module lazily)."""
     from quadlab.synthesis import Synthesis
 
-    @dataclass
+    @dataclass(kw_only=True, eq=False)
     class TeamOfOne(Synthesis):
         """The single-vehicle pipeline's :class:`~quadlab.synthesis.Synthesis`, named as a team of one."""
 
@@ -174,8 +204,7 @@ def synthesize_team(env, formula: str, *, team=None, team_separation=None, cost=
                     strict=False, max_states=None, graph=None, thr=0.0, objective="worst-case", budget=None,
                     budget_resolution=None, **single):
     """The team's synthesis; ``env`` is a loaded environment and ``formula`` the mission text."""
-    from quadlab.objectives import WorstCase, as_objective
-    from quadlab.synthesis import ObjectiveError, UnknownAtomsWarning, synthesize
+    from quadlab.synthesis import UnknownAtomsWarning, synthesize
 
     goal = as_objective(objective, budget=budget, budget_resolution=budget_resolution)
     if isinstance(team, str):
@@ -211,13 +240,14 @@ def _synthesize_many(env, formula, tree, team, cost, sep, common) -> TeamSynthes
     from quadlab.objectives.minmax import value_iteration
     from quadlab.product import product
     from quadlab.spec.automaton import DEFAULT_MAX_STATES, fsa_from_formula
-    from quadlab.objectives import WorstCase
-    from quadlab.synthesis import ObjectiveError, UnknownAtomsWarning
+    from quadlab.synthesis import UnknownAtomsWarning
 
     goal = common["objective"]
+    goal.check_model(env.model)
     if not isinstance(goal, WorstCase) and env.model == "game":
-        raise ObjectiveError(f"--objective: {goal.name} for a team needs every region probabilistic or deterministic "
-                             f"(an mdp file); this file has adversarial and probabilistic regions")
+        raise ObjectiveError.naming("{objective}: {name} for a team needs every region probabilistic or deterministic "
+                                    "(an mdp file); this file has adversarial and probabilistic regions", ("objective",),
+                                    name=goal.name)
     unknown = tuple(a for a in atoms(tree) if a.split("@")[0] not in env.properties)
     if unknown:
         msg = f"the formula names {', '.join(unknown)}, which no region of {env.name} shows"
@@ -238,7 +268,10 @@ def _synthesize_many(env, formula, tree, team, cost, sep, common) -> TeamSynthes
     t4 = time.perf_counter()
     mu = value_iteration(P, thr=common["thr"])
     t5 = time.perf_counter()
-    solution = goal.solve(P, mu, model=env.model)
+    # A round's letter joins the vehicles' observations: on a game file a successor set mixing adversarial and
+    # probabilistic observations is wholly the adversary's, so only the worst case, which reads no probability,
+    # is exact there; it is solved as on a nondeterministic file (the min-max policy alone).
+    solution = goal.solve(P, mu, model="nondeterministic" if env.model == "game" else env.model)
     sp, run_policy = solution.stochastic, solution.policy
     t6 = time.perf_counter()
     C = TeamControlAutomaton(run_policy, S, team)
@@ -246,6 +279,6 @@ def _synthesize_many(env, formula, tree, team, cost, sep, common) -> TeamSynthes
                "value_iteration": t5 - t4}
     if sp is not None:
         timings["objective"] = t6 - t5
-    budget = getattr(goal, "distance", None)
-    return TeamSynthesis(env, formula, common["acceptance"], team, cost, E, S, A, P, mu, C, timings, unknown, goal, sp,
-                         None if budget is None else float(budget))
+    return TeamSynthesis(environment=env, formula=formula, acceptance=common["acceptance"], team=team, cost=cost, graph=E,
+                         structure=S, fsa=A, product=P, minmax_policy=mu, policy=run_policy, control_automaton=C,
+                         timings=timings, unknown_atoms=unknown, objective=goal, stochastic=sp)

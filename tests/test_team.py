@@ -259,6 +259,8 @@ def test_sampled_team_runs_on_an_mdp_are_accepted():
     s = synthesize("data/surveillance_probabilistic.yaml", team="q1@r5,q2@r3", objective="max-probability")
     assert s.summary()["probability"] == pytest.approx(1.0)
     C = s.control_automaton
+    # as for one vehicle: C runs the objective's policy; the min-max policy is kept beside it
+    assert C.policy is s.policy and s.policy is not s.minmax_policy and s.policy.objective == s.objective
     for seed in range(5):
         run = C.run(choose=C.sampler(seed))
         assert run.accepted
@@ -397,3 +399,25 @@ def test_a_team_of_one_on_the_probabilistic_file_gives_todays_results(objective,
     today = synthesize(path, objective=objective, budget=budget).summary()
     one = synthesize(path, objective=objective, budget=budget, team="q1@r5").summary()
     assert one.pop("team") == ["q1"] and one.pop("cost") == "total-distance" and one == today
+
+
+def test_a_team_on_a_game_file_is_solved_in_the_worst_case_only():
+    """On a game file a round's successor set can mix adversarial and probabilistic
+    observations: the team reports the min-max value (which reads no probability),
+    exactly as the reference, and refuses the objectives that read probabilities."""
+    from quadlab.objectives import MaxProbability, ObjectiveError
+
+    env = load_environment("data/surveillance_probabilistic.yaml")
+    env = dataclasses.replace(env, regions=tuple(dataclasses.replace(r, probabilities=None) if r.id == "r4" else r
+                                                 for r in env.regions))
+    assert env.model == "game"
+    team = parse_team_option("q1@r5,q2@r3", env)
+    s = synthesize(env, team=team)
+    ref = reference_value(env, env.mission, team, "total-distance", 2 * env.robot.inflation)
+    assert math.isfinite(ref) and s.policy.worst_case == pytest.approx(ref, abs=1e-9)
+    assert s.stochastic is None and s.policy is s.minmax_policy
+    d = s.summary()
+    assert d["model"] == "game" and d["probability"] == 1.0 and d["expected_distance"] == pytest.approx(ref, abs=1e-9)
+    assert verify_team(s.control_automaton).ok
+    with pytest.raises(ObjectiveError, match=r"^objective: max-probability for a team needs every region probabilistic"):
+        synthesize(env, team=team, objective=MaxProbability())

@@ -54,6 +54,8 @@ Examples
 (True, 10, 29)
 >>> S.action(int(S.slot_action[0]))  # place 0 is the vehicle on r3 (file order), place 1 the one on r5
 (('r3', None), ('r5', 'r1'))
+>>> S.initial.tolist(), S.positions(int(S.initial[0])), S.label(int(S.initial[0]))  # the initial observations
+([2], ('r3', 'r5'), 'rwd3 & base')
 """
 
 from __future__ import annotations
@@ -144,6 +146,10 @@ class TeamStructure(TransitionStructure):
     state_letter : per state, its letter as a bit mask.
     move_opt : per action, the option of each (sorted) place.
     options : :class:`Options`.
+
+    From :class:`~quadlab.structure.TransitionStructure`: ``initial`` (the states of
+    the initial observations, indices) and ``initial_prob`` (on an mdp file, the
+    probability of each); ``state(k)`` is ``(positions, letter)``, ``label(k)`` the letter.
     """
 
     vehicles: tuple[str, ...]
@@ -157,8 +163,6 @@ class TeamStructure(TransitionStructure):
     state_letter: np.ndarray = field(repr=False)
     move_opt: np.ndarray = field(repr=False)
     options: Options = field(repr=False)
-    initial_index: np.ndarray = field(repr=False)
-    initial_prob: np.ndarray | None = field(default=None, repr=False)
     #: per vehicle (file order), its place in the initial state's sorted positions
     initial_place: tuple[int, ...] = ()
     #: per region id, the properties it may show
@@ -196,6 +200,15 @@ class TeamStructure(TransitionStructure):
         """Lazily, state ``k`` as ``(positions, letter)`` (for ``ProductAutomaton.state``)."""
         return _States(self)
 
+    def state(self, k: int) -> tuple[tuple[str, ...], frozenset]:
+        """State ``k`` as ``(positions, letter)``: the regions of its (sorted) places and the atoms that hold."""
+        return self.positions(int(k)), self.state_letters[int(k)]
+
+    def label(self, k: int) -> str:
+        """The letter shown in state ``k``: its atoms in the mission's order, ``&``-joined (``""``: none)."""
+        shown = self.state_letters[int(k)]
+        return " & ".join(a for a in self.atoms if a in shown)
+
     def action(self, a: int) -> tuple[tuple[str, str | None], ...]:
         """Joint move ``a``: per (sorted) place, ``(from, to)`` or ``(from, None)`` for hold."""
         o = self.options
@@ -214,7 +227,7 @@ class _States:
         return self.S.number_of_states
 
     def __getitem__(self, k):
-        return self.S.positions(int(k)), self.S.state_letters[int(k)]
+        return self.S.state(k)
 
 
 def _contributions(env, regions, vehicles, atoms):
@@ -377,7 +390,7 @@ def team_structure(env, E: nx.Graph, vehicles: tuple[Vehicle, ...], atoms: tuple
         state_letter=state_letter,
         move_opt=move_opt,
         options=opts,
-        initial_index=init_index,
+        initial=init_index,
         initial_prob=i_prob if probabilistic else None,
         initial_place=tuple(int(p) for p in place),
         region_properties={r.id: r.properties for r in env.regions},

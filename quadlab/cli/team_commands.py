@@ -72,7 +72,7 @@ def team_synthesize(s, args, exports) -> int:
     from quadlab.controller.team_exports import export_team_files
 
     if exports:
-        if s.objective.needs_guarantee and not s.policy.realizable:
+        if s.objective.needs_guarantee and not s.minmax_policy.realizable:
             raise UsageError(f"{escape(s.environment.source)}: no joint policy guarantees the mission (J* = infinity); nothing exported")
         export_team_files(s.control_automaton, **{kind: path for path, kind, _ in exports})
     d = s.summary()
@@ -89,14 +89,14 @@ def team_synthesize(s, args, exports) -> int:
              f"{z['team']['transitions']} transitions",
              f"A: {z['fsa']['states']} states, {z['fsa']['transitions']} transitions",
              f"P: {z['product']['states']} states, {z['product']['transitions']} transitions",
-             f"value iteration: {s.policy.iterations} iterations"]
-    if s.policy.realizable:
+             f"value iteration: {s.minmax_policy.iterations} iterations"]
+    if s.minmax_policy.realizable:
         lines.append(f"worst-case {what} J* = {d[key]:.3f} m")
         fa = d["first_action"]
         lines.append("the mission is accepted at the start: nothing to fly" if fa is None else f"first round: {_names(fa)}")
     else:
         lines.append("no joint policy guarantees the mission (J* = infinity)")
-    if not s.objective.needs_guarantee or s.model != "nondeterministic":
+    if s.stochastic is not None:  # a solver beyond the min-max policy ran
         ed = "infinite" if d["expected_distance"] is None else f"{d['expected_distance']:.3f} m"
         lines.append(f"objective: {s.objective} (model: {s.model}): probability of acceptance {d['probability']:.6f}, "
                      f"expected distance {ed}")
@@ -114,7 +114,7 @@ def team_run(s, args, observe: str | None) -> int:
     if args.sample is not None:
         run = C.run(choose=C.sampler(args.sample))
     else:
-        if s.objective.needs_guarantee and not s.policy.realizable:
+        if s.objective.needs_guarantee and not s.minmax_policy.realizable:
             raise UsageError(f"{escape(s.environment.source)}: no joint policy guarantees the mission (J* = infinity); nothing to run")
         if observe is not None and "=" not in observe:
             raise UsageError(f"--observe: a team of {len(s.team)} reads rounds VEHICLE=PROPERTY,.../..., got {observe!r}")

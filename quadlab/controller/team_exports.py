@@ -65,7 +65,7 @@ def team_table(C) -> _Table:
         return t
     S = C.structure
     formula = C.product.fsa.formula
-    if not C.policy.realizable and getattr(C.policy, "objective", "worst-case") == "worst-case":
+    if not C.policy.realizable and C.policy.objective.needs_guarantee:
         raise UnrealizableError(f"the mission {ascii(formula)} is not realizable (J* = infinity): no controller is exported")
     vehicles = C.vehicles
     ids: dict = {}
@@ -121,7 +121,7 @@ def _json_source(C, path):
         check_output_path(path)
     t = team_table(C)
     data = {"format": TEAM_FORMAT, "formula": t.formula, "vehicles": list(t.vehicles), "initial_regions": t.initial_regions,
-            "cost": t.cost, "objective": getattr(C.policy, "objective", "worst-case"), "worst_case": _num(t.worst_case),
+            "cost": t.cost, "objective": C.policy.objective.name, "worst_case": _num(t.worst_case),
             "states": [{"id": s, "move": t.moves[s], "on_observations": t.transitions[s]} for s in sorted(t.moves)]}
     return data, json.dumps(data, indent=2, ensure_ascii=True, allow_nan=False) + "\n"
 
