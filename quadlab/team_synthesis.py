@@ -1,4 +1,4 @@
-"""Synthesis for a team of quadrotors (issue 17): team -> A -> P -> the objective -> team C.
+"""Synthesis for a team of quadrotors: team -> A -> P -> the objective -> team C.
 
 :func:`synthesize_team` is what :func:`quadlab.synthesize` calls when a team is
 involved (the file's ``team``, ``--team``, a ``cost``, a ``team_separation``, or a

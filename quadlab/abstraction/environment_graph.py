@@ -288,7 +288,7 @@ def environment_graph_reference(env: Environment, pairs=None) -> nx.Graph:
             continue
         E.add_edge(ri, rj, weight=path_length(path), path=tuple(path), start=ri)
     E.graph["missing"] = missing
-    if getattr(env, "graph_neighbours", None) is not None:  # the file's graph: {neighbours: k} (issue 17)
+    if env.graph_neighbours is not None:  # the file's graph: {neighbours: k}
         E = nearest_neighbours(E, env.graph_neighbours)
     return E
 
@@ -536,7 +536,7 @@ def _pair_paths(env: Environment, sc: _Scene, segments, single, double, uvw, cle
             path = _straighten(tuple((float(sc.P[k, 0]), float(sc.P[k, 1])) for k in chain))
             E.add_edge(ids[i], ids[j], weight=d, path=path, start=ids[i])
     E.graph["missing"] = missing
-    if getattr(env, "graph_neighbours", None) is not None:  # the file's graph: {neighbours: k} (issue 17)
+    if env.graph_neighbours is not None:  # the file's graph: {neighbours: k}
         E = nearest_neighbours(E, env.graph_neighbours)
     return E
 
@@ -544,7 +544,7 @@ def _pair_paths(env: Environment, sc: _Scene, segments, single, double, uvw, cle
 def nearest_neighbours(E: nx.Graph, k: int) -> nx.Graph:
     """``E`` with, for each region, only the edges to its ``k`` nearest regions by path
     length (ties: the earlier region in file order), made symmetric: an edge stays
-    when either end keeps it.  The road maps of teams (issue 17).
+    when either end keeps it: the road maps of teams.
 
     Examples
     --------
@@ -554,7 +554,7 @@ def nearest_neighbours(E: nx.Graph, k: int) -> nx.Graph:
     [('r1', 'r2'), ('r1', 'r5'), ('r3', 'r4')]
     """
     order = {r: i for i, r in enumerate(E.graph.get("regions", tuple(E.nodes)))}
-    keep = set()
+    keep: set[frozenset] = set()
     for r in E.nodes:
         near = sorted(E.adj[r], key=lambda s: (E.adj[r][s]["weight"], order.get(s, len(order))))[:k]
         keep.update(frozenset((r, s)) for s in near)

@@ -1,4 +1,4 @@
-"""A team of quadrotors as one labelled transition structure (issue 17).
+"""A team of quadrotors as one labelled transition structure.
 
 The team moves in synchronous *rounds*: in each, every vehicle flies one edge of
 ``E`` or holds, and at least one flies.  A vehicle that arrives observes its

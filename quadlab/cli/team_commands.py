@@ -1,4 +1,4 @@
-"""The team options of ``synthesize`` and ``run`` (issue 17): ``--team``, ``--team-separation``, ``--cost``,
+"""The team options of ``synthesize`` and ``run``: ``--team``, ``--team-separation``, ``--cost``,
 rounds in ``--observe``, and the team's text and JSON output."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The team control automaton (issue 17): one centralised controller for every vehicle.
+"""The team control automaton: one centralised controller for every vehicle.
 
 Its input is a round's observations (the property each arriving vehicle sensed),
 its output every vehicle's next region, or ``None`` for "hold".  It runs a policy

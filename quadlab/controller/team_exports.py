@@ -1,4 +1,4 @@
-"""The team control automaton written out (issue 17): JSON, a Python module, a Matlab/Octave function.
+"""The team control automaton written out: JSON, a Python module, a Matlab/Octave function.
 
 The format is ``quadlab-team-control-automaton-1``: states ``0`` (the start:
 every vehicle observes its initial region) and one per reachable controller
@@ -126,7 +126,7 @@ def _json_source(C, path):
     return data, json.dumps(data, indent=2, ensure_ascii=True, allow_nan=False) + "\n"
 
 
-_PYTHON = '''"""Team control automaton exported by quadlab (issue 17).
+_PYTHON = '''"""Team control automaton exported by quadlab.
 
 Call ``next_round(observations)`` with a round's observations, written
 ``"q1=base,q2=rwd3"`` (the vehicles that arrived, in team order; the first call:
@@ -209,7 +209,7 @@ def _matlab_source(C, name: str) -> str:
     m = _matlab_string
     lines = [
         f"function next = {name}(observations)",
-        f"% {name.upper()} team control automaton exported by quadlab (issue 17).",
+        f"% {name.upper()} team control automaton exported by quadlab.",
         f"%   next = {name}(observations) takes a round's observations, e.g. 'q1=base,q2=rwd3',",
         "%   and returns each vehicle's next region in team order ('' to hold), {} once accepted.",
         f"%   {name}('reset') starts over.",

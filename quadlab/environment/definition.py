@@ -325,7 +325,7 @@ def environment_from_dict(data: Any, source: str = "<memory>") -> Environment:
     if not isinstance(source, str):
         raise TypeError(f"environment_from_dict: source must be a str, got {type(source).__name__}")
     v = FieldValidator(source)
-    with_team = isinstance(data, dict) and data.get("team") is not None  # issue 17: the team gives the initial region
+    with_team = isinstance(data, dict) and data.get("team") is not None  # the team gives the initial region
     v.mapping(data, "", tuple(k for k in _TOP_REQUIRED if k != "initial_region" or not with_team),
               _TOP_OPTIONAL + (("initial_region",) if with_team else ()))
     name = v.title(data["name"], "name")

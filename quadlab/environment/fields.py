@@ -273,7 +273,7 @@ class FieldValidator:
         return p
 
     def vehicle_name(self, value, where):
-        """A team member's name (issue 17): ``[a-z][a-z0-9_]*``, at most 64 characters."""
+        """A team member's name: ``[a-z][a-z0-9_]*``, at most 64 characters."""
         if not isinstance(value, str) or not PROPERTY_NAME.match(value) or len(value) > MAX_NAME_LENGTH:
             self.fail(where, f"vehicle names are [a-z][a-z0-9_]*, at most {MAX_NAME_LENGTH} characters, got {show(value)}")
         return value
@@ -314,7 +314,7 @@ class FieldValidator:
                 if read not in properties:
                     self.fail(here, f"{show(read)} is not a property of the file's regions ({', '.join(properties)})")
                 reads[read] = self.probability(q, here, None)
-            total = sum(reads.values())
+            total = sum(reads.values(), Fraction(0))
             if abs(total - 1) > PROBABILITY_SUM_TOLERANCE:
                 self.fail(where, f"the probabilities sum to {float(total):.12g}, not 1")
             table[shown] = reads

@@ -1,4 +1,4 @@
-"""The team fields of an environment file (issue 17): ``team``, ``team_separation``, ``cost``, ``graph``.
+"""The team fields of an environment file: ``team``, ``team_separation``, ``cost``, ``graph``.
 
 * ``team: [{name: q1, initial_region: r5}, ...]``: the vehicles, in order; names
   are ``[a-z][a-z0-9_]*`` (at most 64 characters), distinct, and differ from

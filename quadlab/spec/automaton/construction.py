@@ -83,7 +83,7 @@ def check_props(props) -> tuple[str, ...]:
     seen: list[str] = []
     for i, p in enumerate(names):
         try:
-            if isinstance(p, str) and p.count("@") == 1:  # p@q1: a property observed by one vehicle (issue 17)
+            if isinstance(p, str) and p.count("@") == 1:  # p@q1: a property observed by one vehicle
                 prop, vehicle = p.split("@")
                 rule.property_name(prop, f"props[{i}]", [])
                 rule.vehicle_name(vehicle, f"props[{i}]")

@@ -32,7 +32,7 @@ _UNICODE = {NOT: "¬", AND: "∧", OR: "∨", IMPLIES: "→", NEXT: "𝐗", EVEN
 _PREC = {IMPLIES: 0, OR: 1, AND: 2, UNTIL: 3, RELEASE: 3,
          NOT: 4, NEXT: 4, EVENTUALLY: 4, ALWAYS: 4, TRUE: 5, FALSE: 5, ATOM: 5}
 
-#: An atom: a property name, or ``prop@vehicle`` (issue 17: the property observed by one vehicle of a team).
+#: An atom: a property name, or ``prop@vehicle`` (the property observed by one vehicle of a team).
 ATOM_RE = re.compile(r"[a-z][a-z0-9_]*(?:@[a-z][a-z0-9_]*)?")
 
 
