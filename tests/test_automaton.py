@@ -670,10 +670,17 @@ def test_props_are_checked_like_region_properties(props, fragment):
     assert fragment in message and message.isprintable()
 
 
-def test_exports_escape_control_characters_in_the_formula():
-    text = "F a\x1c&\x0bF b\x85"                    # control characters that count as spaces
-    A = fsa_from_formula(text)
-    assert A.formula == text and A.states == 4
+def test_control_characters_never_reach_the_exports():
+    """Only space, tab and line breaks separate tokens: a control character that
+    Python counts as a space is refused at its position, so no formula text with
+    one reaches an automaton, and the exports of a formula are printable."""
+    from quadlab.spec.scltl import FormulaError
+
+    for text, pos in (("F a\x1c& F b", 3), ("F a &\x0bF b", 5), ("F a & F b\x85", 9)):
+        with pytest.raises(FormulaError) as exc:
+            fsa_from_formula(text)
+        assert exc.value.position == pos
+    A = fsa_from_formula("F a &\tF b")
+    assert A.states == 4
     for out in (to_dot(A), to_hoa(A), format_table(A)):
         assert all(c.isprintable() or c == "\n" for c in out)
-        assert "\\x1c" in out

@@ -222,7 +222,9 @@ def test_api_errors_name_parameters_and_the_command_its_options(tmp_path, capsys
     with pytest.raises(CampaignError) as exc:
         run_campaign(spec, out, progress=False)
     assert "resume=True" in str(exc.value) and "--resume" not in str(exc.value)
-    assert "--resume" in exc.value.cli
+    from quadlab.cli._common import message_of
+
+    assert "--resume" in message_of(exc.value) and "resume=True" not in message_of(exc.value)
     assert main(["campaign", str(spec), "--out", str(out)]) == 2
     assert "give --resume" in capsys.readouterr().err
 

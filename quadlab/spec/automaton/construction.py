@@ -33,7 +33,7 @@ MAX_POWERSET_PROPS = 16
 #: Largest number of propositions (the formula's atoms, or ``props``): the
 #: construction compares the cubes of a state pairwise, so a formula naming
 #: thousands of atoms would run for minutes before any state limit is reached.
-MAX_PROPS = 64
+MAX_PROPS = 400
 #: Default bound on the states of the progression automaton (``max_states``).
 DEFAULT_MAX_STATES = 100_000
 #: Bound on states x letters of the transition table (2^27 entries: 1 GiB of int64).
