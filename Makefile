@@ -25,9 +25,10 @@ run: $(STAMP)
 test: lint
 	$(BIN)/python -m pytest
 
-# ruff over the whole tree (pyproject.toml holds its rules)
+# ruff over the whole tree, mypy over the discrete core (pyproject.toml holds both configurations)
 lint: $(STAMP)
 	$(BIN)/ruff check .
+	$(BIN)/mypy
 
 test-fast: $(STAMP)
 	$(BIN)/python -m pytest -q -n 2 -m "not (browser or cluster or octave or drake)" tests quadlab
@@ -41,6 +42,9 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_probabilistic.py
 	$(BIN)/python benchmarks/bench_simulation.py
 	$(BIN)/python benchmarks/bench_campaign.py
+	$(BIN)/python benchmarks/bench_persistent.py
+	$(BIN)/python benchmarks/bench_team.py
+	$(BIN)/python benchmarks/bench_camera.py
 
 NB_STAMP := $(VENV)/.notebook-stamp
 

@@ -373,12 +373,18 @@ def test_notebook7_meshcat_frame_draws_the_scene(lab):
     while "play" == play.inner_text().strip()[-4:] and time.monotonic() < deadline:
         pg.wait_for_timeout(250)
     assert play.inner_text().strip().endswith(("pause", "replay")), play.inner_text()
+    # a region shows its colour once it is sensed (grey before): wait for the end of Run 1's recording
+    deadline = time.monotonic() + 120
+    while not play.inner_text().strip().endswith("replay") and time.monotonic() < deadline:
+        pg.wait_for_timeout(500)
+    assert play.inner_text().strip().endswith("replay"), play.inner_text()
     pixels = np.asarray(Image.open(io.BytesIO(frame.screenshot())).convert("RGB"), dtype=float)
     # a drawn scene: many colours, the map's white floor and the regions' colours, not one flat background
     colours = len(np.unique((pixels // 16).reshape(-1, 3), axis=0))
     assert colours > 40 and pixels.std() > 20, (colours, pixels.std())
-    greenish = ((pixels[..., 1] > 100) & (pixels[..., 0] < 80) & (pixels[..., 2] < 80)).sum()
-    assert greenish > 100                                              # r1, drawn in rwd1's green
+    r, g, b = pixels[..., 0], pixels[..., 1], pixels[..., 2]
+    greenish = ((g - r > 60) & (g - b > 60)).sum()                     # green's hue, however meshcat's lights brighten it
+    assert greenish > 100                                              # r1, sensed as rwd1, in rwd1's green
     pg.close()
 
 
@@ -409,7 +415,7 @@ def test_notebook9_slider_redraws_the_policys_route(lab):
         seen.add(src)
         rows = box.locator(".widget-output tbody tr")
         shown = {tuple(td.strip() for td in rows.nth(k).locator("td").all_inner_texts()) for k in range(rows.count())}
-        policy = {(*C.label(q), C.output(q)[1]) for q in C.reachable_states() if C.output(q)}
+        policy = {(*C.state(q), C.output(q)[1]) for q in C.reachable_states() if C.output(q)}
         assert shown == policy
     assert "Error" not in box.locator(".widget-output").first.inner_text()
     pg.close()
