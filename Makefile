@@ -31,7 +31,7 @@ lint: $(STAMP)
 	$(BIN)/mypy
 
 test-fast: $(STAMP)
-	$(BIN)/python -m pytest -q -n 2 -m "not (browser or cluster or octave or drake)" tests quadlab
+	$(BIN)/python -m pytest -q -n 2 -m "not (browser or cluster or octave or drake or notebook)" tests quadlab
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_startup.py

@@ -18,6 +18,7 @@ import yaml
 from conftest import DATA, ROOT
 
 pytest.importorskip("ipywidgets")
+pytestmark = pytest.mark.notebook
 
 
 def run_cells(name: str, through: str) -> dict:

@@ -301,6 +301,7 @@ def test_simulate_needs_cycles_on_a_persistent_mission(capsys):
     assert "co-safe" in capsys.readouterr().err
 
 
+@pytest.mark.drake
 def test_simulate_flies_n_cycles_in_drake(capsys):
     pytest.importorskip("pydrake")
     assert main(["simulate", str(PAPER), "--formula", "G F rwd3 & G F base", "--cycles", "1", "--json"]) == 0
