@@ -7,6 +7,7 @@ from __future__ import annotations
 import html
 import shutil
 
+from quadlab.spec.automaton.formats import dot_elements
 from quadlab.viz.drawing import axes as _axes
 from quadlab.viz.drawing import literal
 
@@ -23,13 +24,6 @@ def automaton_engine() -> str:
     except ImportError:
         return "matplotlib"
     return "graphviz"
-
-
-def _automaton_edges(fsa):
-    """``{(q, q2): label}`` with all letters from ``q`` to ``q2`` merged into one guard."""
-    from quadlab.spec.automaton.formats import edge_guards
-
-    return edge_guards(fsa)
 
 
 def _top_level_terms(guard: str) -> list[str]:
@@ -75,15 +69,16 @@ def automaton_dot(fsa, sink_edges: bool = True, width: float = 10.0):
     g.attr("edge", fontname="Helvetica", fontsize="10", color="#555555", arrowsize="0.6")
     g.node("start", label="", shape="point", width="0.06")
     g.edge("start", f"q{fsa.initial}")
-    for q in range(fsa.states):
-        if q in fsa.accepting:
-            g.node(f"q{q}", str(q), shape="doublecircle", fillcolor="#b8e3b0", color="#2a7a2a")
-        elif q == sink:
-            g.node(f"q{q}", f"{q}\\nsink", style="filled,dashed", fillcolor="#e6e6e6", color="#777777",
+    states, edges = dot_elements(fsa)  # the one builder; this is its figure styling
+    for st in states:
+        if st.accepting:
+            g.node(f"q{st.q}", str(st.q), shape="doublecircle", fillcolor="#b8e3b0", color="#2a7a2a")
+        elif st.sink:
+            g.node(f"q{st.q}", f"{st.q}\\nsink", style="filled,dashed", fillcolor="#e6e6e6", color="#777777",
                    fontsize="10", width="0.55")
         else:
-            g.node(f"q{q}", str(q))
-    for (q, t), guard in _automaton_edges(fsa).items():
+            g.node(f"q{st.q}", str(st.q))
+    for q, t, guard in edges:
         if t == sink and not sink_edges and q != sink:
             continue
         kw = dict(label=" " + guard.replace(" | ", " |\\n") + " ")
@@ -95,7 +90,7 @@ def automaton_dot(fsa, sink_edges: bool = True, width: float = 10.0):
             lines = " |<BR/>".join(html.escape(part) for part in _top_level_terms(guard))
             g.node(f"q{q}", label=f'<{q}<BR/><FONT POINT-SIZE="9">&#8635; {lines}</FONT>>', shape="box",
                    style="rounded,filled", fixedsize="false", margin="0.06,0.03", width="0.42", height="0.42",
-                   **({"peripheries": "2"} if q in fsa.accepting else {}))
+                   **({"peripheries": "2"} if states[q].accepting else {}))
             continue
         g.edge(f"q{q}", f"q{t}", **kw)
     return g
@@ -137,7 +132,7 @@ def _plot_automaton_matplotlib(fsa, ax, sink_edges):
     ax = _axes(ax, figsize=(11, 6))
     G = nx.DiGraph()
     G.add_nodes_from(range(fsa.states))
-    text = _automaton_edges(fsa)
+    text = {(q, t): guard for q, t, guard in dot_elements(fsa)[1]}
     G.add_edges_from(text)
     # layers by distance from the initial state, left to right; the sinks last
     depth = nx.single_source_shortest_path_length(G, fsa.initial)

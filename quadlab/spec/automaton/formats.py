@@ -6,12 +6,13 @@ with its non-printable characters escaped.
 """
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from typing import Any, NamedTuple
 
 from quadlab.spec.scltl import printable
 from quadlab.spec.automaton.fsa import FSA
 
-__all__ = ["edge_guards", "to_dot", "to_hoa", "to_json", "format_table"]
+__all__ = ["DotState", "dot_elements", "dot_text", "edge_guards", "to_dot", "to_hoa", "to_json", "format_table"]
 
 
 def _guard(fsa: FSA, letters: Sequence[int]) -> str:
@@ -69,7 +70,7 @@ def edge_guards(fsa: FSA) -> dict[tuple[int, int], str]:
     >>> sorted(g.values())
     ['a', 'b', 'true']
     """
-    return {(q, t): _guard(fsa, js) for q in range(fsa.states) for t, js in _edges(fsa, q)}
+    return {(q, t): guard for q, t, guard in dot_elements(fsa)[1]}
 
 
 def _escape(s: str) -> str:
@@ -101,21 +102,53 @@ def to_dot(fsa: FSA) -> str:
       q1 -> q1 [label="true"];
     }
     """
-    lines = ["digraph FSA {", "  rankdir=LR;",
-             f"  label={_quote(f'{fsa.formula}  ({fsa.acceptance})')};", "  labelloc=t;",
-             "  node [shape=circle];", '  __start [shape=point, label=""];',
-             f"  __start -> q{fsa.initial};"]
-    sink = fsa.sink
-    for q in range(fsa.states):
-        attrs = [f'label="{q}\\n{_escape(fsa.labels[q])}"']
-        if q in fsa.accepting:
+    return dot_text(fsa, "FSA", f"{fsa.formula}  ({fsa.acceptance})")
+
+
+class DotState(NamedTuple):
+    """One state as both DOT stylings draw it (:func:`dot_text` for the CLI,
+    :func:`quadlab.viz.automaton_figure.automaton_dot` for the figures)."""
+
+    q: int
+    waiting: str  #: what the state waits for (``aut.labels[q]``)
+    marks: str  #: extra text under it (a Büchi state's acceptance sets), or ""
+    accepting: bool
+    sink: bool
+
+
+def dot_elements(aut: Any, marks: Callable[[int], tuple[str, bool]] | None = None,
+                 ) -> tuple[list[DotState], list[tuple[int, int, str]]]:
+    """The one builder of an automaton's drawing: its states, and one edge
+    ``(q, t, guard)`` per pair of states with all their letters merged into one
+    guard.  ``marks(q)`` gives a state's extra text and whether it accepts
+    (default: no text, accepting iff ``q in aut.accepting``).
+
+    >>> from quadlab.spec.automaton import fsa_from_formula
+    >>> states, edges = dot_elements(fsa_from_formula("F a", ["a", "b"]))
+    >>> [(s.q, s.accepting) for s in states], edges
+    ([(0, False), (1, True)], [(0, 1, 'a'), (0, 0, 'b'), (1, 1, 'true')])
+    """
+    mark = marks or (lambda q: ("", q in aut.accepting))
+    states = [DotState(q, aut.labels[q], *mark(q), q == aut.sink) for q in range(aut.states)]
+    edges = [(q, t, _guard(aut, js)) for q in range(aut.states) for t, js in _edges(aut, q)]
+    return states, edges
+
+
+def dot_text(aut: Any, graph: str, title: str, marks: Callable[[int], tuple[str, bool]] | None = None) -> str:
+    """The plain DOT styling of :func:`dot_elements` (the co-safe :class:`FSA` or a
+    Büchi automaton): a start arrow, each state's number and what it waits for,
+    doubled where it accepts, the sink dashed, edges labelled with their guards."""
+    lines = [f"digraph {graph} {{", "  rankdir=LR;", f"  label={_quote(title)};", "  labelloc=t;",
+             "  node [shape=circle];", '  __start [shape=point, label=""];', f"  __start -> q{aut.initial};"]
+    states, edges = dot_elements(aut, marks)
+    for s in states:
+        attrs = [f'label="{s.q}\\n{_escape(s.waiting)}{s.marks}"']
+        if s.accepting:
             attrs.append("shape=doublecircle")
-        if q == sink:
+        if s.sink:
             attrs.append("style=dashed")
-        lines.append(f"  q{q} [{', '.join(attrs)}];")
-    for q in range(fsa.states):
-        for t, js in _edges(fsa, q):
-            lines.append(f"  q{q} -> q{t} [label={_quote(_guard(fsa, js))}];")
+        lines.append(f"  q{s.q} [{', '.join(attrs)}];")
+    lines += [f"  q{q} -> q{t} [label={_quote(guard)}];" for q, t, guard in edges]
     lines.append("}")
     return "\n".join(lines)
 

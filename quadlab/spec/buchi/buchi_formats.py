@@ -28,7 +28,7 @@ State: 1 "seen a" {0}
 
 from __future__ import annotations
 
-from quadlab.spec.automaton.formats import _edges, _escape, _guard, _quote
+from quadlab.spec.automaton.formats import _edges, _guard, _quote, dot_text
 from quadlab.spec.buchi.buchi_automaton import BuchiAutomaton
 from quadlab.spec.scltl import printable
 
@@ -77,22 +77,11 @@ def to_json(B: BuchiAutomaton) -> dict:
 
 def to_dot(B: BuchiAutomaton) -> str:
     """Graphviz DOT: each state lists its acceptance sets; the sink is dashed."""
-    lines = ["digraph Buchi {", "  rankdir=LR;", f"  label={_quote(f'{B.formula}  ({B.acceptance_name})')};",
-             "  labelloc=t;", "  node [shape=circle];", '  __start [shape=point, label=""];', f"  __start -> q{B.initial};"]
-    for q in range(B.states):
-        marks = _marks(B, q)
-        sets = ("\\n{" + ",".join(map(str, marks)) + "}") if marks else ""
-        attrs = [f'label="{q}\\n{_escape(B.labels[q])}{sets}"']
-        if marks:
-            attrs.append("shape=doublecircle")
-        if q == B.sink:
-            attrs.append("style=dashed")
-        lines.append(f"  q{q} [{', '.join(attrs)}];")
-    for q in range(B.states):
-        for t, js in _edges(B, q):  # type: ignore[arg-type]
-            lines.append(f"  q{q} -> q{t} [label={_quote(_guard(B, js))}];")  # type: ignore[arg-type]
-    lines.append("}")
-    return "\n".join(lines)
+    def marks(q: int) -> tuple[str, bool]:
+        sets = _marks(B, q)
+        return (("\\n{" + ",".join(map(str, sets)) + "}") if sets else "", bool(sets))
+
+    return dot_text(B, "Buchi", f"{B.formula}  ({B.acceptance_name})", marks)
 
 
 def format_table(B: BuchiAutomaton, max_columns: int = 16) -> str:
