@@ -333,26 +333,44 @@ def environment_from_dict(data: Any, source: str = "<memory>") -> Environment:
     if units != "m":
         v.fail("units", f"only metres ('m') are supported, got {show(units)}")
     boundary = v.polygon(data["boundary"], "boundary")
+    robot = _robot(v, data["robot"])
+    ids: dict[str, str] = {}  # every region's and obstacle's id -> where it was declared
+    regions = _regions(v, data["regions"], ids)
+    obstacles = _obstacles(v, data.get("obstacles"), ids)
+    team = team_settings(v, data, [r.id for r in regions], {p for r in regions for p in r.properties})
+    initial = data["initial_region"] if "initial_region" in data else team["team"][0].initial_region
+    if not isinstance(initial, str) or initial not in {r.id for r in regions}:
+        known = ", ".join(r.id for r in regions[:20]) + (f", ... ({len(regions)} regions)" if len(regions) > 20 else "")
+        v.fail("initial_region", f"unknown region {show(initial)}; regions are {known}")
+    mission, optimise = _mission(v, data)
+    colors = _colors(v, data.get("colors"))
+    perception = None
+    if data.get("perception") is not None:
+        seen_props = tuple(dict.fromkeys(p for r in regions for p in r.properties))
+        perception = v.perception(data["perception"], seen_props)
+    _check_relations(v, boundary, regions, obstacles)
+    return Environment(perception=perception, name=name, boundary=boundary, regions=tuple(regions),
+                       obstacles=tuple(obstacles), robot=robot, initial_region=initial, mission=mission,
+                       colors=colors, source=source, optimise=optimise, **team)
 
-    robot_data = data["robot"]
+
+def _robot(v: FieldValidator, robot_data: Any) -> Robot:
     v.mapping(robot_data, "robot", ("radius",), ("safety_margin",))
     radius = v.number(robot_data["radius"], "robot.radius", minimum=0.0)
     margin = v.number(robot_data.get("safety_margin", 0.0), "robot.safety_margin", minimum=0.0)
-    robot = Robot(radius, margin)
+    return Robot(radius, margin)
 
-    regions_data = data["regions"]
+
+def _regions(v: FieldValidator, regions_data: Any, ids: dict[str, str]) -> list[Region]:
+    """The regions in file order: every field checked first, then the polygons built together."""
     if not isinstance(regions_data, list) or not regions_data:
         v.fail("regions", f"expected a non-empty list of regions, got {show(regions_data)}")
-    ids: dict[str, str] = {}
     shapes: list = []  # per region: (where, vertices) of a polygon, or (center, radius) of a circle
-    supports = []
+    supports: list[tuple[str, tuple[str, ...], tuple[Fraction, ...] | None]] = []
     for k, rd in enumerate(regions_data):
         where = f"regions[{k}]"
         v.mapping(rd, where, ("id", "properties"), ("polygon", "circle"))
-        rid = v.identifier(rd["id"], f"{where}.id")
-        if rid in ids:
-            v.fail(f"{where}.id", f"duplicate id {rid!r} (already used by {ids[rid]})")
-        ids[rid] = where
+        rid = _new_id(v, rd["id"], f"{where}.id", ids, where)
         has_poly, has_circle = "polygon" in rd, "circle" in rd
         if has_poly == has_circle:
             v.fail(where, "give exactly one of 'polygon' or 'circle'")
@@ -363,7 +381,8 @@ def environment_from_dict(data: Any, source: str = "<memory>") -> Environment:
             v.mapping(cd, f"{where}.circle", ("center", "radius"), ())
             center = v.point(cd["center"], f"{where}.circle.center")
             shapes.append((center, v.number(cd["radius"], f"{where}.circle.radius", minimum=0.0, strict=True)))
-        supports.append((rid, *v.properties(rd["properties"], f"{where}.properties", rid)))
+        props, probs = v.properties(rd["properties"], f"{where}.properties", rid)
+        supports.append((rid, props, probs))
     drawn = iter(v.polygons([s for s in shapes if isinstance(s[0], str)]))
     regions: list[Region] = []
     for (rid, props, probs), shape in zip(supports, shapes):
@@ -373,8 +392,19 @@ def environment_from_dict(data: Any, source: str = "<memory>") -> Environment:
             regions.append(Region(rid, poly, props, (float(c.x), float(c.y)), None, probs))
         else:
             regions.append(Region(rid, circle_polygon(*shape), props, shape[0], shape, probs))
+    return regions
 
-    obstacles_data = data.get("obstacles")
+
+def _new_id(v: FieldValidator, value: Any, field: str, ids: dict[str, str], where: str) -> str:
+    """An identifier not used by an earlier region or obstacle, recorded in ``ids``."""
+    new = v.identifier(value, field)
+    if new in ids:
+        v.fail(field, f"duplicate id {new!r} (already used by {ids[new]})")
+    ids[new] = where
+    return new
+
+
+def _obstacles(v: FieldValidator, obstacles_data: Any, ids: dict[str, str]) -> list[Obstacle]:
     obstacles_data = [] if obstacles_data is None else obstacles_data
     if not isinstance(obstacles_data, list):
         v.fail("obstacles", f"expected a list of obstacles, got {show(obstacles_data)}")
@@ -382,20 +412,15 @@ def environment_from_dict(data: Any, source: str = "<memory>") -> Environment:
     for k, od in enumerate(obstacles_data):
         where = f"obstacles[{k}]"
         v.mapping(od, where, ("id", "polygon"), ("height",))
-        oid = v.identifier(od["id"], f"{where}.id")
-        if oid in ids:
-            v.fail(f"{where}.id", f"duplicate id {oid!r} (already used by {ids[oid]})")
-        ids[oid] = where
+        oid = _new_id(v, od["id"], f"{where}.id", ids, where)
         fields.append((f"{where}.polygon", v.vertices(od["polygon"], f"{where}.polygon")))
         heights.append((oid, v.number(od.get("height", 0.5), f"{where}.height", minimum=0.0, strict=True)))
-    obstacles = [Obstacle(oid, poly, height) for (oid, height), poly in zip(heights, v.polygons(fields))]
+    return [Obstacle(oid, poly, height) for (oid, height), poly in zip(heights, v.polygons(fields))]
 
-    team = team_settings(v, data, [r.id for r in regions], {p for r in regions for p in r.properties})
-    initial = data["initial_region"] if "initial_region" in data else team["team"][0].initial_region
-    if not isinstance(initial, str) or initial not in {r.id for r in regions}:
-        known = ", ".join(r.id for r in regions[:20]) + (f", ... ({len(regions)} regions)" if len(regions) > 20 else "")
-        v.fail("initial_region", f"unknown region {show(initial)}; regions are {known}")
 
+def _mission(v: FieldValidator, data: dict) -> tuple[str | None, str | None]:
+    """The file's ``mission`` (a formula string; an unquoted YAML boolean read as
+    the formula ``true``/``false``) and ``optimise``."""
     mission = data.get("mission")
     if isinstance(mission, bool):  # `mission: true` unquoted: the formula true
         mission = "true" if mission else "false"
@@ -405,12 +430,13 @@ def environment_from_dict(data: Any, source: str = "<memory>") -> Environment:
         bad = _CONTROL.search(mission)
         if bad:
             v.fail("mission", f"control character {bad.group()!r} in the formula")
-
     optimise = data.get("optimise")
     if optimise is not None and (not isinstance(optimise, str) or _CONTROL.search(optimise)):
         v.fail("optimise", f"expected the g of a recurrence conjunct G F g of the mission, got {show(optimise)}")
+    return mission, optimise
 
-    colors_data = data.get("colors")
+
+def _colors(v: FieldValidator, colors_data: Any) -> dict[str, str]:
     colors_data = {} if colors_data is None else colors_data
     if not isinstance(colors_data, dict):
         v.fail("colors", f"expected a mapping property -> colour, got {show(colors_data)}")
@@ -421,27 +447,7 @@ def environment_from_dict(data: Any, source: str = "<memory>") -> Environment:
         if not isinstance(c, str) or not is_color(c):
             v.fail(f"colors.{p}", f"not a colour: {show(c)}")
         colors[p] = c
-
-    perception = None
-    if data.get("perception") is not None:
-        seen_props = tuple(dict.fromkeys(p for r in regions for p in r.properties))
-        perception = v.perception(data["perception"], seen_props)
-
-    _check_relations(v, boundary, regions, obstacles)
-    return Environment(
-        perception=perception,
-        name=name,
-        boundary=boundary,
-        regions=tuple(regions),
-        obstacles=tuple(obstacles),
-        robot=robot,
-        initial_region=initial,
-        mission=mission,
-        colors=colors,
-        source=source,
-        optimise=optimise,
-        **team,
-    )
+    return colors
 
 
 def _check_relations(v, boundary: Polygon, regions, obstacles) -> None:
