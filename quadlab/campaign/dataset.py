@@ -38,7 +38,7 @@ from quadlab.io.writing import atomic_path
 __all__ = ["COLUMNS", "OPTIONAL_COLUMNS", "STATUSES", "DatasetError", "DatasetWriter", "error_row", "finished_flights",
            "read_rows", "schema"]
 
-_STR, _F64, _I64, _BOOL, _STRS = "string", "float64", "int64", "bool", "list<string>"
+_STR, _F64, _I64, _BOOL, _STRS, _F64S = "string", "float64", "int64", "bool", "list<string>", "list<double>"
 #: The columns of a flight's row, in order, with their types: the key, the
 #: parameters (as in the campaign file), every field of ``quadlab simulate
 #: --json``, then J*, the status, the error and the worker.
@@ -53,9 +53,15 @@ COLUMNS = (
     ("worst_case_distance", _F64), ("status", _STR), ("error", _STR), ("worker", _STR),
 )
 #: Columns a part file has only when its rows carry them: the optional axes of the
-#: campaign file (``fidelity``, ``sensing``) and the camera's figures.
+#: campaign file (``fidelity``, ``sensing``, ``team``, ``cycles``), the camera's
+#: figures, a team's (``vehicles``, the smallest distance between two vehicles,
+#: the simulated seconds to the mission's end, each vehicle's flown distance in
+#: the team's order) and a persistent flight's (its flown ``gaps`` and the
+#: synthesis' ``worst_case_gap``, metres).
 OPTIONAL_COLUMNS = (("fidelity", _STR), ("sensing", _STR), ("camera_frames", _I64), ("misreads", _I64),
-                    ("camera_startup_s", _F64))
+                    ("camera_startup_s", _F64), ("team", _STR), ("vehicles", _I64), ("min_vehicle_separation", _F64),
+                    ("makespan_s", _F64), ("vehicle_flown_distance", _F64S), ("cycles", _I64), ("gaps", _F64S),
+                    ("worst_case_gap", _F64))
 #: ``status`` values: accepted with no failure, flown but failed, or the flight raised.
 STATUSES = ("success", "failed", "error")
 
@@ -65,7 +71,8 @@ def schema(optional=()):
     :data:`OPTIONAL_COLUMNS` (every column nullable)."""
     import pyarrow as pa
 
-    types = {_STR: pa.string(), _F64: pa.float64(), _I64: pa.int64(), _BOOL: pa.bool_(), _STRS: pa.list_(pa.string())}
+    types = {_STR: pa.string(), _F64: pa.float64(), _I64: pa.int64(), _BOOL: pa.bool_(), _STRS: pa.list_(pa.string()),
+             _F64S: pa.list_(pa.float64())}
     return pa.schema([(name, types[t]) for name, t in _columns(optional)])
 
 
@@ -73,11 +80,13 @@ def _columns(optional=()) -> tuple:
     return COLUMNS + tuple(c for c in OPTIONAL_COLUMNS if c[0] in optional)
 
 
-def error_row(params: dict, message: str, worker: str | None = None, worst_case: float | None = None) -> dict:
-    """The row of a flight that raised: its parameters, status ``error`` and the message."""
+def error_row(params: dict, message: str, worker: str | None = None, worst_case: float | None = None,
+              **optional) -> dict:
+    """The row of a flight that raised: its parameters, status ``error`` and the
+    message (and the ``optional`` columns given, e.g. ``worst_case_gap``)."""
     row = {name: None for name, _ in COLUMNS}
     row.update({k: params[k] for k in params if k in row or k in dict(OPTIONAL_COLUMNS)})
-    row.update(status="error", error=message, worker=worker, worst_case_distance=worst_case)
+    row.update(status="error", error=message, worker=worker, worst_case_distance=worst_case, **optional)
     return row
 
 
@@ -91,6 +100,8 @@ def _clean(row: dict, optional=()) -> dict:
             v = v if math.isfinite(v) else None
         elif t == _STRS and v is not None:
             v = [str(x) for x in v]
+        elif t == _F64S and v is not None:
+            v = [float(x) if x is not None and math.isfinite(float(x)) else None for x in v]
         out[name] = v
     return out
 

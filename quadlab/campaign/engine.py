@@ -2,8 +2,8 @@
 
 The driver (this process) expands the campaign file, loads every environment
 (a bad one is an error before anything runs), and submits to a Dask cluster
-one synthesis task per distinct (environment, mission, objective, budget) and
-one flight task per row, each flight depending on its synthesis, so the
+one synthesis task per distinct (environment, mission, objective, budget,
+sensing, team) and one flight task per row, each flight depending on its synthesis, so the
 synthesis travels to the workers with the tasks (workers need quadlab
 installed, nothing else).  As flights finish, their rows go into the Parquet
 dataset in batches (:mod:`quadlab.campaign.dataset`).
@@ -92,58 +92,97 @@ class CampaignResult:
 
 @dataclass
 class _Synthesis:
-    """A synthesis as it travels to the flights: the objects, or why there are none."""
+    """A synthesis as it travels to the flights: the objects, or why there are none.
+
+    ``worst_case`` is J* (m) of a co-safe mission, ``worst_case_gap`` the
+    guaranteed gap (m) of a persistent one (None where there is none)."""
 
     environment: object = None
     graph: object = None
     control_automaton: object = None
     worst_case: float | None = None
     error: str | None = None
+    worst_case_gap: float | None = None
+    persistent: bool = False
+
+    def extra(self) -> dict:
+        """The synthesis' optional columns of a row: ``worst_case_gap`` on a persistent mission."""
+        return {"worst_case_gap": self.worst_case_gap} if self.persistent else {}
+
+
+def _finite(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None
 
 
 def synthesize_once(env, formula: str, objective: str, budget: float | None,
-                    sensing: str = "projector") -> _Synthesis:
-    """The synthesis shared by every flight of one (environment, mission, objective, budget, sensing)."""
+                    sensing: str = "projector", team: str | None = None) -> _Synthesis:
+    """The synthesis shared by every flight of one (environment, mission, objective, budget, sensing, team)."""
+    from quadlab.objectives.persistent.persistent_synthesis import PersistentSynthesis
     from quadlab.synthesis import synthesize
 
     try:
-        kw = {"sensing": sensing} if sensing != "projector" else {}
+        kw: dict = {"sensing": sensing} if sensing != "projector" else {}
+        if team is not None:
+            kw["team"] = team
         s = synthesize(env, formula, objective=objective, budget=budget, **kw)
         from quadlab.team_synthesis import refuse_team_flight
 
         refuse_team_flight(s)  # a team of two or more is not flown yet
     except Exception as exc:  # a row's error, not a crash of the campaign
         return _Synthesis(error=_one_line(exc))
-    wc = float(s.minmax_policy.worst_case)
+    if isinstance(s, PersistentSynthesis):  # flown for the rows' cycles (:func:`fly`)
+        gap = _finite(s.worst_case_gap)
+        if s.control_automaton is None:
+            return _Synthesis(error=f"no policy guarantees the mission {s.formula!r} (worst-case gap = infinity); "
+                                    "nothing to fly", persistent=True)
+        return _Synthesis(env, s.graph, s.control_automaton, None, worst_case_gap=gap, persistent=True)
+    wc = _finite(float(s.minmax_policy.worst_case))
     refusal = s.flight_refusal()  # the rule of ``quadlab simulate`` too
     if refusal is not None:
         return _Synthesis(worst_case=None, error=refusal)
     # the flights' floor shows the file's properties (with the camera, the policy reads what it reports)
-    return _Synthesis(env, s.graph, s.control_automaton, wc if math.isfinite(wc) else None)
+    return _Synthesis(env, s.graph, s.control_automaton, wc)
 
 
 def fly(synthesis: _Synthesis, params: dict, timeout_s: float | None) -> tuple[dict, float]:
     """Fly one row; returns ``(row, seconds of the simulate call)``.  Never raises:
-    a failure is a row with status ``failed``, an exception one with ``error``."""
+    a failure is a row with status ``failed``, an exception one with ``error``.
+    A row with ``cycles`` flies the persistent policy until its optimising
+    proposition has been shown that many times (``quadlab simulate --cycles``)
+    and carries the flown ``gaps``."""
     worker = _worker_name()
     if synthesis.error is not None:
-        return error_row(params, synthesis.error, worker, synthesis.worst_case), 0.0
+        return error_row(params, synthesis.error, worker, synthesis.worst_case, **synthesis.extra()), 0.0
     from quadlab.simulation import FlightConfig, simulate
 
     t0 = time.perf_counter()
     try:
         names = (*FlightConfig.PARAMETERS, *(k for k in FlightConfig.OPTIONAL_PARAMETERS if k in params))
         config = FlightConfig.from_parameters(**{k: params[k] for k in names})
-        result = simulate(synthesis.environment, synthesis.graph, synthesis.control_automaton, config,
+        C = limit = _cycle_limit(synthesis, params.get("cycles"))
+        result = simulate(synthesis.environment, synthesis.graph, C or synthesis.control_automaton, config,
                           wall_timeout=timeout_s)
     except Exception as exc:
-        return error_row(params, _one_line(exc), worker, synthesis.worst_case), time.perf_counter() - t0
+        return error_row(params, _one_line(exc), worker, synthesis.worst_case, **synthesis.extra()), time.perf_counter() - t0
     seconds = time.perf_counter() - t0
     row = dict(params)
     row.update(result.to_dict())
-    row.update(worst_case_distance=synthesis.worst_case, status="success" if result.success else "failed",
-               error=None, worker=worker)
+    if limit is not None:  # as ``simulate --cycles --json`` gives them
+        row["gaps"] = [round(g, 9) for g in limit.last_run.gaps] if limit.last_run is not None else []
+    row.update(worst_case_distance=synthesis.worst_case, **synthesis.extra(),
+               status="success" if result.success else "failed", error=None, worker=worker)
     return row, seconds
+
+
+def _cycle_limit(synthesis: _Synthesis, cycles: int | None):
+    """The persistent policy as a flight of ``cycles`` cycles (None for a co-safe mission)."""
+    if not synthesis.persistent:
+        return None
+    from quadlab.controller.persistent_control import CycleLimit
+
+    if cycles is None:  # prepare() refuses a persistent mission without the axis; a row given directly
+        raise CampaignError("cycles: the mission is persistent, so a flight never ends: give the row its cycles")
+    return CycleLimit(synthesis.control_automaton, int(cycles))
 
 
 def _one_line(exc: BaseException) -> str:
@@ -212,7 +251,52 @@ def prepare(spec: CampaignSpec, out: Path) -> _Prepared:
             where = f"missions[{spec.missions.index('file')}]"
             raise CampaignSpecError(f"{spec.source}: {where}: 'file', but environment {axis.name} has no mission; "
                                     "give the missions as formulas")
+    _check_teams(spec, envs)
+    _check_cycles(spec, missions)
     return _Prepared(spec, envs, texts, paths, missions, spec.digest(texts))
+
+
+def _where(spec: CampaignSpec, axis: str, k: int) -> str:
+    """The field of the ``k``-th value of ``axis`` as the campaign file wrote it."""
+    return f"{axis}[{k}]" if isinstance(spec.data.get(axis), list) else axis
+
+
+def _check_teams(spec: CampaignSpec, envs: dict) -> None:
+    """Every team of the ``team`` axis on every environment: names and regions."""
+    from quadlab.environment.team_fields import parse_team_option
+    from quadlab.errors import InputError
+
+    for k, team in enumerate(spec.axis("team") or ()):
+        for name, env in envs.items():
+            try:
+                parse_team_option(team, env, option=_where(spec, "team", k))
+            except InputError as exc:
+                raise CampaignSpecError(f"{spec.source}: {exc} (in environment {name})") from None
+
+
+def _check_cycles(spec: CampaignSpec, missions: dict) -> None:
+    """``cycles`` flies persistent missions only, and a persistent mission needs it
+    (its flights never end otherwise).  A formula in neither class is left to its
+    rows' synthesis, as without the axis."""
+    from quadlab.spec.buchi.fragment import classify
+    from quadlab.spec.scltl import FormulaError
+
+    cycles = spec.axis("cycles")
+    for k, mission in enumerate(spec.missions):
+        where = _where(spec, "missions", k)
+        texts = ({f"{where} (file: environment {n}'s mission {m!r})": m for n, m in missions.items()}
+                 if mission == "file" else {f"{where} {mission!r}": mission})
+        for named, formula in texts.items():
+            try:
+                persistent = classify(formula).persistent
+            except FormulaError:
+                continue
+            if cycles is not None and not persistent:
+                raise CampaignSpecError(f"{spec.source}: cycles: {named} is co-safe (its flights end when it is "
+                                        "accepted); cycles applies to persistent missions only")
+            if cycles is None and persistent:
+                raise CampaignSpecError(f"{spec.source}: {named} is persistent (its flights never end): give cycles, "
+                                        "e.g. cycles: [3] (how many times its optimising proposition is shown)")
 
 
 def _env_name_of(prepared: _Prepared) -> dict:
@@ -409,7 +493,8 @@ def _fly_all(client, prepared: _Prepared, writer: DatasetWriter, result: Campaig
         r = next(todo, None)
         if r is None:
             return False
-        key = (r["environment"], r["mission"], r["objective"], r["budget"], r.get("sensing", "projector"))
+        key = (r["environment"], r["mission"], r["objective"], r["budget"], r.get("sensing", "projector"),
+               r.get("team"))
         if key not in syntheses:
             env = prepared.environments[names[r["environment"]]]
             syntheses[key] = client.submit(synthesize_once, env, *key[1:], key=f"synthesis-{tag}-{len(syntheses)}",

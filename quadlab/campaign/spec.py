@@ -13,6 +13,8 @@ Cartesian product, one flight per combination::
     controllers: [pid, lqr]
     fidelity: [exact, fast]     # optional: the closed loop (rows carry it only when given)
     sensing: [projector, camera]  # optional: how the vehicle reads a region
+    team: ["q1@r5", "q1@r5,q2@r3"]  # optional: teams, as --team strings
+    cycles: [1, 3]              # optional, persistent missions only: as simulate --cycles
     projector: [adversary, {random: 20}]   # 20 replicates; {sample: N} too
     faults:
       noise: [0.0005, 0.002]
@@ -23,10 +25,20 @@ Cartesian product, one flight per combination::
 
 Every axis but ``environments`` is optional, with the default of ``quadlab
 simulate``.  Flights are numbered in a fixed order: environments, missions,
-objectives, budgets, controllers, fidelities, sensing, projectors (with their
-replicates), then the fault axes in the order written.  A fidelity and a fault
-value the fast loop cannot model (a dropout or a latency) are refused, naming
-both axes.  Paths are relative to the campaign file.
+objectives, budgets, controllers, fidelities, sensing, teams, cycles,
+projectors (with their replicates), then the fault axes in the order written.
+A fidelity and a fault value the fast loop cannot model (a dropout or a
+latency) are refused, naming both axes.  Paths are relative to the campaign
+file.  A generator may add ``graph: {neighbours: k}`` to the environments it
+generates (the environment file's key).
+
+``team`` entries are ``--team`` strings; their form is checked here, their
+regions against every environment when the campaign is prepared
+(:func:`quadlab.campaign.engine.prepare`), before anything runs.  A row of a
+team carries ``team`` and ``vehicles``.  ``cycles`` (positive integers) flies
+a persistent mission until its optimising proposition has been shown that many
+times after the start (``quadlab simulate --cycles``); with a co-safe mission
+it is an error naming both, and a persistent mission needs it.
 Every error is one line naming the file and the field
 (:class:`CampaignSpecError`).
 
@@ -68,11 +80,13 @@ FAULT_AXES = {"noise": 0.0005, "dropout": 0.0, "latency": 0.0, "gust": None}
 #: The columns of a row that are its parameters, in the expansion order.
 ROW_PARAMETERS = ("environment", "mission", "objective", "budget", "controller", "projector", "noise", "dropout",
                   "latency", "gust", "seed")
-_TOP = ("name", "environments", "missions", "objective", "budget", "controllers", "fidelity", "sensing", "projector",
-        "faults", "timeout_s")
+_TOP = ("name", "environments", "missions", "objective", "budget", "controllers", "fidelity", "sensing", "team",
+        "cycles", "projector", "faults", "timeout_s")
 #: Optional axes: a row carries its value only when the campaign file names the axis.
-OPTIONAL_AXES = ("fidelity", "sensing")
-_GENERATORS = {"city": ("regions", "obstacles", "seeds"), "random": ("regions", "obstacles", "seeds")}
+OPTIONAL_AXES = ("fidelity", "sensing", "team", "cycles")
+_GENERATORS = {"city": ("regions", "obstacles", "seeds", "graph"), "random": ("regions", "obstacles", "seeds", "graph")}
+#: Most ``cycles`` of one persistent flight (each is at least one visit of the optimising proposition).
+MAX_CYCLES = 1_000
 #: Most flights one campaign file may expand to (the rows are streamed, never
 #: all held in memory; the dataset of this many rows still fits a laptop).
 MAX_FLIGHTS = 1_000_000
@@ -91,21 +105,28 @@ class EnvironmentAxis:
     """One environment of the campaign: a file, or one seed of a generator.
 
     ``path`` is the file (for a generated one, ``DIR/environments/NAME.yaml``
-    once written); ``generate`` holds the generator's arguments or is None.
+    once written); ``generate`` holds the generator's arguments or is None;
+    ``neighbours`` is the generated file's ``graph: {neighbours: k}`` (None: none).
     """
 
     name: str
     path: str | None = None
     generate: tuple | None = None  # (kind, regions, obstacles, seed)
+    neighbours: int | None = None
 
     def environment_dict(self) -> dict:
         """The generated environment's plain mapping (generated environments only)."""
         from quadlab.environment import generate
 
+        assert self.generate is not None, "only a generated environment has a generator's mapping"
         kind, regions, obstacles, seed = self.generate
         if kind == "city":
-            return generate.city_dict(regions, n_blocks=obstacles, seed=seed)
-        return generate.random_environment_dict(seed, n_obstacles=obstacles, n_regions=regions)
+            data = generate.city_dict(regions, n_blocks=obstacles, seed=seed)
+        else:
+            data = generate.random_environment_dict(seed, n_obstacles=obstacles, n_regions=regions)
+        if self.neighbours is not None:
+            data["graph"] = {"neighbours": self.neighbours}
+        return data
 
 
 @dataclass(frozen=True)
@@ -127,7 +148,11 @@ class CampaignSpec:
     faults: tuple[tuple[str, tuple], ...]  # (axis, values) in the order written
     timeout_s: float | None
     data: dict = field(repr=False, compare=False, default_factory=dict)
-    options: tuple[tuple[str, tuple[str, ...]], ...] = ()  # (optional axis, values) given in the file
+    options: tuple[tuple[str, tuple], ...] = ()  # (optional axis, values) given in the file
+
+    def axis(self, name: str) -> tuple | None:
+        """The values of the optional axis ``name`` (:data:`OPTIONAL_AXES`), or None if not given."""
+        return dict(self.options).get(name)
 
     # ------------------------------------------------------------------ expansion
     def _per_mission(self) -> list[tuple]:
@@ -179,7 +204,10 @@ class CampaignSpec:
                                        "seed": seed}
                                 n += 1
                                 row = {k: row[k] for k in ("flight", *ROW_PARAMETERS)}
-                                row.update(zip(option_names, options))
+                                for name, value in zip(option_names, options):
+                                    row[name] = value
+                                    if name == "team":
+                                        row["vehicles"] = value.count(",") + 1
                                 yield row
 
     def digest(self, environment_texts: dict[str, str] | None = None) -> str:
@@ -296,14 +324,16 @@ def _environments(v, value, base: Path) -> tuple[EnvironmentAxis, ...]:
             most_regions, most_obstacles = GENERATOR_LIMITS[kind]
             regions = v.integer(item.get("regions", 12), f"{where}.regions", minimum=1, maximum=most_regions)
             obstacles = v.integer(item.get("obstacles", 8), f"{where}.obstacles", minimum=0, maximum=most_obstacles)
+            neighbours = _neighbours(v, item.get("graph"), f"{where}.graph")
             seed_items = v.items(item.get("seeds", [0]), f"{where}.seeds", scalar=True)
             generated += regions * len(seed_items)
             if generated > MAX_GENERATED_REGIONS:
                 v.fail(f"{where}.seeds", f"the generated environments would have {generated} regions in all, more "
                                          f"than the limit of {MAX_GENERATED_REGIONS} (fewer seeds or regions)")
             seeds = [v.integer(s, w, minimum=0, maximum=2 ** 32 - 1) for s, w in seed_items]
-            axes = [EnvironmentAxis(f"{kind}-r{regions}-o{obstacles}-s{s}", generate=(kind, regions, obstacles, s))
-                    for s in seeds]
+            tail = "" if neighbours is None else f"-n{neighbours}"
+            axes = [EnvironmentAxis(f"{kind}-r{regions}-o{obstacles}-s{s}{tail}", generate=(kind, regions, obstacles, s),
+                                    neighbours=neighbours) for s in seeds]
         else:
             v.fail(where, f"expected a file name or a {{generate: ...}} mapping, got {show(item)}")
         for a in axes:
@@ -312,6 +342,18 @@ def _environments(v, value, base: Path) -> tuple[EnvironmentAxis, ...]:
             names[a.name] = where
             out.append(a)
     return tuple(out)
+
+
+def _neighbours(v, value, where: str) -> int | None:
+    """A generator's ``graph: {neighbours: k}`` (None when absent)."""
+    if value is None:
+        return None
+    if not isinstance(value, dict):
+        v.fail(where, f"expected {{neighbours: k}}, got {show(value)}")
+    v.known(value, where, ("neighbours",))
+    if "neighbours" not in value:
+        v.fail(f"{where}.neighbours", "missing (how many nearest regions E keeps per region)")
+    return v.integer(value["neighbours"], f"{where}.neighbours", minimum=1, maximum=10**6)
 
 
 def _projectors(v, value) -> tuple[tuple[str, int], ...]:
@@ -351,9 +393,9 @@ def _faults(v, value) -> tuple[tuple[str, tuple], ...]:
     return tuple(out)
 
 
-def _options(v, data: dict, faults) -> tuple[tuple[str, tuple[str, ...]], ...]:
-    """The optional axes given (fidelity, sensing), checked; a fidelity with a fault
-    value it cannot model is refused, naming both."""
+def _options(v, data: dict, faults) -> tuple[tuple[str, tuple], ...]:
+    """The optional axes given (fidelity, sensing, team, cycles), checked; a fidelity
+    with a fault value it cannot model is refused, naming both."""
     from quadlab.simulation.flight_config import FIDELITIES, SENSING
 
     out = []
@@ -374,6 +416,37 @@ def _options(v, data: dict, faults) -> tuple[tuple[str, tuple[str, ...]], ...]:
                 if value:
                     v.fail(where, f"fast with faults.{axis}[{j}] = {value:g}: fidelity fast cannot model {what} "
                                   "(fly it with fidelity exact)")
+    if "team" in data:
+        out.append(("team", _teams(v, data["team"])))
+    if "cycles" in data:
+        cycles = tuple(v.integer(c, w, minimum=1, maximum=MAX_CYCLES)
+                       for c, w in v.items(data["cycles"], "cycles", scalar=True))
+        if len(set(cycles)) != len(cycles):
+            v.fail("cycles", "a value is repeated")
+        out.append(("cycles", cycles))
+    return tuple(out)
+
+
+def _teams(v, value) -> tuple[str, ...]:
+    """The ``team`` axis: ``--team`` strings of the right form (``NAME@REGION,...``),
+    each written the same way in the rows (no spaces); names and regions are
+    checked in :func:`quadlab.campaign.engine.prepare`, against every environment."""
+    from quadlab.environment.team_fields import split_team_option
+    from quadlab.errors import InputError
+
+    out: list[str] = []
+    for item, where in v.items(value, "team", scalar=True):
+        try:
+            items, _ = split_team_option(item, option=where)
+        except InputError as exc:
+            v.fail("", str(exc))
+        text = ",".join(items)
+        if len(items) > 1:  # the campaign engine flies what ``quadlab simulate`` flies
+            v.fail(where, f"{text}: a team of {len(items)} quadrotors is synthesised and run (quadlab synthesize/run), "
+                          "but not flown in Drake yet; a campaign flies teams of one")
+        if text in out:
+            v.fail(where, f"team {text!r} is already team[{out.index(text)}]")
+        out.append(text)
     return tuple(out)
 
 

@@ -33,7 +33,7 @@ from quadlab.environment.fields import EnvironmentFileError, FieldValidator
 from quadlab.errors import InputError
 from quadlab.io.reading import show
 
-__all__ = ["COSTS", "TEAM_KEYS", "Vehicle", "default_separation", "parse_team_option", "team_settings"]
+__all__ = ["COSTS", "TEAM_KEYS", "Vehicle", "default_separation", "parse_team_option", "split_team_option", "team_settings"]
 
 #: The costs of a team's round: the sum of its legs, or its longest leg.
 COSTS = ("total-distance", "makespan")
@@ -117,8 +117,9 @@ def team_settings(v: FieldValidator, data: dict, region_ids, properties) -> dict
     return out
 
 
-def parse_team_option(text: str, env, option: str = "--team") -> tuple[Vehicle, ...]:
-    """``--team q1@r5,q2@r3`` for ``env``: the same rules as the file's ``team``; the message names the option."""
+def split_team_option(text: str, option: str = "--team") -> tuple[list[str], list[tuple[str, str]]]:
+    """The items of ``NAME@REGION,NAME@REGION,...`` and their ``(name, region)`` pairs,
+    before any environment is read (the form only; the message names the option)."""
     if not isinstance(text, str) or not text.strip():
         raise InputError(f"{option}: expected vehicles as NAME@REGION,NAME@REGION,..., got {show(text)}")
     items = [p.strip() for p in text.split(",")]
@@ -126,7 +127,14 @@ def parse_team_option(text: str, env, option: str = "--team") -> tuple[Vehicle, 
     for item in items:
         if item.count("@") != 1:
             raise InputError(f"{option}: expected NAME@REGION, got {show(item)}")
-        entries.append(tuple(item.split("@")))
+        name, region = item.split("@")
+        entries.append((name, region))
+    return items, entries
+
+
+def parse_team_option(text: str, env, option: str = "--team") -> tuple[Vehicle, ...]:
+    """``--team q1@r5,q2@r3`` for ``env``: the same rules as the file's ``team``; the message names the option."""
+    items, entries = split_team_option(text, option)
     v = FieldValidator(option)
 
     def where_of(k, part):
