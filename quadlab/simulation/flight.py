@@ -198,7 +198,9 @@ def simulate(env, E, C, config: FlightConfig | None = None, *, meshcat=None,
         Environment graph of ``env`` (``quadlab.abstraction.environment_graph``).
     C : control automaton
         Flown from its initial state on a fresh run (``C`` itself is not
-        changed); its ``worst_observation`` plays the adversary.
+        changed); its ``worst_observation`` plays the adversary.  A team's
+        (two or more vehicles) is flown by :func:`~quadlab.simulation.team_flight.simulate_team`,
+        which returns a :class:`~quadlab.simulation.team_flight.TeamSimulationResult`.
     config : FlightConfig, optional
         The flight: controller, profile, motion capture, IMU, gust, projector,
         rates, recording, time limit and seed (default: ``FlightConfig()``, the
@@ -235,6 +237,11 @@ def simulate(env, E, C, config: FlightConfig | None = None, *, meshcat=None,
     """
     from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 
+    from quadlab.simulation.team_flight import is_team_automaton, simulate_team
+
+    if is_team_automaton(C):  # a team of two or more: one diagram, every vehicle (team_flight.py)
+        return simulate_team(env, E, C, config, meshcat=meshcat, meshcat_host=meshcat_host,  # type: ignore[return-value]
+                             wall_timeout=wall_timeout)
     config = FlightConfig() if config is None else config
     if not isinstance(config, FlightConfig):
         raise FlightConfigError(f"config must be a FlightConfig, got {type(config).__name__}")

@@ -153,8 +153,9 @@ class QuadrotorWithDisturbance(LeafSystem):
 class QuadrotorGeometrySource(LeafSystem):
     """Registers a quadrotor drawn from primitives with a SceneGraph and moves it.
 
-    The body is a flat box, four arms along +-x and +-y of length ``L``, a rotor
-    disc at each arm end and a red marker on the front (+x) arm.
+    The body is a flat box (dark grey, or ``body_rgba``: a team's vehicle colour),
+    four arms along +-x and +-y of length ``L``, a rotor disc at each arm end and
+    a red marker on the front (+x) arm.
 
     Input ports
     -----------
@@ -165,13 +166,13 @@ class QuadrotorGeometrySource(LeafSystem):
     geometry_pose : FramePoseVector (connect to ``scene_graph.get_source_pose_port``)
     """
 
-    def __init__(self, scene_graph, params: QuadrotorParameters, name: str = "quadrotor"):
+    def __init__(self, scene_graph, params: QuadrotorParameters, name: str = "quadrotor", body_rgba=None):
         super().__init__()
         self._source_id = scene_graph.RegisterSource(name)
         self._frame_id = scene_graph.RegisterFrame(self._source_id, GeometryFrame(f"{name}_body"))
         L = params.L
         parts = [
-            ("body", Box(0.5 * L, 0.5 * L, 0.04), RigidTransform(), (0.2, 0.2, 0.25, 1.0)),
+            ("body", Box(0.5 * L, 0.5 * L, 0.04), RigidTransform(), body_rgba or (0.2, 0.2, 0.25, 1.0)),
             ("arm_x", Box(2 * L, 0.015, 0.01), RigidTransform(), (0.1, 0.1, 0.1, 1.0)),
             ("arm_y", Box(0.015, 2 * L, 0.01), RigidTransform(), (0.1, 0.1, 0.1, 1.0)),
             ("front", Sphere(0.02), RigidTransform([L * 0.6, 0.0, 0.02]), (0.9, 0.1, 0.1, 1.0)),

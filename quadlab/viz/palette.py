@@ -10,6 +10,8 @@ scenes and the legends beside them all read :func:`property_colors`.
   sensed yet (meshcat, before the vehicle gets there);
 * :data:`PLAN_COLOR`, :data:`TRAIL_COLOR` and :data:`TRACK_COLOR` are the
   lines of a meshcat scene (planned paths, flown trail, ground track);
+* :data:`VEHICLE_COLORS` are a team's vehicles, in team order
+  (:func:`vehicle_colors`): the body, plans and trail of each in meshcat;
 * :data:`EDGE_STYLES` are the colours and dashes of the paths of the
   environment graph: none of them is a property colour of the paper's map;
 * :func:`legend_order` is the order legends list properties in: ``p2``
@@ -28,7 +30,8 @@ from __future__ import annotations
 import re
 from typing import Literal
 
-__all__ = ["EDGE_STYLES", "NOT_SENSED", "PLAN_COLOR", "SPARE", "TRACK_COLOR", "TRAIL_COLOR", "legend_order", "property_colors", "to_hex"]
+__all__ = ["EDGE_STYLES", "NOT_SENSED", "PLAN_COLOR", "SPARE", "TRACK_COLOR", "TRAIL_COLOR", "VEHICLE_COLORS", "legend_order",
+           "property_colors", "to_hex", "vehicle_colors"]
 
 #: The colour of a region whose property has not been sensed yet: a light
 #: neutral grey, lighter than the paper's "base" grey and darker than the floor.
@@ -42,6 +45,10 @@ SPARE = ("#e69f00", "#56b4e9", "#009e73", "#f0e442", "#0072b2", "#d55e00", "#cc7
 #: The lines of a meshcat scene: the planned paths, the flown trail and its
 #: ground track on the floor (none a property colour of the paper's map).
 PLAN_COLOR, TRAIL_COLOR, TRACK_COLOR = "#e07b00", "#7b2d8e", "#555555"
+
+#: A team's vehicles in turn (the body, planned paths and flown trail of each in a
+#: meshcat scene): dark and saturated, none a property colour of the paper's map.
+VEHICLE_COLORS = ("#7b2d8e", "#e07b00", "#8c510a", "#d6278d", "#6b8e23", "#222222")
 
 #: (colour, dash) of the paths of the environment graph, in turn: dark colours
 #: that are none of the paper's property colours (green, cyan, blue, red,
@@ -77,3 +84,8 @@ def property_colors(env) -> dict[str, str]:
     taken = {to_hex(c) for c in fixed.values() if c}
     spare = iter(c for c in SPARE if c not in taken)
     return {p: to_hex(fixed[p]) if fixed[p] else next(spare, "#bbbbbb") for p in order}
+
+
+def vehicle_colors(names) -> dict[str, str]:
+    """Each vehicle's colour, in team order (:data:`VEHICLE_COLORS` in turn, repeated past six)."""
+    return {str(v): VEHICLE_COLORS[i % len(VEHICLE_COLORS)] for i, v in enumerate(names)}
