@@ -54,14 +54,13 @@ COLUMNS = (
 )
 #: Columns a part file has only when its rows carry them: the optional axes of the
 #: campaign file (``fidelity``, ``sensing``, ``team``, ``cycles``), the camera's
-#: figures, a team's (``vehicles``, the smallest distance between two vehicles,
-#: the simulated seconds to the mission's end, each vehicle's flown distance in
-#: the team's order) and a persistent flight's (its flown ``gaps`` and the
+#: figures, a team's (:mod:`quadlab.campaign.rows`; ``worst_case_makespan`` for
+#: the makespan cost) and a persistent flight's (its flown ``gaps`` and the
 #: synthesis' ``worst_case_gap``, metres).
 OPTIONAL_COLUMNS = (("fidelity", _STR), ("sensing", _STR), ("camera_frames", _I64), ("misreads", _I64),
                     ("camera_startup_s", _F64), ("team", _STR), ("vehicles", _I64), ("min_vehicle_separation", _F64),
-                    ("makespan_s", _F64), ("vehicle_flown_distance", _F64S), ("cycles", _I64), ("gaps", _F64S),
-                    ("worst_case_gap", _F64))
+                    ("makespan_s", _F64), ("vehicle_flown_distance", _F64S), ("vehicle_regions", _STRS),
+                    ("worst_case_makespan", _F64), ("cycles", _I64), ("gaps", _F64S), ("worst_case_gap", _F64))
 #: ``status`` values: accepted with no failure, flown but failed, or the flight raised.
 STATUSES = ("success", "failed", "error")
 

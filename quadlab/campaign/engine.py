@@ -40,6 +40,7 @@ from pathlib import Path
 from quadlab.campaign import folder
 from quadlab.campaign.cluster import check_where, connect, local_cluster
 from quadlab.campaign.dataset import DatasetWriter, error_row, finished_flights
+from quadlab.campaign.rows import flight_columns
 from quadlab.errors import CampaignError
 from quadlab.campaign.spec import CampaignSpec, CampaignSpecError, load_spec
 from quadlab.io.writing import write_text
@@ -104,10 +105,18 @@ class _Synthesis:
     error: str | None = None
     worst_case_gap: float | None = None
     persistent: bool = False
+    makespan: bool = False  # a team's makespan cost: ``worst_case`` is J* in metres of makespan
 
-    def extra(self) -> dict:
-        """The synthesis' optional columns of a row: ``worst_case_gap`` on a persistent mission."""
-        return {"worst_case_gap": self.worst_case_gap} if self.persistent else {}
+    def figures(self) -> dict:
+        """The synthesis' columns of a row: ``worst_case_distance``, and ``worst_case_gap``
+        on a persistent mission, ``worst_case_makespan`` (instead of the distance) on a
+        team's makespan cost."""
+        if self.makespan:
+            return {"worst_case_distance": None, "worst_case_makespan": self.worst_case}
+        out = {"worst_case_distance": self.worst_case}
+        if self.persistent:
+            out["worst_case_gap"] = self.worst_case_gap
+        return out
 
 
 def _finite(x: float) -> float | None:
@@ -117,7 +126,6 @@ def _finite(x: float) -> float | None:
 def synthesize_once(env, formula: str, objective: str, budget: float | None,
                     sensing: str = "projector", team: str | None = None) -> _Synthesis:
     """The synthesis shared by every flight of one (environment, mission, objective, budget, sensing, team)."""
-    from quadlab.objectives.persistent.persistent_synthesis import PersistentSynthesis
     from quadlab.synthesis import synthesize
 
     try:
@@ -125,11 +133,15 @@ def synthesize_once(env, formula: str, objective: str, budget: float | None,
         if team is not None:
             kw["team"] = team
         s = synthesize(env, formula, objective=objective, budget=budget, **kw)
-        from quadlab.team_synthesis import refuse_team_flight
-
-        refuse_team_flight(s)  # a team of two or more is not flown yet
     except Exception as exc:  # a row's error, not a crash of the campaign
         return _Synthesis(error=_one_line(exc))
+    return _flyable(env, s, team is not None)
+
+
+def _flyable(env, s, team: bool) -> _Synthesis:
+    """What the flights of the synthesis ``s`` take, or why they cannot fly."""
+    from quadlab.objectives.persistent.persistent_synthesis import PersistentSynthesis
+
     if isinstance(s, PersistentSynthesis):  # flown for the rows' cycles (:func:`fly`)
         gap = _finite(s.worst_case_gap)
         if s.control_automaton is None:
@@ -137,11 +149,12 @@ def synthesize_once(env, formula: str, objective: str, budget: float | None,
                                     "nothing to fly", persistent=True)
         return _Synthesis(env, s.graph, s.control_automaton, None, worst_case_gap=gap, persistent=True)
     wc = _finite(float(s.minmax_policy.worst_case))
+    makespan = team and "worst_case_makespan" in s.summary()  # the cost the team's J* is in
     refusal = s.flight_refusal()  # the rule of ``quadlab simulate`` too
     if refusal is not None:
-        return _Synthesis(worst_case=None, error=refusal)
+        return _Synthesis(worst_case=None, error=refusal, makespan=makespan)
     # the flights' floor shows the file's properties (with the camera, the policy reads what it reports)
-    return _Synthesis(env, s.graph, s.control_automaton, wc)
+    return _Synthesis(env, s.graph, s.control_automaton, wc, makespan=makespan)
 
 
 def fly(synthesis: _Synthesis, params: dict, timeout_s: float | None) -> tuple[dict, float]:
@@ -152,7 +165,7 @@ def fly(synthesis: _Synthesis, params: dict, timeout_s: float | None) -> tuple[d
     and carries the flown ``gaps``."""
     worker = _worker_name()
     if synthesis.error is not None:
-        return error_row(params, synthesis.error, worker, synthesis.worst_case, **synthesis.extra()), 0.0
+        return _error_row(params, synthesis.error, worker, synthesis), 0.0
     from quadlab.simulation import FlightConfig, simulate
 
     t0 = time.perf_counter()
@@ -163,15 +176,19 @@ def fly(synthesis: _Synthesis, params: dict, timeout_s: float | None) -> tuple[d
         result = simulate(synthesis.environment, synthesis.graph, C or synthesis.control_automaton, config,
                           wall_timeout=timeout_s)
     except Exception as exc:
-        return error_row(params, _one_line(exc), worker, synthesis.worst_case, **synthesis.extra()), time.perf_counter() - t0
+        return _error_row(params, _one_line(exc), worker, synthesis), time.perf_counter() - t0
     seconds = time.perf_counter() - t0
     row = dict(params)
-    row.update(result.to_dict())
+    row.update(flight_columns(result, team="team" in params))
     if limit is not None:  # as ``simulate --cycles --json`` gives them
         row["gaps"] = [round(g, 9) for g in limit.last_run.gaps] if limit.last_run is not None else []
-    row.update(worst_case_distance=synthesis.worst_case, **synthesis.extra(),
-               status="success" if result.success else "failed", error=None, worker=worker)
+    row.update(**synthesis.figures(), status="success" if result.success else "failed", error=None, worker=worker)
     return row, seconds
+
+
+def _error_row(params: dict, message: str, worker: str, synthesis: _Synthesis) -> dict:
+    figures = synthesis.figures()
+    return error_row(params, message, worker, figures.pop("worst_case_distance"), **figures)
 
 
 def _cycle_limit(synthesis: _Synthesis, cycles: int | None):

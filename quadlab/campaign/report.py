@@ -10,7 +10,14 @@ writes ``summary.md`` and the figures into the campaign folder:
 * ``flown_vs_planned.png``: flown against planned distance, and the ratio's
   distribution;
 * ``tracking_error_vs_noise.png``: tracking error against motion-capture noise,
-  one curve per controller (median, with the 10th to 90th percentile).
+  one curve per controller (median, with the 10th to 90th percentile);
+* ``by_team.png`` (campaigns with a ``team`` axis): each team's flown distance,
+  per vehicle, against its guaranteed worst case, and its makespan and least
+  distance between two vehicles.
+
+The ``team`` and ``cycles`` axes are grouped like the others when their campaign
+has them; ``summary.md`` then adds a table of the teams' figures
+(:func:`team_table`) and of the persistent flights' gaps (:func:`gap_table`).
 
 Examples
 --------
@@ -28,11 +35,19 @@ from quadlab.io.writing import atomic_path, write_text
 from quadlab.campaign.dataset import read_rows
 from quadlab.campaign.spec import FAULT_AXES
 
-__all__ = ["AXES", "markdown_text", "summarize", "summary_markdown", "wilson_interval", "write_report"]
+__all__ = ["AXES", "OPTIONAL_REPORT_AXES", "gap_table", "markdown_text", "summarize", "summary_markdown", "team_table",
+           "wilson_interval", "write_report"]
 
 #: The parameter columns a campaign varies, in the expansion order.
 AXES = ("environment", "mission", "objective", "budget", "controller", "projector", "noise", "dropout", "latency",
         "gust")
+#: Axes grouped only when the dataset has their column (their campaign file named them).
+OPTIONAL_REPORT_AXES = ("team", "cycles")
+
+
+def _axes(df) -> tuple[str, ...]:
+    """The axes of the rows: :data:`AXES`, then the optional ones the rows carry."""
+    return AXES + tuple(a for a in OPTIONAL_REPORT_AXES if a in df.columns)
 #: z of the two-sided 95 % interval.
 Z95 = 1.959963984540054
 
@@ -56,7 +71,7 @@ def _label(value) -> str:
 
 def _prepared(df):
     df = df.copy()
-    for axis in AXES:
+    for axis in _axes(df):
         df[axis] = df[axis].astype(object).where(df[axis].notna(), None).map(_label)
     df["ratio"] = df["flown_distance"] / df["planned_distance"]
     return df
@@ -64,7 +79,7 @@ def _prepared(df):
 
 def varying_axes(df) -> list[str]:
     """The axes with more than one value in the rows."""
-    return [a for a in AXES if df[a].nunique(dropna=False) > 1]
+    return [a for a in _axes(df) if df[a].nunique(dropna=False) > 1]
 
 
 def summarize(df) -> dict:
@@ -153,10 +168,53 @@ def summary_markdown(df, name: str = "campaign") -> str:
         lines.append("")
 
     table("All flights", "", [("all", summary["all"])])
-    for axis in AXES:
+    for axis in _axes(df):
         if axis in summary:
             table(f"By {axis}", axis, summary[axis].items())
+    for extra in (team_table(df), gap_table(df)):
+        lines.extend(extra)
     return "\n".join(lines)
+
+
+def _fmt(x, fmt: str) -> str:
+    return "-" if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x, fmt)
+
+
+def team_table(df) -> list[str]:
+    """``## Teams``: per team, its vehicles, flights, successes, the flown total
+    distance (median), the guaranteed worst case, the makespan (median, simulated
+    seconds) and the least distance between two vehicles (over its flights);
+    no lines without a ``team`` column."""
+    if "team" not in df.columns:
+        return []
+    lines = ["## Teams", "", "| team | vehicles | flights | success | flown (m) p50 | worst case J* (m) | "
+             "makespan (s) p50 | min vehicle separation (m) |", "|---|---|---|---|---|---|---|---|"]
+    for team, g in df.groupby("team", sort=False):
+        wc = g["worst_case_distance"] if "worst_case_makespan" not in g else g["worst_case_distance"].fillna(
+            g["worst_case_makespan"])
+        cells = [markdown_text(team), str(int(g["vehicles"].iloc[0])), str(len(g)), str(int((g["status"] == "success").sum())),
+                 _fmt(_q(g["flown_distance"], 0.5), ".3f"), _fmt(_q(wc, 0.5), ".3f"),
+                 _fmt(_q(g["makespan_s"], 0.5), ".2f") if "makespan_s" in g else "-",
+                 _fmt(_q(g["min_vehicle_separation"], 0.0), ".3f") if "min_vehicle_separation" in g else "-"]
+        lines.append("| " + " | ".join(cells) + " |")
+    return [*lines, ""]
+
+
+def gap_table(df) -> list[str]:
+    """``## Gaps``: per mission and ``cycles``, the flights, the largest flown gap
+    (median and largest over the flights) and the guaranteed worst-case gap (m);
+    no lines without a ``cycles`` column."""
+    if "cycles" not in df.columns:
+        return []
+    lines = ["## Gaps", "", "| mission | cycles | flights | success | largest flown gap (m) p50 | max | "
+             "worst-case gap (m) |", "|---|---|---|---|---|---|---|"]
+    largest = df["gaps"].map(lambda gs: max(gs) if gs is not None and len(gs) else math.nan)
+    for (mission, cycles), g in df.assign(largest=largest).groupby(["mission", "cycles"], sort=False):
+        wc = g["worst_case_gap"] if "worst_case_gap" in g else g["largest"] * math.nan
+        lines.append("| " + " | ".join([markdown_text(mission), str(int(cycles)), str(len(g)),
+                                         str(int((g["status"] == "success").sum())), _fmt(_q(g["largest"], 0.5), ".3f"),
+                                         _fmt(_q(g["largest"], 1.0), ".3f"), _fmt(_q(wc, 0.5), ".3f")]) + " |")
+    return [*lines, ""]
 
 
 # --------------------------------------------------------------------------- figures
@@ -332,6 +390,66 @@ def plot_tracking_error_vs_noise(df):
     return fig
 
 
+def _team_text(team: str) -> str:
+    """A team as a tick label: one vehicle a line."""
+    return "\n".join(_safe(v) for v in str(team).split(","))
+
+
+def plot_by_team(df):
+    """Per team (in the rows' order): the flown distance of its flights, split by
+    vehicle (the mean of each vehicle's over the team's flown flights), with the
+    guaranteed worst case J*; and the makespan of each flight (simulated seconds)
+    with the least distance between two vehicles written above it."""
+    from quadlab.viz.palette import VEHICLE_COLORS
+
+    plt = _plt()
+    teams = list(dict.fromkeys(df["team"]))
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4.6))
+    labelled: set[int] = set()
+    for i, team in enumerate(teams):
+        g = df[(df["team"] == team) & df["flown_distance"].notna()]
+        if not len(g):
+            continue
+        split = [[x if x is not None and math.isfinite(x) else 0.0 for x in per] for per in g["vehicle_flown_distance"]]
+        bottom = 0.0
+        for j in range(max(map(len, split))):
+            mean = sum(per[j] for per in split if j < len(per)) / len(split)
+            a.bar(i, mean, bottom=bottom, width=0.6, color=VEHICLE_COLORS[j % len(VEHICLE_COLORS)],
+                  label=None if j in labelled else f"vehicle {j + 1} of the team")
+            labelled.add(j)
+            bottom += mean
+        wc = g["worst_case_distance"].dropna()
+        if len(wc):
+            a.plot([i - 0.35, i + 0.35], [float(wc.median())] * 2, color="black", lw=2,
+                   label=None if -1 in labelled else "worst case J* (total distance)")
+            labelled.add(-1)
+        times = g["makespan_s"].dropna()
+        b.scatter([i] * len(times), times, color="tab:blue", zorder=3)
+        sep = g["min_vehicle_separation"].dropna()
+        if len(times):
+            b.annotate("one vehicle" if not len(sep) else f"closest {float(sep.min()):.2f} m", (i, float(times.max())),
+                       textcoords="offset points", xytext=(0, 8), ha="center", fontsize=8.5)
+    for ax in (a, b):
+        ax.set_xticks(range(len(teams)), [_team_text(t) for t in teams], fontsize=8.5)
+        ax.set_xlim(-0.6, len(teams) - 0.4)
+        ax.set_xlabel("team (vehicle@start)")
+        ax.grid(alpha=0.3, axis="y")
+    a.set_ylabel("flown distance (m), all vehicles")
+    a.set_title("distance flown, by vehicle (mean over flights)", fontsize=10)
+    if labelled:
+        a.set_ylim(0, a.get_ylim()[1] * 1.3)  # room for the legend above the bars
+        a.legend(fontsize=8, loc="upper left", ncol=2)
+    b.set_ylabel("makespan (simulated s to acceptance)")
+    b.set_ylim(0, max(1.0, float(df["makespan_s"].max(skipna=True) or 0.0) * 1.2))
+    b.set_title("makespan; least distance between two vehicles", fontsize=10)
+    left = int(df["flown_distance"].isna().sum())
+    if left:
+        fig.text(0.5, 0.01, f"left out: {left} flight{'s' if left != 1 else ''} without a flown distance",
+                 ha="center", va="bottom", fontsize=8.5, color="0.25")
+    fig.tight_layout(rect=(0, 0.04 if left else 0, 1, 1))
+    return fig
+
+
 def _save(fig, path: Path) -> Path:
     plt = _plt()
     with atomic_path(path) as tmp:
@@ -362,4 +480,6 @@ def write_report(out: str | Path, name: str | None = None) -> dict:
             files.append(_save(plot_success_by(df, axis), out / f"success_by_{axis}.png"))
     files.append(_save(plot_flown_vs_planned(df), out / "flown_vs_planned.png"))
     files.append(_save(plot_tracking_error_vs_noise(df), out / "tracking_error_vs_noise.png"))
+    if {"team", "makespan_s", "vehicle_flown_distance"} <= set(df.columns):  # a team axis with a flown row
+        files.append(_save(plot_by_team(df), out / "by_team.png"))
     return {"summary": text, "files": files}

@@ -441,9 +441,6 @@ def _teams(v, value) -> tuple[str, ...]:
         except InputError as exc:
             v.fail("", str(exc))
         text = ",".join(items)
-        if len(items) > 1:  # the campaign engine flies what ``quadlab simulate`` flies
-            v.fail(where, f"{text}: a team of {len(items)} quadrotors is synthesised and run (quadlab synthesize/run), "
-                          "but not flown in Drake yet; a campaign flies teams of one")
         if text in out:
             v.fail(where, f"team {text!r} is already team[{out.index(text)}]")
         out.append(text)
