@@ -110,6 +110,11 @@ class TeamSynthesis:
         worst = max((int(k) for k in P.initial), key=lambda k: values[k])
         return C.output(worst, C.initial_places(worst))
 
+    def flight_refusal(self) -> str | None:
+        """Why the team's policy cannot be flown (None: it can): the single vehicle's rule
+        (:meth:`quadlab.objectives.Objective.flight_refusal`)."""
+        return self.objective.flight_refusal(self)  # type: ignore[arg-type]
+
     def sizes(self) -> dict:
         S, A, P = self.structure, self.fsa, self.product
         return {

@@ -3,9 +3,13 @@ the case study, is in ``mission.py``.)"""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 from quadlab.cli import persistent_commands
+from quadlab.cli.team_commands import is_team, one_vehicle_rounds, parse_rounds, team_args
+from quadlab.errors import InputError
+from quadlab.simulation.flight_config import ProjectorConfig
 from quadlab.cli._common import (
     UsageError,
     check_outputs,
@@ -31,8 +35,10 @@ def register(sub) -> None:
     m = sub.add_parser("simulate", help="fly the mission in the Drake closed loop")
     mission_args(m)
     objective_args(m)
+    team_args(m)
     grp = m.add_mutually_exclusive_group()
-    grp.add_argument("--observe", help="properties shown at each visit, the initial first")
+    grp.add_argument("--observe", help="properties shown at each visit, the initial first; for a team, rounds "
+                                       "VEHICLE=PROPERTY,.../... (the first: every vehicle's initial region)")
     grp.add_argument("--adversary", action="store_true", help="the policy's worst case at every visit (the default)")
     grp.add_argument("--random", type=int, nargs="?", const=_NO_SEED, metavar="SEED",
                      help="uniformly random properties (SEED: the same as --seed)")
@@ -116,6 +122,49 @@ def _name_the_option(message: str) -> str:
     return message
 
 
+def team_flight_config(s, args, config):
+    """A team's flight: its options checked and ``--observe``'s rounds (``q1=base,q2=rwd3/q1=rwd2/...``)
+    turned into the projector's visit order (round after round, the arriving vehicles in team order)."""
+    from quadlab.simulation.team_loop import check_team_config
+
+    if args.cycles is not None:
+        raise UsageError("--cycles: a team of two or more flies co-safe missions only")
+    refuse_unflyable(s)
+    check_team_config(config)
+    if args.observe is None:
+        return config
+    if "=" not in args.observe:
+        raise UsageError(f"--observe: a team of {len(s.team)} reads rounds VEHICLE=PROPERTY,.../..., got {args.observe!r}")
+    rounds = parse_rounds(args.observe)
+    C = s.control_automaton
+    try:
+        run = C.run(rounds)
+    except InputError as exc:
+        raise UsageError(f"--observe: {exc}") from None
+    if len(run.rounds) < len(rounds):
+        raise UsageError(f"--observe: the mission is accepted after round {len(run.rounds)}; "
+                         f"{len(rounds) - len(run.rounds)} more given")
+    if not run.accepted:
+        raise UsageError(f"--observe: the {len(rounds)} rounds run out before the mission is accepted")
+    visits = tuple(rnd[v] for rnd in rounds for v in C.vehicles if v in rnd)
+    return dataclasses.replace(config, projector=ProjectorConfig("observe", visits))
+
+
+def _team_page(env, res) -> str:
+    """A team's meshcat page with its legend (each vehicle in its colour) and caption."""
+    from quadlab.viz.meshcat_page import annotated_page, team_caption
+
+    return annotated_page(res.html, env, team_caption("Team flight", res.controller, res), vehicles=list(res.vehicles))
+
+
+def _vehicle_line(f: dict) -> str:
+    def metres(x):
+        return "n/a" if x is None else f"{x:.3f} m"
+
+    return (f"{' -> '.join(f['regions'])} (observed {', '.join(f['observations'])}); planned {metres(f['planned_distance'])}, "
+            f"flown {metres(f['flown_distance'])}, max tracking error {metres(f['max_tracking_error'])}")
+
+
 def cmd_simulate(args) -> int:
     from quadlab.io.writing import write_text
     from quadlab.simulation import simulate
@@ -124,27 +173,29 @@ def cmd_simulate(args) -> int:
     check_outputs(html=args.html)
     env = load_environment_from_args(args)
     s = synthesize_from_args(args, env=env)  # with --sensing camera: against what the camera reports
-    from quadlab.team_synthesis import refuse_team_flight
-
-    refuse_team_flight(s)  # a team of two or more is not flown yet
     C, limit = s.control_automaton, None
-    if persistent_commands.is_persistent(s):
+    if is_team(s):  # two or more vehicles in one diagram
+        config = team_flight_config(s, args, config)
+    elif persistent_commands.is_persistent(s):
         C = limit = persistent_commands.cycle_limit(s, args.cycles)
     elif args.cycles is not None:
         raise UsageError("--cycles: applies to persistent missions (runs that never end); this mission is co-safe")
     else:
         refuse_unflyable(s)
+    if not is_team(s) and args.observe is not None and "=" in args.observe:  # a team of one's rounds
+        config = dataclasses.replace(config, projector=ProjectorConfig("observe", tuple(one_vehicle_rounds(args.observe, s))))
     # the flight's floor shows the file's properties; the policy reads the camera
     res = simulate(env, s.graph, C, config, meshcat_host=args.meshcat_host)
     if args.html and res.html:
-        write_text(args.html, res.html)
+        write_text(args.html, _team_page(env, res) if is_team(s) else res.html)
     out = res.to_dict()
     if limit is not None:
         out["gaps"] = [round(g, 9) for g in limit.last_run.gaps] if limit.last_run is not None else []
     if args.json:
         print(json.dumps(out, indent=2))
     else:
-        lines = [f"{k:>24}: {v}" for k, v in out.items()]
+        lines = [f"{k:>24}: {v}" for k, v in out.items() if k != "vehicles"]
+        lines += [f"{v:>24}: {_vehicle_line(f)}" for v, f in out.get("vehicles", {}).items()]
         if args.html:
             lines.append(f"meshcat animation written to {args.html}")
         say("\n".join(lines))

@@ -153,8 +153,8 @@ class QuadrotorWithDisturbance(LeafSystem):
 class QuadrotorGeometrySource(LeafSystem):
     """Registers a quadrotor drawn from primitives with a SceneGraph and moves it.
 
-    The body is a flat box (dark grey, or ``body_rgba``: a team's vehicle colour),
-    four arms along +-x and +-y of length ``L``, a rotor disc at each arm end and
+    The body is a flat box and four arms (dark, or ``body_rgba``: a team's vehicle
+    colour), the arms along +-x and +-y of length ``L``, a rotor disc at each arm end and
     a red marker on the front (+x) arm.
 
     Input ports
@@ -173,8 +173,8 @@ class QuadrotorGeometrySource(LeafSystem):
         L = params.L
         parts = [
             ("body", Box(0.5 * L, 0.5 * L, 0.04), RigidTransform(), body_rgba or (0.2, 0.2, 0.25, 1.0)),
-            ("arm_x", Box(2 * L, 0.015, 0.01), RigidTransform(), (0.1, 0.1, 0.1, 1.0)),
-            ("arm_y", Box(0.015, 2 * L, 0.01), RigidTransform(), (0.1, 0.1, 0.1, 1.0)),
+            ("arm_x", Box(2 * L, 0.015, 0.01), RigidTransform(), body_rgba or (0.1, 0.1, 0.1, 1.0)),
+            ("arm_y", Box(0.015, 2 * L, 0.01), RigidTransform(), body_rgba or (0.1, 0.1, 0.1, 1.0)),
             ("front", Sphere(0.02), RigidTransform([L * 0.6, 0.0, 0.02]), (0.9, 0.1, 0.1, 1.0)),
         ]
         for k, (dx, dy) in enumerate(((1, 0), (0, 1), (-1, 0), (0, -1))):

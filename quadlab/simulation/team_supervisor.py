@@ -25,7 +25,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
 from quadlab.abstraction.environment_graph import edge_path
-from quadlab.errors import ObservationError
+from quadlab.errors import InputError, ObservationError
 from quadlab.simulation.config import check_profile
 from quadlab.simulation.trajectory import FlightPlan, hold_plan, path_plan, vertical_plan
 
@@ -103,15 +103,20 @@ def team_dry_run(C, observations) -> dict[str, list[str]]:
     run, queue = TeamFlightRun(C), list(observations)
     while True:
         if len(queue) < len(run.arriving):
-            raise ObservationError(f"--observe: {len(observations)} observations ran out in round {len(run.rounds) + 1} "
+            raise ObservationError(f"{len(observations)} scripted observations ran out in round {len(run.rounds) + 1} "
                                    "before the mission is accepted")
         obs = {v: queue.pop(0) for v in run.arriving}
-        if run.step(obs) is None:
-            break
+        try:
+            if run.step(obs) is None:
+                break
+        except ObservationError:
+            raise
+        except InputError as exc:  # the automaton's own one line (a property the region cannot show)
+            raise ObservationError(str(exc)) from None
     if not run.accepted:
-        raise ObservationError(f"--observe: the team automaton has no move after round {len(run.rounds)}")
+        raise ObservationError(f"the team automaton has no move after round {len(run.rounds)}")
     if queue:
-        raise ObservationError(f"--observe: the mission is accepted after round {len(run.rounds)}; "
+        raise ObservationError(f"the mission is accepted after round {len(run.rounds)}; "
                                f"{len(queue)} observations are left over")
     return {v: [rnd[v][0] for rnd in run.rounds if rnd[v][1] is not None] for v in C.vehicles}
 
