@@ -38,6 +38,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from quadlab.campaign import folder
+from quadlab.campaign.axes import check_cycles, check_teams
 from quadlab.campaign.cluster import check_where, connect, local_cluster
 from quadlab.campaign.dataset import DatasetWriter, error_row, finished_flights
 from quadlab.campaign.rows import flight_columns
@@ -268,52 +269,9 @@ def prepare(spec: CampaignSpec, out: Path) -> _Prepared:
             where = f"missions[{spec.missions.index('file')}]"
             raise CampaignSpecError(f"{spec.source}: {where}: 'file', but environment {axis.name} has no mission; "
                                     "give the missions as formulas")
-    _check_teams(spec, envs)
-    _check_cycles(spec, missions)
+    check_teams(spec, envs)
+    check_cycles(spec, missions)
     return _Prepared(spec, envs, texts, paths, missions, spec.digest(texts))
-
-
-def _where(spec: CampaignSpec, axis: str, k: int) -> str:
-    """The field of the ``k``-th value of ``axis`` as the campaign file wrote it."""
-    return f"{axis}[{k}]" if isinstance(spec.data.get(axis), list) else axis
-
-
-def _check_teams(spec: CampaignSpec, envs: dict) -> None:
-    """Every team of the ``team`` axis on every environment: names and regions."""
-    from quadlab.environment.team_fields import parse_team_option
-    from quadlab.errors import InputError
-
-    for k, team in enumerate(spec.axis("team") or ()):
-        for name, env in envs.items():
-            try:
-                parse_team_option(team, env, option=_where(spec, "team", k))
-            except InputError as exc:
-                raise CampaignSpecError(f"{spec.source}: {exc} (in environment {name})") from None
-
-
-def _check_cycles(spec: CampaignSpec, missions: dict) -> None:
-    """``cycles`` flies persistent missions only, and a persistent mission needs it
-    (its flights never end otherwise).  A formula in neither class is left to its
-    rows' synthesis, as without the axis."""
-    from quadlab.spec.buchi.fragment import classify
-    from quadlab.spec.scltl import FormulaError
-
-    cycles = spec.axis("cycles")
-    for k, mission in enumerate(spec.missions):
-        where = _where(spec, "missions", k)
-        texts = ({f"{where} (file: environment {n}'s mission {m!r})": m for n, m in missions.items()}
-                 if mission == "file" else {f"{where} {mission!r}": mission})
-        for named, formula in texts.items():
-            try:
-                persistent = classify(formula).persistent
-            except FormulaError:
-                continue
-            if cycles is not None and not persistent:
-                raise CampaignSpecError(f"{spec.source}: cycles: {named} is co-safe (its flights end when it is "
-                                        "accepted); cycles applies to persistent missions only")
-            if cycles is None and persistent:
-                raise CampaignSpecError(f"{spec.source}: {named} is persistent (its flights never end): give cycles, "
-                                        "e.g. cycles: [3] (how many times its optimising proposition is shown)")
 
 
 def _env_name_of(prepared: _Prepared) -> dict:
