@@ -212,3 +212,33 @@ def test_reports_without_the_axes_have_no_team_or_gap_tables():
                        "latency": 0.0, "gust": None, "seed": 0}, "boom")]
     md = summary_markdown(pd.DataFrame(rows), "plain")
     assert "## Teams" not in md and "## Gaps" not in md and "By team" not in md
+
+
+def test_a_team_flight_gives_the_team_totals_and_each_vehicle_in_team_order():
+    pytest.importorskip("pydrake")
+    from types import SimpleNamespace
+
+    from quadlab.campaign.rows import flight_columns
+    from quadlab.simulation.team_flight import TeamSimulationResult
+
+    def vehicle(regions, planned, flown, error, clearance, entered=()):
+        return SimpleNamespace(regions=regions, observations=["x"] * len(regions), planned_distance=planned,
+                               flown_distance=flown, max_tracking_error=error, min_obstacle_clearance=clearance,
+                               min_boundary_clearance=clearance + 1, entered_other_regions=list(entered))
+
+    result = TeamSimulationResult(
+        vehicles={"q1": vehicle(["r5", "r1", "r5"], 3.0, 3.1, 0.02, 0.4, ["r2"]),
+                  "q2": vehicle(["r3"], 0.0, math.nan, math.nan, 0.9),
+                  "q3": vehicle(["r4", "r2"], 2.0, 2.05, 0.03, 0.6)},
+        accepted=True, min_vehicle_separation=1.5, makespan_s=12.5, rounds=[], sim_time=14.0, wall_time=2.0,
+        failures=[], controller="pid")
+    cols = flight_columns(result, team=True)
+    assert cols["planned_distance"] == 5.0 and cols["flown_distance"] == pytest.approx(5.15)
+    assert cols["max_tracking_error"] == 0.03 and cols["min_obstacle_clearance"] == 0.4
+    assert cols["vehicle_flown_distance"] == [3.1, None, 2.05]  # q2 held: no flown distance
+    assert cols["vehicle_regions"] == ["r5,r1,r5", "r3", "r4,r2"] and cols["entered_other_regions"] == ["q1:r2"]
+    assert (cols["min_vehicle_separation"], cols["makespan_s"], cols["regions"]) == (1.5, 12.5, None)
+    assert "team" not in cols  # the axis' own string stays in the row
+    # a file's team (no axis): the rows name it as the axis would
+    assert {k: flight_columns(result, team=False)[k] for k in ("team", "vehicles")} == \
+        {"team": "q1@r5,q2@r3,q3@r4", "vehicles": 3}

@@ -176,11 +176,12 @@ def fly(synthesis: _Synthesis, params: dict, timeout_s: float | None) -> tuple[d
         C = limit = _cycle_limit(synthesis, params.get("cycles"))
         result = simulate(synthesis.environment, synthesis.graph, C or synthesis.control_automaton, config,
                           wall_timeout=timeout_s)
+        columns = flight_columns(result, team="team" in params)
     except Exception as exc:
         return _error_row(params, _one_line(exc), worker, synthesis), time.perf_counter() - t0
     seconds = time.perf_counter() - t0
     row = dict(params)
-    row.update(flight_columns(result, team="team" in params))
+    row.update(columns)
     if limit is not None:  # as ``simulate --cycles --json`` gives them
         row["gaps"] = [round(g, 9) for g in limit.last_run.gaps] if limit.last_run is not None else []
     row.update(**synthesis.figures(), status="success" if result.success else "failed", error=None, worker=worker)

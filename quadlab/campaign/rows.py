@@ -1,7 +1,7 @@
 """The flown columns of a campaign row, from a flight's result.
 
 A single vehicle's flight gives the columns of ``quadlab simulate --json``, as
-before.  A row of the ``team`` axis adds the team's columns (:data:`TEAM_COLUMNS`):
+before.  A row of the ``team`` axis adds the team's columns:
 ``min_vehicle_separation`` (m; None for a team of one), ``makespan_s`` (the
 simulated seconds from take-off to the mission's acceptance),
 ``vehicle_flown_distance`` and ``vehicle_regions`` (each vehicle's, in team
@@ -10,17 +10,16 @@ team's totals: ``planned_distance`` and ``flown_distance`` summed over the
 vehicles (the total-distance cost), ``max_tracking_error`` the largest, the
 clearances the least, ``entered_other_regions`` as ``VEHICLE:REGION``;
 ``regions`` and ``observations`` (one vehicle's visits) are None there, and
-``vehicle_regions`` holds each vehicle's as ``r5,r1,...``.
+``vehicle_regions`` holds each vehicle's as ``r5,r1,...``.  The team an
+environment file declares (flown by a campaign without the axis) gets its
+``team`` and ``vehicles`` columns from the flight.
 """
 
 from __future__ import annotations
 
 import math
 
-__all__ = ["TEAM_COLUMNS", "flight_columns"]
-
-#: The columns a row of the team axis adds (see the module docstring).
-TEAM_COLUMNS = ("min_vehicle_separation", "makespan_s", "vehicle_flown_distance", "vehicle_regions")
+__all__ = ["flight_columns"]
 
 
 def flight_columns(result, team: bool) -> dict:
@@ -29,7 +28,10 @@ def flight_columns(result, team: bool) -> dict:
     from quadlab.simulation.team_flight import TeamSimulationResult
 
     if isinstance(result, TeamSimulationResult):
-        return _team_columns(result)
+        out = _team_columns(result)
+        if not team:  # the team an environment file declares, named in the rows as the axis would
+            out.update(team=_team_text(result.to_dict()["vehicles"]), vehicles=len(result.vehicles))
+        return out
     out = result.to_dict()
     if team:
         out.update(min_vehicle_separation=None, makespan_s=_accepted_at(result.events),
@@ -53,6 +55,13 @@ def _team_columns(result) -> dict:
         "min_vehicle_separation": d["min_vehicle_separation"], "makespan_s": d["makespan_s"],
         "vehicle_flown_distance": flown, "vehicle_regions": [",".join(per[v]["regions"]) for v in per],
     }
+
+
+def _team_text(per: dict) -> str | None:
+    """``q1@r5,q2@r3`` from each vehicle's sensed regions, the initial first (None if one has none)."""
+    if not all(per[v]["regions"] for v in per):
+        return None
+    return ",".join(f"{v}@{per[v]['regions'][0]}" for v in per)
 
 
 def _accepted_at(events) -> float | None:
