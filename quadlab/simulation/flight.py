@@ -235,7 +235,7 @@ def simulate(env, E, C, config: FlightConfig | None = None, *, meshcat=None,
     >>> r.regions, r.success  # doctest: +SKIP
     (['r5', 'r1', 'r5'], True)
     """
-    from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
+    from pydrake.systems.analysis import Simulator
 
     from quadlab.simulation.team_flight import is_team_automaton, simulate_team
 
@@ -251,6 +251,8 @@ def simulate(env, E, C, config: FlightConfig | None = None, *, meshcat=None,
     if config.projector.mode == "observe":
         dry_run(env, E, C, config.projector.observations)
 
+    if wall_timeout is not None:
+        wall_timeout = check_number("wall_timeout", wall_timeout, minimum=0.0, strict=True)
     loop = build_closed_loop(env, E, C, config, meshcat=meshcat, meshcat_host=meshcat_host)
     rates = config.loop
     simulator = Simulator(loop.diagram)
@@ -261,30 +263,7 @@ def simulate(env, E, C, config: FlightConfig | None = None, *, meshcat=None,
     fast = config.fidelity == "fast"
     integrator, step = (FAST_RATES["integrator"], FAST_RATES["step"]) if fast else (rates.integrator,
                                                                                    1.0 / rates.control_rate)
-    try:
-        ResetIntegratorFromFlags(simulator, integrator, step)
-    except RuntimeError:
-        raise FlightConfigError(f"loop.integrator: unknown integrator {rates.integrator!r} "
-                                "(e.g. runge_kutta2, runge_kutta3)") from None
-    integ = simulator.get_mutable_integrator()
-    if not integ.get_fixed_step_mode():
-        integ.set_target_accuracy(rates.accuracy)
-    if rates.realtime_rate:
-        simulator.set_target_realtime_rate(rates.realtime_rate)
-    timed_out = []
-    if wall_timeout is not None:
-        from pydrake.systems.framework import EventStatus
-
-        wall_timeout = check_number("wall_timeout", wall_timeout, minimum=0.0, strict=True)
-        deadline = time.perf_counter() + wall_timeout
-
-        def monitor(context):
-            if time.perf_counter() > deadline:
-                timed_out.append(context.get_time())
-                return EventStatus.ReachedTermination(loop.diagram, "wall-clock timeout")
-            return EventStatus.DidNothing()
-
-        simulator.set_monitor(monitor)
+    timed_out = configure_simulator(simulator, loop.diagram, rates, integrator, step, wall_timeout)
 
     # ---------------------------------------------------------------- run
     failures: list[str] = []
@@ -314,12 +293,7 @@ def simulate(env, E, C, config: FlightConfig | None = None, *, meshcat=None,
             html = loop.meshcat.StaticHtml()
 
     status = loop.supervisor.status(loop.supervisor.GetMyContextFromRoot(root))
-    if timed_out:
-        failures.append(f"wall-clock timeout: stopped after {wall_timeout:g} s at t = {sim_time:.1f} s")
-    elif status.failure:
-        failures.append(status.failure)
-    elif status.phase != "end" and not failures:
-        failures.append(f"simulation stopped at t = {sim_time:.1f} s in phase {status.phase}")
+    failures += stop_reason(status, failures, timed_out, wall_timeout, sim_time)
 
     def series(logger):
         log = logger.FindLog(root)
@@ -345,6 +319,50 @@ def simulate(env, E, C, config: FlightConfig | None = None, *, meshcat=None,
                   fidelity=config.fidelity,
                   velocity_estimate=est[:, 3:6], measurement_t=measurement_t, measurement=measurement)
     return SimulationResult(**result)
+
+
+def stop_reason(status, failures: list, timed_out: list, wall_timeout: float | None, sim_time: float) -> list[str]:
+    """Why a flight stopped, if not at its end: the wall-clock timeout, the supervisor's
+    failure, or a stop in another phase (none when ``failures`` already says why)."""
+    if timed_out:
+        return [f"wall-clock timeout: stopped after {wall_timeout:g} s at t = {sim_time:.1f} s"]
+    if status.failure:
+        return [status.failure]
+    if status.phase != "end" and not failures:
+        return [f"simulation stopped at t = {sim_time:.1f} s in phase {status.phase}"]
+    return []
+
+
+def configure_simulator(simulator, diagram, rates, integrator: str, step: float, wall_timeout: float | None) -> list:
+    """Set ``simulator``'s integrator (``integrator``, maximum ``step``), its accuracy and
+    real-time rate from ``rates`` (a LoopConfig), and a monitor that stops ``diagram``
+    after ``wall_timeout`` wall-clock seconds; returns the list the monitor appends the
+    simulated time it stopped at to."""
+    from pydrake.systems.analysis import ResetIntegratorFromFlags
+    from pydrake.systems.framework import EventStatus
+
+    try:
+        ResetIntegratorFromFlags(simulator, integrator, step)
+    except RuntimeError:
+        raise FlightConfigError(f"loop.integrator: unknown integrator {rates.integrator!r} "
+                                "(e.g. runge_kutta2, runge_kutta3)") from None
+    integ = simulator.get_mutable_integrator()
+    if not integ.get_fixed_step_mode():
+        integ.set_target_accuracy(rates.accuracy)
+    if rates.realtime_rate:
+        simulator.set_target_realtime_rate(rates.realtime_rate)
+    timed_out: list[float] = []
+    if wall_timeout is not None:
+        deadline = time.perf_counter() + wall_timeout
+
+        def monitor(context):
+            if time.perf_counter() > deadline:
+                timed_out.append(context.get_time())
+                return EventStatus.ReachedTermination(diagram, "wall-clock timeout")
+            return EventStatus.DidNothing()
+
+        simulator.set_monitor(monitor)
+    return timed_out
 
 
 # --------------------------------------------------------------------------- figures

@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from quadlab.simulation.config import FlightConfigError, check_number
-from quadlab.simulation.flight import SimulationResult, _figures
+from quadlab.simulation.flight import SimulationResult, _figures, configure_simulator, stop_reason
 from quadlab.simulation.flight_config import FlightConfig
 from quadlab.simulation.supervisor import MissionStatus
 from quadlab.simulation.team_loop import build_team_loop, check_team_config
@@ -158,12 +158,7 @@ def simulate_team(env, E, C, config: FlightConfig | None = None, *, meshcat=None
     sim_time = root.get_time()
     html = _finish_drawing(loop, sim_time)
     status = loop.supervisor.status(loop.supervisor.GetMyContextFromRoot(root))
-    if timed_out:
-        failures.append(f"wall-clock timeout: stopped after {wall_timeout:g} s at t = {sim_time:.1f} s")
-    elif status.failure:
-        failures.append(status.failure)
-    elif status.phase != "end" and not failures:
-        failures.append(f"simulation stopped at t = {sim_time:.1f} s in phase {status.phase}")
+    failures += stop_reason(status, failures, timed_out, wall_timeout, sim_time)
     if not status.accepted and not any(f.startswith(("timeout", "aborted")) for f in failures):
         failures.append("mission not accepted")
     vehicles = {}
@@ -183,36 +178,16 @@ def simulate_team(env, E, C, config: FlightConfig | None = None, *, meshcat=None
 
 def _simulator(loop, config: FlightConfig, wall_timeout):
     """Drake's simulator of the team loop: every plant on the ground at its start, the
-    configured integrator and rates, and the wall-clock monitor."""
-    from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
-    from pydrake.systems.framework import EventStatus
+    configured integrator and rates, and the wall-clock monitor (:func:`configure_simulator`)."""
+    from pydrake.systems.analysis import Simulator
 
     rates = config.loop
     simulator = Simulator(loop.diagram)
     root = simulator.get_mutable_context()
     for plant, p0 in zip(loop.plants, loop.starts):
         plant.GetMyMutableContextFromRoot(root).SetContinuousState(np.r_[p0, np.zeros(9)])
-    try:
-        ResetIntegratorFromFlags(simulator, rates.integrator, 1.0 / rates.control_rate)
-    except RuntimeError:
-        raise FlightConfigError(f"loop.integrator: unknown integrator {rates.integrator!r} "
-                                "(e.g. runge_kutta2, runge_kutta3)") from None
-    integ = simulator.get_mutable_integrator()
-    if not integ.get_fixed_step_mode():
-        integ.set_target_accuracy(rates.accuracy)
-    if rates.realtime_rate:
-        simulator.set_target_realtime_rate(rates.realtime_rate)
-    timed_out: list[float] = []
-    if wall_timeout is not None:
-        deadline = time.perf_counter() + wall_timeout
-
-        def monitor(context):
-            if time.perf_counter() > deadline:
-                timed_out.append(context.get_time())
-                return EventStatus.ReachedTermination(loop.diagram, "wall-clock timeout")
-            return EventStatus.DidNothing()
-
-        simulator.set_monitor(monitor)
+    timed_out = configure_simulator(simulator, loop.diagram, rates, rates.integrator, 1.0 / rates.control_rate,
+                                    wall_timeout)
     return simulator, root, timed_out
 
 
