@@ -107,7 +107,7 @@ class TeamSimulationResult:
             "accepted": self.accepted,
             "success": self.success,
             "min_vehicle_separation": _finite(self.min_vehicle_separation),
-            "makespan_s": _finite(self.makespan_s),
+            "makespan_s": _finite(round(self.makespan_s, 9)),
             "min_obstacle_clearance": _finite(self.min_obstacle_clearance),
             "min_boundary_clearance": _finite(self.min_boundary_clearance),
             "sim_time": self.sim_time,

@@ -52,7 +52,6 @@ class TeamFlightRun:
         self.arriving = list(C.vehicles)
         self.rounds: list[dict] = []
         self.accepted = False
-        self.cost = 0.0
         self._k: int | None = None
         self._slot: int | None = None  # the slot of the round being flown (None: the initial round)
         self._places = C.structure.initial_place
@@ -81,7 +80,6 @@ class TeamFlightRun:
         C._check(observations, self.where, self.arriving, what)
         self._k = C._pick(self._candidates(), C.bits(observations), what)
         if self._slot is not None:
-            self.cost += float(C.product.slot_weight[self._slot])
             self._places = C._places(self.where)
         self.rounds.append({v: (self.where[v], observations.get(v)) for v in C.vehicles})
         self.accepted = bool(C.product.final[self._k])
@@ -109,8 +107,6 @@ def team_dry_run(C, observations) -> dict[str, list[str]]:
         try:
             if run.step(obs) is None:
                 break
-        except ObservationError:
-            raise
         except InputError as exc:  # the automaton's own one line (a property the region cannot show)
             raise ObservationError(str(exc)) from None
     if not run.accepted:
