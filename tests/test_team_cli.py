@@ -193,9 +193,9 @@ def test_hostile_missions_never_run_in_the_team_exports(tmp_path):
     assert not (tmp_path / "SENTINEL").exists()
 
 
-def test_simulate_refuses_the_fast_loop_for_a_team_in_one_line(cli, tmp_path):
+def test_simulate_refuses_the_camera_for_a_team_in_one_line(cli, tmp_path):
     d = yaml.safe_load(open(SURVEILLANCE))
     d["team"] = [{"name": "q1", "initial_region": "r5"}, {"name": "q2", "initial_region": "r3"}]
     path = tmp_path / "team.yaml"
     path.write_text(yaml.safe_dump(d))
-    one_line_error(cli("simulate", path, "--fidelity", "fast"), "--fidelity fast", "exact loop only")
+    one_line_error(cli("simulate", path, "--sensing", "camera"), "--sensing camera", "projector only")

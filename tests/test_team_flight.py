@@ -109,6 +109,17 @@ def test_the_json_and_the_meshcat_page_name_every_vehicle(flight, meshcat):
     assert all(c in page for c in colours.values())
 
 
+def test_the_fast_loop_flies_the_same_team_plan(team, flight):
+    from quadlab.simulation import FlightConfig, simulate
+
+    fast = simulate(team.environment, team.graph, team.control_automaton, FlightConfig(fidelity="fast", seed=3))
+    assert fast.success and fast.to_dict()["fidelity"] == "fast" and "fidelity" not in flight.to_dict()
+    assert fast.rounds == flight.rounds  # the same adversary, round by round
+    for v, r in fast.vehicles.items():
+        assert abs(r.flown_distance - r.planned_distance) <= 0.02 * r.planned_distance and r.max_tracking_error < 0.02
+    assert fast.min_vehicle_separation >= 2 * team.environment.robot.radius
+
+
 def test_a_team_of_one_flies_as_today():
     from quadlab.simulation import FlightConfig, ProjectorConfig, simulate
 
@@ -136,7 +147,6 @@ def test_scripted_team_observations_are_checked_before_flying(team):
 
 
 @pytest.mark.parametrize("options, needles", [
-    (["--fidelity", "fast"], ["--fidelity fast", "exact"]),
     (["--sensing", "camera"], ["--sensing camera"]),
     (["--cycles", "2"], ["--cycles"]),
     (["--observe", "base,rwd1"], ["--observe", "VEHICLE=PROPERTY"]),

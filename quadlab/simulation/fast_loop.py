@@ -28,72 +28,33 @@ Drake C++ system::
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Any
+
 import numpy as np
 
 from quadlab.simulation.config import LqrWeights, PidGains
 from quadlab.simulation.flight_config import FAST_RATES, FlightConfig
 
-__all__ = ["build_fast_loop"]
+__all__ = ["FastTracking", "add_fast_tracking", "build_fast_loop"]
 
 
 def build_fast_loop(env, E, C, config: FlightConfig, *, meshcat=None, meshcat_host: str = "localhost"):
     """The fast loop's diagram (see the module docstring) as a :class:`~quadlab.simulation.loop.ClosedLoop`."""
-    from pydrake.common import RandomDistribution
     from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import (AffineSystem, LogVectorOutput, Multiplexer, RandomSource, Saturation,
-                                            ZeroOrderHold)
+    from pydrake.systems.primitives import LogVectorOutput
 
     from quadlab.simulation.loop import ClosedLoop, _add_drawing, _add_mission, _add_vehicle, name_loggers
-    from quadlab.simulation.tracking import lqr_gain
 
     builder = DiagramBuilder()
     plant, drake_plant, params, p0 = _add_vehicle(builder, env, C, config)
     state = plant.get_output_port(0)
-    add, connect = builder.AddNamedSystem, builder.Connect
     mission = _add_mission(builder, env, E, C, config, plant, params, p0, FAST_RATES["supervisor_rate"], yaw=False)
     supervisor, setpoint = mission.supervisor, mission.setpoint
 
-    # motion capture: position + noise_std * N(0, 1), redrawn at the mocap rate
-    period = 1.0 / FAST_RATES["mocap_rate"]
-    noise = add("mocap_noise", RandomSource(RandomDistribution.kGaussian, 3, period))
-    mux_m = add("mocap_inputs", Multiplexer([12, 3]))
-    D = np.zeros((3, 15))
-    D[:, :3] = np.eye(3)
-    D[:, 12:] = config.mocap.noise_std * np.eye(3)
-    mocap = add("mocap", _stateless(AffineSystem, D, np.zeros(3)))
-    connect(state, mux_m.get_input_port(0))
-    connect(noise.get_output_port(), mux_m.get_input_port(1))
-    connect(mux_m.get_output_port(), mocap.get_input_port())
-
-    # controller -> saturation -> zero-order hold at the control rate
-    u_max = 2.5 * params.m * params.g / (4 * params.kF)
-    mux_c = add("controller_inputs", Multiplexer([12, 6, 9]))
-    if config.controller == "lqr":
-        K = lqr_gain(drake_plant, params, config.gains or LqrWeights())
-        ctrl = add("controller", _stateless(AffineSystem, *_lqr_affine(K, params)))
-    else:
-        ctrl = add("controller", _pid_affine(AffineSystem, params, config.gains or PidGains(),
-                                             1.0 / FAST_RATES["control_rate"]))
-    sat = add("saturation", Saturation(np.zeros(4), np.full(4, u_max)))
-    zoh = add("rotor_hold", ZeroOrderHold(1.0 / FAST_RATES["control_rate"], 4))
-    connect(mux_c.get_output_port(), ctrl.get_input_port())
-    connect(ctrl.get_output_port(), sat.get_input_port())
-    connect(sat.get_output_port(), zoh.get_input_port())
-    connect(zoh.get_output_port(), plant.get_input_port(0))
-
-    # steady-state Kalman filter on (measurement, state's attitude, rotor command)
-    mux_f = add("filter_inputs", Multiplexer([3, 12, 4]))
-    kf_system, X0 = _kalman_affine(AffineSystem, config.mocap, params, p0, period)
-    kf = add("kalman_filter", kf_system)
-    connect(mocap.get_output_port(), mux_f.get_input_port(0))
-    connect(state, mux_f.get_input_port(1))
-    connect(zoh.get_output_port(), mux_f.get_input_port(2))
-    connect(mux_f.get_output_port(), kf.get_input_port())
-
-    connect(state, mux_c.get_input_port(0))
-    connect(kf.get_output_port(), mux_c.get_input_port(1))
-    connect(setpoint, mux_c.get_input_port(2))
-    connect(kf.get_output_port(), supervisor.GetInputPort("estimate"))
+    tracking = add_fast_tracking(builder, config, plant, drake_plant, params, p0, setpoint)
+    kf, mocap, period = tracking.kf, tracking.mocap, tracking.period
+    builder.Connect(kf.get_output_port(), supervisor.GetInputPort("estimate"))
 
     log_period = 1.0 / config.loop.log_rate
     loop = ClosedLoop(
@@ -110,15 +71,84 @@ def build_fast_loop(env, E, C, config: FlightConfig, *, meshcat=None, meshcat_ho
     loop.diagram = builder.Build()
     loop.diagram.set_name("quadlab_fast_loop")
 
-    def initialise(root, seed=config.seed, hover=params.hover_input):
+    def initialise(root, seed=config.seed):
         from pydrake.common import RandomGenerator
 
         loop.diagram.SetRandomContext(root, RandomGenerator(int(seed) % 2 ** 32))
-        zoh.SetVectorState(zoh.GetMyMutableContextFromRoot(root), np.full(4, hover))
-        kf.GetMyMutableContextFromRoot(root).SetDiscreteState(X0)
+        tracking.initialise(root)
 
     loop.initialise = initialise
     return loop
+
+
+@dataclass
+class FastTracking:
+    """One vehicle's C++ tracking blocks in the fast loop: its Kalman filter, motion capture and
+    their sampling period; ``initialise(root)`` seeds the rotor hold and the filter."""
+
+    kf: Any
+    mocap: Any
+    period: float
+    initialise: Any
+
+
+def add_fast_tracking(builder, config: FlightConfig, plant, drake_plant, params, p0, setpoint,
+                      suffix: str = "") -> FastTracking:
+    """The fast loop's motion capture, controller, rotor hold and steady-state Kalman filter for
+    ``plant`` following the 9-vector ``setpoint`` (block names end with ``suffix``: a team's vehicle)."""
+    from pydrake.common import RandomDistribution
+    from pydrake.systems.primitives import AffineSystem, Multiplexer, RandomSource, Saturation, ZeroOrderHold
+
+    from quadlab.simulation.tracking import lqr_gain
+
+    state = plant.get_output_port(0)
+    add, connect = builder.AddNamedSystem, builder.Connect
+    # motion capture: position + noise_std * N(0, 1), redrawn at the mocap rate
+    period = 1.0 / FAST_RATES["mocap_rate"]
+    noise = add(f"mocap_noise{suffix}", RandomSource(RandomDistribution.kGaussian, 3, period))
+    mux_m = add(f"mocap_inputs{suffix}", Multiplexer([12, 3]))
+    D = np.zeros((3, 15))
+    D[:, :3] = np.eye(3)
+    D[:, 12:] = config.mocap.noise_std * np.eye(3)
+    mocap = add(f"mocap{suffix}", _stateless(AffineSystem, D, np.zeros(3)))
+    connect(state, mux_m.get_input_port(0))
+    connect(noise.get_output_port(), mux_m.get_input_port(1))
+    connect(mux_m.get_output_port(), mocap.get_input_port())
+
+    # controller -> saturation -> zero-order hold at the control rate
+    u_max = 2.5 * params.m * params.g / (4 * params.kF)
+    mux_c = add(f"controller_inputs{suffix}", Multiplexer([12, 6, 9]))
+    if config.controller == "lqr":
+        K = lqr_gain(drake_plant, params, config.gains or LqrWeights())
+        ctrl = add(f"controller{suffix}", _stateless(AffineSystem, *_lqr_affine(K, params)))
+    else:
+        ctrl = add(f"controller{suffix}", _pid_affine(AffineSystem, params, config.gains or PidGains(),
+                                                      1.0 / FAST_RATES["control_rate"]))
+    sat = add(f"saturation{suffix}", Saturation(np.zeros(4), np.full(4, u_max)))
+    zoh = add(f"rotor_hold{suffix}", ZeroOrderHold(1.0 / FAST_RATES["control_rate"], 4))
+    connect(mux_c.get_output_port(), ctrl.get_input_port())
+    connect(ctrl.get_output_port(), sat.get_input_port())
+    connect(sat.get_output_port(), zoh.get_input_port())
+    connect(zoh.get_output_port(), plant.get_input_port(0))
+
+    # steady-state Kalman filter on (measurement, state's attitude, rotor command)
+    mux_f = add(f"filter_inputs{suffix}", Multiplexer([3, 12, 4]))
+    kf_system, X0 = _kalman_affine(AffineSystem, config.mocap, params, p0, period)
+    kf = add(f"kalman_filter{suffix}", kf_system)
+    connect(mocap.get_output_port(), mux_f.get_input_port(0))
+    connect(state, mux_f.get_input_port(1))
+    connect(zoh.get_output_port(), mux_f.get_input_port(2))
+    connect(mux_f.get_output_port(), kf.get_input_port())
+
+    connect(state, mux_c.get_input_port(0))
+    connect(kf.get_output_port(), mux_c.get_input_port(1))
+    connect(setpoint, mux_c.get_input_port(2))
+
+    def initialise(root, hover=params.hover_input):
+        zoh.SetVectorState(zoh.GetMyMutableContextFromRoot(root), np.full(4, hover))
+        kf.GetMyMutableContextFromRoot(root).SetDiscreteState(X0)
+
+    return FastTracking(kf, mocap, period, initialise)
 
 
 def _stateless(AffineSystem, D, y0):

@@ -29,7 +29,7 @@ import numpy as np
 
 from quadlab.simulation.config import FlightConfigError, check_number
 from quadlab.simulation.flight import SimulationResult, _figures, configure_simulator, stop_reason
-from quadlab.simulation.flight_config import FlightConfig
+from quadlab.simulation.flight_config import FAST_RATES, FlightConfig
 from quadlab.simulation.supervisor import MissionStatus
 from quadlab.simulation.team_loop import build_team_loop, check_team_config
 from quadlab.simulation.team_supervisor import team_dry_run
@@ -69,6 +69,8 @@ class TeamSimulationResult:
     controller : str
     events : list of (time, kind, detail), the team supervisor's log.
     html : str or None, the meshcat recording (``record=True``).
+    fidelity : str
+        The loop flown (``exact`` or ``fast``); in the JSON only when ``fast``, as a single flight's.
     """
 
     vehicles: dict
@@ -82,6 +84,7 @@ class TeamSimulationResult:
     controller: str
     events: list = field(default_factory=list, repr=False)
     html: str | None = field(default=None, repr=False)
+    fidelity: str = "exact"
 
     #: The per-vehicle keys of the JSON.
     VEHICLE_KEYS = ("regions", "observations", "planned_distance", "flown_distance", "max_tracking_error")
@@ -115,6 +118,8 @@ class TeamSimulationResult:
             "failures": list(self.failures),
             "controller": self.controller,
         }
+        if self.fidelity != "exact":
+            out["fidelity"] = self.fidelity
         return out
 
     def to_json(self, indent: int | None = None) -> str:
@@ -151,7 +156,8 @@ def simulate_team(env, E, C, config: FlightConfig | None = None, *, meshcat=None
     simulator.Initialize()
     wall0 = time.perf_counter()
     try:
-        simulator.AdvanceTo(config.max_time + 2.0 / config.loop.supervisor_rate, False)
+        rate = FAST_RATES["supervisor_rate"] if config.fidelity == "fast" else config.loop.supervisor_rate
+        simulator.AdvanceTo(config.max_time + 2.0 / rate, False)  # the supervisor ends it earlier
     except RuntimeError as exc:  # integrator failure on a runaway state
         failures.append(f"simulation failed: {str(exc).splitlines()[0]}")
     wall_time = time.perf_counter() - wall0
@@ -173,7 +179,7 @@ def simulate_team(env, E, C, config: FlightConfig | None = None, *, meshcat=None
     return TeamSimulationResult(vehicles=vehicles, accepted=bool(status.accepted), min_vehicle_separation=separation,
                                 makespan_s=accepted_at[0] if accepted_at else math.nan, rounds=list(loop.run.rounds),
                                 sim_time=sim_time, wall_time=wall_time, failures=failures, controller=config.controller,
-                                events=list(status.events), html=html)
+                                events=list(status.events), html=html, fidelity=config.fidelity)
 
 
 def _simulator(loop, config: FlightConfig, wall_timeout):
@@ -184,10 +190,13 @@ def _simulator(loop, config: FlightConfig, wall_timeout):
     rates = config.loop
     simulator = Simulator(loop.diagram)
     root = simulator.get_mutable_context()
+    if loop.initialise is not None:
+        loop.initialise(root)
     for plant, p0 in zip(loop.plants, loop.starts):
         plant.GetMyMutableContextFromRoot(root).SetContinuousState(np.r_[p0, np.zeros(9)])
-    timed_out = configure_simulator(simulator, loop.diagram, rates, rates.integrator, 1.0 / rates.control_rate,
-                                    wall_timeout)
+    integrator, step = ((FAST_RATES["integrator"], FAST_RATES["step"]) if config.fidelity == "fast" else
+                        (rates.integrator, 1.0 / rates.control_rate))
+    timed_out = configure_simulator(simulator, loop.diagram, rates, integrator, step, wall_timeout)
     return simulator, root, timed_out
 
 

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from quadlab.simulation.config import FlightConfigError, LqrWeights, PidGains
-from quadlab.simulation.flight_config import FlightConfig
+from quadlab.simulation.flight_config import FAST_RATES, FlightConfig
 from quadlab.simulation.loop import _gust_source, _true_attitude, start_meshcat
 from quadlab.simulation.projector import Projector
 from quadlab.simulation.sensing import Imu, MotionCapture, PositionKalmanFilter
@@ -49,13 +49,11 @@ class TeamLoop:
     visualizer: Any = None
     painters: list = field(default_factory=list)
     record: bool = False
+    initialise: Any = None  # callable(root context): seeds what the plants' states do not (fast loop)
 
 
 def check_team_config(config: FlightConfig) -> None:
     """The flight options a team cannot fly with: one line naming the option."""
-    if config.fidelity != "exact":
-        raise FlightConfigError(f"--fidelity {config.fidelity}: a team of two or more flies the exact loop only "
-                                "(--fidelity exact)")
     if config.sensing != "projector":
         raise FlightConfigError(f"--sensing {config.sensing}: a team of two or more senses through the projector only "
                                 "(--sensing projector)")
@@ -78,7 +76,7 @@ def build_team_loop(env, E, C, config: FlightConfig, *, meshcat=None, meshcat_ho
     gust = None if config.gust is None else builder.AddSystem(_gust_source(config.gust))
     parts = [_add_team_vehicle(builder, env, config, v, i, r, gust) for i, (v, r) in enumerate(zip(vehicles, starts))]
     run = TeamFlightRun(C)
-    pr, rate = config.profile, config.loop.supervisor_rate
+    pr, rate = config.profile, (FAST_RATES["supervisor_rate"] if config.fidelity == "fast" else config.loop.supervisor_rate)
     supervisor = builder.AddNamedSystem("team_supervisor", TeamSupervisor(
         env, E, run, vehicles=vehicles, starts=starts, on_plans=[p.on_plan for p in parts], altitude=pr.altitude,
         cruise_speed=pr.cruise_speed, max_acceleration=pr.max_acceleration, climb_speed=pr.climb_speed,
@@ -100,19 +98,26 @@ def build_team_loop(env, E, C, config: FlightConfig, *, meshcat=None, meshcat_ho
         _add_team_drawing(loop, builder, env, parts, meshcat or start_meshcat(meshcat_host, 0), config.record)
     loop.diagram = builder.Build()
     loop.diagram.set_name("quadlab_team_loop")
+    if config.fidelity == "fast":
+        def initialise(root, seed=config.seed):
+            from pydrake.common import RandomGenerator
+
+            loop.diagram.SetRandomContext(root, RandomGenerator(int(seed) % 2 ** 32))
+            for part in parts:
+                part.initialise(root)
+
+        loop.initialise = initialise
     return loop
 
 
 def _add_team_vehicle(builder, env, config: FlightConfig, v: str, i: int, region: str, gust):
     """One vehicle's plant, trajectory source, sensing and tracker, named ``..._v``."""
+    from pydrake.examples import QuadrotorPlant
     from pydrake.systems.primitives import LogVectorOutput
 
-    from quadlab.simulation.quadrotor import add_thrust_acceleration
+    from quadlab.simulation.quadrotor import QuadrotorWithDisturbance, quadrotor_parameters
 
     rates, pr, seed = config.loop, config.profile, vehicle_seed(config.seed, i)
-    from pydrake.examples import QuadrotorPlant
-
-    from quadlab.simulation.quadrotor import QuadrotorWithDisturbance, quadrotor_parameters
 
     drake_plant = QuadrotorPlant()
     params = quadrotor_parameters(drake_plant)
@@ -120,9 +125,32 @@ def _add_team_vehicle(builder, env, config: FlightConfig, v: str, i: int, region
     plant = builder.AddNamedSystem(f"quadrotor_{v}", drake_plant if gust is None else QuadrotorWithDisturbance(params))
     if gust is not None:
         builder.Connect(gust.get_output_port(), plant.GetInputPort("external_force"))
+    fast = config.fidelity == "fast"
     _, setpoint, on_plan = add_plan_source(builder, vertical_plan(p0[:2], 0.0, pr.altitude, 0.0, pr.climb_speed,
-                                                                  pr.max_acceleration), name=f"trajectory_{v}")
-    add = builder.AddNamedSystem
+                                                                  pr.max_acceleration), name=f"trajectory_{v}", yaw=not fast)
+    if fast:
+        from quadlab.simulation.fast_loop import add_fast_tracking
+
+        tracking = add_fast_tracking(builder, config, plant, drake_plant, params, p0, setpoint, suffix=f"_{v}")
+        estimate, initialise = tracking.kf.get_output_port(), tracking.initialise
+    else:
+        estimate, initialise = _add_exact_tracking(builder, config, v, plant, drake_plant, params, p0, setpoint, seed), None
+    state = plant.get_output_port(0)
+    period = 1.0 / rates.log_rate
+    logs = {name: LogVectorOutput(port, builder, period) for name, port in
+            (("log_state", state), ("log_estimate", estimate), ("log_setpoint", setpoint))}
+    for name, logger in logs.items():
+        logger.set_name(f"{name}_{v}")
+    return SimpleNamespace(plant=plant, params=params, p0=p0, on_plan=on_plan, estimate=estimate, initialise=initialise,
+                           **logs)
+
+
+def _add_exact_tracking(builder, config: FlightConfig, v: str, plant, drake_plant, params, p0, setpoint, seed: int):
+    """The exact loop's motion capture, filter, IMU, tracker and thrust acceleration for one vehicle
+    (as :func:`~quadlab.simulation.loop.build_closed_loop` wires them); returns the estimate port."""
+    from quadlab.simulation.quadrotor import add_thrust_acceleration
+
+    rates, add = config.loop, builder.AddNamedSystem
     mocap = add(f"mocap_{v}", MotionCapture(config.mocap, p0, config.max_time + 1.0, seed=seed))
     kf = add(f"kalman_filter_{v}", PositionKalmanFilter(config.mocap, p0))
     imu = add(f"imu_{v}", Imu(config.imu, config.max_time + 1.0, seed=seed) if config.imu.noisy else _true_attitude())
@@ -132,19 +160,14 @@ def _add_team_vehicle(builder, env, config: FlightConfig, v: str, i: int, region
         ctrl = add(f"controller_{v}", LqrController(drake_plant, params, config.gains or LqrWeights(),
                                                     rate=rates.control_rate))
     thrust_u, thrust_attitude, thrust_acc = add_thrust_acceleration(builder, params, name=f"thrust_acceleration_{v}")
-    state, connect = plant.get_output_port(0), builder.Connect
+    state = plant.get_output_port(0)
     for a, b in ((state, mocap.get_input_port()), (state, imu.get_input_port()),
                  (mocap.get_output_port(), kf.GetInputPort("sample")), (ctrl.get_output_port(), thrust_u),
                  (imu.get_output_port(), thrust_attitude), (thrust_acc, kf.GetInputPort("acceleration")),
                  (kf.get_output_port(), ctrl.GetInputPort("estimate")), (imu.get_output_port(), ctrl.GetInputPort("attitude")),
                  (setpoint, ctrl.GetInputPort("setpoint")), (ctrl.get_output_port(), plant.get_input_port(0))):
-        connect(a, b)
-    period = 1.0 / rates.log_rate
-    logs = {name: LogVectorOutput(port, builder, period) for name, port in
-            (("log_state", state), ("log_estimate", kf.get_output_port()), ("log_setpoint", setpoint))}
-    for name, logger in logs.items():
-        logger.set_name(f"{name}_{v}")
-    return SimpleNamespace(plant=plant, params=params, p0=p0, on_plan=on_plan, estimate=kf.get_output_port(), **logs)
+        builder.Connect(a, b)
+    return kf.get_output_port()
 
 
 def _add_team_drawing(loop: TeamLoop, builder, env, parts, meshcat, record: bool) -> None:
