@@ -115,7 +115,7 @@ def test_the_fast_loop_flies_the_same_team_plan(team, flight):
     fast = simulate(team.environment, team.graph, team.control_automaton, FlightConfig(fidelity="fast", seed=3))
     assert fast.success and fast.to_dict()["fidelity"] == "fast" and "fidelity" not in flight.to_dict()
     assert fast.rounds == flight.rounds  # the same adversary, round by round
-    for v, r in fast.vehicles.items():
+    for r in fast.vehicles.values():
         assert abs(r.flown_distance - r.planned_distance) <= 0.02 * r.planned_distance and r.max_tracking_error < 0.02
     assert fast.min_vehicle_separation >= 2 * team.environment.robot.radius
 
