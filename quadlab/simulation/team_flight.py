@@ -28,8 +28,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from quadlab.simulation.config import FlightConfigError, check_number
-from quadlab.simulation.flight import SimulationResult, _figures
-from quadlab.simulation.flight_config import FlightConfig
+from quadlab.simulation.flight import SimulationResult, _figures, configure_simulator, stop_reason
+from quadlab.simulation.flight_config import FAST_RATES, FlightConfig
 from quadlab.simulation.supervisor import MissionStatus
 from quadlab.simulation.team_loop import build_team_loop, check_team_config
 from quadlab.simulation.team_supervisor import team_dry_run
@@ -69,6 +69,8 @@ class TeamSimulationResult:
     controller : str
     events : list of (time, kind, detail), the team supervisor's log.
     html : str or None, the meshcat recording (``record=True``).
+    fidelity : str
+        The loop flown (``exact`` or ``fast``); in the JSON only when ``fast``, as a single flight's.
     """
 
     vehicles: dict
@@ -82,6 +84,7 @@ class TeamSimulationResult:
     controller: str
     events: list = field(default_factory=list, repr=False)
     html: str | None = field(default=None, repr=False)
+    fidelity: str = "exact"
 
     #: The per-vehicle keys of the JSON.
     VEHICLE_KEYS = ("regions", "observations", "planned_distance", "flown_distance", "max_tracking_error")
@@ -107,7 +110,7 @@ class TeamSimulationResult:
             "accepted": self.accepted,
             "success": self.success,
             "min_vehicle_separation": _finite(self.min_vehicle_separation),
-            "makespan_s": _finite(self.makespan_s),
+            "makespan_s": _finite(round(self.makespan_s, 9)),
             "min_obstacle_clearance": _finite(self.min_obstacle_clearance),
             "min_boundary_clearance": _finite(self.min_boundary_clearance),
             "sim_time": self.sim_time,
@@ -115,6 +118,8 @@ class TeamSimulationResult:
             "failures": list(self.failures),
             "controller": self.controller,
         }
+        if self.fidelity != "exact":
+            out["fidelity"] = self.fidelity
         return out
 
     def to_json(self, indent: int | None = None) -> str:
@@ -151,19 +156,15 @@ def simulate_team(env, E, C, config: FlightConfig | None = None, *, meshcat=None
     simulator.Initialize()
     wall0 = time.perf_counter()
     try:
-        simulator.AdvanceTo(config.max_time + 2.0 / config.loop.supervisor_rate, False)
+        rate = FAST_RATES["supervisor_rate"] if config.fidelity == "fast" else config.loop.supervisor_rate
+        simulator.AdvanceTo(config.max_time + 2.0 / rate, False)  # the supervisor ends it earlier
     except RuntimeError as exc:  # integrator failure on a runaway state
         failures.append(f"simulation failed: {str(exc).splitlines()[0]}")
     wall_time = time.perf_counter() - wall0
     sim_time = root.get_time()
     html = _finish_drawing(loop, sim_time)
     status = loop.supervisor.status(loop.supervisor.GetMyContextFromRoot(root))
-    if timed_out:
-        failures.append(f"wall-clock timeout: stopped after {wall_timeout:g} s at t = {sim_time:.1f} s")
-    elif status.failure:
-        failures.append(status.failure)
-    elif status.phase != "end" and not failures:
-        failures.append(f"simulation stopped at t = {sim_time:.1f} s in phase {status.phase}")
+    failures += stop_reason(status, failures, timed_out, wall_timeout, sim_time)
     if not status.accepted and not any(f.startswith(("timeout", "aborted")) for f in failures):
         failures.append("mission not accepted")
     vehicles = {}
@@ -178,41 +179,24 @@ def simulate_team(env, E, C, config: FlightConfig | None = None, *, meshcat=None
     return TeamSimulationResult(vehicles=vehicles, accepted=bool(status.accepted), min_vehicle_separation=separation,
                                 makespan_s=accepted_at[0] if accepted_at else math.nan, rounds=list(loop.run.rounds),
                                 sim_time=sim_time, wall_time=wall_time, failures=failures, controller=config.controller,
-                                events=list(status.events), html=html)
+                                events=list(status.events), html=html, fidelity=config.fidelity)
 
 
 def _simulator(loop, config: FlightConfig, wall_timeout):
     """Drake's simulator of the team loop: every plant on the ground at its start, the
-    configured integrator and rates, and the wall-clock monitor."""
-    from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
-    from pydrake.systems.framework import EventStatus
+    configured integrator and rates, and the wall-clock monitor (:func:`configure_simulator`)."""
+    from pydrake.systems.analysis import Simulator
 
     rates = config.loop
     simulator = Simulator(loop.diagram)
     root = simulator.get_mutable_context()
+    if loop.initialise is not None:
+        loop.initialise(root)
     for plant, p0 in zip(loop.plants, loop.starts):
         plant.GetMyMutableContextFromRoot(root).SetContinuousState(np.r_[p0, np.zeros(9)])
-    try:
-        ResetIntegratorFromFlags(simulator, rates.integrator, 1.0 / rates.control_rate)
-    except RuntimeError:
-        raise FlightConfigError(f"loop.integrator: unknown integrator {rates.integrator!r} "
-                                "(e.g. runge_kutta2, runge_kutta3)") from None
-    integ = simulator.get_mutable_integrator()
-    if not integ.get_fixed_step_mode():
-        integ.set_target_accuracy(rates.accuracy)
-    if rates.realtime_rate:
-        simulator.set_target_realtime_rate(rates.realtime_rate)
-    timed_out: list[float] = []
-    if wall_timeout is not None:
-        deadline = time.perf_counter() + wall_timeout
-
-        def monitor(context):
-            if time.perf_counter() > deadline:
-                timed_out.append(context.get_time())
-                return EventStatus.ReachedTermination(loop.diagram, "wall-clock timeout")
-            return EventStatus.DidNothing()
-
-        simulator.set_monitor(monitor)
+    integrator, step = ((FAST_RATES["integrator"], FAST_RATES["step"]) if config.fidelity == "fast" else
+                        (rates.integrator, 1.0 / rates.control_rate))
+    timed_out = configure_simulator(simulator, loop.diagram, rates, integrator, step, wall_timeout)
     return simulator, root, timed_out
 
 
