@@ -113,9 +113,9 @@ CITY = "{generate: city, regions: 8, obstacles: 2}"
     (f'environments: [{SURVEILLANCE}]\nteam: ["q1@r3,q1@r4"]\n',
      "spec.yaml: team[0]: q1@r4: vehicle 'q1' named twice"),
     # what a team of two or more cannot fly, as quadlab simulate refuses it (a team of one flies every fidelity)
-    (f'environments: [{SURVEILLANCE}]\nteam: ["q1@r5", "q1@r5,q2@r3"]\nfidelity: [exact, fast]\n',
-     "spec.yaml: team[1]: q1@r5,q2@r3 with fidelity fast and sensing projector: --fidelity fast: a team of two or "
-     "more flies the exact loop only"),
+    (f'environments: [{SURVEILLANCE}]\nteam: ["q1@r5", "q1@r5,q2@r3"]\nsensing: [projector, camera]\n',
+     "spec.yaml: team[1]: q1@r5,q2@r3 with sensing camera: --sensing camera: a team of two or more senses through "
+     "the projector only"),
     # cycles with a co-safe mission names both; a persistent mission needs cycles
     (f'environments: [{SURVEILLANCE}]\nmissions: ["{PERSISTENT}", "F rwd1"]\ncycles: [1]\n',
      "spec.yaml: cycles: missions[1] 'F rwd1' is co-safe (its flights end when it is accepted); cycles applies to "
@@ -126,7 +126,7 @@ CITY = "{generate: city, regions: 8, obstacles: 2}"
      "spec.yaml: missions[1] 'G F rwd3' is persistent (its flights never end): give cycles"),
 ])
 def test_teams_and_cycles_are_checked_against_every_environment_before_anything_runs(tmp_path, capsys, body, message):
-    if "fidelity" in body:
+    if "sensing" in body:
         pytest.importorskip("pydrake")  # the team flight's rule lives with the team loop
     p = write_spec(tmp_path, "name: c\n" + body)
     out = tmp_path / "out"

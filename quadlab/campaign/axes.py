@@ -47,12 +47,13 @@ def _check_team_flight(spec: CampaignSpec, k: int, team: str) -> None:
     from quadlab.simulation.flight_config import FlightConfig
     from quadlab.simulation.team_loop import check_team_config
 
-    for fidelity, sensing in itertools.product(spec.axis("fidelity") or ("exact",), spec.axis("sensing") or ("projector",)):
+    given = [axis for axis in ("fidelity", "sensing") if spec.axis(axis)]
+    for values in itertools.product(*(spec.axis(axis) for axis in given)):
         try:
-            check_team_config(FlightConfig.from_parameters(fidelity=fidelity, sensing=sensing))
+            check_team_config(FlightConfig.from_parameters(**dict(zip(given, values))))
         except FlightConfigError as exc:
-            raise CampaignSpecError(f"{spec.source}: {_where(spec, 'team', k)}: {team} with fidelity {fidelity} and "
-                                    f"sensing {sensing}: {exc}") from None
+            with_ = " and ".join(f"{axis} {value}" for axis, value in zip(given, values))
+            raise CampaignSpecError(f"{spec.source}: {_where(spec, 'team', k)}: {team} with {with_}: {exc}") from None
 
 
 def check_cycles(spec: CampaignSpec, missions: dict) -> None:
