@@ -1,7 +1,9 @@
 """Campaigns: many flights over the axes of a campaign file, on a Dask cluster.
 
 * :mod:`.spec`: the campaign file, its validation and its expansion into rows;
+* :mod:`.axes`: the ``team`` and ``cycles`` axes checked against the environments and missions;
 * :mod:`.engine`: running the rows on Dask (:func:`run_campaign`);
+* :mod:`.rows`: a flight's columns of a row (a team's totals and per-vehicle figures);
 * :mod:`.dataset`: the incremental Parquet dataset of the results;
 * :mod:`.report`: ``summary.md``, the printed table and the figures.
 """
