@@ -242,3 +242,23 @@ def test_a_team_flight_gives_the_team_totals_and_each_vehicle_in_team_order():
     # a file's team (no axis): the rows name it as the axis would
     assert {k: flight_columns(result, team=False)[k] for k in ("team", "vehicles")} == \
         {"team": "q1@r5,q2@r3,q3@r4", "vehicles": 3}
+
+
+def test_the_synthesis_of_a_team_row_gives_its_cost_and_a_persistent_row_its_gap():
+    import dataclasses
+
+    from quadlab import load_environment, synthesize
+    from quadlab.campaign.engine import synthesize_once
+
+    env = load_environment(SURVEILLANCE)
+    makespan = dataclasses.replace(env, cost="makespan")
+    s = synthesize_once(makespan, env.mission, "worst-case", None, team="q1@r5,q2@r3")
+    direct = synthesize(env, team="q1@r5,q2@r3", cost="makespan").summary()["worst_case_makespan"]
+    assert s.error is None and s.figures() == {"worst_case_distance": None, "worst_case_makespan": pytest.approx(direct)}
+    s = synthesize_once(env, env.mission, "worst-case", None, team="q1@r5,q2@r3")
+    assert s.figures() == {"worst_case_distance": pytest.approx(synthesize(env, team="q1@r5,q2@r3").minmax_policy.worst_case)}
+    s = synthesize_once(env, PERSISTENT, "worst-case", None)
+    assert s.persistent and s.figures() == {"worst_case_distance": None,
+                                            "worst_case_gap": pytest.approx(synthesize(env, PERSISTENT).worst_case_gap)}
+    s = synthesize_once(env, "G F rwd1", "worst-case", None)  # the adversary shows rwd2 at r1 for ever
+    assert s.error.startswith("no policy guarantees the mission 'G F rwd1'") and s.figures()["worst_case_gap"] is None
