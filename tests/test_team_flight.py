@@ -120,6 +120,19 @@ def test_the_fast_loop_flies_the_same_team_plan(team, flight):
     assert fast.min_vehicle_separation >= 2 * team.environment.robot.radius
 
 
+def test_a_team_flight_stopped_by_the_wall_clock_says_so(team):
+    from quadlab.errors import FlightConfigError
+    from quadlab.simulation import FlightConfig, simulate
+
+    C = team.control_automaton
+    with pytest.raises(FlightConfigError, match="wall_timeout"):
+        simulate(team.environment, team.graph, C, FlightConfig(fidelity="fast"), wall_timeout=-1.0)
+    cut = simulate(team.environment, team.graph, C, FlightConfig(fidelity="fast"), wall_timeout=1e-6)
+    assert not cut.accepted and not cut.success and math.isnan(cut.makespan_s)
+    assert cut.failures[0].startswith("wall-clock timeout") and "mission not accepted" in cut.failures
+    assert json.loads(cut.to_json())["makespan_s"] is None
+
+
 def test_a_team_of_one_flies_as_today():
     from quadlab.simulation import FlightConfig, ProjectorConfig, simulate
 
