@@ -38,10 +38,19 @@ def meshcat():
 
 
 @pytest.fixture(scope="module")
-def flight(team, meshcat):
+def flight(team):
     from quadlab.simulation import FlightConfig, simulate
 
-    return simulate(team.environment, team.graph, team.control_automaton, FlightConfig(), meshcat=meshcat)
+    return simulate(team.environment, team.graph, team.control_automaton, FlightConfig())
+
+
+@pytest.fixture(scope="module")
+def fast_flight(team, meshcat):
+    """The fast loop's flight of the same team, drawn in a live meshcat."""
+    from quadlab.simulation import FlightConfig, simulate
+
+    return simulate(team.environment, team.graph, team.control_automaton, FlightConfig(fidelity="fast", seed=3),
+                    meshcat=meshcat)
 
 
 def test_two_vehicles_fly_their_plan_apart_and_accepted(team, flight):
@@ -89,7 +98,7 @@ def test_a_round_starts_when_every_flying_vehicle_has_sensed_and_holders_hover(f
                 assert np.min(held[:, 2]) > 0.95 * Profile().altitude, (v, s)
 
 
-def test_the_json_and_the_meshcat_page_name_every_vehicle(flight, meshcat):
+def test_the_json_and_the_meshcat_page_name_every_vehicle(flight, fast_flight, meshcat):
     from quadlab.viz.meshcat_page import annotated_page, team_caption
     from quadlab.viz.palette import vehicle_colors
 
@@ -103,16 +112,14 @@ def test_the_json_and_the_meshcat_page_name_every_vehicle(flight, meshcat):
     for v in ("q1", "q2"):  # each vehicle's own trail, planned legs and shadow in the scene
         for part in ("trail/0", "plans/0", "shadow"):
             assert meshcat.HasPath(f"/quadlab/vehicles/{v}/{part}"), (v, part)
-    assert flight.html is None  # not recorded
+    assert fast_flight.html is None  # drawn live, not recorded
     page = annotated_page("<html><body></body></html>", load_environment(SURVEILLANCE), team_caption("Team <b>", "pid", flight), vehicles=["q1", "q2"])
     assert "vehicle q1" in page and "vehicle q2" in page and "Team &lt;b&gt;" in page
     assert all(c in page for c in colours.values())
 
 
-def test_the_fast_loop_flies_the_same_team_plan(team, flight):
-    from quadlab.simulation import FlightConfig, simulate
-
-    fast = simulate(team.environment, team.graph, team.control_automaton, FlightConfig(fidelity="fast", seed=3))
+def test_the_fast_loop_flies_the_same_team_plan(team, flight, fast_flight):
+    fast = fast_flight
     assert fast.success and fast.to_dict()["fidelity"] == "fast" and "fidelity" not in flight.to_dict()
     assert fast.rounds == flight.rounds  # the same adversary, round by round
     for r in fast.vehicles.values():
