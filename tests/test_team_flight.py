@@ -172,6 +172,7 @@ def test_scripted_team_observations_are_checked_before_flying(team):
     (["--observe", "base,rwd1"], ["--observe", "VEHICLE=PROPERTY"]),
     (["--observe", "q1=base,q2=rwd3/q1=rwd9"], ["--observe", "round 2", "rwd9"]),
     (["--observe", "q1=base,q2=rwd3/q1=rwd2"], ["--observe", "run out"]),
+    (["--formula", "rwd1"], ["no joint policy guarantees the mission", "nothing to fly"]),
 ])
 def test_team_flight_options_that_cannot_work_give_one_line(cli, options, needles):
     res = cli("simulate", SURVEILLANCE, "--team", TEAM, *options)

@@ -7,7 +7,7 @@ import dataclasses
 import json
 
 from quadlab.cli import persistent_commands
-from quadlab.cli.team_commands import is_team, one_vehicle_rounds, parse_rounds, team_args
+from quadlab.cli.team_commands import is_team, one_vehicle_rounds, parse_rounds, refuse_unguaranteed, team_args
 from quadlab.errors import InputError
 from quadlab.simulation.flight_config import ProjectorConfig
 from quadlab.cli._common import (
@@ -129,6 +129,7 @@ def team_flight_config(s, args, config):
 
     if args.cycles is not None:
         raise UsageError("--cycles: a team of two or more flies co-safe missions only")
+    refuse_unguaranteed(s, "nothing to fly")
     refuse_unflyable(s)
     check_team_config(config)
     if args.observe is None:

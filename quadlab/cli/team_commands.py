@@ -7,7 +7,8 @@ import json
 
 from quadlab.cli._common import UsageError, escape, say
 
-__all__ = ["is_team", "one_vehicle_rounds", "parse_rounds", "team_args", "team_kwargs", "team_run", "team_synthesize"]
+__all__ = ["is_team", "one_vehicle_rounds", "parse_rounds", "refuse_unguaranteed", "team_args", "team_kwargs", "team_run",
+           "team_synthesize"]
 
 
 def team_args(q) -> None:
@@ -62,6 +63,13 @@ def one_vehicle_rounds(text: str, s) -> list[str]:
             raise UsageError(f"--observe: round {k + 1}: the team is {name} alone; got {', '.join(sorted(obs))}")
         out.append(obs[name])
     return out
+
+
+def refuse_unguaranteed(s, consequence: str) -> None:
+    """One line (status 2) if the objective needs a guarantee and no joint policy gives one."""
+    if s.objective.needs_guarantee and not s.minmax_policy.realizable:
+        raise UsageError(f"{escape(s.environment.source)}: no joint policy guarantees the mission (J* = infinity); "
+                         f"{consequence}")
 
 
 def _names(move) -> str:
