@@ -152,10 +152,11 @@ class TeamSynthesis:
 
 
 def refuse_team_flight(s) -> None:
-    """A team of two or more is not flown in Drake yet: one line (status 2), before any simulation."""
+    """Campaigns do not fly a team of two or more yet: one line (status 2), before any simulation
+    (``quadlab simulate`` and :func:`quadlab.simulation.simulate` fly it)."""
     if isinstance(s, TeamSynthesis):
-        raise InputError(f"{s.environment.source}: a team of {len(s.team)} quadrotors is synthesised and run "
-                         "(quadlab synthesize/run), but not flown in Drake yet; fly a team of one")
+        raise InputError(f"{s.environment.source}: a campaign does not fly a team of {len(s.team)} quadrotors yet "
+                         "(quadlab simulate --team does); fly a team of one")
 
 
 def _round(x):
