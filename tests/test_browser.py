@@ -7,7 +7,9 @@
   notebook 5, where the observation widget is played through Run 2 and shows a
   refused observation; notebook 2's pair selector redraws its figure; notebook
   7's meshcat iframe draws a non-blank canvas; notebook 9's slider redraws the
-  policy's route at two values; notebook 10's campaign cell runs a second time.
+  policy's route at two values; notebook 10's campaign cell runs a second time;
+* a team's meshcat page (``quadlab simulate --team ... --html``) names its
+  vehicles and draws each in its own colour.
 
 Debian's ``chromium`` is the browser (no Playwright download).  Under
 ``CI=true`` a missing browser fails; elsewhere these tests skip with the reason.
@@ -455,3 +457,37 @@ def test_notebook10_campaign_cell_runs_again_on_the_same_cluster(lab):
     assert "without encryption" not in (lab.root / "lab.log").read_text()     # kernels on Unix sockets
     assert not list(lab.root.glob("kernel-ipc*"))                              # and not in the notebooks' folder
     pg.close()
+
+
+# ---------------------------------------------------------------------------- a team's meshcat page
+
+
+def test_team_meshcat_page_draws_each_vehicle_in_its_colour(browser, tmp_path):
+    """A team's recorded flight (``quadlab simulate --team ... --html``): the legend names both
+    vehicles, and the scene shows q1's purple and q2's orange (no property of the map has either)."""
+    import io
+
+    import numpy as np
+    from PIL import Image
+
+    page = tmp_path / "team.html"
+    from quadlab.cli import main
+
+    assert main(["simulate", str(SURVEILLANCE), "--team", "q1@r5,q2@r3", "--fidelity", "fast", "--html", str(page)]) == 0
+    pg = browser.new_page(viewport={"width": 1000, "height": 700})
+    pg.goto(page.as_uri())
+    legend = pg.locator(".quadlab-legend")
+    legend.wait_for(timeout=30_000)
+    assert "vehicle q1" in legend.inner_text() and "vehicle q2" in legend.inner_text()
+    pg.locator("canvas").first.wait_for(timeout=30_000)
+    pg.wait_for_timeout(8000)  # the recording plays: both vehicles fly their first legs
+    pixels = np.asarray(Image.open(io.BytesIO(pg.screenshot())).convert("RGB"), dtype=float)
+    pixels = pixels[260:, :]  # below the legend box, which has the same swatches
+    r, g, b = pixels[..., 0], pixels[..., 1], pixels[..., 2]
+    purple = np.nonzero((r - g > 40) & (b - g > 40))[1]      # q1's #7b2d8e, however meshcat's lights brighten it
+    orange = np.nonzero((r > 150) & (g > 60) & (g < r - 50) & (b < g - 30))[1]  # q2's #e07b00
+    pg.close()
+    # q1 (body and trail) flies on the map's left (r5 -> r1), q2 on its right (r3 -> r4); a single
+    # vehicle's page has a purple trail and orange plans too, but both beside the one vehicle
+    assert len(purple) > 20 and len(orange) > 20, (len(purple), len(orange))
+    assert purple.mean() < 0.4 * pixels.shape[1] < 0.6 * pixels.shape[1] < orange.mean(), (purple.mean(), orange.mean())
