@@ -38,10 +38,19 @@ def meshcat():
 
 
 @pytest.fixture(scope="module")
-def flight(team, meshcat):
+def flight(team):
     from quadlab.simulation import FlightConfig, simulate
 
-    return simulate(team.environment, team.graph, team.control_automaton, FlightConfig(), meshcat=meshcat)
+    return simulate(team.environment, team.graph, team.control_automaton, FlightConfig())
+
+
+@pytest.fixture(scope="module")
+def fast_flight(team, meshcat):
+    """The fast loop's flight of the same team, drawn in a live meshcat."""
+    from quadlab.simulation import FlightConfig, simulate
+
+    return simulate(team.environment, team.graph, team.control_automaton, FlightConfig(fidelity="fast", seed=3),
+                    meshcat=meshcat)
 
 
 def test_two_vehicles_fly_their_plan_apart_and_accepted(team, flight):
@@ -89,7 +98,7 @@ def test_a_round_starts_when_every_flying_vehicle_has_sensed_and_holders_hover(f
                 assert np.min(held[:, 2]) > 0.95 * Profile().altitude, (v, s)
 
 
-def test_the_json_and_the_meshcat_page_name_every_vehicle(flight, meshcat):
+def test_the_json_and_the_meshcat_page_name_every_vehicle(flight, fast_flight, meshcat):
     from quadlab.viz.meshcat_page import annotated_page, team_caption
     from quadlab.viz.palette import vehicle_colors
 
@@ -103,21 +112,32 @@ def test_the_json_and_the_meshcat_page_name_every_vehicle(flight, meshcat):
     for v in ("q1", "q2"):  # each vehicle's own trail, planned legs and shadow in the scene
         for part in ("trail/0", "plans/0", "shadow"):
             assert meshcat.HasPath(f"/quadlab/vehicles/{v}/{part}"), (v, part)
-    assert flight.html is None  # not recorded
+    assert fast_flight.html is None  # drawn live, not recorded
     page = annotated_page("<html><body></body></html>", load_environment(SURVEILLANCE), team_caption("Team <b>", "pid", flight), vehicles=["q1", "q2"])
     assert "vehicle q1" in page and "vehicle q2" in page and "Team &lt;b&gt;" in page
     assert all(c in page for c in colours.values())
 
 
-def test_the_fast_loop_flies_the_same_team_plan(team, flight):
-    from quadlab.simulation import FlightConfig, simulate
-
-    fast = simulate(team.environment, team.graph, team.control_automaton, FlightConfig(fidelity="fast", seed=3))
+def test_the_fast_loop_flies_the_same_team_plan(team, flight, fast_flight):
+    fast = fast_flight
     assert fast.success and fast.to_dict()["fidelity"] == "fast" and "fidelity" not in flight.to_dict()
     assert fast.rounds == flight.rounds  # the same adversary, round by round
     for r in fast.vehicles.values():
         assert abs(r.flown_distance - r.planned_distance) <= 0.02 * r.planned_distance and r.max_tracking_error < 0.02
     assert fast.min_vehicle_separation >= 2 * team.environment.robot.radius
+
+
+def test_a_team_flight_stopped_by_the_wall_clock_says_so(team):
+    from quadlab.errors import FlightConfigError
+    from quadlab.simulation import FlightConfig, simulate
+
+    C = team.control_automaton
+    with pytest.raises(FlightConfigError, match="wall_timeout"):
+        simulate(team.environment, team.graph, C, FlightConfig(fidelity="fast"), wall_timeout=-1.0)
+    cut = simulate(team.environment, team.graph, C, FlightConfig(fidelity="fast"), wall_timeout=1e-6)
+    assert not cut.accepted and not cut.success and math.isnan(cut.makespan_s)
+    assert cut.failures[0].startswith("wall-clock timeout") and "mission not accepted" in cut.failures
+    assert json.loads(cut.to_json())["makespan_s"] is None
 
 
 def test_a_team_of_one_flies_as_today():
@@ -152,6 +172,7 @@ def test_scripted_team_observations_are_checked_before_flying(team):
     (["--observe", "base,rwd1"], ["--observe", "VEHICLE=PROPERTY"]),
     (["--observe", "q1=base,q2=rwd3/q1=rwd9"], ["--observe", "round 2", "rwd9"]),
     (["--observe", "q1=base,q2=rwd3/q1=rwd2"], ["--observe", "run out"]),
+    (["--formula", "rwd1"], ["no joint policy guarantees the mission", "nothing to fly"]),
 ])
 def test_team_flight_options_that_cannot_work_give_one_line(cli, options, needles):
     res = cli("simulate", SURVEILLANCE, "--team", TEAM, *options)
