@@ -110,6 +110,11 @@ class TeamSynthesis:
         worst = max((int(k) for k in P.initial), key=lambda k: values[k])
         return C.output(worst, C.initial_places(worst))
 
+    def flight_refusal(self) -> str | None:
+        """Why the team's policy cannot be flown (None: it can): the single vehicle's rule
+        (:meth:`quadlab.objectives.Objective.flight_refusal`)."""
+        return self.objective.flight_refusal(self)  # type: ignore[arg-type]
+
     def sizes(self) -> dict:
         S, A, P = self.structure, self.fsa, self.product
         return {
@@ -147,10 +152,11 @@ class TeamSynthesis:
 
 
 def refuse_team_flight(s) -> None:
-    """A team of two or more is not flown in Drake yet: one line (status 2), before any simulation."""
+    """Campaigns do not fly a team of two or more yet: one line (status 2), before any simulation
+    (``quadlab simulate`` and :func:`quadlab.simulation.simulate` fly it)."""
     if isinstance(s, TeamSynthesis):
-        raise InputError(f"{s.environment.source}: a team of {len(s.team)} quadrotors is synthesised and run "
-                         "(quadlab synthesize/run), but not flown in Drake yet; fly a team of one")
+        raise InputError(f"{s.environment.source}: a campaign does not fly a team of {len(s.team)} quadrotors yet "
+                         "(quadlab simulate --team does); fly a team of one")
 
 
 def _round(x):

@@ -2,8 +2,8 @@
 
 The driver (this process) expands the campaign file, loads every environment
 (a bad one is an error before anything runs), and submits to a Dask cluster
-one synthesis task per distinct (environment, mission, objective, budget) and
-one flight task per row, each flight depending on its synthesis, so the
+one synthesis task per distinct (environment, mission, objective, budget,
+sensing, team) and one flight task per row, each flight depending on its synthesis, so the
 synthesis travels to the workers with the tasks (workers need quadlab
 installed, nothing else).  As flights finish, their rows go into the Parquet
 dataset in batches (:mod:`quadlab.campaign.dataset`).
@@ -38,8 +38,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from quadlab.campaign import folder
+from quadlab.campaign.axes import check_cycles, check_teams
 from quadlab.campaign.cluster import check_where, connect, local_cluster
 from quadlab.campaign.dataset import DatasetWriter, error_row, finished_flights
+from quadlab.campaign.rows import flight_columns
 from quadlab.errors import CampaignError
 from quadlab.campaign.spec import CampaignSpec, CampaignSpecError, load_spec
 from quadlab.io.writing import write_text
@@ -92,58 +94,114 @@ class CampaignResult:
 
 @dataclass
 class _Synthesis:
-    """A synthesis as it travels to the flights: the objects, or why there are none."""
+    """A synthesis as it travels to the flights: the objects, or why there are none.
+
+    ``worst_case`` is J* (m) of a co-safe mission, ``worst_case_gap`` the
+    guaranteed gap (m) of a persistent one (None where there is none)."""
 
     environment: object = None
     graph: object = None
     control_automaton: object = None
     worst_case: float | None = None
     error: str | None = None
+    worst_case_gap: float | None = None
+    persistent: bool = False
+    makespan: bool = False  # a team's makespan cost: ``worst_case`` is J* in metres of makespan
+
+    def figures(self) -> dict:
+        """The synthesis' columns of a row: ``worst_case_distance``, and ``worst_case_gap``
+        on a persistent mission, ``worst_case_makespan`` (instead of the distance) on a
+        team's makespan cost."""
+        if self.makespan:
+            return {"worst_case_distance": None, "worst_case_makespan": self.worst_case}
+        out = {"worst_case_distance": self.worst_case}
+        if self.persistent:
+            out["worst_case_gap"] = self.worst_case_gap
+        return out
+
+
+def _finite(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None
 
 
 def synthesize_once(env, formula: str, objective: str, budget: float | None,
-                    sensing: str = "projector") -> _Synthesis:
-    """The synthesis shared by every flight of one (environment, mission, objective, budget, sensing)."""
+                    sensing: str = "projector", team: str | None = None) -> _Synthesis:
+    """The synthesis shared by every flight of one (environment, mission, objective, budget, sensing, team)."""
     from quadlab.synthesis import synthesize
 
     try:
-        kw = {"sensing": sensing} if sensing != "projector" else {}
+        kw: dict = {"sensing": sensing} if sensing != "projector" else {}
+        if team is not None:
+            kw["team"] = team
         s = synthesize(env, formula, objective=objective, budget=budget, **kw)
-        from quadlab.team_synthesis import refuse_team_flight
-
-        refuse_team_flight(s)  # a team of two or more is not flown yet
     except Exception as exc:  # a row's error, not a crash of the campaign
         return _Synthesis(error=_one_line(exc))
-    wc = float(s.minmax_policy.worst_case)
+    return _flyable(env, s, team is not None)
+
+
+def _flyable(env, s, team: bool) -> _Synthesis:
+    """What the flights of the synthesis ``s`` take, or why they cannot fly."""
+    from quadlab.objectives.persistent.persistent_synthesis import PersistentSynthesis
+
+    if isinstance(s, PersistentSynthesis):  # flown for the rows' cycles (:func:`fly`)
+        gap = _finite(s.worst_case_gap)
+        if s.control_automaton is None:
+            return _Synthesis(error=f"no policy guarantees the mission {s.formula!r} (worst-case gap = infinity); "
+                                    "nothing to fly", persistent=True)
+        return _Synthesis(env, s.graph, s.control_automaton, None, worst_case_gap=gap, persistent=True)
+    wc = _finite(float(s.minmax_policy.worst_case))
+    makespan = team and "worst_case_makespan" in s.summary()  # the cost the team's J* is in
     refusal = s.flight_refusal()  # the rule of ``quadlab simulate`` too
     if refusal is not None:
-        return _Synthesis(worst_case=None, error=refusal)
+        return _Synthesis(worst_case=None, error=refusal, makespan=makespan)
     # the flights' floor shows the file's properties (with the camera, the policy reads what it reports)
-    return _Synthesis(env, s.graph, s.control_automaton, wc if math.isfinite(wc) else None)
+    return _Synthesis(env, s.graph, s.control_automaton, wc, makespan=makespan)
 
 
 def fly(synthesis: _Synthesis, params: dict, timeout_s: float | None) -> tuple[dict, float]:
     """Fly one row; returns ``(row, seconds of the simulate call)``.  Never raises:
-    a failure is a row with status ``failed``, an exception one with ``error``."""
+    a failure is a row with status ``failed``, an exception one with ``error``.
+    A row with ``cycles`` flies the persistent policy until its optimising
+    proposition has been shown that many times (``quadlab simulate --cycles``)
+    and carries the flown ``gaps``."""
     worker = _worker_name()
     if synthesis.error is not None:
-        return error_row(params, synthesis.error, worker, synthesis.worst_case), 0.0
+        return _error_row(params, synthesis.error, worker, synthesis), 0.0
     from quadlab.simulation import FlightConfig, simulate
 
     t0 = time.perf_counter()
     try:
         names = (*FlightConfig.PARAMETERS, *(k for k in FlightConfig.OPTIONAL_PARAMETERS if k in params))
         config = FlightConfig.from_parameters(**{k: params[k] for k in names})
-        result = simulate(synthesis.environment, synthesis.graph, synthesis.control_automaton, config,
+        C = limit = _cycle_limit(synthesis, params.get("cycles"))
+        result = simulate(synthesis.environment, synthesis.graph, C or synthesis.control_automaton, config,
                           wall_timeout=timeout_s)
+        columns = flight_columns(result, team="team" in params)
     except Exception as exc:
-        return error_row(params, _one_line(exc), worker, synthesis.worst_case), time.perf_counter() - t0
+        return _error_row(params, _one_line(exc), worker, synthesis), time.perf_counter() - t0
     seconds = time.perf_counter() - t0
     row = dict(params)
-    row.update(result.to_dict())
-    row.update(worst_case_distance=synthesis.worst_case, status="success" if result.success else "failed",
-               error=None, worker=worker)
+    row.update(columns)
+    if limit is not None:  # as ``simulate --cycles --json`` gives them
+        row["gaps"] = [round(g, 9) for g in limit.last_run.gaps] if limit.last_run is not None else []
+    row.update(**synthesis.figures(), status="success" if result.success else "failed", error=None, worker=worker)
     return row, seconds
+
+
+def _error_row(params: dict, message: str, worker: str, synthesis: _Synthesis) -> dict:
+    figures = synthesis.figures()
+    return error_row(params, message, worker, figures.pop("worst_case_distance"), **figures)
+
+
+def _cycle_limit(synthesis: _Synthesis, cycles: int | None):
+    """The persistent policy as a flight of ``cycles`` cycles (None for a co-safe mission)."""
+    if not synthesis.persistent:
+        return None
+    from quadlab.controller.persistent_control import CycleLimit
+
+    if cycles is None:  # prepare() refuses a persistent mission without the axis; a row given directly
+        raise CampaignError("cycles: the mission is persistent, so a flight never ends: give the row its cycles")
+    return CycleLimit(synthesis.control_automaton, int(cycles))
 
 
 def _one_line(exc: BaseException) -> str:
@@ -212,6 +270,8 @@ def prepare(spec: CampaignSpec, out: Path) -> _Prepared:
             where = f"missions[{spec.missions.index('file')}]"
             raise CampaignSpecError(f"{spec.source}: {where}: 'file', but environment {axis.name} has no mission; "
                                     "give the missions as formulas")
+    check_teams(spec, envs)
+    check_cycles(spec, missions)
     return _Prepared(spec, envs, texts, paths, missions, spec.digest(texts))
 
 
@@ -409,7 +469,8 @@ def _fly_all(client, prepared: _Prepared, writer: DatasetWriter, result: Campaig
         r = next(todo, None)
         if r is None:
             return False
-        key = (r["environment"], r["mission"], r["objective"], r["budget"], r.get("sensing", "projector"))
+        key = (r["environment"], r["mission"], r["objective"], r["budget"], r.get("sensing", "projector"),
+               r.get("team"))
         if key not in syntheses:
             env = prepared.environments[names[r["environment"]]]
             syntheses[key] = client.submit(synthesize_once, env, *key[1:], key=f"synthesis-{tag}-{len(syntheses)}",
