@@ -37,7 +37,7 @@ import numpy as np
 from quadlab.simulation.config import FlightConfigError, LqrWeights, PidGains
 from quadlab.simulation.tracking import LqrController, PidController
 from quadlab.simulation.flight_config import FlightConfig
-from quadlab.simulation.projector import Projector
+from quadlab.simulation.projector import Projector, add_projector
 from quadlab.simulation.sensing import Imu, MotionCapture, PositionKalmanFilter
 from quadlab.simulation.supervisor import Supervisor
 from quadlab.simulation.trajectory import add_plan_source, vertical_plan
@@ -242,12 +242,8 @@ def _add_mission(builder, env, E, C, config: FlightConfig, plant, params, p0, ra
         max_acceleration=pr.max_acceleration, climb_speed=pr.climb_speed, hover_time=pr.hover_time,
         tolerance=pr.tolerance, rest_speed=pr.rest_speed, land=pr.land, max_time=config.max_time,
         abort_distance=pr.abort_distance, rate=rate, on_plan=on_plan, camera=camera))
-    projector = builder.AddNamedSystem("projector", Projector(env, config.projector, seed=config.seed, run=run,
-                                                              rate=rate))
+    projector = add_projector(builder, env, config, run, supervisor, rate)
     connect = builder.Connect
-    connect(projector.GetOutputPort("properties"), supervisor.GetInputPort("properties"))
-    connect(projector.GetOutputPort("acknowledged_visit"), supervisor.GetInputPort("acknowledged_visit"))
-    connect(supervisor.GetOutputPort("sensing"), projector.get_input_port())
     mission = _Mission(run, supervisor, projector, setpoint, camera=camera, plant=plant, params=params)
     if camera is not None:
         from quadlab.simulation.camera import add_camera

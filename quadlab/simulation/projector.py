@@ -29,7 +29,7 @@ from pydrake.systems.framework import LeafSystem
 from quadlab.simulation.flight_config import PROJECTOR_MODES, ProjectorConfig
 from quadlab.simulation.sensing import PROJECTOR_STREAM
 
-__all__ = ["PROJECTOR_MODES", "Projector"]
+__all__ = ["PROJECTOR_MODES", "Projector", "add_projector"]
 
 
 class Projector(LeafSystem):
@@ -120,3 +120,14 @@ class Projector(LeafSystem):
         prop = self.choose(self._region_ids[k], visit)
         discrete_state.get_mutable_vector(self._shown).SetAtIndex(k, float(self._props.index(prop)))
         discrete_state.get_mutable_vector(self._ack).SetAtIndex(0, float(visit))
+
+
+def add_projector(builder, env, config, run, supervisor, rate: float) -> Projector:
+    """The flight's projector (``config``: a FlightConfig) in ``builder``, wired both ways to a
+    supervisor (its ``sensing`` output in, ``properties`` and ``acknowledged_visit`` out)."""
+    projector = builder.AddNamedSystem("projector", Projector(env, config.projector, seed=config.seed, run=run,
+                                                              rate=rate))
+    builder.Connect(projector.GetOutputPort("properties"), supervisor.GetInputPort("properties"))
+    builder.Connect(projector.GetOutputPort("acknowledged_visit"), supervisor.GetInputPort("acknowledged_visit"))
+    builder.Connect(supervisor.GetOutputPort("sensing"), projector.get_input_port())
+    return projector

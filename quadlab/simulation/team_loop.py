@@ -22,7 +22,7 @@ import numpy as np
 from quadlab.simulation.config import FlightConfigError, LqrWeights, PidGains
 from quadlab.simulation.flight_config import FAST_RATES, FlightConfig
 from quadlab.simulation.loop import _gust_source, _true_attitude, start_meshcat
-from quadlab.simulation.projector import Projector
+from quadlab.simulation.projector import Projector, add_projector
 from quadlab.simulation.sensing import Imu, MotionCapture, PositionKalmanFilter
 from quadlab.simulation.team_supervisor import TeamFlightRun, TeamSupervisor
 from quadlab.simulation.tracking import LqrController, PidController
@@ -82,12 +82,8 @@ def build_team_loop(env, E, C, config: FlightConfig, *, meshcat=None, meshcat_ho
         cruise_speed=pr.cruise_speed, max_acceleration=pr.max_acceleration, climb_speed=pr.climb_speed,
         hover_time=pr.hover_time, tolerance=pr.tolerance, rest_speed=pr.rest_speed, land=pr.land,
         max_time=config.max_time, abort_distance=pr.abort_distance, rate=rate))
-    projector = builder.AddNamedSystem("projector", Projector(env, config.projector, seed=config.seed, run=run,
-                                                              rate=rate))
+    projector = add_projector(builder, env, config, run, supervisor, rate)
     connect = builder.Connect
-    connect(projector.GetOutputPort("properties"), supervisor.GetInputPort("properties"))
-    connect(projector.GetOutputPort("acknowledged_visit"), supervisor.GetInputPort("acknowledged_visit"))
-    connect(supervisor.GetOutputPort("sensing"), projector.get_input_port())
     for v, part in zip(vehicles, parts):
         connect(part.estimate, supervisor.GetInputPort(f"estimate_{v}"))
     loop = TeamLoop(diagram=None, vehicles=vehicles, plants=[p.plant for p in parts], starts=[p.p0 for p in parts],
