@@ -27,6 +27,7 @@ from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 from quadlab.abstraction.environment_graph import edge_path
 from quadlab.errors import InputError, ObservationError
 from quadlab.simulation.config import check_profile
+from quadlab.simulation.supervisor import MissionStatus
 from quadlab.simulation.trajectory import FlightPlan, hold_plan, path_plan, vertical_plan
 
 __all__ = ["TeamFlightRun", "TeamStatus", "TeamSupervisor"]
@@ -142,11 +143,9 @@ class TeamStatus:
     accepted: bool = False
     failure: str | None = None
 
-    def __deepcopy__(self, memo):
-        return self
-
-    def event(self, t: float, kind: str, detail: str = "") -> TeamStatus:
-        return replace(self, events=self.events + ((float(t), kind, detail),))
+    # immutable, copied as itself; events appended as a single vehicle's are
+    __deepcopy__ = MissionStatus.__deepcopy__
+    event = MissionStatus.event
 
     def set(self, i: int, **fields) -> TeamStatus:
         """Change vehicle ``i``'s entries of the per-vehicle tuples."""
