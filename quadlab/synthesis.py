@@ -300,13 +300,14 @@ def synthesize(
     if not isinstance(env, Environment):
         env = load_environment(env)
     env = _sensed(env, sensing)
-    persistent = _persistent(env, formula, goal, acceptance, alphabet, strict, max_states, graph, optimise)
+    from quadlab.team_synthesis import synthesize_team, wants_team
+
+    teamed = dict(team=team, team_separation=team_separation, cost=cost) if wants_team(env, formula, team, team_separation, cost) else None
+    persistent = _persistent(env, formula, goal, acceptance, alphabet, strict, max_states, graph, optimise, teamed)
     if persistent is not None:
         return persistent
     formula = _mission(env, formula)
-    from quadlab.team_synthesis import synthesize_team, wants_team
-
-    if wants_team(env, formula, team, team_separation, cost):
+    if teamed is not None:
         return synthesize_team(env, formula, team=team, team_separation=team_separation, cost=cost, acceptance=acceptance,
                                alphabet=alphabet, strict=strict, max_states=max_states, graph=graph, thr=thr,
                                objective=goal)  # the goal carries the budget
@@ -367,15 +368,25 @@ def _unknown_atoms(env: Environment, tree, formula: str, strict: bool) -> tuple[
     return unknown
 
 
-def _persistent(env, formula, objective: Objective, acceptance, alphabet, strict, max_states, graph, optimise):
+def _persistent(env, formula, objective: Objective, acceptance, alphabet, strict, max_states, graph, optimise, teamed=None):
     """The persistent pipeline's result for a persistent mission (the objective
     solves it by its mission class); None for an scLTL one (after refusing an
-    ``optimise`` that would have no meaning there)."""
+    ``optimise`` that would have no meaning there).  ``teamed``: the team's
+    keywords when a team is involved (its persistent pipeline)."""
     from quadlab.objectives.persistent.persistent_synthesis import persistent_mission, synthesize_persistent
 
     mission = persistent_mission(env, formula, optimise, acceptance)
     if mission is None:
         return None
+    if teamed is not None:
+        from quadlab.objectives.persistent.team_persistent import synthesize_team_persistent
+
+        where = None
+        if formula is None and optimise is None and env.optimise is not None:
+            optimise, where = env.optimise, f"{env.source}: optimise"
+        return synthesize_team_persistent(env, env.mission if formula is None else formula, mission, objective=objective,
+                                          optimise=optimise, where=where, graph=graph, strict=strict,
+                                          max_states=max_states, **teamed)
     unknown = _unknown_atoms(env, mission.formula, mission.formula.source or "", strict)
     return synthesize_persistent(env, formula, mission=mission, objective=objective, optimise=optimise, alphabet=alphabet,
                                  max_states=max_states, graph=graph, unknown_atoms=unknown)

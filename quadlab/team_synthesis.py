@@ -200,6 +200,31 @@ def _check_vehicle_atoms(formula: str, tree, team) -> None:
                                f"({', '.join(sorted(names))})", length=len(node.name))
 
 
+def team_settings(env, team, cost, team_separation, goal) -> tuple[tuple[Vehicle, ...], str, float | None]:
+    """The team, its cost and its separation: the parameters' (``team``, ``cost``,
+    ``team_separation``), else the file's; refused in one line naming the parameter."""
+    if isinstance(team, str):
+        team = parse_team_option(team, env)
+    team = tuple(team) if team is not None else (env.team or (Vehicle("q1", env.initial_region),))
+    cost = cost if cost is not None else (env.cost or "total-distance")
+    if cost not in COSTS:
+        raise InputError.naming("{cost}: expected one of {costs}, got {got}", ("cost",), costs=", ".join(COSTS),
+                                got=repr(cost))
+    if cost == "makespan" and not isinstance(goal, WorstCase):
+        raise ObjectiveError.naming("{cost}: the makespan cost applies to the worst-case objective only, not to {name}",
+                                    ("cost",), name=goal.name)
+    if team_separation is not None and (isinstance(team_separation, bool) or not team_separation >= 0):
+        raise InputError.naming("{team_separation}: expected a distance >= 0 (m), got {got}", ("team_separation",),
+                                got=repr(team_separation))
+    return team, cost, team_separation if team_separation is not None else env.team_separation
+
+
+def _alone(env, team, formula: str):
+    """A team of one as the single vehicle: the environment with the vehicle's initial region, ``p@q1`` read as ``p``."""
+    plain = dataclasses.replace(env, initial_region=team[0].initial_region, team=None, team_separation=None, cost=None)
+    return plain, _VEHICLE_ATOM.sub(lambda m: m.group(1), formula)
+
+
 def synthesize_team(env, formula: str, *, team=None, team_separation=None, cost=None, acceptance="informative",
                     strict=False, max_states=None, graph=None, thr=0.0, objective="worst-case", budget=None,
                     budget_resolution=None, **single):
@@ -207,30 +232,43 @@ def synthesize_team(env, formula: str, *, team=None, team_separation=None, cost=
     from quadlab.synthesis import UnknownAtomsWarning, synthesize
 
     goal = as_objective(objective, budget=budget, budget_resolution=budget_resolution)
-    if isinstance(team, str):
-        team = parse_team_option(team, env)
-    team = tuple(team) if team is not None else (env.team or (Vehicle("q1", env.initial_region),))
-    cost = cost if cost is not None else (env.cost or "total-distance")
-    if cost not in COSTS:
-        raise InputError(f"--cost: expected one of {', '.join(COSTS)}, got {cost!r}")
-    if cost == "makespan" and not isinstance(goal, WorstCase):
-        raise ObjectiveError(f"--cost: the makespan cost applies to the worst-case objective only, not to {goal.name}")
-    if team_separation is not None and (isinstance(team_separation, bool) or not team_separation >= 0):
-        raise InputError(f"--team-separation: expected a distance >= 0 (m), got {team_separation!r}")
-    sep = team_separation if team_separation is not None else env.team_separation
+    team, cost, sep = team_settings(env, team, cost, team_separation, goal)
     tree = check_co_safe(parse(formula))
     _check_vehicle_atoms(formula, tree, team)
     limits = {} if max_states is None else {"max_states": max_states}
     common = dict(acceptance=acceptance, strict=strict, graph=graph, thr=thr, objective=goal, **limits, **single)
     if len(team) == 1:
-        plain = dataclasses.replace(env, initial_region=team[0].initial_region, team=None, team_separation=None, cost=None)
-        text = _VEHICLE_ATOM.sub(lambda m: m.group(1), formula)
+        plain, text = _alone(env, team, formula)
         with warnings.catch_warnings():
             warnings.simplefilter("always", UnknownAtomsWarning)
             s = synthesize(plain, text, **common)
         s.formula = formula
         return team_of_one_class()(**_fields(s), team=team, cost=cost)
     return _synthesize_many(env, formula, tree, team, cost, sep, common)
+
+
+def unknown_team_atoms(env, formula: str, tree, strict: bool, stacklevel: int = 4) -> tuple[str, ...]:
+    """The mission's atoms (``p`` or ``p@q1``) whose property no region shows: a warning,
+    or (``strict``) an error at the first."""
+    from quadlab.synthesis import UnknownAtomsWarning
+
+    unknown = tuple(a for a in atoms(tree) if a.split("@")[0] not in env.properties)
+    if unknown:
+        msg = f"the formula names {', '.join(unknown)}, which no region of {env.name} shows"
+        if strict:
+            first = next(n for n in tree.walk() if n.op == "atom" and n.name in unknown)
+            raise FormulaError(formula, first.pos or 0, msg, length=len(unknown[0]))
+        warnings.warn(msg, UnknownAtomsWarning, stacklevel=stacklevel)
+    return unknown
+
+
+def refuse_on_games(env, goal) -> None:
+    """A team's objective other than the worst case on a game file: one line naming the objective."""
+    if not isinstance(goal, WorstCase) and env.model == "game":
+        raise ObjectiveError.naming("{objective}: {name} for a team needs every region probabilistic or deterministic "
+                                    "(an mdp file); on this file a round may join adversarial and probabilistic "
+                                    "observations, whose order (chance first or the adversary first) the model does "
+                                    "not fix", ("objective",), name=goal.name)
 
 
 def _synthesize_many(env, formula, tree, team, cost, sep, common) -> TeamSynthesis:
@@ -240,21 +278,11 @@ def _synthesize_many(env, formula, tree, team, cost, sep, common) -> TeamSynthes
     from quadlab.objectives.minmax import value_iteration
     from quadlab.product import product
     from quadlab.spec.automaton import DEFAULT_MAX_STATES, fsa_from_formula
-    from quadlab.synthesis import UnknownAtomsWarning
 
     goal = common["objective"]
     goal.check_model(env.model)
-    if not isinstance(goal, WorstCase) and env.model == "game":
-        raise ObjectiveError.naming("{objective}: {name} for a team needs every region probabilistic or deterministic "
-                                    "(an mdp file); this file has adversarial and probabilistic regions", ("objective",),
-                                    name=goal.name)
-    unknown = tuple(a for a in atoms(tree) if a.split("@")[0] not in env.properties)
-    if unknown:
-        msg = f"the formula names {', '.join(unknown)}, which no region of {env.name} shows"
-        if common["strict"]:
-            first = next(n for n in tree.walk() if n.op == "atom" and n.name in unknown)
-            raise FormulaError(formula, first.pos or 0, msg, length=len(unknown[0]))
-        warnings.warn(msg, UnknownAtomsWarning, stacklevel=3)
+    refuse_on_games(env, goal)
+    unknown = unknown_team_atoms(env, formula, tree, common["strict"])
     t0 = time.perf_counter()
     E = common["graph"] if common["graph"] is not None else environment_graph(env)
     t1 = time.perf_counter()

@@ -205,21 +205,24 @@ def test_vehicle_atoms_and_anonymous_atoms():
 
 
 @pytest.mark.parametrize("team, message", [
-    ("q1@r5,q2@r5", "--team: q2@r5: vehicles q1 and q2 both start on region 'r5'"),
-    ("q1@r9", "--team: q1@r9: unknown region 'r9'"),
-    ("Q1@r5", "--team: Q1@r5: vehicle names are"),
-    ("base@r5", "--team: base@r5: vehicle 'base' has the name of a property"),
-    ("q1@r5,q1@r3", "--team: q1@r3: vehicle 'q1' named twice"),
-    ("q1", "--team: expected NAME@REGION, got 'q1'"),
+    ("q1@r5,q2@r5", "team: q2@r5: vehicles q1 and q2 both start on region 'r5'"),
+    ("q1@r9", "team: q1@r9: unknown region 'r9'"),
+    ("Q1@r5", "team: Q1@r5: vehicle names are"),
+    ("base@r5", "team: base@r5: vehicle 'base' has the name of a property"),
+    ("q1@r5,q1@r3", "team: q1@r3: vehicle 'q1' named twice"),
+    ("q1", "team: expected NAME@REGION, got 'q1'"),
 ])
 def test_bad_team_options_name_the_option(team, message):
+    from quadlab.cli._common import message_of
+
     with pytest.raises(InputError) as err:
         synthesize(SURVEILLANCE, team=team)
-    assert str(err.value).startswith(message)
+    assert str(err.value).startswith(message)  # the library names the parameter, the command its flag
+    assert message_of(err.value).startswith("--" + message) and err.value.parameter == "team"
 
 
 def test_makespan_with_another_objective_is_refused():
-    with pytest.raises(InputError, match="--cost: the makespan cost applies to the worst-case objective only"):
+    with pytest.raises(InputError, match="^cost: the makespan cost applies to the worst-case objective only"):
         synthesize("data/surveillance_probabilistic.yaml", team="q1@r5,q2@r3", cost="makespan", objective="max-probability")
 
 

@@ -21,7 +21,9 @@ EXIT_INTERRUPTED = 130  # Ctrl-C
 #: a library message that names a parameter (``InputError.naming``) is shown
 #: with the option instead (``budget: ...`` -> ``--budget: ...``).
 OPTIONS = {"objective": "--objective", "budget": "--budget", "max_states": "--max-states", "resume": "--resume",
-           "limit": "--limit", "scheduler": "--scheduler", "workers": "--workers", "out": "--out"}
+           "limit": "--limit", "scheduler": "--scheduler", "workers": "--workers", "out": "--out",
+           "team": "--team", "team_separation": "--team-separation", "cost": "--cost", "optimise": "--optimise",
+           "visits": "--visits"}
 
 
 def message_of(exc: InputError) -> str:

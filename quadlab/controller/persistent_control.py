@@ -20,9 +20,10 @@ Examples
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections import deque
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any
@@ -51,6 +52,11 @@ class PersistentControlAutomaton:
         (larger is worse for the controller), or None for the first observation.
     objective : what the strategy optimises (an objective of :mod:`quadlab.objectives`:
         ``WorstCase()`` or ``MaxProbability()``).
+    team : for a team of two or more, a :class:`~quadlab.controller.team_control.TeamControlAutomaton`
+        over the same product, whose per-vehicle vocabulary the machine speaks: a
+        state's ``region`` and ``next_region`` are then per vehicle (``{q1: r5, q2: r3}``,
+        None for hold), and its observations a round's, ``q1=base,q2=rwd3``
+        (:func:`~quadlab.controller.team_control.round_key`); a run plays rounds.
     """
 
     product: Any = field(repr=False)
@@ -60,10 +66,13 @@ class PersistentControlAutomaton:
     objective: Objective = field(default_factory=WorstCase)
     formula: str = ""
     worst_case_gap: float = math.inf
+    team: Any = field(default=None, repr=False)
 
     # ------------------------------------------------------------------ the table
     @cached_property
     def _table(self):
+        if self.team is not None:
+            return self._team_table()
         P, st = self.product, self.strategy
         pairs: dict[tuple[int, int], int] = {}
         order: list[tuple[int, int]] = []
@@ -93,6 +102,45 @@ class PersistentControlAutomaton:
             k += 1
         init_region = P.state(int(P.initial[0]))[0][0] if len(P.initial) else None
         return init_region, initial, rows
+
+    def _team_table(self):
+        """The table in the team's vocabulary: nodes are (product state, memory, places)."""
+        P, st, T = self.product, self.strategy, self.team
+        pairs: dict[tuple, int] = {}
+        order: list[tuple] = []
+
+        def node(q: int, m: int, places, where) -> int:
+            key = (q, st.update(m, q), tuple(places))
+            if key not in pairs:
+                pairs[key] = len(order) + 1
+                order.append((key, where))
+            return pairs[key]
+
+        initial = {text: node(q, st.initial_memory, places, where) for text, q, places, where in T.start_rounds()}
+        rows = []
+        k = 0
+        while k < len(order):
+            (q, m, places), where = order[k]
+            s = st.slot(m, q)
+            nxt, on = None, {}
+            if s >= 0:
+                nxt = T.move(s, places)
+                on = {text: node(q2, m, p2, w2) for text, q2, p2, w2 in T.rounds_after(s, places, where)}
+            rows.append({"id": k + 1, "region": dict(where), "observation": P.label(q), "memory": int(m),
+                         "memory_meaning": st.describe(m), "product_state": int(q), "next_region": nxt,
+                         "weight": None if s < 0 else float(P.slot_weight[s]), "on_observation": on})
+            k += 1
+        return dict(T.initial_regions), initial, rows
+
+    def letter(self, observation) -> frozenset[str]:
+        """The letter an observation makes true (one vehicle: its property; a team: a round's text or mapping)."""
+        if self.team is None:
+            return frozenset((observation,))
+        if isinstance(observation, str):
+            from quadlab.controller.team_control import parse_round_key
+
+            observation = parse_round_key(observation)
+        return self.team.letter_of(observation)
 
     @property
     def initial_region(self) -> str | None:
@@ -173,21 +221,26 @@ class PersistentControlAutomaton:
         given = (observations is not None) + bool(adversary) + (choose is not None)
         if given != 1:
             raise InputError("run: give exactly one of observations=[...], adversary=True or choose=f")
+        kind = (str,) if self.team is None else (str, Mapping)
         if observations is not None:
-            if isinstance(observations, (str, bytes)) or not all(isinstance(o, str) for o in observations):
-                raise InputError(f"run: observations must be a list of property names, got {observations!r}")
+            if isinstance(observations, (str, bytes, Mapping)) or not all(isinstance(o, kind) for o in observations):
+                what = "property names" if self.team is None else "rounds (VEHICLE: PROPERTY mappings)"
+                raise InputError(f"run: observations must be a list of {what}, got {observations!r}")
             if visits is not None:
                 raise InputError("run: visits applies to adversary=True or choose=f; observations are a finite prefix")
             limit = len(observations)
         else:
             if visits is None:
-                raise InputError("run: the mission is persistent, so a run never ends: give visits=N "
-                                 "(the number of observations to play)")
+                raise InputError.naming("run: the mission is persistent, so a run never ends: give {visits}=N "
+                                        "(the number of observations to play)", ("visits",))
             if isinstance(visits, bool) or not isinstance(visits, int) or visits < 1:
-                raise InputError(f"run: visits must be a positive whole number, got {visits!r}")
+                raise InputError.naming("run: {visits} must be a positive whole number, got {got}", ("visits",),
+                                        got=repr(visits))
             if choose is not None and not callable(choose):
                 raise InputError(f"run: choose must be a callable (run, region) -> observation, got {choose!r}")
             limit = visits
+        if self.team is not None:
+            return self._run_rounds(observations, adversary, choose, limit)
         run = self.start()
         while run.region is not None and len(run.observations) < limit:
             region, k = run.region, len(run.observations)
@@ -204,11 +257,52 @@ class PersistentControlAutomaton:
                                    f"({len(observations) - len(run.observations)} left over)")
         return run
 
+    # ------------------------------------------------------------------ a team's rounds
+    def options(self, c: int) -> dict[str, int]:
+        """A team's machine: per round's observations (text), the next state from ``c`` ({}: no move)."""
+        if c == 0:
+            return dict(self._table[1])
+        r = self.row(c)
+        return {} if r["next_region"] is None else dict(r["on_observation"])
 
-def _holds(g, prop: str) -> bool:
+    def worst_round(self, c: int) -> str:
+        """The adversary of a team's machine: the round that leaves the largest value (ties: the earlier one)."""
+        best, worst = "", -math.inf
+        for text, c2 in self.options(c).items():
+            r = self.row(c2)
+            v = self.value(r["product_state"], r["memory"]) if self.value is not None else 0.0
+            if v > worst + TIE:
+                best, worst = text, v
+        return best
+
+    def _run_rounds(self, observations, adversary: bool, choose, limit: int) -> PersistentRun:
+        from quadlab.controller.team_control import round_key
+
+        run = self.start()
+        while len(run.observations) < limit:
+            k, on = len(run.observations), self.options(run.state)
+            if not on:
+                break
+            if observations is not None:
+                obs = observations[k]
+                text = round_key(obs, self.team.vehicles)
+                if text not in on or len(obs) != len(text.split(",")):
+                    raise ObservationError(f"round {k + 1}: the environment can show one of {', '.join(on)}; "
+                                           f"got {', '.join(f'{v}={p}' for v, p in obs.items()) or 'nothing'}")
+            else:
+                text = self.worst_round(run.state) if adversary else choose(run, on)
+            run.step_round(text)
+        if observations is not None and len(run.observations) < len(observations):
+            raise ObservationError(f"the policy has no move after {len(run.observations)} rounds "
+                                   f"({len(observations) - len(run.observations)} left over)")
+        return run
+
+
+def _holds(g, letter: str | frozenset) -> bool:
+    """``g`` on one letter (a property name: the letter of that property alone)."""
     from quadlab.spec.scltl import evaluate_lasso
 
-    return evaluate_lasso(g, [], [frozenset((prop,))])
+    return evaluate_lasso(g, [], [frozenset((letter,)) if isinstance(letter, str) else letter])
 
 
 @dataclass(eq=False)
@@ -251,19 +345,51 @@ class PersistentRun:
             w = C.row(self.state)["weight"]
             self.distance += w
             self._since += w
-        if C.pi is not None and _holds(C.pi, observation):
-            self.gaps.append(self._since)
-            self._since = 0.0
-        self.state = c2
-        self.observations.append(observation)
+        self._arrive(c2, C.letter(observation), observation)
         nxt = C.row(c2)["next_region"]
         if nxt is not None:
             self.regions.append(nxt)
         return nxt
 
+    def _arrive(self, c2: int, letter: frozenset, observation) -> None:
+        C = self.machine
+        if C.pi is not None and _holds(C.pi, letter):
+            self.gaps.append(self._since)
+            self._since = 0.0
+        self.state = c2
+        self.observations.append(observation)
+
+    def step_round(self, text: str) -> dict | None:
+        """A team's round: its observations as text (``q1=base,q2=rwd3``, one of
+        ``machine.options(state)``); returns the next move (per vehicle, None: hold)."""
+        from quadlab.controller.team_control import parse_round_key
+
+        C = self.machine
+        on = C.options(self.state)
+        if text not in on:
+            raise ObservationError(f"round {len(self.observations) + 1}: the environment can show one of "
+                                   f"{', '.join(on) or 'nothing (no move)'}; got {text!r}")
+        if self.state != 0:
+            w = C.row(self.state)["weight"]
+            self.distance += w
+            self._since += w
+        obs = parse_round_key(text)
+        self._arrive(on[text], C.letter(obs), obs)
+        move = C.row(self.state)["next_region"]
+        if move is not None:
+            where = self.regions[-1]
+            self.regions.append({v: r or where[v] for v, r in move.items()})
+        return move
+
     def to_dict(self) -> dict:
-        return {"regions": list(self.regions), "observations": list(self.observations), "distance": float(self.distance),
-                "accepted": None, "gaps": [round(g, 9) for g in self.gaps]}
+        tail = {"distance": float(self.distance), "accepted": None, "gaps": [round(g, 9) for g in self.gaps]}
+        if self.machine.team is None:
+            return {"regions": list(self.regions), "observations": list(self.observations), **tail}
+        vehicles = self.machine.team.vehicles
+        rounds = [{v: {"region": where[v], "observe": obs.get(v)} for v in vehicles}
+                  for where, obs in zip(self.regions, self.observations)]
+        visited = {v: [rnd[v]["region"] for rnd in rounds if rnd[v]["observe"] is not None] for v in vehicles}
+        return {"vehicles": list(vehicles), "rounds": rounds, "regions": visited, **tail}
 
 
 # --------------------------------------------------------------------------- verification
@@ -316,19 +442,17 @@ def verify_persistent(C: PersistentControlAutomaton, buchi=None, pi=None, weight
     """
     B = buchi if buchi is not None else C.product.fsa
     pi = pi if pi is not None else C.pi
-    ts = C.product.ts
-    weight = weight if weight is not None else (lambda a, b: ts.weight((a, b)))
     failures: list[str] = []
     start = []
     succ: dict = {}
-    obs_of: dict = {}
+    letter_of: dict = {}
     queue: deque = deque()
-    for p in C.possible_observations(C.initial_region):  # type: ignore[arg-type]
-        c = C.delta(0, C.initial_region, p)  # type: ignore[arg-type]
-        node = (c, B.step(B.initial, frozenset((p,))))
-        obs_of[node] = p
+    for c, letter in _first_observations(C):
+        node = (c, B.step(B.initial, letter))
+        letter_of[node] = letter
         start.append(node)
         queue.append(node)
+    moves = _team_moves(C, weight) if C.team is not None else _single_moves(C, weight)
     while queue:
         u = queue.popleft()
         if u in succ:
@@ -341,10 +465,9 @@ def verify_persistent(C: PersistentControlAutomaton, buchi=None, pi=None, weight
         if r["next_region"] is None:
             failures.append(f"the policy has no move from C state {c} at {r['region']}")
             continue
-        w = weight(r["region"], r["next_region"])
-        for p in C.possible_observations(r["next_region"]):
-            v = (C.delta(c, r["next_region"], p), B.step(b, frozenset((p,))))
-            obs_of[v] = p
+        for c2, letter, w in moves(r):
+            v = (c2, B.step(b, letter))
+            letter_of[v] = letter
             succ[u].append((v, w))
             queue.append(v)
     nodes = list(succ)
@@ -353,8 +476,50 @@ def verify_persistent(C: PersistentControlAutomaton, buchi=None, pi=None, weight
         if _has_cycle([u for u in nodes if u[1] not in F], succ):
             ok = False
             failures.append(f"a reachable cycle never visits acceptance set {i} ({B.set_names[i]})")
-    gap = _longest_pi_free(nodes, start, succ, {u: pi is not None and _holds(pi, obs_of[u]) for u in nodes})
+    gap = _longest_pi_free(nodes, start, succ, {u: pi is not None and _holds(pi, letter_of[u]) for u in nodes})
     return PersistentVerification(len(nodes), gap, ok, tuple(failures[:20]))
+
+
+def _first_observations(C: PersistentControlAutomaton):
+    """Every first observation the environment can give: ``(C state, letter)``."""
+    if C.team is not None:
+        return [(c, C.letter(text)) for text, c in C.options(0).items()]
+    return [(C.delta(0, C.initial_region, p), frozenset((p,))) for p in C.possible_observations(C.initial_region)]  # type: ignore[arg-type]
+
+
+def _single_moves(C: PersistentControlAutomaton, weight):
+    """From a row of ``C``: every property ``T`` lets the next region show, with ``T``'s weight."""
+    ts = C.product.ts
+    weight = weight if weight is not None else (lambda a, b: ts.weight((a, b)))
+
+    def moves(r):
+        w = weight(r["region"], r["next_region"])
+        return [(C.delta(r["id"], r["next_region"], p), frozenset((p,)), w) for p in C.possible_observations(r["next_region"])]
+
+    return moves
+
+
+def _team_moves(C: PersistentControlAutomaton, weight):
+    """From a row of a team's ``C``: every round of observations of the vehicles that arrive
+    (each property its region shows), with ``weight(where, move)`` (default: the row's)."""
+    from quadlab.controller.team_control import round_key
+
+    shows = C.team.structure.region_properties
+
+    def moves(r):
+        where, move = r["region"], r["next_region"]
+        w = r["weight"] if weight is None else weight(where, move)
+        arriving = [v for v in C.team.vehicles if move[v] is not None]
+        out = []
+        for combo in itertools.product(*(shows[move[v]] for v in arriving)):
+            obs = dict(zip(arriving, combo))
+            text = round_key(obs, arriving)
+            if text not in r["on_observation"]:
+                raise InputError(f"C state {r['id']}: no successor for the round {text}")
+            out.append((r["on_observation"][text], C.letter(obs), w))
+        return out
+
+    return moves
 
 
 def _longest_pi_free(nodes, start, succ, is_pi) -> float:

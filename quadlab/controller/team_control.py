@@ -28,7 +28,17 @@ import numpy as np
 
 from quadlab.errors import InputError
 
-__all__ = ["TeamControlAutomaton", "TeamRun", "TeamVerification", "verify_team"]
+__all__ = ["TeamControlAutomaton", "TeamRun", "TeamVerification", "parse_round_key", "round_key", "verify_team"]
+
+
+def round_key(observations: Mapping[str, str], vehicles) -> str:
+    """A round's observations as text, ``q1=base,q2=rwd3``: the vehicles that arrive, in team order."""
+    return ",".join(f"{v}={observations[v]}" for v in vehicles if v in observations)
+
+
+def parse_round_key(text: str) -> dict[str, str]:
+    """The observations of :func:`round_key`'s text."""
+    return dict(item.split("=", 1) for item in text.split(",")) if text else {}
 
 
 class TeamObservationError(InputError):
@@ -99,10 +109,36 @@ class TeamControlAutomaton:
     def output(self, k: int, places: Sequence[int]) -> dict[str, str | None] | None:
         """Per vehicle, its next region (None: hold); None at the end (accepted, or no action)."""
         slot = int(self.policy.slot[k])
-        if slot < 0:
-            return None
+        return None if slot < 0 else self.move(slot, places)
+
+    def move(self, slot: int, places: Sequence[int]) -> dict[str, str | None]:
+        """The joint move of product slot ``slot``: per vehicle, its next region (None: hold)."""
         move = self.structure.action(int(self.product.slot_action[slot]))
         return {v: move[places[i]][1] for i, v in enumerate(self.vehicles)}
+
+    def letter_of(self, observations: Mapping[str, str]) -> frozenset[str]:
+        """The mission's atoms a round's observations make true: ``p`` and ``p@v`` for each ``v=p``."""
+        return frozenset(a for v, p in observations.items() for a in (p, f"{p}@{v}") if a in self._atom)
+
+    def start_rounds(self):
+        """Every initial observation of the team: ``(text, product state, places, where)``
+        (the text is :func:`round_key`'s)."""
+        where = dict(self.initial_regions)
+        init = [int(k) for k in self.product.initial]
+        for combo in itertools.product(*(self._shown(where[v]) for v in self.vehicles)):
+            obs = dict(zip(self.vehicles, combo))
+            yield round_key(obs, self.vehicles), self._pick(init, self.bits(obs), "round 1"), self.structure.initial_place, where
+
+    def rounds_after(self, slot: int, places: Sequence[int], where: Mapping[str, str]):
+        """Every observation the environment can give after the joint move of ``slot``
+        from ``where``: ``(text, product state, places, where after)``."""
+        nxt = {v: r or where[v] for v, r in self.move(slot, places).items()}
+        arriving = [v for v in self.vehicles if nxt[v] != where[v]]
+        new_places = self._places(nxt)
+        succ = self.product.successors(slot)
+        for combo in itertools.product(*(self._shown(nxt[v]) for v in arriving)):
+            obs = dict(zip(arriving, combo))
+            yield round_key(obs, self.vehicles), self._pick(succ, self.bits(obs), "round"), new_places, nxt
 
     def next_round(self, k: int, places, where: Mapping[str, str]):
         """The round the policy plays from ``k``: ``(slot, arriving vehicles, where each
@@ -247,12 +283,7 @@ def verify_team(C: TeamControlAutomaton, max_runs: int = 1_000_000) -> TeamVerif
     guaranteed = float(max(values[int(k)] for k in P.initial))
     runs = accepted = 0
     worst = 0.0
-    init = [int(k) for k in P.initial]
-    where0 = dict(C.initial_regions)
-    stack = []
-    for combo in itertools.product(*(C._shown(where0[v]) for v in C.vehicles)):
-        k = C._pick(init, C.bits(dict(zip(C.vehicles, combo))), "round 1")
-        stack.append((k, C.structure.initial_place, where0, 0.0, 0))
+    stack = [(k, places, where, 0.0, 0) for _, k, places, where in C.start_rounds()]
     while stack:
         k, places, where, cost, depth = stack.pop()
         step = C.next_round(k, places, where)
@@ -263,11 +294,7 @@ def verify_team(C: TeamControlAutomaton, max_runs: int = 1_000_000) -> TeamVerif
             if runs >= max_runs:
                 raise InputError(f"more than {max_runs} behaviours to enumerate")
             continue
-        slot, arriving, nxt = step
-        nplaces = C._places(nxt)
-        succ = P.successors(slot)
+        slot = step[0]
         w = float(P.slot_weight[slot])
-        for combo in itertools.product(*(C._shown(nxt[v]) for v in arriving)):
-            k2 = C._pick(succ, C.bits(dict(zip(arriving, combo))), f"round {depth + 2}")
-            stack.append((k2, nplaces, nxt, cost + w, depth + 1))
+        stack.extend((k2, p2, w2, cost + w, depth + 1) for _, k2, p2, w2 in C.rounds_after(slot, places, where))
     return TeamVerification(runs, accepted, worst, guaranteed)

@@ -54,10 +54,6 @@ class _Table:
 _CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
-def _key(observations: dict, vehicles) -> str:
-    return ",".join(f"{v}={observations[v]}" for v in vehicles if v in observations)
-
-
 def team_table(C) -> _Table:
     """The reachable states of the team automaton, numbered breadth first (0: the start)."""
     t = _CACHE.get(C)
@@ -82,10 +78,8 @@ def team_table(C) -> _Table:
         return ids[key]
 
     where0 = dict(C.initial_regions)
-    init = [int(k) for k in C.product.initial]
-    for combo in itertools.product(*(S.region_properties[where0[v]] for v in vehicles)):
-        obs = dict(zip(vehicles, combo))
-        transitions[0][_key(obs, vehicles)] = state(C._pick(init, C.bits(obs), "round 1"), S.initial_place, where0)
+    for key, k, places, where in C.start_rounds():
+        transitions[0][key] = state(k, places, where)
     while todo:
         k, places, where = todo.pop(0)
         sid = ids[(k, places)]
@@ -93,11 +87,7 @@ def team_table(C) -> _Table:
         step = C.next_round(k, places, where)
         if step is None:
             continue
-        slot, arriving, nxt = step
-        succ = C.product.successors(slot)
-        for combo in itertools.product(*(S.region_properties[nxt[v]] for v in arriving)):
-            obs = dict(zip(arriving, combo))
-            transitions[sid][_key(obs, vehicles)] = state(C._pick(succ, C.bits(obs), "round"), C._places(nxt), nxt)
+        transitions[sid] = {key: state(k2, p2, w2) for key, k2, p2, w2 in C.rounds_after(step[0], places, where)}
     t = _Table(formula, vehicles, float(C.policy.worst_case), S.cost, moves, transitions, where0)
     _CACHE[C] = t
     return t

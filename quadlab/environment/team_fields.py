@@ -22,7 +22,7 @@ Examples
 >>> parse_team_option("q1@r5,q2@r5", env)
 Traceback (most recent call last):
 ...
-quadlab.errors.InputError: --team: q2@r5: vehicles q1 and q2 both start on region 'r5'
+quadlab.errors.InputError: team: q2@r5: vehicles q1 and q2 both start on region 'r5'
 """
 
 from __future__ import annotations
@@ -117,15 +117,23 @@ def team_settings(v: FieldValidator, data: dict, region_ids, properties) -> dict
     return out
 
 
-def parse_team_option(text: str, env, option: str = "--team") -> tuple[Vehicle, ...]:
-    """``--team q1@r5,q2@r3`` for ``env``: the same rules as the file's ``team``; the message names the option."""
+def _option_error(option: str, message: str) -> InputError:
+    """``option: message``; a parameter name (``team``) is written as the command's flag by the CLI."""
+    if option.isidentifier():
+        return InputError.naming("{" + option + "}: {message}", (option,), message=message)
+    return InputError(f"{option}: {message}")
+
+
+def parse_team_option(text: str, env, option: str = "team") -> tuple[Vehicle, ...]:
+    """``team="q1@r5,q2@r3"`` (the command's ``--team``) for ``env``: the same rules as the
+    file's ``team``; the message names the parameter ``option``."""
     if not isinstance(text, str) or not text.strip():
-        raise InputError(f"{option}: expected vehicles as NAME@REGION,NAME@REGION,..., got {show(text)}")
+        raise _option_error(option, f"expected vehicles as NAME@REGION,NAME@REGION,..., got {show(text)}")
     items = [p.strip() for p in text.split(",")]
     entries = []
     for item in items:
         if item.count("@") != 1:
-            raise InputError(f"{option}: expected NAME@REGION, got {show(item)}")
+            raise _option_error(option, f"expected NAME@REGION, got {show(item)}")
         entries.append(tuple(item.split("@")))
     v = FieldValidator(option)
 
@@ -136,4 +144,4 @@ def parse_team_option(text: str, env, option: str = "--team") -> tuple[Vehicle, 
         return _check_team(v, entries, env.region_ids, env.properties, where_of)
     except EnvironmentFileError as exc:
         where = exc.field
-        raise InputError(f"{option}: {where + ': ' if where else ''}{exc.message}") from None
+        raise _option_error(option, f"{where + ': ' if where else ''}{exc.message}") from None

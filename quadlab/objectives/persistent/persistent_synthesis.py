@@ -36,27 +36,35 @@ from quadlab.spec.automaton import DEFAULT_MAX_STATES
 from quadlab.spec.buchi import BuchiAutomaton, Mission, buchi_from_mission, classify, mission_key
 from quadlab.spec.scltl import FormulaError, Formula
 
-__all__ = ["PersistentSynthesis", "optimising_index", "synthesize_persistent"]
+__all__ = ["PersistentSynthesis", "optimising_index", "solve_persistent", "synthesize_persistent"]
 
 #: The class of every mission this pipeline solves.
 PERSISTENT: MissionClass = "persistent"
 
 
-def optimising_index(mission: Mission, optimise: str | None, where: str = "optimise") -> int | None:
+def optimising_index(mission: Mission, optimise: str | None, where: str | None = None) -> int | None:
     """The recurrence conjunct whose ``g`` is pi: ``optimise`` compared with each
-    ``g`` up to whitespace and parentheses; default the first (None: there is none)."""
+    ``g`` up to whitespace and parentheses; default the first (None: there is none).
+    ``where``: what a message names (default: the parameter ``optimise``, which the
+    command writes as its option; a file's field is given as ``"FILE: optimise"``)."""
     recs = mission.recurrences
     if optimise is None:
         return 0 if recs else None
+
+    def refuse(template: str, **values) -> InputError:
+        if where is None:
+            return InputError.naming("{optimise}: " + template, ("optimise",), **values)
+        return InputError(f"{where}: " + template.format(**values))
+
     if not isinstance(optimise, str):
-        raise InputError(f"{where}: expected the g of a recurrence conjunct G F g, got {optimise!r}")
+        raise refuse("expected the g of a recurrence conjunct G F g, got {got}", got=repr(optimise))
     key = mission_key(optimise)
     for i, g in enumerate(recs):
         if mission_key(g.text) == key or mission_key(str(g)) == key:
             return i
     listed = ", ".join(f"G F {g.text}" for g in recs) or "none"
-    raise InputError(f"{where}: {optimise!r} is not the g of a recurrence conjunct of the mission "
-                     f"(its recurrence conjuncts: {listed})")
+    raise refuse("{got} is not the g of a recurrence conjunct of the mission (its recurrence conjuncts: {listed})",
+                 got=repr(optimise), listed=listed)
 
 
 def check_objective(mission: Mission, objective: Objective, model: ModelKind) -> None:
@@ -266,12 +274,11 @@ def synthesize_persistent(env: Environment | str | Path, formula: str | None = N
     """
     from quadlab.abstraction.environment_graph import environment_graph
     from quadlab.abstraction.transition_system import transition_system
-    from quadlab.product import product
 
     goal = as_objective(objective)
     if not isinstance(env, Environment):
         env = load_environment(env)
-    where = "--optimise" if optimise is not None else "optimise"
+    where = None  # the parameter optimise (the command's --optimise)
     if formula is None:
         formula = env.mission
         if optimise is None:
@@ -287,6 +294,17 @@ def synthesize_persistent(env: Environment | str | Path, formula: str | None = N
     E = graph if graph is not None else environment_graph(env)
     T = transition_system(env, E)
     B = buchi_from_mission(mission, env.properties, alphabet, max_states=max_states)
+    return solve_persistent(env, formula, mission, goal, index, E, T, B, t0, unknown_atoms=tuple(unknown_atoms))
+
+
+def solve_persistent(env, formula: str, mission: Mission, goal: Objective, index: int | None, E, T, B: BuchiAutomaton,
+                     t0: float, *, unknown_atoms: tuple[str, ...] = (), cls: type[PersistentSynthesis] = PersistentSynthesis,
+                     controller=None, **extra) -> PersistentSynthesis:
+    """``P = T x B``, the objective's solver and ``C``, for any labelled structure ``T``
+    (the paper's, or a team's); ``controller(P, policy)`` gives ``C``'s per-vehicle
+    view (None: one vehicle); ``cls`` and ``extra`` make the result."""
+    from quadlab.product import product
+
     P = product(T, B)
     t1 = time.perf_counter()
     sets, alive = _product_masks(P, B)
@@ -298,7 +316,7 @@ def synthesize_persistent(env: Environment | str | Path, formula: str | None = N
     if sol.strategy is not None:  # (a gap strategy exists only for a finite worst-case gap)
         pi = None if index is None else mission.recurrences[index]
         C = PersistentControlAutomaton(P, sol.strategy, pi, sol.value, goal, formula,
-                                       sol.worst_case_gap if isinstance(sol, GapSolution) else math.inf)
+                                       sol.worst_case_gap if isinstance(sol, GapSolution) else math.inf,
+                                       team=None if controller is None else controller(P, policy))
     timings = {"product": t1 - t0, "solver": t2 - t1}
-    return PersistentSynthesis(env, formula, mission, E, T, B, P, goal, index, sol, C, policy, timings,
-                               tuple(unknown_atoms))
+    return cls(env, formula, mission, E, T, B, P, goal, index, sol, C, policy, timings, tuple(unknown_atoms), **extra)
