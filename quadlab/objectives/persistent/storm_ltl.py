@@ -20,7 +20,11 @@ __all__ = ["mdp_of_T", "prism_ltl", "storm_max_probability"]
 
 
 def prism_ltl(f: Formula | str) -> str:
-    """The formula in Storm's LTL syntax (atoms as labels, ``a -> b`` as ``!(a) | b``)."""
+    """The formula in Storm's LTL syntax (atoms as labels, ``a -> b`` as ``!(a) | b``).
+
+    >>> prism_ltl("F a & G !b")
+    '((F ("a")) & (G ((!("b")))))'
+    """
     f = parse(f) if isinstance(f, str) else f
     out: list[str] = []
     stack: list = [f]
@@ -33,7 +37,9 @@ def prism_ltl(f: Formula | str) -> str:
         elif item.op in ("true", "false"):
             out.append(item.op)
         elif len(item.args) == 1:
-            stack.extend([")", item.operand, "(", {"!": "!", "X": "X ", "F": "F ", "G": "G "}[item.op]])
+            # the whole of "F (x)" in parentheses: in Storm's grammar a temporal operator takes
+            # everything after it ("F a & b" is "F (a & b)")
+            stack.extend(["))", item.operand, "(" + {"!": "!", "X": "X ", "F": "F ", "G": "G "}[item.op] + "("])
         elif item.op == "->":
             stack.extend([")", item.right, " | ", ")", item.left, "(!("])
         else:

@@ -15,7 +15,7 @@ Examples
 >>> from quadlab import synthesize
 >>> s = synthesize("data/surveillance.yaml", "G F rwd3 & G F base", team="q1@r5,q2@r3")
 >>> s.summary()["team"], round(s.worst_case_gap, 3), round(synthesize("data/surveillance.yaml", "G F rwd3 & G F base").worst_case_gap, 3)
-(['q1', 'q2'], 4.168, 8.336)
+(['q1', 'q2'], 5.209, 8.336)
 """
 
 from __future__ import annotations
