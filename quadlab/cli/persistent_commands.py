@@ -8,7 +8,7 @@ import math
 from quadlab.cli._common import UsageError, say, size_lines, state_limits
 from quadlab.errors import UnrealizableError
 
-__all__ = ["cycle_limit", "is_persistent", "print_automaton", "run_output", "synthesize_output"]
+__all__ = ["cycle_limit", "is_persistent", "print_automaton", "run_output", "synthesize_output", "team_rounds"]
 
 
 def is_persistent(s) -> bool:
@@ -16,6 +16,21 @@ def is_persistent(s) -> bool:
     from quadlab.objectives.persistent.persistent_synthesis import PersistentSynthesis
 
     return isinstance(s, PersistentSynthesis)
+
+
+def _is_team(s) -> bool:
+    """A persistent mission for two or more vehicles (a team of one is the single vehicle's)."""
+    from quadlab.objectives.persistent.team_persistent import TeamPersistentSynthesis
+
+    return isinstance(s, TeamPersistentSynthesis)
+
+
+def team_rounds(s, text: str):
+    """``--observe`` rounds (``q1=base,q2=rwd3/q1=rwd2/...``) for a persistent mission:
+    a team's rounds, or a team of one's observations."""
+    from quadlab.cli.team_commands import one_vehicle_rounds, parse_rounds
+
+    return parse_rounds(text) if _is_team(s) else one_vehicle_rounds(text, s)
 
 
 def _refuse_without_controller(s, consequence: str) -> None:
@@ -40,23 +55,25 @@ def cycle_limit(s, cycles):
 
 def synthesize_output(s, args, exports) -> int:
     from quadlab.controller.persistent_exports import export_files
+    from quadlab.controller.team_exports import export_team_files
 
+    team = _is_team(s)
     if exports:
         _refuse_without_controller(s, "nothing exported")
-        export_files(s.control_automaton, **{kind: path for path, kind, _ in exports})
+        (export_team_files if team else export_files)(s.control_automaton, **{kind: path for path, kind, _ in exports})
     d = s.summary()
     if args.json:
         print(json.dumps(d, indent=2))
         return 0
-    sizes = {**d["sizes"], "fsa": {k: v for k, v in d["sizes"]["fsa"].items() if k != "acceptance_sets"}}
+    sets = d["sizes"]["fsa"]["acceptance_sets"]
     lines = [f"mission: {s.formula}", f"mission class: persistent ({d['acceptance']} acceptance, "
-             f"{d['sizes']['fsa']['acceptance_sets']} acceptance set{'s' if d['sizes']['fsa']['acceptance_sets'] != 1 else ''})", *size_lines(sizes),
+             f"{sets} acceptance set{'s' if sets != 1 else ''})", *_size_lines(s, d["sizes"]),
              f"objective: {d['objective']} (model: {d['model']}, {d['solver_iterations']} solver rounds)"]
     if s.optimise is not None:
         lines.append(f"optimising proposition: {s.optimise}")
     if s.objective.needs_guarantee:  # the worst case: the guaranteed gap, or the counter-strategy
         if s.realizable:
-            lines.append(f"worst-case gap = {s.worst_case_gap:.3f} m")
+            lines.append(f"worst-case gap = {s.worst_case_gap:.3f} m" + (f" ({s.cost})" if team else ""))
         else:
             lines.append("no policy guarantees the mission (worst-case gap = infinity); the environment can defeat "
                          "every policy:")
@@ -64,10 +81,28 @@ def synthesize_output(s, args, exports) -> int:
     else:
         lines.append(f"probability of the mission {d['probability']:.6f}")
     for obs, a in s.first_actions.items():
-        lines.append(f"first action if the start shows {obs}: {'none' if a is None else ' -> '.join(a)}")
+        lines.append(f"first action if the start shows {obs}: {'none' if a is None else _move_text(a)}")
     lines += [f"{what} written to {path}" for path, _, what in exports]
     say("\n".join(lines))
     return 0
+
+
+def _size_lines(s, sizes: dict) -> list[str]:
+    """T (or the team's structure), B and P, as ``synthesize`` prints them."""
+    sizes = {**sizes, "fsa": {k: v for k, v in sizes["fsa"].items() if k != "acceptance_sets"}}
+    if not _is_team(s):
+        return size_lines(sizes)
+    from quadlab.cli.team_commands import team_lines
+
+    return team_lines(s, sizes) + [f"{n}: {sizes[k]['states']} states, {sizes[k]['transitions']} transitions"
+                                   for k, n in (("fsa", "B"), ("product", "P"))]
+
+
+def _move_text(a) -> str:
+    """A first move: ``r5 -> r3``, or per vehicle (``q1 -> r1, q2 holds``)."""
+    from quadlab.cli.team_commands import move_text
+
+    return move_text(a) if isinstance(a, dict) else " -> ".join(a)
 
 
 def run_output(s, args, observations) -> int:
@@ -80,6 +115,8 @@ def run_output(s, args, observations) -> int:
                          f"{'--adversary' if args.adversary else '--sample'}")
     if observations is not None and args.visits is not None:
         raise UsageError("--visits: applies to --adversary and --sample; --observe is the prefix itself")
+    if _is_team(s):
+        return _team_run(s, args, observations)
     try:
         if observations is not None:
             run = C.run(observations)
@@ -102,6 +139,38 @@ def run_output(s, args, observations) -> int:
                  "the mission is persistent: a finite prefix is never accepted")
     if math.isfinite(s.worst_case_gap):
         lines.append(f"worst-case gap guaranteed: {s.worst_case_gap:.3f} m")
+    say("\n".join(lines))
+    return 0
+
+
+def _team_run(s, args, observations) -> int:
+    from quadlab.controller.control_automaton import ObservationError
+
+    C = s.control_automaton
+    if observations is not None and not all(isinstance(o, dict) for o in observations):
+        raise UsageError(f"--observe: a team of {len(s.team)} reads rounds VEHICLE=PROPERTY,.../..., got {args.observe!r}")
+    try:
+        if observations is not None:
+            run = C.run(observations)
+        elif args.sample is not None:
+            run = s.sample_run(args.sample, visits=args.visits)
+        else:
+            run = C.run(adversary=True, visits=args.visits)
+    except ObservationError as exc:
+        raise UsageError(f"--observe: {exc}") from None
+    out = run.to_dict()
+    out["cost"], out["total"] = s.cost, round(run.distance, 9)
+    out["distance"] = round(out["distance"], 9)
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    from quadlab.cli.team_commands import round_lines
+
+    gaps = ", ".join(f"{g:.3f}" for g in run.gaps) or "none yet"
+    lines = round_lines(out) + [f"{s.cost} {run.distance:.3f} m; the mission is persistent: a finite prefix is never "
+                                f"accepted" + (f"; gaps of {s.optimise} so far (m): {gaps}" if s.optimise else "")]
+    if math.isfinite(s.worst_case_gap):
+        lines.append(f"worst-case gap guaranteed: {s.worst_case_gap:.3f} m ({s.cost})")
     say("\n".join(lines))
     return 0
 

@@ -181,6 +181,8 @@ def cmd_run(args) -> int:
     if is_team(s):
         return team_run(s, args, args.observe)
     if persistent_commands.is_persistent(s):
+        if rounds:
+            observations = persistent_commands.team_rounds(s, args.observe)
         return persistent_commands.run_output(s, args, observations)
     if args.visits is not None:
         raise UsageError("--visits: applies to persistent missions (runs that never end); this mission is co-safe")

@@ -7,7 +7,8 @@ import json
 
 from quadlab.cli._common import UsageError, escape, say
 
-__all__ = ["is_team", "one_vehicle_rounds", "parse_rounds", "team_args", "team_kwargs", "team_run", "team_synthesize"]
+__all__ = ["is_team", "move_text", "one_vehicle_rounds", "parse_rounds", "round_lines", "team_args", "team_kwargs",
+           "team_lines", "team_run", "team_synthesize"]
 
 
 def team_args(q) -> None:
@@ -64,8 +65,28 @@ def one_vehicle_rounds(text: str, s) -> list[str]:
     return out
 
 
-def _names(move) -> str:
+def move_text(move) -> str:
+    """A joint move in words: ``q1 -> r1, q2 holds``."""
     return ", ".join(f"{v} -> {r}" if r is not None else f"{v} holds" for v, r in move.items())
+
+
+def team_lines(s, sizes: dict) -> list[str]:
+    """The team and the size of its structure, as ``synthesize`` prints them."""
+    z = sizes["team"]
+    return [f"team: {', '.join(f'{v.name}@{v.initial_region}' for v in s.team)} (cost: {s.cost}, separation "
+            f"{s.structure.separation:g} m{', vehicles interchangeable' if s.structure.symmetric else ''})",
+            f"team structure: {z['states']} states over {z['positions']} joint positions, {z['transitions']} transitions"]
+
+
+def round_lines(out: dict) -> list[str]:
+    """A team run's rounds and routes (its ``to_dict()``: ``rounds`` and ``regions``)."""
+    lines = []
+    for k, rnd in enumerate(out["rounds"]):
+        parts = [f"{v} at {x['region']}" + (f" observes {x['observe']}" if x["observe"] is not None else " holds")
+                 for v, x in rnd.items()]
+        lines.append(f"{k:>3}  " + ", ".join(parts))
+    lines += [f"{v}: {' -> '.join(regions)}" for v, regions in out["regions"].items()]
+    return lines
 
 
 def team_synthesize(s, args, exports) -> int:
@@ -82,18 +103,14 @@ def team_synthesize(s, args, exports) -> int:
     z = d["sizes"]
     key = "worst_case_makespan" if s.cost == "makespan" else "worst_case_distance"
     what = "makespan" if s.cost == "makespan" else "distance"
-    lines = [f"mission: {s.formula}", f"acceptance: {s.acceptance}",
-             f"team: {', '.join(f'{v.name}@{v.initial_region}' for v in s.team)} (cost: {s.cost}, separation "
-             f"{s.structure.separation:g} m{', vehicles interchangeable' if s.structure.symmetric else ''})",
-             f"team structure: {z['team']['states']} states over {z['team']['positions']} joint positions, "
-             f"{z['team']['transitions']} transitions",
+    lines = [f"mission: {s.formula}", f"acceptance: {s.acceptance}", *team_lines(s, z),
              f"A: {z['fsa']['states']} states, {z['fsa']['transitions']} transitions",
              f"P: {z['product']['states']} states, {z['product']['transitions']} transitions",
              f"value iteration: {s.minmax_policy.iterations} iterations"]
     if s.minmax_policy.realizable:
         lines.append(f"worst-case {what} J* = {d[key]:.3f} m")
         fa = d["first_action"]
-        lines.append("the mission is accepted at the start: nothing to fly" if fa is None else f"first round: {_names(fa)}")
+        lines.append("the mission is accepted at the start: nothing to fly" if fa is None else f"first round: {move_text(fa)}")
     else:
         lines.append("no joint policy guarantees the mission (J* = infinity)")
     if s.stochastic is not None:  # a solver beyond the min-max policy ran
@@ -128,12 +145,7 @@ def team_run(s, args, observe: str | None) -> int:
     if args.json:
         print(json.dumps(out, indent=2))
         return 0
-    lines = []
-    for k, rnd in enumerate(run.rounds):
-        parts = [f"{v} at {r}" + (f" observes {o}" if o is not None else " holds") for v, (r, o) in rnd.items()]
-        lines.append(f"{k:>3}  " + ", ".join(parts))
-    for v, regions in run.regions.items():
-        lines.append(f"{v}: {' -> '.join(regions)}")
+    lines = round_lines(out)
     lines.append(f"{s.cost} {run.cost:.3f} m   accepted: {run.accepted}")
     say("\n".join(lines))
     return 0

@@ -49,15 +49,37 @@ class _Table:
     moves: dict  # id -> {vehicle: region or None} or None (accepted); 0: the start (None)
     transitions: dict  # id -> {"q1=p,q2=p'": id}
     initial_regions: dict
+    memory: dict | None = None  # a persistent machine's: id -> its memory (None: a co-safe machine)
+    optimise: str | None = None
+    memory_size: int = 0
+
+    @property
+    def what(self) -> str:
+        return "Worst case" if self.memory is None else "Worst-case gap"
 
 
 _CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _persistent_table(C) -> _Table:
+    """A persistent team machine's table (:class:`~quadlab.controller.persistent_control.PersistentControlAutomaton`
+    with its team): its states, each with its memory; no state ends the run."""
+    data = C.table()
+    rows = data["states"]
+    return _Table(C.formula, C.team.vehicles, float(C.worst_case_gap), C.team.structure.cost,
+                  {0: None, **{r["id"]: r["next_region"] for r in rows}},
+                  {0: dict(data["initial"]["on_observation"]), **{r["id"]: dict(r["on_observation"]) for r in rows}},
+                  dict(data["initial_region"]), {0: int(C.strategy.initial_memory), **{r["id"]: r["memory"] for r in rows}},
+                  None if C.pi is None else str(C.pi), int(C.memory_size))
 
 
 def team_table(C) -> _Table:
     """The reachable states of the team automaton, numbered breadth first (0: the start)."""
     t = _CACHE.get(C)
     if t is not None:
+        return t
+    if getattr(C, "team", None) is not None:  # a persistent machine speaking the team's vocabulary
+        t = _CACHE[C] = _persistent_table(C)
         return t
     S = C.structure
     formula = C.product.fsa.formula
@@ -99,7 +121,9 @@ def _num(x: float):
 
 def export_team_json(C, path=None) -> dict:
     """The team automaton as data: ``format``, ``formula``, ``vehicles``, ``initial_regions``,
-    ``cost``, ``worst_case`` and ``states`` (``id``, ``move``, ``on_observations``)."""
+    ``cost``, ``worst_case`` and ``states`` (``id``, ``move``, ``on_observations``).  A persistent
+    mission's machine adds ``mission_class``, ``optimise``, ``worst_case_gap`` (= ``worst_case``,
+    in the team's cost) and ``memory_size``, and each state its ``memory``."""
     data, text = _json_source(C, path)
     if path is not None:
         write_text(path, text)
@@ -110,9 +134,15 @@ def _json_source(C, path):
     if path is not None:
         check_output_path(path)
     t = team_table(C)
+    objective = C.objective if t.memory is not None else C.policy.objective
     data = {"format": TEAM_FORMAT, "formula": t.formula, "vehicles": list(t.vehicles), "initial_regions": t.initial_regions,
-            "cost": t.cost, "objective": C.policy.objective.name, "worst_case": _num(t.worst_case),
+            "cost": t.cost, "objective": objective.name, "worst_case": _num(t.worst_case),
             "states": [{"id": s, "move": t.moves[s], "on_observations": t.transitions[s]} for s in sorted(t.moves)]}
+    if t.memory is not None:
+        data.update({"mission_class": "persistent", "optimise": t.optimise, "worst_case_gap": _num(t.worst_case),
+                     "memory_size": t.memory_size})
+        for row in data["states"]:
+            row["memory"] = t.memory[row["id"]]
     return data, json.dumps(data, indent=2, ensure_ascii=True, allow_nan=False) + "\n"
 
 
@@ -126,7 +156,7 @@ starts over.  No quadlab is needed to run it.
 """
 
 # Mission: {comment_mission}
-# Worst case ({cost}): {worst} m
+# {what} ({cost}): {worst} m
 
 MISSION = {mission}
 VEHICLES = {vehicles}
@@ -176,7 +206,7 @@ def _check_module_path(path) -> None:
 
 def _python_source(C) -> str:
     t = team_table(C)
-    return _PYTHON.format(comment_mission=plain_text(t.formula), cost=t.cost, worst=ascii(_num(t.worst_case)),
+    return _PYTHON.format(comment_mission=plain_text(t.formula), what=t.what, cost=t.cost, worst=ascii(_num(t.worst_case)),
                           mission=ascii(t.formula), vehicles=ascii(t.vehicles), initial=ascii(t.initial_regions),
                           transitions=ascii(t.transitions), moves=ascii(t.moves))
 
@@ -205,7 +235,7 @@ def _matlab_source(C, name: str) -> str:
         f"%   {name}('reset') starts over.",
         f"%   Vehicles: {plain_text(', '.join(t.vehicles))}",
         f"%   Mission: {plain_text(t.formula)}",
-        f"%   Worst case ({t.cost}): {_num(t.worst_case)} m",
+        f"%   {t.what} ({t.cost}): {_num(t.worst_case)} m",
         "persistent state",
         "if isempty(state)",
         "  state = 0;",
