@@ -294,7 +294,9 @@ def synthesize(
     A persistent mission (``G F g``, ``G (p -> F q)``, ``G s`` conjuncts) is solved
     by :func:`quadlab.objectives.persistent.persistent_synthesis.synthesize_persistent`
     (``optimise`` names its optimising proposition) and returns its
-    ``PersistentSynthesis``.
+    ``PersistentSynthesis``; with a team, by
+    :func:`quadlab.objectives.persistent.team_persistent.synthesize_team_persistent`
+    (the gap counted in rounds' cost).
     """
     goal = as_objective(objective, budget=budget, budget_resolution=budget_resolution)
     if not isinstance(env, Environment):

@@ -1,13 +1,16 @@
 """Synthesis for a team of quadrotors: team -> A -> P -> the objective -> team C.
 
-:func:`synthesize_team` is what :func:`quadlab.synthesize` calls when a team is
-involved (the file's ``team``, ``--team``, a ``cost``, a ``team_separation``, or a
+:func:`synthesize_team` is what :func:`quadlab.synthesize` calls for a co-safe
+mission when a team is involved (the file's ``team``, ``--team``, a ``cost``, a ``team_separation``, or a
 mission naming a vehicle, ``p@q1``).  It reuses the whole single-vehicle pipeline
 on the team structure of :mod:`quadlab.abstraction.team`: :func:`quadlab.product.product`,
 :func:`quadlab.objectives.minmax.value_iteration`, and the stochastic objectives
 through the same generic structure.  A team of one *is* the single-vehicle
 pipeline (with the vehicle's initial region and ``p@q1`` read as ``p``), so its
-results are today's; its summary only adds ``team`` and ``cost``.
+results are today's; its summary only adds ``team`` and ``cost``.  A persistent
+mission for a team goes the persistent way
+(:mod:`quadlab.objectives.persistent.team_persistent`), with the same settings
+(:func:`team_settings`).
 
 Examples
 --------
@@ -148,7 +151,9 @@ class TeamSynthesis:
 
 def refuse_team_flight(s) -> None:
     """A team of two or more is not flown in Drake yet: one line (status 2), before any simulation."""
-    if isinstance(s, TeamSynthesis):
+    from quadlab.objectives.persistent.team_persistent import TeamPersistentSynthesis
+
+    if isinstance(s, (TeamSynthesis, TeamPersistentSynthesis)):
         raise InputError(f"{s.environment.source}: a team of {len(s.team)} quadrotors is synthesised and run "
                          "(quadlab synthesize/run), but not flown in Drake yet; fly a team of one")
 

@@ -25,7 +25,7 @@ from quadlab import environment_graph, load_environment, synthesize
 from quadlab.controller.persistent_control import verify_persistent
 from quadlab.environment.generate import random_environment
 from quadlab.environment.team_fields import Vehicle
-from quadlab.spec.buchi import buchi_from_formula, classify
+from quadlab.spec.buchi import buchi_from_formula
 from quadlab.spec.scltl import evaluate_lasso, parse
 from tests.test_persistent_solvers import textbook_generalized_buchi
 from tests.test_team import _letter, _mdp, _region_formula, _rounds
@@ -244,7 +244,8 @@ def team_ltl_prism(env, team, sep: float, E) -> str:
 
 
 def storm_ltl(text: str, formula: str, path) -> float:
-    stormpy = pytest.importorskip("stormpy")
+    pytest.importorskip("stormpy")
+    import stormpy
     import stormpy.environments
 
     from quadlab.objectives.persistent.storm_ltl import prism_ltl

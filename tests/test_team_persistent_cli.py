@@ -130,3 +130,15 @@ def test_hostile_missions_never_run_in_the_persistent_team_exports(tmp_path):
                              capture_output=True, text=True, timeout=180)
         assert res.returncode == 0, res.stderr
     assert not (tmp_path / "SENTINEL").exists()
+
+
+def test_simulate_refuses_a_persistent_team_in_one_line(cli, tmp_path):
+    import yaml
+
+    d = yaml.safe_load(open(SURVEILLANCE))
+    d["team"] = [{"name": "q1", "initial_region": "r5"}, {"name": "q2", "initial_region": "r3"}]
+    d["mission"] = MISSION
+    path = tmp_path / "team.yaml"
+    path.write_text(yaml.safe_dump(d))
+    one_line_error(cli("simulate", path, "--cycles", "2"), "a team of 2 quadrotors is synthesised and run",
+                   "not flown in Drake yet")

@@ -316,8 +316,8 @@ class PersistentRun:
 
     machine: PersistentControlAutomaton = field(repr=False)
     state: int = 0
-    regions: list[str] = field(default_factory=list)
-    observations: list[str] = field(default_factory=list)
+    regions: list[Any] = field(default_factory=list)  # region ids (a team's: per vehicle, {q1: r5, ...})
+    observations: list[Any] = field(default_factory=list)  # properties (a team's: per arriving vehicle)
     distance: float = 0.0
     gaps: list[float] = field(default_factory=list)
     _since: float = 0.0

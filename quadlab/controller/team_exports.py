@@ -24,7 +24,6 @@ Examples
 
 from __future__ import annotations
 
-import itertools
 import json
 import keyword
 import math
