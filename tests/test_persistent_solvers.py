@@ -119,34 +119,41 @@ def _moves(P):
     return {q: [P.successors(s).tolist() for s in P.slots(q)] for q in range(P.number_of_states)}
 
 
+def wins_within(D: int, initial, moves, is_pi, alive, sets) -> bool:
+    """Whether the controller wins from every initial node when the distance since
+    the last pi-visit may never exceed ``D``: the game on (node, distance), above
+    ``D`` lost, solved by the textbook fixpoint.  ``moves(x)``: per move of node ``x``
+    its whole weight and successors; ``alive(x)``; ``sets``: predicates on nodes."""
+    nodes, ext = set(), {}
+    start = [(x, 0) for x in initial]
+    stack = list(start)
+    while stack:
+        v = stack.pop()
+        if v in nodes:
+            continue
+        nodes.add(v)
+        x, d = v
+        ext[v] = []
+        for w, succ in moves(x):
+            out = [("lost",) if d + w > D else (y, 0 if is_pi(y) else d + w) for y in succ]
+            ext[v].append(out)
+            stack.extend(u for u in out if u != ("lost",))
+    nodes.add(("lost",))
+    ext[("lost",)] = []
+    live = {v for v in nodes if v != ("lost",) and alive(v[0])}
+    W = textbook_generalized_buchi(nodes, ext, [{v for v in live if F(v[0])} for F in sets], live)
+    return all(v in W for v in start)
+
+
 def brute_force_gap(P, pi, sets, alive, max_gap: int = 80):
     """The least integer threshold D for which the controller wins on (product state,
     distance since the last pi-visit <= D): thresholds searched upwards."""
+    def moves(q):
+        return [(int(P.slot_weight[s]), P.successors(s).tolist()) for s in P.slots(q)]
+
     for D in range(max_gap + 1):
-        nodes, moves = set(), {}
-        start = [(int(q), 0) for q in P.initial]
-        stack = list(start)
-        while stack:
-            v = stack.pop()
-            if v in nodes:
-                continue
-            nodes.add(v)
-            q, d = v
-            moves[v] = []
-            for s in P.slots(q):
-                w = int(P.slot_weight[s])
-                succ = []
-                for q2 in P.successors(s).tolist():
-                    d2 = d + w
-                    succ.append(("lost",) if d2 > D else (q2, 0 if pi[q2] else d2))
-                moves[v].append(succ)
-                stack.extend(u for u in succ if u != ("lost",))
-        nodes.add(("lost",))
-        moves[("lost",)] = []
-        live = {v for v in nodes if v != ("lost",) and alive[v[0]]}
-        lifted = [{v for v in live if F[v[0]]} for F in sets]
-        W = textbook_generalized_buchi(nodes, moves, lifted, live)
-        if all(v in W for v in start):
+        if wins_within(D, [int(q) for q in P.initial], moves, lambda q: bool(pi[q]), lambda q: bool(alive[q]),
+                       [lambda q, F=F: bool(F[q]) for F in sets]):
             return D
     return math.inf
 

@@ -167,22 +167,22 @@ HOSTILE = ["F rwd3 |\nexit", "'); system('touch SENTINEL'); %", '"""; __import__
            "a\u2028__import__('os').system('touch SENTINEL')\u2029", "#{\nsystem('touch SENTINEL')\n#}"]
 
 
-def test_hostile_missions_never_run_in_the_team_exports(tmp_path):
-    s = synthesize(SURVEILLANCE, team=TEAM)
-    keys, _ = _adversary_rounds(s.control_automaton)
+def check_hostile_exports(tmp_path, keys, make, reference, prefix: str = "team") -> None:
+    """Every hostile mission text, put into a team machine by ``make(text)``, stays out of
+    the Matlab and Python code (ASCII, as many lines as ``reference``'s export), and both
+    run the rounds ``keys`` in Python and Octave without running the text."""
     calls, pycode = [], ["import importlib, sys", f"sys.path.insert(0, {str(tmp_path)!r})"]
     for k, text in enumerate(HOSTILE):
         text = text.replace("SENTINEL", str(tmp_path / "SENTINEL"))
-        P = dataclasses.replace(s.product, fsa=dataclasses.replace(s.fsa, formula=text))
-        C = TeamControlAutomaton(dataclasses.replace(s.policy, product=P), s.structure, s.team)
-        src = export_team_matlab(C, tmp_path / f"team_{k}.m")
-        py = export_team_python(C, tmp_path / f"team_{k}.py")
+        C = make(text)
+        src = export_team_matlab(C, tmp_path / f"{prefix}_{k}.m")
+        py = export_team_python(C, tmp_path / f"{prefix}_{k}.py")
         for code in (src, py):
             assert all(" " <= ch <= "~" for line in code.splitlines() for ch in line)
-        assert src.count("\n") == export_team_matlab(s.control_automaton).count("\n")
+        assert src.count("\n") == export_team_matlab(reference).count("\n")
         assert export_team_json(C)["formula"] == text
-        calls.append(f"team_{k}('reset'); " + " ".join(f"team_{k}('{key}');" for key in keys))
-        pycode.append(f"m = importlib.import_module('team_{k}'); m.reset(); assert m.MISSION == {text!r}; "
+        calls.append(f"{prefix}_{k}('reset'); " + " ".join(f"{prefix}_{k}('{key}');" for key in keys))
+        pycode.append(f"m = importlib.import_module('{prefix}_{k}'); m.reset(); assert m.MISSION == {text!r}; "
                       f"[m.next_round(x) for x in {keys!r}]")
     subprocess.run([sys.executable, "-c", "\n".join(pycode)], check=True, cwd=tmp_path)
     octave = shutil.which("octave-cli") or shutil.which("octave")
@@ -191,6 +191,17 @@ def test_hostile_missions_never_run_in_the_team_exports(tmp_path):
                              capture_output=True, text=True, timeout=180)
         assert res.returncode == 0, res.stderr
     assert not (tmp_path / "SENTINEL").exists()
+
+
+def test_hostile_missions_never_run_in_the_team_exports(tmp_path):
+    s = synthesize(SURVEILLANCE, team=TEAM)
+    keys, _ = _adversary_rounds(s.control_automaton)
+
+    def make(text):
+        P = dataclasses.replace(s.product, fsa=dataclasses.replace(s.fsa, formula=text))
+        return TeamControlAutomaton(dataclasses.replace(s.policy, product=P), s.structure, s.team)
+
+    check_hostile_exports(tmp_path, keys, make, s.control_automaton)
 
 
 def test_simulate_refuses_a_team_in_one_line(cli, tmp_path):

@@ -27,7 +27,7 @@ from quadlab.environment.generate import random_environment
 from quadlab.environment.team_fields import Vehicle
 from quadlab.spec.buchi import buchi_from_formula
 from quadlab.spec.scltl import evaluate_lasso, parse
-from tests.test_persistent_solvers import textbook_generalized_buchi
+from tests.test_persistent_solvers import wins_within
 from tests.test_team import _letter, _mdp, _region_formula, _rounds
 
 SURVEILLANCE = "data/surveillance.yaml"
@@ -85,26 +85,8 @@ def brute_force_team_gap(env, E, formula: str, optimise: str, team, cost: str, s
     is_pi = {x: evaluate_lasso(pi, [], [a]) for x, a in letter.items()}
 
     def wins(D: int) -> bool:
-        nodes, ext = set(), {}
-        start = [(x, 0) for x in initial]
-        stack = list(start)
-        while stack:
-            v = stack.pop()
-            if v in nodes:
-                continue
-            nodes.add(v)
-            x, d = v
-            ext[v] = []
-            for w, succ in moves[x]:
-                out = [("lost",) if d + w > D else (y, 0 if is_pi[y] else d + w) for y in succ]
-                ext[v].append(out)
-                stack.extend(u for u in out if u != ("lost",))
-        nodes.add(("lost",))
-        ext[("lost",)] = []
-        live = {v for v in nodes if v != ("lost",) and v[0][2] != B.sink}
-        sets = [{v for v in live if v[0][2] in F} for F in B.acceptance_sets]
-        W = textbook_generalized_buchi(nodes, ext, sets, live)
-        return all(v in W for v in start)
+        return wins_within(D, initial, lambda x: moves[x], lambda x: is_pi[x], lambda x: x[2] != B.sink,
+                           [lambda x, F=F: x[2] in F for F in B.acceptance_sets])
 
     if not wins(max_gap):
         return math.inf

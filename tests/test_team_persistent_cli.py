@@ -10,7 +10,7 @@ import sys
 
 import pytest
 from conftest import SURVEILLANCE
-from test_team_cli import HOSTILE, one_line_error
+from test_team_cli import check_hostile_exports, one_line_error
 
 from quadlab import synthesize
 from quadlab.controller.team_control import round_key
@@ -111,25 +111,8 @@ def test_persistent_team_exports_run_in_python_and_octave(tmp_path, cli):
 def test_hostile_missions_never_run_in_the_persistent_team_exports(tmp_path):
     s = synthesize(SURVEILLANCE, MISSION, team=TEAM)
     keys, _ = _walk(s.control_automaton)
-    calls, pycode = [], ["import importlib, sys", f"sys.path.insert(0, {str(tmp_path)!r})"]
-    for k, text in enumerate(HOSTILE):
-        text = text.replace("SENTINEL", str(tmp_path / "SENTINEL"))
-        C = dataclasses.replace(s.control_automaton, formula=text)
-        src = export_team_matlab(C, tmp_path / f"pt_{k}.m")
-        py = export_team_python(C, tmp_path / f"pt_{k}.py")
-        for code in (src, py):
-            assert all(" " <= ch <= "~" for line in code.splitlines() for ch in line)
-        assert export_team_json(C)["formula"] == text
-        calls.append(f"pt_{k}('reset'); " + " ".join(f"pt_{k}('{key}');" for key in keys))
-        pycode.append(f"m = importlib.import_module('pt_{k}'); m.reset(); assert m.MISSION == {text!r}; "
-                      f"[m.next_round(x) for x in {keys!r}]")
-    subprocess.run([sys.executable, "-c", "\n".join(pycode)], check=True, cwd=tmp_path)
-    octave = shutil.which("octave-cli") or shutil.which("octave")
-    if octave is not None:
-        res = subprocess.run([octave, "--no-gui", "--quiet", "--norc", "--eval", " ".join(calls)], cwd=tmp_path,
-                             capture_output=True, text=True, timeout=180)
-        assert res.returncode == 0, res.stderr
-    assert not (tmp_path / "SENTINEL").exists()
+    check_hostile_exports(tmp_path, keys, lambda text: dataclasses.replace(s.control_automaton, formula=text),
+                          s.control_automaton, prefix="pt")
 
 
 def test_simulate_refuses_a_persistent_team_in_one_line(cli, tmp_path):

@@ -106,31 +106,25 @@ def _move_text(a) -> str:
 
 
 def run_output(s, args, observations) -> int:
-    from quadlab.controller.control_automaton import ObservationError
-
     _refuse_without_controller(s, "nothing to run")
-    C = s.control_automaton
     if observations is None and args.visits is None:
         raise UsageError(f"--visits: the mission is persistent, so a run never ends: give --visits N with "
                          f"{'--adversary' if args.adversary else '--sample'}")
     if observations is not None and args.visits is not None:
         raise UsageError("--visits: applies to --adversary and --sample; --observe is the prefix itself")
-    if _is_team(s):
-        return _team_run(s, args, observations)
-    try:
-        if observations is not None:
-            run = C.run(observations)
-        elif args.sample is not None:
-            run = s.sample_run(args.sample, visits=args.visits)
-        else:
-            run = C.run(adversary=True, visits=args.visits)
-    except ObservationError as exc:
-        raise UsageError(f"--observe: {exc}") from None
+    team = _is_team(s)
+    if team and observations is not None and not all(isinstance(o, dict) for o in observations):
+        raise UsageError(f"--observe: a team of {len(s.team)} reads rounds VEHICLE=PROPERTY,.../..., got {args.observe!r}")
+    run = _play(s, args, observations)
     out = run.to_dict()
     out["distance"] = round(out["distance"], 9)
+    if team:
+        out["cost"], out["total"] = s.cost, out["distance"]
     if args.json:
         print(json.dumps(out, indent=2))
         return 0
+    if team:
+        return _team_text(s, run, out)
     lines = [f"{k:>3}  at {r:<6} observe {o}" for k, (r, o) in enumerate(run.history)]
     gaps = ", ".join(f"{g:.3f}" for g in run.gaps) or "none yet"
     lines.append(f"route: {' -> '.join(run.regions)}   distance {run.distance:.3f} m")
@@ -143,27 +137,22 @@ def run_output(s, args, observations) -> int:
     return 0
 
 
-def _team_run(s, args, observations) -> int:
+def _play(s, args, observations):
+    """The run ``quadlab run`` asks for: the given prefix, a sampled run or the adversary's."""
     from quadlab.controller.control_automaton import ObservationError
 
     C = s.control_automaton
-    if observations is not None and not all(isinstance(o, dict) for o in observations):
-        raise UsageError(f"--observe: a team of {len(s.team)} reads rounds VEHICLE=PROPERTY,.../..., got {args.observe!r}")
     try:
         if observations is not None:
-            run = C.run(observations)
-        elif args.sample is not None:
-            run = s.sample_run(args.sample, visits=args.visits)
-        else:
-            run = C.run(adversary=True, visits=args.visits)
+            return C.run(observations)
+        if args.sample is not None:
+            return s.sample_run(args.sample, visits=args.visits)
+        return C.run(adversary=True, visits=args.visits)
     except ObservationError as exc:
         raise UsageError(f"--observe: {exc}") from None
-    out = run.to_dict()
-    out["cost"], out["total"] = s.cost, round(run.distance, 9)
-    out["distance"] = round(out["distance"], 9)
-    if args.json:
-        print(json.dumps(out, indent=2))
-        return 0
+
+
+def _team_text(s, run, out) -> int:
     from quadlab.cli.team_commands import round_lines
 
     gaps = ", ".join(f"{g:.3f}" for g in run.gaps) or "none yet"
