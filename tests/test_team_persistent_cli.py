@@ -125,3 +125,12 @@ def test_simulate_refuses_a_persistent_team_in_one_line(cli, tmp_path):
     path.write_text(yaml.safe_dump(d))
     one_line_error(cli("simulate", path, "--cycles", "2"), "a team of 2 quadrotors is synthesised and run",
                    "not flown in Drake yet")
+
+
+def test_an_unrealizable_team_mission_shows_the_counter_strategy_in_the_teams_words(cli, tmp_path):
+    out = cli("synthesize", SURVEILLANCE, "--formula", "G F dmg1 & G F base", "--team", TEAM).out
+    assert "no policy guarantees the mission (worst-case gap = infinity)" in out
+    assert "if the start shows base with q1 at r5, q2 at r3" in out and "q1 -> r1, q2 holds: the environment shows" in out
+    res = cli("synthesize", SURVEILLANCE, "--formula", "G F dmg1 & G F base", "--team", TEAM, "--export-json",
+              tmp_path / "x.json")
+    assert res.code == 2 and "nothing exported" in res.err and not (tmp_path / "x.json").exists()

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 
 from quadlab.cli._common import UsageError, escape, say
+from quadlab.controller.team_control import move_text
 
 __all__ = ["is_team", "move_text", "one_vehicle_rounds", "parse_rounds", "round_lines", "team_args", "team_kwargs",
            "team_lines", "team_run", "team_synthesize"]
@@ -63,11 +64,6 @@ def one_vehicle_rounds(text: str, s) -> list[str]:
             raise UsageError(f"--observe: round {k + 1}: the team is {name} alone; got {', '.join(sorted(obs))}")
         out.append(obs[name])
     return out
-
-
-def move_text(move) -> str:
-    """A joint move in words: ``q1 -> r1, q2 holds``."""
-    return ", ".join(f"{v} -> {r}" if r is not None else f"{v} holds" for v, r in move.items())
 
 
 def team_lines(s, sizes: dict) -> list[str]:

@@ -28,12 +28,17 @@ import numpy as np
 
 from quadlab.errors import InputError
 
-__all__ = ["TeamControlAutomaton", "TeamRun", "TeamVerification", "parse_round_key", "round_key", "verify_team"]
+__all__ = ["TeamControlAutomaton", "TeamRun", "TeamVerification", "move_text", "parse_round_key", "round_key", "verify_team"]
 
 
 def round_key(observations: Mapping[str, str], vehicles) -> str:
     """A round's observations as text, ``q1=base,q2=rwd3``: the vehicles that arrive, in team order."""
     return ",".join(f"{v}={observations[v]}" for v in vehicles if v in observations)
+
+
+def move_text(move: Mapping[str, str | None]) -> str:
+    """A joint move in words: ``q1 -> r1, q2 holds``."""
+    return ", ".join(f"{v} -> {r}" if r is not None else f"{v} holds" for v, r in move.items())
 
 
 def parse_round_key(text: str) -> dict[str, str]:

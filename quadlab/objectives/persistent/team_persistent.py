@@ -20,6 +20,7 @@ Examples
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 import warnings
@@ -28,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from quadlab.objectives.minmax import Witness
 from quadlab.objectives.persistent.persistent_synthesis import (PersistentSynthesis, check_objective, optimising_index,
                                                                 solve_persistent)
 
@@ -89,6 +91,11 @@ class TeamPersistentSynthesis(PersistentSynthesis):
         return {"formula": out.pop("formula"), "acceptance": out.pop("acceptance"), "team": [v.name for v in self.team],
                 "cost": self.cost, **out}
 
+    def witness(self):
+        """The environment's counter-strategy, described in the team's words."""
+        w = super().witness()
+        return _TeamWitness(**{f.name: getattr(w, f.name) for f in dataclasses.fields(Witness)}, team=self.team)
+
     def sample_run(self, seed=None, visits: int = 100):
         """A run of ``visits`` rounds: each arriving vehicle's property drawn from its
         region's probabilities (seeded); adversarial regions played by the adversary."""
@@ -108,6 +115,39 @@ class TeamPersistentSynthesis(PersistentSynthesis):
             return _worst(C, fits)
 
         return C.run(choose=choose, visits=visits)
+
+
+@dataclass(frozen=True)
+class _TeamWitness(Witness):
+    """:class:`~quadlab.objectives.minmax.Witness` on a team's product: per losing start, each first
+    joint move and the letter that defeats it."""
+
+    team: tuple = ()
+
+    def describe(self, limit: int = 12) -> str:
+        from quadlab.controller.team_control import move_text
+
+        P = self.product
+        S = P.ts
+        names = [v.name for v in self.team]
+        lines = []
+        for q in (int(k) for k in P.initial if self.losing[k]):
+            t, qa = int(P.state_ts[q]), int(P.state_fsa[q])
+            where = ", ".join(f"{v.name} at {v.initial_region}" for v in self.team)
+            lines.append(f"if the start shows {S.label(t) or 'nothing of the mission'} with {where} (automaton state {qa}):")
+            if P.fsa.sink is not None and qa == P.fsa.sink:
+                lines.append("  the mission is already violated")
+                continue
+            slots = list(P.slots(q))
+            for s in slots[:limit]:
+                move = S.action(int(P.slot_action[s]))
+                joint = {v: move[S.initial_place[i]][1] for i, v in enumerate(names)}
+                k2 = self.counter[s]
+                note = "violates the mission" if P.fsa.sink is not None and int(P.state_fsa[k2]) == P.fsa.sink else "and so on"
+                lines.append(f"  {move_text(joint)}: the environment shows {S.label(int(P.state_ts[k2])) or 'nothing of the mission'} ({note})")
+            if len(slots) > limit:
+                lines.append(f"  ... {len(slots) - limit} more joint moves")
+        return "\n".join(lines)
 
 
 def _worst(C, options: dict) -> str:
