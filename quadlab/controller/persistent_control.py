@@ -265,10 +265,11 @@ class PersistentControlAutomaton:
         r = self.row(c)
         return {} if r["next_region"] is None else dict(r["on_observation"])
 
-    def worst_round(self, c: int) -> str:
-        """The adversary of a team's machine: the round that leaves the largest value (ties: the earlier one)."""
+    def worst_round(self, c: int, options: Mapping[str, int] | None = None) -> str:
+        """The adversary of a team's machine: the round (among ``options``, default all
+        of ``options(c)``) that leaves the largest value (ties: the earlier one)."""
         best, worst = "", -math.inf
-        for text, c2 in self.options(c).items():
+        for text, c2 in (self.options(c) if options is None else options).items():
             r = self.row(c2)
             v = self.value(r["product_state"], r["memory"]) if self.value is not None else 0.0
             if v > worst + TIE:

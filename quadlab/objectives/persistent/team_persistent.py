@@ -21,7 +21,6 @@ Examples
 from __future__ import annotations
 
 import dataclasses
-import math
 import time
 import warnings
 from dataclasses import dataclass
@@ -112,7 +111,7 @@ class TeamPersistentSynthesis(PersistentSynthesis):
                     p = np.array([float(x) for x in r.probabilities], dtype=float)
                     drawn[v] = r.properties[int(rng.choice(len(p), p=p / p.sum()))]
             fits = {t: c for t, c in options.items() if all(f"{v}={p}" in t.split(",") for v, p in drawn.items())}
-            return _worst(C, fits)
+            return C.worst_round(run.state, fits)
 
         return C.run(choose=choose, visits=visits)
 
@@ -148,17 +147,6 @@ class _TeamWitness(Witness):
             if len(slots) > limit:
                 lines.append(f"  ... {len(slots) - limit} more joint moves")
         return "\n".join(lines)
-
-
-def _worst(C, options: dict) -> str:
-    """The round among ``options`` that leaves the largest value (ties: the first)."""
-    best, worst = next(iter(options)), -math.inf
-    for text, c in options.items():
-        r = C.row(c)
-        v = C.value(r["product_state"], r["memory"]) if C.value is not None else 0.0
-        if v > worst + 1e-9:
-            best, worst = text, v
-    return best
 
 
 def synthesize_team_persistent(env, formula: str, mission, *, team=None, team_separation=None, cost=None,
