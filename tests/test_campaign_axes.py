@@ -124,6 +124,9 @@ CITY = "{generate: city, regions: 8, obstacles: 2}"
      "spec.yaml: cycles: missions (file: environment surveillance's mission 'base & X("),
     (f'environments: [{SURVEILLANCE}]\nmissions: ["F rwd1", "G F rwd3"]\n',
      "spec.yaml: missions[1] 'G F rwd3' is persistent (its flights never end): give cycles"),
+    # a team of two or more flies co-safe missions only
+    (f'environments: [{SURVEILLANCE}]\nmissions: ["G F rwd3"]\ncycles: [1]\nteam: ["q1@r5", "q1@r5,q2@r3"]\n',
+     "spec.yaml: team 'q1@r5,q2@r3' with missions[0] 'G F rwd3': a team of two or more flies co-safe missions only"),
 ])
 def test_teams_and_cycles_are_checked_against_every_environment_before_anything_runs(tmp_path, capsys, body, message):
     if "sensing" in body:

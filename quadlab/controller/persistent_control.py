@@ -566,6 +566,9 @@ class CycleLimit:
             raise InputError("cycles: the mission has no recurrence conjunct G F g whose visits could be counted")
         if isinstance(cycles, bool) or not isinstance(cycles, int) or cycles < 1:
             raise InputError(f"cycles: expected a positive whole number, got {cycles!r}")
+        if C.team is not None:  # the team loop flies co-safe rounds only
+            raise InputError(f"a team of {len(C.team.vehicles)} quadrotors is synthesised and run on a persistent "
+                             "mission (quadlab synthesize/run), but not flown in Drake yet; fly a team of one")
         self.machine, self.cycles = C, cycles
         self.initial_region = C.initial_region
         self.last_run: CycleRun | None = None
