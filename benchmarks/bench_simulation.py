@@ -16,13 +16,17 @@ Usage::
 
 ``--extra`` adds rows for a run with a gust (the Python disturbance plant), the
 constant-velocity filter and a meshcat recording; ``--camera`` the flights that
-sense with the onboard camera (and the cost of one frame).  ``--profile`` prints
+sense with the onboard camera, their ``wall_time`` as a ratio to the projector
+flight's (same route, same fidelity, the renderer's start-up excluded; goal
+<= 1.2) and the cost of one frame (render and classification).  The machine's
+load average is printed with the figures.  ``--profile`` prints
 where the time of one exact PID flight goes (cProfile, by own time).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import time
 from pathlib import Path
@@ -212,7 +216,9 @@ def main(argv=None):
             cpus[name].append(r.cpu_time / sim)
             flights[name] = r
     b, bc = statistics.median(base), statistics.median(base_cpu)
-    print(f"Run 2 route {' -> '.join(ROUTE2)}, {args.repeat} repeats (medians)")
+    load = ", ".join(f"{x:.2f}" for x in os.getloadavg())
+    print(f"Run 2 route {' -> '.join(ROUTE2)}, {args.repeat} repeats (medians); load average {load} "
+          f"({os.cpu_count()} CPUs)")
     print(f"baseline (C++ QuadrotorPlant + LQR AffineSystem + 200 Hz ZOH + TrajectorySource, RK3 1e-4, max step 5 ms): "
           f"{1 / b:.0f}x real time, {1000 * b:.2f} ms per simulated s (CPU {1000 * bc:.2f} ms)")
     header = (f"{'case':24s} {'ms/sim s':>9s} {'x real time':>12s} {'x baseline':>11s} {'(CPU)':>6s} {'goal':>6s} "
@@ -237,10 +243,38 @@ def main(argv=None):
                 ratio = statistics.median(times[f"{f} {c} + camera"]) / statistics.median(times[f"{f} {c}"])
                 rc = statistics.median(cpus[f"{f} {c} + camera"]) / statistics.median(cpus[f"{f} {c}"])
                 print(f"camera / projector flight time, {f} {c}: {ratio:.3f} wall, {rc:.3f} CPU (goal <= 1.2)")
+    if args.camera:
+        render, classify = frame_cost(env, E)
+        print(f"camera frame ({FlightConfig().camera_resolution} px): render {1000 * render:.2f} ms, "
+              f"classify {1000 * classify:.2f} ms (medians of 20)")
     print("reproduce: .venv/bin/python benchmarks/bench_simulation.py" + (" --extra" if args.extra else "")
           + (" --camera" if args.camera else "") + f" --repeat {args.repeat}")
     if args.profile:
         profile(env, E)
+
+
+def frame_cost(env, E, frames: int = 20) -> tuple[float, float]:
+    """Median time (s) of rendering one camera frame (a fresh pose each time, so nothing is
+    cached) and of classifying it, on the loop of a camera flight after its renderer's start-up."""
+    from quadlab.simulation.loop import build_closed_loop
+
+    config = FlightConfig(projector=ProjectorConfig("observe", tuple(RUN2)), sensing="camera")
+    loop = build_closed_loop(env, E, ScriptedRoute(ROUTE2), config)
+    root = loop.diagram.CreateDefaultContext()
+    plant = loop.plant.GetMyMutableContextFromRoot(root)
+    sensor = loop.camera_sensor.GetMyContextFromRoot(root)
+    port = loop.camera_sensor.color_image_output_port()
+    port.Eval(sensor)  # the renderer's start-up
+    render, classify = [], []
+    for k in range(frames):
+        plant.SetContinuousState(np.r_[loop.start[:2], 1.0 + 1e-4 * k, np.zeros(9)])
+        t0 = time.perf_counter()
+        image = port.Eval(sensor)
+        t1 = time.perf_counter()
+        loop.camera.read(0.0, ROUTE2[0], image, 1, k, "base")
+        render.append(t1 - t0)
+        classify.append(time.perf_counter() - t1)
+    return statistics.median(render), statistics.median(classify)
 
 
 def profile(env, E, top: int = 15):

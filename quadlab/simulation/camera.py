@@ -97,10 +97,25 @@ class ColorClassifier:
         self.threshold = float(threshold)
 
     def votes(self, image) -> np.ndarray:
-        """Share of the pixels (h, w, 3 floats in [0, 1]) nearest to each palette colour."""
-        lab = srgb_to_lab(np.asarray(image, dtype=float).reshape(-1, 3))
-        nearest = np.argmin(((lab[:, None, :] - self._lab[None]) ** 2).sum(axis=2), axis=1)
+        """Share of the pixels (h, w, 3 floats in [0, 1]) nearest to each palette colour.
+
+        A frame of 8-bit colours (every value ``k / 255``, as rendered without noise)
+        has few distinct colours: each is classified once and counted."""
+        px = np.asarray(image, dtype=float).reshape(-1, 3)
+        q = np.rint(px * 255.0)
+        if len(px) > 64 and np.array_equal(q / 255.0, px):
+            keys = (q[:, 0] * 65536.0 + q[:, 1] * 256.0 + q[:, 2]).astype(np.int64)
+            unique, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
+            weights = np.bincount(inverse, minlength=len(unique))
+            return np.bincount(self._nearest(px[first]), weights=weights,
+                               minlength=len(self.props)) / len(px)
+        nearest = self._nearest(px)
         return np.bincount(nearest, minlength=len(self.props)) / max(len(nearest), 1)
+
+    def _nearest(self, px) -> np.ndarray:
+        """Index of the nearest palette colour (CIELAB) of each sRGB row of ``px``."""
+        lab = srgb_to_lab(px)
+        return np.argmin(((lab[:, None, :] - self._lab[None]) ** 2).sum(axis=2), axis=1)
 
     def classify(self, image, allowed=None) -> Reading:
         """The property among ``allowed`` (default: every one) with the most votes."""

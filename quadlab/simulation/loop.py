@@ -8,8 +8,8 @@ The diagram (one block, one job)::
       |    | | estimate                     estimate |    | attitude                |
       |    | +------------------------ PositionKalman-+    +------ Imu <-------------+
       |    |                           Filter <-- MotionCapture <-------------------+
-      |    | properties                  ^ acceleration
-      v    |                             +--- thrust acceleration (C++) <-- u, attitude
+      |    | properties                  ^ u, attitude (its known input: the thrust acceleration)
+      v    |
     Projector (sensing request / acknowledged visit)
 
 Rates: controller 200 Hz, motion capture and filter 120 Hz, supervisor and
@@ -130,8 +130,6 @@ def build_closed_loop(env, E, C, config: FlightConfig | None = None, *, meshcat=
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import LogVectorOutput
 
-    from quadlab.simulation.quadrotor import add_thrust_acceleration
-
     config = FlightConfig() if config is None else config
     if not isinstance(config, FlightConfig):
         raise FlightConfigError(f"config must be a FlightConfig, got {type(config).__name__}")
@@ -148,23 +146,21 @@ def build_closed_loop(env, E, C, config: FlightConfig | None = None, *, meshcat=
     mission = _add_mission(builder, env, E, C, config, plant, params, p0, rates.supervisor_rate, yaw=True)
     run, supervisor, projector, setpoint = mission.run, mission.supervisor, mission.projector, mission.setpoint
     mocap_block = add("mocap", MotionCapture(config.mocap, p0, max_time + 1.0, seed=config.seed))
-    kf = add("kalman_filter", PositionKalmanFilter(config.mocap, p0))
+    kf = add("kalman_filter", PositionKalmanFilter(config.mocap, p0, params))  # its known input from u, attitude
     imu_block = add("imu", Imu(config.imu, max_time + 1.0, seed=config.seed) if config.imu.noisy else _true_attitude())
     if config.controller == "pid":
         ctrl = add("controller", PidController(params, config.gains or PidGains(), rate=rates.control_rate))
     else:
         ctrl = add("controller", LqrController(drake_plant, params, config.gains or LqrWeights(),
                                                rate=rates.control_rate))
-    thrust_u, thrust_attitude, thrust_acc = add_thrust_acceleration(builder, params)
 
     connect = builder.Connect
     # sensing
     connect(state, mocap_block.get_input_port())
     connect(state, imu_block.get_input_port())
     connect(mocap_block.get_output_port(), kf.GetInputPort("sample"))
-    connect(ctrl.get_output_port(), thrust_u)
-    connect(imu_block.get_output_port(), thrust_attitude)
-    connect(thrust_acc, kf.GetInputPort("acceleration"))
+    connect(ctrl.get_output_port(), kf.GetInputPort("propeller_force"))
+    connect(imu_block.get_output_port(), kf.GetInputPort("attitude"))
     # control
     connect(kf.get_output_port(), ctrl.GetInputPort("estimate"))
     connect(imu_block.get_output_port(), ctrl.GetInputPort("attitude"))

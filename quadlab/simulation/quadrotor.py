@@ -27,6 +27,7 @@ __all__ = [
     "ThrustAcceleration",
     "add_thrust_acceleration",
     "quadrotor_parameters",
+    "thrust_acceleration",
 ]
 
 
@@ -258,8 +259,16 @@ class ThrustAcceleration(LeafSystem):
         self.DeclareVectorOutputPort("acceleration", BasicVector(3), self._calc)
 
     def _calc(self, context, output):
-        u = self._u_port.Eval(context)
-        r, p, y = self._att_port.Eval(context)[:3]
-        a = self._k * (u[0] + u[1] + u[2] + u[3])
-        cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
-        output.SetFromVector((a * (cy * sp * cr + sy * sr), a * (sy * sp * cr - cy * sr), a * cp * cr - self._g))
+        output.SetFromVector(thrust_acceleration(self._u_port.Eval(context), self._att_port.Eval(context),
+                                                 self._k, self._g))
+
+
+def thrust_acceleration(u, attitude, k: float, g: float) -> tuple[float, float, float]:
+    """``R(roll, pitch, yaw) [0, 0, k sum(u)] - g e_z`` (``k = kF / m``): the world
+    acceleration rotor command ``u`` gives at ``attitude`` (roll, pitch, yaw first),
+    in plain floats (it runs at the filter's rate and at every estimate)."""
+    u0, u1, u2, u3 = u.tolist() if hasattr(u, "tolist") else u
+    r, p, y = (float(attitude[0]), float(attitude[1]), float(attitude[2]))
+    a = k * (u0 + u1 + u2 + u3)
+    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
+    return (a * (cy * sp * cr + sy * sr), a * (sy * sp * cr - cy * sr), a * cp * cr - g)

@@ -28,6 +28,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from quadlab.simulation.config import ImuConfig, MocapConfig
+from quadlab.simulation.quadrotor import thrust_acceleration
 
 __all__ = ["Imu", "MotionCapture", "PositionKalmanFilter"]
 
@@ -73,8 +74,10 @@ class MotionCapture(LeafSystem):
         self._delay = config.latency_samples
         n = _table_length(max_time, config.rate)
         rng = np.random.default_rng([int(seed), MOCAP_STREAM])
-        self._noise = rng.normal(0.0, 1.0, size=(n, 3)) * config.noise_std
+        noise = rng.normal(0.0, 1.0, size=(n, 3)) * config.noise_std
         self._lost = rng.random(n) < config.dropout
+        self._noise = noise.tolist()  # plain floats: indexed one sample at a time
+        self._valid = np.where(self._lost, 0.0, 1.0).tolist()
         self._n = n
         self._state_port = self.DeclareVectorInputPort("state", 12)
         p0 = np.asarray(initial_position, dtype=float)
@@ -88,18 +91,18 @@ class MotionCapture(LeafSystem):
     def _update(self, context, discrete_state):
         t = context.get_time()
         k = int(round(t / self._period)) % self._n
-        x = self._state_port.Eval(context)
+        x, y, z = self._state_port.Eval(context)[:3].tolist()
         n = self._noise[k]
-        new = (t, x[0] + n[0], x[1] + n[1], x[2] + n[2], 0.0 if self._lost[k] else 1.0)
+        new = (t, x + n[0], y + n[1], z + n[2], self._valid[k])
         if self._delay:
-            buf = discrete_state.get_mutable_vector(self._pending).get_mutable_value()
-            out = buf[:SAMPLE_SIZE].copy()
+            buf = discrete_state.get_mutable_value(self._pending)
+            out = buf[:SAMPLE_SIZE].tolist()
             buf[:-SAMPLE_SIZE] = buf[SAMPLE_SIZE:]
             buf[-SAMPLE_SIZE:] = new
         else:
             out = new
         if out[4] > 0.5:
-            d = discrete_state.get_mutable_vector(self._delivered).get_mutable_value()
+            d = discrete_state.get_mutable_value(self._delivered)
             d[:] = (out[0], out[1], out[2], out[3], d[4] + 1.0)
 
 
@@ -123,7 +126,7 @@ class PositionKalmanFilter(LeafSystem):
     """Linear Kalman filter for position and velocity from motion capture samples.
 
     Per axis the model is ``p' = v, v' = a_in + a_res`` where ``a_in`` is a
-    known input (the setpoint's acceleration) and ``a_res`` the residual
+    known input (the thrust acceleration of the rotor command) and ``a_res`` the residual
     acceleration (tracking transients, gusts): white noise for the 'cv' model,
     a state driven by white jerk for the 'ca' model.  Without the input the
     filter would have to explain every planned acceleration as noise and
@@ -137,24 +140,42 @@ class PositionKalmanFilter(LeafSystem):
     updates, otherwise it skips the update.  The output is the estimate
     predicted from its time stamp to the current time.
 
+    ``P`` depends only on the steps between samples, not on the data, so the
+    step ``(P, dt) -> (P', gain)`` is memoised on the exact bits of ``P``: once
+    the covariance has reached its floating-point fixed point (or a cycle of
+    dropouts), an update is one small matrix product on ``X`` in plain floats.
+    The time-varying filter is computed exactly as before; only the repeated
+    covariance arithmetic is skipped.
+
+    Parameters
+    ----------
+    config : MocapConfig
+    initial_position : (3,) array
+    params : QuadrotorParameters, optional
+        With them the block computes its known input itself from the rotor
+        command and the attitude (QuadrotorPlant's thrust acceleration,
+        :func:`~quadlab.simulation.quadrotor.thrust_acceleration`): inputs
+        ``propeller_force`` and ``attitude`` instead of ``acceleration``.
+
     Input ports
     -----------
     sample : 5-vector from :class:`MotionCapture`.
-    acceleration : 3-vector, the known acceleration input (held between updates).
+    acceleration : 3-vector, the known acceleration input (held between updates);
+        or, with ``params``, propeller_force (4-vector) and attitude (6-vector, IMU).
 
     Output ports
     ------------
     estimate : 6-vector, position (3) and velocity (3) at the context time.
     """
 
-    def __init__(self, config: MocapConfig, initial_position):
+    def __init__(self, config: MocapConfig, initial_position, params=None):
         super().__init__()
         self.config = config
         self._model = _cv_model if config.model == "cv" else _ca_model
         n = 2 if config.model == "cv" else 3
         self._n = n
         self._q = config.process_noise
-        self._models: dict[int, tuple] = {}
+        self._steps: dict[tuple, tuple] = {}
         self._r = max(config.noise_std, 1e-5) ** 2
         X0 = np.zeros((n, 3))
         X0[0] = np.asarray(initial_position, dtype=float)
@@ -163,51 +184,87 @@ class PositionKalmanFilter(LeafSystem):
         self._nx, self._nP = 3 * n, 3 * n + n * n
         self._state = self.DeclareDiscreteState(np.r_[X0.ravel(), P0.ravel(), 0.0, 0.0])
         self._sample_port = self.DeclareVectorInputPort("sample", 5)
-        self._accel_port = self.DeclareVectorInputPort("acceleration", 3)
+        if params is None:
+            self._accel_port = self.DeclareVectorInputPort("acceleration", 3)
+            inputs = {self._accel_port.ticket()}
+        else:
+            self._k_thrust, self._g = params.kF / params.m, params.g
+            self._u_port = self.DeclareVectorInputPort("propeller_force", 4)
+            self._att_port = self.DeclareVectorInputPort("attitude", 6)
+            inputs = {self._u_port.ticket(), self._att_port.ticket()}
+        self._thrust = params is not None
         self.DeclareVectorOutputPort("estimate", BasicVector(6), self._calc_estimate,
-                                     {self.time_ticket(), self.xd_ticket(), self._accel_port.ticket()})
+                                     {self.time_ticket(), self.xd_ticket(), *inputs})
         self.DeclarePeriodicDiscreteUpdateEvent(1.0 / config.rate, 0.0, self._update)
 
+    def _known_input(self, context):
+        """The known acceleration (3 floats)."""
+        if not self._thrust:
+            return self._accel_port.Eval(context).tolist()
+        return thrust_acceleration(self._u_port.Eval(context), self._att_port.Eval(context), self._k_thrust, self._g)
+
     def _update(self, context, discrete_state):
-        v = context.get_discrete_state(self._state).get_value()
-        z = self._sample_port.Eval(context)
+        v = context.get_discrete_state().get_value(self._state)
+        z = self._sample_port.Eval(context).tolist()
         if z[4] <= v[-1]:
             return  # no new sample (dropped or delayed): skip the update
-        n, nx = self._n, self._nx
-        X = v[:nx].reshape(n, 3)
-        P = v[nx:self._nP].reshape(n, n)
-        dt = max(z[0] - v[-2], 0.0)
-        F, FT, Q = self._transition(dt)
-        a_in = self._accel_port.Eval(context)
-        X = F @ X
-        X[0] += 0.5 * dt * dt * a_in
-        X[1] += dt * a_in
-        P = F @ P @ FT + Q
-        K = P[:, 0:1] / (P[0, 0] + self._r)
-        X += K * (z[1:4] - X[0])
-        P -= K * P[0]
-        discrete_state.get_mutable_vector(self._state).SetFromVector(np.r_[X.ravel(), P.ravel(), z[0], z[4]])
+        nx, nP = self._nx, self._nP
+        M, P = self._step(v[nx:nP], max(z[0] - v[-2], 0.0))
+        out = discrete_state.get_mutable_value(self._state)
+        out[:nx] = _apply(M, v[:nx].tolist(), self._known_input(context), z[1:4])
+        out[nx:nP] = P
+        out[-2], out[-1] = z[0], z[4]
 
-    def _transition(self, dt: float):
-        """F, F^T and Q for a step of ``dt`` (memoised: steps are whole sample periods)."""
-        key = round(dt * 1e9)
-        hit = self._models.get(key)
+    def _step(self, P, dt: float):
+        """``(M, P')`` for a step of ``dt`` from covariance ``P`` (memoised on its bits):
+        the new ``X`` is ``M [X; a_in; z]`` (rows of ``M`` as float tuples)."""
+        key = (P.tobytes(), round(dt * 1e9))
+        hit = self._steps.get(key)
         if hit is None:
-            F, Q = self._model(dt, self._q)
-            hit = (F, F.T.copy(), Q)
-            if len(self._models) < 64:
-                self._models[key] = hit
+            hit = self._covariance_step(P.reshape(self._n, self._n), dt)
+            if len(self._steps) < 4096:
+                self._steps[key] = hit
         return hit
 
+    def _covariance_step(self, P, dt: float):
+        n = self._n
+        F, Q = self._model(dt, self._q)
+        G = np.array([0.5 * dt * dt, dt, 0.0][:n])
+        P = F @ P @ F.T + Q
+        K = P[:, 0] / (P[0, 0] + self._r)
+        IK = np.eye(n)
+        IK[:, 0] -= K  # I - K H with H = e_0
+        M = np.column_stack([IK @ F, IK @ G, K])
+        P_new = P - np.outer(K, P[0])
+        return tuple(tuple(row) for row in M.tolist()), P_new.ravel()
+
     def _calc_estimate(self, context, output):
-        v = context.get_discrete_state(self._state).get_value()
+        v = context.get_discrete_state().get_value(self._state).tolist()
         dt = context.get_time() - v[-2]
-        a = self._accel_port.Eval(context)
+        a = self._known_input(context)
         if self._n == 3:
-            a = a + v[6:9]
-        out = output.get_mutable_value()
-        out[:3] = v[:3] + dt * v[3:6] + 0.5 * dt * dt * a
-        out[3:] = v[3:6] + dt * a
+            a = (a[0] + v[6], a[1] + v[7], a[2] + v[8])
+        h = 0.5 * dt * dt
+        output.get_mutable_value()[:] = (v[0] + dt * v[3] + h * a[0], v[1] + dt * v[4] + h * a[1],
+                                         v[2] + dt * v[5] + h * a[2], v[3] + dt * a[0], v[4] + dt * a[1],
+                                         v[5] + dt * a[2])
+
+
+def _apply(M, X, a, z) -> list:
+    """``M [X; a; z]`` for the filter's ``X`` (n x 3, row-major floats) in plain float arithmetic
+    (numpy costs more than the arithmetic on arrays this small)."""
+    out: list = []
+    if len(M) == 3:
+        for m0, m1, m2, m3, m4 in M:
+            out += (m0 * X[0] + m1 * X[3] + m2 * X[6] + m3 * a[0] + m4 * z[0],
+                    m0 * X[1] + m1 * X[4] + m2 * X[7] + m3 * a[1] + m4 * z[1],
+                    m0 * X[2] + m1 * X[5] + m2 * X[8] + m3 * a[2] + m4 * z[2])
+    else:
+        for m0, m1, m3, m4 in M:
+            out += (m0 * X[0] + m1 * X[3] + m3 * a[0] + m4 * z[0],
+                    m0 * X[1] + m1 * X[4] + m3 * a[1] + m4 * z[1],
+                    m0 * X[2] + m1 * X[5] + m3 * a[2] + m4 * z[2])
+    return out
 
 
 class Imu(LeafSystem):

@@ -15,8 +15,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
+import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
+from pydrake.systems.framework import EventStatus, LeafSystem
 
 from quadlab.abstraction.environment_graph import edge_path
 from quadlab.simulation.config import check_profile
@@ -138,6 +139,7 @@ class Supervisor(LeafSystem):
                  camera=None):
         super().__init__()
         self._on_plan = on_plan
+        self._setpoint = [0.0] * 10  # evaluate()'s buffer (plain floats)
         self.camera = camera
         check_profile(cruise_speed, max_acceleration)
         check_profile(climb_speed, max_acceleration, "climb")
@@ -162,7 +164,10 @@ class Supervisor(LeafSystem):
             self._frame_port = self.DeclareAbstractInputPort("frame", AbstractValue.Make(ImageRgba8U()))
         ticket = {self.abstract_state_ticket(self._status)}
         self.DeclareAbstractOutputPort("plan", lambda: AbstractValue.Make(takeoff), self._calc_plan, ticket)
-        self.DeclareVectorOutputPort("sensing", BasicVector(2), self._calc_sensing, ticket)
+        # the sensing request as discrete state, written with the status: the projector reads it
+        # at every tick without a Python call
+        self._sensing = self.DeclareDiscreteState(np.array(self._sensing_request(initial)))
+        self.DeclareStateOutputPort("sensing", self._sensing)
         self.DeclarePeriodicUnrestrictedUpdateEvent(1.0 / rate, 0.0, self._update)
 
     # ------------------------------------------------------------------ outputs
@@ -172,19 +177,19 @@ class Supervisor(LeafSystem):
     def _calc_plan(self, context, output):
         output.set_value(self.status(context).plan)
 
-    def _calc_sensing(self, context, output):
-        s = self.status(context)
-        region = self._ids.index(s.target) if s.phase == "hover" else -1
-        output.SetFromVector((region, s.visit))
+    def _sensing_request(self, s: MissionStatus) -> tuple[float, float]:
+        """``(region index or -1, visit number)`` of status ``s``."""
+        return (float(self._ids.index(s.target)) if s.phase == "hover" else -1.0, float(s.visit))
 
     # ------------------------------------------------------------------ update
     def _update(self, context, state):
         t = context.get_time()
         s = self.status(context)
-        est = self._estimate_port.Eval(context)
+        est = self._estimate_port.Eval(context).tolist()
         new = self._step(t, s, est, context)
         if new is not s:
             state.get_mutable_abstract_state(self._status).set_value(new)
+            state.get_mutable_discrete_state().get_mutable_value(self._sensing)[:] = self._sensing_request(new)
             if self._on_plan is not None and new.plan is not s.plan:
                 self._on_plan(new.plan)
         if new.phase == "end":
@@ -205,8 +210,8 @@ class Supervisor(LeafSystem):
     def _step(self, t: float, s: MissionStatus, est, context) -> MissionStatus:
         if s.phase == "end":
             return s
-        setpoint = s.plan.evaluate(t)
-        off = math.sqrt(sum((est[k] - setpoint[k]) ** 2 for k in range(3)))
+        x, y, z = s.plan.evaluate(t, self._setpoint)[:3]
+        off = math.sqrt((est[0] - x) ** 2 + (est[1] - y) ** 2 + (est[2] - z) ** 2)
         if off > self.abort_distance:
             return self._fail(t, s, f"aborted: {off:.2f} m from the setpoint at t = {t:.1f} s "
                                     f"(limit {self.abort_distance:.2f} m)")

@@ -104,8 +104,9 @@ class _RotorController(LeafSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._update)
 
     def _update(self, context, discrete_state):
-        u = self.control(context, discrete_state)
-        discrete_state.get_mutable_vector(self._u).SetFromVector(np.minimum(np.maximum(u, 0.0), self._u_max))
+        u_max = self._u_max
+        discrete_state.get_mutable_value(self._u)[:] = [min(max(x, 0.0), u_max)
+                                                        for x in self.control(context, discrete_state).tolist()]
 
     def control(self, context, discrete_state) -> np.ndarray:  # pragma: no cover - abstract
         raise NotImplementedError
@@ -143,7 +144,7 @@ class PidController(_RotorController):
         est = self._estimate_port.Eval(context).tolist()
         att = self._attitude_port.Eval(context).tolist()
         sp = self._setpoint_port.Eval(context).tolist()
-        previous = context.get_discrete_state(self._integral).get_value().tolist()
+        previous = context.get_discrete_state().get_value(self._integral).tolist()
         dt, lim = self.period, g.integral_limit
         integral, acc = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
         for k, (kp, kd, ki) in enumerate(self._gains3):
@@ -151,7 +152,7 @@ class PidController(_RotorController):
             i = min(max(previous[k] + e_p * dt, -lim), lim)
             integral[k] = i
             acc[k] = sp[6 + k] + kp * e_p + kd * (sp[3 + k] - est[3 + k]) + ki * i
-        discrete_state.get_mutable_vector(self._integral).SetFromVector(integral)
+        discrete_state.get_mutable_value(self._integral)[:] = integral
         # outer loop -> desired thrust vector and attitude through the model
         roll, pitch, yaw = att[0], att[1], att[2]
         f, roll_d, pitch_d = thrust_and_attitude(acc, sp[9], self.params, g.max_tilt)
