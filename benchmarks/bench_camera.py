@@ -47,40 +47,27 @@ def environments():
 
 
 class Rig:
-    """A camera on a quadrotor frame posed by hand over the floor tiles of ``env``."""
+    """A camera on a quadrotor frame posed by hand over the floor tiles of ``env``
+    (quadlab's :class:`~quadlab.simulation.camera.CameraRig`)."""
 
     def __init__(self, env, resolution: int, altitude: float = 1.0):
-        from pydrake.geometry import SceneGraph
-        from pydrake.systems.framework import DiagramBuilder
-        from pydrake.systems.primitives import ConstantVectorSource
-
-        from quadlab.simulation.camera import add_camera
-        from quadlab.simulation.quadrotor import QuadrotorGeometrySource, quadrotor_parameters
         from pydrake.examples import QuadrotorPlant
 
+        from quadlab.simulation.camera import CameraRig
+        from quadlab.simulation.quadrotor import quadrotor_parameters
+
         self.env, self.altitude = env, altitude
-        b = DiagramBuilder()
-        scene = b.AddSystem(SceneGraph())
-        geometry = b.AddSystem(QuadrotorGeometrySource(scene, quadrotor_parameters(QuadrotorPlant())))
-        self.state = b.AddSystem(ConstantVectorSource(np.zeros(12)))
-        self.shown = b.AddSystem(ConstantVectorSource(np.zeros(len(env.regions))))
-        b.Connect(self.state.get_output_port(), geometry.get_input_port())
-        b.Connect(geometry.get_output_port(), scene.get_source_pose_port(geometry.source_id))
-        self.sensor = add_camera(b, scene, geometry.frame_id, env, self.shown.get_output_port(), altitude, resolution)
-        self.diagram = b.Build()
-        self.context = self.diagram.CreateDefaultContext()
+        self.rig = CameraRig(env, quadrotor_parameters(QuadrotorPlant()), altitude, resolution)
 
     def frame(self, region: str, prop: str, offset) -> np.ndarray:
         """The colour frame (h, w, 3 floats) over ``region`` showing ``prop``."""
         env = self.env
         shown = np.array([env.properties.index(r.properties[0]) for r in env.regions], dtype=float)
         shown[env.region_ids.index(region)] = env.properties.index(prop)
-        self.shown.get_mutable_source_value(self.shown.GetMyMutableContextFromRoot(self.context)).set_value(shown)
         x = np.zeros(12)
         x[:2] = np.asarray(env.region(region).center) + offset[:2]
         x[2] = self.altitude + offset[2]
-        self.state.get_mutable_source_value(self.state.GetMyMutableContextFromRoot(self.context)).set_value(x)
-        image = self.sensor.color_image_output_port().Eval(self.sensor.GetMyContextFromRoot(self.context))
+        image = self.rig.render(x, shown)
         return np.asarray(image.data)[:, :, :3].astype(float) / 255.0
 
 

@@ -13,6 +13,13 @@
   down; its field of view is chosen so that, over a region's centre at the
   flight altitude, it sees the middle half of the smallest tile.  Images are
   pulled: a frame is rendered only when the supervisor senses.
+* :class:`CameraRig` is that camera in a diagram of its own (SceneGraph, the
+  tiles, the vehicle's body frame), and :class:`OnboardCamera` the flight
+  loop's block whose ``frame`` output renders it at the vehicle's state and the
+  projector's properties when the supervisor pulls a frame.  Kept out of the
+  flight's diagram, the scene costs nothing between frames: inside it, every
+  integrator stage would notify the SceneGraph's and the sensor's caches of the
+  state change (measured: about 25 % of a fast flight's time).
 * :class:`ColorClassifier` names the property a frame shows: every pixel votes
   for the nearest palette colour in CIELAB; the reading is the region's
   property with the most votes; its confidence is its share of the votes
@@ -35,8 +42,8 @@ from pydrake.geometry import Box, FramePoseVector, GeometryFrame, GeometryInstan
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
 
-__all__ = ["CONFIDENCE_THRESHOLD", "MAX_ATTEMPTS", "CameraReader", "ColorClassifier", "FloorTiles", "Reading",
-           "add_camera", "palette", "srgb_to_lab"]
+__all__ = ["CONFIDENCE_THRESHOLD", "MAX_ATTEMPTS", "CameraReader", "CameraRig", "ColorClassifier", "FloorTiles",
+           "OnboardCamera", "Reading", "add_camera", "palette", "srgb_to_lab"]
 
 #: A reading whose confidence is below this is refused (the vehicle senses again).
 CONFIDENCE_THRESHOLD = 0.2
@@ -243,3 +250,83 @@ def add_camera(builder, scene_graph, body_frame_id, env, projector_properties, a
     sensor = builder.AddNamedSystem("camera", sensor)
     builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
     return sensor
+
+
+class CameraRig:
+    """The onboard camera in a diagram of its own, rendered on demand.
+
+    A SceneGraph with the floor tiles (:class:`FloorTiles`), the quadrotor's body
+    frame (:class:`~quadlab.simulation.quadrotor.QuadrotorGeometrySource`) and the
+    downward sensor of :func:`add_camera`; :meth:`render` poses the body and the
+    tiles and renders one colour frame.
+
+    Parameters
+    ----------
+    env : Environment
+    params : QuadrotorParameters
+    altitude : float
+        The flight altitude (the field of view is chosen for it).
+    resolution : int
+        Image side (pixels).
+    """
+
+    def __init__(self, env, params, altitude: float, resolution: int):
+        from pydrake.geometry import SceneGraph
+        from pydrake.systems.framework import DiagramBuilder
+        from pydrake.systems.primitives import PassThrough
+
+        from quadlab.simulation.quadrotor import QuadrotorGeometrySource
+
+        builder = DiagramBuilder()
+        scene_graph = builder.AddSystem(SceneGraph())
+        geometry = builder.AddNamedSystem("quadrotor_geometry", QuadrotorGeometrySource(scene_graph, params))
+        builder.Connect(geometry.get_output_port(), scene_graph.get_source_pose_port(geometry.source_id))
+        shown = builder.AddNamedSystem("properties", PassThrough(len(env.regions)))
+        self.sensor = add_camera(builder, scene_graph, geometry.frame_id, env, shown.get_output_port(), altitude,
+                                 resolution)
+        self._state_in = builder.ExportInput(geometry.get_input_port(), "state")
+        self._shown_in = builder.ExportInput(shown.get_input_port(), "properties")
+        self._frame_out = builder.ExportOutput(self.sensor.color_image_output_port(), "frame")
+        self.diagram = builder.Build()
+        self.diagram.set_name("camera_rig")
+        self.context = self.diagram.CreateDefaultContext()
+
+    def render(self, state, shown):
+        """The colour frame (``ImageRgba8U``) with the vehicle at ``state`` (12-vector) over
+        the tiles of ``shown`` (the projector's properties)."""
+        d, c = self.diagram, self.context
+        d.get_input_port(self._state_in).FixValue(c, np.asarray(state, dtype=float))
+        d.get_input_port(self._shown_in).FixValue(c, np.asarray(shown, dtype=float))
+        return d.get_output_port(self._frame_out).Eval(c)
+
+
+class OnboardCamera(LeafSystem):
+    """The flight loop's camera block: a :class:`CameraRig` behind an output port.
+
+    Input ports
+    -----------
+    state : 12-vector, the vehicle's true state (the camera's pose).
+    properties : n_regions-vector from the projector.
+
+    Output ports
+    ------------
+    frame : ImageRgba8U, rendered when evaluated (the supervisor pulls it when it senses).
+    """
+
+    def __init__(self, env, params, altitude: float, resolution: int):
+        super().__init__()
+        from pydrake.systems.sensors import ImageRgba8U
+
+        self.rig = CameraRig(env, params, altitude, resolution)
+        self._state_port = self.DeclareVectorInputPort("state", 12)
+        self._shown_port = self.DeclareVectorInputPort("properties", len(env.regions))
+        self._frame = self.DeclareAbstractOutputPort(
+            "frame", lambda: AbstractValue.Make(ImageRgba8U(resolution, resolution)), self._render,
+            {self._state_port.ticket(), self._shown_port.ticket()})
+
+    def color_image_output_port(self):
+        """The ``frame`` port (named as ``RgbdSensor``'s: evaluating it renders)."""
+        return self._frame
+
+    def _render(self, context, output):
+        output.set_value(self.rig.render(self._state_port.Eval(context), self._shown_port.Eval(context)))

@@ -103,7 +103,7 @@ class ClosedLoop:
     projector: object = None
     initialise: object = None  # callable(root context): seeds what the plant's state does not (fast loop)
     camera: object = None  # CameraReader (sensing camera)
-    camera_sensor: object = None  # its RgbdSensor
+    camera_sensor: object = None  # its OnboardCamera block (color_image_output_port() renders)
 
 
 def build_closed_loop(env, E, C, config: FlightConfig | None = None, *, meshcat=None,
@@ -195,7 +195,7 @@ class _Mission:
     setpoint: Any  # the trajectory source's output port
     camera: Any = None
     sensor: Any = None
-    scene: tuple | None = None  # (SceneGraph, QuadrotorGeometrySource) when the camera or meshcat needs them
+    scene: tuple | None = None  # (SceneGraph, QuadrotorGeometrySource) when meshcat needs them
     plant: Any = None
     params: Any = None
 
@@ -245,18 +245,19 @@ def _add_mission(builder, env, E, C, config: FlightConfig, plant, params, p0, ra
     connect(projector.GetOutputPort("acknowledged_visit"), supervisor.GetInputPort("acknowledged_visit"))
     connect(supervisor.GetOutputPort("sensing"), projector.get_input_port())
     mission = _Mission(run, supervisor, projector, setpoint, camera=camera, plant=plant, params=params)
-    if camera is not None:
-        from quadlab.simulation.camera import add_camera
+    if camera is not None:  # its scene is a diagram of its own, rendered only when the supervisor senses
+        from quadlab.simulation.camera import OnboardCamera
 
-        scene_graph, geometry = _scene(builder, mission)
-        mission.sensor = add_camera(builder, scene_graph, geometry.frame_id, env,
-                                    projector.GetOutputPort("properties"), pr.altitude, config.camera_resolution)
+        mission.sensor = builder.AddNamedSystem("camera", OnboardCamera(env, params, pr.altitude,
+                                                                        config.camera_resolution))
+        connect(plant.get_output_port(0), mission.sensor.GetInputPort("state"))
+        connect(projector.GetOutputPort("properties"), mission.sensor.GetInputPort("properties"))
         connect(mission.sensor.color_image_output_port(), supervisor.GetInputPort("frame"))
     return mission
 
 
 def _scene(builder, mission: _Mission):
-    """The SceneGraph with the quadrotor's geometry (made once, for the camera and meshcat)."""
+    """The SceneGraph with the quadrotor's geometry (made once, for meshcat)."""
     if mission.scene is None:
         from pydrake.geometry import SceneGraph
 
