@@ -15,7 +15,12 @@ The diagram (one block, one job)::
 Rates: controller 200 Hz, motion capture and filter 120 Hz, supervisor and
 projector 50 Hz, logs 100 Hz (all in :class:`~quadlab.simulation.LoopConfig`);
 the quadrotor is continuous.  The supervisor hands each new plan to Drake's
-``TrajectorySource`` (``UpdateTrajectory``), which gives the setpoints.  Without a gust it is Drake's ``QuadrotorPlant``;
+``TrajectorySource`` (``UpdateTrajectory``), which gives the setpoints.  Motion
+capture is Drake's C++ systems when it has no dropouts and no latency (the same
+samples, :func:`~quadlab.simulation.sensing.add_motion_capture`), else the Python
+:class:`~quadlab.simulation.sensing.MotionCapture`.  With ``sensing: camera`` an
+:class:`~quadlab.simulation.camera.OnboardCamera` block renders the supervisor's
+frames from a scene of its own.  Without a gust the quadrotor is Drake's ``QuadrotorPlant``;
 with one it is :class:`~quadlab.simulation.quadrotor.QuadrotorWithDisturbance`
 (the same equations plus an external force) fed by a piecewise-constant force
 source.
@@ -38,7 +43,7 @@ from quadlab.simulation.config import FlightConfigError, LqrWeights, PidGains
 from quadlab.simulation.tracking import LqrController, PidController
 from quadlab.simulation.flight_config import FlightConfig
 from quadlab.simulation.projector import Projector
-from quadlab.simulation.sensing import Imu, MotionCapture, PositionKalmanFilter
+from quadlab.simulation.sensing import Imu, PositionKalmanFilter, add_motion_capture, thrust_input
 from quadlab.simulation.supervisor import Supervisor
 from quadlab.simulation.trajectory import add_plan_source, vertical_plan
 
@@ -101,7 +106,7 @@ class ClosedLoop:
     record: bool = False
     fidelity: str = "exact"
     projector: object = None
-    initialise: object = None  # callable(root context): seeds what the plant's state does not (fast loop)
+    initialise: object = None  # callable(root context): seeds what the plant's state does not
     camera: object = None  # CameraReader (sensing camera)
     camera_sensor: object = None  # its OnboardCamera block (color_image_output_port() renders)
 
@@ -145,7 +150,7 @@ def build_closed_loop(env, E, C, config: FlightConfig | None = None, *, meshcat=
     add = builder.AddNamedSystem
     mission = _add_mission(builder, env, E, C, config, plant, params, p0, rates.supervisor_rate, yaw=True)
     run, supervisor, projector, setpoint = mission.run, mission.supervisor, mission.projector, mission.setpoint
-    mocap_block = add("mocap", MotionCapture(config.mocap, p0, max_time + 1.0, seed=config.seed))
+    mocap, initialise = add_motion_capture(builder, config.mocap, p0, state, max_time + 1.0, seed=config.seed)
     kf = add("kalman_filter", PositionKalmanFilter(config.mocap, p0, params))  # its known input from u, attitude
     imu_block = add("imu", Imu(config.imu, max_time + 1.0, seed=config.seed) if config.imu.noisy else _true_attitude())
     if config.controller == "pid":
@@ -156,11 +161,9 @@ def build_closed_loop(env, E, C, config: FlightConfig | None = None, *, meshcat=
 
     connect = builder.Connect
     # sensing
-    connect(state, mocap_block.get_input_port())
     connect(state, imu_block.get_input_port())
-    connect(mocap_block.get_output_port(), kf.GetInputPort("sample"))
-    connect(ctrl.get_output_port(), kf.GetInputPort("propeller_force"))
-    connect(imu_block.get_output_port(), kf.GetInputPort("attitude"))
+    connect(mocap, kf.GetInputPort("sample"))
+    thrust_input(builder, kf, ctrl.get_output_port(), imu_block.get_output_port())
     # control
     connect(kf.get_output_port(), ctrl.GetInputPort("estimate"))
     connect(imu_block.get_output_port(), ctrl.GetInputPort("attitude"))
@@ -175,8 +178,9 @@ def build_closed_loop(env, E, C, config: FlightConfig | None = None, *, meshcat=
         log_state=LogVectorOutput(state, builder, period),
         log_estimate=LogVectorOutput(kf.get_output_port(), builder, period),
         log_setpoint=LogVectorOutput(setpoint, builder, period),
-        log_mocap=LogVectorOutput(mocap_block.get_output_port(), builder, 1.0 / config.mocap.rate),
+        log_mocap=LogVectorOutput(mocap, builder, 1.0 / config.mocap.rate),
         record=config.record, projector=projector, camera=mission.camera, camera_sensor=mission.sensor,
+        initialise=initialise,
     )
     name_loggers(loop)
     _add_drawing(loop, builder, mission, config, meshcat, meshcat_host)

@@ -268,7 +268,7 @@ def thrust_acceleration(u, attitude, k: float, g: float) -> tuple[float, float, 
     acceleration rotor command ``u`` gives at ``attitude`` (roll, pitch, yaw first),
     in plain floats (it runs at the filter's rate and at every estimate)."""
     u0, u1, u2, u3 = u.tolist() if hasattr(u, "tolist") else u
-    r, p, y = (float(attitude[0]), float(attitude[1]), float(attitude[2]))
+    r, p, y = attitude[:3].tolist() if hasattr(attitude, "tolist") else attitude[:3]
     a = k * (u0 + u1 + u2 + u3)
     cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
     return (a * (cy * sp * cr + sy * sr), a * (sy * sp * cr - cy * sr), a * cp * cr - g)

@@ -30,7 +30,7 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 from quadlab.simulation.config import ImuConfig, MocapConfig
 from quadlab.simulation.quadrotor import thrust_acceleration
 
-__all__ = ["Imu", "MotionCapture", "PositionKalmanFilter"]
+__all__ = ["Imu", "MotionCapture", "PositionKalmanFilter", "add_motion_capture", "thrust_input"]
 
 #: layout of a motion capture sample: time taken, x, y, z, sequence number
 SAMPLE_SIZE = 5
@@ -106,6 +106,59 @@ class MotionCapture(LeafSystem):
             d[:] = (out[0], out[1], out[2], out[3], d[4] + 1.0)
 
 
+def add_motion_capture(builder, config: MocapConfig, initial_position, state, max_time: float = 300.0,
+                       seed: int = 0, name: str = "mocap"):
+    """Motion capture of the plant ``state`` port in ``builder``: :class:`MotionCapture`'s samples.
+
+    Without dropouts and latency the samples are made by Drake's C++ systems (no Python
+    call per sample): a ``ZeroOrderHold`` at the motion-capture rate of
+    ``(t, position + noise, rate t + 1)``, the noise from the same seeded table as
+    :class:`MotionCapture`'s, held over each sample time.  The samples are
+    :class:`MotionCapture`'s, value for value (its time stamps, noise and sequence
+    numbers); with dropouts or latency it is that block.
+
+    Returns ``(sample output port, initialise)``; ``initialise(root context)`` seeds
+    the hold with the sample "delivered" before the first tick (None for the Python block).
+    """
+    if config.dropout > 0 or config.latency_samples > 0:
+        block = builder.AddNamedSystem(name, MotionCapture(config, initial_position, max_time, seed=seed))
+        builder.Connect(state, block.get_input_port())
+        return block.get_output_port(), None
+    from pydrake.systems.primitives import AffineSystem, Multiplexer, TrajectorySource, ZeroOrderHold
+    from pydrake.trajectories import PiecewisePolynomial
+
+    period = 1.0 / config.rate
+    n = _table_length(max_time, config.rate)
+    noise = np.random.default_rng([int(seed), MOCAP_STREAM]).normal(0.0, 1.0, size=(n, 3)) * config.noise_std
+    # sample k (taken at k * period) reads noise[k]: each value held from half a period before to half after
+    breaks = (np.arange(n + 1) - 0.5) * period
+    table = PiecewisePolynomial.ZeroOrderHold(breaks, np.vstack([noise, noise[-1:]]).T)
+    end = float(breaks[-1])
+    clock = PiecewisePolynomial.FirstOrderHold([0.0, end], np.array([[0.0, end]]))
+    add, connect = builder.AddNamedSystem, builder.Connect
+    mux = add(f"{name}_inputs", Multiplexer([12, 3, 1]))
+    connect(state, mux.get_input_port(0))
+    connect(add(f"{name}_noise", TrajectorySource(table)).get_output_port(), mux.get_input_port(1))
+    connect(add(f"{name}_clock", TrajectorySource(clock)).get_output_port(), mux.get_input_port(2))
+    D = np.zeros((SAMPLE_SIZE, 16))
+    D[0, 15] = 1.0  # time taken
+    D[1:4, 0:3] = np.eye(3)  # position
+    D[1:4, 12:15] = np.eye(3)  # + noise
+    D[4, 15] = config.rate  # sequence number k + 1
+    y0 = np.array([0.0, 0.0, 0.0, 0.0, 1.0])
+    sample = add(f"{name}_sample", AffineSystem(np.zeros((0, 0)), np.zeros((0, 16)), np.zeros(0),
+                                                np.zeros((SAMPLE_SIZE, 0)), D, y0))
+    hold = add(name, ZeroOrderHold(period, SAMPLE_SIZE))
+    connect(mux.get_output_port(), sample.get_input_port())
+    connect(sample.get_output_port(), hold.get_input_port())
+    seed_sample = np.array([0.0, *np.asarray(initial_position, dtype=float), 0.0])
+
+    def initialise(root):
+        hold.SetVectorState(hold.GetMyMutableContextFromRoot(root), seed_sample)
+
+    return hold.get_output_port(), initialise
+
+
 def _cv_model(dt: float, q: float):
     F = np.array([[1.0, dt], [0.0, 1.0]])
     Q = q * np.array([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]])
@@ -154,14 +207,16 @@ class PositionKalmanFilter(LeafSystem):
     params : QuadrotorParameters, optional
         With them the block computes its known input itself from the rotor
         command and the attitude (QuadrotorPlant's thrust acceleration,
-        :func:`~quadlab.simulation.quadrotor.thrust_acceleration`): inputs
-        ``propeller_force`` and ``attitude`` instead of ``acceleration``.
+        :func:`~quadlab.simulation.quadrotor.thrust_acceleration`): input
+        ``propeller_force_attitude`` instead of ``acceleration`` (one port, so
+        one evaluation per use; :func:`thrust_input` feeds it).
 
     Input ports
     -----------
     sample : 5-vector from :class:`MotionCapture`.
     acceleration : 3-vector, the known acceleration input (held between updates);
-        or, with ``params``, propeller_force (4-vector) and attitude (6-vector, IMU).
+        or, with ``params``, propeller_force_attitude: the rotor command (4) and
+        the attitude (6, IMU) in one 10-vector.
 
     Output ports
     ------------
@@ -189,9 +244,8 @@ class PositionKalmanFilter(LeafSystem):
             inputs = {self._accel_port.ticket()}
         else:
             self._k_thrust, self._g = params.kF / params.m, params.g
-            self._u_port = self.DeclareVectorInputPort("propeller_force", 4)
-            self._att_port = self.DeclareVectorInputPort("attitude", 6)
-            inputs = {self._u_port.ticket(), self._att_port.ticket()}
+            self._thrust_port = self.DeclareVectorInputPort("propeller_force_attitude", 10)
+            inputs = {self._thrust_port.ticket()}
         self._thrust = params is not None
         self.DeclareVectorOutputPort("estimate", BasicVector(6), self._calc_estimate,
                                      {self.time_ticket(), self.xd_ticket(), *inputs})
@@ -201,7 +255,8 @@ class PositionKalmanFilter(LeafSystem):
         """The known acceleration (3 floats)."""
         if not self._thrust:
             return self._accel_port.Eval(context).tolist()
-        return thrust_acceleration(self._u_port.Eval(context), self._att_port.Eval(context), self._k_thrust, self._g)
+        w = self._thrust_port.Eval(context).tolist()
+        return thrust_acceleration(w[:4], w[4:7], self._k_thrust, self._g)
 
     def _update(self, context, discrete_state):
         v = context.get_discrete_state().get_value(self._state)
@@ -248,6 +303,17 @@ class PositionKalmanFilter(LeafSystem):
         output.get_mutable_value()[:] = (v[0] + dt * v[3] + h * a[0], v[1] + dt * v[4] + h * a[1],
                                          v[2] + dt * v[5] + h * a[2], v[3] + dt * a[0], v[4] + dt * a[1],
                                          v[5] + dt * a[2])
+
+
+def thrust_input(builder, kalman_filter, propeller_force, attitude, name: str = "thrust_inputs") -> None:
+    """Feed a :class:`PositionKalmanFilter` made with ``params`` its known input: the rotor
+    command and the attitude through a (C++) ``Multiplexer``."""
+    from pydrake.systems.primitives import Multiplexer
+
+    mux = builder.AddNamedSystem(name, Multiplexer([4, 6]))
+    builder.Connect(propeller_force, mux.get_input_port(0))
+    builder.Connect(attitude, mux.get_input_port(1))
+    builder.Connect(mux.get_output_port(), kalman_filter.GetInputPort("propeller_force_attitude"))
 
 
 def _apply(M, X, a, z) -> list:

@@ -60,25 +60,29 @@ def thrust_and_attitude(acc, yaw: float, params: QuadrotorParameters, max_tilt: 
     f : (3,) ndarray, desired thrust vector (N, world frame).
     roll, pitch : float (rad).
     """
-    m, g = params.m, params.g
-    fx, fy = m * acc[0], m * acc[1]
-    fz = max(m * (acc[2] + g), MIN_THRUST_FRACTION * m * g)
+    fx, fy, fz, roll, pitch = _thrust_attitude(float(acc[0]), float(acc[1]), float(acc[2]), float(yaw), params.m,
+                                               params.g, math.tan(max_tilt))
+    return np.array([fx, fy, fz]), roll, pitch
+
+
+def _thrust_attitude(ax: float, ay: float, az: float, yaw: float, m: float, g: float, tan_tilt: float):
+    """:func:`thrust_and_attitude` in plain floats: ``(fx, fy, fz, roll, pitch)``."""
+    fx, fy = m * ax, m * ay
+    fz = max(m * (az + g), MIN_THRUST_FRACTION * m * g)
     horizontal = math.hypot(fx, fy)
-    limit = fz * math.tan(max_tilt)
+    limit = fz * tan_tilt
     if horizontal > limit:
         fx, fy = fx * limit / horizontal, fy * limit / horizontal
     cy, sy = math.cos(yaw), math.sin(yaw)
     fxb, fyb = cy * fx + sy * fy, -sy * fx + cy * fy
-    pitch = math.atan2(fxb, fz)
-    roll = math.atan2(-fyb, math.hypot(fxb, fz))
-    return np.array([fx, fy, fz]), roll, pitch
+    return fx, fy, fz, math.atan2(-fyb, math.hypot(fxb, fz)), math.atan2(fxb, fz)
 
 
-def _body_z(roll: float, pitch: float, yaw: float) -> np.ndarray:
+def _body_z(roll: float, pitch: float, yaw: float) -> tuple[float, float, float]:
     """Third column of ``R = Rz(yaw) Ry(pitch) Rx(roll)``: the thrust direction."""
     cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
     cy, sy = math.cos(yaw), math.sin(yaw)
-    return np.array([cy * sp * cr + sy * sr, sy * sp * cr - cy * sr, cp * cr])
+    return (cy * sp * cr + sy * sr, sy * sp * cr - cy * sr, cp * cr)
 
 
 def _wrap(angle: float) -> float:
@@ -136,34 +140,40 @@ class PidController(_RotorController):
         self._gains3 = tuple(zip(self._kp.tolist(), self._kd.tolist(), self._ki.tolist()))
         self._mix_inv_rows = tuple(tuple(row) for row in np.linalg.inv(params.mixer).tolist())
         self._I_rows = tuple(tuple(row) for row in np.array(params.I, dtype=float).tolist())
+        self._attitude_gains = (gains.kp_att, gains.kd_att, gains.kp_yaw, gains.kd_yaw)
+        self._integral_limit, self._tan_tilt = gains.integral_limit, math.tan(gains.max_tilt)
+        self._m, self._g = params.m, params.g
 
     def control(self, context, discrete_state):
         # scalar arithmetic on purpose: numpy calls on 3-vectors cost more than the
         # arithmetic itself, and this runs at every controller tick
-        g = self.gains
         est = self._estimate_port.Eval(context).tolist()
         att = self._attitude_port.Eval(context).tolist()
         sp = self._setpoint_port.Eval(context).tolist()
         previous = context.get_discrete_state().get_value(self._integral).tolist()
-        dt, lim = self.period, g.integral_limit
-        integral, acc = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
-        for k, (kp, kd, ki) in enumerate(self._gains3):
-            e_p = sp[k] - est[k]
-            i = min(max(previous[k] + e_p * dt, -lim), lim)
-            integral[k] = i
-            acc[k] = sp[6 + k] + kp * e_p + kd * (sp[3 + k] - est[3 + k]) + ki * i
-        discrete_state.get_mutable_value(self._integral)[:] = integral
+        (kp_x, kd_x, ki_x), (kp_y, kd_y, ki_y), (kp_z, kd_z, ki_z) = self._gains3
+        dt, lim = self.period, self._integral_limit
+        ex, ey, ez = sp[0] - est[0], sp[1] - est[1], sp[2] - est[2]
+        ix = min(max(previous[0] + ex * dt, -lim), lim)
+        iy = min(max(previous[1] + ey * dt, -lim), lim)
+        iz = min(max(previous[2] + ez * dt, -lim), lim)
+        discrete_state.get_mutable_value(self._integral)[:] = (ix, iy, iz)
         # outer loop -> desired thrust vector and attitude through the model
+        fx, fy, fz, roll_d, pitch_d = _thrust_attitude(
+            sp[6] + kp_x * ex + kd_x * (sp[3] - est[3]) + ki_x * ix,
+            sp[7] + kp_y * ey + kd_y * (sp[4] - est[4]) + ki_y * iy,
+            sp[8] + kp_z * ez + kd_z * (sp[5] - est[5]) + ki_z * iz, sp[9], self._m, self._g, self._tan_tilt)
         roll, pitch, yaw = att[0], att[1], att[2]
-        f, roll_d, pitch_d = thrust_and_attitude(acc, sp[9], self.params, g.max_tilt)
-        bz = _body_z(roll, pitch, yaw)
-        thrust = max(float(f[0] * bz[0] + f[1] * bz[1] + f[2] * bz[2]), 0.0)  # the part of f the rotors can give now
+        bx, by, bz = _body_z(roll, pitch, yaw)
+        thrust = max(fx * bx + fy * by + fz * bz, 0.0)  # the part of f the rotors can give now
         # inner loop -> body torques
-        alpha = (g.kp_att * (roll_d - roll) - g.kd_att * att[3],
-                 g.kp_att * (pitch_d - pitch) - g.kd_att * att[4],
-                 g.kp_yaw * _wrap(sp[9] - yaw) - g.kd_yaw * att[5])
-        w = (thrust, *(r[0] * alpha[0] + r[1] * alpha[1] + r[2] * alpha[2] for r in self._I_rows))
-        return np.array([r[0] * w[0] + r[1] * w[1] + r[2] * w[2] + r[3] * w[3] for r in self._mix_inv_rows])
+        kp_att, kd_att, kp_yaw, kd_yaw = self._attitude_gains
+        a0 = kp_att * (roll_d - roll) - kd_att * att[3]
+        a1 = kp_att * (pitch_d - pitch) - kd_att * att[4]
+        a2 = kp_yaw * _wrap(sp[9] - yaw) - kd_yaw * att[5]
+        (i00, i01, i02), (i10, i11, i12), (i20, i21, i22) = self._I_rows
+        w1, w2, w3 = i00 * a0 + i01 * a1 + i02 * a2, i10 * a0 + i11 * a1 + i12 * a2, i20 * a0 + i21 * a1 + i22 * a2
+        return np.array([r0 * thrust + r1 * w1 + r2 * w2 + r3 * w3 for r0, r1, r2, r3 in self._mix_inv_rows])
 
 
 class LqrController(_RotorController):
@@ -191,22 +201,17 @@ class LqrController(_RotorController):
         super().__init__(params, rate, max_thrust_to_weight)
         self.weights = weights
         self.K = lqr_gain(plant, params, weights)
-        self._x_ref = np.zeros(12)
+        self._m, self._g, self._tan_tilt = params.m, params.g, math.tan(FEEDFORWARD_MAX_TILT)
 
     def control(self, context, discrete_state):
-        est = self._estimate_port.Eval(context)
-        att = self._attitude_port.Eval(context)
-        sp = self._setpoint_port.Eval(context)
-        f, roll_d, pitch_d = thrust_and_attitude(sp[6:9], sp[9], self.params, FEEDFORWARD_MAX_TILT)
-        thrust = math.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2])
-        err = np.empty(12)
-        err[0:3] = est[:3] - sp[:3]
-        err[3] = att[0] - roll_d
-        err[4] = att[1] - pitch_d
-        err[5] = _wrap(att[2] - sp[9])
-        err[6:9] = est[3:6] - sp[3:6]
-        err[9:12] = att[3:6]
-        return thrust / (4 * self.params.kF) - self.K @ err
+        est = self._estimate_port.Eval(context).tolist()
+        att = self._attitude_port.Eval(context).tolist()
+        sp = self._setpoint_port.Eval(context).tolist()
+        fx, fy, fz, roll_d, pitch_d = _thrust_attitude(sp[6], sp[7], sp[8], sp[9], self._m, self._g, self._tan_tilt)
+        thrust = math.sqrt(fx * fx + fy * fy + fz * fz)
+        err = (est[0] - sp[0], est[1] - sp[1], est[2] - sp[2], att[0] - roll_d, att[1] - pitch_d,
+               _wrap(att[2] - sp[9]), est[3] - sp[3], est[4] - sp[4], est[5] - sp[5], att[3], att[4], att[5])
+        return thrust / (4 * self.params.kF) - self.K @ np.array(err)
 
 
 def lqr_gain(plant: QuadrotorPlant, params: QuadrotorParameters, weights: LqrWeights) -> np.ndarray:
