@@ -193,9 +193,10 @@ def main(argv=None):
             ("exact pid + cv", dict(mocap=MocapConfig(model="cv"))),
             ("exact pid + record", dict(record=True)),
         ]
-    if args.camera:
-        cases += [(f"{f} {c} + camera", dict(fidelity=f, controller=c, sensing="camera"))
-                  for f in ("fast", "exact") for c in ("pid", "lqr")]
+    if args.camera:  # each camera flight right after its projector flight: their ratio is taken per repeat
+        cases = [case for name, kw in cases for case in
+                 ([(name, kw), (f"{name} + camera", dict(kw, sensing="camera"))] if name in dict(CASES) else
+                  [(name, kw)])]
     first = measure(env, E, 1, fidelity="fast")[0][3]
     trajectory = route_trajectory(env, E, first)
     sim_base = first.sim_time
@@ -238,11 +239,10 @@ def main(argv=None):
                   f"start-up {r.camera_startup_s:.2f} s (not in wall time)")
     print("x baseline: wall time per simulated s over the baseline's; (CPU): the same with CPU times")
     if args.camera:
-        for f in ("fast", "exact"):
-            for c in ("pid", "lqr"):
-                ratio = statistics.median(times[f"{f} {c} + camera"]) / statistics.median(times[f"{f} {c}"])
-                rc = statistics.median(cpus[f"{f} {c} + camera"]) / statistics.median(cpus[f"{f} {c}"])
-                print(f"camera / projector flight time, {f} {c}: {ratio:.3f} wall, {rc:.3f} CPU (goal <= 1.2)")
+        for name, _ in CASES:  # medians of the per-repeat ratios of back-to-back flights
+            ratio = statistics.median(cam / proj for cam, proj in zip(times[f"{name} + camera"], times[name]))
+            rc = statistics.median(cam / proj for cam, proj in zip(cpus[f"{name} + camera"], cpus[name]))
+            print(f"camera / projector flight time, {name}: {ratio:.3f} wall, {rc:.3f} CPU (goal <= 1.2)")
     if args.camera:
         render, classify = frame_cost(env, E)
         print(f"camera frame ({FlightConfig().camera_resolution} px): render {1000 * render:.2f} ms, "
