@@ -8,14 +8,19 @@ The diagram (one block, one job)::
       |    | | estimate                     estimate |    | attitude                |
       |    | +------------------------ PositionKalman-+    +------ Imu <-------------+
       |    |                           Filter <-- MotionCapture <-------------------+
-      |    | properties                  ^ acceleration
-      v    |                             +--- thrust acceleration (C++) <-- u, attitude
+      |    | properties                  ^ u, attitude (its known input: the thrust acceleration)
+      v    |
     Projector (sensing request / acknowledged visit)
 
 Rates: controller 200 Hz, motion capture and filter 120 Hz, supervisor and
 projector 50 Hz, logs 100 Hz (all in :class:`~quadlab.simulation.LoopConfig`);
 the quadrotor is continuous.  The supervisor hands each new plan to Drake's
-``TrajectorySource`` (``UpdateTrajectory``), which gives the setpoints.  Without a gust it is Drake's ``QuadrotorPlant``;
+``TrajectorySource`` (``UpdateTrajectory``), which gives the setpoints.  Motion
+capture is Drake's C++ systems when it has no dropouts and no latency (the same
+samples, :func:`~quadlab.simulation.sensing.add_motion_capture`), else the Python
+:class:`~quadlab.simulation.sensing.MotionCapture`.  With ``sensing: camera`` an
+:class:`~quadlab.simulation.camera.OnboardCamera` block renders the supervisor's
+frames from a scene of its own.  Without a gust the quadrotor is Drake's ``QuadrotorPlant``;
 with one it is :class:`~quadlab.simulation.quadrotor.QuadrotorWithDisturbance`
 (the same equations plus an external force) fed by a piecewise-constant force
 source.
@@ -38,7 +43,7 @@ from quadlab.simulation.config import FlightConfigError, LqrWeights, PidGains
 from quadlab.simulation.tracking import LqrController, PidController
 from quadlab.simulation.flight_config import FlightConfig
 from quadlab.simulation.projector import Projector, add_projector
-from quadlab.simulation.sensing import Imu, MotionCapture, PositionKalmanFilter
+from quadlab.simulation.sensing import Imu, PositionKalmanFilter, add_motion_capture, thrust_input
 from quadlab.simulation.supervisor import Supervisor
 from quadlab.simulation.trajectory import add_plan_source, vertical_plan
 
@@ -101,9 +106,9 @@ class ClosedLoop:
     record: bool = False
     fidelity: str = "exact"
     projector: object = None
-    initialise: object = None  # callable(root context): seeds what the plant's state does not (fast loop)
+    initialise: object = None  # callable(root context): seeds what the plant's state does not
     camera: object = None  # CameraReader (sensing camera)
-    camera_sensor: object = None  # its RgbdSensor
+    camera_sensor: object = None  # its OnboardCamera block (color_image_output_port() renders)
 
 
 def build_closed_loop(env, E, C, config: FlightConfig | None = None, *, meshcat=None,
@@ -130,8 +135,6 @@ def build_closed_loop(env, E, C, config: FlightConfig | None = None, *, meshcat=
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import LogVectorOutput
 
-    from quadlab.simulation.quadrotor import add_thrust_acceleration
-
     config = FlightConfig() if config is None else config
     if not isinstance(config, FlightConfig):
         raise FlightConfigError(f"config must be a FlightConfig, got {type(config).__name__}")
@@ -147,24 +150,20 @@ def build_closed_loop(env, E, C, config: FlightConfig | None = None, *, meshcat=
     add = builder.AddNamedSystem
     mission = _add_mission(builder, env, E, C, config, plant, params, p0, rates.supervisor_rate, yaw=True)
     run, supervisor, projector, setpoint = mission.run, mission.supervisor, mission.projector, mission.setpoint
-    mocap_block = add("mocap", MotionCapture(config.mocap, p0, max_time + 1.0, seed=config.seed))
-    kf = add("kalman_filter", PositionKalmanFilter(config.mocap, p0))
+    mocap, initialise = add_motion_capture(builder, config.mocap, p0, state, max_time + 1.0, seed=config.seed)
+    kf = add("kalman_filter", PositionKalmanFilter(config.mocap, p0, params))  # its known input from u, attitude
     imu_block = add("imu", Imu(config.imu, max_time + 1.0, seed=config.seed) if config.imu.noisy else _true_attitude())
     if config.controller == "pid":
         ctrl = add("controller", PidController(params, config.gains or PidGains(), rate=rates.control_rate))
     else:
         ctrl = add("controller", LqrController(drake_plant, params, config.gains or LqrWeights(),
                                                rate=rates.control_rate))
-    thrust_u, thrust_attitude, thrust_acc = add_thrust_acceleration(builder, params)
 
     connect = builder.Connect
     # sensing
-    connect(state, mocap_block.get_input_port())
     connect(state, imu_block.get_input_port())
-    connect(mocap_block.get_output_port(), kf.GetInputPort("sample"))
-    connect(ctrl.get_output_port(), thrust_u)
-    connect(imu_block.get_output_port(), thrust_attitude)
-    connect(thrust_acc, kf.GetInputPort("acceleration"))
+    connect(mocap, kf.GetInputPort("sample"))
+    thrust_input(builder, kf, ctrl.get_output_port(), imu_block.get_output_port())
     # control
     connect(kf.get_output_port(), ctrl.GetInputPort("estimate"))
     connect(imu_block.get_output_port(), ctrl.GetInputPort("attitude"))
@@ -179,8 +178,9 @@ def build_closed_loop(env, E, C, config: FlightConfig | None = None, *, meshcat=
         log_state=LogVectorOutput(state, builder, period),
         log_estimate=LogVectorOutput(kf.get_output_port(), builder, period),
         log_setpoint=LogVectorOutput(setpoint, builder, period),
-        log_mocap=LogVectorOutput(mocap_block.get_output_port(), builder, 1.0 / config.mocap.rate),
+        log_mocap=LogVectorOutput(mocap, builder, 1.0 / config.mocap.rate),
         record=config.record, projector=projector, camera=mission.camera, camera_sensor=mission.sensor,
+        initialise=initialise,
     )
     name_loggers(loop)
     _add_drawing(loop, builder, mission, config, meshcat, meshcat_host)
@@ -199,7 +199,7 @@ class _Mission:
     setpoint: Any  # the trajectory source's output port
     camera: Any = None
     sensor: Any = None
-    scene: tuple | None = None  # (SceneGraph, QuadrotorGeometrySource) when the camera or meshcat needs them
+    scene: tuple | None = None  # (SceneGraph, QuadrotorGeometrySource) when meshcat needs them
     plant: Any = None
     params: Any = None
 
@@ -245,18 +245,19 @@ def _add_mission(builder, env, E, C, config: FlightConfig, plant, params, p0, ra
     projector = add_projector(builder, env, config, run, supervisor, rate)
     connect = builder.Connect
     mission = _Mission(run, supervisor, projector, setpoint, camera=camera, plant=plant, params=params)
-    if camera is not None:
-        from quadlab.simulation.camera import add_camera
+    if camera is not None:  # its scene is a diagram of its own, rendered only when the supervisor senses
+        from quadlab.simulation.camera import OnboardCamera
 
-        scene_graph, geometry = _scene(builder, mission)
-        mission.sensor = add_camera(builder, scene_graph, geometry.frame_id, env,
-                                    projector.GetOutputPort("properties"), pr.altitude, config.camera_resolution)
+        mission.sensor = builder.AddNamedSystem("camera", OnboardCamera(env, params, pr.altitude,
+                                                                        config.camera_resolution))
+        connect(plant.get_output_port(0), mission.sensor.GetInputPort("state"))
+        connect(projector.GetOutputPort("properties"), mission.sensor.GetInputPort("properties"))
         connect(mission.sensor.color_image_output_port(), supervisor.GetInputPort("frame"))
     return mission
 
 
 def _scene(builder, mission: _Mission):
-    """The SceneGraph with the quadrotor's geometry (made once, for the camera and meshcat)."""
+    """The SceneGraph with the quadrotor's geometry (made once, for meshcat)."""
     if mission.scene is None:
         from pydrake.geometry import SceneGraph
 
