@@ -143,34 +143,13 @@ def build_closed_loop(env, E, C, config: FlightConfig | None = None, *, meshcat=
 
         return build_fast_loop(env, E, C, config, meshcat=meshcat, meshcat_host=meshcat_host)
     rates = config.loop
-    max_time = config.max_time
     builder = DiagramBuilder()
     plant, drake_plant, params, p0 = _add_vehicle(builder, env, C, config)
     state = plant.get_output_port(0)
-    add = builder.AddNamedSystem
     mission = _add_mission(builder, env, E, C, config, plant, params, p0, rates.supervisor_rate, yaw=True)
     run, supervisor, projector, setpoint = mission.run, mission.supervisor, mission.projector, mission.setpoint
-    mocap, initialise = add_motion_capture(builder, config.mocap, p0, state, max_time + 1.0, seed=config.seed)
-    kf = add("kalman_filter", PositionKalmanFilter(config.mocap, p0, params))  # its known input from u, attitude
-    imu_block = add("imu", Imu(config.imu, max_time + 1.0, seed=config.seed) if config.imu.noisy else _true_attitude())
-    if config.controller == "pid":
-        ctrl = add("controller", PidController(params, config.gains or PidGains(), rate=rates.control_rate))
-    else:
-        ctrl = add("controller", LqrController(drake_plant, params, config.gains or LqrWeights(),
-                                               rate=rates.control_rate))
-
-    connect = builder.Connect
-    # sensing
-    connect(state, imu_block.get_input_port())
-    connect(mocap, kf.GetInputPort("sample"))
-    thrust_input(builder, kf, ctrl.get_output_port(), imu_block.get_output_port())
-    # control
-    connect(kf.get_output_port(), ctrl.GetInputPort("estimate"))
-    connect(imu_block.get_output_port(), ctrl.GetInputPort("attitude"))
-    connect(setpoint, ctrl.GetInputPort("setpoint"))
-    connect(ctrl.get_output_port(), plant.get_input_port(0))
-    # mission
-    connect(kf.get_output_port(), supervisor.GetInputPort("estimate"))
+    mocap, kf, initialise = add_exact_tracking(builder, config, plant, drake_plant, params, p0, setpoint, config.seed)
+    builder.Connect(kf.get_output_port(), supervisor.GetInputPort("estimate"))
 
     period = 1.0 / rates.log_rate
     loop = ClosedLoop(
@@ -187,6 +166,35 @@ def build_closed_loop(env, E, C, config: FlightConfig | None = None, *, meshcat=
     loop.diagram = builder.Build()
     loop.diagram.set_name("quadlab_closed_loop")
     return loop
+
+
+def add_exact_tracking(builder, config: FlightConfig, plant, drake_plant, params, p0, setpoint, seed: int,
+                       suffix: str = ""):
+    """The exact loop's sensing and tracking of one vehicle, its blocks named ``mocap``,
+    ``kalman_filter``, ``imu`` and ``controller`` (plus ``suffix``): motion capture of the
+    plant's state, the Kalman filter (its known input from the controller's command and
+    the IMU's attitude), the IMU and the PID or LQR tracker following ``setpoint``, which
+    drives the plant.  Returns ``(mocap port, filter, initialise)``; ``initialise`` (or None)
+    sets the motion capture's first sample in a fresh context."""
+    rates, max_time, add, connect = config.loop, config.max_time, builder.AddNamedSystem, builder.Connect
+    state = plant.get_output_port(0)
+    mocap, initialise = add_motion_capture(builder, config.mocap, p0, state, max_time + 1.0, seed=seed,
+                                           name=f"mocap{suffix}")
+    kf = add(f"kalman_filter{suffix}", PositionKalmanFilter(config.mocap, p0, params))  # known input: u, attitude
+    imu = add(f"imu{suffix}", Imu(config.imu, max_time + 1.0, seed=seed) if config.imu.noisy else _true_attitude())
+    if config.controller == "pid":
+        ctrl = add(f"controller{suffix}", PidController(params, config.gains or PidGains(), rate=rates.control_rate))
+    else:
+        ctrl = add(f"controller{suffix}", LqrController(drake_plant, params, config.gains or LqrWeights(),
+                                                        rate=rates.control_rate))
+    connect(state, imu.get_input_port())
+    connect(mocap, kf.GetInputPort("sample"))
+    thrust_input(builder, kf, ctrl.get_output_port(), imu.get_output_port(), name=f"thrust_inputs{suffix}")
+    connect(kf.get_output_port(), ctrl.GetInputPort("estimate"))
+    connect(imu.get_output_port(), ctrl.GetInputPort("attitude"))
+    connect(setpoint, ctrl.GetInputPort("setpoint"))
+    connect(ctrl.get_output_port(), plant.get_input_port(0))
+    return mocap, kf, initialise
 
 
 @dataclass

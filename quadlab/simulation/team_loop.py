@@ -19,13 +19,11 @@ from typing import Any
 
 import numpy as np
 
-from quadlab.simulation.config import FlightConfigError, LqrWeights, PidGains
+from quadlab.simulation.config import FlightConfigError
 from quadlab.simulation.flight_config import FAST_RATES, FlightConfig
-from quadlab.simulation.loop import _gust_source, _true_attitude, start_meshcat
+from quadlab.simulation.loop import _gust_source, add_exact_tracking, start_meshcat
 from quadlab.simulation.projector import Projector, add_projector
-from quadlab.simulation.sensing import Imu, MotionCapture, PositionKalmanFilter
 from quadlab.simulation.team_supervisor import TeamFlightRun, TeamSupervisor
-from quadlab.simulation.tracking import LqrController, PidController
 from quadlab.simulation.trajectory import add_plan_source, vertical_plan
 
 __all__ = ["TeamLoop", "build_team_loop", "check_team_config", "vehicle_seed"]
@@ -103,6 +101,13 @@ def build_team_loop(env, E, C, config: FlightConfig, *, meshcat=None, meshcat_ho
                 part.initialise(root)
 
         loop.initialise = initialise
+    elif any(part.initialise is not None for part in parts):  # the exact loop's C++ motion capture
+        def initialise_holds(root):
+            for part in parts:
+                if part.initialise is not None:
+                    part.initialise(root)
+
+        loop.initialise = initialise_holds
     return loop
 
 
@@ -130,7 +135,9 @@ def _add_team_vehicle(builder, env, config: FlightConfig, v: str, i: int, region
         tracking = add_fast_tracking(builder, config, plant, drake_plant, params, p0, setpoint, suffix=f"_{v}")
         estimate, initialise = tracking.kf.get_output_port(), tracking.initialise
     else:
-        estimate, initialise = _add_exact_tracking(builder, config, v, plant, drake_plant, params, p0, setpoint, seed), None
+        _, kf, initialise = add_exact_tracking(builder, config, plant, drake_plant, params, p0, setpoint, seed,
+                                               suffix=f"_{v}")
+        estimate = kf.get_output_port()
     state = plant.get_output_port(0)
     period = 1.0 / rates.log_rate
     logs = {name: LogVectorOutput(port, builder, period) for name, port in
@@ -139,31 +146,6 @@ def _add_team_vehicle(builder, env, config: FlightConfig, v: str, i: int, region
         logger.set_name(f"{name}_{v}")
     return SimpleNamespace(plant=plant, params=params, p0=p0, on_plan=on_plan, estimate=estimate, initialise=initialise,
                            **logs)
-
-
-def _add_exact_tracking(builder, config: FlightConfig, v: str, plant, drake_plant, params, p0, setpoint, seed: int):
-    """The exact loop's motion capture, filter, IMU, tracker and thrust acceleration for one vehicle
-    (as :func:`~quadlab.simulation.loop.build_closed_loop` wires them); returns the estimate port."""
-    from quadlab.simulation.quadrotor import add_thrust_acceleration
-
-    rates, add = config.loop, builder.AddNamedSystem
-    mocap = add(f"mocap_{v}", MotionCapture(config.mocap, p0, config.max_time + 1.0, seed=seed))
-    kf = add(f"kalman_filter_{v}", PositionKalmanFilter(config.mocap, p0))
-    imu = add(f"imu_{v}", Imu(config.imu, config.max_time + 1.0, seed=seed) if config.imu.noisy else _true_attitude())
-    if config.controller == "pid":
-        ctrl = add(f"controller_{v}", PidController(params, config.gains or PidGains(), rate=rates.control_rate))
-    else:
-        ctrl = add(f"controller_{v}", LqrController(drake_plant, params, config.gains or LqrWeights(),
-                                                    rate=rates.control_rate))
-    thrust_u, thrust_attitude, thrust_acc = add_thrust_acceleration(builder, params, name=f"thrust_acceleration_{v}")
-    state = plant.get_output_port(0)
-    for a, b in ((state, mocap.get_input_port()), (state, imu.get_input_port()),
-                 (mocap.get_output_port(), kf.GetInputPort("sample")), (ctrl.get_output_port(), thrust_u),
-                 (imu.get_output_port(), thrust_attitude), (thrust_acc, kf.GetInputPort("acceleration")),
-                 (kf.get_output_port(), ctrl.GetInputPort("estimate")), (imu.get_output_port(), ctrl.GetInputPort("attitude")),
-                 (setpoint, ctrl.GetInputPort("setpoint")), (ctrl.get_output_port(), plant.get_input_port(0))):
-        builder.Connect(a, b)
-    return kf.get_output_port()
 
 
 def _add_team_drawing(loop: TeamLoop, builder, env, parts, meshcat, record: bool) -> None:
