@@ -176,7 +176,7 @@ def _tables(C) -> _Tables:
     return t
 
 
-def _num(x: float):
+def export_number(x: float) -> float | None:
     return None if not math.isfinite(x) else round(float(x), 9)
 
 
@@ -191,9 +191,28 @@ def export_json(C, path=None) -> dict:
     ``initial`` and ``states`` (:meth:`ControlAutomaton.table`).
     """
     data, text = _json_source(C, path)
+    written(path, text)
+    return data
+
+
+def json_text(data: dict) -> str:
+    """The JSON text of every export: indented, ASCII, no NaN."""
+    return json.dumps(data, indent=2, ensure_ascii=True, allow_nan=False) + "\n"
+
+
+def written(path, text: str) -> str:
+    """``text``, written atomically to ``path`` first when ``path`` is given."""
     if path is not None:
         write_text(path, text)
-    return data
+    return text
+
+
+def check_module_path(path) -> None:
+    """An export's ``.py`` path: an importable module name, and a safe place to write."""
+    p = _check_suffix(path, ".py", "Python module")
+    if not (p.stem.isascii() and p.stem.isidentifier()) or keyword.iskeyword(p.stem):
+        raise InputError(f"{path}: {ascii(p.stem)} is not an importable module name (an ASCII identifier, not a keyword)")
+    check_output_path(path)
 
 
 def _json_source(C, path):
@@ -201,12 +220,28 @@ def _json_source(C, path):
         check_output_path(path)
     t = _tables(C)
     data = {"format": "quadlab-control-automaton-2", "formula": t.formula,
-            "objective": C.policy.objective.name, "worst_case_distance": _num(t.worst_case)}
+            "objective": C.policy.objective.name, "worst_case_distance": export_number(t.worst_case)}
     data.update(json.loads(json.dumps(t.data)))  # a copy the caller may change
-    return data, json.dumps(data, indent=2, ensure_ascii=True, allow_nan=False) + "\n"
+    return data, json_text(data)
 
 
 # --------------------------------------------------------------------------- Python
+
+#: The generated modules' state and ``reset()`` (every Python export: single, persistent, team).
+PYTHON_RESET = '''_state = 0
+
+
+def reset():
+    global _state
+    _state = 0
+'''
+#: ``next_region``'s checks of the region and the observation, then the step (single and persistent).
+PYTHON_STEP = '''    if region != expected:
+        raise ValueError(f"expected an observation at {{expected}}, got one at {{region!r}}")
+    options = TRANSITIONS[_state]
+    if observation not in options:
+        raise ValueError(f"region {{region}} cannot show {{observation!r}}; it shows one of {{', '.join(options)}}")
+    _state = options[observation]'''
 
 _PYTHON = '''"""Control automaton exported by quadlab (Def. III.4 of Ulusoy et al., ICRA 2013).
 
@@ -228,25 +263,14 @@ TRANSITIONS = {transitions}
 # state -> the region where the next observation is expected (None: mission accepted)
 NEXT_REGION = {expect}{no_move_table}
 
-_state = 0
-
-
-def reset():
-    global _state
-    _state = 0
-
+''' + PYTHON_RESET + '''
 
 def next_region(region, observation):
     global _state
     expected = NEXT_REGION[_state]
     if expected is None:
         raise ValueError("the mission is already accepted; call reset()")
-    if region != expected:
-        raise ValueError(f"expected an observation at {{expected}}, got one at {{region!r}}")
-    options = TRANSITIONS[_state]
-    if observation not in options:
-        raise ValueError(f"region {{region}} cannot show {{observation!r}}; it shows one of {{', '.join(options)}}")
-    _state = options[observation]{no_move_check}
+''' + PYTHON_STEP + '''{no_move_check}
     return NEXT_REGION[_state]
 '''
 
@@ -264,20 +288,14 @@ def export_python(C, path=None) -> str:
 
     ``path`` (optional) must end in ``.py`` and be an importable module name.
     """
-    src = _python_source(C, path)
-    if path is not None:
-        write_text(path, src)
-    return src
+    return written(path, _python_source(C, path))
 
 
 def _python_source(C, path) -> str:
     if path is not None:
-        p = _check_suffix(path, ".py", "Python module")
-        if not (p.stem.isascii() and p.stem.isidentifier()) or keyword.iskeyword(p.stem):
-            raise InputError(f"{path}: {ascii(p.stem)} is not an importable module name (an ASCII identifier, not a keyword)")
-        check_output_path(path)
+        check_module_path(path)
     t = _tables(C)
-    src = _PYTHON.format(comment_mission=plain_text(t.formula), worst=ascii(_num(t.worst_case)), mission=ascii(t.formula),
+    src = _PYTHON.format(comment_mission=plain_text(t.formula), worst=ascii(export_number(t.worst_case)), mission=ascii(t.formula),
                          initial=ascii(t.expect[0]), transitions=ascii(t.transitions), expect=ascii(t.expect),
                          no_move_table=("\n# states where the policy has no move: the mission is not accepted there\n"
                                         "NO_MOVE = {" + ", ".join(map(str, sorted(t.no_move))) + "}") if t.no_move else "",
@@ -302,18 +320,38 @@ def export_matlab(C, path=None, name: str | None = None) -> str:
     return src
 
 
+def check_matlab_path(path, name: str | None) -> str:
+    """The function name for an export's ``.m`` path (``name``, which must match the
+    file, or the file's stem), checked, and the path a safe place to write."""
+    p = _check_suffix(path, ".m", "Matlab function")
+    if name is not None and name != p.stem:
+        raise InputError(f"{path}: the function {ascii(name)} must be in a file of its name ({name}.m)")
+    try:
+        check_matlab_name(p.stem)
+    except InputError as exc:
+        raise InputError(f"{path}: {exc}") from None
+    check_output_path(path)
+    return p.stem
+
+
+def matlab_step(name: str, where: str, transitions: dict) -> list[str]:
+    """A Matlab state's check of the region (``where``, a Matlab string) and its switch
+    over the observation to the next state (single and persistent machines)."""
+    m = _matlab_string
+    lines = [f"    if ~strcmp(region, {where})",
+             f"      error('{name}:region', 'expected an observation at %s, got one at %s', {where}, region);",
+             "    end", "    switch observation"]
+    for obs, nxt in transitions.items():
+        lines += [f"      case {m(obs)}", f"        state = {int(nxt)};"]
+    lines += ["      otherwise",
+              f"        error('{name}:observation', 'region %s cannot show %s; it shows one of %s', region, "
+              f"observation, {m(', '.join(transitions))});", "    end"]
+    return lines
+
+
 def _matlab_source(C, path, name) -> str:
     if path is not None:
-        p = _check_suffix(path, ".m", "Matlab function")
-        if name is None:
-            name = p.stem
-        elif name != p.stem:
-            raise InputError(f"{path}: the function {ascii(name)} must be in a file of its name ({name}.m)")
-        try:
-            check_matlab_name(name)
-        except InputError as exc:
-            raise InputError(f"{path}: {exc}") from None
-        check_output_path(path)
+        name = check_matlab_path(path, name)
     name = check_matlab_name("quadlab_policy" if name is None else name)
     t = _tables(C)
     m = _matlab_string
@@ -325,7 +363,7 @@ def _matlab_source(C, path, name) -> str:
         "%   it returns '' once the mission is accepted.",
         f"%   {name}('reset') starts over.",
         f"%   Mission: {plain_text(t.formula)}",
-        f"%   Worst-case distance: {_num(t.worst_case)} m",
+        f"%   Worst-case distance: {export_number(t.worst_case)} m",
         "persistent state",
         "if isempty(state)",
         "  state = 0;",
@@ -348,18 +386,7 @@ def _matlab_source(C, path, name) -> str:
         if t.expect[sid] is None:
             lines.append(f"    error('{name}:accepted', 'the mission is already accepted; call {name}(''reset'')');")
             continue
-        where = m(t.expect[sid])
-        lines.append(f"    if ~strcmp(region, {where})")
-        lines.append(f"      error('{name}:region', 'expected an observation at %s, got one at %s', {where}, region);")
-        lines.append("    end")
-        lines.append("    switch observation")
-        for obs, nxt in t.transitions[sid].items():
-            lines.append(f"      case {m(obs)}")
-            lines.append(f"        state = {int(nxt)};")
-        lines.append("      otherwise")
-        lines.append(f"        error('{name}:observation', 'region %s cannot show %s; it shows one of %s', region, "
-                     f"observation, {m(', '.join(t.transitions[sid]))});")
-        lines.append("    end")
+        lines += matlab_step(name, m(t.expect[sid]), t.transitions[sid])
     lines.append("end")
     lines.append("switch state")
     for sid in t.ids[1:]:

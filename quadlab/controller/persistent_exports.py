@@ -17,12 +17,20 @@ Examples
 
 from __future__ import annotations
 
-import json
-import keyword
 import math
 
-from quadlab.controller.exports import _check_suffix, _matlab_string, check_matlab_name, plain_text
-from quadlab.errors import InputError
+from quadlab.controller.exports import (
+    PYTHON_RESET,
+    PYTHON_STEP,
+    _matlab_string,
+    check_matlab_name,
+    check_matlab_path,
+    matlab_step,
+    check_module_path,
+    json_text,
+    plain_text,
+    written,
+)
 from quadlab.io.writing import check_output_path, write_text
 
 __all__ = ["FORMAT", "export_files", "export_json", "export_matlab", "export_python"]
@@ -54,15 +62,14 @@ def _json_source(C, path):
     if path is not None:
         check_output_path(path)
     data = {**_header(C), **_tables(C)[0]}
-    return data, json.dumps(data, indent=2, ensure_ascii=True, allow_nan=False) + "\n"
+    return data, json_text(data)
 
 
 def export_json(C, path=None) -> dict:
     """The machine as JSON data (written to ``path`` if given): the header keys and
     ``initial_region``, ``initial``, ``states`` (each with its ``memory``)."""
     data, text = _json_source(C, path)
-    if path is not None:
-        write_text(path, text)
+    written(path, text)
     return data
 
 
@@ -88,13 +95,7 @@ NEXT_REGION = {expect}
 # state -> the memory of the machine in that state
 MEMORY = {memory}
 
-_state = 0
-
-
-def reset():
-    global _state
-    _state = 0
-
+''' + PYTHON_RESET + '''
 
 def memory():
     return MEMORY[_state]
@@ -105,22 +106,14 @@ def next_region(region, observation):
     expected = NEXT_REGION[_state]
     if expected is None:
         raise ValueError("the policy has no move from here")
-    if region != expected:
-        raise ValueError(f"expected an observation at {{expected}}, got one at {{region!r}}")
-    options = TRANSITIONS[_state]
-    if observation not in options:
-        raise ValueError(f"region {{region}} cannot show {{observation!r}}; it shows one of {{', '.join(options)}}")
-    _state = options[observation]
+''' + PYTHON_STEP + '''
     return NEXT_REGION[_state]
 '''
 
 
 def _python_source(C, path) -> str:
     if path is not None:
-        p = _check_suffix(path, ".py", "Python module")
-        if not (p.stem.isascii() and p.stem.isidentifier()) or keyword.iskeyword(p.stem):
-            raise InputError(f"{path}: {ascii(p.stem)} is not an importable module name (an ASCII identifier, not a keyword)")
-        check_output_path(path)
+        check_module_path(path)
     _, transitions, expect, memory = _tables(C)
     h = _header(C)
     return _PYTHON.format(comment_mission=plain_text(C.formula), gap=ascii(h["worst_case_gap"]), mission=ascii(C.formula),
@@ -130,23 +123,12 @@ def _python_source(C, path) -> str:
 
 def export_python(C, path=None) -> str:
     """A self-contained Python module with ``reset()``, ``memory()`` and ``next_region(region, observation)``."""
-    src = _python_source(C, path)
-    if path is not None:
-        write_text(path, src)
-    return src
+    return written(path, _python_source(C, path))
 
 
 def _matlab_source(C, path, name) -> str:
     if path is not None:
-        p = _check_suffix(path, ".m", "Matlab function")
-        name = p.stem if name is None else name
-        if name != p.stem:
-            raise InputError(f"{path}: the function {ascii(name)} must be in a file of its name ({name}.m)")
-        try:
-            check_matlab_name(name)
-        except InputError as exc:
-            raise InputError(f"{path}: {exc}") from None
-        check_output_path(path)
+        name = check_matlab_path(path, name)
     name = check_matlab_name("quadlab_policy" if name is None else name)
     _, transitions, expect, memory = _tables(C)
     m = _matlab_string
@@ -171,15 +153,7 @@ def _matlab_source(C, path, name) -> str:
         if expect[sid] is None:
             lines.append(f"    error('{name}:stuck', 'the policy has no move from here');")
             continue
-        where = m(expect[sid])
-        lines += [f"    if ~strcmp(region, {where})",
-                  f"      error('{name}:region', 'expected an observation at %s, got one at %s', {where}, region);",
-                  "    end", "    switch observation"]
-        for obs, nxt in transitions[sid].items():
-            lines += [f"      case {m(obs)}", f"        state = {int(nxt)};"]
-        lines += ["      otherwise",
-                  f"        error('{name}:observation', 'region %s cannot show %s; it shows one of %s', region, "
-                  f"observation, {m(', '.join(transitions[sid]))});", "    end"]
+        lines += matlab_step(name, m(expect[sid]), transitions[sid])
     lines += ["end", "switch state"]
     for sid in list(expect)[1:]:
         lines += [f"  case {sid}", f"    next = {m(expect[sid] or '')};", f"    mem = {int(memory[sid])};"]
@@ -190,10 +164,7 @@ def _matlab_source(C, path, name) -> str:
 def export_matlab(C, path=None, name: str | None = None) -> str:
     """A Matlab/Octave function ``[next, mem] = NAME(region, observation)`` keeping the
     machine's state between calls (``NAME('reset')`` starts over)."""
-    src = _matlab_source(C, path, name)
-    if path is not None:
-        write_text(path, src)
-    return src
+    return written(path, _matlab_source(C, path, name))
 
 
 def export_files(C, *, matlab=None, json=None, python=None) -> list:

@@ -24,14 +24,21 @@ Examples
 
 from __future__ import annotations
 
-import json
-import keyword
-import math
 import weakref
 from dataclasses import dataclass
 
-from quadlab.controller.exports import UnrealizableError, _check_suffix, _matlab_string, check_matlab_name, plain_text
-from quadlab.errors import InputError
+from quadlab.controller.exports import (
+    PYTHON_RESET,
+    UnrealizableError,
+    _matlab_string,
+    check_matlab_name,
+    check_matlab_path,
+    check_module_path,
+    export_number,
+    json_text,
+    plain_text,
+    written,
+)
 from quadlab.io.writing import check_output_path, write_text
 
 __all__ = ["TEAM_FORMAT", "export_team_files", "export_team_json", "export_team_matlab", "export_team_python", "team_table"]
@@ -114,18 +121,13 @@ def team_table(C) -> _Table:
     return t
 
 
-def _num(x: float):
-    return None if not math.isfinite(x) else round(float(x), 9)
-
-
 def export_team_json(C, path=None) -> dict:
     """The team automaton as data: ``format``, ``formula``, ``vehicles``, ``initial_regions``,
     ``cost``, ``worst_case`` and ``states`` (``id``, ``move``, ``on_observations``).  A persistent
     mission's machine adds ``mission_class``, ``optimise``, ``worst_case_gap`` (= ``worst_case``,
     in the team's cost) and ``memory_size``, and each state its ``memory``."""
     data, text = _json_source(C, path)
-    if path is not None:
-        write_text(path, text)
+    written(path, text)
     return data
 
 
@@ -135,14 +137,14 @@ def _json_source(C, path):
     t = team_table(C)
     objective = C.objective if t.memory is not None else C.policy.objective
     data = {"format": TEAM_FORMAT, "formula": t.formula, "vehicles": list(t.vehicles), "initial_regions": t.initial_regions,
-            "cost": t.cost, "objective": objective.name, "worst_case": _num(t.worst_case),
+            "cost": t.cost, "objective": objective.name, "worst_case": export_number(t.worst_case),
             "states": [{"id": s, "move": t.moves[s], "on_observations": t.transitions[s]} for s in sorted(t.moves)]}
     if t.memory is not None:
-        data.update({"mission_class": "persistent", "optimise": t.optimise, "worst_case_gap": _num(t.worst_case),
+        data.update({"mission_class": "persistent", "optimise": t.optimise, "worst_case_gap": export_number(t.worst_case),
                      "memory_size": t.memory_size})
         for row in data["states"]:
             row["memory"] = t.memory[row["id"]]
-    return data, json.dumps(data, indent=2, ensure_ascii=True, allow_nan=False) + "\n"
+    return data, json_text(data)
 
 
 _PYTHON = '''"""Team control automaton exported by quadlab.
@@ -166,13 +168,7 @@ TRANSITIONS = {transitions}
 # state -> per vehicle, its next region (None: hold); None: the mission is accepted
 MOVES = {moves}
 
-_state = 0
-
-
-def reset():
-    global _state
-    _state = 0
-
+''' + PYTHON_RESET + '''
 
 def next_round(observations):
     global _state
@@ -189,23 +185,13 @@ def next_round(observations):
 def export_team_python(C, path=None) -> str:
     """A self-contained Python module with ``reset()`` and ``next_round(observations)``."""
     if path is not None:
-        _check_module_path(path)
-    src = _python_source(C)
-    if path is not None:
-        write_text(path, src)
-    return src
-
-
-def _check_module_path(path) -> None:
-    p = _check_suffix(path, ".py", "Python module")
-    if not (p.stem.isascii() and p.stem.isidentifier()) or keyword.iskeyword(p.stem):
-        raise InputError(f"{path}: {ascii(p.stem)} is not an importable module name (an ASCII identifier, not a keyword)")
-    check_output_path(path)
+        check_module_path(path)
+    return written(path, _python_source(C))
 
 
 def _python_source(C) -> str:
     t = team_table(C)
-    return _PYTHON.format(comment_mission=plain_text(t.formula), what=t.what, cost=t.cost, worst=ascii(_num(t.worst_case)),
+    return _PYTHON.format(comment_mission=plain_text(t.formula), what=t.what, cost=t.cost, worst=ascii(export_number(t.worst_case)),
                           mission=ascii(t.formula), vehicles=ascii(t.vehicles), initial=ascii(t.initial_regions),
                           transitions=ascii(t.transitions), moves=ascii(t.moves))
 
@@ -216,11 +202,8 @@ def export_team_matlab(C, path=None, name: str | None = None) -> str:
     next region in team order (``''``: hold), ``{}`` once the mission is accepted;
     ``NAME('reset')`` starts over."""
     if path is not None:
-        name = _check_matlab_path(path, name)
-    src = _matlab_source(C, check_matlab_name("quadlab_team_policy" if name is None else name))
-    if path is not None:
-        write_text(path, src)
-    return src
+        name = check_matlab_path(path, name)
+    return written(path, _matlab_source(C, check_matlab_name("quadlab_team_policy" if name is None else name)))
 
 
 def _matlab_source(C, name: str) -> str:
@@ -234,7 +217,7 @@ def _matlab_source(C, name: str) -> str:
         f"%   {name}('reset') starts over.",
         f"%   Vehicles: {plain_text(', '.join(t.vehicles))}",
         f"%   Mission: {plain_text(t.formula)}",
-        f"%   {t.what} ({t.cost}): {_num(t.worst_case)} m",
+        f"%   {t.what} ({t.cost}): {export_number(t.worst_case)} m",
         "persistent state",
         "if isempty(state)",
         "  state = 0;",
@@ -273,23 +256,10 @@ def export_team_files(C, *, matlab=None, json=None, python=None) -> list:
     """Write the exports asked for; every name and text is checked and built before the first write."""
     texts = []
     if matlab is not None:
-        texts.append((matlab, _matlab_source(C, _check_matlab_path(matlab, None))))
+        texts.append((matlab, _matlab_source(C, check_matlab_path(matlab, None))))
     if json is not None:
         texts.append((json, _json_source(C, json)[1]))
     if python is not None:
-        _check_module_path(python)
+        check_module_path(python)
         texts.append((python, _python_source(C)))
     return [write_text(path, text) for path, text in texts]
-
-
-def _check_matlab_path(path, name: str | None) -> str:
-    """The function name for ``path`` (``name``, which must match the file, or the file's stem), checked."""
-    p = _check_suffix(path, ".m", "Matlab function")
-    if name is not None and name != p.stem:
-        raise InputError(f"{path}: the function {ascii(name)} must be in a file of its name ({name}.m)")
-    try:
-        check_matlab_name(p.stem)
-    except InputError as exc:
-        raise InputError(f"{path}: {exc}") from None
-    check_output_path(path)
-    return p.stem

@@ -1,4 +1,4 @@
-"""The team's closed loop: every vehicle of a team in ONE Drake diagram (issue 17).
+"""The team's closed loop: every vehicle of a team in ONE Drake diagram.
 
 Per vehicle ``v``: a quadrotor (``quadrotor_v``), its trajectory source, motion
 capture, Kalman filter, IMU, tracker (PID or LQR, as configured) and thrust

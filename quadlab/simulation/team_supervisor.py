@@ -1,4 +1,4 @@
-"""The team supervisor: runs the team control automaton in one Drake diagram (issue 17).
+"""The team supervisor: runs the team control automaton in one Drake diagram.
 
 :class:`TeamFlightRun` drives a :class:`~quadlab.controller.team_control.TeamControlAutomaton`
 round by round: it is given each round's observations and answers every
