@@ -44,6 +44,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_campaign.py
 	$(BIN)/python benchmarks/bench_persistent.py
 	$(BIN)/python benchmarks/bench_team.py
+	$(BIN)/python benchmarks/bench_team_flight.py
 	$(BIN)/python benchmarks/bench_camera.py
 
 NB_STAMP := $(VENV)/.notebook-stamp
