@@ -113,8 +113,8 @@ def _missions(env):
     yield f"G F {near} & G !{_region_formula(env, last, 'q1')}", near
 
 
-@pytest.mark.parametrize("seed", [0, 2, 7])
-@pytest.mark.parametrize("cost", ["total-distance", "makespan"])
+# each cost on a small map (seed 2) and on a larger one (a brute force of 15 to 27 s each)
+@pytest.mark.parametrize("seed, cost", [(2, "total-distance"), (2, "makespan"), (0, "total-distance"), (7, "makespan")])
 def test_two_vehicles_worst_case_gap_equals_the_brute_force_reference(seed, cost):
     env = random_environment(seed)
     ids = env.region_ids
