@@ -280,6 +280,10 @@ def product(ts: LabelledStructure, fsa: Automaton) -> ProductAutomaton:
     ``number_of_states``, ``delta``, ``letter_index``, ``initial`` and
     ``accepting`` (:class:`Automaton`).
 
+    A state that ``ts.silent`` marks (optional: a team's intermediate node of a
+    round, :mod:`quadlab.abstraction.team`) reads no letter: the automaton state
+    is kept there, and it is not final.
+
     States are numbered in the order they are discovered (initial states first,
     in the order of ``Q_T^init``; then the successors of each state in index
     order, slot by slot); slots follow the order of ``T``'s slots, so ties
@@ -318,8 +322,18 @@ def product(ts: LabelledStructure, fsa: Automaton) -> ProductAutomaton:
         state_fsa=state_fsa,
         initial=np.asarray(initial, dtype=INDEX),
         initial_prob=None if ts.initial_prob is None else np.asarray(ts.initial_prob, dtype=float),
-        final=accepting[state_fsa],
+        final=accepting[state_fsa] & (b.letter[state_ts] >= 0),
     )
+
+
+def _letter_columns(ts: LabelledStructure, fsa: Automaton) -> np.ndarray:
+    """Per T state, its letter's column of the automaton's table; -1 for the states
+    ``ts.silent`` marks (a team's intermediate nodes: no letter, the automaton state is kept)."""
+    col = np.array([fsa.letter_index(L) for L in ts.state_letters], dtype=np.int64)
+    silent = getattr(ts, "silent", None)
+    if silent is not None:
+        col[np.asarray(silent, dtype=bool)] = -1
+    return col
 
 
 @dataclass(eq=False)
@@ -353,18 +367,24 @@ class _Build:
         t_class = np.unique(t_class, return_inverse=True)[1].reshape(-1).astype(np.int64)
         return cls(
             ts=ts, n_fsa=n_fsa, delta=np.asarray(fsa.delta, dtype=INDEX),
-            letter=np.array([fsa.letter_index(L) for L in ts.state_letters], dtype=np.int64),
+            letter=_letter_columns(ts, fsa),
             key_type=np.int32 if ts.number_of_sets * n_fsa < 2**31 else np.int64,
             set_id=np.full(ts.number_of_sets * n_fsa, -1, dtype=INDEX),
             states=_KeyIndex(ts.number_of_states * n_fsa), t_class=t_class,
             expanded=_KeyIndex((int(t_class.max()) + 1 if len(t_class) else 0) * n_fsa),
         )
 
+    def step(self, q: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """The automaton state after reading the letter of T states ``t`` in states ``q``
+        (a silent state, letter -1, keeps ``q``)."""
+        col = self.letter[t]
+        return np.where(col < 0, q, self.delta[q, np.maximum(col, 0)]).astype(np.int64)
+
     def initial_states(self, q0: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``Q_P^init`` (ids, in the order of ``Q_T^init``) and the first frontier:
         the T and automaton components of the distinct initial states, in id order."""
         init_t = np.asarray(self.ts.initial, dtype=np.int64)
-        init_a = self.delta[q0, self.letter[init_t]].astype(np.int64)
+        init_a = self.step(np.full(len(init_t), q0, dtype=np.int64), init_t)
         initial = self.states.add_new(init_t * self.n_fsa + init_a)
         first = np.unique(initial, return_index=True)[1]
         return initial, init_t[first], init_a[first]
@@ -403,7 +423,7 @@ def _add_sets(b: _Build, keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     size = ts.set_ptr[j + 1] - ts.set_ptr[j]
     where = ranges(ts.set_ptr[j], size)  # positions in T's set_succ
     t2 = ts.set_succ[where].astype(np.int64)
-    q2 = b.delta[np.repeat(q, size), b.letter[t2]].astype(np.int64)
+    q2 = b.step(np.repeat(q, size), t2)
     before = b.states.size
     ids = b.states.add_new(t2 * b.n_fsa + q2)
     new = np.flatnonzero(ids >= before)

@@ -5,7 +5,8 @@ mission when a team is involved (the file's ``team``, ``--team``, a ``cost``, a 
 mission naming a vehicle, ``p@q1``).  It reuses the whole single-vehicle pipeline
 on the team structure of :mod:`quadlab.abstraction.team`: :func:`quadlab.product.product`,
 :func:`quadlab.objectives.minmax.value_iteration`, and the stochastic objectives
-through the same generic structure.  A team of one *is* the single-vehicle
+through the same generic structure (on a game file, each round chance first, then the adversary:
+:mod:`quadlab.abstraction.team`).  A team of one *is* the single-vehicle
 pipeline (with the vehicle's initial region and ``p@q1`` read as ``p``), so its
 results are today's; its summary only adds ``team`` and ``cost``.  A persistent
 mission for a team goes the persistent way
@@ -110,7 +111,7 @@ class TeamSynthesis:
         if not len(P.initial):
             return None
         values = C.policy.values
-        worst = max((int(k) for k in P.initial), key=lambda k: values[k])
+        worst, _ = C.settle(max((int(k) for k in P.initial), key=lambda k: values[k]))
         return C.output(worst, C.initial_places(worst))
 
     def flight_refusal(self) -> str | None:
@@ -264,12 +265,12 @@ def unknown_team_atoms(env, formula: str, tree, strict: bool, stacklevel: int = 
 
 
 def refuse_on_games(env, goal) -> None:
-    """A team's objective other than the worst case on a game file: one line naming the objective."""
+    """A persistent mission's objective other than the worst case for a team on a game file: one line
+    naming the objective (a co-safe mission's is solved: chance first, then the adversary)."""
     if not isinstance(goal, WorstCase) and env.model == "game":
         raise ObjectiveError.naming("{objective}: {name} for a team needs every region probabilistic or deterministic "
-                                    "(an mdp file); on this file a round may join adversarial and probabilistic "
-                                    "observations, whose order (chance first or the adversary first) the model does "
-                                    "not fix", ("objective",), name=goal.name)
+                                    "(an mdp file) for a persistent mission; on a game file it is built for co-safe "
+                                    "missions only", ("objective",), name=goal.name)
 
 
 def _synthesize_many(env, formula, tree, team, cost, sep, common) -> TeamSynthesis:
@@ -282,7 +283,6 @@ def _synthesize_many(env, formula, tree, team, cost, sep, common) -> TeamSynthes
 
     goal = common["objective"]
     goal.check_model(env.model)
-    refuse_on_games(env, goal)
     unknown = unknown_team_atoms(env, formula, tree, common["strict"])
     t0 = time.perf_counter()
     E = common["graph"] if common["graph"] is not None else environment_graph(env)
@@ -291,16 +291,17 @@ def _synthesize_many(env, formula, tree, team, cost, sep, common) -> TeamSynthes
     A = fsa_from_formula(formula, props=props, alphabet="powerset", acceptance=common["acceptance"],
                          max_states=common.get("max_states", DEFAULT_MAX_STATES))
     t2 = time.perf_counter()
-    S = team_structure(env, E, team, A.props, separation=sep, cost=cost, fsa=A)
+    # on a game file a stochastic objective keeps chance: a round is chance first, then the adversary
+    # (abstraction.team._game_structure); the worst case reads no probability and keeps every set the adversary's
+    S = team_structure(env, E, team, A.props, separation=sep, cost=cost, fsa=A, chance=not isinstance(goal, WorstCase))
     t3 = time.perf_counter()
     P = product(S, A)
     t4 = time.perf_counter()
     mu = value_iteration(P, thr=common["thr"])
     t5 = time.perf_counter()
-    # A round's letter joins the vehicles' observations: on a game file a successor set mixing adversarial and
-    # probabilistic observations is wholly the adversary's, so only the worst case, which reads no probability,
-    # is exact there; it is solved as on a nondeterministic file (the min-max policy alone).
-    solution = goal.solve(P, mu, model="nondeterministic" if env.model == "game" else env.model)
+    # the worst case on a game file is solved as on a nondeterministic file (the min-max policy alone)
+    solution = goal.solve(P, mu, model="nondeterministic" if env.model == "game" and isinstance(goal, WorstCase)
+                          else env.model)
     sp, run_policy = solution.stochastic, solution.policy
     t6 = time.perf_counter()
     C = TeamControlAutomaton(run_policy, S, team)

@@ -404,11 +404,11 @@ def test_a_team_of_one_on_the_probabilistic_file_gives_todays_results(objective,
     assert one.pop("team") == ["q1"] and one.pop("cost") == "total-distance" and one == today
 
 
-def test_a_team_on_a_game_file_is_solved_in_the_worst_case_only():
-    """On a game file a round's successor set can mix adversarial and probabilistic
-    observations: the team reports the min-max value (which reads no probability),
-    exactly as the reference, and refuses the objectives that read probabilities."""
-    from quadlab.objectives import MaxProbability, ObjectiveError
+def test_a_team_on_a_game_file_in_the_worst_case():
+    """On a game file the worst case reads no probability: the team reports the min-max
+    value, exactly as the reference, on a structure whose sets are all the adversary's
+    (the stochastic objectives on game files: tests/test_team_game.py)."""
+    from quadlab.objectives import MaxProbability
 
     env = load_environment("data/surveillance_probabilistic.yaml")
     env = dataclasses.replace(env, regions=tuple(dataclasses.replace(r, probabilities=None) if r.id == "r4" else r
@@ -422,5 +422,6 @@ def test_a_team_on_a_game_file_is_solved_in_the_worst_case_only():
     d = s.summary()
     assert d["model"] == "game" and d["probability"] == 1.0 and d["expected_distance"] == pytest.approx(ref, abs=1e-9)
     assert verify_team(s.control_automaton).ok
-    with pytest.raises(ObjectiveError, match=r"^objective: max-probability for a team needs every region probabilistic"):
-        synthesize(env, team=team, objective=MaxProbability())
+    assert s.structure.silent is None and s.structure.set_prob is None
+    mp = synthesize(env, team=team, objective=MaxProbability())  # chance kept: the min-max value is the same
+    assert mp.structure.silent is not None and mp.minmax_policy.worst_case == pytest.approx(ref, abs=1e-9)

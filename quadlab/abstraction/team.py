@@ -35,6 +35,19 @@ The structure (a :class:`quadlab.structure.TransitionStructure`):
   its members are the letters the environment can show, with, on an mdp file,
   their probabilities (independent per visit).
 
+**Game files** (some regions adversarial, some probabilistic).  For the worst
+case every set is the adversary's, as above.  For the stochastic objectives
+(``chance=True``) a round is *chance first, then the adversary*: chance draws
+the probabilistic arrivals' observations (independently per vehicle), then the
+adversary, seeing them, picks the adversarial arrivals' (the conservative order
+for the controller: the guarantee holds whatever the adversary learns).  A
+round whose arrivals are all of one kind is one set of that kind; a round with
+both leads by chance to *intermediate* states, one per chance draw, each with
+one slot of weight 0 and no joint move whose set is the adversary's choice of
+the round's letter.  They carry no letter (``silent``): the product keeps the
+automaton state there, so the generic solvers read ``E_chance[min_adversary]``
+(or ``max``) with no second solver.  The initial observations are such a round too.
+
 **Symmetry.**  When the mission names no vehicle (only anonymous atoms), the
 vehicles are interchangeable: the robot, the costs, the safety rules and the
 letters do not depend on which vehicle is where.  Positions are then kept as a
@@ -169,10 +182,16 @@ class TeamStructure(TransitionStructure):
     region_properties: dict = field(default_factory=dict, repr=False)
     #: per letter mask, the mask kept for it (letters the automaton cannot tell apart are one), or None
     letter_class: np.ndarray | None = field(default=None, repr=False)
+    #: per state, whether it is a round's intermediate node (chance has drawn, the adversary picks next; it
+    #: carries no letter: the product keeps the automaton state), or None: there is none
+    silent: np.ndarray | None = field(default=None, repr=False)
+    #: the regions whose property the adversary picks when chance is kept (:func:`_game_structure`)
+    adversarial_regions: frozenset = frozenset()
 
     @property
     def number_of_classes(self) -> int:
-        return len(self.class_pos)
+        """The number of joint positions (intermediate nodes have their own slot classes, not counted)."""
+        return len(self.class_pos) - (0 if self.silent is None else int(self.silent.sum()))
 
     def letter(self, mask: int) -> frozenset:
         """The atoms of a letter's bit mask."""
@@ -282,13 +301,16 @@ def _expand(F: np.ndarray, opts: Options, clash: np.ndarray):
 
 def team_structure(env, E: nx.Graph, vehicles: tuple[Vehicle, ...], atoms: tuple[str, ...], *,
                    separation: float | None = None, cost: str = "total-distance",
-                   symmetric: bool | None = None, fsa=None) -> TeamStructure:
+                   symmetric: bool | None = None, fsa=None, chance: bool = False) -> TeamStructure:
     """The team's structure for a mission over ``atoms`` (see the module's docstring).
 
     ``symmetric``: sort positions (default: whenever no atom names a vehicle).
     ``fsa``: the mission's automaton over the powerset of ``atoms``; letters it
     cannot tell apart (equal columns of its table) are then kept as one, the
     smallest (exact: the product's successors depend only on the automaton's step).
+    ``chance``: on a game file, keep the probabilistic regions' probabilities
+    (for the stochastic objectives): a round is chance first, then the adversary
+    (:func:`_game_sets`); without it a game file's sets are all the adversary's.
     Refuses (:class:`TeamTooLarge`) from the graph's degrees before building.
     """
     if cost not in COSTS:
@@ -347,28 +369,28 @@ def team_structure(env, E: nx.Graph, vehicles: tuple[Vehicle, ...], atoms: tuple
     set_class = classes.lookup(uniq >> n).astype(np.int64)
     set_moved = (uniq[:, None] >> np.arange(n)) & 1
     columns = np.zeros(n, np.int64) if symmetric else np.arange(n)  # whose letter bits place i sets
+    L = 1 << nbits
+    letter_class = _letter_classes(fsa, atoms)
+    probabilistic = env.model == "mdp"
+    common = dict(vehicles=names, regions=regions, atoms=tuple(atoms), cost=cost, separation=sep, symmetric=symmetric,
+                  model=env.model, move_opt=move_opt, options=opts, initial_place=tuple(int(p) for p in place),
+                  region_properties={r.id: r.properties for r in env.regions}, letter_class=letter_class)
+    if chance and env.model == "game":
+        return _game_structure(class_pos, class_deg, move_w, move_set.reshape(-1), set_class,
+                               set_moved.astype(bool), (cptr, cprob, cbits, columns), L, common)
     mem_set, mem_letter, mem_prob = _letters(class_pos[set_class], set_moved.astype(bool), cptr, cprob, cbits, columns)
     # the initial observations: every vehicle observes its initial region
     _, i_letter, i_prob = _letters(class_pos[[0]], np.ones((1, n), bool), cptr, cprob, cbits, columns)
-    L = 1 << nbits
-    letter_class = _letter_classes(fsa, atoms)
     if letter_class is not None:
         mem_letter, i_letter = letter_class[mem_letter], letter_class[i_letter]
         mem_set, mem_letter, mem_prob = _merge(mem_set, mem_letter, mem_prob)
         _, i_letter, i_prob = _merge(np.zeros(len(i_letter), np.int64), i_letter, i_prob)
     state_keys = np.unique(np.concatenate([set_class[mem_set] * L + mem_letter, i_letter]))
     state_class = (state_keys // L).astype(INDEX)
-    state_letter = state_keys % L
-    sdeg = class_deg[state_class]
-    cslot_ptr = np.zeros(len(class_deg) + 1, np.int64)
-    np.cumsum(class_deg, out=cslot_ptr[1:])
-    slot_ptr = np.zeros(len(state_keys) + 1, np.int64)
-    np.cumsum(sdeg, out=slot_ptr[1:])
-    slot_action = ranges(cslot_ptr[state_class], sdeg, dtype=INDEX)
+    slot_ptr, slot_action = _state_slots(class_deg, state_class)
     set_ptr = np.zeros(len(uniq) + 1, np.int64)
     np.cumsum(np.bincount(mem_set, minlength=len(uniq)), out=set_ptr[1:])
     set_succ = np.searchsorted(state_keys, set_class[mem_set] * L + mem_letter).astype(INDEX)
-    probabilistic = env.model == "mdp"
     init_index = np.searchsorted(state_keys, i_letter).astype(INDEX)
     return TeamStructure(
         slot_ptr=slot_ptr,
@@ -379,23 +401,96 @@ def team_structure(env, E: nx.Graph, vehicles: tuple[Vehicle, ...], atoms: tuple
         set_succ=set_succ,
         set_prob=mem_prob if probabilistic else None,
         slot_class=state_class,
-        vehicles=names,
-        regions=regions,
-        atoms=tuple(atoms),
-        cost=cost,
-        separation=sep,
-        symmetric=symmetric,
-        model=env.model,
         class_pos=class_pos,
-        state_letter=state_letter,
-        move_opt=move_opt,
-        options=opts,
+        state_letter=state_keys % L,
         initial=init_index,
         initial_prob=i_prob if probabilistic else None,
-        initial_place=tuple(int(p) for p in place),
-        region_properties={r.id: r.properties for r in env.regions},
-        letter_class=letter_class,
+        **common,
     )
+
+
+def _game_structure(class_pos, class_deg, move_w, move_set, set_class, set_moved, contrib, L: int,
+                    common: dict) -> TeamStructure:
+    """A game file's team structure with chance kept.  In a round, chance draws the
+    probabilistic arrivals' observations first (independently per vehicle), then
+    the adversary, seeing them, picks the adversarial arrivals'.  A round with one
+    kind only is one successor set of that kind, as on a single vehicle's ``T``; a
+    round with both leads by chance to *intermediate* states (``silent``: no
+    letter, one slot of weight 0, no joint move: ``slot_action`` -1) whose set is
+    the adversary's choice of the round's letter.  The initial observations are
+    one more such round (row ``m`` below), which is not a set: its members are
+    the initial states."""
+    cptr, cprob, cbits, columns = contrib
+    m, n = set_moved.shape
+    pos = np.vstack([class_pos[set_class], class_pos[[0]]])
+    moved = np.vstack([set_moved, np.ones((1, n), bool)])
+    row_class = np.concatenate([set_class, [0]])
+    adv_region = np.isnan(cprob[cptr[:-1]]) & (np.diff(cptr) > 1)
+    adv = moved & adv_region[pos]
+    c_row, c_bits, c_prob = _letters(pos, moved & ~adv, cptr, cprob, cbits, columns)  # chance outcomes per row
+    a_row, a_bits, _ = _letters(pos, adv, cptr, cprob, cbits, columns)  # the adversary's answers per row
+    n_c, n_a = np.bincount(c_row, minlength=m + 1), np.bincount(a_row, minlength=m + 1)
+    a_ptr = np.zeros(m + 2, np.int64)
+    np.cumsum(n_a, out=a_ptr[1:])
+    mixed = (n_c > 1) & (n_a > 1)
+    ce = np.repeat(np.arange(len(c_row)), n_a[c_row])  # every (chance outcome, answer) pair of every row
+    letter = c_bits[ce] | a_bits[ranges(a_ptr[c_row], n_a[c_row])]
+    lc = common["letter_class"]
+    if lc is not None:
+        letter = lc[letter]
+    row = c_row[ce]
+    d = ~mixed[row]
+    d_row, d_letter, d_prob = _merge(row[d], letter[d], np.where(n_a[row[d]] > 1, np.nan, c_prob[ce[d]]))
+    inter = np.flatnonzero(mixed[c_row])  # the chance outcomes of mixed rows: one intermediate state each
+    i_of = np.full(len(c_row), -1, np.int64)
+    i_of[inter] = np.arange(len(inter))
+    i_id, i_letter, _ = _merge(i_of[ce[~d]], letter[~d], np.full(int((~d).sum()), np.nan))
+    i_row = c_row[inter]
+    keys_d, keys_i = row_class[d_row] * L + d_letter, row_class[i_row][i_id] * L + i_letter
+    state_keys = np.unique(np.concatenate([keys_d, keys_i]))
+    n_reg, n_int = len(state_keys), len(inter)
+    # successor sets: rows 0 .. m-1 (direct members, or their intermediates), then one per intermediate
+    d_sel, i_sel = d_row < m, i_row < m
+    set_of = np.concatenate([d_row[d_sel], i_row[i_sel], m + i_id])
+    succ = np.concatenate([np.searchsorted(state_keys, keys_d[d_sel]), n_reg + np.flatnonzero(i_sel),
+                           np.searchsorted(state_keys, keys_i)])
+    prob = np.concatenate([d_prob[d_sel], c_prob[inter][i_sel], np.full(len(keys_i), np.nan)])
+    order = np.argsort(set_of, kind="stable")
+    set_ptr = np.zeros(m + n_int + 1, np.int64)
+    np.cumsum(np.bincount(set_of, minlength=m + n_int), out=set_ptr[1:])
+    if mixed[m]:
+        initial, initial_prob = n_reg + np.flatnonzero(~i_sel), c_prob[inter][~i_sel]
+    else:
+        initial, initial_prob = np.searchsorted(state_keys, keys_d[~d_sel]), d_prob[~d_sel]
+    reg_class = state_keys // L
+    slot_ptr, slot_action = _state_slots(class_deg, reg_class)
+    return TeamStructure(
+        slot_ptr=np.concatenate([slot_ptr, slot_ptr[-1] + 1 + np.arange(n_int)]),
+        slot_action=np.concatenate([slot_action, np.full(n_int, -1)]).astype(INDEX),
+        slot_weight=np.concatenate([move_w[slot_action], np.zeros(n_int)]),
+        slot_set=np.concatenate([move_set[slot_action], m + np.arange(n_int)]).astype(INDEX),
+        set_ptr=set_ptr,
+        set_succ=succ[order].astype(INDEX),
+        set_prob=prob[order],
+        slot_class=np.concatenate([reg_class, len(class_pos) + np.arange(n_int)]).astype(INDEX),
+        class_pos=np.vstack([class_pos, class_pos[row_class[i_row]]]),
+        state_letter=np.concatenate([state_keys % L, c_bits[inter]]),
+        initial=initial.astype(INDEX),
+        initial_prob=initial_prob,
+        silent=np.arange(n_reg + n_int) >= n_reg,
+        adversarial_regions=frozenset(r for r, a in zip(common["regions"], adv_region.tolist()) if a),
+        **common,
+    )
+
+
+def _state_slots(class_deg: np.ndarray, state_class: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(slot_ptr, slot_action)`` of states whose slots are their position class's joint moves."""
+    sdeg = class_deg[state_class]
+    cslot_ptr = np.zeros(len(class_deg) + 1, np.int64)
+    np.cumsum(class_deg, out=cslot_ptr[1:])
+    slot_ptr = np.zeros(len(state_class) + 1, np.int64)
+    np.cumsum(sdeg, out=slot_ptr[1:])
+    return slot_ptr, ranges(cslot_ptr[state_class], sdeg, dtype=INDEX)
 
 
 def _letter_classes(fsa, atoms) -> np.ndarray | None:

@@ -104,12 +104,47 @@ class TeamControlAutomaton:
     def bits(self, observations: Mapping[str, str]) -> int:
         """The letter (bit mask over the mission's atoms) of a round's observations,
         as the structure keeps it."""
+        return self.structure.representative(self._raw_bits(observations))
+
+    def _raw_bits(self, observations: Mapping[str, str]) -> int:
         out = 0
         for v, p in observations.items():
             for name in (p, f"{p}@{v}"):
                 if name in self._atom:
                     out |= 1 << self._atom[name]
-        return self.structure.representative(out)
+        return out
+
+    # ------------------------------------------------------------------ a round's intermediate node
+    def _silent(self, k: int) -> bool:
+        """Whether product state ``k`` is a round's intermediate node (chance has drawn, the adversary picks next)."""
+        silent = self.structure.silent
+        return silent is not None and bool(silent[self._team_state(k)])
+
+    def _inner_slot(self, k: int) -> int:
+        """The one slot of an intermediate node (weight 0, no move): to the adversary's choice of the letter."""
+        return int(self.product.slot_ptr[k])
+
+    def _chance_part(self, observations: Mapping[str, str], where: Mapping[str, str]) -> dict[str, str]:
+        """The observations chance draws: those of the vehicles on regions the adversary does not choose."""
+        adversarial = self.structure.adversarial_regions
+        return {v: p for v, p in observations.items() if where[v] not in adversarial}
+
+    def land(self, candidates, observations: Mapping[str, str], where: Mapping[str, str], what: str) -> int:
+        """The state among ``candidates`` (a round's successors) that ``observations`` give, through
+        the round's intermediate node when chance draws first and the adversary then picks."""
+        cand = [int(k) for k in candidates]
+        if cand and self._silent(cand[0]):
+            mid = self._pick(cand, self._raw_bits(self._chance_part(observations, where)), what)
+            cand = [int(k) for k in self.product.successors(self._inner_slot(mid))]
+        return self._pick(cand, self.bits(observations), what)
+
+    def settle(self, k: int, pick=None) -> tuple[int, int | None]:
+        """From a round's successor ``k``: ``(the state the round ends in, the intermediate node passed or
+        None)``; the adversary's part picked by ``pick(slot, candidates)`` (default: the worst by the values)."""
+        if not self._silent(k):
+            return k, None
+        slot = self._inner_slot(k)
+        return int((pick or self._worst)(slot, self.product.successors(slot))), k
 
     def output(self, k: int, places: Sequence[int]) -> dict[str, str | None] | None:
         """Per vehicle, its next region (None: hold); None at the end (accepted, or no action)."""
@@ -118,7 +153,9 @@ class TeamControlAutomaton:
 
     def move(self, slot: int, places: Sequence[int]) -> dict[str, str | None]:
         """The joint move of product slot ``slot``: per vehicle, its next region (None: hold)."""
-        move = self.structure.action(int(self.product.slot_action[slot]))
+        action = int(self.product.slot_action[slot])
+        assert action >= 0, "an intermediate node has no joint move"  # (run, the exports and verify pass through it)
+        move = self.structure.action(action)
         return {v: move[places[i]][1] for i, v in enumerate(self.vehicles)}
 
     def letter_of(self, observations: Mapping[str, str]) -> frozenset[str]:
@@ -132,7 +169,7 @@ class TeamControlAutomaton:
         init = [int(k) for k in self.product.initial]
         for combo in itertools.product(*(self._shown(where[v]) for v in self.vehicles)):
             obs = dict(zip(self.vehicles, combo))
-            yield round_key(obs, self.vehicles), self._pick(init, self.bits(obs), "round 1"), self.structure.initial_place, where
+            yield round_key(obs, self.vehicles), self.land(init, obs, where, "round 1"), self.structure.initial_place, where
 
     def rounds_after(self, slot: int, places: Sequence[int], where: Mapping[str, str]):
         """Every observation the environment can give after the joint move of ``slot``
@@ -143,7 +180,7 @@ class TeamControlAutomaton:
         succ = self.product.successors(slot)
         for combo in itertools.product(*(self._shown(nxt[v]) for v in arriving)):
             obs = dict(zip(arriving, combo))
-            yield round_key(obs, self.vehicles), self._pick(succ, self.bits(obs), "round"), new_places, nxt
+            yield round_key(obs, self.vehicles), self.land(succ, obs, nxt, "round"), new_places, nxt
 
     def next_round(self, k: int, places, where: Mapping[str, str]):
         """The round the policy plays from ``k``: ``(slot, arriving vehicles, where each
@@ -194,12 +231,14 @@ class TeamControlAutomaton:
         values = self.policy.values
         return max((int(k) for k in candidates), key=lambda k: values[k])
 
-    def _observations_for(self, k: int, where: Mapping[str, str], arriving) -> dict[str, str]:
-        """Observations of the arriving vehicles that give state ``k``'s letter."""
+    def _observations_for(self, k: int, where: Mapping[str, str], arriving, mid: int | None = None) -> dict[str, str]:
+        """Observations of the arriving vehicles that give state ``k``'s letter (and, through the
+        intermediate node ``mid``, its chance draw)."""
         mask = int(self.structure.state_letter[self._team_state(k)])
+        drawn = None if mid is None else int(self.structure.state_letter[self._team_state(mid)])
         for combo in itertools.product(*(self._shown(where[v]) for v in arriving)):
             obs = dict(zip(arriving, combo))
-            if self.bits(obs) == mask:
+            if self.bits(obs) == mask and (drawn is None or self._raw_bits(self._chance_part(obs, where)) == drawn):
                 return obs
         raise AssertionError("no observations give the state's letter")  # pragma: no cover
 
@@ -220,10 +259,10 @@ class TeamControlAutomaton:
             if obs is None:
                 raise TeamObservationError("round 1: give the initial observation of every vehicle")
             self._check(obs, where, self.vehicles, "round 1")
-            k = self._pick(init, self.bits(obs), "round 1")
+            k = self.land(init, obs, where, "round 1")
         else:
-            k = pick(None, np.asarray(init))
-            obs = self._observations_for(k, where, self.vehicles)
+            k, mid = self.settle(pick(None, np.asarray(init)), pick)
+            obs = self._observations_for(k, where, self.vehicles, mid)
         places = self.structure.initial_place
         run.rounds.append({v: (where[v], obs[v]) for v in self.vehicles})
         for n in range(2, max_rounds + 2):
@@ -237,10 +276,10 @@ class TeamControlAutomaton:
                 if obs is None:
                     break
                 self._check(obs, where, arriving, f"round {n}")
-                k = self._pick(succ, self.bits(obs), f"round {n}")
+                k = self.land(succ, obs, where, f"round {n}")
             else:
-                k = pick(slot, succ)
-                obs = self._observations_for(k, where, arriving)
+                k, mid = self.settle(pick(slot, succ), pick)
+                obs = self._observations_for(k, where, arriving, mid)
             run.cost += float(P.slot_weight[slot])
             places = self._places(where)
             assert self._regions_of(k, places) == where
@@ -251,14 +290,18 @@ class TeamControlAutomaton:
     def sampler(self, seed=None):
         """``choose`` for :meth:`run`: the round's letter drawn with the product's
         probabilities (each arriving vehicle's region independently); where the
-        environment chooses (a nondeterministic model), the adversary plays."""
+        environment chooses, the adversary plays: the objective's solver's adversary
+        (``StochasticPolicy.adversary``) where it has one, else the worst by the values."""
         rng = np.random.default_rng(seed)
         P = self.product
+        sp = getattr(self.policy, "stochastic", None)
+        sp = sp if sp is not None and sp.structure is P else None
 
         def choose(slot, candidates):
             p = P.initial_prob if slot is None else P.probabilities(slot)
             if p is None or np.isnan(p).any():
-                return self._worst(slot, candidates)
+                e = -1 if sp is None or slot is None else int(sp.adversary[slot])
+                return int(P.succ[e]) if e >= 0 else self._worst(slot, candidates)
             return int(candidates[rng.choice(len(candidates), p=np.asarray(p) / np.sum(p))])
 
         return choose

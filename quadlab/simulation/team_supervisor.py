@@ -66,8 +66,8 @@ class TeamFlightRun:
         """What the adversary shows at ``region`` in the current round: its part of the
         round's worst letter (by the policy's values)."""
         if self._worst is None:
-            k = self.C._worst(self._slot, self._candidates())
-            self._worst = self.C._observations_for(k, self.where, self.arriving)
+            k, mid = self.C.settle(self.C._worst(self._slot, self._candidates()))  # (mid: a round's chance draw)
+            self._worst = self.C._observations_for(k, self.where, self.arriving, mid)
         for v in self.arriving:
             if self.where[v] == region:
                 return self._worst[v]
@@ -79,7 +79,7 @@ class TeamFlightRun:
         C = self.C
         what = f"round {len(self.rounds) + 1}"
         C._check(observations, self.where, self.arriving, what)
-        self._k = C._pick(self._candidates(), C.bits(observations), what)
+        self._k = C.land(self._candidates(), observations, self.where, what)
         if self._slot is not None:
             self._places = C._places(self.where)
         self.rounds.append({v: (self.where[v], observations.get(v)) for v in C.vehicles})

@@ -264,7 +264,8 @@ class BlockEngine:
         Returns ``(V, choice, rounds)``, rounds the most any block needed."""
         choice = np.full(self.A.n, -1, dtype=np.int64)
         most = 0
-        w_min = float(self.A.slot_weight[self.ok].min()) if self.ok.any() else 1.0
+        w_ok = self.A.slot_weight[self.ok]
+        w_min = float(w_ok[w_ok > 0].min()) if (w_ok > 0).any() else 1.0  # (weight 0: a team's intermediate node)
         for i, states in enumerate(self.blocks):
             blk = self._block(i)
             blk.fix_exits(V)

@@ -304,6 +304,25 @@ def max_probability(S, *, max_rounds: int = 100_000) -> StochasticPolicy:
     return _policy(A, S, "max-probability", choice, V, adv, rounds, None)
 
 
+def _check_weights(A: Arrays) -> None:
+    """Expected distances need positive weights on every cycle: weights >= 0, and the
+    slots of weight 0 (a team's intermediate nodes, :mod:`quadlab.abstraction.team`) on no cycle of their own."""
+    w = A.slot_weight
+    if (w < 0).any():
+        raise ValueError("expected-distance needs slot weights >= 0")
+    zero = w[A.entry_slot] == 0
+    if not zero.any():
+        return
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    src, dst = A.slot_state[A.entry_slot][zero], A.succ[zero]
+    n_comp, label = connected_components(csr_matrix((np.ones(len(src)), (src, dst)), shape=(A.n, A.n)), directed=True,
+                                         connection="strong")
+    if (src == dst).any() or (np.bincount(label, minlength=n_comp)[label[src]] > 1).any():
+        raise ValueError("expected-distance needs positive slot weights on every cycle")
+
+
 def expected_distance(S, *, max_rounds: int = 100_000) -> StochasticPolicy:
     """The policy minimising the expected distance to a final state among those
     that reach one with probability 1 (Storm's ``R{"distance"}min=? [F "accepting"]``);
@@ -311,8 +330,7 @@ def expected_distance(S, *, max_rounds: int = 100_000) -> StochasticPolicy:
     surely from the start, the max-probability policy is returned with
     ``expected_distance=None`` and a ``reason``."""
     A = S if isinstance(S, Arrays) else Arrays.of(S)
-    if (A.slot_weight <= 0).any():
-        raise ValueError("expected-distance needs positive slot weights")
+    _check_weights(A)
     win, strategy = almost_sure(A)
     start_ok = _start_almost_sure(A, win)
     if not start_ok:
