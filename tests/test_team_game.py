@@ -343,6 +343,8 @@ def test_the_team_automaton_runs_through_mixed_rounds(tmp_path):
     assert s.structure.silent.any() and s.probability == pytest.approx(0.5, abs=1e-9) == reference_probability(G)
     assert s.first_action == {"q1": "r3", "q2": "r4"}  # both at once: the mixed round
     assert export_team_json(C)["states"]  # (the machine's states: a joint move each, no intermediate node among them)
+    G = s.product.to_networkx()  # an intermediate node's slot: no joint move, weight 0
+    assert any(d["action"] == () and d["weight"] == 0.0 for _, _, d in G.edges(data=True))
     # sampled runs against the solver's adversary, who answers y to the coin's x: Monte Carlo within 4 standard
     # errors of the probability, and every run replays as observations, round for round
     runs = [C.run(choose=C.sampler(seed), max_rounds=50) for seed in range(400)]
@@ -357,10 +359,12 @@ def test_the_team_automaton_runs_through_mixed_rounds(tmp_path):
     assert C.run([{"q1": "base", "q2": "base"}, {"q1": "x", "q2": "x"}]).accepted  # the adversary may answer x too
 
 
-def test_run_observe_reads_a_mixed_round(tmp_path, cli):
-    """A round's observations are one letter for the machine: the CLI reads q1=...,q2=... for a mixed round."""
+@pytest.mark.parametrize("objective", [("max-probability",), ("budget", "--budget", "20")])
+def test_run_observe_reads_a_mixed_round(tmp_path, cli, objective):
+    """A round's observations are one letter for the machine: the CLI reads q1=...,q2=... for a mixed round
+    (on the product, and on the budget product over it)."""
     path = _match(tmp_path)
-    args = ("--formula", COIN, "--objective", "max-probability", "--json")
+    args = ("--formula", COIN, "--objective", *objective, "--json")
     for observed, accepted in [("q1=base,q2=base/q1=y,q2=x", True), ("q1=base,q2=base/q1=x,q2=y", False)]:
         res = cli("run", str(path), *args, "--observe", observed)
         assert res.code == 0, res.err

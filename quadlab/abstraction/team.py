@@ -229,7 +229,10 @@ class TeamStructure(TransitionStructure):
         return " & ".join(a for a in self.atoms if a in shown)
 
     def action(self, a: int) -> tuple[tuple[str, str | None], ...]:
-        """Joint move ``a``: per (sorted) place, ``(from, to)`` or ``(from, None)`` for hold."""
+        """Joint move ``a``: per (sorted) place, ``(from, to)`` or ``(from, None)`` for hold;
+        ``()`` for -1, the slot of an intermediate node (no move)."""
+        if a < 0:
+            return ()
         o = self.options
         out = []
         for k in self.move_opt[a].tolist():
