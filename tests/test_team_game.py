@@ -335,6 +335,21 @@ def _match(tmp_path, kind="[x, y]"):
     return path
 
 
+def test_a_mixed_round_is_a_chance_set_of_intermediate_nodes(tmp_path):
+    env = load_environment(str(_match(tmp_path)))
+    S = synthesize(env, COIN, objective="max-probability").structure
+    k0 = int(S.initial[0])
+    both = next(s for s in S.slots(k0) if S.action(int(S.slot_action[s])) == (("r1", "r3"), ("r2", "r4")))
+    mids = S.successors(both)
+    assert S.silent[mids].all() and S.probabilities(both).tolist() == [0.5, 0.5]
+    assert sorted(S.label(int(k)) for k in mids) == ["x@q1", "y@q1"]  # the coin's draw, before the adversary
+    for k in mids.tolist():
+        (slot,) = S.slots(k)
+        assert S.slot_weight[slot] == 0 and S.action(int(S.slot_action[slot])) == ()
+        assert not S.silent[S.successors(slot)].any() and np.isnan(S.probabilities(slot)).all()
+    assert S.number_of_classes == len(set(map(S.positions, range(S.number_of_states))))
+
+
 def test_the_team_automaton_runs_through_mixed_rounds(tmp_path):
     env = load_environment(str(_match(tmp_path)))
     s = synthesize(env, COIN, objective="max-probability")

@@ -412,6 +412,49 @@ def team_structure(env, E: nx.Graph, vehicles: tuple[Vehicle, ...], atoms: tuple
     )
 
 
+@dataclass(frozen=True)
+class _Outcomes:
+    """Per row (a round: its positions and which places moved), chance first, then the adversary:
+    the direct members (``d_*``: rows of one kind) and, for rows of both kinds, the chance draws
+    ``inter`` (entries of ``c_*``: one intermediate state each) with the adversary's letters ``i_*``."""
+
+    mixed: np.ndarray  # per row: both kinds
+    c_row: np.ndarray  # the chance draws: their row, raw letter bits and probability
+    c_bits: np.ndarray
+    c_prob: np.ndarray
+    d_row: np.ndarray  # the direct members: row, letter, probability (NaN: the adversary's)
+    d_letter: np.ndarray
+    d_prob: np.ndarray
+    inter: np.ndarray  # the chance draws of mixed rows
+    i_id: np.ndarray  # the adversary's letters after each: its intermediate, the letter
+    i_letter: np.ndarray
+
+
+def _chance_then_adversary(pos, moved, contrib, adv_region, letter_class) -> _Outcomes:
+    """The outcomes of each round (see :class:`_Outcomes`); letters merged by ``letter_class``."""
+    cptr, cprob, cbits, columns = contrib
+    rows = len(pos)
+    adv = moved & adv_region[pos]
+    c_row, c_bits, c_prob = _letters(pos, moved & ~adv, cptr, cprob, cbits, columns)
+    a_row, a_bits, _ = _letters(pos, adv, cptr, cprob, cbits, columns)
+    n_c, n_a = np.bincount(c_row, minlength=rows), np.bincount(a_row, minlength=rows)
+    a_ptr = np.zeros(rows + 1, np.int64)
+    np.cumsum(n_a, out=a_ptr[1:])
+    mixed = (n_c > 1) & (n_a > 1)
+    ce = np.repeat(np.arange(len(c_row)), n_a[c_row])  # every (chance draw, answer) pair of every row
+    letter = c_bits[ce] | a_bits[ranges(a_ptr[c_row], n_a[c_row])]
+    if letter_class is not None:
+        letter = letter_class[letter]
+    row = c_row[ce]
+    d = ~mixed[row]
+    d_row, d_letter, d_prob = _merge(row[d], letter[d], np.where(n_a[row[d]] > 1, np.nan, c_prob[ce[d]]))
+    inter = np.flatnonzero(mixed[c_row])
+    i_of = np.full(len(c_row), -1, np.int64)
+    i_of[inter] = np.arange(len(inter))
+    i_id, i_letter, _ = _merge(i_of[ce[~d]], letter[~d], np.full(int((~d).sum()), np.nan))
+    return _Outcomes(mixed, c_row, c_bits, c_prob, d_row, d_letter, d_prob, inter, i_id, i_letter)
+
+
 def _game_structure(class_pos, class_deg, move_w, move_set, set_class, set_moved, contrib, L: int,
                     common: dict) -> TeamStructure:
     """A game file's team structure with chance kept.  In a round, chance draws the
@@ -423,48 +466,30 @@ def _game_structure(class_pos, class_deg, move_w, move_set, set_class, set_moved
     the adversary's choice of the round's letter.  The initial observations are
     one more such round (row ``m`` below), which is not a set: its members are
     the initial states."""
-    cptr, cprob, cbits, columns = contrib
+    cptr, cprob = contrib[0], contrib[1]
     m, n = set_moved.shape
-    pos = np.vstack([class_pos[set_class], class_pos[[0]]])
-    moved = np.vstack([set_moved, np.ones((1, n), bool)])
     row_class = np.concatenate([set_class, [0]])
     adv_region = np.isnan(cprob[cptr[:-1]]) & (np.diff(cptr) > 1)
-    adv = moved & adv_region[pos]
-    c_row, c_bits, c_prob = _letters(pos, moved & ~adv, cptr, cprob, cbits, columns)  # chance outcomes per row
-    a_row, a_bits, _ = _letters(pos, adv, cptr, cprob, cbits, columns)  # the adversary's answers per row
-    n_c, n_a = np.bincount(c_row, minlength=m + 1), np.bincount(a_row, minlength=m + 1)
-    a_ptr = np.zeros(m + 2, np.int64)
-    np.cumsum(n_a, out=a_ptr[1:])
-    mixed = (n_c > 1) & (n_a > 1)
-    ce = np.repeat(np.arange(len(c_row)), n_a[c_row])  # every (chance outcome, answer) pair of every row
-    letter = c_bits[ce] | a_bits[ranges(a_ptr[c_row], n_a[c_row])]
-    lc = common["letter_class"]
-    if lc is not None:
-        letter = lc[letter]
-    row = c_row[ce]
-    d = ~mixed[row]
-    d_row, d_letter, d_prob = _merge(row[d], letter[d], np.where(n_a[row[d]] > 1, np.nan, c_prob[ce[d]]))
-    inter = np.flatnonzero(mixed[c_row])  # the chance outcomes of mixed rows: one intermediate state each
-    i_of = np.full(len(c_row), -1, np.int64)
-    i_of[inter] = np.arange(len(inter))
-    i_id, i_letter, _ = _merge(i_of[ce[~d]], letter[~d], np.full(int((~d).sum()), np.nan))
-    i_row = c_row[inter]
-    keys_d, keys_i = row_class[d_row] * L + d_letter, row_class[i_row][i_id] * L + i_letter
+    o = _chance_then_adversary(np.vstack([class_pos[set_class], class_pos[[0]]]),
+                               np.vstack([set_moved, np.ones((1, n), bool)]), contrib, adv_region, common["letter_class"])
+    i_row = o.c_row[o.inter]
+    keys_d, keys_i = row_class[o.d_row] * L + o.d_letter, row_class[i_row][o.i_id] * L + o.i_letter
     state_keys = np.unique(np.concatenate([keys_d, keys_i]))
-    n_reg, n_int = len(state_keys), len(inter)
+    n_reg, n_int = len(state_keys), len(o.inter)
     # successor sets: rows 0 .. m-1 (direct members, or their intermediates), then one per intermediate
-    d_sel, i_sel = d_row < m, i_row < m
-    set_of = np.concatenate([d_row[d_sel], i_row[i_sel], m + i_id])
+    d_sel, i_sel = o.d_row < m, i_row < m
+    set_of = np.concatenate([o.d_row[d_sel], i_row[i_sel], m + o.i_id])
     succ = np.concatenate([np.searchsorted(state_keys, keys_d[d_sel]), n_reg + np.flatnonzero(i_sel),
                            np.searchsorted(state_keys, keys_i)])
-    prob = np.concatenate([d_prob[d_sel], c_prob[inter][i_sel], np.full(len(keys_i), np.nan)])
+    drawn = o.c_prob[o.inter]
+    prob = np.concatenate([o.d_prob[d_sel], drawn[i_sel], np.full(len(keys_i), np.nan)])
     order = np.argsort(set_of, kind="stable")
     set_ptr = np.zeros(m + n_int + 1, np.int64)
     np.cumsum(np.bincount(set_of, minlength=m + n_int), out=set_ptr[1:])
-    if mixed[m]:
-        initial, initial_prob = n_reg + np.flatnonzero(~i_sel), c_prob[inter][~i_sel]
+    if o.mixed[m]:
+        initial, initial_prob = n_reg + np.flatnonzero(~i_sel), drawn[~i_sel]
     else:
-        initial, initial_prob = np.searchsorted(state_keys, keys_d[~d_sel]), d_prob[~d_sel]
+        initial, initial_prob = np.searchsorted(state_keys, keys_d[~d_sel]), o.d_prob[~d_sel]
     reg_class = state_keys // L
     slot_ptr, slot_action = _state_slots(class_deg, reg_class)
     return TeamStructure(
@@ -477,7 +502,7 @@ def _game_structure(class_pos, class_deg, move_w, move_set, set_class, set_moved
         set_prob=prob[order],
         slot_class=np.concatenate([reg_class, len(class_pos) + np.arange(n_int)]).astype(INDEX),
         class_pos=np.vstack([class_pos, class_pos[row_class[i_row]]]),
-        state_letter=np.concatenate([state_keys % L, c_bits[inter]]),
+        state_letter=np.concatenate([state_keys % L, o.c_bits[o.inter]]),
         initial=initial.astype(INDEX),
         initial_prob=initial_prob,
         silent=np.arange(n_reg + n_int) >= n_reg,
