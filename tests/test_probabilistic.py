@@ -297,6 +297,7 @@ ENGINE_SETTINGS = {
     "one block, defaults": {},
     "a block per component": {"MIN_BLOCK": 1},
     "no sweeps, reused factorisations": {"MIN_BLOCK": 1, "MAX_SWEEPS": 0, "ROUND_SWEEPS": 0, "_KRYLOV_ROWS": 10**9},
+    "one row per slot (no rank-major matrix)": {"MIN_BLOCK": 1, "RANK_MAJOR_SLOTS": 0},
 }
 
 
@@ -379,3 +380,35 @@ def test_block_sweeps_reach_the_exact_values_and_change_no_result(seed, monkeypa
     cold = expected_distance(S)
     assert np.allclose(cold.values[win], ed.values[win], rtol=1e-12, atol=1e-12)
     assert cold.iterations >= ed.iterations
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_optimistic_distances_are_shortest_paths_below_the_exact_values(seed):
+    # the Dijkstra start of value iteration: per state the shortest distance to a
+    # final state when every successor may be chosen (a plain Bellman-Ford here),
+    # so never above the optimal expected distance; several slots reaching the
+    # same successor must not add up
+    from quadlab.objectives.stochastic.attractors import _stays
+    from quadlab.objectives.stochastic.solve import _optimistic
+
+    rng = np.random.default_rng(3000 + seed)
+    S = random_structure(rng, n=int(rng.integers(6, 16)), int_weights=bool(seed % 2), p_final=0.15, max_slots=4)
+    A = Arrays.of(S)
+    win, _ = almost_sure(A)
+    allowed = _stays(A, win) & win[A.slot_state]
+    h = _optimistic(A, "distance", allowed)
+    if h is None:
+        return
+    d = np.where(A.final, 0.0, np.inf)
+    for _ in range(A.n + 1):
+        for s in np.flatnonzero(allowed):
+            q = A.slot_state[s]
+            for e in range(A.succ_ptr[s], A.succ_ptr[s + 1]):
+                if A.prob[e] > 0 and not A.final[q]:
+                    d[q] = min(d[q], A.slot_weight[s] + d[A.succ[e]])
+    fin = np.isfinite(d)
+    assert np.allclose(h[fin], d[fin], rtol=1e-12, atol=1e-12)
+    ed = expected_distance(S)
+    if ed.kind == "distance":
+        ok = np.isfinite(ed.values) & win
+        assert (h[ok] <= ed.values[ok] + 1e-9).all()

@@ -8,7 +8,10 @@ per state) is solved once everything it can reach is solved, with the values
 of its exits fixed:
 
 1. (distance) Jacobi value iteration on the block only, from the optimistic
-   distances, for about half as many sweeps as the block is wide in moves;
+   distances (shortest paths, a lower bound), for about 1.5 times as many
+   sweeps as the block is wide in moves; a sweep is one sparse product and one
+   minimum over the block's matrix kept rank-major (the j-th slots of all
+   states together), so no gathers;
 2. strategy iteration on the block: the greedy strategy (made to leave the
    block with positive probability from every state, by the progress slots
    where it would not), evaluated exactly, then improved where strictly better;
@@ -53,8 +56,10 @@ __all__ = ["BlockEngine", "topological_blocks"]
 
 #: blocks hold at least this many states (consecutive SCCs are merged up to it)
 MIN_BLOCK = 4096
+#: blocks whose states have at most this many slots keep their matrix rank-major
+RANK_MAJOR_SLOTS = 8
 #: value-iteration sweeps per move of a block's width (distance), and their cap
-SWEEPS_PER_MOVE = 0.5
+SWEEPS_PER_MOVE = 1.5
 MAX_SWEEPS = 2000
 #: sweeps after each exact evaluation of the first rounds, before the greedy
 #: improvement (more made the grids' max-probability rounds flip more states)
@@ -119,10 +124,14 @@ class _Block:
             raise ValueError("every state of a block needs an allowed slot")
         self.owner = owner
         count = np.diff(np.r_[self.first, len(sl)])
-        # per rank j the position of each state's j-th slot (or of a pad past the
-        # end): a few gathers and minimums beat minimum.reduceat over short runs
-        self.cols = [np.where(j < count, self.first + j, len(sl)) for j in range(int(count.max()))] if count.max() <= 8 else None
-        self._pad = np.full(len(sl) + 1, np.inf if kind == "distance" else -np.inf)
+        n, most = len(states), int(count.max())
+        # the matrix's rows: rank-major (row j n + i: state i's j-th slot, an empty
+        # pad row where it has fewer) when states have few slots, so that a sweep
+        # is one product and one minimum over a (ranks, states) view; else one
+        # row per slot, in order, and minimum.reduceat
+        self.ranks = most if most <= RANK_MAJOR_SLOTS else 0
+        self.row = (np.arange(len(sl)) - self.first[owner]) * n + owner if self.ranks else np.arange(len(sl))
+        self._pad = np.inf if kind == "distance" else -np.inf
         ecnt = A.succ_ptr[sl + 1] - A.succ_ptr[sl]
         ent = ranges(A.succ_ptr[sl], ecnt)
         eslot = np.repeat(np.arange(len(sl)), ecnt)
@@ -130,7 +139,8 @@ class _Block:
         tl = pos[t]
         inside = (tl >= 0) & (p > 0)
         out = (tl < 0) & (p > 0)
-        self.P = sp.csr_matrix((p[inside], (eslot[inside], tl[inside])), shape=(len(sl), len(states)))
+        shape = (self.ranks * n if self.ranks else len(sl), n)
+        self.P = sp.csr_matrix((p[inside], (self.row[eslot[inside]], tl[inside])), shape=shape)
         self.out_slot, self.out_succ, self.out_prob = eslot[out], t[out], p[out]
         self.exit = np.bincount(self.out_slot, weights=self.out_prob, minlength=len(sl)) > 0
         self.weight = A.slot_weight[sl] if kind == "distance" else np.zeros(len(sl))
@@ -139,26 +149,30 @@ class _Block:
         pos[states] = -1
 
     def fix_exits(self, V: np.ndarray) -> None:
-        """The constant part of each slot's value: its distance and its successors outside."""
+        """The constant part of each slot's value: its distance and its successors
+        outside (``c`` per slot, ``cr`` per row of the matrix, pads at the worst)."""
         self.c = self.weight + np.bincount(self.out_slot, weights=self.out_prob * V[self.out_succ], minlength=len(self.slots))
+        self.cr = np.full(self.P.shape[0], self._pad)
+        self.cr[self.row] = self.c
+
+    def chain(self, choice: np.ndarray):
+        """The rows of the slots ``choice`` (one per state): the strategy's moves inside."""
+        return self.P[self.row[choice]]
+
+    def _best_rows(self, R: np.ndarray) -> np.ndarray:
+        op = np.minimum if self.kind == "distance" else np.maximum
+        if self.ranks:
+            return op.reduce(R.reshape(self.ranks, len(self.states)), axis=0)
+        return op.reduceat(R, self.first)
 
     def q(self, x: np.ndarray) -> np.ndarray:
-        return self.c + self.P @ x
-
-    def best(self, Q: np.ndarray) -> np.ndarray:
-        op = np.minimum if self.kind == "distance" else np.maximum
-        if self.cols is None:
-            return op.reduceat(Q, self.first)
-        q = self._pad
-        q[:-1] = Q
-        out = q[self.cols[0]]
-        for c in self.cols[1:]:
-            op(out, q[c], out=out)
-        return out
+        """Per slot its value given the block's values ``x``."""
+        return (self.cr + self.P @ x)[self.row] if self.ranks else self.c + self.P @ x
 
     def sweeps(self, x: np.ndarray, count: int, rtol: float = 1e-9) -> np.ndarray:
+        buf = np.empty(self.P.shape[0])
         for k in range(1, count + 1):
-            new = self.best(self.q(x))
+            new = self._best_rows(np.add(self.cr, self.P @ x, out=buf))
             if k % 10 == 0 and np.all(np.abs(new - x) <= rtol * (1 + np.abs(new))):
                 return new
             x = new
@@ -167,8 +181,9 @@ class _Block:
     def greedy(self, x: np.ndarray, choice: np.ndarray | None):
         """Per state the first slot within rounding of the best; with ``choice``,
         only where that is strictly better than the current slot."""
-        Q = self.q(x)
-        b = self.best(Q)
+        R = self.cr + self.P @ x
+        b = self._best_rows(R)
+        Q = R[self.row] if self.ranks else R
         sign = 1.0 if self.kind == "distance" else -1.0
         scale = 1 + np.abs(b)
         near = sign * (Q - b[self.owner]) <= 1e-12 * scale[self.owner]
@@ -197,14 +212,14 @@ class _Block:
         """Per state whether the chain of ``choice`` can leave the block from it."""
         from quadlab.objectives.stochastic.evaluate import _backward
 
-        C = self.P[choice].tocoo()
+        C = self.chain(choice).tocoo()
         return _backward(len(choice), C.row, C.col, self.exit[choice])
 
     def evaluate(self, choice: np.ndarray, x0: np.ndarray) -> np.ndarray:
         import scipy.sparse as sp
         from scipy.sparse.linalg import splu
 
-        M = (sp.identity(len(choice), format="csr") - self.P[choice]).tocsc()
+        M = (sp.identity(len(choice), format="csr") - self.chain(choice)).tocsc()
         b = self.c[choice]
         if self.lu is not None and (choice != self.lu_choice).sum() <= _KRYLOV_ROWS:
             x = self._krylov(M, b, x0)

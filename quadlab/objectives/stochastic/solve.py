@@ -160,7 +160,12 @@ def _optimistic(A: Arrays, kind: str, allowed: np.ndarray | None) -> np.ndarray 
     r = np.concatenate([A.succ[ent_ok], np.full(len(finals), n)])
     c = np.concatenate([A.slot_state[A.entry_slot[ent_ok]], finals])
     d = np.concatenate([w[A.entry_slot[ent_ok]], np.full(len(finals), 1e-300)])
-    G = sp.csr_matrix((d, (r, c)), shape=(n + 1, n + 1))
+    # one edge per (successor, state) pair, its lightest: scipy sums duplicates,
+    # which would make the distances too long (no longer optimistic)
+    key = r * (n + 1) + c
+    order = np.lexsort((d, key))
+    first = order[np.r_[True, key[order][1:] != key[order][:-1]]] if len(order) else order
+    G = sp.csr_matrix((d[first], (r[first], c[first])), shape=(n + 1, n + 1))
     h = dijkstra(G, directed=True, indices=n)[:n]
     h[A.final] = 0.0
     big = 2 * np.nanmax(np.where(np.isfinite(h), h, 0)) + 1
