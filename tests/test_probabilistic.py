@@ -412,3 +412,20 @@ def test_optimistic_distances_are_shortest_paths_below_the_exact_values(seed):
     if ed.kind == "distance":
         ok = np.isfinite(ed.values) & win
         assert (h[ok] <= ed.values[ok] + 1e-9).all()
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_mdp_attractor_search_equals_the_step_by_step_attractor(seed):
+    # the breadth-first attractor of MDPs against the numpy step per rank (the
+    # games' path): same set, ranks and first progress slot, with masks
+    from quadlab.objectives.stochastic.attractors import _attractor_search, _attractor_steps
+
+    rng = np.random.default_rng(4000 + seed)
+    S = random_structure(rng, n=int(rng.integers(5, 40)), p_final=0.1, max_slots=4)
+    A = Arrays.of(S)
+    target = A.final if seed % 2 else rng.random(A.n) < 0.15
+    allowed = None if seed % 3 == 0 else rng.random(A.n_slots) < 0.7
+    fast = _attractor_search(A, target, allowed)
+    slow = _attractor_steps(A, target, allowed, False)
+    for a, b in zip(fast, slow):
+        assert np.array_equal(a, b)

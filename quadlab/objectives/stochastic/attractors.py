@@ -50,6 +50,41 @@ def attractor(A: Arrays, target: np.ndarray, allowed: np.ndarray | None = None, 
     slot : per state the first (lowest-index) slot that pulled it in at its
         rank, -1 on the target and outside.
     """
+    if not sure and not (A.adversarial if allowed is None else A.adversarial & allowed).any():
+        return _attractor_search(A, np.asarray(target, dtype=bool), allowed)
+    return _attractor_steps(A, target, allowed, sure)
+
+
+def _attractor_search(A: Arrays, target: np.ndarray, allowed: np.ndarray | None):
+    """:func:`attractor` where every slot that counts needs one successor in (an
+    MDP's positive attractor): the rank is the breadth-first distance to the
+    target on the reversed graph (one compiled search instead of a numpy step
+    per rank), and each state's slot is its first with a successor one rank
+    closer."""
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import dijkstra
+
+    n = A.n
+    ent = np.arange(len(A.succ)) if allowed is None else np.flatnonzero(allowed[A.entry_slot])
+    slot_of = A.entry_slot[ent]
+    state_of, succ_of = A.slot_state[slot_of], A.succ[ent]
+    seeds = np.flatnonzero(target)
+    rows = np.concatenate([succ_of, np.full(len(seeds), n)])
+    cols = np.concatenate([state_of, seeds])
+    G = sp.csr_matrix((np.ones(len(rows), dtype=np.int8), (rows, cols)), shape=(n + 1, n + 1))
+    d = dijkstra(G, directed=True, indices=n, unweighted=True)[:n] if len(seeds) else np.full(n, np.inf)
+    inside = np.isfinite(d) | target
+    rank = np.where(inside, np.where(target, 0, d - 1), -1).astype(np.int64)
+    slot = np.full(n, -1, dtype=np.int64)
+    good = ~target[state_of] & inside[state_of] & inside[succ_of] & (rank[succ_of] == rank[state_of] - 1)
+    # entries are in slot order, slots in state order: the first per state is its lowest slot
+    st, first = np.unique(state_of[good], return_index=True)
+    slot[st] = slot_of[good][first]
+    return inside, rank, slot
+
+
+def _attractor_steps(A: Arrays, target: np.ndarray, allowed: np.ndarray | None, sure: bool):
+    """:func:`attractor` one backward step per rank (adversarial slots, ``sure``)."""
     n = A.n
     inside = np.asarray(target, dtype=bool).copy()
     rank = np.where(inside, 0, -1).astype(np.int64)
