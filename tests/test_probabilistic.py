@@ -296,7 +296,7 @@ def layered_structure(rng, layers=3, per_layer=5, int_weights=True):
 ENGINE_SETTINGS = {
     "one block, defaults": {},
     "a block per component": {"MIN_BLOCK": 1},
-    "no sweeps, reused factorisations": {"MIN_BLOCK": 1, "MAX_SWEEPS": 0, "ROUND_SWEEPS": 0, "_KRYLOV_ROWS": 10**9},
+    "no sweeps, reused factorisations": {"MIN_BLOCK": 1, "MAX_SWEEPS": 0, "ROUND_SWEEPS": 0, "_UPDATE_ROWS": 10**9},
     "one row per slot (no rank-major matrix)": {"MIN_BLOCK": 1, "RANK_MAJOR_SLOTS": 0},
 }
 
@@ -429,3 +429,39 @@ def test_mdp_attractor_search_equals_the_step_by_step_attractor(seed):
     slow = _attractor_steps(A, target, allowed, False)
     for a, b in zip(fast, slow):
         assert np.array_equal(a, b)
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_a_reused_factorisation_with_a_low_rank_update_solves_the_new_chain(seed):
+    # a block's second strategy, a few states switched, is solved through the
+    # first one's factorisation (Sherman-Morrison-Woodbury), to the values of a
+    # dense solve of its own chain
+    from quadlab.objectives.stochastic import components
+
+    rng = np.random.default_rng(5000 + seed)
+    S = layered_structure(rng, layers=2, per_layer=int(rng.integers(8, 14)))
+    A = Arrays.of(S)
+    win, strategy = almost_sure(A)
+    live = win & ~A.final
+    ok = np.ones(A.n_slots, dtype=bool)
+    engine = components.BlockEngine(A, "probability", ok, live, strategy, min_block=10**6)
+    blk = engine._block(0)
+    blk.fix_exits(A.final.astype(float))
+    fb = engine._local(blk, strategy[engine.blocks[0]])
+    first = blk.proper(fb, fb)
+    blk.evaluate(first, np.zeros(len(first)))
+    lu = blk.lu
+    count = np.diff(np.r_[blk.first, len(blk.slots)])
+    second = first.copy()
+    for i in rng.permutation(np.flatnonzero(count > 1)):  # switch up to three states to another slot
+        trial = second.copy()
+        trial[i] = blk.first[i] + (second[i] - blk.first[i] + 1) % count[i]
+        trial = blk.proper(trial, fb)
+        if (trial != first).sum() <= 3:
+            second = trial
+    x = blk.evaluate(second, np.zeros(len(second)))
+    assert 0 < (second != first).sum() <= min(3, components._UPDATE_ROWS)
+    assert blk.lu is lu  # the update was accepted, no new factorisation
+    P = blk.chain(second).toarray()
+    ref = np.linalg.solve(np.eye(len(second)) - P, blk.c[second])
+    assert np.allclose(x, ref, rtol=1e-11, atol=1e-12)

@@ -18,9 +18,10 @@ of its exits fixed:
 3. each evaluation is a sparse LU factorisation of the block's chain
    ``M = I - P`` (minimum degree on ``M + M^T``, no pivoting: a chain that
    leaves the block makes ``M`` a non-singular M-matrix), reused: a later
-   strategy's chain is solved by GMRES preconditioned with the factorisation
-   of an earlier one (when at most a few states switched), accepted only
-   when its residual is at rounding level, else the block is factorised anew.
+   strategy's chain, when at most a few states switched, is solved with the
+   factorisation of an earlier one and the Sherman-Morrison-Woodbury formula
+   for the rows that changed, accepted only when its residual is at rounding
+   level, else the block is factorised anew.
 
 Nothing approximate decides a result: the values of the last strategy solve
 its linear system to rounding, and no slot improves on them (the same fixed
@@ -65,12 +66,10 @@ MAX_SWEEPS = 2000
 #: improvement (more made the grids' max-probability rounds flip more states)
 ROUND_SWEEPS = 50
 _LOOKAHEAD_ROUNDS = 3
-#: GMRES on a reused factorisation: only when at most this many states switched
-#: since it was made (a rank-k change takes about k iterations), and at most
-#: this many iterations before the block is factorised anew
-_KRYLOV_ROWS = 25
-_KRYLOV_RESTART = 30
-_KRYLOV_CYCLES = 1
+#: a later strategy reuses the last factorisation (a low-rank update, k + 1
+#: triangular solves; one costs about a fortieth of a factorisation on the grids)
+#: when at most this many states switched since it was made
+_UPDATE_ROWS = 12
 #: a solution is accepted when ``|b - M x| <= _RESIDUAL * (1 + |x|)`` (max norms)
 _RESIDUAL = 1e-13
 
@@ -219,25 +218,47 @@ class _Block:
         import scipy.sparse as sp
         from scipy.sparse.linalg import splu
 
-        M = (sp.identity(len(choice), format="csr") - self.chain(choice)).tocsc()
+        M = (sp.identity(len(choice), format="csr") - self.chain(choice)).tocsr()
         b = self.c[choice]
-        if self.lu is not None and (choice != self.lu_choice).sum() <= _KRYLOV_ROWS:
-            x = self._krylov(M, b, x0)
-            if x is not None:
-                return x
-        self.lu, self.lu_choice = splu(M, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True}), choice.copy()
+        if self.lu is not None:
+            rows = np.flatnonzero(choice != self.lu_choice)
+            if len(rows) <= _UPDATE_ROWS:
+                x = self._update(M, b, choice, rows)
+                if x is not None:
+                    return x
+        # small supernodes (relax, panel_size 1): about a quarter faster on the grids' chains
+        self.lu = splu(M.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, relax=1, panel_size=1,
+                       options={"SymmetricMode": True})
+        self.lu_choice = choice.copy()
         return self.lu.solve(b)
 
-    def _krylov(self, M, b: np.ndarray, x0: np.ndarray) -> np.ndarray | None:
-        from scipy.sparse.linalg import LinearOperator, gmres
+    def _update(self, M, b: np.ndarray, choice: np.ndarray, rows: np.ndarray) -> np.ndarray | None:
+        """``M x = b`` by the last factorisation (of ``M0``) and the
+        Sherman-Morrison-Woodbury formula for the ``k`` rows that changed since:
+        ``M = M0 + E W`` with ``E`` those unit columns and ``W`` the rows'
+        difference, so ``M^-1 b = y - Z (I + W Z)^-1 W y`` with ``y = M0^-1 b``
+        and ``Z = M0^-1 E`` (k + 1 triangular solves); one refinement step, then
+        accepted only if the residual is at rounding level."""
+        lu, k = self.lu, len(rows)
+        W = self.chain(self.lu_choice[rows]) - self.chain(choice[rows])  # (I - P) - (I - P0) on those rows
+        if k:
+            E = np.zeros((len(b), k))
+            E[rows, np.arange(k)] = 1.0
+            Z = lu.solve(E)
+            small = np.eye(k) + W @ Z
+            try:
+                inv_small = np.linalg.inv(small)
+            except np.linalg.LinAlgError:  # the new chain is singular or nearly: factorise anew
+                return None
 
-        lu = self.lu
-        pre = LinearOperator(M.shape, matvec=lu.solve, dtype=float)
-        x, _ = gmres(M, b, x0=x0, M=pre, rtol=1e-15, atol=0.0, restart=_KRYLOV_RESTART, maxiter=_KRYLOV_CYCLES)
-        # one refinement step with the old factorisation, then the acceptance test
-        x = x + lu.solve(b - M @ x)
-        r = np.abs(b - M @ x).max() if len(b) else 0.0
-        return x if r <= _RESIDUAL * (1 + np.abs(x).max()) else None
+        def apply(r: np.ndarray) -> np.ndarray:
+            y = lu.solve(r)
+            return y - Z @ (inv_small @ (W @ y)) if k else y
+
+        x = apply(b)
+        x = x + apply(b - M @ x)
+        res = np.abs(b - M @ x).max() if len(b) else 0.0
+        return x if np.isfinite(res) and res <= _RESIDUAL * (1 + np.abs(x).max()) else None
 
 
 class BlockEngine:
