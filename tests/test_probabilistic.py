@@ -298,6 +298,7 @@ ENGINE_SETTINGS = {
     "a block per component": {"MIN_BLOCK": 1},
     "no sweeps, reused factorisations": {"MIN_BLOCK": 1, "MAX_SWEEPS": 0, "ROUND_SWEEPS": 0, "_UPDATE_ROWS": 10**9},
     "one row per slot (no rank-major matrix)": {"MIN_BLOCK": 1, "RANK_MAJOR_SLOTS": 0},
+    "scipy's public sparse product in the sweeps": {"_csr_matvec": None},
 }
 
 

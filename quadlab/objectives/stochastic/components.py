@@ -53,6 +53,11 @@ import numpy as np
 
 from quadlab.structure import Arrays, ranges
 
+try:  # scipy's compiled CSR product y += A x (private; the public product otherwise)
+    from scipy.sparse._sparsetools import csr_matvec as _csr_matvec
+except ImportError:  # pragma: no cover - another scipy layout
+    _csr_matvec = None
+
 __all__ = ["BlockEngine", "topological_blocks"]
 
 #: blocks hold at least this many states (consecutive SCCs are merged up to it)
@@ -164,6 +169,16 @@ class _Block:
             return op.reduce(R.reshape(self.ranks, len(self.states)), axis=0)
         return op.reduceat(R, self.first)
 
+    def _rows_plus(self, x: np.ndarray, buf: np.ndarray) -> np.ndarray:
+        """``cr + P x`` into ``buf``: scipy's compiled product accumulates into
+        it directly (no zeroed temporary, no second pass), where it exists."""
+        np.copyto(buf, self.cr)
+        P = self.P
+        if _csr_matvec is not None and P.dtype == np.float64 and x.dtype == np.float64:
+            _csr_matvec(P.shape[0], P.shape[1], P.indptr, P.indices, P.data, x, buf)
+            return buf
+        return np.add(buf, P @ x, out=buf)
+
     def q(self, x: np.ndarray) -> np.ndarray:
         """Per slot its value given the block's values ``x``."""
         return (self.cr + self.P @ x)[self.row] if self.ranks else self.c + self.P @ x
@@ -171,7 +186,7 @@ class _Block:
     def sweeps(self, x: np.ndarray, count: int, rtol: float = 1e-9) -> np.ndarray:
         buf = np.empty(self.P.shape[0])
         for k in range(1, count + 1):
-            new = self._best_rows(np.add(self.cr, self.P @ x, out=buf))
+            new = self._best_rows(self._rows_plus(x, buf))
             if k % 10 == 0 and np.all(np.abs(new - x) <= rtol * (1 + np.abs(new))):
                 return new
             x = new
