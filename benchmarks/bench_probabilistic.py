@@ -8,9 +8,11 @@ automaton, so the product has 2 N^2 states); for max-probability some cells
 are traps (5 %; absorbing, the mission fails), for expected-distance there are none
 (acceptance is almost sure).  The same model is given to Storm as a PRISM
 program with variables x, y, q; Storm's time is its model checking only
-(``stormpy.model_checking``), not parsing or building; ours is the whole solver
-(graph pre-computations, strategy iteration, the policy), from the structure's
-arrays.
+(``stormpy.model_checking``: its graph pre-computations and value iteration),
+not parsing or building; ours is the whole solver from the structure (its
+solver view ``Arrays``, the graph pre-computations, the component-by-component
+solve, the policy, and the policy's other figure: for max-probability its exact
+expected distance, which Storm does not compute), so ours times a little more.
 
 Run::
 

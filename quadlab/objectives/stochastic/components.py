@@ -241,9 +241,12 @@ class _Block:
                 x = self._update(M, b, choice, rows)
                 if x is not None:
                     return x
-        # small supernodes (relax, panel_size 1): about a quarter faster on the grids' chains
-        self.lu = splu(M.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, relax=1, panel_size=1,
-                       options={"SymmetricMode": True})
+        # on large blocks small supernodes (relax, panel_size 1): about a quarter
+        # faster on the grids' chains; small blocks keep SuperLU's defaults (and
+        # their rounding: a sure strategy's probability stays exactly 1 there)
+        small = {"relax": 1, "panel_size": 1} if len(choice) >= MIN_BLOCK else {}
+        self.lu = splu(M.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                       options={"SymmetricMode": True}, **small)
         self.lu_choice = choice.copy()
         return self.lu.solve(b)
 
