@@ -296,7 +296,9 @@ def layered_structure(rng, layers=3, per_layer=5, int_weights=True):
 ENGINE_SETTINGS = {
     "one block, defaults": {},
     "a block per component": {"MIN_BLOCK": 1},
-    "no sweeps, reused factorisations": {"MIN_BLOCK": 1, "MAX_SWEEPS": 0, "ROUND_SWEEPS": 0, "_KRYLOV_ROWS": 10**9},
+    "no sweeps, reused factorisations": {"MIN_BLOCK": 1, "MAX_SWEEPS": 0, "ROUND_SWEEPS": 0, "_UPDATE_ROWS": 10**9},
+    "one row per slot (no rank-major matrix)": {"MIN_BLOCK": 1, "RANK_MAJOR_SLOTS": 0},
+    "scipy's public sparse product in the sweeps": {"_csr_matvec": None},
 }
 
 
@@ -379,3 +381,88 @@ def test_block_sweeps_reach_the_exact_values_and_change_no_result(seed, monkeypa
     cold = expected_distance(S)
     assert np.allclose(cold.values[win], ed.values[win], rtol=1e-12, atol=1e-12)
     assert cold.iterations >= ed.iterations
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_optimistic_distances_are_shortest_paths_below_the_exact_values(seed):
+    # the Dijkstra start of value iteration: per state the shortest distance to a
+    # final state when every successor may be chosen (a plain Bellman-Ford here),
+    # so never above the optimal expected distance; several slots reaching the
+    # same successor must not add up
+    from quadlab.objectives.stochastic.attractors import _stays
+    from quadlab.objectives.stochastic.solve import _optimistic
+
+    rng = np.random.default_rng(3000 + seed)
+    S = random_structure(rng, n=int(rng.integers(6, 16)), int_weights=bool(seed % 2), p_final=0.15, max_slots=4)
+    A = Arrays.of(S)
+    win, _ = almost_sure(A)
+    allowed = _stays(A, win) & win[A.slot_state]
+    h = _optimistic(A, "distance", allowed)
+    if h is None:
+        return
+    d = np.where(A.final, 0.0, np.inf)
+    for _ in range(A.n + 1):
+        for s in np.flatnonzero(allowed):
+            q = A.slot_state[s]
+            for e in range(A.succ_ptr[s], A.succ_ptr[s + 1]):
+                if A.prob[e] > 0 and not A.final[q]:
+                    d[q] = min(d[q], A.slot_weight[s] + d[A.succ[e]])
+    fin = np.isfinite(d)
+    assert np.allclose(h[fin], d[fin], rtol=1e-12, atol=1e-12)
+    ed = expected_distance(S)
+    if ed.kind == "distance":
+        ok = np.isfinite(ed.values) & win
+        assert (h[ok] <= ed.values[ok] + 1e-9).all()
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_mdp_attractor_search_equals_the_step_by_step_attractor(seed):
+    # the breadth-first attractor of MDPs against the numpy step per rank (the
+    # games' path): same set, ranks and first progress slot, with masks
+    from quadlab.objectives.stochastic.attractors import _attractor_search, _attractor_steps
+
+    rng = np.random.default_rng(4000 + seed)
+    S = random_structure(rng, n=int(rng.integers(5, 40)), p_final=0.1, max_slots=4)
+    A = Arrays.of(S)
+    target = A.final if seed % 2 else rng.random(A.n) < 0.15
+    allowed = None if seed % 3 == 0 else rng.random(A.n_slots) < 0.7
+    fast = _attractor_search(A, target, allowed)
+    slow = _attractor_steps(A, target, allowed, False)
+    for a, b in zip(fast, slow):
+        assert np.array_equal(a, b)
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_a_reused_factorisation_with_a_low_rank_update_solves_the_new_chain(seed):
+    # a block's second strategy, a few states switched, is solved through the
+    # first one's factorisation (Sherman-Morrison-Woodbury), to the values of a
+    # dense solve of its own chain
+    from quadlab.objectives.stochastic import components
+
+    rng = np.random.default_rng(5000 + seed)
+    S = layered_structure(rng, layers=2, per_layer=int(rng.integers(8, 14)))
+    A = Arrays.of(S)
+    win, strategy = almost_sure(A)
+    live = win & ~A.final
+    ok = np.ones(A.n_slots, dtype=bool)
+    engine = components.BlockEngine(A, "probability", ok, live, strategy, min_block=10**6)
+    blk = engine._block(0)
+    blk.fix_exits(A.final.astype(float))
+    fb = engine._local(blk, strategy[engine.blocks[0]])
+    first = blk.proper(fb, fb)
+    blk.evaluate(first, np.zeros(len(first)))
+    lu = blk.lu
+    count = np.diff(np.r_[blk.first, len(blk.slots)])
+    second = first.copy()
+    for i in rng.permutation(np.flatnonzero(count > 1)):  # switch up to three states to another slot
+        trial = second.copy()
+        trial[i] = blk.first[i] + (second[i] - blk.first[i] + 1) % count[i]
+        trial = blk.proper(trial, fb)
+        if (trial != first).sum() <= 3:
+            second = trial
+    x = blk.evaluate(second, np.zeros(len(second)))
+    assert 0 < (second != first).sum() <= min(3, components._UPDATE_ROWS)
+    assert blk.lu is lu  # the update was accepted, no new factorisation
+    P = blk.chain(second).toarray()
+    ref = np.linalg.solve(np.eye(len(second)) - P, blk.c[second])
+    assert np.allclose(x, ref, rtol=1e-11, atol=1e-12)

@@ -8,16 +8,20 @@ per state) is solved once everything it can reach is solved, with the values
 of its exits fixed:
 
 1. (distance) Jacobi value iteration on the block only, from the optimistic
-   distances, for about half as many sweeps as the block is wide in moves;
+   distances (shortest paths, a lower bound), for about 1.5 times as many
+   sweeps as the block is wide in moves; a sweep is one sparse product and one
+   minimum over the block's matrix kept rank-major (the j-th slots of all
+   states together), so no gathers;
 2. strategy iteration on the block: the greedy strategy (made to leave the
    block with positive probability from every state, by the progress slots
    where it would not), evaluated exactly, then improved where strictly better;
 3. each evaluation is a sparse LU factorisation of the block's chain
    ``M = I - P`` (minimum degree on ``M + M^T``, no pivoting: a chain that
    leaves the block makes ``M`` a non-singular M-matrix), reused: a later
-   strategy's chain is solved by GMRES preconditioned with the factorisation
-   of an earlier one (when at most a few states switched), accepted only
-   when its residual is at rounding level, else the block is factorised anew.
+   strategy's chain, when at most a few states switched, is solved with the
+   factorisation of an earlier one and the Sherman-Morrison-Woodbury formula
+   for the rows that changed, accepted only when its residual is at rounding
+   level, else the block is factorised anew.
 
 Nothing approximate decides a result: the values of the last strategy solve
 its linear system to rounding, and no slot improves on them (the same fixed
@@ -49,23 +53,28 @@ import numpy as np
 
 from quadlab.structure import Arrays, ranges
 
+try:  # scipy's compiled CSR product y += A x (private; the public product otherwise)
+    from scipy.sparse._sparsetools import csr_matvec as _csr_matvec
+except ImportError:  # pragma: no cover - another scipy layout
+    _csr_matvec = None
+
 __all__ = ["BlockEngine", "topological_blocks"]
 
 #: blocks hold at least this many states (consecutive SCCs are merged up to it)
 MIN_BLOCK = 4096
+#: blocks whose states have at most this many slots keep their matrix rank-major
+RANK_MAJOR_SLOTS = 8
 #: value-iteration sweeps per move of a block's width (distance), and their cap
-SWEEPS_PER_MOVE = 0.5
+SWEEPS_PER_MOVE = 1.5
 MAX_SWEEPS = 2000
 #: sweeps after each exact evaluation of the first rounds, before the greedy
 #: improvement (more made the grids' max-probability rounds flip more states)
 ROUND_SWEEPS = 50
 _LOOKAHEAD_ROUNDS = 3
-#: GMRES on a reused factorisation: only when at most this many states switched
-#: since it was made (a rank-k change takes about k iterations), and at most
-#: this many iterations before the block is factorised anew
-_KRYLOV_ROWS = 25
-_KRYLOV_RESTART = 30
-_KRYLOV_CYCLES = 1
+#: a later strategy reuses the last factorisation (a low-rank update, k + 1
+#: triangular solves; one costs about a fortieth of a factorisation on the grids)
+#: when at most this many states switched since it was made
+_UPDATE_ROWS = 12
 #: a solution is accepted when ``|b - M x| <= _RESIDUAL * (1 + |x|)`` (max norms)
 _RESIDUAL = 1e-13
 
@@ -119,10 +128,14 @@ class _Block:
             raise ValueError("every state of a block needs an allowed slot")
         self.owner = owner
         count = np.diff(np.r_[self.first, len(sl)])
-        # per rank j the position of each state's j-th slot (or of a pad past the
-        # end): a few gathers and minimums beat minimum.reduceat over short runs
-        self.cols = [np.where(j < count, self.first + j, len(sl)) for j in range(int(count.max()))] if count.max() <= 8 else None
-        self._pad = np.full(len(sl) + 1, np.inf if kind == "distance" else -np.inf)
+        n, most = len(states), int(count.max())
+        # the matrix's rows: rank-major (row j n + i: state i's j-th slot, an empty
+        # pad row where it has fewer) when states have few slots, so that a sweep
+        # is one product and one minimum over a (ranks, states) view; else one
+        # row per slot, in order, and minimum.reduceat
+        self.ranks = most if most <= RANK_MAJOR_SLOTS else 0
+        self.row = (np.arange(len(sl)) - self.first[owner]) * n + owner if self.ranks else np.arange(len(sl))
+        self._pad = np.inf if kind == "distance" else -np.inf
         ecnt = A.succ_ptr[sl + 1] - A.succ_ptr[sl]
         ent = ranges(A.succ_ptr[sl], ecnt)
         eslot = np.repeat(np.arange(len(sl)), ecnt)
@@ -130,7 +143,8 @@ class _Block:
         tl = pos[t]
         inside = (tl >= 0) & (p > 0)
         out = (tl < 0) & (p > 0)
-        self.P = sp.csr_matrix((p[inside], (eslot[inside], tl[inside])), shape=(len(sl), len(states)))
+        shape = (self.ranks * n if self.ranks else len(sl), n)
+        self.P = sp.csr_matrix((p[inside], (self.row[eslot[inside]], tl[inside])), shape=shape)
         self.out_slot, self.out_succ, self.out_prob = eslot[out], t[out], p[out]
         self.exit = np.bincount(self.out_slot, weights=self.out_prob, minlength=len(sl)) > 0
         self.weight = A.slot_weight[sl] if kind == "distance" else np.zeros(len(sl))
@@ -139,26 +153,40 @@ class _Block:
         pos[states] = -1
 
     def fix_exits(self, V: np.ndarray) -> None:
-        """The constant part of each slot's value: its distance and its successors outside."""
+        """The constant part of each slot's value: its distance and its successors
+        outside (``c`` per slot, ``cr`` per row of the matrix, pads at the worst)."""
         self.c = self.weight + np.bincount(self.out_slot, weights=self.out_prob * V[self.out_succ], minlength=len(self.slots))
+        self.cr = np.full(self.P.shape[0], self._pad)
+        self.cr[self.row] = self.c
+
+    def chain(self, choice: np.ndarray):
+        """The rows of the slots ``choice`` (one per state): the strategy's moves inside."""
+        return self.P[self.row[choice]]
+
+    def _best_rows(self, R: np.ndarray) -> np.ndarray:
+        op = np.minimum if self.kind == "distance" else np.maximum
+        if self.ranks:
+            return op.reduce(R.reshape(self.ranks, len(self.states)), axis=0)
+        return op.reduceat(R, self.first)
+
+    def _rows_plus(self, x: np.ndarray, buf: np.ndarray) -> np.ndarray:
+        """``cr + P x`` into ``buf``: scipy's compiled product accumulates into
+        it directly (no zeroed temporary, no second pass), where it exists."""
+        np.copyto(buf, self.cr)
+        P = self.P
+        if _csr_matvec is not None and P.dtype == np.float64 and x.dtype == np.float64:
+            _csr_matvec(P.shape[0], P.shape[1], P.indptr, P.indices, P.data, x, buf)
+            return buf
+        return np.add(buf, P @ x, out=buf)
 
     def q(self, x: np.ndarray) -> np.ndarray:
-        return self.c + self.P @ x
-
-    def best(self, Q: np.ndarray) -> np.ndarray:
-        op = np.minimum if self.kind == "distance" else np.maximum
-        if self.cols is None:
-            return op.reduceat(Q, self.first)
-        q = self._pad
-        q[:-1] = Q
-        out = q[self.cols[0]]
-        for c in self.cols[1:]:
-            op(out, q[c], out=out)
-        return out
+        """Per slot its value given the block's values ``x``."""
+        return (self.cr + self.P @ x)[self.row] if self.ranks else self.c + self.P @ x
 
     def sweeps(self, x: np.ndarray, count: int, rtol: float = 1e-9) -> np.ndarray:
+        buf = np.empty(self.P.shape[0])
         for k in range(1, count + 1):
-            new = self.best(self.q(x))
+            new = self._best_rows(self._rows_plus(x, buf))
             if k % 10 == 0 and np.all(np.abs(new - x) <= rtol * (1 + np.abs(new))):
                 return new
             x = new
@@ -167,8 +195,9 @@ class _Block:
     def greedy(self, x: np.ndarray, choice: np.ndarray | None):
         """Per state the first slot within rounding of the best; with ``choice``,
         only where that is strictly better than the current slot."""
-        Q = self.q(x)
-        b = self.best(Q)
+        R = self.cr + self.P @ x
+        b = self._best_rows(R)
+        Q = R[self.row] if self.ranks else R
         sign = 1.0 if self.kind == "distance" else -1.0
         scale = 1 + np.abs(b)
         near = sign * (Q - b[self.owner]) <= 1e-12 * scale[self.owner]
@@ -197,32 +226,57 @@ class _Block:
         """Per state whether the chain of ``choice`` can leave the block from it."""
         from quadlab.objectives.stochastic.evaluate import _backward
 
-        C = self.P[choice].tocoo()
+        C = self.chain(choice).tocoo()
         return _backward(len(choice), C.row, C.col, self.exit[choice])
 
     def evaluate(self, choice: np.ndarray, x0: np.ndarray) -> np.ndarray:
         import scipy.sparse as sp
         from scipy.sparse.linalg import splu
 
-        M = (sp.identity(len(choice), format="csr") - self.P[choice]).tocsc()
+        M = (sp.identity(len(choice), format="csr") - self.chain(choice)).tocsr()
         b = self.c[choice]
-        if self.lu is not None and (choice != self.lu_choice).sum() <= _KRYLOV_ROWS:
-            x = self._krylov(M, b, x0)
-            if x is not None:
-                return x
-        self.lu, self.lu_choice = splu(M, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True}), choice.copy()
+        if self.lu is not None:
+            rows = np.flatnonzero(choice != self.lu_choice)
+            if len(rows) <= _UPDATE_ROWS:
+                x = self._update(M, b, choice, rows)
+                if x is not None:
+                    return x
+        # on large blocks small supernodes (relax, panel_size 1): about a quarter
+        # faster on the grids' chains; small blocks keep SuperLU's defaults (and
+        # their rounding: a sure strategy's probability stays exactly 1 there)
+        small = {"relax": 1, "panel_size": 1} if len(choice) >= MIN_BLOCK else {}
+        self.lu = splu(M.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                       options={"SymmetricMode": True}, **small)
+        self.lu_choice = choice.copy()
         return self.lu.solve(b)
 
-    def _krylov(self, M, b: np.ndarray, x0: np.ndarray) -> np.ndarray | None:
-        from scipy.sparse.linalg import LinearOperator, gmres
+    def _update(self, M, b: np.ndarray, choice: np.ndarray, rows: np.ndarray) -> np.ndarray | None:
+        """``M x = b`` by the last factorisation (of ``M0``) and the
+        Sherman-Morrison-Woodbury formula for the ``k`` rows that changed since:
+        ``M = M0 + E W`` with ``E`` those unit columns and ``W`` the rows'
+        difference, so ``M^-1 b = y - Z (I + W Z)^-1 W y`` with ``y = M0^-1 b``
+        and ``Z = M0^-1 E`` (k + 1 triangular solves); one refinement step, then
+        accepted only if the residual is at rounding level."""
+        lu, k = self.lu, len(rows)
+        W = self.chain(self.lu_choice[rows]) - self.chain(choice[rows])  # (I - P) - (I - P0) on those rows
+        if k:
+            E = np.zeros((len(b), k))
+            E[rows, np.arange(k)] = 1.0
+            Z = lu.solve(E)
+            small = np.eye(k) + W @ Z
+            try:
+                inv_small = np.linalg.inv(small)
+            except np.linalg.LinAlgError:  # the new chain is singular or nearly: factorise anew
+                return None
 
-        lu = self.lu
-        pre = LinearOperator(M.shape, matvec=lu.solve, dtype=float)
-        x, _ = gmres(M, b, x0=x0, M=pre, rtol=1e-15, atol=0.0, restart=_KRYLOV_RESTART, maxiter=_KRYLOV_CYCLES)
-        # one refinement step with the old factorisation, then the acceptance test
-        x = x + lu.solve(b - M @ x)
-        r = np.abs(b - M @ x).max() if len(b) else 0.0
-        return x if r <= _RESIDUAL * (1 + np.abs(x).max()) else None
+        def apply(r: np.ndarray) -> np.ndarray:
+            y = lu.solve(r)
+            return y - Z @ (inv_small @ (W @ y)) if k else y
+
+        x = apply(b)
+        x = x + apply(b - M @ x)
+        res = np.abs(b - M @ x).max() if len(b) else 0.0
+        return x if np.isfinite(res) and res <= _RESIDUAL * (1 + np.abs(x).max()) else None
 
 
 class BlockEngine:
