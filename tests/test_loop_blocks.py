@@ -172,3 +172,55 @@ def test_classifier_counts_each_colour_as_its_pixels_would():
         counts[int(np.argmin(((srgb_to_lab(pixel) - lab) ** 2).sum(axis=1)))] += 1
     np.testing.assert_allclose(clf.votes(noisy), counts / counts.sum(), rtol=0, atol=1e-15)
     assert math.isclose(clf.votes(frame).sum(), 1.0)
+
+
+@pytest.mark.parametrize("controller", ["pid", "lqr"])
+def test_controller_reading_the_filter_state_commands_as_one_fed_the_estimate(controller):
+    """A controller made with ``estimator`` (input ``filter_state``) predicts the filter's
+    estimate itself, with its own held command as the filter's known input: its update
+    equals, bit for bit, that of a controller fed the filter's ``estimate`` output
+    (the filter's known input wired from the same command and attitude)."""
+    from pydrake.examples import QuadrotorPlant
+
+    from quadlab.simulation.config import LqrWeights, PidGains
+    from quadlab.simulation.quadrotor import quadrotor_parameters
+    from quadlab.simulation.sensing import PositionKalmanFilter
+    from quadlab.simulation.tracking import LqrController, PidController
+
+    plant = QuadrotorPlant()
+    params = quadrotor_parameters(plant)
+    kf = PositionKalmanFilter(MocapConfig(), np.zeros(3), params)
+    ck = kf.CreateDefaultContext()
+
+    def make(estimator):
+        if controller == "pid":
+            return PidController(params, PidGains(), estimator=estimator)
+        return LqrController(plant, params, LqrWeights(), estimator=estimator)
+
+    reading, fed = make(kf), make(None)
+    assert reading.GetInputPort("filter_state").size() == kf.GetOutputPort("filter_state").size()
+    cr, cf = reading.CreateDefaultContext(), fed.CreateDefaultContext()
+    rng = np.random.default_rng(8)
+    for k in range(25):
+        t = 0.005 * (k + 1)
+        state = np.r_[rng.normal(size=9), np.diag([2e-7, 1e-4, 1e-2]).ravel(), t - 0.004 * rng.random(), k]
+        u = rng.uniform(0.5, 1.5, 4) * params.hover_input
+        att = np.r_[rng.uniform(-0.3, 0.3, 3), rng.normal(size=3)]
+        sp = rng.normal(size=10)
+        integral = rng.normal(scale=0.05, size=3)
+        for c in (ck, cr, cf):
+            c.SetTime(t)
+        ck.SetDiscreteState(0, state)
+        kf.GetInputPort("propeller_force_attitude").FixValue(ck, np.r_[u, att])
+        for system, c in ((reading, cr), (fed, cf)):
+            c.SetDiscreteState(0, u)
+            if controller == "pid":
+                c.SetDiscreteState(1, integral)
+            system.GetInputPort("attitude").FixValue(c, att)
+            system.GetInputPort("setpoint").FixValue(c, sp)
+        reading.GetInputPort("filter_state").FixValue(cr, kf.GetOutputPort("filter_state").Eval(ck))
+        fed.GetInputPort("estimate").FixValue(cf, kf.GetOutputPort("estimate").Eval(ck))
+        got, want = reading.EvalUniquePeriodicDiscreteUpdate(cr), fed.EvalUniquePeriodicDiscreteUpdate(cf)
+        for group in range(want.num_groups()):
+            np.testing.assert_array_equal(got.get_value(group), want.get_value(group))
+        assert not np.array_equal(want.get_value(0), u)  # the update did change the command

@@ -149,13 +149,13 @@ def build_closed_loop(env, E, C, config: FlightConfig | None = None, *, meshcat=
     mission = _add_mission(builder, env, E, C, config, plant, params, p0, rates.supervisor_rate, yaw=True)
     run, supervisor, projector, setpoint = mission.run, mission.supervisor, mission.projector, mission.setpoint
     mocap, kf, initialise = add_exact_tracking(builder, config, plant, drake_plant, params, p0, setpoint, config.seed)
-    builder.Connect(kf.get_output_port(), supervisor.GetInputPort("estimate"))
+    builder.Connect(kf.GetOutputPort("estimate"), supervisor.GetInputPort("estimate"))
 
     period = 1.0 / rates.log_rate
     loop = ClosedLoop(
         diagram=None, plant=plant, env=env, supervisor=supervisor, run=run, start=p0,
         log_state=LogVectorOutput(state, builder, period),
-        log_estimate=LogVectorOutput(kf.get_output_port(), builder, period),
+        log_estimate=LogVectorOutput(kf.GetOutputPort("estimate"), builder, period),
         log_setpoint=LogVectorOutput(setpoint, builder, period),
         log_mocap=LogVectorOutput(mocap, builder, 1.0 / config.mocap.rate),
         record=config.record, projector=projector, camera=mission.camera, camera_sensor=mission.sensor,
@@ -183,14 +183,15 @@ def add_exact_tracking(builder, config: FlightConfig, plant, drake_plant, params
     kf = add(f"kalman_filter{suffix}", PositionKalmanFilter(config.mocap, p0, params))  # known input: u, attitude
     imu = add(f"imu{suffix}", Imu(config.imu, max_time + 1.0, seed=seed) if config.imu.noisy else _true_attitude())
     if config.controller == "pid":
-        ctrl = add(f"controller{suffix}", PidController(params, config.gains or PidGains(), rate=rates.control_rate))
+        ctrl = add(f"controller{suffix}", PidController(params, config.gains or PidGains(), rate=rates.control_rate,
+                                                        estimator=kf))
     else:
         ctrl = add(f"controller{suffix}", LqrController(drake_plant, params, config.gains or LqrWeights(),
-                                                        rate=rates.control_rate))
+                                                        rate=rates.control_rate, estimator=kf))
     connect(state, imu.get_input_port())
     connect(mocap, kf.GetInputPort("sample"))
     thrust_input(builder, kf, ctrl.get_output_port(), imu.get_output_port(), name=f"thrust_inputs{suffix}")
-    connect(kf.get_output_port(), ctrl.GetInputPort("estimate"))
+    connect(kf.GetOutputPort("filter_state"), ctrl.GetInputPort("filter_state"))  # it predicts the estimate
     connect(imu.get_output_port(), ctrl.GetInputPort("attitude"))
     connect(setpoint, ctrl.GetInputPort("setpoint"))
     connect(ctrl.get_output_port(), plant.get_input_port(0))

@@ -221,6 +221,9 @@ class PositionKalmanFilter(LeafSystem):
     Output ports
     ------------
     estimate : 6-vector, position (3) and velocity (3) at the context time.
+    filter_state : with ``params`` only, the discrete state ``(X, P, time stamp, sequence)``
+        (a state output port: no Python call); a reader predicts the estimate from it
+        with :meth:`estimate_at` (the exact loop's controller does, inside its own update).
     """
 
     def __init__(self, config: MocapConfig, initial_position, params=None):
@@ -247,8 +250,11 @@ class PositionKalmanFilter(LeafSystem):
             self._thrust_port = self.DeclareVectorInputPort("propeller_force_attitude", 10)
             inputs = {self._thrust_port.ticket()}
         self._thrust = params is not None
+        self.state_size = self._nP + 2
         self.DeclareVectorOutputPort("estimate", BasicVector(6), self._calc_estimate,
                                      {self.time_ticket(), self.xd_ticket(), *inputs})
+        if params is not None:  # the exact loop's filter: its controller predicts the estimate from the state
+            self.DeclareStateOutputPort("filter_state", self._state)
         self.DeclarePeriodicDiscreteUpdateEvent(1.0 / config.rate, 0.0, self._update)
 
     def _known_input(self, context):
@@ -258,21 +264,25 @@ class PositionKalmanFilter(LeafSystem):
         w = self._thrust_port.Eval(context).tolist()
         return thrust_acceleration(w[:4], w[4:7], self._k_thrust, self._g)
 
+    def known_acceleration(self, propeller_force, attitude) -> tuple[float, float, float]:
+        """The known input (made with ``params``) for rotor command ``propeller_force`` (4)
+        at ``attitude`` (roll, pitch, yaw first), as the ``propeller_force_attitude`` input gives it."""
+        return thrust_acceleration(propeller_force, attitude, self._k_thrust, self._g)
+
     def _update(self, context, discrete_state):
-        v = context.get_discrete_state().get_value(self._state)
+        state = context.get_discrete_state().get_value(self._state)
+        v = state.tolist()
         z = self._sample_port.Eval(context).tolist()
         if z[4] <= v[-1]:
             return  # no new sample (dropped or delayed): skip the update
-        nx, nP = self._nx, self._nP
-        M, P = self._step(v[nx:nP], max(z[0] - v[-2], 0.0))
-        out = discrete_state.get_mutable_value(self._state)
-        out[:nx] = _apply(M, v[:nx].tolist(), self._known_input(context), z[1:4])
-        out[nx:nP] = P
-        out[-2], out[-1] = z[0], z[4]
+        M, P = self._step(state[self._nx:self._nP], max(z[0] - v[-2], 0.0))
+        # one write of the whole state: X, P, the sample's time stamp and sequence number
+        discrete_state.get_mutable_value(self._state)[:] = [*_apply(M, v, self._known_input(context), z[1:4]), *P,
+                                                            z[0], z[4]]
 
     def _step(self, P, dt: float):
         """``(M, P')`` for a step of ``dt`` from covariance ``P`` (memoised on its bits):
-        the new ``X`` is ``M [X; a_in; z]`` (rows of ``M`` as float tuples)."""
+        the new ``X`` is ``M [X; a_in; z]`` (rows of ``M`` as float tuples, ``P'`` a float tuple)."""
         key = (P.tobytes(), round(dt * 1e9))
         hit = self._steps.get(key)
         if hit is None:
@@ -291,18 +301,21 @@ class PositionKalmanFilter(LeafSystem):
         IK[:, 0] -= K  # I - K H with H = e_0
         M = np.column_stack([IK @ F, IK @ G, K])
         P_new = P - np.outer(K, P[0])
-        return tuple(tuple(row) for row in M.tolist()), P_new.ravel()
+        return tuple(tuple(row) for row in M.tolist()), tuple(P_new.ravel().tolist())
 
     def _calc_estimate(self, context, output):
         v = context.get_discrete_state().get_value(self._state).tolist()
-        dt = context.get_time() - v[-2]
-        a = self._known_input(context)
+        output.get_mutable_value()[:] = self.estimate_at(v, context.get_time(), self._known_input(context))
+
+    def estimate_at(self, v, t: float, a) -> tuple:
+        """The estimate (6 floats: position, velocity) at time ``t`` from the filter's state
+        ``v`` (the ``filter_state`` values, as floats) and the known acceleration ``a``."""
+        dt = t - v[-2]
         if self._n == 3:
             a = (a[0] + v[6], a[1] + v[7], a[2] + v[8])
         h = 0.5 * dt * dt
-        output.get_mutable_value()[:] = (v[0] + dt * v[3] + h * a[0], v[1] + dt * v[4] + h * a[1],
-                                         v[2] + dt * v[5] + h * a[2], v[3] + dt * a[0], v[4] + dt * a[1],
-                                         v[5] + dt * a[2])
+        return (v[0] + dt * v[3] + h * a[0], v[1] + dt * v[4] + h * a[1], v[2] + dt * v[5] + h * a[2],
+                v[3] + dt * a[0], v[4] + dt * a[1], v[5] + dt * a[2])
 
 
 def thrust_input(builder, kalman_filter, propeller_force, attitude, name: str = "thrust_inputs") -> None:
@@ -317,8 +330,9 @@ def thrust_input(builder, kalman_filter, propeller_force, attitude, name: str = 
 
 
 def _apply(M, X, a, z) -> list:
-    """``M [X; a; z]`` for the filter's ``X`` (n x 3, row-major floats) in plain float arithmetic
-    (numpy costs more than the arithmetic on arrays this small)."""
+    """``M [X; a; z]`` for the filter's ``X`` (n x 3, row-major floats: the first 3 n of the
+    sequence ``X``) in plain float arithmetic (numpy costs more than the arithmetic on arrays
+    this small)."""
     out: list = []
     if len(M) == 3:
         for m0, m1, m2, m3, m4 in M:

@@ -137,7 +137,7 @@ def _add_team_vehicle(builder, env, config: FlightConfig, v: str, i: int, region
     else:
         _, kf, initialise = add_exact_tracking(builder, config, plant, drake_plant, params, p0, setpoint, seed,
                                                suffix=f"_{v}")
-        estimate = kf.get_output_port()
+        estimate = kf.GetOutputPort("estimate")
     state = plant.get_output_port(0)
     period = 1.0 / rates.log_rate
     logs = {name: LogVectorOutput(port, builder, period) for name, port in

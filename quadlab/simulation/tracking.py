@@ -5,7 +5,10 @@ updates (a zero-order hold built into the block, seeded with the hover input):
 
 Input ports
 -----------
-estimate : 6-vector, estimated position and velocity (Kalman filter).
+estimate : 6-vector, estimated position and velocity (Kalman filter); or, for a
+    controller made with ``estimator`` (a :class:`~quadlab.simulation.sensing.PositionKalmanFilter`
+    with ``params``), filter_state: that filter's state, from which the controller
+    predicts the same estimate itself inside its update (one Python call, not two).
 attitude : 6-vector, roll, pitch, yaw and their rates (IMU).
 setpoint : 10-vector, desired position, velocity, acceleration and yaw.
 
@@ -92,7 +95,7 @@ def _wrap(angle: float) -> float:
 class _RotorController(LeafSystem):
     """Common ports, rate and hold of the two controllers."""
 
-    def __init__(self, params: QuadrotorParameters, rate: float, max_thrust_to_weight: float):
+    def __init__(self, params: QuadrotorParameters, rate: float, max_thrust_to_weight: float, estimator=None):
         super().__init__()
         check_number("controller rate", rate, minimum=10.0, maximum=10000.0)
         check_number("max_thrust_to_weight", max_thrust_to_weight, minimum=1.1, maximum=10.0)
@@ -100,7 +103,9 @@ class _RotorController(LeafSystem):
         self.period = 1.0 / rate
         self._u_hover = params.hover_input
         self._u_max = max_thrust_to_weight * params.m * params.g / (4 * params.kF)
-        self._estimate_port = self.DeclareVectorInputPort("estimate", 6)
+        self._estimator = estimator
+        self._estimate_port = (self.DeclareVectorInputPort("estimate", 6) if estimator is None else
+                               self.DeclareVectorInputPort("filter_state", estimator.state_size))
         self._attitude_port = self.DeclareVectorInputPort("attitude", 6)
         self._setpoint_port = self.DeclareVectorInputPort("setpoint", 10)
         self._u = self.DeclareDiscreteState(np.full(4, self._u_hover))
@@ -110,10 +115,28 @@ class _RotorController(LeafSystem):
     def _update(self, context, discrete_state):
         u_max = self._u_max
         discrete_state.get_mutable_value(self._u)[:] = [min(max(x, 0.0), u_max)
-                                                        for x in self.control(context, discrete_state).tolist()]
+                                                        for x in self._control(context, discrete_state)]
 
-    def control(self, context, discrete_state) -> np.ndarray:  # pragma: no cover - abstract
+    def control(self, context, discrete_state) -> np.ndarray:
+        """The unsaturated rotor command (4,) at ``context`` (it also writes the controller's
+        other discrete state, e.g. the PID's integral, into ``discrete_state``)."""
+        return np.array(self._control(context, discrete_state))
+
+    def _control(self, context, discrete_state) -> list:  # pragma: no cover - abstract
         raise NotImplementedError
+
+    def _inputs(self, context) -> tuple[list, list, list]:
+        """``(estimate, attitude, setpoint)`` as float lists; with an estimator the estimate is
+        predicted from the filter's state with the held command as the filter's known input."""
+        att = self._attitude_port.Eval(context).tolist()
+        sp = self._setpoint_port.Eval(context).tolist()
+        if self._estimator is None:
+            return self._estimate_port.Eval(context).tolist(), att, sp
+        f = self._estimator
+        u = context.get_discrete_state().get_value(self._u).tolist()
+        est = f.estimate_at(self._estimate_port.Eval(context).tolist(), context.get_time(),
+                            f.known_acceleration(u, att))
+        return est, att, sp
 
 
 class PidController(_RotorController):
@@ -127,11 +150,13 @@ class PidController(_RotorController):
         Update rate (Hz), 200 by default.
     max_thrust_to_weight : float
         Rotor saturation: the largest total thrust as a multiple of the weight.
+    estimator : PositionKalmanFilter, optional
+        Read that filter's state (input ``filter_state``) instead of an estimate.
     """
 
     def __init__(self, params: QuadrotorParameters, gains: PidGains = PidGains(), rate: float = 200.0,
-                 max_thrust_to_weight: float = 2.5):
-        super().__init__(params, rate, max_thrust_to_weight)
+                 max_thrust_to_weight: float = 2.5, estimator=None):
+        super().__init__(params, rate, max_thrust_to_weight, estimator)
         self.gains = gains
         self._integral = self.DeclareDiscreteState(3)
         self._kp = np.array([gains.kp_xy, gains.kp_xy, gains.kp_z])
@@ -144,12 +169,10 @@ class PidController(_RotorController):
         self._integral_limit, self._tan_tilt = gains.integral_limit, math.tan(gains.max_tilt)
         self._m, self._g = params.m, params.g
 
-    def control(self, context, discrete_state):
+    def _control(self, context, discrete_state):
         # scalar arithmetic on purpose: numpy calls on 3-vectors cost more than the
         # arithmetic itself, and this runs at every controller tick
-        est = self._estimate_port.Eval(context).tolist()
-        att = self._attitude_port.Eval(context).tolist()
-        sp = self._setpoint_port.Eval(context).tolist()
+        est, att, sp = self._inputs(context)
         previous = context.get_discrete_state().get_value(self._integral).tolist()
         (kp_x, kd_x, ki_x), (kp_y, kd_y, ki_y), (kp_z, kd_z, ki_z) = self._gains3
         dt, lim = self.period, self._integral_limit
@@ -173,7 +196,7 @@ class PidController(_RotorController):
         a2 = kp_yaw * _wrap(sp[9] - yaw) - kd_yaw * att[5]
         (i00, i01, i02), (i10, i11, i12), (i20, i21, i22) = self._I_rows
         w1, w2, w3 = i00 * a0 + i01 * a1 + i02 * a2, i10 * a0 + i11 * a1 + i12 * a2, i20 * a0 + i21 * a1 + i22 * a2
-        return np.array([r0 * thrust + r1 * w1 + r2 * w2 + r3 * w3 for r0, r1, r2, r3 in self._mix_inv_rows])
+        return [r0 * thrust + r1 * w1 + r2 * w2 + r3 * w3 for r0, r1, r2, r3 in self._mix_inv_rows]
 
 
 class LqrController(_RotorController):
@@ -194,24 +217,26 @@ class LqrController(_RotorController):
     weights : LqrWeights
     rate : float
     max_thrust_to_weight : float
+    estimator : PositionKalmanFilter, optional
+        As :class:`PidController`'s.
     """
 
     def __init__(self, plant: QuadrotorPlant, params: QuadrotorParameters, weights: LqrWeights = LqrWeights(),
-                 rate: float = 200.0, max_thrust_to_weight: float = 2.5):
-        super().__init__(params, rate, max_thrust_to_weight)
+                 rate: float = 200.0, max_thrust_to_weight: float = 2.5, estimator=None):
+        super().__init__(params, rate, max_thrust_to_weight, estimator)
         self.weights = weights
         self.K = lqr_gain(plant, params, weights)
         self._m, self._g, self._tan_tilt = params.m, params.g, math.tan(FEEDFORWARD_MAX_TILT)
+        self._four_kf = 4 * params.kF
 
-    def control(self, context, discrete_state):
-        est = self._estimate_port.Eval(context).tolist()
-        att = self._attitude_port.Eval(context).tolist()
-        sp = self._setpoint_port.Eval(context).tolist()
+    def _control(self, context, discrete_state):
+        est, att, sp = self._inputs(context)
         fx, fy, fz, roll_d, pitch_d = _thrust_attitude(sp[6], sp[7], sp[8], sp[9], self._m, self._g, self._tan_tilt)
         thrust = math.sqrt(fx * fx + fy * fy + fz * fz)
         err = (est[0] - sp[0], est[1] - sp[1], est[2] - sp[2], att[0] - roll_d, att[1] - pitch_d,
                _wrap(att[2] - sp[9]), est[3] - sp[3], est[4] - sp[4], est[5] - sp[5], att[3], att[4], att[5])
-        return thrust / (4 * self.params.kF) - self.K @ np.array(err)
+        u_ref = thrust / self._four_kf
+        return [u_ref - x for x in (self.K @ np.array(err)).tolist()]
 
 
 def lqr_gain(plant: QuadrotorPlant, params: QuadrotorParameters, weights: LqrWeights) -> np.ndarray:
