@@ -294,6 +294,32 @@ def profile(env, E, top: int = 15):
     for (file, line, name), (_, ncalls, own, _, _) in sorted(stats.items(), key=lambda kv: -kv[1][2])[:top]:
         where = f"{Path(file).name}:{line}({name})" if file != "~" else name
         print(f"{own:7.3f} {own / total:6.1%} {ncalls:8d}  {where}")
+    print("\nPython callbacks of the loop's blocks per simulated second (the same flight):")
+    print(f"{'per s':>7s} {'calls':>8s}  block callback")
+    for label, calls in callback_counts(stats):
+        print(f"{calls / sim:7.1f} {calls:8d}  {label}")
+
+
+def callback_counts(stats) -> list[tuple[str, int]]:
+    """``(Class.method, calls)`` of every update or output callback of the simulation's Python
+    blocks in cProfile ``stats`` (the calls Drake makes into Python), most called first."""
+    import importlib
+    import inspect
+
+    rows = []
+    for module in ("camera", "projector", "quadrotor", "sensing", "supervisor", "team_supervisor", "tracking",
+                   "trajectory"):
+        mod = importlib.import_module(f"quadlab.simulation.{module}")
+        for cls_name, cls in inspect.getmembers(mod, inspect.isclass):
+            if cls.__module__ != mod.__name__:
+                continue
+            for name, fn in vars(cls).items():
+                if inspect.isfunction(fn) and (name.startswith("_update") or name.startswith("_calc")):
+                    code = fn.__code__
+                    hit = stats.get((code.co_filename, code.co_firstlineno, code.co_name))
+                    if hit:
+                        rows.append((f"{cls_name}.{name}", hit[1]))
+    return sorted(rows, key=lambda row: -row[1])
 
 
 if __name__ == "__main__":

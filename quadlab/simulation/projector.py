@@ -113,7 +113,7 @@ class Projector(LeafSystem):
 
     def _update(self, context, discrete_state):
         region, visit = self._sensing_port.Eval(context)
-        ack = context.get_discrete_state(self._ack).get_value()[0]
+        ack = context.get_discrete_state(self._ack).GetAtIndex(0)
         if region < 0 or visit <= ack:
             return
         k, visit = int(round(region)), int(round(visit))

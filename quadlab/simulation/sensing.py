@@ -28,6 +28,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from quadlab.simulation.config import ImuConfig, MocapConfig
+from quadlab.simulation.drake_values import set_state, state_values
 from quadlab.simulation.quadrotor import thrust_acceleration
 
 __all__ = ["Imu", "MotionCapture", "PositionKalmanFilter", "add_motion_capture", "thrust_input"]
@@ -270,15 +271,14 @@ class PositionKalmanFilter(LeafSystem):
         return thrust_acceleration(propeller_force, attitude, self._k_thrust, self._g)
 
     def _update(self, context, discrete_state):
-        state = context.get_discrete_state().get_value(self._state)
+        state = context.get_discrete_state(self._state).CopyToVector()
         v = state.tolist()
         z = self._sample_port.Eval(context).tolist()
         if z[4] <= v[-1]:
             return  # no new sample (dropped or delayed): skip the update
         M, P = self._step(state[self._nx:self._nP], max(z[0] - v[-2], 0.0))
         # one write of the whole state: X, P, the sample's time stamp and sequence number
-        discrete_state.get_mutable_value(self._state)[:] = [*_apply(M, v, self._known_input(context), z[1:4]), *P,
-                                                            z[0], z[4]]
+        set_state(discrete_state, self._state, [*_apply(M, v, self._known_input(context), z[1:4]), *P, z[0], z[4]])
 
     def _step(self, P, dt: float):
         """``(M, P')`` for a step of ``dt`` from covariance ``P`` (memoised on its bits):
@@ -304,8 +304,8 @@ class PositionKalmanFilter(LeafSystem):
         return tuple(tuple(row) for row in M.tolist()), tuple(P_new.ravel().tolist())
 
     def _calc_estimate(self, context, output):
-        v = context.get_discrete_state().get_value(self._state).tolist()
-        output.get_mutable_value()[:] = self.estimate_at(v, context.get_time(), self._known_input(context))
+        v = state_values(context, self._state)
+        output.set_value(np.array(self.estimate_at(v, context.get_time(), self._known_input(context))))
 
     def estimate_at(self, v, t: float, a) -> tuple:
         """The estimate (6 floats: position, velocity) at time ``t`` from the filter's state

@@ -38,6 +38,7 @@ from pydrake.systems.framework import LeafSystem
 from pydrake.systems.primitives import Linearize
 
 from quadlab.simulation.config import LqrWeights, PidGains, check_number
+from quadlab.simulation.drake_values import set_state, state_values
 from quadlab.simulation.flight_config import CONTROLLERS
 from quadlab.simulation.quadrotor import QuadrotorParameters
 
@@ -114,8 +115,7 @@ class _RotorController(LeafSystem):
 
     def _update(self, context, discrete_state):
         u_max = self._u_max
-        discrete_state.get_mutable_value(self._u)[:] = [min(max(x, 0.0), u_max)
-                                                        for x in self._control(context, discrete_state)]
+        set_state(discrete_state, self._u, [min(max(x, 0.0), u_max) for x in self._control(context, discrete_state)])
 
     def control(self, context, discrete_state) -> np.ndarray:
         """The unsaturated rotor command (4,) at ``context`` (it also writes the controller's
@@ -133,7 +133,7 @@ class _RotorController(LeafSystem):
         if self._estimator is None:
             return self._estimate_port.Eval(context).tolist(), att, sp
         f = self._estimator
-        u = context.get_discrete_state().get_value(self._u).tolist()
+        u = state_values(context, self._u)
         est = f.estimate_at(self._estimate_port.Eval(context).tolist(), context.get_time(),
                             f.known_acceleration(u, att))
         return est, att, sp
@@ -173,14 +173,14 @@ class PidController(_RotorController):
         # scalar arithmetic on purpose: numpy calls on 3-vectors cost more than the
         # arithmetic itself, and this runs at every controller tick
         est, att, sp = self._inputs(context)
-        previous = context.get_discrete_state().get_value(self._integral).tolist()
+        previous = state_values(context, self._integral)
         (kp_x, kd_x, ki_x), (kp_y, kd_y, ki_y), (kp_z, kd_z, ki_z) = self._gains3
         dt, lim = self.period, self._integral_limit
         ex, ey, ez = sp[0] - est[0], sp[1] - est[1], sp[2] - est[2]
         ix = min(max(previous[0] + ex * dt, -lim), lim)
         iy = min(max(previous[1] + ey * dt, -lim), lim)
         iz = min(max(previous[2] + ez * dt, -lim), lim)
-        discrete_state.get_mutable_value(self._integral)[:] = (ix, iy, iz)
+        set_state(discrete_state, self._integral, (ix, iy, iz))
         # outer loop -> desired thrust vector and attitude through the model
         fx, fy, fz, roll_d, pitch_d = _thrust_attitude(
             sp[6] + kp_x * ex + kd_x * (sp[3] - est[3]) + ki_x * ix,
