@@ -224,3 +224,44 @@ def test_controller_reading_the_filter_state_commands_as_one_fed_the_estimate(co
         for group in range(want.num_groups()):
             np.testing.assert_array_equal(got.get_value(group), want.get_value(group))
         assert not np.array_equal(want.get_value(0), u)  # the update did change the command
+
+
+def test_estimate_log_gives_the_estimate_ports_values():
+    """An EstimateLog (the filter's state and known-input inputs logged in C++, the
+    estimates predicted afterwards) equals a sink logging the filter's Python ``estimate``
+    port in the same simulation, sample for sample, with a rotor command and attitude
+    that change between the filter's ticks."""
+    from pydrake.examples import QuadrotorPlant
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import LogVectorOutput, TrajectorySource
+    from pydrake.trajectories import PiecewisePolynomial
+
+    from quadlab.simulation.quadrotor import quadrotor_parameters
+    from quadlab.simulation.sensing import EstimateLog, PositionKalmanFilter, add_motion_capture, thrust_input
+
+    params = quadrotor_parameters(QuadrotorPlant())
+    config = MocapConfig(noise_std=0.002)
+    times = np.linspace(0.0, 2.0, 21)
+    state = np.zeros((12, len(times)))
+    state[:3] = np.array([np.cos(times), np.sin(2 * times), 1.0 + 0.1 * times])
+    state[3:6] = 0.2 * np.array([np.sin(3 * times), np.cos(times), times])
+    u = params.hover_input * (1.0 + 0.2 * np.array([np.sin(5 * times + k) for k in range(4)]))
+    b = DiagramBuilder()
+    truth = b.AddSystem(TrajectorySource(PiecewisePolynomial.FirstOrderHold(times, state)))
+    command = b.AddSystem(TrajectorySource(PiecewisePolynomial.FirstOrderHold(times, u)))
+    attitude = b.AddSystem(TrajectorySource(PiecewisePolynomial.FirstOrderHold(times, state[3:9])))
+    mocap, initialise = add_motion_capture(b, config, state[:3, 0], truth.get_output_port(), max_time=3.0, seed=3)
+    kf = b.AddSystem(PositionKalmanFilter(config, state[:3, 0], params))
+    b.Connect(mocap, kf.GetInputPort("sample"))
+    thrust_input(b, kf, command.get_output_port(), attitude.get_output_port())
+    predicted = EstimateLog(b, kf, kf.thrust_inputs, 0.01)
+    direct = LogVectorOutput(kf.GetOutputPort("estimate"), b, 0.01)
+    sim = Simulator(b.Build())
+    initialise(sim.get_mutable_context())
+    sim.AdvanceTo(2.0)
+    got, want = predicted.FindLog(sim.get_context()), direct.FindLog(sim.get_context())
+    assert want.data().shape == (6, 201)
+    np.testing.assert_array_equal(got.sample_times(), want.sample_times())
+    np.testing.assert_array_equal(got.data(), want.data())
+    assert np.ptp(want.data()[3]) > 0.1  # the estimate moved

@@ -5,12 +5,16 @@ The diagram (one block, one job)::
                   plan                  setpoint            u
     Supervisor ---------> Trajectory ------------> Controller ----+---> Quadrotor --+ state
       |    ^ ^            Source (C++)               ^    ^       |                 |
-      |    | | estimate                     estimate |    | attitude                |
+      |    | | estimate                 filter state |    | attitude                |
       |    | +------------------------ PositionKalman-+    +------ Imu <-------------+
       |    |                           Filter <-- MotionCapture <-------------------+
       |    | properties                  ^ u, attitude (its known input: the thrust acceleration)
       v    |
     Projector (sensing request / acknowledged visit)
+
+The controller reads the filter's state (a state output port) and predicts the
+estimate itself inside its update; the supervisor and the estimate log read the
+filter's ``estimate`` output.
 
 Rates: controller 200 Hz, motion capture and filter 120 Hz, supervisor and
 projector 50 Hz, logs 100 Hz (all in :class:`~quadlab.simulation.LoopConfig`);
@@ -43,7 +47,7 @@ from quadlab.simulation.config import FlightConfigError, LqrWeights, PidGains
 from quadlab.simulation.tracking import LqrController, PidController
 from quadlab.simulation.flight_config import FlightConfig
 from quadlab.simulation.projector import Projector, add_projector
-from quadlab.simulation.sensing import Imu, PositionKalmanFilter, add_motion_capture, thrust_input
+from quadlab.simulation.sensing import EstimateLog, Imu, PositionKalmanFilter, add_motion_capture, thrust_input
 from quadlab.simulation.supervisor import Supervisor
 from quadlab.simulation.trajectory import add_plan_source, vertical_plan
 
@@ -85,7 +89,9 @@ class ClosedLoop:
     supervisor : Supervisor
     run : the control automaton's run this diagram flies (one flight per build).
     start : (3,) array, the take-off point.
-    log_state, log_estimate, log_setpoint, log_mocap : VectorLogSink
+    log_state, log_setpoint, log_mocap : VectorLogSink
+    log_estimate : EstimateLog (the exact loop: the filter's state logged, the estimates predicted
+        from it; ``FindLog`` answers as a VectorLogSink's) or VectorLogSink (the fast loop)
     meshcat, visualizer, flight_painter : drawing handles (None without drawing)
     record : bool
     """
@@ -155,7 +161,7 @@ def build_closed_loop(env, E, C, config: FlightConfig | None = None, *, meshcat=
     loop = ClosedLoop(
         diagram=None, plant=plant, env=env, supervisor=supervisor, run=run, start=p0,
         log_state=LogVectorOutput(state, builder, period),
-        log_estimate=LogVectorOutput(kf.GetOutputPort("estimate"), builder, period),
+        log_estimate=EstimateLog(builder, kf, kf.thrust_inputs, period),
         log_setpoint=LogVectorOutput(setpoint, builder, period),
         log_mocap=LogVectorOutput(mocap, builder, 1.0 / config.mocap.rate),
         record=config.record, projector=projector, camera=mission.camera, camera_sensor=mission.sensor,

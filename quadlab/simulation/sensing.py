@@ -31,7 +31,7 @@ from quadlab.simulation.config import ImuConfig, MocapConfig
 from quadlab.simulation.drake_values import set_state, state_values
 from quadlab.simulation.quadrotor import thrust_acceleration
 
-__all__ = ["Imu", "MotionCapture", "PositionKalmanFilter", "add_motion_capture", "thrust_input"]
+__all__ = ["EstimateLog", "Imu", "MotionCapture", "PositionKalmanFilter", "add_motion_capture", "thrust_input"]
 
 #: layout of a motion capture sample: time taken, x, y, z, sequence number
 SAMPLE_SIZE = 5
@@ -251,6 +251,7 @@ class PositionKalmanFilter(LeafSystem):
             self._thrust_port = self.DeclareVectorInputPort("propeller_force_attitude", 10)
             inputs = {self._thrust_port.ticket()}
         self._thrust = params is not None
+        self.thrust_inputs = None  # the port feeding propeller_force_attitude (thrust_input sets it)
         self.state_size = self._nP + 2
         self.DeclareVectorOutputPort("estimate", BasicVector(6), self._calc_estimate,
                                      {self.time_ticket(), self.xd_ticket(), *inputs})
@@ -318,15 +319,61 @@ class PositionKalmanFilter(LeafSystem):
                 v[3] + dt * a[0], v[4] + dt * a[1], v[5] + dt * a[2])
 
 
-def thrust_input(builder, kalman_filter, propeller_force, attitude, name: str = "thrust_inputs") -> None:
+def thrust_input(builder, kalman_filter, propeller_force, attitude, name: str = "thrust_inputs"):
     """Feed a :class:`PositionKalmanFilter` made with ``params`` its known input: the rotor
-    command and the attitude through a (C++) ``Multiplexer``."""
+    command and the attitude through a (C++) ``Multiplexer``, whose output port is returned (and
+    kept as the filter's ``thrust_inputs``, which an :class:`EstimateLog` logs)."""
     from pydrake.systems.primitives import Multiplexer
 
     mux = builder.AddNamedSystem(name, Multiplexer([4, 6]))
     builder.Connect(propeller_force, mux.get_input_port(0))
     builder.Connect(attitude, mux.get_input_port(1))
     builder.Connect(mux.get_output_port(), kalman_filter.GetInputPort("propeller_force_attitude"))
+    kalman_filter.thrust_inputs = mux.get_output_port()
+    return mux.get_output_port()
+
+
+class EstimateLog:
+    """The log of a :class:`PositionKalmanFilter`'s estimate (one made with ``params``) without a
+    Python call per sample: C++ sinks log the filter's ``filter_state`` and its known input's
+    inputs ``thrust_inputs`` (the port :func:`thrust_input` returns) every ``period``, and
+    :meth:`FindLog` predicts the estimates from them with the filter's own arithmetic
+    (:meth:`PositionKalmanFilter.estimate_at`): the values the ``estimate`` port gives at the
+    same times.  ``FindLog(context)`` answers as a ``VectorLogSink``'s (``sample_times()``, ``data()``).
+    """
+
+    def __init__(self, builder, kalman_filter, thrust_inputs, period: float):
+        from pydrake.systems.primitives import LogVectorOutput
+
+        self._kf = kalman_filter
+        self.state_log = LogVectorOutput(kalman_filter.GetOutputPort("filter_state"), builder, period)
+        self.input_log = LogVectorOutput(thrust_inputs, builder, period)
+
+    def set_name(self, name: str) -> None:
+        """Name the sinks in the diagram: ``name`` (the filter's state) and ``name_inputs``."""
+        self.state_log.set_name(name)
+        self.input_log.set_name(f"{name}_inputs")
+
+    def FindLog(self, context) -> _PredictedLog:  # noqa: N802 - VectorLogSink's name
+        states, inputs = self.state_log.FindLog(context), self.input_log.FindLog(context)
+        t = states.sample_times()
+        kf = self._kf
+        rows = [kf.estimate_at(v, ti, kf.known_acceleration(w[:4], w[4:7]))
+                for ti, v, w in zip(t.tolist(), states.data().T.tolist(), inputs.data().T.tolist())]
+        return _PredictedLog(t, np.array(rows, dtype=float).reshape(-1, 6).T)
+
+
+class _PredictedLog:
+    """An :class:`EstimateLog`'s samples, answering as a ``VectorLog``."""
+
+    def __init__(self, times, data):
+        self._t, self._data = times, data
+
+    def sample_times(self):
+        return self._t
+
+    def data(self):
+        return self._data
 
 
 def _apply(M, X, a, z) -> list:

@@ -141,7 +141,13 @@ def _add_team_vehicle(builder, env, config: FlightConfig, v: str, i: int, region
     state = plant.get_output_port(0)
     period = 1.0 / rates.log_rate
     logs = {name: LogVectorOutput(port, builder, period) for name, port in
-            (("log_state", state), ("log_estimate", estimate), ("log_setpoint", setpoint))}
+            (("log_state", state), ("log_setpoint", setpoint))}
+    if fast:
+        logs["log_estimate"] = LogVectorOutput(estimate, builder, period)
+    else:  # the filter's state logged, no Python call per sample
+        from quadlab.simulation.sensing import EstimateLog
+
+        logs["log_estimate"] = EstimateLog(builder, kf, kf.thrust_inputs, period)
     for name, logger in logs.items():
         logger.set_name(f"{name}_{v}")
     return SimpleNamespace(plant=plant, params=params, p0=p0, on_plan=on_plan, estimate=estimate, initialise=initialise,
