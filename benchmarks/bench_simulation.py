@@ -12,7 +12,7 @@ load hits both alike).  Goals: fast <= 3.5x the baseline, exact <= 7x.
 
 Usage::
 
-    .venv/bin/python benchmarks/bench_simulation.py [--repeat N] [--extra] [--camera] [--profile]
+    .venv/bin/python benchmarks/bench_simulation.py [--repeat N] [--extra] [--camera] [--profile] [--floor]
 
 ``--extra`` adds rows for a run with a gust (the Python disturbance plant), the
 constant-velocity filter and a meshcat recording; ``--camera`` the flights that
@@ -20,7 +20,9 @@ sense with the onboard camera, their ``wall_time`` as a ratio to the projector
 flight's (same route, same fidelity, the renderer's start-up excluded; goal
 <= 1.2) and the cost of one frame (render and classification).  The machine's
 load average is printed with the figures.  ``--profile`` prints
-where the time of one exact PID flight goes (cProfile, by own time).
+where the time of one exact PID flight goes (cProfile, by own time) and the Python
+callbacks per simulated second of each block; ``--floor`` times the exact PID loop
+with its Python callbacks emptied (the same events and steps: the diagram's own cost).
 """
 
 from __future__ import annotations
@@ -181,6 +183,8 @@ def main(argv=None):
     parser.add_argument("--extra", action="store_true", help="also time a gust, the 'cv' filter and recording")
     parser.add_argument("--camera", action="store_true", help="also fly with the onboard camera")
     parser.add_argument("--profile", action="store_true", help="where the time of one exact PID flight goes")
+    parser.add_argument("--floor", action="store_true",
+                        help="also time the exact PID loop with its Python callbacks emptied (same events)")
     args = parser.parse_args(argv)
 
     env = load_environment(ROOT / "data" / "surveillance.yaml")
@@ -238,6 +242,10 @@ def main(argv=None):
             print(f"{'':24s} camera: {r.camera_frames} frames, {r.misreads} misreads, "
                   f"start-up {r.camera_startup_s:.2f} s (not in wall time)")
     print("x baseline: wall time per simulated s over the baseline's; (CPU): the same with CPU times")
+    if args.floor:
+        empty = statistics.median(floor(env, E, sim_base) for _ in range(args.repeat))
+        print(f"exact PID loop with its Python callbacks emptied (the same events and steps, {sim_base:.1f} s): "
+              f"{1000 * empty:.2f} ms per simulated s, {empty / b:.2f} x baseline")
     if args.camera:
         for name, _ in CASES:  # medians of the per-repeat ratios of back-to-back flights
             ratio = statistics.median(cam / proj for cam, proj in zip(times[f"{name} + camera"], times[name]))
@@ -248,9 +256,47 @@ def main(argv=None):
         print(f"camera frame ({FlightConfig().camera_resolution} px): render {1000 * render:.2f} ms, "
               f"classify {1000 * classify:.2f} ms (medians of 20)")
     print("reproduce: .venv/bin/python benchmarks/bench_simulation.py" + (" --extra" if args.extra else "")
-          + (" --camera" if args.camera else "") + f" --repeat {args.repeat}")
+          + (" --camera" if args.camera else "") + (" --floor" if args.floor else "") + f" --repeat {args.repeat}")
     if args.profile:
         profile(env, E)
+
+
+def floor(env, E, sim_time: float) -> float:
+    """Wall time (s) per simulated second of ``AdvanceTo`` on the exact PID loop of Run 2 with
+    every Python callback of its blocks emptied (controller, filter update and estimate,
+    supervisor, projector): the same events and integrator steps, so what is left is the
+    diagram's C++ work and Drake's calls into Python.  The callbacks are restored after."""
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import EventStatus
+
+    from quadlab.simulation import projector, sensing, supervisor, tracking
+    from quadlab.simulation.flight import configure_simulator
+    from quadlab.simulation.loop import build_closed_loop
+
+    config = FlightConfig(projector=ProjectorConfig("observe", tuple(RUN2)))
+    patches = [(tracking._RotorController, "_update", lambda self, context, state: None),
+               (sensing.PositionKalmanFilter, "_update", lambda self, context, state: None),
+               (sensing.PositionKalmanFilter, "_calc_estimate", lambda self, context, output: None),
+               (supervisor.Supervisor, "_update", lambda self, context, state: EventStatus.Succeeded()),
+               (projector.Projector, "_update", lambda self, context, state: None)]
+    saved = [(cls, name, vars(cls)[name]) for cls, name, _ in patches]
+    try:
+        for cls, name, empty in patches:
+            setattr(cls, name, empty)
+        loop = build_closed_loop(env, E, ScriptedRoute(ROUTE2), config)
+    finally:
+        for cls, name, original in saved:
+            setattr(cls, name, original)
+    simulator = Simulator(loop.diagram)
+    root = simulator.get_mutable_context()
+    loop.initialise(root)
+    loop.plant.GetMyMutableContextFromRoot(root).SetContinuousState(np.r_[loop.start, np.zeros(9)])
+    configure_simulator(simulator, loop.diagram, config.loop, config.loop.integrator, 1.0 / config.loop.control_rate,
+                        None)
+    simulator.Initialize()
+    t0 = time.perf_counter()
+    simulator.AdvanceTo(sim_time, False)
+    return (time.perf_counter() - t0) / sim_time
 
 
 def frame_cost(env, E, frames: int = 20) -> tuple[float, float]:
