@@ -32,6 +32,7 @@ import os
 import statistics
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -280,6 +281,7 @@ def floor(env, E, sim_time: float) -> float:
                (supervisor.Supervisor, "_update", lambda self, context, state: EventStatus.Succeeded()),
                (projector.Projector, "_update", lambda self, context, state: None)]
     saved = [(cls, name, vars(cls)[name]) for cls, name, _ in patches]
+    loop: Any  # a ClosedLoop (its Drake handles are untyped)
     try:
         for cls, name, empty in patches:
             setattr(cls, name, empty)
