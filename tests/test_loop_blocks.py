@@ -265,3 +265,18 @@ def test_estimate_log_gives_the_estimate_ports_values():
     np.testing.assert_array_equal(got.sample_times(), want.sample_times())
     np.testing.assert_array_equal(got.data(), want.data())
     assert np.ptp(want.data()[3]) > 0.1  # the estimate moved
+
+
+def test_controller_refuses_a_filter_without_its_state_port():
+    """Only a filter made with ``params`` (its known input from the rotor command) exposes
+    ``filter_state``; a controller given another one refuses it when built."""
+    from pydrake.examples import QuadrotorPlant
+
+    from quadlab.simulation.config import PidGains
+    from quadlab.simulation.quadrotor import quadrotor_parameters
+    from quadlab.simulation.sensing import PositionKalmanFilter
+    from quadlab.simulation.tracking import PidController
+
+    params = quadrotor_parameters(QuadrotorPlant())
+    with pytest.raises(ValueError, match="made with params"):
+        PidController(params, PidGains(), estimator=PositionKalmanFilter(MocapConfig(), np.zeros(3)))

@@ -2,9 +2,9 @@
 
 The exact loop's Python blocks run hundreds of times per simulated second, and the
 accessor, not the arithmetic, is much of their cost.  Measured with pydrake 1.51.1
-on this project's machine): ``context.get_discrete_state().get_value(i).tolist()`` makes a numpy view
-kept alive by its context (about 6 us); ``context.get_discrete_state(i).CopyToVector()``
-copies instead (about 3 us).  Writing ``discrete_state.get_mutable_value(i)[:] = values``
+on this project's machine: ``context.get_discrete_state().get_value(i).tolist()`` makes
+a numpy view kept alive by its context (about 6 us);
+``context.get_discrete_state(i).CopyToVector()`` copies instead (about 3 us).  Writing ``discrete_state.get_mutable_value(i)[:] = values``
 costs about 6 us; ``discrete_state.set_value(i, array)`` about 1 us plus the array.
 """
 

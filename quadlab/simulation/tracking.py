@@ -104,6 +104,8 @@ class _RotorController(LeafSystem):
         self.period = 1.0 / rate
         self._u_hover = params.hover_input
         self._u_max = max_thrust_to_weight * params.m * params.g / (4 * params.kF)
+        if estimator is not None and not estimator.HasOutputPort("filter_state"):
+            raise ValueError("the controller's estimator must be a PositionKalmanFilter made with params")
         self._estimator = estimator
         self._estimate_port = (self.DeclareVectorInputPort("estimate", 6) if estimator is None else
                                self.DeclareVectorInputPort("filter_state", estimator.state_size))
