@@ -5,12 +5,16 @@ The diagram (one block, one job)::
                   plan                  setpoint            u
     Supervisor ---------> Trajectory ------------> Controller ----+---> Quadrotor --+ state
       |    ^ ^            Source (C++)               ^    ^       |                 |
-      |    | | estimate                     estimate |    | attitude                |
+      |    | | estimate                 filter state |    | attitude                |
       |    | +------------------------ PositionKalman-+    +------ Imu <-------------+
       |    |                           Filter <-- MotionCapture <-------------------+
       |    | properties                  ^ u, attitude (its known input: the thrust acceleration)
       v    |
     Projector (sensing request / acknowledged visit)
+
+The controller reads the filter's state (a state output port) and predicts the
+estimate itself inside its update; the supervisor and the estimate log read the
+filter's ``estimate`` output.
 
 Rates: controller 200 Hz, motion capture and filter 120 Hz, supervisor and
 projector 50 Hz, logs 100 Hz (all in :class:`~quadlab.simulation.LoopConfig`);
@@ -43,7 +47,7 @@ from quadlab.simulation.config import FlightConfigError, LqrWeights, PidGains
 from quadlab.simulation.tracking import LqrController, PidController
 from quadlab.simulation.flight_config import FlightConfig
 from quadlab.simulation.projector import Projector, add_projector
-from quadlab.simulation.sensing import Imu, PositionKalmanFilter, add_motion_capture, thrust_input
+from quadlab.simulation.sensing import EstimateLog, Imu, PositionKalmanFilter, add_motion_capture, thrust_input
 from quadlab.simulation.supervisor import Supervisor
 from quadlab.simulation.trajectory import add_plan_source, vertical_plan
 
@@ -85,7 +89,9 @@ class ClosedLoop:
     supervisor : Supervisor
     run : the control automaton's run this diagram flies (one flight per build).
     start : (3,) array, the take-off point.
-    log_state, log_estimate, log_setpoint, log_mocap : VectorLogSink
+    log_state, log_setpoint, log_mocap : VectorLogSink
+    log_estimate : EstimateLog (the exact loop: the filter's state logged, the estimates predicted
+        from it; ``FindLog`` answers as a VectorLogSink's) or VectorLogSink (the fast loop)
     meshcat, visualizer, flight_painter : drawing handles (None without drawing)
     record : bool
     """
@@ -149,13 +155,13 @@ def build_closed_loop(env, E, C, config: FlightConfig | None = None, *, meshcat=
     mission = _add_mission(builder, env, E, C, config, plant, params, p0, rates.supervisor_rate, yaw=True)
     run, supervisor, projector, setpoint = mission.run, mission.supervisor, mission.projector, mission.setpoint
     mocap, kf, initialise = add_exact_tracking(builder, config, plant, drake_plant, params, p0, setpoint, config.seed)
-    builder.Connect(kf.get_output_port(), supervisor.GetInputPort("estimate"))
+    builder.Connect(kf.GetOutputPort("estimate"), supervisor.GetInputPort("estimate"))
 
     period = 1.0 / rates.log_rate
     loop = ClosedLoop(
         diagram=None, plant=plant, env=env, supervisor=supervisor, run=run, start=p0,
         log_state=LogVectorOutput(state, builder, period),
-        log_estimate=LogVectorOutput(kf.get_output_port(), builder, period),
+        log_estimate=EstimateLog(builder, kf, kf.thrust_inputs, period),
         log_setpoint=LogVectorOutput(setpoint, builder, period),
         log_mocap=LogVectorOutput(mocap, builder, 1.0 / config.mocap.rate),
         record=config.record, projector=projector, camera=mission.camera, camera_sensor=mission.sensor,
@@ -183,14 +189,15 @@ def add_exact_tracking(builder, config: FlightConfig, plant, drake_plant, params
     kf = add(f"kalman_filter{suffix}", PositionKalmanFilter(config.mocap, p0, params))  # known input: u, attitude
     imu = add(f"imu{suffix}", Imu(config.imu, max_time + 1.0, seed=seed) if config.imu.noisy else _true_attitude())
     if config.controller == "pid":
-        ctrl = add(f"controller{suffix}", PidController(params, config.gains or PidGains(), rate=rates.control_rate))
+        ctrl = add(f"controller{suffix}", PidController(params, config.gains or PidGains(), rate=rates.control_rate,
+                                                        estimator=kf))
     else:
         ctrl = add(f"controller{suffix}", LqrController(drake_plant, params, config.gains or LqrWeights(),
-                                                        rate=rates.control_rate))
+                                                        rate=rates.control_rate, estimator=kf))
     connect(state, imu.get_input_port())
     connect(mocap, kf.GetInputPort("sample"))
     thrust_input(builder, kf, ctrl.get_output_port(), imu.get_output_port(), name=f"thrust_inputs{suffix}")
-    connect(kf.get_output_port(), ctrl.GetInputPort("estimate"))
+    connect(kf.GetOutputPort("filter_state"), ctrl.GetInputPort("filter_state"))  # it predicts the estimate
     connect(imu.get_output_port(), ctrl.GetInputPort("attitude"))
     connect(setpoint, ctrl.GetInputPort("setpoint"))
     connect(ctrl.get_output_port(), plant.get_input_port(0))

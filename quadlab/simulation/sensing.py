@@ -28,9 +28,10 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from quadlab.simulation.config import ImuConfig, MocapConfig
+from quadlab.simulation.drake_values import set_state, state_values
 from quadlab.simulation.quadrotor import thrust_acceleration
 
-__all__ = ["Imu", "MotionCapture", "PositionKalmanFilter", "add_motion_capture", "thrust_input"]
+__all__ = ["EstimateLog", "Imu", "MotionCapture", "PositionKalmanFilter", "add_motion_capture", "thrust_input"]
 
 #: layout of a motion capture sample: time taken, x, y, z, sequence number
 SAMPLE_SIZE = 5
@@ -221,6 +222,9 @@ class PositionKalmanFilter(LeafSystem):
     Output ports
     ------------
     estimate : 6-vector, position (3) and velocity (3) at the context time.
+    filter_state : with ``params`` only, the discrete state ``(X, P, time stamp, sequence)``
+        (a state output port: no Python call); a reader predicts the estimate from it
+        with :meth:`estimate_at` (the exact loop's controller does, inside its own update).
     """
 
     def __init__(self, config: MocapConfig, initial_position, params=None):
@@ -247,8 +251,12 @@ class PositionKalmanFilter(LeafSystem):
             self._thrust_port = self.DeclareVectorInputPort("propeller_force_attitude", 10)
             inputs = {self._thrust_port.ticket()}
         self._thrust = params is not None
+        self.thrust_inputs = None  # the port feeding propeller_force_attitude (thrust_input sets it)
+        self.state_size = self._nP + 2
         self.DeclareVectorOutputPort("estimate", BasicVector(6), self._calc_estimate,
                                      {self.time_ticket(), self.xd_ticket(), *inputs})
+        if params is not None:  # the exact loop's filter: its controller predicts the estimate from the state
+            self.DeclareStateOutputPort("filter_state", self._state)
         self.DeclarePeriodicDiscreteUpdateEvent(1.0 / config.rate, 0.0, self._update)
 
     def _known_input(self, context):
@@ -258,21 +266,24 @@ class PositionKalmanFilter(LeafSystem):
         w = self._thrust_port.Eval(context).tolist()
         return thrust_acceleration(w[:4], w[4:7], self._k_thrust, self._g)
 
+    def known_acceleration(self, propeller_force, attitude) -> tuple[float, float, float]:
+        """The known input (made with ``params``) for rotor command ``propeller_force`` (4)
+        at ``attitude`` (roll, pitch, yaw first), as the ``propeller_force_attitude`` input gives it."""
+        return thrust_acceleration(propeller_force, attitude, self._k_thrust, self._g)
+
     def _update(self, context, discrete_state):
-        v = context.get_discrete_state().get_value(self._state)
+        state = context.get_discrete_state(self._state).CopyToVector()
+        v = state.tolist()
         z = self._sample_port.Eval(context).tolist()
         if z[4] <= v[-1]:
             return  # no new sample (dropped or delayed): skip the update
-        nx, nP = self._nx, self._nP
-        M, P = self._step(v[nx:nP], max(z[0] - v[-2], 0.0))
-        out = discrete_state.get_mutable_value(self._state)
-        out[:nx] = _apply(M, v[:nx].tolist(), self._known_input(context), z[1:4])
-        out[nx:nP] = P
-        out[-2], out[-1] = z[0], z[4]
+        M, P = self._step(state[self._nx:self._nP], max(z[0] - v[-2], 0.0))
+        # one write of the whole state: X, P, the sample's time stamp and sequence number
+        set_state(discrete_state, self._state, [*_apply(M, v, self._known_input(context), z[1:4]), *P, z[0], z[4]])
 
     def _step(self, P, dt: float):
         """``(M, P')`` for a step of ``dt`` from covariance ``P`` (memoised on its bits):
-        the new ``X`` is ``M [X; a_in; z]`` (rows of ``M`` as float tuples)."""
+        the new ``X`` is ``M [X; a_in; z]`` (rows of ``M`` as float tuples, ``P'`` a float tuple)."""
         key = (P.tobytes(), round(dt * 1e9))
         hit = self._steps.get(key)
         if hit is None:
@@ -291,34 +302,84 @@ class PositionKalmanFilter(LeafSystem):
         IK[:, 0] -= K  # I - K H with H = e_0
         M = np.column_stack([IK @ F, IK @ G, K])
         P_new = P - np.outer(K, P[0])
-        return tuple(tuple(row) for row in M.tolist()), P_new.ravel()
+        return tuple(tuple(row) for row in M.tolist()), tuple(P_new.ravel().tolist())
 
     def _calc_estimate(self, context, output):
-        v = context.get_discrete_state().get_value(self._state).tolist()
-        dt = context.get_time() - v[-2]
-        a = self._known_input(context)
+        v = state_values(context, self._state)
+        output.set_value(np.array(self.estimate_at(v, context.get_time(), self._known_input(context))))
+
+    def estimate_at(self, v, t: float, a) -> tuple:
+        """The estimate (6 floats: position, velocity) at time ``t`` from the filter's state
+        ``v`` (the ``filter_state`` values, as floats) and the known acceleration ``a``."""
+        dt = t - v[-2]
         if self._n == 3:
             a = (a[0] + v[6], a[1] + v[7], a[2] + v[8])
         h = 0.5 * dt * dt
-        output.get_mutable_value()[:] = (v[0] + dt * v[3] + h * a[0], v[1] + dt * v[4] + h * a[1],
-                                         v[2] + dt * v[5] + h * a[2], v[3] + dt * a[0], v[4] + dt * a[1],
-                                         v[5] + dt * a[2])
+        return (v[0] + dt * v[3] + h * a[0], v[1] + dt * v[4] + h * a[1], v[2] + dt * v[5] + h * a[2],
+                v[3] + dt * a[0], v[4] + dt * a[1], v[5] + dt * a[2])
 
 
-def thrust_input(builder, kalman_filter, propeller_force, attitude, name: str = "thrust_inputs") -> None:
+def thrust_input(builder, kalman_filter, propeller_force, attitude, name: str = "thrust_inputs"):
     """Feed a :class:`PositionKalmanFilter` made with ``params`` its known input: the rotor
-    command and the attitude through a (C++) ``Multiplexer``."""
+    command and the attitude through a (C++) ``Multiplexer``, whose output port is returned (and
+    kept as the filter's ``thrust_inputs``, which an :class:`EstimateLog` logs)."""
     from pydrake.systems.primitives import Multiplexer
 
     mux = builder.AddNamedSystem(name, Multiplexer([4, 6]))
     builder.Connect(propeller_force, mux.get_input_port(0))
     builder.Connect(attitude, mux.get_input_port(1))
     builder.Connect(mux.get_output_port(), kalman_filter.GetInputPort("propeller_force_attitude"))
+    kalman_filter.thrust_inputs = mux.get_output_port()
+    return mux.get_output_port()
+
+
+class EstimateLog:
+    """The log of a :class:`PositionKalmanFilter`'s estimate (one made with ``params``) without a
+    Python call per sample: C++ sinks log the filter's ``filter_state`` and its known input's
+    inputs ``thrust_inputs`` (the port :func:`thrust_input` returns) every ``period``, and
+    :meth:`FindLog` predicts the estimates from them with the filter's own arithmetic
+    (:meth:`PositionKalmanFilter.estimate_at`): the values the ``estimate`` port gives at the
+    same times.  ``FindLog(context)`` answers as a ``VectorLogSink``'s (``sample_times()``, ``data()``).
+    """
+
+    def __init__(self, builder, kalman_filter, thrust_inputs, period: float):
+        from pydrake.systems.primitives import LogVectorOutput
+
+        self._kf = kalman_filter
+        self.state_log = LogVectorOutput(kalman_filter.GetOutputPort("filter_state"), builder, period)
+        self.input_log = LogVectorOutput(thrust_inputs, builder, period)
+
+    def set_name(self, name: str) -> None:
+        """Name the sinks in the diagram: ``name`` (the filter's state) and ``name_inputs``."""
+        self.state_log.set_name(name)
+        self.input_log.set_name(f"{name}_inputs")
+
+    def FindLog(self, context) -> _PredictedLog:  # noqa: N802 - VectorLogSink's name
+        states, inputs = self.state_log.FindLog(context), self.input_log.FindLog(context)
+        t = states.sample_times()
+        kf = self._kf
+        rows = [kf.estimate_at(v, ti, kf.known_acceleration(w[:4], w[4:7]))
+                for ti, v, w in zip(t.tolist(), states.data().T.tolist(), inputs.data().T.tolist())]
+        return _PredictedLog(t, np.array(rows, dtype=float).reshape(-1, 6).T)
+
+
+class _PredictedLog:
+    """An :class:`EstimateLog`'s samples, answering as a ``VectorLog``."""
+
+    def __init__(self, times, data):
+        self._t, self._data = times, data
+
+    def sample_times(self):
+        return self._t
+
+    def data(self):
+        return self._data
 
 
 def _apply(M, X, a, z) -> list:
-    """``M [X; a; z]`` for the filter's ``X`` (n x 3, row-major floats) in plain float arithmetic
-    (numpy costs more than the arithmetic on arrays this small)."""
+    """``M [X; a; z]`` for the filter's ``X`` (n x 3, row-major floats: the first 3 n of the
+    sequence ``X``) in plain float arithmetic (numpy costs more than the arithmetic on arrays
+    this small)."""
     out: list = []
     if len(M) == 3:
         for m0, m1, m2, m3, m4 in M:
