@@ -43,7 +43,7 @@ from collections import deque
 from dataclasses import dataclass, field
 from functools import cached_property
 from collections.abc import Callable, Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -348,8 +348,32 @@ class ControlAutomaton:
         return {"initial_region": self.initial_region, "initial": {"id": 0, "on_observation": init}, "states": rows}
 
 
+class RunRecord:
+    """What every run of a machine records, the single vehicle's and the
+    persistent one's: ``regions`` (the initial first; while the run goes on, the
+    last is where the next observation is expected) and ``observations``."""
+
+    machine: Any
+    regions: list
+    observations: list
+
+    def __post_init__(self):
+        if not self.regions:
+            self.regions.append(self.machine.initial_region)
+
+    @property
+    def region(self) -> str | None:
+        """Where the next observation is expected (None once the run has ended)."""
+        return self.regions[-1] if len(self.regions) > len(self.observations) else None
+
+    @property
+    def history(self) -> list[tuple[str, str]]:
+        """The sensed states ``(region, property)`` so far."""
+        return list(zip(self.regions, self.observations))
+
+
 @dataclass(eq=False)
-class Run:
+class Run(RunRecord):
     """One run of a :class:`ControlAutomaton` (made by ``C.start()``).
 
     Attributes
@@ -374,20 +398,6 @@ class Run:
     regions: list[str] = field(default_factory=list)
     observations: list[str] = field(default_factory=list)
     distance: float = 0.0
-
-    def __post_init__(self):
-        if not self.regions:
-            self.regions.append(self.machine.initial_region)
-
-    @property
-    def region(self) -> str | None:
-        """Where the next observation is expected (None once the mission is accepted)."""
-        return self.regions[-1] if len(self.regions) > len(self.observations) else None
-
-    @property
-    def history(self) -> list[tuple[str, str]]:
-        """The sensed states ``(region, property)`` so far."""
-        return list(zip(self.regions, self.observations))
 
     @property
     def accepted(self) -> bool:

@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from quadlab.controller.control_automaton import ObservationError, _listing
+from quadlab.controller.control_automaton import ObservationError, RunRecord, _listing
 from quadlab.errors import InputError
 from quadlab.objectives import Objective, WorstCase
 from quadlab.objectives.minmax import TIE
@@ -307,7 +307,7 @@ def _holds(g, letter: str | frozenset) -> bool:
 
 
 @dataclass(eq=False)
-class PersistentRun:
+class PersistentRun(RunRecord):
     """A finite prefix of a run of a :class:`PersistentControlAutomaton`.
 
     ``accepted`` is None (a persistent mission is never accepted after finitely
@@ -322,18 +322,6 @@ class PersistentRun:
     distance: float = 0.0
     gaps: list[float] = field(default_factory=list)
     _since: float = 0.0
-
-    def __post_init__(self):
-        if not self.regions:
-            self.regions.append(self.machine.initial_region)
-
-    @property
-    def region(self) -> str | None:
-        return self.regions[-1] if len(self.regions) > len(self.observations) else None
-
-    @property
-    def history(self) -> list[tuple[str, str]]:
-        return list(zip(self.regions, self.observations))
 
     @property
     def accepted(self) -> None:
