@@ -50,7 +50,9 @@ import math
 import re
 import weakref
 from dataclasses import dataclass
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from quadlab.errors import InputError, UnrealizableError
 from quadlab.io.writing import check_output_path, write_text
@@ -409,11 +411,13 @@ def export_files(C, *, matlab=None, json=None, python=None) -> list[Path]:
 
     Returns the paths written, in the order Matlab, JSON, Python.
     """
-    texts = []
-    if matlab is not None:
-        texts.append((matlab, _matlab_source(C, matlab, None)))
-    if json is not None:
-        texts.append((json, _json_source(C, json)[1]))
-    if python is not None:
-        texts.append((python, _python_source(C, python)))
+    return write_checked((matlab, lambda: _matlab_source(C, matlab, None)), (json, lambda: _json_source(C, json)[1]),
+                         (python, lambda: _python_source(C, python)))
+
+
+def write_checked(*exports: tuple[Any, Callable[[], str]]) -> list[Path]:
+    """Write the ``(path, build)`` pairs whose path is not None: every ``build()``
+    (which checks its path and names) runs before the first file is written, so
+    a bad one writes nothing.  Returns the paths written, in order."""
+    texts = [(path, build()) for path, build in exports if path is not None]
     return [write_text(path, text) for path, text in texts]

@@ -29,9 +29,10 @@ from quadlab.controller.exports import (
     check_module_path,
     json_text,
     plain_text,
+    write_checked,
     written,
 )
-from quadlab.io.writing import check_output_path, write_text
+from quadlab.io.writing import check_output_path
 
 __all__ = ["FORMAT", "export_files", "export_json", "export_matlab", "export_python"]
 
@@ -169,11 +170,5 @@ def export_matlab(C, path=None, name: str | None = None) -> str:
 
 def export_files(C, *, matlab=None, json=None, python=None) -> list:
     """Write the exports asked for; every name and path is checked before the first file is written."""
-    texts = []
-    if matlab is not None:
-        texts.append((matlab, _matlab_source(C, matlab, None)))
-    if json is not None:
-        texts.append((json, _json_source(C, json)[1]))
-    if python is not None:
-        texts.append((python, _python_source(C, python)))
-    return [write_text(path, text) for path, text in texts]
+    return write_checked((matlab, lambda: _matlab_source(C, matlab, None)), (json, lambda: _json_source(C, json)[1]),
+                         (python, lambda: _python_source(C, python)))

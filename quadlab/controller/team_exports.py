@@ -37,9 +37,10 @@ from quadlab.controller.exports import (
     export_number,
     json_text,
     plain_text,
+    write_checked,
     written,
 )
-from quadlab.io.writing import check_output_path, write_text
+from quadlab.io.writing import check_output_path
 
 __all__ = ["TEAM_FORMAT", "export_team_files", "export_team_json", "export_team_matlab", "export_team_python", "team_table"]
 
@@ -254,12 +255,9 @@ def _matlab_source(C, name: str) -> str:
 
 def export_team_files(C, *, matlab=None, json=None, python=None) -> list:
     """Write the exports asked for; every name and text is checked and built before the first write."""
-    texts = []
-    if matlab is not None:
-        texts.append((matlab, _matlab_source(C, check_matlab_path(matlab, None))))
-    if json is not None:
-        texts.append((json, _json_source(C, json)[1]))
-    if python is not None:
+    def python_text() -> str:
         check_module_path(python)
-        texts.append((python, _python_source(C)))
-    return [write_text(path, text) for path, text in texts]
+        return _python_source(C)
+
+    return write_checked((matlab, lambda: _matlab_source(C, check_matlab_path(matlab, None))),
+                         (json, lambda: _json_source(C, json)[1]), (python, python_text))
