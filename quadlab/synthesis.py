@@ -44,7 +44,7 @@ from quadlab.product import ProductAutomaton, product
 from quadlab.spec.automaton import DEFAULT_MAX_STATES, FSA, fsa_from_formula
 from quadlab.spec.scltl import FormulaError, check_co_safe, parse, unknown_atoms
 
-__all__ = ["OBJECTIVES", "ObjectiveError", "Synthesis", "synthesize", "UnknownAtomsWarning"]
+__all__ = ["OBJECTIVES", "ObjectiveError", "Synthesis", "UnknownAtomsWarning", "acceptance_probability", "synthesize"]
 
 #: The objectives' names (the registry of :mod:`quadlab.objectives`); the first, the paper's, is the default.
 OBJECTIVES: tuple[str, ...] = objective_names()
@@ -52,6 +52,16 @@ OBJECTIVES: tuple[str, ...] = objective_names()
 
 class UnknownAtomsWarning(UserWarning):
     """The formula names propositions that no region of the environment shows."""
+
+
+def acceptance_probability(stochastic, minmax_policy) -> float:
+    """The probability of acceptance under the policy a control automaton runs: the
+    stochastic policy's, or, without one (the worst case on a nondeterministic or
+    game file), 1 when the min-max policy guarantees the mission and 0 when not.
+    The one rule of a single vehicle's and a team's synthesis."""
+    if stochastic is None:
+        return 1.0 if minmax_policy.realizable else 0.0
+    return float(stochastic.probability)
 
 
 @dataclass(kw_only=True, eq=False)
@@ -144,9 +154,7 @@ class Synthesis:
     @property
     def probability(self) -> float:
         """The probability of reaching acceptance under the policy ``C`` runs."""
-        if self.stochastic is None:
-            return 1.0 if self.minmax_policy.realizable else 0.0
-        return float(self.stochastic.probability)
+        return acceptance_probability(self.stochastic, self.minmax_policy)
 
     @property
     def expected_distance(self) -> float | None:

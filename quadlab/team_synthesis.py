@@ -39,6 +39,7 @@ from quadlab.environment.team_fields import COSTS, Vehicle, parse_team_option
 from quadlab.errors import InputError, ObjectiveError
 from quadlab.objectives import Objective, WorstCase, as_objective
 from quadlab.spec.scltl import FormulaError, atoms, check_co_safe, parse
+from quadlab.synthesis import acceptance_probability
 
 if TYPE_CHECKING:  # pragma: no cover
     from quadlab.abstraction.team import TeamStructure
@@ -99,9 +100,7 @@ class TeamSynthesis:
     @property
     def probability(self) -> float:
         """The probability of acceptance under the policy ``C`` runs."""
-        if self.stochastic is None:
-            return 1.0 if self.minmax_policy.realizable else 0.0
-        return float(self.stochastic.probability)
+        return acceptance_probability(self.stochastic, self.minmax_policy)
 
     @property
     def first_action(self) -> dict | None:
