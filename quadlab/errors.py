@@ -298,7 +298,50 @@ class ObservationError(InputError):
 
 
 class FlightConfigError(InputError):
-    """A bad simulation setting; the message names the field."""
+    """A bad simulation setting; the message names the field, and so does ``field``.
+
+    Its message names the field either as the subject (``mocap.dropout must be
+    <= 0.99, got 2``: made with ``field=``) or as a label (``gust: expected
+    START,DURATION,FX,FY, got '1,2'``: made with :meth:`at`, whose ``reason`` is
+    the text after the label).  :meth:`message_with` shows it for the option
+    that sets the field, from a table such as the command's
+    (``quadlab.cli._common.OPTIONS``).
+
+    Examples
+    --------
+    >>> err = FlightConfigError.at("gust", "expected START,DURATION,FX,FY, got '1,2'")
+    >>> str(err), err.field, err.message_with({"gust": "--gust"})
+    ("gust: expected START,DURATION,FX,FY, got '1,2'", 'gust', "--gust: expected START,DURATION,FX,FY, got '1,2'")
+    >>> FlightConfigError("mocap.dropout must be <= 0.99, got 2", field="mocap.dropout").message_with(
+    ...     {"mocap.dropout": "--dropout"})
+    '--dropout: mocap.dropout must be <= 0.99, got 2'
+    """
+
+    #: The text after the field's label, for an error made with :meth:`at`.
+    reason: str | None = None
+
+    @classmethod
+    def at(cls, field: str, reason: str) -> FlightConfigError:
+        """The error ``FIELD: REASON``, about ``field``."""
+        exc = cls(f"{field}: {reason}", field=field)
+        exc.reason = reason
+        return exc
+
+    def message_with(self, names: Mapping[str, str]) -> str:
+        """The message for the option that sets ``field`` if ``names`` has one
+        (``--gust: REASON``, ``--dropout: mocap.dropout must ...``), else the message."""
+        if self.field is None or self.field not in names:
+            return super().message_with(names)
+        return f"{names[self.field]}: {self if self.reason is None else self.reason}"
+
+    def __reduce__(self):
+        return _flight_config_error, (str(self), self.field, self.reason)
+
+
+def _flight_config_error(message, field, reason):
+    exc = FlightConfigError(message, field=field)
+    exc.reason = reason
+    return exc
 
 
 class CampaignSpecError(InputError):

@@ -19,11 +19,17 @@ EXIT_INTERRUPTED = 130  # Ctrl-C
 
 #: The one table from the library's parameter names to the command's options:
 #: a library message that names a parameter (``InputError.naming``) is shown
-#: with the option instead (``budget: ...`` -> ``--budget: ...``).
+#: with the option instead (``budget: ...`` -> ``--budget: ...``), and so is a
+#: flight setting's field (``FlightConfigError.field``: ``gust: ...`` -> ``--gust: ...``,
+#: ``mocap.dropout must ...`` -> ``--dropout: mocap.dropout must ...``).
 OPTIONS = {"objective": "--objective", "budget": "--budget", "max_states": "--max-states", "resume": "--resume",
            "limit": "--limit", "scheduler": "--scheduler", "workers": "--workers", "out": "--out",
            "team": "--team", "team_separation": "--team-separation", "cost": "--cost", "optimise": "--optimise",
-           "visits": "--visits"}
+           "visits": "--visits",
+           # the FlightConfig fields that ``quadlab simulate``'s options set
+           "mocap.noise_std": "--noise", "mocap.dropout": "--dropout", "mocap.latency": "--latency", "gust": "--gust",
+           "seed": "--seed", "max_time": "--max-time", "profile.cruise_speed": "--speed", "fidelity": "--fidelity",
+           "sensing": "--sensing", "camera_noise": "--camera-noise", "camera_resolution": "--camera-resolution"}
 
 
 def message_of(exc: InputError) -> str:

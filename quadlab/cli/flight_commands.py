@@ -96,30 +96,12 @@ def flight_config_from_args(args):
         projector, observations = "adversary", ()
     camera = {k: v for k, v in (("camera_noise", args.camera_noise), ("camera_resolution", args.camera_resolution))
               if v is not None}
-    try:
-        return FlightConfig.from_parameters(
-            controller=args.controller, projector=projector, observations=observations, noise=args.noise,
-            dropout=args.dropout, latency=args.latency, gust=args.gust, seed=0 if seed is None else seed,
-            profile=Profile(cruise_speed=args.speed), max_time=args.max_time, record=bool(args.html),
-            fidelity=args.fidelity, sensing=args.sensing, **camera)
-    except ValueError as exc:
-        raise UsageError(_name_the_option(str(exc))) from None
-
-
-_OPTIONS = {"mocap.noise_std": "--noise", "mocap.dropout": "--dropout", "mocap.latency": "--latency", "gust": "--gust",
-            "seed": "--seed", "max_time": "--max-time", "profile.cruise_speed": "--speed", "fidelity": "--fidelity",
-            "sensing": "--sensing", "camera_noise": "--camera-noise", "camera_resolution": "--camera-resolution"}
-
-
-def _name_the_option(message: str) -> str:
-    """``gust: expected ...`` -> ``--gust: expected ...``; ``mocap.dropout must ...`` ->
-    ``--dropout: mocap.dropout must ...``."""
-    for field, option in _OPTIONS.items():
-        if message.startswith(field + ":"):
-            return option + message[len(field):]
-        if message.startswith(field + " ") or message.startswith(field + "."):
-            return f"{option}: {message}"
-    return message
+    # a bad value is a FlightConfigError naming its field, which the command shows as the option (OPTIONS)
+    return FlightConfig.from_parameters(
+        controller=args.controller, projector=projector, observations=observations, noise=args.noise,
+        dropout=args.dropout, latency=args.latency, gust=args.gust, seed=0 if seed is None else seed,
+        profile=Profile(cruise_speed=args.speed), max_time=args.max_time, record=bool(args.html),
+        fidelity=args.fidelity, sensing=args.sensing, **camera)
 
 
 def team_flight_config(s, args, config):

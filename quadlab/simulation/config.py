@@ -42,17 +42,17 @@ def check_number(name: str, value, *, minimum: float | None = None, maximum: flo
     quadlab.errors.FlightConfigError: speed must be >= 0, got -1
     """
     if isinstance(value, bool):
-        raise FlightConfigError(f"{name} must be a number, got {value!r}")
+        raise FlightConfigError(f"{name} must be a number, got {value!r}", field=name)
     try:
         x = float(value)
     except (TypeError, ValueError, OverflowError):
-        raise FlightConfigError(f"{name} must be a number, got {_short(value)}") from None
+        raise FlightConfigError(f"{name} must be a number, got {_short(value)}", field=name) from None
     if not math.isfinite(x):
-        raise FlightConfigError(f"{name} must be finite, got {_short(value)}")
+        raise FlightConfigError(f"{name} must be finite, got {_short(value)}", field=name)
     if minimum is not None and (x <= minimum if strict else x < minimum):
-        raise FlightConfigError(f"{name} must be {'>' if strict else '>='} {minimum:g}, got {x:g}")
+        raise FlightConfigError(f"{name} must be {'>' if strict else '>='} {minimum:g}, got {x:g}", field=name)
     if maximum is not None and x > maximum:
-        raise FlightConfigError(f"{name} must be <= {maximum:g}, got {x:g}")
+        raise FlightConfigError(f"{name} must be <= {maximum:g}, got {x:g}", field=name)
     return x
 
 
@@ -67,9 +67,9 @@ def check_int(name: str, value, *, minimum: int = 0) -> int:
             else:
                 raise TypeError
         except TypeError:
-            raise FlightConfigError(f"{name} must be an integer, got {_short(value)}") from None
+            raise FlightConfigError(f"{name} must be an integer, got {_short(value)}", field=name) from None
     if value < minimum:
-        raise FlightConfigError(f"{name} must be >= {minimum}, got {value}")
+        raise FlightConfigError(f"{name} must be >= {minimum}, got {value}", field=name)
     return int(value)
 
 
@@ -207,11 +207,11 @@ class Gust:
         except ValueError:
             vals = []
         if len(vals) != 4:
-            raise FlightConfigError(f"{where}: expected START,DURATION,FX,FY, got {_short(text)}")
+            raise FlightConfigError.at(where, f"expected START,DURATION,FX,FY, got {_short(text)}")
         try:
             return cls(vals[0], vals[1], (vals[2], vals[3]))
         except FlightConfigError as exc:
-            raise FlightConfigError(f"{where}: {exc}") from None
+            raise FlightConfigError.at(where, str(exc)) from None
 
     def label(self) -> str:
         """``"start,duration,fx,fy"`` (the inverse of :meth:`parse` for a horizontal gust)."""

@@ -246,13 +246,13 @@ class FlightConfig:
                                                           strict=True))
         object.__setattr__(self, "seed", check_int("seed", self.seed))
         if self.seed >= 2 ** 63:
-            raise FlightConfigError(f"seed must be < 2**63, got {self.seed}")
+            raise FlightConfigError(f"seed must be < 2**63, got {self.seed}", field="seed")
         self._check_fidelity()
         self._check_sensing()
 
     def _check_fidelity(self) -> None:
         if self.fidelity not in FIDELITIES:
-            raise FlightConfigError(f"fidelity must be one of {', '.join(FIDELITIES)}, got {_short(self.fidelity)}")
+            raise FlightConfigError(f"fidelity must be one of {', '.join(FIDELITIES)}, got {_short(self.fidelity)}", field="fidelity")
         if self.fidelity != "fast":
             return
         own = (f"fidelity fast runs at its own rates (control {FAST_RATES['control_rate']:g} Hz, motion capture "
@@ -261,28 +261,29 @@ class FlightConfig:
         exact = LoopConfig()
         for name in ("control_rate", "supervisor_rate", "integrator", "accuracy"):
             if getattr(self.loop, name) != getattr(exact, name):
-                raise FlightConfigError(f"loop.{name}: {own}; the exact loop's rates cannot be set with it")
+                raise FlightConfigError.at(f"loop.{name}", f"{own}; the exact loop's rates cannot be set with it")
         if self.mocap.rate != MocapConfig().rate:
-            raise FlightConfigError(f"mocap.rate: {own}; the exact loop's rates cannot be set with it")
+            raise FlightConfigError.at("mocap.rate", f"{own}; the exact loop's rates cannot be set with it")
         for name, what in (("dropout", "motion-capture dropouts"), ("latency", "motion-capture latency")):
             if getattr(self.mocap, name):
-                raise FlightConfigError(f"mocap.{name}: fidelity fast cannot model {what} (use fidelity exact)")
+                raise FlightConfigError.at(f"mocap.{name}", f"fidelity fast cannot model {what} (use fidelity exact)")
         if self.imu.noisy:
-            raise FlightConfigError("imu: fidelity fast cannot model IMU noise (use fidelity exact)")
+            raise FlightConfigError.at("imu", "fidelity fast cannot model IMU noise (use fidelity exact)")
 
     def _check_sensing(self) -> None:
         if self.sensing not in SENSING:
-            raise FlightConfigError(f"sensing must be one of {', '.join(SENSING)}, got {_short(self.sensing)}")
+            raise FlightConfigError(f"sensing must be one of {', '.join(SENSING)}, got {_short(self.sensing)}", field="sensing")
         object.__setattr__(self, "camera_noise", check_number("camera_noise", self.camera_noise, minimum=0.0,
                                                               maximum=1.0))
         res = check_int("camera_resolution", self.camera_resolution, minimum=8)
         if res > MAX_CAMERA_RESOLUTION:
-            raise FlightConfigError(f"camera_resolution must be <= {MAX_CAMERA_RESOLUTION}, got {res}")
+            raise FlightConfigError(f"camera_resolution must be <= {MAX_CAMERA_RESOLUTION}, got {res}",
+                                    field="camera_resolution")
         object.__setattr__(self, "camera_resolution", res)
         if self.sensing != "camera":
             for name in ("camera_noise", "camera_resolution"):
                 if getattr(self, name) != _DEFAULTS[name]:
-                    raise FlightConfigError(f"{name} is only for sensing camera, not {self.sensing!r}")
+                    raise FlightConfigError(f"{name} is only for sensing camera, not {self.sensing!r}", field=name)
 
     # ------------------------------------------------------------------ dicts
     def to_dict(self) -> dict:
