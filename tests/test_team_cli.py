@@ -13,6 +13,7 @@ import yaml
 from conftest import SURVEILLANCE
 
 from quadlab import synthesize
+from quadlab.errors import InputError
 from quadlab.controller.team_control import TeamControlAutomaton
 from quadlab.controller.team_exports import TEAM_FORMAT, export_team_json, export_team_matlab, export_team_python
 
@@ -117,6 +118,35 @@ def test_run_rounds_adversary_and_sample(cli):
     sample = json.loads(cli("run", "data/surveillance_probabilistic.yaml", "--team", TEAM, "--objective", "max-probability",
                             "--sample", "3", "--json").out)
     assert sample["accepted"] and sample["vehicles"] == ["q1", "q2"]
+
+
+@pytest.mark.parametrize("formula", ["F dmg2", None])
+def test_the_adversary_run_of_an_unguaranteed_policy_is_refused(cli, formula):
+    """max-probability on a chance file: ``F dmg2`` has probability 1 but no guarantee
+    (the adversary shows rwd2 at r4 for ever); the adversary's run used to play
+    100,000 rounds silently.  The refusal follows the policy's worst case, and the
+    run of a bounded adversary shows it: it never accepts and its rounds repeat."""
+    chance = "data/surveillance_probabilistic.yaml"
+    s = synthesize(chance, formula, team=TEAM, objective="max-probability")
+    C = s.control_automaton
+    n = C.product.number_of_states
+    long = C.run(adversary=True, max_rounds=3 * n)
+    argv = ("run", chance, "--team", TEAM, "--objective", "max-probability", "--adversary", "--json")
+    if formula is None:  # the paper's mission: guaranteed, so the run ends as it did with 100,000 rounds at most
+        assert C.policy.realizable and long.accepted and len(long.rounds) <= n
+        assert C.run(adversary=True) == long == C.run(adversary=True, max_rounds=100_000)
+        assert json.loads(cli(*argv).out)["accepted"]
+        return
+    assert s.probability == pytest.approx(1.0) and not C.policy.realizable
+    assert not long.accepted and len(long.rounds) == 3 * n + 1  # still going after every state
+    keys = [tuple(sorted(rnd.items())) for rnd in long.rounds]
+    assert len(set(keys[n:])) < len(keys[n:])  # a positional play that repeats: it never ends
+    with pytest.raises(InputError, match="may never end"):
+        C.run(adversary=True)
+    one_line_error(cli(*argv, "--formula", formula), "--adversary: the max-probability policy does not guarantee",
+                   "give --observe or --sample")
+    sample = json.loads(cli(*argv[:-2], "--sample", "1", "--formula", formula, "--json").out)
+    assert sample["accepted"]  # the chance draws end it
 
 
 def test_automaton_accepts_vehicle_atoms(cli):

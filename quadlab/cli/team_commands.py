@@ -139,6 +139,10 @@ def team_run(s, args, observe: str | None) -> int:
             raise UsageError(f"{escape(s.environment.source)}: no joint policy guarantees the mission (J* = infinity); nothing to run")
         if observe is not None and "=" not in observe:
             raise UsageError(f"--observe: a team of {len(s.team)} reads rounds VEHICLE=PROPERTY,.../..., got {observe!r}")
+        if observe is None and not C.policy.realizable:  # the library's rule (TeamControlAutomaton.run), with the flags
+            raise UsageError(f"{escape(s.environment.source)}: --adversary: the {s.objective} policy does not guarantee "
+                             "the mission (its worst case is infinite), so the adversary's run may never end; "
+                             "give --observe or --sample")
         try:
             run = C.run(parse_rounds(observe)) if observe is not None else C.run(adversary=True)
         except TeamObservationError as exc:

@@ -50,6 +50,10 @@ class TeamObservationError(InputError):
     """Observations that do not fit the round (a vehicle that did not arrive, a property its region cannot show)."""
 
 
+#: The rounds a run plays at most when it is given observations or ``choose`` and no ``max_rounds``.
+MAX_ROUNDS = 100_000
+
+
 @dataclass
 class TeamRun:
     """One run: per round, where each vehicle is and what it observed (None: held)."""
@@ -244,11 +248,20 @@ class TeamControlAutomaton:
 
     # ------------------------------------------------------------------ runs
     def run(self, observations: Sequence[Mapping[str, str]] | None = None, adversary: bool = False, choose=None,
-            max_rounds: int = 100_000) -> TeamRun:
+            max_rounds: int | None = None) -> TeamRun:
         """Play rounds: given ``observations`` (the first round: every vehicle's initial
         observation), against the adversary (the worst successor by the policy's
-        values), or with ``choose(candidates) -> product state``."""
+        values), or with ``choose(candidates) -> product state``.
+
+        ``max_rounds`` stops the run there, unaccepted.  Without it, the adversary's run
+        needs a policy whose worst case is finite (``policy.realizable``): it then ends
+        within the product's states (the values fall along it), and it may never end
+        otherwise, which is an :class:`~quadlab.errors.InputError`, as for one vehicle
+        (:meth:`ControlAutomaton.run`); the other runs stop after :data:`MAX_ROUNDS`.
+        """
         P = self.product
+        if max_rounds is None:
+            max_rounds = self._round_limit(observations is None and choose is None)
         run = TeamRun(self.vehicles)
         where = dict(self.initial_regions)
         rounds = iter(observations) if observations is not None else None
@@ -286,6 +299,15 @@ class TeamControlAutomaton:
             run.rounds.append({v: (where[v], obs.get(v)) for v in self.vehicles})
         run.accepted = bool(P.final[k])
         return run
+
+    def _round_limit(self, adversary: bool) -> int:
+        """The rounds a run plays when ``max_rounds`` is not given (see :meth:`run`)."""
+        if not adversary:
+            return MAX_ROUNDS
+        if not self.policy.realizable:
+            raise InputError("run: no joint policy guarantees this mission (J* = infinity), so the adversary's run "
+                             "may never end; give observations, choose or max_rounds")
+        return self.product.number_of_states + 1
 
     def sampler(self, seed=None):
         """``choose`` for :meth:`run`: the round's letter drawn with the product's
