@@ -394,31 +394,60 @@ def run_campaign(spec: CampaignSpec | str | Path, out: str | Path, *, workers: i
         On Ctrl-C, after saving every finished row.
     """
     out = Path(out)
+    spec, spec_text = _checked_arguments(spec, limit, workers, scheduler, client)
+    prepared = prepare(spec, out)
+    result = _planned(prepared, out, resume, limit)
+    if announce is not None:
+        announce(result)
+    if resume and result.total == result.skipped:
+        return result  # nothing to fly, nothing to write
+    with _opened(out, prepared, spec_text, result, workers, scheduler, client) as (client, writer):
+        if client is not None and result.skipped < result.total:
+            _fly_all(client, prepared, writer, result, limit, progress=progress, batch_size=batch_size,
+                     flush_seconds=flush_seconds, on_row=on_row)
+    return result
+
+
+def _checked_arguments(spec, limit, workers, scheduler, client) -> tuple[CampaignSpec, str | None]:
+    """Phase 1, the arguments: ``limit`` and the cluster's (:func:`check_where`) checked, and
+    the campaign file read (its spec and its text, written to ``spec.yaml``; None for a
+    :class:`CampaignSpec` given as a value)."""
     if limit is not None and (isinstance(limit, bool) or not isinstance(limit, int) or limit < 0):
         raise CampaignError.worded("{limit} must be a whole number >= 0, got {got}", got=repr(limit))
     check_where(workers, scheduler, client)
-    spec_text = None
-    if not isinstance(spec, CampaignSpec):
-        spec = load_spec(spec)
-        from quadlab.io.reading import read_text
+    if isinstance(spec, CampaignSpec):
+        return spec, None
+    from quadlab.io.reading import read_text
 
-        spec_text = read_text(spec.source)
-    prepared = prepare(spec, out)
+    spec = load_spec(spec)
+    return spec, read_text(spec.source)
+
+
+def _planned(prepared: _Prepared, out: Path, resume: bool, limit: int | None) -> CampaignResult:
+    """Phase 2 (after :func:`prepare`), the plan: the output folder checked against ``resume``
+    and the campaign's digest (:func:`_check_out`), and the result started with the flights
+    to make (``total``) and those a resumed dataset already has (``skipped``)."""
     _check_out(out, resume, prepared.digest)
-    total = spec.count() if limit is None else min(limit, spec.count())
+    count = prepared.spec.count()
+    total = count if limit is None else min(limit, count)
     done_before = {f for f in finished_flights(out / "flights.parquet") if f < total} if resume else set()
-    result = CampaignResult(out=out, total=total, skipped=len(done_before))
-    if announce is not None:
-        announce(result)
-    if resume and total == len(done_before):
-        return result  # nothing to fly, nothing to write
+    return CampaignResult(out=out, total=total, skipped=len(done_before))
+
+
+@contextlib.contextmanager
+def _opened(out: Path, prepared: _Prepared, spec_text: str | None, result: CampaignResult, workers, scheduler,
+            client):
+    """Phase 3, the folder and the cluster: yields ``(client, writer)``, the client None when
+    there is nothing to fly, with the folder locked and its metadata written.  The lock and
+    a cluster started here are released on leaving.
+
+    An existing folder is locked first (a second run is refused before it connects); a new
+    one is made only once connected, so a dead scheduler leaves nothing behind.
+    ``result.skipped`` is counted again under the lock: what the dataset holds now."""
     with contextlib.ExitStack() as stack:
-        # an existing folder is locked first (a second run is refused before it
-        # connects); a new one is made only once connected, so a dead scheduler
-        # leaves nothing behind
         if out.exists():
             stack.enter_context(folder.FolderLock(out))
-        if total > len(done_before):
+        if result.total > result.skipped:
             client, cluster, owned = connect(workers, scheduler, client)
             if owned:
                 stack.callback(_close, client, cluster)
@@ -429,11 +458,8 @@ def run_campaign(spec: CampaignSpec | str | Path, out: str | Path, *, workers: i
             stack.enter_context(folder.FolderLock(out))
         _write_metadata(out, prepared, spec_text)
         writer = DatasetWriter(folder.make_part(out / "flights.parquet"))
-        result.skipped = sum(1 for f in writer.written if f < total)  # under the lock: what is there now
-        if client is not None and result.skipped < total:
-            _fly_all(client, prepared, writer, result, limit, progress=progress, batch_size=batch_size,
-                     flush_seconds=flush_seconds, on_row=on_row)
-    return result
+        result.skipped = sum(1 for f in writer.written if f < result.total)
+        yield client, writer
 
 
 def _close(client, cluster) -> None:
@@ -449,81 +475,117 @@ WINDOW_PER_WORKER = 8
 
 def _fly_all(client, prepared: _Prepared, writer: DatasetWriter, result: CampaignResult, limit: int | None, *,
              progress: bool, batch_size: int | None, flush_seconds: float, on_row) -> None:
-    """Submit the missing rows, a window at a time, and write their results."""
-    from distributed import as_completed
+    """Phase 4, the flights: submit the missing rows, a window at a time, and write their
+    results as they finish; phase 5, the end: the last rows written and the times taken
+    (:meth:`_Flights.finish`), or on Ctrl-C every finished row saved (:meth:`_Flights.salvage`)
+    and :class:`CampaignInterrupted`."""
+    flights = _Flights(client, prepared, writer, result, limit, progress=progress, batch_size=batch_size,
+                       flush_seconds=flush_seconds, on_row=on_row)
+    try:
+        flights.fill()
+        for future in flights.ahead:
+            flights.take(future)
+        flights.finish()
+    except KeyboardInterrupt:
+        flights.salvage()
+        raise CampaignInterrupted(result) from None
+    finally:
+        flights.cancel()
 
-    spec = prepared.spec
-    todo = (r for r in prepared.iter_rows(limit) if r["flight"] not in writer.written)
-    bar = Progress(result.total - result.skipped, enabled=progress)
-    pending: list[dict] = []
-    batch = batch_size or max(1, min(100, (result.total - result.skipped) // 20))
-    outstanding: dict = {}
-    result.workers = len(client.scheduler_info().get("workers", {}))
-    window = max(64, WINDOW_PER_WORKER * max(1, result.workers), 2 * batch)
-    names = _env_name_of(prepared)
-    tag = prepared.digest[:10]
-    syntheses: dict = {}
-    ahead = as_completed()
 
-    def submit_next() -> bool:
-        r = next(todo, None)
+class _Flights:
+    """The flights of one run in flight: the rows still to submit, the window of futures
+    submitted ahead (``outstanding``, in completion order ``ahead``), one synthesis task
+    per distinct key, and the finished rows not yet written (``pending``)."""
+
+    def __init__(self, client, prepared: _Prepared, writer: DatasetWriter, result: CampaignResult,
+                 limit: int | None, *, progress: bool, batch_size: int | None, flush_seconds: float, on_row):
+        from distributed import as_completed
+
+        self.client, self.prepared, self.writer, self.result = client, prepared, writer, result
+        self.flush_seconds, self.on_row = flush_seconds, on_row
+        self.todo = (r for r in prepared.iter_rows(limit) if r["flight"] not in writer.written)
+        self.bar = Progress(result.total - result.skipped, enabled=progress)
+        self.pending: list[dict] = []
+        self.batch = batch_size or max(1, min(100, (result.total - result.skipped) // 20))
+        self.outstanding: dict = {}
+        result.workers = len(client.scheduler_info().get("workers", {}))
+        self.window = max(64, WINDOW_PER_WORKER * max(1, result.workers), 2 * self.batch)
+        self.names = _env_name_of(prepared)
+        self.tag = prepared.digest[:10]
+        self.syntheses: dict = {}
+        self.ahead = as_completed()
+        self.t0 = self.last_flush = time.perf_counter()
+
+    def submit_next(self) -> bool:
+        """Submit the next row's flight (and its synthesis, the first time); False when none is left."""
+        r = next(self.todo, None)
         if r is None:
             return False
         key = (r["environment"], r["mission"], r["objective"], r["budget"], r.get("sensing", "projector"),
                r.get("team"))
-        if key not in syntheses:
-            env = prepared.environments[names[r["environment"]]]
-            syntheses[key] = client.submit(synthesize_once, env, *key[1:], key=f"synthesis-{tag}-{len(syntheses)}",
-                                           pure=False)
-            result.syntheses = len(syntheses)
-        f = client.submit(fly, syntheses[key], r, spec.timeout_s, key=f"flight-{tag}-{r['flight']}", pure=False)
-        outstanding[f.key] = f
-        ahead.add(f)
+        if key not in self.syntheses:
+            env = self.prepared.environments[self.names[r["environment"]]]
+            self.syntheses[key] = self.client.submit(synthesize_once, env, *key[1:],
+                                                     key=f"synthesis-{self.tag}-{len(self.syntheses)}", pure=False)
+            self.result.syntheses = len(self.syntheses)
+        f = self.client.submit(fly, self.syntheses[key], r, self.prepared.spec.timeout_s,
+                               key=f"flight-{self.tag}-{r['flight']}", pure=False)
+        self.outstanding[f.key] = f
+        self.ahead.add(f)
         return True
 
-    t0 = time.perf_counter()
-    try:
-        for _ in range(window):
-            if not submit_next():
+    def fill(self) -> None:
+        """Submit the first window of flights."""
+        self.t0 = time.perf_counter()
+        for _ in range(self.window):
+            if not self.submit_next():
                 break
-        last_flush = time.perf_counter()
-        for future in ahead:
-            row, seconds = future.result()
-            outstanding.pop(future.key, None)
-            future.release()
-            submit_next()
-            now = time.perf_counter()
-            if result.done == 0:
-                result.first_result = now - t0
-            result.done += 1
-            result.simulate_seconds += seconds
-            result.failed += row["status"] == "failed"
-            result.errors += row["status"] == "error"
-            result.times.append(now - t0)
-            pending.append(row)
-            if on_row is not None:
-                on_row(row)
-            if len(pending) >= batch or now - last_flush >= flush_seconds:
-                writer.write(pending)
-                pending, last_flush = [], now
-            bar.update(result.done, result.failed + result.errors)
-        writer.write(pending)
-        pending = []
-        result.wall = time.perf_counter() - t0
-        bar.update(result.done, result.failed + result.errors, final=True)
-    except KeyboardInterrupt:
-        # every row that has finished, processed or not, is saved
-        for f in outstanding.values():
+        self.last_flush = time.perf_counter()
+
+    def take(self, future) -> None:
+        """A finished flight: submit the next, count its row, write a batch when due."""
+        row, seconds = future.result()
+        self.outstanding.pop(future.key, None)
+        future.release()
+        self.submit_next()
+        result, now = self.result, time.perf_counter()
+        if result.done == 0:
+            result.first_result = now - self.t0
+        result.done += 1
+        result.simulate_seconds += seconds
+        result.failed += row["status"] == "failed"
+        result.errors += row["status"] == "error"
+        result.times.append(now - self.t0)
+        self.pending.append(row)
+        if self.on_row is not None:
+            self.on_row(row)
+        if len(self.pending) >= self.batch or now - self.last_flush >= self.flush_seconds:
+            self.writer.write(self.pending)
+            self.pending, self.last_flush = [], now
+        self.bar.update(result.done, result.failed + result.errors)
+
+    def finish(self) -> None:
+        """Every flight done: the last rows written, the wall time and the final progress line."""
+        self.writer.write(self.pending)
+        self.pending = []
+        self.result.wall = time.perf_counter() - self.t0
+        self.bar.update(self.result.done, self.result.failed + self.result.errors, final=True)
+
+    def salvage(self) -> None:
+        """Ctrl-C: every row that has finished, processed or not, is saved."""
+        for f in self.outstanding.values():
             if f.status == "finished":
                 try:
                     row, _ = f.result(timeout=1)
                 except Exception:  # pragma: no cover - lost with its worker
                     continue
-                if row["flight"] not in writer.written and all(row["flight"] != p["flight"] for p in pending):
-                    pending.append(row)
-                    result.done += 1
-        writer.write(pending)
-        raise CampaignInterrupted(result) from None
-    finally:
-        for f in outstanding.values():
+                if row["flight"] not in self.writer.written and all(row["flight"] != p["flight"] for p in self.pending):
+                    self.pending.append(row)
+                    self.result.done += 1
+        self.writer.write(self.pending)
+
+    def cancel(self) -> None:
+        """The futures still outstanding are cancelled (an interrupted or failed run)."""
+        for f in self.outstanding.values():
             f.cancel()
