@@ -37,7 +37,7 @@ from quadlab.abstraction.transition_system import TransitionSystem, transition_s
 from quadlab.controller.control_automaton import ControlAutomaton, Run
 from quadlab.environment.definition import Environment, load_environment
 from quadlab.errors import InputError
-from quadlab.objectives import MissionClass, Objective, ObjectiveError, ObjectiveName, WorstCase, as_objective, objective_names
+from quadlab.objectives import CO_SAFE, MissionClass, Objective, ObjectiveError, ObjectiveName, WorstCase, as_objective, objective_names
 from quadlab.objectives.minmax import Policy, Witness, value_iteration, witness
 from quadlab.objectives.stochastic.solve import StochasticPolicy
 from quadlab.product import ProductAutomaton, product
@@ -88,7 +88,7 @@ class Synthesis:
     objective: Objective = field(default_factory=WorstCase)
     stochastic: StochasticPolicy | None = None
     solver_iterations: int = 0
-    mission_class: MissionClass = "co-safe"
+    mission_class: MissionClass = CO_SAFE  # a PersistentSynthesis's is PERSISTENT
     timings: dict[str, float] = field(default_factory=dict)
     unknown_atoms: tuple[str, ...] = ()
 
@@ -321,7 +321,7 @@ def synthesize(
         return synthesize_team(env, formula, team=team, team_separation=team_separation, cost=cost, acceptance=acceptance,
                                alphabet=alphabet, strict=strict, max_states=max_states, graph=graph, thr=thr,
                                objective=goal)  # the goal carries the budget
-    mission_class: MissionClass = "co-safe"
+    mission_class = CO_SAFE
     goal.check_model(env.model, mission_class)
     timings: dict[str, float] = {}
     t0 = time.perf_counter()

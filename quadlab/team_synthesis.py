@@ -37,7 +37,7 @@ import networkx as nx
 
 from quadlab.environment.team_fields import COSTS, Vehicle, parse_team_option
 from quadlab.errors import InputError, ObjectiveError
-from quadlab.objectives import Objective, WorstCase, as_objective
+from quadlab.objectives import CO_SAFE, MissionClass, Objective, WorstCase, as_objective
 from quadlab.spec.scltl import FormulaError, atoms, check_co_safe, parse
 from quadlab.synthesis import acceptance_probability
 
@@ -87,6 +87,7 @@ class TeamSynthesis:
     unknown_atoms: tuple[str, ...] = ()
     objective: Objective = field(default_factory=WorstCase)  # the objective solved
     stochastic: Any = None  # its solver's StochasticPolicy (None: the worst case on a nondeterministic or game file)
+    mission_class: MissionClass = CO_SAFE  # as a single vehicle's (a persistent team's: TeamPersistentSynthesis)
 
     @property
     def model(self) -> str:

@@ -141,9 +141,9 @@ def synthesize_once(env, formula: str, objective: str, budget: float | None,
 
 def _flyable(env, s, team: bool) -> _Synthesis:
     """What the flights of the synthesis ``s`` take, or why they cannot fly."""
-    from quadlab.objectives.persistent.persistent_synthesis import PersistentSynthesis
+    from quadlab.objectives import PERSISTENT
 
-    if isinstance(s, PersistentSynthesis):  # flown for the rows' cycles (:func:`fly`)
+    if s.mission_class == PERSISTENT:  # flown for the rows' cycles (:func:`fly`)
         gap = _finite(s.worst_case_gap)
         if s.control_automaton is None:
             return _Synthesis(error=f"no policy guarantees the mission {s.formula!r} (worst-case gap = infinity); "

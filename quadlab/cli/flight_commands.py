@@ -9,6 +9,7 @@ import json
 from quadlab.cli import persistent_commands
 from quadlab.cli.team_commands import is_team, one_vehicle_rounds, parse_rounds, refuse_unguaranteed, team_args
 from quadlab.errors import InputError
+from quadlab.objectives import PERSISTENT
 from quadlab.simulation.flight_config import ProjectorConfig
 from quadlab.cli._common import (
     UsageError,
@@ -159,7 +160,7 @@ def cmd_simulate(args) -> int:
     C, limit = s.control_automaton, None
     if is_team(s):  # two or more vehicles in one diagram
         config = team_flight_config(s, args, config)
-    elif persistent_commands.is_persistent(s):
+    elif s.mission_class == PERSISTENT:
         C = limit = persistent_commands.cycle_limit(s, args.cycles)
     elif args.cycles is not None:
         raise UsageError("--cycles: applies to persistent missions (runs that never end); this mission is co-safe")

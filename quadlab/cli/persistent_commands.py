@@ -8,14 +8,7 @@ import math
 from quadlab.cli._common import UsageError, say, size_lines, state_limits
 from quadlab.errors import UnrealizableError
 
-__all__ = ["cycle_limit", "is_persistent", "print_automaton", "run_output", "synthesize_output", "team_rounds"]
-
-
-def is_persistent(s) -> bool:
-    """Whether the synthesis is of a persistent mission."""
-    from quadlab.objectives.persistent.persistent_synthesis import PersistentSynthesis
-
-    return isinstance(s, PersistentSynthesis)
+__all__ = ["cycle_limit", "print_automaton", "run_output", "synthesize_output", "team_rounds"]
 
 
 def _is_team(s) -> bool:

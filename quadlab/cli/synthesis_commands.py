@@ -24,6 +24,7 @@ from quadlab.cli._common import (
     warn,
 )
 from quadlab.cli.team_commands import is_team, one_vehicle_rounds, team_args, team_run, team_synthesize
+from quadlab.objectives import PERSISTENT
 
 #: What ``quadlab automaton --format`` prints.
 FORMATS = ("table", "dot", "hoa", "json")
@@ -116,7 +117,7 @@ def cmd_synthesize(args) -> int:
                (args.export_python, "python", "Python module")]
     exports = [(path, fn, what) for path, fn, what in exports if path is not None]
     s = synthesize_from_args(args)
-    if persistent_commands.is_persistent(s):
+    if s.mission_class == PERSISTENT:
         return persistent_commands.synthesize_output(s, args, exports)
     if is_team(s):
         return team_synthesize(s, args, exports)
@@ -180,7 +181,7 @@ def cmd_run(args) -> int:
     s = synthesize_from_args(args)
     if is_team(s):
         return team_run(s, args, args.observe)
-    if persistent_commands.is_persistent(s):
+    if s.mission_class == PERSISTENT:
         if rounds:
             observations = persistent_commands.team_rounds(s, args.observe)
         return persistent_commands.run_output(s, args, observations)

@@ -19,6 +19,8 @@ A new objective is a module with an :class:`Objective` subclass and one
 """
 
 from quadlab.objectives.base import (
+    CO_SAFE,
+    PERSISTENT,
     Adversary,
     MissionClass,
     ModelKind,
@@ -42,7 +44,7 @@ register(ExpectedDistance)
 register(Budget)
 
 __all__ = [
-    "Adversary", "Budget", "ExpectedDistance", "MaxProbability", "MissionClass", "ModelKind", "Objective",
+    "CO_SAFE", "PERSISTENT", "Adversary", "Budget", "ExpectedDistance", "MaxProbability", "MissionClass", "ModelKind", "Objective",
     "ObjectiveError", "ObjectiveName", "Solution", "WorstCase", "as_objective", "objective_class", "objective_names",
     "register",
 ]

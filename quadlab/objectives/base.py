@@ -56,8 +56,8 @@ if TYPE_CHECKING:  # pragma: no cover
     from quadlab.synthesis import Synthesis
 
 __all__ = [
-    "Adversary", "MissionClass", "ModelKind", "Objective", "ObjectiveError", "ObjectiveName", "Solution",
-    "as_objective", "objective_class", "objective_names", "register",
+    "CO_SAFE", "PERSISTENT", "Adversary", "MissionClass", "ModelKind", "Objective", "ObjectiveError", "ObjectiveName",
+    "Solution", "as_objective", "objective_class", "objective_names", "register",
 ]
 
 #: The objectives' names, as the command line, the campaign file and the JSON spell them.
@@ -66,6 +66,10 @@ ObjectiveName = Literal["worst-case", "max-probability", "expected-distance", "b
 ModelKind = Literal["nondeterministic", "mdp", "game"]
 #: The class of a mission; the solvers of an objective are chosen by it.
 MissionClass = Literal["co-safe", "persistent"]
+#: The two mission classes, as every synthesis carries them (``mission_class``): a
+#: finite flight satisfies a co-safe mission; a persistent one's runs never end.
+CO_SAFE: MissionClass = "co-safe"
+PERSISTENT: MissionClass = "persistent"
 #: What a mission of each class is, as a refusal says it.
 _MISSION_CLASS_MEANING: dict[str, str] = {
     "co-safe": "a finite flight satisfies it",

@@ -28,7 +28,7 @@ import numpy as np
 from quadlab.controller.persistent_control import PersistentControlAutomaton
 from quadlab.environment.definition import Environment, load_environment
 from quadlab.errors import InputError
-from quadlab.objectives.base import MissionClass, ModelKind, Objective, ObjectiveError, ObjectiveName, as_objective
+from quadlab.objectives.base import PERSISTENT, MissionClass, ModelKind, Objective, ObjectiveError, ObjectiveName, as_objective
 from quadlab.objectives.minmax import Policy, Witness
 from quadlab.objectives.persistent.gap import GapSolution
 from quadlab.objectives.persistent.probability import ProbabilitySolution
@@ -37,9 +37,6 @@ from quadlab.spec.buchi import BuchiAutomaton, Mission, buchi_from_mission, clas
 from quadlab.spec.scltl import FormulaError, Formula
 
 __all__ = ["PersistentSynthesis", "optimising_index", "solve_persistent", "synthesize_persistent"]
-
-#: The class of every mission this pipeline solves.
-PERSISTENT: MissionClass = "persistent"
 
 
 def optimising_index(mission: Mission, optimise: str | None, where: str | None = None) -> int | None:
