@@ -307,3 +307,13 @@ def test_simulate_flies_n_cycles_in_drake(capsys):
     assert main(["simulate", str(PAPER), "--formula", "G F rwd3 & G F base", "--cycles", "1", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["success"] and out["observations"] == ["base", "rwd3"] and out["gaps"] == [pytest.approx(4.16816176)]
+
+
+def test_the_verification_is_importable_from_the_machine_module():
+    """``verify_persistent`` lives beside the machine it checks (persistent_verification) and is
+    importable from persistent_control as before; one object, not a copy."""
+    from quadlab.controller import persistent_control, persistent_verification
+
+    for name in ("verify_persistent", "PersistentVerification"):
+        assert getattr(persistent_control, name) is getattr(persistent_verification, name)
+        assert name in persistent_control.__all__

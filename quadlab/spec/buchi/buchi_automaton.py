@@ -41,7 +41,7 @@ from quadlab.spec.automaton import DEFAULT_MAX_STATES, FSA, AutomatonTooLarge, c
 from quadlab.spec.automaton.construction import MAX_POWERSET_PROPS
 from quadlab.spec.automaton.fsa import ALPHABETS, frozen_table, powerset_letters
 from quadlab.spec.buchi.fragment import Mission, classify
-from quadlab.spec.scltl import Formula, atoms, evaluate_lasso
+from quadlab.spec.scltl import Formula, atoms, holds_on_letter
 
 __all__ = ["BuchiAutomaton", "buchi_from_formula", "buchi_from_mission"]
 
@@ -149,11 +149,6 @@ class BuchiAutomaton:
                 f"acceptance={self.acceptance_name!r}, props={self.props!r})")
 
 
-def _holds(g: Formula, letter: frozenset) -> bool:
-    """A propositional formula on one letter."""
-    return evaluate_lasso(g, [], [letter])
-
-
 def buchi_from_formula(formula: str | Formula, props: Iterable[str] | None = None, alphabet: str = "singleton", *,
                        max_states: int = DEFAULT_MAX_STATES) -> BuchiAutomaton:
     """The deterministic generalised Büchi automaton of a persistent mission.
@@ -194,8 +189,8 @@ def buchi_from_mission(mission: Mission, props: Iterable[str] | None = None, alp
     co = (fsa_from_formula(" & ".join(f"({c.text})" for c in mission.co_safe), props, alphabet, max_states=max_states)
           if mission.co_safe else None)
     inv = [fsa_from_formula(f"F !({s.text})", props, alphabet, max_states=max_states) for s in mission.invariants]
-    rec = [[_holds(g, a) for a in letters] for g in mission.recurrences]
-    resp = [([_holds(p, a) for a in letters], [_holds(q, a) for a in letters]) for p, q in mission.responses]
+    rec = [[holds_on_letter(g, a) for a in letters] for g in mission.recurrences]
+    resp = [([holds_on_letter(p, a) for a in letters], [holds_on_letter(q, a) for a in letters]) for p, q in mission.responses]
 
     def successor(s: tuple, j: int) -> tuple | None:
         c = None if co is None else int(co.delta[s[0], j])

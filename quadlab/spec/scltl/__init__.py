@@ -88,7 +88,7 @@ from quadlab.spec.scltl.formula import (  # noqa: F401  (the operator names are 
 )
 from quadlab.spec.scltl.normal_form import atoms, check_co_safe, is_co_safe, nnf, parse_scltl, unknown_atoms
 from quadlab.spec.scltl.parser import MAX_DEPTH, parse
-from quadlab.spec.scltl.semantics import evaluate_lasso, letter
+from quadlab.spec.scltl.semantics import evaluate_lasso, holds_on_letter, letter
 
 __all__ = [
     "Formula",
@@ -102,6 +102,7 @@ __all__ = [
     "atoms",
     "unknown_atoms",
     "evaluate_lasso",
+    "holds_on_letter",
     "letter",
     "printable",
     "MAX_DEPTH",

@@ -21,7 +21,7 @@ from quadlab.spec.scltl.formula import (
 )
 from quadlab.spec.scltl.parser import _coerce
 
-__all__ = ["letter", "evaluate_lasso"]
+__all__ = ["letter", "evaluate_lasso", "holds_on_letter"]
 
 
 # --------------------------------------------------------------------------
@@ -49,6 +49,17 @@ def letter(value: str | Iterable[str]) -> frozenset[str]:
     except TypeError:
         raise TypeError(f"a letter is a set of propositions or a proposition name, "
                         f"got {value!r}") from None
+
+
+def holds_on_letter(formula: Formula | str, value) -> bool:
+    """A propositional formula on one letter (:func:`letter`: a proposition name, or the
+    propositions that are true): the formula at a visit, as the recurrences and
+    responses of a persistent mission read it.
+
+    >>> holds_on_letter("rwd1 | rwd2", "rwd2"), holds_on_letter("a & b", {"a"})
+    (True, False)
+    """
+    return evaluate_lasso(formula, [], [value])
 
 
 def evaluate_lasso(formula: Formula | str, prefix: Sequence, loop: Sequence) -> bool:
