@@ -218,12 +218,12 @@ def main(argv=None) -> int:
                     over_budget = n
                 if n <= 8 and t_q > goal_worst[0]:
                     goal_worst = (t_q, f"{name} n={n} {alphabet}")
-                line = (f"{name:6} {n:>2} {alphabet:9} {letters:>7} {fsa.states:>6} "
+                line = (f"{name:6} {n:>2} {alphabet:9} {letters:>7} {fsa.number_of_states:>6} "
                         f"{t_q * 1e3:>10.2f}")
                 if tool:
                     run = tool.powerset if alphabet == "powerset" else tool.singleton
                     t_l, mona = best_time(lambda: run(text), args.repeats)
-                    expected = fsa.states + (1 if alphabet == "singleton" and fsa.sink is None else 0)
+                    expected = fsa.number_of_states + (1 if alphabet == "singleton" and fsa.sink is None else 0)
                     ok = mona == expected
                     if not ok:
                         mismatches.append(f"{name} n={n} {alphabet}: MONA {mona}, expected {expected}")
@@ -267,7 +267,7 @@ def hostile(args) -> None:
                 start = time.perf_counter()
                 try:
                     fsa = fsa_from_formula(make(n), props=["a", "b", "c"], alphabet=alphabet)
-                    result, states = "built", str(fsa.states)
+                    result, states = "built", str(fsa.number_of_states)
                 except FormulaError as exc:
                     result, states = f"refused: {str(exc)[:60]}", "-"
                 print(f"{name:22} {n:>5} {alphabet:9} {states:>6} "

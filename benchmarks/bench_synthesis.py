@@ -118,7 +118,7 @@ def measure(n, fam, k, baseline_limit):
     fin = np.isfinite(vi.values)
     agree = bool((fin == np.isfinite(ex.values)).all() and np.allclose(vi.values[fin], ex.values[fin], atol=1e-9))
     row = {
-        "n": n, "family": fam, "k": k, "A": A.states, "P_states": P.number_of_states, "P_trans": P.number_of_transitions,
+        "n": n, "family": fam, "k": k, "A": A.number_of_states, "P_states": P.number_of_states, "P_trans": P.number_of_transitions,
         "t_aut": t_aut, "t_prod": t_prod, "t_vi": t_vi, "t_exact": t_ex, "iters": vi.iterations, "J": vi.worst_case, "agree": agree,
         "t_base": None,
     }

@@ -53,7 +53,7 @@ def product_equivalent(x: FSA, y: FSA, px: int | None = None, py: int | None = N
 
 def equivalent_state_pairs(fsa: FSA) -> list[tuple[int, int]]:
     """Pairs of distinct equivalent states (table-filling algorithm)."""
-    n = fsa.states
+    n = fsa.number_of_states
     acc = [q in fsa.accepting for q in range(n)]
     dist = [[acc[p] != acc[q] for q in range(n)] for p in range(n)]
     changed = True
@@ -77,7 +77,7 @@ def is_bfs_numbered(fsa: FSA) -> bool:
                 seen.add(t)
                 order.append(t)
         i += 1
-    return order == list(range(fsa.states))
+    return order == list(range(fsa.number_of_states))
 
 
 @cache
@@ -97,10 +97,10 @@ def paper(paper_fsa):
 def test_paper_formula_builds_minimal(paper):
     assert paper.props == tuple(PAPER_PROPS)
     assert paper.alphabet == tuple(frozenset({p}) for p in PAPER_PROPS)
-    assert paper.delta.shape == (paper.states, 6) and paper.initial == 0
+    assert paper.delta.shape == (paper.number_of_states, 6) and paper.initial == 0
     # initial, sink, accept, and (reward status x damage status) after the first base:
     # rewards {none, rwd2, rwd3, done} x damages {none, dmg1, dmg2} = 12
-    assert paper.states == 15
+    assert paper.number_of_states == 15
     assert equivalent_state_pairs(paper) == []
     assert paper.sink is not None and len(paper.accepting) == 1
     assert is_bfs_numbered(paper)
@@ -141,7 +141,7 @@ def test_paper_formula_sink_and_runs(paper):
 
 def test_paper_labels_are_the_residual_formulas(paper):
     """Each state's label, as a formula, has exactly the state's residual language."""
-    for q in range(paper.states):
+    for q in range(paper.number_of_states):
         residual = fsa_from_formula(paper.labels[q], props=PAPER_PROPS)
         assert product_equivalent(paper, residual, px=q), (q, paper.labels[q])
 
@@ -151,7 +151,7 @@ def test_paper_formula_powerset_agrees_on_singleton_letters(paper):
     assert len(power.alphabet) == 64 and power.alphabet == powerset_letters(PAPER_PROPS)
     assert equivalent_state_pairs(power) == []
     cols = [power.letter_index(p) for p in PAPER_PROPS]
-    restricted = FSA(power.states, 0, power.props, paper.alphabet, power.delta[:, cols],
+    restricted = FSA(power.number_of_states, 0, power.props, paper.alphabet, power.delta[:, cols],
                      power.accepting, PAPER, "informative", power.labels)
     assert product_equivalent(paper, restricted)
 
@@ -216,7 +216,7 @@ def test_atoms_outside_props_are_false():
     B = fsa_from_formula("!z U a", props=["a", "b"])
     assert equivalent(B, fsa_from_formula("F a", props=["a", "b"]))
     C = fsa_from_formula("F z", props=["a"])
-    assert C.states == 1 and C.sink == 0 and not C.accepting
+    assert C.number_of_states == 1 and C.sink == 0 and not C.accepting
 
 
 def test_bad_arguments():
@@ -237,11 +237,11 @@ def test_bad_arguments():
 
 def test_constants_and_degenerate_alphabets():
     T = fsa_from_formula("true")
-    assert T.states == 1 and T.accepting == {0} and T.delta.shape == (1, 0) and T.accepts([])
+    assert T.number_of_states == 1 and T.accepting == {0} and T.delta.shape == (1, 0) and T.accepts([])
     F = fsa_from_formula("false", props=["a"])
-    assert F.states == 1 and F.sink == 0
+    assert F.number_of_states == 1 and F.sink == 0
     P = fsa_from_formula("X true", alphabet="powerset")          # no atoms: no props
-    assert P.alphabet == (frozenset(),) and P.states == 2 and P.accepts([set()])
+    assert P.alphabet == (frozenset(),) and P.number_of_states == 2 and P.accepts([set()])
 
 
 def test_families_have_the_expected_sizes():
@@ -249,8 +249,8 @@ def test_families_have_the_expected_sizes():
         seq = "F (" + " & F (".join(f"p{i}" for i in range(1, n + 1)) + ")" * n
         conj = " & ".join(f"F p{i}" for i in range(1, n + 1))
         for alphabet in ("singleton", "powerset"):
-            assert fsa_from_formula(seq, alphabet=alphabet).states == n + 1
-            assert fsa_from_formula(conj, alphabet=alphabet).states == 2 ** n
+            assert fsa_from_formula(seq, alphabet=alphabet).number_of_states == n + 1
+            assert fsa_from_formula(conj, alphabet=alphabet).number_of_states == 2 ** n
 
 
 # ==========================================================================
@@ -337,7 +337,7 @@ def test_cross_check_with_lasso_semantics(alphabet):
         prefix, loop = lasso
         A = build(text, alphabet)
         T = make_tight(A)
-        k = A.states + 1                       # enough loop copies to reach acceptance
+        k = A.number_of_states + 1                       # enough loop copies to reach acceptance
         word = list(prefix) + list(loop) * k
         expected = evaluate_lasso(text, prefix, loop)
         assert (A.run(word)[-1] in A.accepting) is expected, (text, prefix, loop)
@@ -361,13 +361,13 @@ def test_minimisation(alphabet):
         assert product_equivalent(full, small)
         assert distinguishing_word(full, small) is None
         assert equivalent_state_pairs(small) == []
-        assert small.states <= full.states
+        assert small.number_of_states <= full.number_of_states
         assert is_bfs_numbered(small) and is_bfs_numbered(full)
         assert minimize(full) == small
         # complete, accepting states absorbing, at most one rejecting sink
         for q in small.accepting:
             assert (small.delta[q] == q).all()
-        sinks = [q for q in range(small.states) if q not in small.accepting
+        sinks = [q for q in range(small.number_of_states) if q not in small.accepting
                  and (small.delta[q] == q).all()]
         assert sinks == ([] if small.sink is None else [small.sink])
 
@@ -391,7 +391,7 @@ def test_tight_accepts_inevitable_prefixes():
     assert r.differ and r.word == (frozenset({"a"}),) and r.pending == "a | b"
     assert r.tight.accepts(["a"]) and not r.informative.accepts(["a"])
     assert r.informative.accepts(["a", "b"])
-    assert r.tight.acceptance == "tight" and r.tight.states == 3
+    assert r.tight.acceptance == "tight" and r.tight.number_of_states == 3
     # with the powerset alphabet the empty letter can still come: no difference
     p = compare_acceptance("a & X (a | b)", alphabet="powerset")
     assert not p.differ and p.word is None and equivalent(p.informative, p.tight)
@@ -450,11 +450,11 @@ def test_to_json_shape(paper):
 def _check_dot(fsa: FSA):
     (graph,) = pydot.graph_from_dot_data(to_dot(fsa))
     nodes = {n.get_name(): n for n in graph.get_nodes() if n.get_name().startswith("q")}
-    assert set(nodes) == {f"q{q}" for q in range(fsa.states)}
+    assert set(nodes) == {f"q{q}" for q in range(fsa.number_of_states)}
     for q in fsa.accepting:
         assert nodes[f"q{q}"].get_shape() == "doublecircle"
     edges = [e for e in graph.get_edges() if e.get_source() != "__start"]
-    pairs = {(q, int(t)) for q in range(fsa.states) for t in fsa.delta[q]}
+    pairs = {(q, int(t)) for q in range(fsa.number_of_states) for t in fsa.delta[q]}
     assert len(edges) == len(pairs)
     for e in edges:
         q, t = int(e.get_source()[1:]), int(e.get_destination()[1:])
@@ -481,16 +481,16 @@ def _check_hoa(fsa: FSA):
     assert body.endswith("--END--")
     header = dict(line.split(": ", 1) for line in head.strip().split("\n"))
     assert header["HOA"] == "v1"
-    assert header["States"] == str(fsa.states) and header["Start"] == str(fsa.initial)
+    assert header["States"] == str(fsa.number_of_states) and header["Start"] == str(fsa.initial)
     assert header["acc-name"] == "Buchi" and header["Acceptance"] == "1 Inf(0)"
     assert header["AP"] == f"{len(fsa.props)} " + " ".join(f'"{p}"' for p in fsa.props)
     assert {"trans-labels", "explicit-labels", "state-acc", "deterministic"} <= \
         set(header["properties"].split())
     states = re.findall(r"^State: (\d+) \"[^\"]*\"( \{0\})?$", body, re.M)
-    assert [int(q) for q, _ in states] == list(range(fsa.states))
+    assert [int(q) for q, _ in states] == list(range(fsa.number_of_states))
     assert {int(q) for q, mark in states if mark} == set(fsa.accepting)
     edges = re.findall(r"^\[([^\]]*)\] (\d+)$", body, re.M)
-    assert len(edges) == fsa.states * len(fsa.alphabet)
+    assert len(edges) == fsa.number_of_states * len(fsa.alphabet)
     k = len(fsa.props)
     for i, (label, target) in enumerate(edges):
         q, j = divmod(i, len(fsa.alphabet))
@@ -538,13 +538,13 @@ def _chain(n: int, letters: str) -> str:
 @pytest.mark.parametrize("n", [1000, 4000])
 def test_deep_next_chain(n):
     A = fsa_from_formula("X " * n + "a", props=["a", "b"])
-    assert A.states == n + 3                       # n X-levels, a, true, false
+    assert A.number_of_states == n + 3                       # n X-levels, a, true, false
     assert A.accepts(["b"] * n + ["a"]) and not A.accepts(["b"] * (n + 1))
     assert A.accepts(["a"] * n + ["a", "b"]) and not A.accepts(["a"] * n)
     assert A.labels[0].startswith("X X ") and A.labels[n] == "a"
     if n == 1000:
         P = fsa_from_formula("X " * n + "a", props=["a", "b"], alphabet="powerset")
-        assert P.states == n + 3 and P.accepts([set()] * n + [{"a", "b"}])
+        assert P.number_of_states == n + 3 and P.accepts([set()] * n + [{"a", "b"}])
         for export in (to_dot, to_hoa, format_table):
             assert export(P)
 
@@ -554,11 +554,11 @@ def test_deep_eventually_chains(n):
     # F (a & F (b & ... F (x & c))): in order, but several may be met at one letter
     # over singleton letters the last level a & c (or b & c) is unsatisfiable
     S = fsa_from_formula(_chain(n, "ab"), props=["a", "b", "c"])
-    assert S.states == 1 and not S.accepting
+    assert S.number_of_states == 1 and not S.accepting
     if n > 1000:
         return                                     # the powerset labels grow as n^2
     A = fsa_from_formula(_chain(n, "ab"), props=["a", "b", "c"], alphabet="powerset")
-    assert A.states == n + 1                       # F (a & ...), F (b & ...), ..., true
+    assert A.number_of_states == n + 1                       # F (a & ...), F (b & ...), ..., true
     last = "ab"[(n - 1) % 2]
     word = [{"a"} if i % 2 == 0 else {"b"} for i in range(n - 1)] + [{last, "c"}]
     assert A.accepts(word) and not A.accepts(word[1:]) and not A.accepts(word[:-1] + [{"c"}])
@@ -573,7 +573,7 @@ def test_deep_eventually_chain_of_distinct_propositions():
     n = 300
     text = "".join(f"F (p{i} & " for i in range(n)) + "X p0" + ")" * n
     A = fsa_from_formula(text)
-    assert A.states == n + 2                       # F (p0 & ...), ..., F (p299 & X p0), p0 | ..., true
+    assert A.number_of_states == n + 2                       # F (p0 & ...), ..., F (p299 & X p0), p0 | ..., true
     word = [f"p{i}" for i in range(n)]
     for w in (word + ["p0"], word, word[1:] + ["p0"], word[:100] + word[50:] + ["p0"],
               word + ["p1", "p0"], word + ["p1", "p299", "p0"]):
@@ -614,7 +614,7 @@ def test_reducing_by_entailment_keeps_the_language(monkeypatch):
         plain_full = build(text, alphabet, minimal=False)
         monkeypatch.setattr(entailment, "REDUCE_ABOVE", 1)
         reduced = build(text, alphabet)
-        assert reduced.states <= plain_full.states
+        assert reduced.number_of_states <= plain_full.number_of_states
         assert np.array_equal(reduced.delta, plain.delta) and reduced.accepting == plain.accepting
 
     check()
@@ -638,7 +638,7 @@ def test_state_limit_fails_fast_and_names_the_option():
     assert DEFAULT_MAX_STATES == 100_000
     with pytest.raises(AutomatonTooLarge, match="exceeds 7 states"):
         fsa_from_formula("F a & F b & F c", max_states=7)
-    assert fsa_from_formula("F a & F b & F c", max_states=8).states == 8
+    assert fsa_from_formula("F a & F b & F c", max_states=8).number_of_states == 8
     with pytest.raises(AutomatonTooLarge, match="exceeds 3 states"):
         fsa_from_formula("F a & F b", alphabet="powerset", max_states=3)
     with pytest.raises(AutomatonTooLarge, match="2\\^17 letters"):
@@ -681,6 +681,18 @@ def test_control_characters_never_reach_the_exports():
             fsa_from_formula(text)
         assert exc.value.position == pos
     A = fsa_from_formula("F a &\tF b")
-    assert A.states == 4
+    assert A.number_of_states == 4
     for out in (to_dot(A), to_hoa(A), format_table(A)):
         assert all(c.isprintable() or c == "\n" for c in out)
+
+
+def test_states_is_the_deprecated_name_of_number_of_states():
+    """One name for |Q_A| (as on T, P and C): ``number_of_states``; the old ``states``,
+    shown in the notebooks of 0.4, still reads it, with a DeprecationWarning."""
+    from quadlab.spec.buchi import buchi_from_formula
+
+    for aut in (fsa_from_formula("F a & F b", props=["a", "b"]), buchi_from_formula("G F a", props=["a", "b"])):
+        kind = type(aut).__name__
+        with pytest.warns(DeprecationWarning, match=f"{kind}.states is deprecated; use {kind}.number_of_states"):
+            old = aut.states
+        assert old == aut.number_of_states == aut.delta.shape[0] == len(aut.labels)

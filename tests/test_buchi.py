@@ -187,14 +187,14 @@ def test_formulas_outside_both_fragments_name_the_fragment_and_the_operator(text
 
 def test_vocabulary_and_formats():
     B = buchi_from_formula("G F a & G F b & G !c", props=["a", "b", "c"])
-    assert B.number_of_states == B.states and B.number_of_transitions == B.states * 3 and B.initial == 0
+    assert B.number_of_states == len(B.labels) == B.delta.shape[0] and B.number_of_transitions == B.number_of_states * 3 and B.initial == 0
     assert B.acceptance_name == "generalized-Buchi 2" and B.accepting == frozenset()
     assert B.sink is not None and B.labels[B.sink] == "false"
     data = to_json(B)
     assert data["acceptance"] == "generalized-Buchi 2" and len(data["transitions"]) == B.number_of_transitions
     assert json.loads(json.dumps(data)) == data
     dot = to_dot(B)
-    assert dot.startswith("digraph Buchi {") and "style=dashed" in dot and dot.count(" -> q") >= B.states
+    assert dot.startswith("digraph Buchi {") and "style=dashed" in dot and dot.count(" -> q") >= B.number_of_states
     table = format_table(B)
     assert "generalized-Buchi 2 acceptance" in table and "0: G F a; 1: G F b" in table
     one = parse_hoa(to_hoa(buchi_from_formula("G F a", ["a", "b"])))

@@ -155,7 +155,7 @@ def test_automaton_letters_merged_into_one_label_per_pair(fsa):
     loops = loop_guards(source)                 # self-loops are written inside their states, not on an edge
     edges = _dot_edges(source) + [(q, q, g) for q, g in loops.items()]
     assert loops and all(f"q{q} -> q{q}" not in source for q in loops)
-    pairs = {(q, int(t)) for q in range(fsa.states) for t in fsa.delta[q]}
+    pairs = {(q, int(t)) for q in range(fsa.number_of_states) for t in fsa.delta[q]}
     assert sorted((a, b) for a, b, _ in edges) == sorted(pairs)       # one edge per pair, none missing
     for q, t, label in edges:
         guard = label.replace("\\n", " ")

@@ -324,13 +324,13 @@ def team_prism(env, formula: str, team, sep: float, E, unit: float | None = None
                 upd = observe(i, targets[i]).replace(":(o", f":(x{i}'={ids.index(targets[i])})&(o")
                 lines.append(f"  [{label}] x{i}={ids.index(where[i])} -> {upd};")
         lines.append("endmodule")
-    lines += ["module mission", f"  q : [0..{A.states - 1}] init {A.initial};", "  ph : [0..2] init 2;",
+    lines += ["module mission", f"  q : [0..{A.number_of_states - 1}] init {A.initial};", "  ph : [0..2] init 2;",
               "  [start] ph=2 -> (ph'=1);"]
     lines += [f"  [{label}] ph=0 -> (ph'=1);" for label, *_ in moves]
     for combo in itertools.product(range(none + 1), repeat=len(team)):
         letter = _letter(names, [props[c] if c < none else None for c in combo], atoms)
         guard = " & ".join(f"o{i}={c}" for i, c in enumerate(combo))
-        for q in range(A.states):
+        for q in range(A.number_of_states):
             lines.append(f"  [] ph=1 & q={q} & {guard} -> (q'={A.step(q, letter)})&(ph'=0);")
     lines.append("endmodule")
     acc = " | ".join(f"q={q}" for q in sorted(A.accepting)) or "false"

@@ -121,7 +121,7 @@ def plot_automaton(fsa, ax=None, sink_edges=True, engine: str | None = None):
                 "a simpler matplotlib layout (apt-get install graphviz for the readable one)",
                 transform=ax.transAxes, fontsize=8, color="tab:red", va="top")
         ax.set_gid("matplotlib")
-    ax.set_title(f"automaton of {literal(fsa.formula)}: {fsa.states} states "
+    ax.set_title(f"automaton of {literal(fsa.formula)}: {fsa.number_of_states} states "
                  "(green: accepting, grey: rejecting sink, ↻: the letters that stay in a state)", fontsize=9)
     return ax
 
@@ -131,7 +131,7 @@ def _plot_automaton_matplotlib(fsa, ax, sink_edges):
 
     ax = _axes(ax, figsize=(11, 6))
     G = nx.DiGraph()
-    G.add_nodes_from(range(fsa.states))
+    G.add_nodes_from(range(fsa.number_of_states))
     text = {(q, t): guard for q, t, guard in dot_elements(fsa)[1]}
     G.add_edges_from(text)
     # layers by distance from the initial state, left to right; the sinks last

@@ -68,7 +68,7 @@ not in ``props`` are always false.
 Examples
 --------
 >>> A = fsa_from_formula("F (a & F b)")
->>> A.states, A.props, A.accepting
+>>> A.number_of_states, A.props, A.accepting
 (3, ('a', 'b'), frozenset({2}))
 >>> A.accepts(["b", "a", "a", "b"]), A.accepts(["b", "a"])
 (True, False)

@@ -211,9 +211,9 @@ def fsa_from_formula(formula: str | Formula, props: Iterable[str] | None = None,
     Examples
     --------
     >>> A = fsa_from_formula("X (a | b)", alphabet="powerset")
-    >>> A.states, [sorted(a) for a in A.alphabet], A.sink
+    >>> A.number_of_states, [sorted(a) for a in A.alphabet], A.sink
     (4, [[], ['a'], ['b'], ['a', 'b']], 2)
-    >>> fsa_from_formula("X (a | b)", acceptance="tight").states   # singleton: any word satisfies it
+    >>> fsa_from_formula("X (a | b)", acceptance="tight").number_of_states   # singleton: any word satisfies it
     1
     """
     if alphabet not in ALPHABETS:

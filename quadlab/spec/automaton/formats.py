@@ -129,8 +129,8 @@ def dot_elements(aut: Any, marks: Callable[[int], tuple[str, bool]] | None = Non
     ([(0, False), (1, True)], [(0, 1, 'a'), (0, 0, 'b'), (1, 1, 'true')])
     """
     mark = marks or (lambda q: ("", q in aut.accepting))
-    states = [DotState(q, aut.labels[q], *mark(q), q == aut.sink) for q in range(aut.states)]
-    edges = [(q, t, _guard(aut, js)) for q in range(aut.states) for t, js in _edges(aut, q)]
+    states = [DotState(q, aut.labels[q], *mark(q), q == aut.sink) for q in range(aut.number_of_states)]
+    edges = [(q, t, _guard(aut, js)) for q in range(aut.number_of_states) for t, js in _edges(aut, q)]
     return states, edges
 
 
@@ -207,11 +207,11 @@ def to_hoa(fsa: FSA) -> str:
     if fsa.alphabet_kind == "powerset":
         props.append("complete")
     out = ["HOA: v1", f"name: {_quote(fsa.formula)}", 'tool: "quadlab"',
-           f"States: {fsa.states}", f"Start: {fsa.initial}",
+           f"States: {fsa.number_of_states}", f"Start: {fsa.initial}",
            f"AP: {n_ap}" + "".join(" " + _quote(p) for p in fsa.props),
            "acc-name: Buchi", "Acceptance: 1 Inf(0)",
            "properties: " + " ".join(props), "--BODY--"]
-    for q in range(fsa.states):
+    for q in range(fsa.number_of_states):
         mark = " {0}" if q in fsa.accepting else ""
         out.append(f"State: {q} {_quote(fsa.labels[q])}{mark}")
         for j, t in enumerate(fsa.delta[q].tolist()):
@@ -231,12 +231,12 @@ def to_json(fsa: FSA) -> dict:
     """
     letters = [[p for p in fsa.props if p in a] for a in fsa.alphabet]
     return {
-        "states": fsa.states,
+        "states": fsa.number_of_states,
         "initial": fsa.initial,
         "accepting": sorted(fsa.accepting),
         "props": list(fsa.props),
         "transitions": [{"from": q, "letter": list(letters[j]), "to": int(t)}
-                        for q in range(fsa.states)
+                        for q in range(fsa.number_of_states)
                         for j, t in enumerate(fsa.delta[q].tolist())],
     }
 
@@ -250,7 +250,7 @@ def format_table(fsa: FSA, max_columns: int = 16) -> str:
     """
     kind = fsa.alphabet_kind
     head = (f"FSA for {printable(fsa.formula)}  [{fsa.acceptance} acceptance, {kind} alphabet, "
-            f"{fsa.states} state{'s' if fsa.states != 1 else ''}]")
+            f"{fsa.number_of_states} state{'s' if fsa.number_of_states != 1 else ''}]")
     sink = fsa.sink
 
     def name(q: int) -> str:
@@ -258,20 +258,20 @@ def format_table(fsa: FSA, max_columns: int = 16) -> str:
         mark += "*" if q in fsa.accepting else ("x" if q == sink else " ")
         return f"{mark} {q}"
 
-    names = [name(q) for q in range(fsa.states)]
+    names = [name(q) for q in range(fsa.number_of_states)]
     w0 = max([len("state")] + [len(s) for s in names])
     lines = [head]
     if len(fsa.alphabet) <= max_columns:
         cols = [fsa.letter_text(j) for j in range(len(fsa.alphabet))]
-        width = [max(len(c), len(str(fsa.states - 1))) for c in cols]
+        width = [max(len(c), len(str(fsa.number_of_states - 1))) for c in cols]
         lines.append("  ".join(["state".ljust(w0)] + [c.rjust(w) for c, w in zip(cols, width)]
                                + [" formula"]))
-        for q in range(fsa.states):
+        for q in range(fsa.number_of_states):
             cells = [str(t).rjust(w) for t, w in zip(fsa.delta[q].tolist(), width)]
             lines.append("  ".join([names[q].ljust(w0)] + cells + [" " + fsa.labels[q]]))
     else:
         lines.append(f"{'state'.ljust(w0)}  formula, then one line per successor: guard -> state")
-        for q in range(fsa.states):
+        for q in range(fsa.number_of_states):
             lines.append(f"{names[q].ljust(w0)}  {fsa.labels[q]}")
             for t, js in _edges(fsa, q):
                 lines.append(f"{'':{w0}}    {_guard(fsa, js)} -> {t}")

@@ -8,6 +8,7 @@ letter, the run on a word, acceptance, and the rejecting sink.
 """
 from __future__ import annotations
 
+import warnings
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from functools import cached_property
@@ -33,16 +34,17 @@ class FSA:
 
     Attributes
     ----------
-    states : int
-        Number of states; states are ``0 .. states-1`` (also ``number_of_states``;
-        ``number_of_transitions`` is ``states * len(alphabet)``).
+    number_of_states : int
+        ``|Q_A|``; the states are ``0 .. number_of_states-1``
+        (``number_of_transitions`` is ``number_of_states * len(alphabet)``).
+        ``states`` is its deprecated old name (a ``DeprecationWarning``).
     initial : int
         The initial state (0 for automata built here).
     props : tuple of str
         Atomic propositions ``Pi``.
     alphabet : tuple of frozenset of str
         The letters ``Sigma_A`` (sets of true propositions), in column order.
-    delta : numpy.ndarray of int, shape (states, len(alphabet))
+    delta : numpy.ndarray of int, shape (number_of_states, len(alphabet))
         ``delta[q, j]`` is the successor of ``q`` on ``alphabet[j]``
         (read-only).
     accepting : frozenset of int
@@ -66,7 +68,7 @@ class FSA:
     ([0, 0, 0, 1], 2, 2)
     """
 
-    states: int
+    number_of_states: int  # |Q_A|
     initial: int
     props: tuple[str, ...]
     alphabet: tuple[frozenset[str], ...]
@@ -86,24 +88,24 @@ class FSA:
                 raise ValueError(f"delta must be an integer array, got dtype {delta.dtype}")
             delta = np.array(delta, dtype=np.int64)     # private copy, frozen below
         if delta.size == 0:
-            delta = delta.reshape(self.states, len(self.alphabet))
+            delta = delta.reshape(self.number_of_states, len(self.alphabet))
         set_ = object.__setattr__
-        set_(self, "states", int(self.states))
+        set_(self, "number_of_states", int(self.number_of_states))
         set_(self, "initial", int(self.initial))
         set_(self, "props", tuple(self.props))
         set_(self, "alphabet", tuple(frozenset(a) for a in self.alphabet))
         set_(self, "accepting", frozenset(int(q) for q in self.accepting))
         set_(self, "labels", tuple(self.labels))
-        if delta.shape != (self.states, len(self.alphabet)):
+        if delta.shape != (self.number_of_states, len(self.alphabet)):
             raise ValueError(f"delta has shape {delta.shape}, expected "
-                             f"{(self.states, len(self.alphabet))}")
-        if delta.size and (delta.min() < 0 or delta.max() >= self.states):
+                             f"{(self.number_of_states, len(self.alphabet))}")
+        if delta.size and (delta.min() < 0 or delta.max() >= self.number_of_states):
             raise ValueError("delta contains a state outside 0..states-1")
-        if not 0 <= self.initial < self.states:
-            raise ValueError(f"initial state {self.initial} outside 0..{self.states - 1}")
-        if any(not 0 <= q < self.states for q in self.accepting):
+        if not 0 <= self.initial < self.number_of_states:
+            raise ValueError(f"initial state {self.initial} outside 0..{self.number_of_states - 1}")
+        if any(not 0 <= q < self.number_of_states for q in self.accepting):
             raise ValueError("accepting contains a state outside 0..states-1")
-        if len(self.labels) != self.states:
+        if len(self.labels) != self.number_of_states:
             raise ValueError("labels must have one entry per state")
         if self.acceptance not in ACCEPTANCE_MODES:
             raise ValueError(f"acceptance must be one of {ACCEPTANCE_MODES}")
@@ -114,32 +116,32 @@ class FSA:
     def __eq__(self, other):
         if not isinstance(other, FSA):
             return NotImplemented
-        return (self.states == other.states and self.initial == other.initial
+        return (self.number_of_states == other.number_of_states and self.initial == other.initial
                 and self.props == other.props and self.alphabet == other.alphabet
                 and self.accepting == other.accepting and self.formula == other.formula
                 and self.acceptance == other.acceptance and self.labels == other.labels
                 and np.array_equal(self.delta, other.delta))
 
     def __hash__(self):
-        return hash((self.states, self.initial, self.props, self.alphabet, self.accepting,
+        return hash((self.number_of_states, self.initial, self.props, self.alphabet, self.accepting,
                      self.formula, self.acceptance, self.delta.tobytes()))
 
     def __repr__(self):
-        return (f"FSA(formula={self.formula!r}, states={self.states}, "
+        return (f"FSA(formula={self.formula!r}, states={self.number_of_states}, "
                 f"accepting={sorted(self.accepting)}, props={self.props!r}, "
                 f"alphabet={self.alphabet_kind!r} ({len(self.alphabet)} letters), "
                 f"acceptance={self.acceptance!r})")
 
     # -- the vocabulary of T, P and C ------------------------------------------
     @property
-    def number_of_states(self) -> int:
-        """``|Q_A|`` (the field ``states``)."""
-        return self.states
+    def states(self) -> int:
+        """Deprecated: :attr:`number_of_states`, the one name of ``|Q_A|`` (as on ``T``, ``P`` and ``C``)."""
+        return _deprecated_states(self)
 
     @property
     def number_of_transitions(self) -> int:
         """``|Q_A| x |Sigma_A|``: the automaton is complete, one transition per state and letter."""
-        return self.states * len(self.alphabet)
+        return self.number_of_states * len(self.alphabet)
 
     # -- letters -------------------------------------------------------------
     @cached_property
@@ -201,8 +203,8 @@ class FSA:
     # -- running -------------------------------------------------------------
     def step(self, q: int, letter: str | Iterable[str]) -> int:
         """``delta_A(q, letter)``."""
-        if not 0 <= q < self.states:
-            raise ValueError(f"state {q} outside 0..{self.states - 1}")
+        if not 0 <= q < self.number_of_states:
+            raise ValueError(f"state {q} outside 0..{self.number_of_states - 1}")
         return int(self.delta[q, self.letter_index(letter)])
 
     def run(self, word: Iterable) -> list[int]:
@@ -227,11 +229,18 @@ class FSA:
     @cached_property
     def sink(self) -> int | None:
         """The rejecting sink (non-accepting, every letter loops), or ``None``."""
-        loops = np.all(self.delta == np.arange(self.states)[:, None], axis=1)
+        loops = np.all(self.delta == np.arange(self.number_of_states)[:, None], axis=1)
         for q in np.nonzero(loops)[0]:
             if int(q) not in self.accepting:
                 return int(q)
         return None
+
+
+def _deprecated_states(automaton) -> int:
+    """``automaton.states``, the old name of ``number_of_states`` (the FSA's and the Büchi automaton's)."""
+    kind = type(automaton).__name__
+    warnings.warn(f"{kind}.states is deprecated; use {kind}.number_of_states", DeprecationWarning, stacklevel=3)
+    return automaton.number_of_states
 
 
 def powerset_letters(props: Sequence[str]) -> tuple[frozenset[str], ...]:

@@ -87,7 +87,7 @@ def minimize(fsa: FSA) -> FSA:
     --------
     >>> from quadlab.spec.automaton import fsa_from_formula
     >>> A = fsa_from_formula("X X a | X (b U a)", props=["a", "b"], minimal=False)
-    >>> A.states, A.labels       # over the letters {a}, {b}: X a | b U a accepts as b U a
+    >>> A.number_of_states, A.labels       # over the letters {a}, {b}: X a | b U a accepts as b U a
     (4, ('X (b U a) | X X a', 'X a | b U a', 'true', 'b U a'))
     >>> minimize(A).labels
     ('X (b U a) | X X a', 'b U a', 'true')
@@ -97,21 +97,21 @@ def minimize(fsa: FSA) -> FSA:
 
 def minimize_reachable(fsa: FSA) -> FSA:
     """:func:`minimize` for an automaton whose states are all reachable."""
-    acc = np.zeros(fsa.states, dtype=bool)
+    acc = np.zeros(fsa.number_of_states, dtype=bool)
     acc[list(fsa.accepting)] = True
     cls = _moore(fsa.delta, acc)
     n = int(cls.max()) + 1
-    if n == fsa.states:                                   # already minimal
+    if n == fsa.number_of_states:                                   # already minimal
         return renumber(fsa)
     first = np.full(n, -1, dtype=np.int64)                # earliest member of each class
     label = [""] * n                                      # shortest label in each class
-    for q in range(fsa.states - 1, -1, -1):
+    for q in range(fsa.number_of_states - 1, -1, -1):
         c = int(cls[q])
         first[c] = q
         text = fsa.labels[q]
         if not label[c] or len(text) <= len(label[c]):
             label[c] = text
-    quotient = replace(fsa, states=n, initial=int(cls[fsa.initial]),
+    quotient = replace(fsa, number_of_states=n, initial=int(cls[fsa.initial]),
                        delta=frozen_table(cls[fsa.delta[first]]),
                        accepting=frozenset(c for c in range(n) if acc[first[c]]),
                        labels=tuple(label))
@@ -121,11 +121,11 @@ def minimize_reachable(fsa: FSA) -> FSA:
 def renumber(fsa: FSA) -> FSA:
     """The reachable part of ``fsa`` with states in BFS order (initial state 0)."""
     order, new = _bfs_order(fsa.delta, fsa.initial)
-    if len(order) == fsa.states and np.array_equal(order, np.arange(fsa.states)):
+    if len(order) == fsa.number_of_states and np.array_equal(order, np.arange(fsa.number_of_states)):
         return fsa                                        # already in BFS order
     return replace(
         fsa,
-        states=len(order),
+        number_of_states=len(order),
         initial=0,
         delta=frozen_table(new[fsa.delta[order]]),
         accepting=frozenset(int(new[q]) for q in fsa.accepting if new[q] >= 0),
@@ -150,7 +150,7 @@ def make_tight(fsa: FSA) -> FSA:
     >>> A.accepts(["a"]), make_tight(A).accepts(["a"])
     (False, True)
     """
-    n = fsa.states
+    n = fsa.number_of_states
     acc = np.zeros(n, dtype=bool)
     acc[list(fsa.accepting)] = True
     if fsa.delta.shape[1] == 0:                        # no letters, no infinite paths

@@ -51,14 +51,14 @@ class BuchiAutomaton:
     """A complete deterministic automaton with state-based generalised Büchi acceptance.
 
     The vocabulary is the co-safe automaton's (:class:`quadlab.spec.automaton.FSA`):
-    ``states`` (= ``number_of_states``), ``initial``, ``props``, ``alphabet``,
+    ``number_of_states`` (``states``: its deprecated old name), ``initial``, ``props``, ``alphabet``,
     ``delta``, ``labels``, ``formula``; plus ``acceptance_sets`` (tuple of
     frozensets of states) and ``set_names`` (what each set means).  No state ends
     the mission, so ``accepting`` is empty: the product built from it has no
     final state.
     """
 
-    states: int
+    number_of_states: int
     initial: int
     props: tuple[str, ...]
     alphabet: tuple[frozenset[str], ...]
@@ -71,8 +71,8 @@ class BuchiAutomaton:
 
     def __post_init__(self):
         delta = frozen_table(np.asarray(self.delta, dtype=np.int64))
-        if delta.shape != (self.states, len(self.alphabet)):
-            raise ValueError(f"delta has shape {delta.shape}, expected {(self.states, len(self.alphabet))}")
+        if delta.shape != (self.number_of_states, len(self.alphabet)):
+            raise ValueError(f"delta has shape {delta.shape}, expected {(self.number_of_states, len(self.alphabet))}")
         if len(self.set_names) != len(self.acceptance_sets) or not self.acceptance_sets:
             raise ValueError("one name per acceptance set, and at least one set")
         object.__setattr__(self, "delta", delta)
@@ -96,14 +96,12 @@ class BuchiAutomaton:
         """The states on ``word``, the initial first."""
         return FSA.run(self, word)  # type: ignore[arg-type]
 
-    @property
-    def number_of_states(self) -> int:
-        return self.states
+    states = FSA.__dict__["states"]  # deprecated: number_of_states
 
     @property
     def number_of_transitions(self) -> int:
         """States x letters, as the co-safe automaton counts them."""
-        return self.states * len(self.alphabet)
+        return self.number_of_states * len(self.alphabet)
 
     @property
     def accepting(self) -> frozenset[int]:
@@ -119,7 +117,7 @@ class BuchiAutomaton:
     @cached_property
     def acceptance_mask(self) -> np.ndarray:
         """``mask[i, q]``: state ``q`` is in acceptance set ``i`` (read-only)."""
-        m = np.zeros((len(self.acceptance_sets), self.states), dtype=bool)
+        m = np.zeros((len(self.acceptance_sets), self.number_of_states), dtype=bool)
         for i, s in enumerate(self.acceptance_sets):
             m[i, sorted(s)] = True
         m.setflags(write=False)
@@ -145,7 +143,7 @@ class BuchiAutomaton:
         return all(cycle & s for s in self.acceptance_sets)
 
     def __repr__(self):
-        return (f"BuchiAutomaton(formula={self.formula!r}, states={self.states}, "
+        return (f"BuchiAutomaton(formula={self.formula!r}, states={self.number_of_states}, "
                 f"acceptance={self.acceptance_name!r}, props={self.props!r})")
 
 

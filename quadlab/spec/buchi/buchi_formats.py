@@ -48,10 +48,10 @@ def to_hoa(B: BuchiAutomaton) -> str:
     props = ["trans-labels", "explicit-labels", "state-acc", "deterministic"]
     if B.alphabet_kind == "powerset":
         props.append("complete")
-    out = ["HOA: v1", f"name: {_quote(B.formula)}", 'tool: "quadlab"', f"States: {B.states}", f"Start: {B.initial}",
+    out = ["HOA: v1", f"name: {_quote(B.formula)}", 'tool: "quadlab"', f"States: {B.number_of_states}", f"Start: {B.initial}",
            f"AP: {n_ap}" + "".join(" " + _quote(p) for p in B.props), f"acc-name: {B.acceptance_name}",
            f"Acceptance: {k} " + "&".join(f"Inf({i})" for i in range(k)), "properties: " + " ".join(props), "--BODY--"]
-    for q in range(B.states):
+    for q in range(B.number_of_states):
         marks = _marks(B, q)
         mark = (" {" + " ".join(map(str, marks)) + "}") if marks else ""
         out.append(f"State: {q} {_quote(B.labels[q])}{mark}")
@@ -64,14 +64,14 @@ def to_json(B: BuchiAutomaton) -> dict:
     """Plain data: one transition per state and letter, and the acceptance sets."""
     letters = [[p for p in B.props if p in a] for a in B.alphabet]
     return {
-        "states": B.states,
+        "states": B.number_of_states,
         "initial": B.initial,
         "acceptance": B.acceptance_name,
         "acceptance_sets": [sorted(s) for s in B.acceptance_sets],
         "acceptance_set_names": list(B.set_names),
         "props": list(B.props),
         "transitions": [{"from": q, "letter": letters[j], "to": int(t)}
-                        for q in range(B.states) for j, t in enumerate(B.delta[q].tolist())],
+                        for q in range(B.number_of_states) for j, t in enumerate(B.delta[q].tolist())],
     }
 
 
@@ -88,23 +88,23 @@ def format_table(B: BuchiAutomaton, max_columns: int = 16) -> str:
     """A transition table for the terminal (``>`` initial, ``x`` the rejecting sink,
     ``{i,..}`` the acceptance sets of each state)."""
     head = (f"Büchi automaton for {printable(B.formula)}  [{B.acceptance_name} acceptance, {B.alphabet_kind} alphabet, "
-            f"{B.states} state{'s' if B.states != 1 else ''}]")
-    names = [(">" if q == B.initial else " ") + ("x" if q == B.sink else " ") + f" {q}" for q in range(B.states)]
-    sets = ["{" + ",".join(map(str, _marks(B, q))) + "}" for q in range(B.states)]
+            f"{B.number_of_states} state{'s' if B.number_of_states != 1 else ''}]")
+    names = [(">" if q == B.initial else " ") + ("x" if q == B.sink else " ") + f" {q}" for q in range(B.number_of_states)]
+    sets = ["{" + ",".join(map(str, _marks(B, q))) + "}" for q in range(B.number_of_states)]
     w0 = max([len("state")] + [len(s) for s in names])
     w1 = max([len("sets")] + [len(s) for s in sets])
     lines = [head]
     if len(B.alphabet) <= max_columns:
         cols = [B.letter_text(j) for j in range(len(B.alphabet))]
-        width = [max(len(c), len(str(B.states - 1))) for c in cols]
+        width = [max(len(c), len(str(B.number_of_states - 1))) for c in cols]
         lines.append("  ".join(["state".ljust(w0), "sets".ljust(w1)] + [c.rjust(w) for c, w in zip(cols, width)]
                                + [" waiting for"]))
-        for q in range(B.states):
+        for q in range(B.number_of_states):
             cells = [str(t).rjust(w) for t, w in zip(B.delta[q].tolist(), width)]
             lines.append("  ".join([names[q].ljust(w0), sets[q].ljust(w1)] + cells + [" " + B.labels[q]]))
     else:
         lines.append(f"{'state'.ljust(w0)}  {'sets'.ljust(w1)}  waiting for, then one line per successor: guard -> state")
-        for q in range(B.states):
+        for q in range(B.number_of_states):
             lines.append(f"{names[q].ljust(w0)}  {sets[q].ljust(w1)}  {B.labels[q]}")
             lines += [f"{'':{w0}}    {_guard(B, js)} -> {t}" for t, js in _edges(B, q)]  # type: ignore[arg-type]
     lines.append("acceptance sets: " + "; ".join(f"{i}: {printable(s)}" for i, s in enumerate(B.set_names)))
