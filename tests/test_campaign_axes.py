@@ -124,9 +124,6 @@ CITY = "{generate: city, regions: 8, obstacles: 2}"
      "spec.yaml: cycles: missions (file: environment surveillance's mission 'base & X("),
     (f'environments: [{SURVEILLANCE}]\nmissions: ["F rwd1", "G F rwd3"]\n',
      "spec.yaml: missions[1] 'G F rwd3' is persistent (its flights never end): give cycles"),
-    # a team of two or more flies co-safe missions only
-    (f'environments: [{SURVEILLANCE}]\nmissions: ["G F rwd3"]\ncycles: [1]\nteam: ["q1@r5", "q1@r5,q2@r3"]\n',
-     "spec.yaml: team 'q1@r5,q2@r3' with missions[0] 'G F rwd3': a team of two or more flies co-safe missions only"),
 ])
 def test_teams_and_cycles_are_checked_against_every_environment_before_anything_runs(tmp_path, capsys, body, message):
     if "sensing" in body:
@@ -141,6 +138,13 @@ def test_teams_and_cycles_are_checked_against_every_environment_before_anything_
     with pytest.raises(CampaignSpecError):
         run_campaign(p, out)
     assert not out.exists()
+
+
+def test_a_persistent_mission_flies_for_a_team_of_two_with_its_cycles(tmp_path):
+    spec = spec_of(missions=[PERSISTENT], cycles=[1, 2], team=["q1@r5", "q1@r5,q2@r3"])
+    rows = prepare(spec, tmp_path / "o").rows
+    assert sorted((r["team"], r["cycles"]) for r in rows) == [("q1@r5", 1), ("q1@r5", 2), ("q1@r5,q2@r3", 1),
+                                                              ("q1@r5,q2@r3", 2)]
 
 
 def test_a_formula_in_neither_class_is_left_to_its_rows_as_without_the_axes(tmp_path):

@@ -115,7 +115,10 @@ def test_hostile_missions_never_run_in_the_persistent_team_exports(tmp_path):
                           s.control_automaton, prefix="pt")
 
 
-def test_simulate_refuses_a_persistent_team_in_one_line(cli, tmp_path):
+def test_simulate_takes_a_persistent_team_declared_in_the_file(cli, tmp_path):
+    """Flown as --team flies it (tests/test_team_cycles.py): its scripted rounds are
+    checked against the cycles before anything flies."""
+    pytest.importorskip("pydrake")  # the team flight's option checks live with the team loop
     import yaml
 
     d = yaml.safe_load(open(SURVEILLANCE))
@@ -123,8 +126,8 @@ def test_simulate_refuses_a_persistent_team_in_one_line(cli, tmp_path):
     d["mission"] = MISSION
     path = tmp_path / "team.yaml"
     path.write_text(yaml.safe_dump(d))
-    one_line_error(cli("simulate", path, "--cycles", "2"), "a team of 2 quadrotors is synthesised and run",
-                   "not flown in Drake yet")
+    one_line_error(cli("simulate", path, "--cycles", "2", "--observe", "q1=base,q2=rwd3/q1=rwd1"), "--observe",
+                   "ran out before pi was shown 2 times")
 
 
 def test_an_unrealizable_team_mission_shows_the_counter_strategy_in_the_teams_words(cli, tmp_path):

@@ -79,7 +79,3 @@ def check_cycles(spec: CampaignSpec, missions: dict) -> None:
             if cycles is None and persistent:
                 raise CampaignSpecError(f"{spec.source}: {named} is persistent (its flights never end): give cycles, "
                                         "e.g. cycles: [3] (how many times its optimising proposition is shown)")
-            teams = [t for t in spec.axis("team") or () if "," in t]
-            if persistent and teams:
-                raise CampaignSpecError(f"{spec.source}: team {teams[0]!r} with {named}: a team of two or more flies "
-                                        "co-safe missions only (a persistent team is synthesised and run, not flown)")

@@ -105,23 +105,26 @@ def flight_config_from_args(args):
         fidelity=args.fidelity, sensing=args.sensing, **camera)
 
 
-def team_flight_config(s, args, config):
+def team_flight_config(s, args, config, limit=None):
     """A team's flight: its options checked and ``--observe``'s rounds (``q1=base,q2=rwd3/q1=rwd2/...``)
-    turned into the projector's visit order (round after round, the arriving vehicles in team order)."""
+    turned into the projector's visit order (round after round, the arriving vehicles in team order).
+    ``limit``: a persistent team's flight of N cycles (its rounds are checked against it)."""
     from quadlab.simulation.team_loop import check_team_config
 
-    if args.cycles is not None:
-        raise UsageError("--cycles: a team of two or more flies co-safe missions only")
-    refuse_unguaranteed(s, "nothing to fly")
-    refuse_unflyable(s)
+    if limit is None:
+        refuse_unguaranteed(s, "nothing to fly")
+        refuse_unflyable(s)
     check_team_config(config)
     if args.observe is None:
         return config
     if "=" not in args.observe:
         raise UsageError(f"--observe: a team of {len(s.team)} reads rounds VEHICLE=PROPERTY,.../..., got {args.observe!r}")
     rounds = parse_rounds(args.observe)
-    C = s.control_automaton
+    C = s.control_automaton if limit is None else limit.team
     try:
+        if limit is not None:  # the cycles' own checks: ran out, left over
+            limit.run(rounds)
+            return _visits(config, C, rounds)
         run = C.run(rounds)
     except InputError as exc:
         raise UsageError(f"--observe: {exc}") from None
@@ -130,6 +133,11 @@ def team_flight_config(s, args, config):
                          f"{len(rounds) - len(run.rounds)} more given")
     if not run.accepted:
         raise UsageError(f"--observe: the {len(rounds)} rounds run out before the mission is accepted")
+    return _visits(config, C, rounds)
+
+
+def _visits(config, C, rounds):
+    """``config`` with the projector showing ``rounds`` in visit order (the arriving vehicles in team order)."""
     visits = tuple(rnd[v] for rnd in rounds for v in C.vehicles if v in rnd)
     return dataclasses.replace(config, projector=ProjectorConfig("observe", visits))
 
@@ -158,20 +166,21 @@ def cmd_simulate(args) -> int:
     env = load_environment_from_args(args)
     s = synthesize_from_args(args, env=env)  # with --sensing camera: against what the camera reports
     C, limit = s.control_automaton, None
-    if is_team(s):  # two or more vehicles in one diagram
-        config = team_flight_config(s, args, config)
-    elif s.mission_class == PERSISTENT:
+    if s.mission_class == PERSISTENT:
         C = limit = persistent_commands.cycle_limit(s, args.cycles)
     elif args.cycles is not None:
         raise UsageError("--cycles: applies to persistent missions (runs that never end); this mission is co-safe")
-    else:
+    elif not is_team(s):
         refuse_unflyable(s)
-    if not is_team(s) and args.observe is not None and "=" in args.observe:  # a team of one's rounds
+    team = is_team(s) or (limit is not None and limit.team is not None)
+    if team:  # two or more vehicles in one diagram
+        config = team_flight_config(s, args, config, limit)
+    if not team and args.observe is not None and "=" in args.observe:  # a team of one's rounds
         config = dataclasses.replace(config, projector=ProjectorConfig("observe", tuple(one_vehicle_rounds(args.observe, s))))
     # the flight's floor shows the file's properties; the policy reads the camera
     res = simulate(env, s.graph, C, config, meshcat_host=args.meshcat_host)
     if args.html and res.html:
-        write_text(args.html, _team_page(env, res) if is_team(s) else res.html)
+        write_text(args.html, _team_page(env, res) if team else res.html)
     out = res.to_dict()
     if limit is not None:
         out["gaps"] = [round(g, 9) for g in limit.last_run.gaps] if limit.last_run is not None else []

@@ -37,7 +37,7 @@ from quadlab.objectives.minmax import TIE
 from quadlab.spec.scltl import holds_on_letter
 
 __all__ = ["CycleLimit", "CycleRun", "PersistentControlAutomaton", "PersistentRun", "PersistentVerification",
-           "verify_persistent"]
+           "TeamCycleRun", "verify_persistent"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -385,37 +385,66 @@ class PersistentRun(RunRecord):
 class CycleLimit:
     """``C`` seen by the closed loop as a mission that ends after ``cycles`` pi-visits
     after the start: its runs return no next region once pi has been shown that
-    many times (and are then ``accepted``).  ``last_run`` is the run started last."""
+    many times (and are then ``accepted``).  ``last_run`` is the run started last.
+
+    A team's machine (``C.team``, two or more vehicles) is flown round by round: its
+    runs are :class:`TeamCycleRun`, with the interface of the team flight's run, and
+    the limit names the team (``team``, ``vehicles``, ``initial_regions``) as a co-safe
+    :class:`~quadlab.controller.team_control.TeamControlAutomaton` does."""
 
     def __init__(self, C: PersistentControlAutomaton, cycles: int):
         if C.pi is None:
             raise InputError("cycles: the mission has no recurrence conjunct G F g whose visits could be counted")
         if isinstance(cycles, bool) or not isinstance(cycles, int) or cycles < 1:
             raise InputError(f"cycles: expected a positive whole number, got {cycles!r}")
-        if C.team is not None:  # the team loop flies co-safe rounds only
-            raise InputError(f"a team of {len(C.team.vehicles)} quadrotors is synthesised and run on a persistent "
-                             "mission (quadlab synthesize/run), but not flown in Drake yet; fly a team of one")
         self.machine, self.cycles = C, cycles
         self.initial_region = C.initial_region
-        self.last_run: CycleRun | None = None
+        self.last_run: CycleRun | TeamCycleRun | None = None
+
+    @property
+    def team(self) -> Any:
+        """The team's :class:`~quadlab.controller.team_control.TeamControlAutomaton` (None: one vehicle)."""
+        return self.machine.team
+
+    @property
+    def vehicles(self) -> tuple[str, ...]:
+        """A team's vehicles, in team order (a team's limit only)."""
+        return tuple(self.team.vehicles)
+
+    @property
+    def initial_regions(self) -> dict[str, str]:
+        """A team's initial region per vehicle (a team's limit only)."""
+        return dict(self.team.initial_regions)
 
     def possible_observations(self, region: str) -> tuple[str, ...]:
         return self.machine.possible_observations(region)
 
-    def start(self) -> CycleRun:
-        self.last_run = CycleRun(self, self.machine.start())
+    def start(self) -> Any:
+        """A fresh run: a :class:`CycleRun` (one vehicle) or a :class:`TeamCycleRun` (a team)."""
+        inner = self.machine.start()
+        self.last_run = CycleRun(self, inner) if self.team is None else TeamCycleRun(self, inner)
         return self.last_run
 
-    def run(self, observations: Sequence[str]) -> CycleRun:
-        """Play scripted observations until pi has been shown ``cycles`` times after the start."""
+    def counts(self, observation: Any, first: bool) -> bool:
+        """Whether an observation (a team's: a round's, VEHICLE: PROPERTY) is one of the
+        counted pi-visits: pi holds on its letter and it is not the start's."""
+        return not first and holds_on_letter(self.machine.pi, self.machine.letter(observation))
+
+    def run(self, observations: Sequence[Any]) -> Any:
+        """Play scripted observations (a team's: rounds, VEHICLE: PROPERTY mappings) until pi
+        has been shown ``cycles`` times after the start."""
         run = self.start()
         for k, obs in enumerate(observations):
-            if run.region is None:
+            if run.ended:
                 raise ObservationError(f"the {self.cycles} cycles were flown after {k} observations; "
                                        f"{len(observations) - k} left over")
-            run.step(run.region, obs)
-        if run.region is not None:
-            raise ObservationError(f"the {len(observations)} observations ran out at {run.region} before pi was shown "
+            if self.team is None:
+                run.step(run.region, obs)
+            else:
+                run.step(obs)
+        if not run.ended:
+            at = f" at {run.region}" if self.team is None else ""
+            raise ObservationError(f"the {len(observations)} observations ran out{at} before pi was shown "
                                    f"{self.cycles} times after the start")
         return run
 
@@ -446,12 +475,79 @@ class CycleRun:
     def region(self) -> str | None:
         return None if self.accepted else self.inner.region
 
+    @property
+    def ended(self) -> bool:
+        """No next region: the cycles are flown (or the policy has no move)."""
+        return self.region is None
+
     def step(self, region: str, observation: str) -> str | None:
         first = not self.inner.observations
         nxt = self.inner.step(region, observation)
-        if not first and holds_on_letter(self.limit.machine.pi, observation):
-            self.shown += 1
+        self.shown += self.limit.counts(observation, first)
         return None if self.accepted else nxt
 
     def worst_observation(self, region: str) -> str:
         return self.limit.machine.worst_observation(self.inner, region)
+
+
+class TeamCycleRun:
+    """A team's :class:`PersistentRun` that ends after the limit's number of cycles, fed one
+    round at a time: the interface of the team flight's run
+    (:class:`~quadlab.simulation.team_supervisor.TeamFlightRun`).
+
+    Attributes
+    ----------
+    where : dict, each vehicle's region at the end of the current round.
+    arriving : list of str, the vehicles that observe in the current round (round 1: every vehicle).
+    rounds : list of dict, per round played ``{vehicle: (region, observation or None)}``.
+    """
+
+    def __init__(self, limit: CycleLimit, inner: PersistentRun):
+        self.limit, self.inner, self.shown = limit, inner, 0
+        self.where = limit.initial_regions
+        self.arriving = list(limit.vehicles)
+        self.rounds: list[dict] = []
+        self.ended = False
+
+    @property
+    def observations(self) -> list[dict]:
+        return self.inner.observations
+
+    @property
+    def gaps(self) -> list[float]:
+        return self.inner.gaps
+
+    @property
+    def accepted(self) -> bool:
+        return self.shown >= self.limit.cycles
+
+    def worst_observation(self, region: str) -> str:
+        """What the adversary shows at ``region`` in the current round: its part of the
+        machine's worst round (:meth:`PersistentControlAutomaton.worst_round`)."""
+        from quadlab.controller.team_control import parse_round_key
+
+        worst = parse_round_key(self.limit.machine.worst_round(self.inner.state))
+        for v in self.arriving:
+            if self.where[v] == region and v in worst:
+                return worst[v]
+        raise ObservationError(f"no vehicle of the team arrives at {region} in round {len(self.rounds) + 1}")
+
+    def step(self, observations: Mapping[str, str]) -> dict[str, str | None] | None:
+        """Play the current round with ``observations`` (one per arriving vehicle); return
+        the next round's move per vehicle (None: hold), or None at the end."""
+        from quadlab.controller.team_control import round_key
+
+        team, what = self.limit.team, f"round {len(self.rounds) + 1}"
+        if self.ended:
+            raise ObservationError(f"{what}: the flight has ended")
+        team._check(observations, self.where, self.arriving, what)
+        first = not self.inner.observations
+        move = self.inner.step_round(round_key(observations, team.vehicles))
+        self.rounds.append({v: (self.where[v], observations.get(v)) for v in team.vehicles})
+        self.shown += self.limit.counts(dict(observations), first)
+        if self.accepted or move is None:
+            self.ended = True
+            return None
+        self.arriving = [v for v in team.vehicles if move[v] is not None]
+        self.where = {v: move[v] or self.where[v] for v in team.vehicles}
+        return move

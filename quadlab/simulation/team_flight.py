@@ -38,10 +38,14 @@ __all__ = ["TeamSimulationResult", "is_team_automaton", "simulate_team", "team_d
 
 
 def is_team_automaton(C) -> bool:
-    """A team control automaton of two or more vehicles (a team of one flies today's single loop)."""
+    """A team control automaton of two or more vehicles, or a persistent team's flight of N
+    cycles (:class:`~quadlab.controller.persistent_control.CycleLimit`); a team of one flies
+    today's single loop."""
+    from quadlab.controller.persistent_control import CycleLimit
     from quadlab.controller.team_control import TeamControlAutomaton
 
-    return isinstance(C, TeamControlAutomaton) and len(C.vehicles) >= 2
+    team = C.team if isinstance(C, CycleLimit) else C
+    return isinstance(team, TeamControlAutomaton) and len(team.vehicles) >= 2
 
 
 @dataclass

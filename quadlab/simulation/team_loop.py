@@ -23,7 +23,7 @@ from quadlab.simulation.config import FlightConfigError
 from quadlab.simulation.flight_config import FAST_RATES, FlightConfig
 from quadlab.simulation.loop import _gust_source, add_exact_tracking, start_meshcat
 from quadlab.simulation.projector import Projector, add_projector
-from quadlab.simulation.team_supervisor import TeamFlightRun, TeamSupervisor
+from quadlab.simulation.team_supervisor import TeamFlightRun, TeamSupervisor, team_flight_run
 from quadlab.simulation.trajectory import add_plan_source, vertical_plan
 
 __all__ = ["TeamLoop", "build_team_loop", "check_team_config", "vehicle_seed"]
@@ -64,7 +64,8 @@ def vehicle_seed(seed: int, i: int) -> int:
 
 def build_team_loop(env, E, C, config: FlightConfig, *, meshcat=None, meshcat_host: str = "localhost") -> TeamLoop:
     """Assemble the team's Drake diagram (see the module docstring); ``C`` is a
-    :class:`~quadlab.controller.team_control.TeamControlAutomaton` of two or more vehicles."""
+    :class:`~quadlab.controller.team_control.TeamControlAutomaton` of two or more vehicles, or a
+    persistent team's :class:`~quadlab.controller.persistent_control.CycleLimit`."""
     from pydrake.systems.framework import DiagramBuilder
 
     check_team_config(config)
@@ -73,7 +74,7 @@ def build_team_loop(env, E, C, config: FlightConfig, *, meshcat=None, meshcat_ho
     starts = [C.initial_regions[v] for v in vehicles]
     gust = None if config.gust is None else builder.AddSystem(_gust_source(config.gust))
     parts = [_add_team_vehicle(builder, env, config, v, i, r, gust) for i, (v, r) in enumerate(zip(vehicles, starts))]
-    run = TeamFlightRun(C)
+    run = team_flight_run(C)
     pr, rate = config.profile, (FAST_RATES["supervisor_rate"] if config.fidelity == "fast" else config.loop.supervisor_rate)
     supervisor = builder.AddNamedSystem("team_supervisor", TeamSupervisor(
         env, E, run, vehicles=vehicles, starts=starts, on_plans=[p.on_plan for p in parts], altitude=pr.altitude,

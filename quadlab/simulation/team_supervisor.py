@@ -30,7 +30,7 @@ from quadlab.simulation.config import check_profile
 from quadlab.simulation.supervisor import MissionStatus
 from quadlab.simulation.trajectory import FlightPlan, hold_plan, path_plan, vertical_plan
 
-__all__ = ["TeamFlightRun", "TeamStatus", "TeamSupervisor"]
+__all__ = ["TeamFlightRun", "TeamStatus", "TeamSupervisor", "team_flight_run"]
 
 
 class TeamFlightRun:
@@ -94,12 +94,21 @@ class TeamFlightRun:
         return move
 
 
+def team_flight_run(C):
+    """The run a team's flight drives: a :class:`TeamFlightRun` of a co-safe team automaton,
+    or the run a persistent team's :class:`~quadlab.controller.persistent_control.CycleLimit`
+    starts (a :class:`~quadlab.controller.persistent_control.TeamCycleRun`, the same interface)."""
+    from quadlab.controller.persistent_control import CycleLimit
+
+    return C.start() if isinstance(C, CycleLimit) else TeamFlightRun(C)
+
+
 def team_dry_run(C, observations) -> dict[str, list[str]]:
-    """Run the team automaton on scripted observations in visit order (round after round,
+    """Run the team automaton (or a persistent team's CycleLimit) on scripted observations in visit order (round after round,
     the arriving vehicles of a round in team order, round 1 every vehicle's initial one)
     without flying; per vehicle, the regions it senses.  One line (ObservationError) if
     the observations do not fit, run out before acceptance or are left over after it."""
-    run, queue = TeamFlightRun(C), list(observations)
+    run, queue = team_flight_run(C), list(observations)
     while True:
         if len(queue) < len(run.arriving):
             raise ObservationError(f"{len(observations)} scripted observations ran out in round {len(run.rounds) + 1} "
