@@ -1,11 +1,13 @@
 """Campaigns with a ``team`` axis and a ``cycles`` axis, flown in Drake on a
 LocalCluster of 2 workers: a team of one against a team of two on the paper's
-mission, and a persistent mission flown for 1 and 2 cycles.
+mission, a persistent mission flown for 1 and 2 cycles, and a persistent mission
+flown by a team of two for 2 cycles.
 
 Each row is checked against an independent path: the team of one against
 today's single-vehicle synthesis and flight (called here, not through the
 campaign), the team of two against its synthesis' J* and its own per-vehicle
-figures, and the cycles' gaps against ``quadlab simulate --cycles``.
+figures, and the cycles' gaps (one vehicle's and the team's) against
+``quadlab simulate --cycles``.
 """
 
 from __future__ import annotations
@@ -37,6 +39,15 @@ name: cycles
 environments: [{SURVEILLANCE}]
 missions: ["{PERSISTENT}"]
 cycles: [1, 2]
+timeout_s: 120
+"""
+
+TEAM_CYCLES = f"""\
+name: team-cycles
+environments: [{SURVEILLANCE}]
+missions: ["G F base & G F rwd3 & G (dmg1 -> F base)"]
+team: ["q1@r5,q2@r3"]
+cycles: [2]
 timeout_s: 120
 """
 
@@ -126,3 +137,20 @@ def test_a_cycles_axis_flies_the_persistent_mission_and_rows_carry_the_gaps(cycl
     assert list(row["gaps"]) == alone["gaps"] and list(row["regions"]) == alone["regions"]
     assert row["flown_distance"] == alone["flown_distance"]
     assert "## Gaps" in write_report(out)["summary"]
+
+
+def test_a_team_and_cycles_axis_flies_the_persistent_team_as_simulate_does(client, tmp_path_factory, capsys):
+    out, result = _run(client, tmp_path_factory, "team_cycles", TEAM_CYCLES)
+    assert result.done == result.total == 1
+    row = read_rows(out / "flights.parquet").iloc[0]
+    assert row["status"] == "success", row["error"]
+    assert (row["team"], row["vehicles"], row["cycles"]) == ("q1@r5,q2@r3", 2, 2)
+    # the row is quadlab simulate --team --cycles 2, flown here
+    assert main(["simulate", str(SURVEILLANCE), "--formula", "G F base & G F rwd3 & G (dmg1 -> F base)",
+                 "--team", "q1@r5,q2@r3", "--cycles", "2", "--json"]) == 0
+    alone = json.loads(capsys.readouterr().out)
+    assert list(row["gaps"]) == alone["gaps"] and len(alone["gaps"]) == 3  # the start's base, then 2 cycles
+    assert [r.split(",") for r in row["vehicle_regions"]] == [alone["vehicles"][v]["regions"] for v in ("q1", "q2")]
+    assert list(row["vehicle_flown_distance"]) == [alone["vehicles"][v]["flown_distance"] for v in ("q1", "q2")]
+    assert row["min_vehicle_separation"] == alone["min_vehicle_separation"] and row["makespan_s"] == alone["makespan_s"]
+    assert max(row["gaps"]) <= row["worst_case_gap"] + 1e-9
