@@ -449,18 +449,15 @@ class CycleLimit:
         return run
 
 
-class CycleRun:
-    """A :class:`PersistentRun` that ends after the machine's number of cycles."""
+class _Cycles:
+    """What a run of a :class:`CycleLimit` (one vehicle's or a team's) keeps: the limit, the
+    machine's run it drives and the pi-visits shown so far after the start."""
 
     def __init__(self, limit: CycleLimit, inner: PersistentRun):
         self.limit, self.inner, self.shown = limit, inner, 0
 
     @property
-    def regions(self) -> list[str]:
-        return self.inner.regions if self.region is not None else self.inner.regions[:len(self.inner.observations)]
-
-    @property
-    def observations(self) -> list[str]:
+    def observations(self) -> list[Any]:
         return self.inner.observations
 
     @property
@@ -470,6 +467,14 @@ class CycleRun:
     @property
     def accepted(self) -> bool:
         return self.shown >= self.limit.cycles
+
+
+class CycleRun(_Cycles):
+    """A :class:`PersistentRun` that ends after the machine's number of cycles."""
+
+    @property
+    def regions(self) -> list[str]:
+        return self.inner.regions if self.region is not None else self.inner.regions[:len(self.inner.observations)]
 
     @property
     def region(self) -> str | None:
@@ -490,7 +495,7 @@ class CycleRun:
         return self.limit.machine.worst_observation(self.inner, region)
 
 
-class TeamCycleRun:
+class TeamCycleRun(_Cycles):
     """A team's :class:`PersistentRun` that ends after the limit's number of cycles, fed one
     round at a time: the interface of the team flight's run
     (:class:`~quadlab.simulation.team_supervisor.TeamFlightRun`).
@@ -503,23 +508,11 @@ class TeamCycleRun:
     """
 
     def __init__(self, limit: CycleLimit, inner: PersistentRun):
-        self.limit, self.inner, self.shown = limit, inner, 0
+        super().__init__(limit, inner)
         self.where = limit.initial_regions
         self.arriving = list(limit.vehicles)
         self.rounds: list[dict] = []
         self.ended = False
-
-    @property
-    def observations(self) -> list[dict]:
-        return self.inner.observations
-
-    @property
-    def gaps(self) -> list[float]:
-        return self.inner.gaps
-
-    @property
-    def accepted(self) -> bool:
-        return self.shown >= self.limit.cycles
 
     def worst_observation(self, region: str) -> str:
         """What the adversary shows at ``region`` in the current round: its part of the
