@@ -81,9 +81,9 @@ def test_scripted_rounds_are_checked_against_the_cycles(pair):
     rounds = [{v: e["observe"] for v, e in rnd.items() if e["observe"] is not None} for rnd in ref]
     assert [rnd == {v: (e["region"], e["observe"]) for v, e in r.items()}
             for rnd, r in zip(limit.run(rounds).rounds, ref)] == [True] * len(ref)
-    with pytest.raises(ObservationError, match="ran out"):
+    with pytest.raises(ObservationError, match=f"the {len(ref) - 1} rounds ran out before pi was shown 2 times"):
         limit.run(rounds[:-1])
-    with pytest.raises(ObservationError, match="left over"):
+    with pytest.raises(ObservationError, match=f"the 2 cycles were flown after {len(ref)} rounds; 1 left over"):
         limit.run(rounds + [{"q1": "base"}])
     with pytest.raises(InputError, match="round 2: the vehicles that arrive are q1"):
         limit.run([rounds[0], {"q2": "rwd3"}])
@@ -138,6 +138,24 @@ def test_the_command_flies_it_with_the_team_json_and_the_gaps(cli, pair, flight)
     assert list(out) == list(expected)
     del out["wall_time"], expected["wall_time"]
     assert out == json.loads(json.dumps(expected))
+
+
+@pytest.mark.drake
+def test_scripted_rounds_fly_in_the_fast_loop(cli, pair):
+    """Other rounds than the adversary's (q1 sees rwd2 on its second visit of r1), given as --observe."""
+    ref = _reference(pair.control_automaton, CYCLES)
+    rounds = [{v: e["observe"] for v, e in rnd.items() if e["observe"] is not None} for rnd in ref]
+    changed = next(k for k, rnd in enumerate(rounds) if k > 1 and rnd.get("q1") == "rwd1")
+    rounds[changed]["q1"] = "rwd2"
+    text = "/".join(",".join(f"{v}={p}" for v, p in rnd.items()) for rnd in rounds)
+    out = json.loads(cli("simulate", SURVEILLANCE, "--formula", MISSION, "--team", TEAM, "--cycles", str(CYCLES),
+                         "--fidelity", "fast", "--observe", text, "--json").out)
+    played = CycleLimit(pair.control_automaton, CYCLES).run(rounds)
+    assert out["success"] and out["fidelity"] == "fast"
+    for v in ("q1", "q2"):
+        assert out["vehicles"][v]["observations"] == [rnd[v] for rnd in rounds if v in rnd]
+        assert out["vehicles"][v]["regions"] == [r for r, o in (rnd[v] for rnd in played.rounds) if o is not None]
+    assert out["gaps"] == [round(g, 9) for g in played.gaps]
 
 
 @pytest.mark.drake

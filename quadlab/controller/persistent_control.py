@@ -433,10 +433,10 @@ class CycleLimit:
     def run(self, observations: Sequence[Any]) -> Any:
         """Play scripted observations (a team's: rounds, VEHICLE: PROPERTY mappings) until pi
         has been shown ``cycles`` times after the start."""
-        run = self.start()
+        run, what = self.start(), "observations" if self.team is None else "rounds"
         for k, obs in enumerate(observations):
             if run.ended:
-                raise ObservationError(f"the {self.cycles} cycles were flown after {k} observations; "
+                raise ObservationError(f"the {self.cycles} cycles were flown after {k} {what}; "
                                        f"{len(observations) - k} left over")
             if self.team is None:
                 run.step(run.region, obs)
@@ -444,7 +444,7 @@ class CycleLimit:
                 run.step(obs)
         if not run.ended:
             at = f" at {run.region}" if self.team is None else ""
-            raise ObservationError(f"the {len(observations)} observations ran out{at} before pi was shown "
+            raise ObservationError(f"the {len(observations)} {what} ran out{at} before pi was shown "
                                    f"{self.cycles} times after the start")
         return run
 

@@ -5,7 +5,10 @@ is a team's (:class:`~quadlab.controller.team_control.TeamControlAutomaton`, two
 or more vehicles): the diagram of :mod:`quadlab.simulation.team_loop` is flown
 and each vehicle's figures are computed from its logs as a single flight's are
 (:func:`quadlab.simulation.flight._figures`); the team adds the least distance
-between two vehicles and the makespan.
+between two vehicles and the makespan.  A persistent team's flight of N cycles
+(:class:`~quadlab.controller.persistent_control.CycleLimit` on the team's machine)
+is flown the same way: its run (a ``TeamCycleRun``) ends, accepted, once pi has
+been shown N times after the start.
 
 Examples
 --------
@@ -64,7 +67,8 @@ class TeamSimulationResult:
         Least 3-D distance between two vehicles' true positions over the whole
         flight, from the logged states (m).
     makespan_s : float
-        Simulated time from take-off to the acceptance (s; nan if not accepted).
+        Simulated time from take-off to the acceptance (a flight of N cycles: to the N-th
+        pi-round after the start) (s; nan if not accepted).
     rounds : list of dict
         Per round, ``{vehicle: (region, observation or None)}`` as the flight played them.
     sim_time, wall_time : float
