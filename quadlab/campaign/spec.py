@@ -37,7 +37,8 @@ regions against every environment when the campaign is prepared
 (:func:`quadlab.campaign.engine.prepare`), before anything runs.  A row of a
 team carries ``team`` and ``vehicles``.  ``cycles`` (positive integers) flies
 a persistent mission until its optimising proposition has been shown that many
-times after the start (``quadlab simulate --cycles``); with a co-safe mission
+times after the start (``quadlab simulate --cycles``), for one vehicle or a team
+of the ``team`` axis; with a co-safe mission
 it is an error naming both, and a persistent mission needs it.
 Every error is one line naming the file and the field
 (:class:`CampaignSpecError`).
