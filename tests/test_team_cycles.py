@@ -169,12 +169,11 @@ def test_a_team_of_one_flies_as_the_single_persistent_flight(cli):
 
 
 def test_zero_cycles_is_a_usage_error(cli):
-    """argparse's refusal: the one error line, then the usual pointer to --help."""
+    """argparse's refusal: one line, ending with the pointer to --help."""
     res = cli("simulate", SURVEILLANCE, "--formula", MISSION, "--team", TEAM, "--cycles", "0")
-    lines = res.err.strip().splitlines()
     assert res.code == 2 and "Traceback" not in res.err and res.out == ""
-    assert lines[0] == "quadlab: simulate: argument --cycles: expected a positive whole number, got '0'"
-    assert lines[1:] == ["(see 'quadlab simulate --help')"]
+    assert res.err.strip().splitlines() == [
+        "quadlab: simulate: argument --cycles: expected a positive whole number, got '0' (see 'quadlab simulate --help')"]
 
 
 @pytest.mark.parametrize("options, needles", [

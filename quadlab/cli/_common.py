@@ -97,11 +97,12 @@ def warn(text) -> None:
 # --------------------------------------------------------------------------
 class ArgumentParser(argparse.ArgumentParser):
     """An ``ArgumentParser`` whose errors are :class:`UsageError` (status 2,
-    first line ``quadlab: ...``) instead of a usage dump and ``sys.exit``."""
+    one line ``quadlab: ...`` ending with the pointer to ``--help``) instead of
+    a usage dump and ``sys.exit``."""
 
     def error(self, message):
-        raise UsageError(f"{self.prog.removeprefix('quadlab ')}: {message}" if self.prog != "quadlab" else message,
-                         details=f"(see '{self.prog} --help')")
+        where = f"{self.prog.removeprefix('quadlab ')}: " if self.prog != "quadlab" else ""
+        raise UsageError(f"{where}{message} (see '{self.prog} --help')")
 
 
 def positive_int(text: str) -> int:
