@@ -19,9 +19,9 @@ pytestmark = pytest.mark.drake
 
 def _textbook_step(X, P, dt, q, r, a, z, model):
     """One predict + update of the per-axis filter written out directly (n x 3 state, shared P)."""
-    from quadlab.simulation.sensing import _ca_model, _cv_model
+    from quadlab.simulation._kernels import ca_model, cv_model
 
-    F, Q = (_ca_model if model == "ca" else _cv_model)(dt, q)
+    F, Q = (ca_model if model == "ca" else cv_model)(dt, q)
     n = F.shape[0]
     G = np.array([0.5 * dt * dt, dt, 0.0][:n])
     H = np.zeros((1, n))

@@ -9,6 +9,7 @@ import sys
 def test_discrete_core_imports_without_pydrake():
     code = (
         "import sys, quadlab, quadlab.cli, quadlab.objectives.reference, quadlab.simulation\n"
+        "assert 'numba' not in sys.modules, 'import quadlab loaded numba'\n"
         "s = quadlab.synthesize('data/surveillance.yaml')\n"
         "assert 'pydrake' not in sys.modules, sorted(m for m in sys.modules if 'drake' in m)\n"
         "print(round(s.policy.worst_case, 3))\n"

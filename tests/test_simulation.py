@@ -108,9 +108,9 @@ def assert_clean(result, env, E, route):
 
 def test_import_quadlab_does_not_import_drake():
     code = ("import sys, quadlab, quadlab.simulation; from quadlab.simulation import MocapConfig, Gust; "
-            "print('pydrake' in sys.modules)")
+            "print('pydrake' in sys.modules, 'numba' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True)
-    assert out.stdout.strip() == "False"
+    assert out.stdout.strip() == "False False"
 
 
 def test_disturbance_plant_matches_quadrotor_plant():

@@ -152,10 +152,15 @@ def build_closed_loop(env, E, C, config: FlightConfig | None = None, *, meshcat=
     builder = DiagramBuilder()
     plant, drake_plant, params, p0 = _add_vehicle(builder, env, C, config)
     state = plant.get_output_port(0)
-    mission = _add_mission(builder, env, E, C, config, plant, params, p0, rates.supervisor_rate, yaw=True)
+    kf = PositionKalmanFilter(config.mocap, p0, params)  # known input: u, attitude
+    mission = _add_mission(builder, env, E, C, config, plant, params, p0, rates.supervisor_rate, yaw=True,
+                           estimator=kf)
     run, supervisor, projector, setpoint = mission.run, mission.supervisor, mission.projector, mission.setpoint
-    mocap, kf, initialise = add_exact_tracking(builder, config, plant, drake_plant, params, p0, setpoint, config.seed)
-    builder.Connect(kf.GetOutputPort("estimate"), supervisor.GetInputPort("estimate"))
+    mocap, kf, initialise = add_exact_tracking(builder, config, plant, drake_plant, params, p0, setpoint, config.seed,
+                                               kalman_filter=kf)
+    # the supervisor predicts the estimate from the filter's state and inputs (no Python call for it)
+    builder.Connect(kf.GetOutputPort("filter_state"), supervisor.GetInputPort("filter_state"))
+    builder.Connect(kf.thrust_inputs, supervisor.GetInputPort("propeller_force_attitude"))
 
     period = 1.0 / rates.log_rate
     loop = ClosedLoop(
@@ -175,18 +180,19 @@ def build_closed_loop(env, E, C, config: FlightConfig | None = None, *, meshcat=
 
 
 def add_exact_tracking(builder, config: FlightConfig, plant, drake_plant, params, p0, setpoint, seed: int,
-                       suffix: str = ""):
+                       suffix: str = "", kalman_filter: PositionKalmanFilter | None = None):
     """The exact loop's sensing and tracking of one vehicle, its blocks named ``mocap``,
     ``kalman_filter``, ``imu`` and ``controller`` (plus ``suffix``): motion capture of the
     plant's state, the Kalman filter (its known input from the controller's command and
     the IMU's attitude), the IMU and the PID or LQR tracker following ``setpoint``, which
-    drives the plant.  Returns ``(mocap port, filter, initialise)``; ``initialise`` (or None)
-    sets the motion capture's first sample in a fresh context."""
+    drives the plant (the filter ``kalman_filter`` when given: a PositionKalmanFilter made with
+    ``params``, not yet in ``builder``).  Returns ``(mocap port, filter, initialise)``;
+    ``initialise`` (or None) sets the motion capture's first sample in a fresh context."""
     rates, max_time, add, connect = config.loop, config.max_time, builder.AddNamedSystem, builder.Connect
     state = plant.get_output_port(0)
     mocap, initialise = add_motion_capture(builder, config.mocap, p0, state, max_time + 1.0, seed=seed,
                                            name=f"mocap{suffix}")
-    kf = add(f"kalman_filter{suffix}", PositionKalmanFilter(config.mocap, p0, params))  # known input: u, attitude
+    kf = add(f"kalman_filter{suffix}", kalman_filter or PositionKalmanFilter(config.mocap, p0, params))
     imu = add(f"imu{suffix}", Imu(config.imu, max_time + 1.0, seed=seed) if config.imu.noisy else _true_attitude())
     if config.controller == "pid":
         ctrl = add(f"controller{suffix}", PidController(params, config.gains or PidGains(), rate=rates.control_rate,
@@ -240,9 +246,11 @@ def _add_vehicle(builder, env, C, config: FlightConfig):
     return plant, drake_plant, params, p0
 
 
-def _add_mission(builder, env, E, C, config: FlightConfig, plant, params, p0, rate: float, yaw: bool) -> _Mission:
+def _add_mission(builder, env, E, C, config: FlightConfig, plant, params, p0, rate: float, yaw: bool,
+                 estimator: PositionKalmanFilter | None = None) -> _Mission:
     """Trajectory source, supervisor and projector connected (and the camera with
-    ``sensing: camera``); the supervisor's estimate input is left to the loop."""
+    ``sensing: camera``); the supervisor's estimate inputs (``estimate``, or with
+    ``estimator`` that filter's state and inputs) are left to the loop."""
     pr = config.profile
     run = C.start()
     _, setpoint, on_plan = add_plan_source(builder, vertical_plan(p0[:2], 0.0, pr.altitude, 0.0, pr.climb_speed,
@@ -256,7 +264,7 @@ def _add_mission(builder, env, E, C, config: FlightConfig, plant, params, p0, ra
         env, E, run, start=C.initial_region, altitude=pr.altitude, cruise_speed=pr.cruise_speed,
         max_acceleration=pr.max_acceleration, climb_speed=pr.climb_speed, hover_time=pr.hover_time,
         tolerance=pr.tolerance, rest_speed=pr.rest_speed, land=pr.land, max_time=config.max_time,
-        abort_distance=pr.abort_distance, rate=rate, on_plan=on_plan, camera=camera))
+        abort_distance=pr.abort_distance, rate=rate, on_plan=on_plan, camera=camera, estimator=estimator))
     projector = add_projector(builder, env, config, run, supervisor, rate)
     connect = builder.Connect
     mission = _Mission(run, supervisor, projector, setpoint, camera=camera, plant=plant, params=params)

@@ -20,6 +20,8 @@ from pydrake.geometry import (Box, Cylinder, FramePoseVector, GeometryFrame, Geo
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.systems.framework import BasicVector, LeafSystem
 
+from quadlab.simulation import _kernels
+
 __all__ = [
     "QuadrotorGeometrySource",
     "QuadrotorParameters",
@@ -270,6 +272,4 @@ def thrust_acceleration(u, attitude, k: float, g: float) -> tuple[float, float, 
     in plain floats (it runs at the filter's rate and at every estimate)."""
     u0, u1, u2, u3 = u.tolist() if hasattr(u, "tolist") else u
     r, p, y = attitude[:3].tolist() if hasattr(attitude, "tolist") else attitude[:3]
-    a = k * (u0 + u1 + u2 + u3)
-    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
-    return (a * (cy * sp * cr + sy * sr), a * (sy * sp * cr - cy * sr), a * cp * cr - g)
+    return _kernels.thrust_acceleration(u0, u1, u2, u3, r, p, y, k, g)

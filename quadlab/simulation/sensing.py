@@ -27,8 +27,8 @@ import math
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
+from quadlab.simulation import _kernels
 from quadlab.simulation.config import ImuConfig, MocapConfig
-from quadlab.simulation.drake_values import set_state, state_values
 from quadlab.simulation.quadrotor import thrust_acceleration
 
 __all__ = ["EstimateLog", "Imu", "MotionCapture", "PositionKalmanFilter", "add_motion_capture", "thrust_input"]
@@ -160,22 +160,6 @@ def add_motion_capture(builder, config: MocapConfig, initial_position, state, ma
     return hold.get_output_port(), initialise
 
 
-def _cv_model(dt: float, q: float):
-    F = np.array([[1.0, dt], [0.0, 1.0]])
-    Q = q * np.array([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]])
-    return F, Q
-
-
-def _ca_model(dt: float, q: float):
-    F = np.array([[1.0, dt, dt * dt / 2], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
-    Q = q * np.array([
-        [dt**5 / 20, dt**4 / 8, dt**3 / 6],
-        [dt**4 / 8, dt**3 / 3, dt**2 / 2],
-        [dt**3 / 6, dt**2 / 2, dt],
-    ])
-    return F, Q
-
-
 class PositionKalmanFilter(LeafSystem):
     """Linear Kalman filter for position and velocity from motion capture samples.
 
@@ -194,12 +178,10 @@ class PositionKalmanFilter(LeafSystem):
     updates, otherwise it skips the update.  The output is the estimate
     predicted from its time stamp to the current time.
 
-    ``P`` depends only on the steps between samples, not on the data, so the
-    step ``(P, dt) -> (P', gain)`` is memoised on the exact bits of ``P``: once
-    the covariance has reached its floating-point fixed point (or a cycle of
-    dropouts), an update is one small matrix product on ``X`` in plain floats.
-    The time-varying filter is computed exactly as before; only the repeated
-    covariance arithmetic is skipped.
+    An update reads the state (a numpy view of the ``DiscreteValues`` being updated)
+    and the two inputs once and calls one numba kernel
+    (:func:`~quadlab.simulation._kernels.filter_update`), which predicts, updates and
+    writes ``X``, ``P``, the time stamp and the sequence number in place.
 
     Parameters
     ----------
@@ -230,11 +212,9 @@ class PositionKalmanFilter(LeafSystem):
     def __init__(self, config: MocapConfig, initial_position, params=None):
         super().__init__()
         self.config = config
-        self._model = _cv_model if config.model == "cv" else _ca_model
         n = 2 if config.model == "cv" else 3
-        self._n = n
+        self._n = self.model_size = n  # states per axis (the kernels' model)
         self._q = config.process_noise
-        self._steps: dict[tuple, tuple] = {}
         self._r = max(config.noise_std, 1e-5) ** 2
         X0 = np.zeros((n, 3))
         X0[0] = np.asarray(initial_position, dtype=float)
@@ -243,13 +223,10 @@ class PositionKalmanFilter(LeafSystem):
         self._nx, self._nP = 3 * n, 3 * n + n * n
         self._state = self.DeclareDiscreteState(np.r_[X0.ravel(), P0.ravel(), 0.0, 0.0])
         self._sample_port = self.DeclareVectorInputPort("sample", 5)
-        if params is None:
-            self._accel_port = self.DeclareVectorInputPort("acceleration", 3)
-            inputs = {self._accel_port.ticket()}
-        else:
-            self._k_thrust, self._g = params.kF / params.m, params.g
-            self._thrust_port = self.DeclareVectorInputPort("propeller_force_attitude", 10)
-            inputs = {self._thrust_port.ticket()}
+        self._k_thrust, self._g = (0.0, 0.0) if params is None else (params.kF / params.m, params.g)
+        self._input_port = (self.DeclareVectorInputPort("acceleration", 3) if params is None else
+                            self.DeclareVectorInputPort("propeller_force_attitude", 10))
+        inputs = {self._input_port.ticket()}
         self._thrust = params is not None
         self.thrust_inputs = None  # the port feeding propeller_force_attitude (thrust_input sets it)
         self.state_size = self._nP + 2
@@ -259,64 +236,32 @@ class PositionKalmanFilter(LeafSystem):
             self.DeclareStateOutputPort("filter_state", self._state)
         self.DeclarePeriodicDiscreteUpdateEvent(1.0 / config.rate, 0.0, self._update)
 
-    def _known_input(self, context):
-        """The known acceleration (3 floats)."""
-        if not self._thrust:
-            return self._accel_port.Eval(context).tolist()
-        w = self._thrust_port.Eval(context).tolist()
-        return thrust_acceleration(w[:4], w[4:7], self._k_thrust, self._g)
-
     def known_acceleration(self, propeller_force, attitude) -> tuple[float, float, float]:
         """The known input (made with ``params``) for rotor command ``propeller_force`` (4)
         at ``attitude`` (roll, pitch, yaw first), as the ``propeller_force_attitude`` input gives it."""
         return thrust_acceleration(propeller_force, attitude, self._k_thrust, self._g)
 
     def _update(self, context, discrete_state):
-        state = context.get_discrete_state(self._state).CopyToVector()
-        v = state.tolist()
-        z = self._sample_port.Eval(context).tolist()
-        if z[4] <= v[-1]:
-            return  # no new sample (dropped or delayed): skip the update
-        M, P = self._step(state[self._nx:self._nP], max(z[0] - v[-2], 0.0))
-        # one write of the whole state: X, P, the sample's time stamp and sequence number
-        set_state(discrete_state, self._state, [*_apply(M, v, self._known_input(context), z[1:4]), *P, z[0], z[4]])
-
-    def _step(self, P, dt: float):
-        """``(M, P')`` for a step of ``dt`` from covariance ``P`` (memoised on its bits):
-        the new ``X`` is ``M [X; a_in; z]`` (rows of ``M`` as float tuples, ``P'`` a float tuple)."""
-        key = (P.tobytes(), round(dt * 1e9))
-        hit = self._steps.get(key)
-        if hit is None:
-            hit = self._covariance_step(P.reshape(self._n, self._n), dt)
-            if len(self._steps) < 4096:
-                self._steps[key] = hit
-        return hit
-
-    def _covariance_step(self, P, dt: float):
-        n = self._n
-        F, Q = self._model(dt, self._q)
-        G = np.array([0.5 * dt * dt, dt, 0.0][:n])
-        P = F @ P @ F.T + Q
-        K = P[:, 0] / (P[0, 0] + self._r)
-        IK = np.eye(n)
-        IK[:, 0] -= K  # I - K H with H = e_0
-        M = np.column_stack([IK @ F, IK @ G, K])
-        P_new = P - np.outer(K, P[0])
-        return tuple(tuple(row) for row in M.tolist()), tuple(P_new.ravel().tolist())
+        # a held sample (dropped or delayed) leaves the state as it is
+        _kernels.filter_update(discrete_state.get_mutable_value(self._state), self._sample_port.Eval(context),
+                               self._input_port.Eval(context), self._thrust, self._k_thrust, self._g, self._n,
+                               self._q, self._r)
 
     def _calc_estimate(self, context, output):
-        v = state_values(context, self._state)
-        output.set_value(np.array(self.estimate_at(v, context.get_time(), self._known_input(context))))
+        self.predict_into(context.get_discrete_state().get_value(int(self._state)), context.get_time(),
+                          self._input_port.Eval(context), output.get_mutable_value())
+
+    def predict_into(self, state, t: float, inputs, out) -> None:
+        """Write the estimate at ``t`` into ``out`` (6 floats) from the filter's state ``state``
+        (the ``filter_state`` values) and its known input's inputs ``inputs`` (the values of
+        the port feeding ``acceleration`` or ``propeller_force_attitude``): what ``estimate`` gives."""
+        _kernels.filter_estimate(state, t, inputs, self._thrust, self._k_thrust, self._g, self._n, out)
 
     def estimate_at(self, v, t: float, a) -> tuple:
         """The estimate (6 floats: position, velocity) at time ``t`` from the filter's state
-        ``v`` (the ``filter_state`` values, as floats) and the known acceleration ``a``."""
-        dt = t - v[-2]
-        if self._n == 3:
-            a = (a[0] + v[6], a[1] + v[7], a[2] + v[8])
-        h = 0.5 * dt * dt
-        return (v[0] + dt * v[3] + h * a[0], v[1] + dt * v[4] + h * a[1], v[2] + dt * v[5] + h * a[2],
-                v[3] + dt * a[0], v[4] + dt * a[1], v[5] + dt * a[2])
+        ``v`` (the ``filter_state`` values) and the known acceleration ``a``."""
+        return _kernels.predict(np.ascontiguousarray(v, dtype=float), float(t), float(a[0]), float(a[1]),
+                                float(a[2]), self._n)
 
 
 def thrust_input(builder, kalman_filter, propeller_force, attitude, name: str = "thrust_inputs"):
@@ -359,7 +304,7 @@ class EstimateLog:
         t = states.sample_times()
         kf = self._kf
         rows = [kf.estimate_at(v, ti, kf.known_acceleration(w[:4], w[4:7]))
-                for ti, v, w in zip(t.tolist(), states.data().T.tolist(), inputs.data().T.tolist())]
+                for ti, v, w in zip(t.tolist(), np.ascontiguousarray(states.data().T), inputs.data().T.tolist())]
         return _PredictedLog(t, np.array(rows, dtype=float).reshape(-1, 6).T)
 
 
@@ -374,24 +319,6 @@ class _PredictedLog:
 
     def data(self):
         return self._data
-
-
-def _apply(M, X, a, z) -> list:
-    """``M [X; a; z]`` for the filter's ``X`` (n x 3, row-major floats: the first 3 n of the
-    sequence ``X``) in plain float arithmetic (numpy costs more than the arithmetic on arrays
-    this small)."""
-    out: list = []
-    if len(M) == 3:
-        for m0, m1, m2, m3, m4 in M:
-            out += (m0 * X[0] + m1 * X[3] + m2 * X[6] + m3 * a[0] + m4 * z[0],
-                    m0 * X[1] + m1 * X[4] + m2 * X[7] + m3 * a[1] + m4 * z[1],
-                    m0 * X[2] + m1 * X[5] + m2 * X[8] + m3 * a[2] + m4 * z[2])
-    else:
-        for m0, m1, m3, m4 in M:
-            out += (m0 * X[0] + m1 * X[3] + m3 * a[0] + m4 * z[0],
-                    m0 * X[1] + m1 * X[4] + m3 * a[1] + m4 * z[1],
-                    m0 * X[2] + m1 * X[5] + m3 * a[2] + m4 * z[2])
-    return out
 
 
 class Imu(LeafSystem):

@@ -118,10 +118,15 @@ class Supervisor(LeafSystem):
         ``frame`` input is rendered and classified at each sensing; a refused
         reading is sensed again at the next update, up to ``MAX_ATTEMPTS``
         frames.  Without it the supervisor reads the projector's state.
+    estimator : PositionKalmanFilter made with ``params``, optional
+        Read that filter's state and known-input inputs (inputs ``filter_state`` and
+        ``propeller_force_attitude``) instead of ``estimate``, and predict the estimate
+        from them inside the update (the exact loop: no Python call for the estimate).
 
     Input ports
     -----------
-    estimate : 6-vector (position, velocity).
+    estimate : 6-vector (position, velocity); with ``estimator``, filter_state and
+        propeller_force_attitude instead (the filter's state output and input).
     properties : n_regions-vector from the projector.
     acknowledged_visit : 1-vector from the projector.
     frame : ImageRgba8U, the camera's colour image (with ``camera`` only).
@@ -136,7 +141,7 @@ class Supervisor(LeafSystem):
                  max_acceleration: float = 0.5, climb_speed: float = 0.3, hover_time: float = 1.0,
                  tolerance: float = 0.05, rest_speed: float = 0.05, land: bool = True, final_hold: float = 1.0,
                  max_time: float = 300.0, abort_distance: float = 0.5, rate: float = 50.0, on_plan=None,
-                 camera=None):
+                 camera=None, estimator=None):
         super().__init__()
         self._on_plan = on_plan
         self._setpoint = [0.0] * 10  # evaluate()'s buffer (plain floats)
@@ -155,7 +160,12 @@ class Supervisor(LeafSystem):
         takeoff = vertical_plan((cx, cy), 0.0, altitude, 0.0, climb_speed, max_acceleration)
         initial = MissionStatus("takeoff", start, takeoff).event(0.0, "takeoff", start)
         self._status = self.DeclareAbstractState(AbstractValue.Make(initial))
-        self._estimate_port = self.DeclareVectorInputPort("estimate", 6)
+        self._estimator, self._estimate = estimator, np.zeros(6)
+        if estimator is None:
+            self._estimate_port = self.DeclareVectorInputPort("estimate", 6)
+        else:
+            self._filter_port = self.DeclareVectorInputPort("filter_state", estimator.state_size)
+            self._filter_inputs_port = self.DeclareVectorInputPort("propeller_force_attitude", 10)
         self._properties_port = self.DeclareVectorInputPort("properties", len(self._ids))
         self._ack_port = self.DeclareVectorInputPort("acknowledged_visit", 1)
         if camera is not None:
@@ -185,7 +195,7 @@ class Supervisor(LeafSystem):
     def _update(self, context, state):
         t = context.get_time()
         s = self.status(context)
-        est = self._estimate_port.Eval(context).tolist()
+        est = self._read_estimate(context, t)
         new = self._step(t, s, est, context)
         if new is not s:
             state.get_mutable_abstract_state(self._status).set_value(new)
@@ -195,6 +205,13 @@ class Supervisor(LeafSystem):
         if new.phase == "end":
             return EventStatus.ReachedTermination(self, new.failure or "mission over")
         return EventStatus.Succeeded()
+
+    def _read_estimate(self, context, t: float) -> list:
+        if self._estimator is None:
+            return self._estimate_port.Eval(context).tolist()
+        self._estimator.predict_into(self._filter_port.Eval(context), t, self._filter_inputs_port.Eval(context),
+                                     self._estimate)
+        return self._estimate.tolist()
 
     def _distance(self, s: MissionStatus, est) -> float:
         x, y, z = s.plan.target

@@ -37,15 +37,13 @@ from pydrake.systems.controllers import LinearQuadraticRegulator
 from pydrake.systems.framework import LeafSystem
 from pydrake.systems.primitives import Linearize
 
+from quadlab.simulation import _kernels
 from quadlab.simulation.config import LqrWeights, PidGains, check_number
-from quadlab.simulation.drake_values import set_state, state_values
 from quadlab.simulation.flight_config import CONTROLLERS
 from quadlab.simulation.quadrotor import QuadrotorParameters
 
 __all__ = ["CONTROLLERS", "LqrController", "PidController", "thrust_and_attitude"]
 
-#: The least upward thrust a command may ask for, as a fraction of the weight.
-MIN_THRUST_FRACTION = 0.1
 #: Tilt limit of the LQR's feed-forward attitude (rad).
 FEEDFORWARD_MAX_TILT = 0.6
 
@@ -64,37 +62,17 @@ def thrust_and_attitude(acc, yaw: float, params: QuadrotorParameters, max_tilt: 
     f : (3,) ndarray, desired thrust vector (N, world frame).
     roll, pitch : float (rad).
     """
-    fx, fy, fz, roll, pitch = _thrust_attitude(float(acc[0]), float(acc[1]), float(acc[2]), float(yaw), params.m,
-                                               params.g, math.tan(max_tilt))
+    fx, fy, fz, roll, pitch = _kernels.thrust_attitude(float(acc[0]), float(acc[1]), float(acc[2]), float(yaw),
+                                                       params.m, params.g, math.tan(max_tilt))
     return np.array([fx, fy, fz]), roll, pitch
 
 
-def _thrust_attitude(ax: float, ay: float, az: float, yaw: float, m: float, g: float, tan_tilt: float):
-    """:func:`thrust_and_attitude` in plain floats: ``(fx, fy, fz, roll, pitch)``."""
-    fx, fy = m * ax, m * ay
-    fz = max(m * (az + g), MIN_THRUST_FRACTION * m * g)
-    horizontal = math.hypot(fx, fy)
-    limit = fz * tan_tilt
-    if horizontal > limit:
-        fx, fy = fx * limit / horizontal, fy * limit / horizontal
-    cy, sy = math.cos(yaw), math.sin(yaw)
-    fxb, fyb = cy * fx + sy * fy, -sy * fx + cy * fy
-    return fx, fy, fz, math.atan2(-fyb, math.hypot(fxb, fz)), math.atan2(fxb, fz)
-
-
-def _body_z(roll: float, pitch: float, yaw: float) -> tuple[float, float, float]:
-    """Third column of ``R = Rz(yaw) Ry(pitch) Rx(roll)``: the thrust direction."""
-    cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
-    cy, sy = math.cos(yaw), math.sin(yaw)
-    return (cy * sp * cr + sy * sr, sy * sp * cr - cy * sr, cp * cr)
-
-
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % (2 * math.pi) - math.pi
-
-
 class _RotorController(LeafSystem):
-    """Common ports, rate and hold of the two controllers."""
+    """Common ports, rate and hold of the two controllers.
+
+    An update reads the three inputs (one ``Eval`` each) and the time, and hands them with
+    numpy views of the ``DiscreteValues`` being updated (pre-set to the current state) to one
+    numba kernel of :mod:`~quadlab.simulation._kernels`, which writes the new state in place."""
 
     def __init__(self, params: QuadrotorParameters, rate: float, max_thrust_to_weight: float, estimator=None):
         super().__init__()
@@ -107,38 +85,33 @@ class _RotorController(LeafSystem):
         if estimator is not None and not estimator.HasOutputPort("filter_state"):
             raise ValueError("the controller's estimator must be a PositionKalmanFilter made with params")
         self._estimator = estimator
+        # the kernels' estimator model: 0 = the input is the estimate, else the filter's n
+        self._model = 0 if estimator is None else estimator.model_size
         self._estimate_port = (self.DeclareVectorInputPort("estimate", 6) if estimator is None else
                                self.DeclareVectorInputPort("filter_state", estimator.state_size))
         self._attitude_port = self.DeclareVectorInputPort("attitude", 6)
         self._setpoint_port = self.DeclareVectorInputPort("setpoint", 10)
         self._u = self.DeclareDiscreteState(np.full(4, self._u_hover))
+        self._cmd = np.zeros(4)  # the kernels' unsaturated command
         self.DeclareStateOutputPort("propeller_force", self._u)
         self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._update)
 
     def _update(self, context, discrete_state):
-        u_max = self._u_max
-        set_state(discrete_state, self._u, [min(max(x, 0.0), u_max) for x in self._control(context, discrete_state)])
+        self._tick(context, discrete_state, discrete_state.get_mutable_value(self._u))
 
     def control(self, context, discrete_state) -> np.ndarray:
         """The unsaturated rotor command (4,) at ``context`` (it also writes the controller's
         other discrete state, e.g. the PID's integral, into ``discrete_state``)."""
-        return np.array(self._control(context, discrete_state))
+        for group in range(context.num_discrete_state_groups()):  # the update's own starting point
+            if group != int(self._u):
+                discrete_state.set_value(group, context.get_discrete_state(group).CopyToVector())
+        self._tick(context, discrete_state, context.get_discrete_state(self._u).CopyToVector())
+        return self._cmd.copy()
 
-    def _control(self, context, discrete_state) -> list:  # pragma: no cover - abstract
+    def _tick(self, context, discrete_state, u: np.ndarray) -> None:  # pragma: no cover - abstract
+        """Compute the command into ``self._cmd`` and its saturation into ``u`` (the held
+        command on entry)."""
         raise NotImplementedError
-
-    def _inputs(self, context) -> tuple[list, list, list]:
-        """``(estimate, attitude, setpoint)`` as float lists; with an estimator the estimate is
-        predicted from the filter's state with the held command as the filter's known input."""
-        att = self._attitude_port.Eval(context).tolist()
-        sp = self._setpoint_port.Eval(context).tolist()
-        if self._estimator is None:
-            return self._estimate_port.Eval(context).tolist(), att, sp
-        f = self._estimator
-        u = state_values(context, self._u)
-        est = f.estimate_at(self._estimate_port.Eval(context).tolist(), context.get_time(),
-                            f.known_acceleration(u, att))
-        return est, att, sp
 
 
 class PidController(_RotorController):
@@ -161,44 +134,24 @@ class PidController(_RotorController):
         super().__init__(params, rate, max_thrust_to_weight, estimator)
         self.gains = gains
         self._integral = self.DeclareDiscreteState(3)
-        self._kp = np.array([gains.kp_xy, gains.kp_xy, gains.kp_z])
-        self._kd = np.array([gains.kd_xy, gains.kd_xy, gains.kd_z])
-        self._ki = np.array([gains.ki_xy, gains.ki_xy, gains.ki_z])
-        self._gains3 = tuple(zip(self._kp.tolist(), self._kd.tolist(), self._ki.tolist()))
-        self._mix_inv_rows = tuple(tuple(row) for row in np.linalg.inv(params.mixer).tolist())
-        self._I_rows = tuple(tuple(row) for row in np.array(params.I, dtype=float).tolist())
-        self._attitude_gains = (gains.kp_att, gains.kd_att, gains.kp_yaw, gains.kd_yaw)
-        self._integral_limit, self._tan_tilt = gains.integral_limit, math.tan(gains.max_tilt)
-        self._m, self._g = params.m, params.g
+        p = np.zeros(_kernels.PID_SIZE)
+        p[_kernels.PID_PERIOD], p[_kernels.PID_LIMIT] = self.period, gains.integral_limit
+        p[_kernels.PID_KP:_kernels.PID_KP + 3] = gains.kp_xy, gains.kp_xy, gains.kp_z
+        p[_kernels.PID_KD:_kernels.PID_KD + 3] = gains.kd_xy, gains.kd_xy, gains.kd_z
+        p[_kernels.PID_KI:_kernels.PID_KI + 3] = gains.ki_xy, gains.ki_xy, gains.ki_z
+        p[_kernels.PID_M], p[_kernels.PID_G], p[_kernels.PID_TAN_TILT] = params.m, params.g, math.tan(gains.max_tilt)
+        p[_kernels.PID_ATTITUDE:_kernels.PID_ATTITUDE + 4] = gains.kp_att, gains.kd_att, gains.kp_yaw, gains.kd_yaw
+        p[_kernels.PID_U_MAX], p[_kernels.PID_K_THRUST] = self._u_max, params.kF / params.m
+        p[_kernels.PID_MODEL] = self._model
+        self._p = p
+        self._inertia = np.ascontiguousarray(params.I, dtype=float)
+        self._mix_inv = np.ascontiguousarray(np.linalg.inv(params.mixer))
 
-    def _control(self, context, discrete_state):
-        # scalar arithmetic on purpose: numpy calls on 3-vectors cost more than the
-        # arithmetic itself, and this runs at every controller tick
-        est, att, sp = self._inputs(context)
-        previous = state_values(context, self._integral)
-        (kp_x, kd_x, ki_x), (kp_y, kd_y, ki_y), (kp_z, kd_z, ki_z) = self._gains3
-        dt, lim = self.period, self._integral_limit
-        ex, ey, ez = sp[0] - est[0], sp[1] - est[1], sp[2] - est[2]
-        ix = min(max(previous[0] + ex * dt, -lim), lim)
-        iy = min(max(previous[1] + ey * dt, -lim), lim)
-        iz = min(max(previous[2] + ez * dt, -lim), lim)
-        set_state(discrete_state, self._integral, (ix, iy, iz))
-        # outer loop -> desired thrust vector and attitude through the model
-        fx, fy, fz, roll_d, pitch_d = _thrust_attitude(
-            sp[6] + kp_x * ex + kd_x * (sp[3] - est[3]) + ki_x * ix,
-            sp[7] + kp_y * ey + kd_y * (sp[4] - est[4]) + ki_y * iy,
-            sp[8] + kp_z * ez + kd_z * (sp[5] - est[5]) + ki_z * iz, sp[9], self._m, self._g, self._tan_tilt)
-        roll, pitch, yaw = att[0], att[1], att[2]
-        bx, by, bz = _body_z(roll, pitch, yaw)
-        thrust = max(fx * bx + fy * by + fz * bz, 0.0)  # the part of f the rotors can give now
-        # inner loop -> body torques
-        kp_att, kd_att, kp_yaw, kd_yaw = self._attitude_gains
-        a0 = kp_att * (roll_d - roll) - kd_att * att[3]
-        a1 = kp_att * (pitch_d - pitch) - kd_att * att[4]
-        a2 = kp_yaw * _wrap(sp[9] - yaw) - kd_yaw * att[5]
-        (i00, i01, i02), (i10, i11, i12), (i20, i21, i22) = self._I_rows
-        w1, w2, w3 = i00 * a0 + i01 * a1 + i02 * a2, i10 * a0 + i11 * a1 + i12 * a2, i20 * a0 + i21 * a1 + i22 * a2
-        return [r0 * thrust + r1 * w1 + r2 * w2 + r3 * w3 for r0, r1, r2, r3 in self._mix_inv_rows]
+    def _tick(self, context, discrete_state, u):
+        _kernels.pid_update(self._estimate_port.Eval(context), self._attitude_port.Eval(context),
+                            self._setpoint_port.Eval(context), context.get_time(), u,
+                            discrete_state.get_mutable_value(self._integral), self._p, self._inertia, self._mix_inv,
+                            self._cmd)
 
 
 class LqrController(_RotorController):
@@ -228,17 +181,17 @@ class LqrController(_RotorController):
         super().__init__(params, rate, max_thrust_to_weight, estimator)
         self.weights = weights
         self.K = lqr_gain(plant, params, weights)
-        self._m, self._g, self._tan_tilt = params.m, params.g, math.tan(FEEDFORWARD_MAX_TILT)
-        self._four_kf = 4 * params.kF
+        p = np.zeros(_kernels.LQR_SIZE)
+        p[_kernels.LQR_M], p[_kernels.LQR_G] = params.m, params.g
+        p[_kernels.LQR_TAN_TILT], p[_kernels.LQR_FOUR_KF] = math.tan(FEEDFORWARD_MAX_TILT), 4 * params.kF
+        p[_kernels.LQR_U_MAX], p[_kernels.LQR_K_THRUST], p[_kernels.LQR_MODEL] = (self._u_max, params.kF / params.m,
+                                                                                self._model)
+        self._p = p
+        self._gain = np.ascontiguousarray(self.K, dtype=float)
 
-    def _control(self, context, discrete_state):
-        est, att, sp = self._inputs(context)
-        fx, fy, fz, roll_d, pitch_d = _thrust_attitude(sp[6], sp[7], sp[8], sp[9], self._m, self._g, self._tan_tilt)
-        thrust = math.sqrt(fx * fx + fy * fy + fz * fz)
-        err = (est[0] - sp[0], est[1] - sp[1], est[2] - sp[2], att[0] - roll_d, att[1] - pitch_d,
-               _wrap(att[2] - sp[9]), est[3] - sp[3], est[4] - sp[4], est[5] - sp[5], att[3], att[4], att[5])
-        u_ref = thrust / self._four_kf
-        return [u_ref - x for x in (self.K @ np.array(err)).tolist()]
+    def _tick(self, context, discrete_state, u):
+        _kernels.lqr_update(self._estimate_port.Eval(context), self._attitude_port.Eval(context),
+                            self._setpoint_port.Eval(context), context.get_time(), u, self._p, self._gain, self._cmd)
 
 
 def lqr_gain(plant: QuadrotorPlant, params: QuadrotorParameters, weights: LqrWeights) -> np.ndarray:
