@@ -78,12 +78,12 @@ def test_steady_state_gain_is_the_limit_of_the_exact_filter():
     after many updates (the same model, a direct Riccati iteration)."""
     from quadlab.simulation.fast_loop import _kalman_affine
     from quadlab.simulation.quadrotor import quadrotor_parameters
-    from quadlab.simulation.sensing import _ca_model
+    from quadlab.simulation._kernels import ca_model
     from pydrake.examples import QuadrotorPlant
 
     mocap = MocapConfig(noise_std=0.001)
     T = 0.01
-    F, Q = _ca_model(T, mocap.process_noise)
+    F, Q = ca_model(T, mocap.process_noise)
     r = mocap.noise_std ** 2
     P = np.diag([r, 1e-4, 1e-2])
     for _ in range(5000):

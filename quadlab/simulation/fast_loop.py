@@ -225,10 +225,10 @@ def _kalman_affine(AffineSystem, mocap, params, p0, T: float):
     hover: ``a = (g pitch, -g roll, kF sum(u) / m - g)``.  Output the estimate (6)."""
     from pydrake.systems.estimators import DiscreteTimeSteadyStateKalmanFilter
 
-    from quadlab.simulation.sensing import _ca_model, _cv_model
+    from quadlab.simulation._kernels import ca_model, cv_model
 
     n = 2 if mocap.model == "cv" else 3
-    F, Q = (_cv_model if n == 2 else _ca_model)(T, mocap.process_noise)
+    F, Q = (cv_model if n == 2 else ca_model)(T, mocap.process_noise)
     G = np.array([0.5 * T * T, T, 0.0][:n])
     H = np.zeros((1, n))
     H[0, 0] = 1.0
