@@ -265,7 +265,7 @@ def _add_mission(builder, env, E, C, config: FlightConfig, plant, params, p0, ra
         max_acceleration=pr.max_acceleration, climb_speed=pr.climb_speed, hover_time=pr.hover_time,
         tolerance=pr.tolerance, rest_speed=pr.rest_speed, land=pr.land, max_time=config.max_time,
         abort_distance=pr.abort_distance, rate=rate, on_plan=on_plan, camera=camera, estimator=estimator))
-    projector = add_projector(builder, env, config, run, supervisor, rate)
+    projector = add_projector(builder, env, config, run, supervisor, rate, hover_time=pr.hover_time)
     connect = builder.Connect
     mission = _Mission(run, supervisor, projector, setpoint, camera=camera, plant=plant, params=params)
     if camera is not None:  # its scene is a diagram of its own, rendered only when the supervisor senses

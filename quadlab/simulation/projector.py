@@ -23,6 +23,8 @@ announces that the quadrotor is about to sense it.  Modes
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
@@ -122,9 +124,27 @@ class Projector(LeafSystem):
         discrete_state.get_mutable_vector(self._ack).SetAtIndex(0, float(visit))
 
 
-def add_projector(builder, env, config, run, supervisor, rate: float) -> Projector:
+#: The longest a single vehicle's projector takes to answer a sensing request (s), within the hover.
+ANSWER_TIME = 0.2
+
+
+def answer_rate(supervisor_rate: float, hover_time: float) -> float:
+    """The rate of a projector that answers a supervisor ticking at ``supervisor_rate`` before its
+    hover of ``hover_time`` ends: every ``m``-th supervisor tick, ``m`` the most ticks within
+    ``min(hover_time, ANSWER_TIME)`` (at least 1).  The supervisor asks at arrival and senses
+    no earlier than ``hover_time`` later, once the projector has answered; the answer (a function
+    of the region, the visit and the control automaton's state, which only a sensing changes)
+    and so the sensing are the same as with a projector ticking with the supervisor."""
+    return supervisor_rate / max(1, math.floor(min(hover_time, ANSWER_TIME) * supervisor_rate + 1e-9))
+
+
+def add_projector(builder, env, config, run, supervisor, rate: float, hover_time: float | None = None) -> Projector:
     """The flight's projector (``config``: a FlightConfig) in ``builder``, wired both ways to a
-    supervisor (its ``sensing`` output in, ``properties`` and ``acknowledged_visit`` out)."""
+    supervisor (its ``sensing`` output in, ``properties`` and ``acknowledged_visit`` out), ticking
+    at the supervisor's ``rate``, or with ``hover_time`` (a single vehicle's hover before
+    each sensing) at :func:`answer_rate`."""
+    if hover_time is not None:
+        rate = answer_rate(rate, hover_time)
     projector = builder.AddNamedSystem("projector", Projector(env, config.projector, seed=config.seed, run=run,
                                                               rate=rate))
     builder.Connect(projector.GetOutputPort("properties"), supervisor.GetInputPort("properties"))
