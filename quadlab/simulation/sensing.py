@@ -222,6 +222,7 @@ class PositionKalmanFilter(LeafSystem):
         # one state vector (fewer Drake calls per update): X (n x 3), P (n x n), time stamp, last sequence
         self._nx, self._nP = 3 * n, 3 * n + n * n
         self._state = self.DeclareDiscreteState(np.r_[X0.ravel(), P0.ravel(), 0.0, 0.0])
+        self._group = int(self._state)  # a plain int: pydrake's accessors take it faster than the index
         self._sample_port = self.DeclareVectorInputPort("sample", 5)
         self._k_thrust, self._g = (0.0, 0.0) if params is None else (params.kF / params.m, params.g)
         self._input_port = (self.DeclareVectorInputPort("acceleration", 3) if params is None else
@@ -243,12 +244,12 @@ class PositionKalmanFilter(LeafSystem):
 
     def _update(self, context, discrete_state):
         # a held sample (dropped or delayed) leaves the state as it is
-        _kernels.filter_update(discrete_state.get_mutable_value(self._state), self._sample_port.Eval(context),
+        _kernels.filter_update(discrete_state.get_mutable_value(self._group), self._sample_port.Eval(context),
                                self._input_port.Eval(context), self._thrust, self._k_thrust, self._g, self._n,
                                self._q, self._r)
 
     def _calc_estimate(self, context, output):
-        self.predict_into(context.get_discrete_state().get_value(int(self._state)), context.get_time(),
+        self.predict_into(context.get_discrete_state().get_value(self._group), context.get_time(),
                           self._input_port.Eval(context), output.get_mutable_value())
 
     def predict_into(self, state, t: float, inputs, out) -> None:

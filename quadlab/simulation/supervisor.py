@@ -160,6 +160,7 @@ class Supervisor(LeafSystem):
         takeoff = vertical_plan((cx, cy), 0.0, altitude, 0.0, climb_speed, max_acceleration)
         initial = MissionStatus("takeoff", start, takeoff).event(0.0, "takeoff", start)
         self._status = self.DeclareAbstractState(AbstractValue.Make(initial))
+        self._status_group = int(self._status)  # a plain int: pydrake's accessors take it faster
         self._estimator, self._estimate = estimator, np.zeros(6)
         if estimator is None:
             self._estimate_port = self.DeclareVectorInputPort("estimate", 6)
@@ -182,7 +183,7 @@ class Supervisor(LeafSystem):
 
     # ------------------------------------------------------------------ outputs
     def status(self, context) -> MissionStatus:
-        return context.get_abstract_state(self._status).get_value()
+        return context.get_abstract_state(self._status_group).get_value()
 
     def _calc_plan(self, context, output):
         output.set_value(self.status(context).plan)

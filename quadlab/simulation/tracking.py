@@ -92,18 +92,19 @@ class _RotorController(LeafSystem):
         self._attitude_port = self.DeclareVectorInputPort("attitude", 6)
         self._setpoint_port = self.DeclareVectorInputPort("setpoint", 10)
         self._u = self.DeclareDiscreteState(np.full(4, self._u_hover))
+        self._u_group = int(self._u)  # a plain int: pydrake's accessors take it faster than the index
         self._cmd = np.zeros(4)  # the kernels' unsaturated command
         self.DeclareStateOutputPort("propeller_force", self._u)
         self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._update)
 
     def _update(self, context, discrete_state):
-        self._tick(context, discrete_state, discrete_state.get_mutable_value(self._u))
+        self._tick(context, discrete_state, discrete_state.get_mutable_value(self._u_group))
 
     def control(self, context, discrete_state) -> np.ndarray:
         """The unsaturated rotor command (4,) at ``context`` (it also writes the controller's
         other discrete state, e.g. the PID's integral, into ``discrete_state``)."""
         for group in range(context.num_discrete_state_groups()):  # the update's own starting point
-            if group != int(self._u):
+            if group != self._u_group:
                 discrete_state.set_value(group, context.get_discrete_state(group).CopyToVector())
         self._tick(context, discrete_state, context.get_discrete_state(self._u).CopyToVector())
         return self._cmd.copy()
@@ -134,6 +135,7 @@ class PidController(_RotorController):
         super().__init__(params, rate, max_thrust_to_weight, estimator)
         self.gains = gains
         self._integral = self.DeclareDiscreteState(3)
+        self._integral_group = int(self._integral)
         p = np.zeros(_kernels.PID_SIZE)
         p[_kernels.PID_PERIOD], p[_kernels.PID_LIMIT] = self.period, gains.integral_limit
         p[_kernels.PID_KP:_kernels.PID_KP + 3] = gains.kp_xy, gains.kp_xy, gains.kp_z
@@ -150,7 +152,7 @@ class PidController(_RotorController):
     def _tick(self, context, discrete_state, u):
         _kernels.pid_update(self._estimate_port.Eval(context), self._attitude_port.Eval(context),
                             self._setpoint_port.Eval(context), context.get_time(), u,
-                            discrete_state.get_mutable_value(self._integral), self._p, self._inertia, self._mix_inv,
+                            discrete_state.get_mutable_value(self._integral_group), self._p, self._inertia, self._mix_inv,
                             self._cmd)
 
 
