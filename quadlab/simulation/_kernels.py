@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 from numba import njit, types
 
-__all__ = ["COMPILE_SECONDS", "ca_model", "cv_model", "filter_estimate", "filter_update", "lqr_update",
+__all__ = ["COMPILE_SECONDS", "ca_model", "cv_model", "filter_estimate", "filter_estimates", "filter_update", "lqr_update",
            "pid_update", "predict", "thrust_acceleration", "thrust_attitude"]
 
 #: The least upward thrust a command may ask for, as a fraction of the weight.
@@ -147,6 +147,17 @@ def filter_estimate(x, t, w, thrust, k, g, n, out):
     e = predict(x, t, a0, a1, a2, n)
     for i in range(6):
         out[i] = e[i]
+
+
+@_kernel(types.void(MATRIX, IN, MATRIX, b1, f8, f8, i8, ROWS))
+def filter_estimates(states, times, inputs, thrust, k, g, n, out):
+    """:func:`filter_estimate` for each row: the estimate at ``times[j]`` from the state
+    ``states[j]`` and the inputs ``inputs[j]`` into ``out[j]`` (a logged flight)."""
+    for j in range(times.size):
+        a0, a1, a2 = _known_input(inputs[j], thrust, k, g)
+        e = predict(states[j], times[j], a0, a1, a2, n)
+        for i in range(6):
+            out[j, i] = e[i]
 
 
 @_kernel(b1(OUT, IN, IN, b1, f8, f8, i8, f8, f8))

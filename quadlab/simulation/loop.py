@@ -5,19 +5,22 @@ The diagram (one block, one job)::
                   plan                  setpoint            u
     Supervisor ---------> Trajectory ------------> Controller ----+---> Quadrotor --+ state
       |    ^ ^            Source (C++)               ^    ^       |                 |
-      |    | | estimate                 filter state |    | attitude                |
+      |    | | filter state, u, attitude filter state |    | attitude                |
       |    | +------------------------ PositionKalman-+    +------ Imu <-------------+
       |    |                           Filter <-- MotionCapture <-------------------+
       |    | properties                  ^ u, attitude (its known input: the thrust acceleration)
       v    |
     Projector (sensing request / acknowledged visit)
 
-The controller reads the filter's state (a state output port) and predicts the
-estimate itself inside its update; the supervisor and the estimate log read the
-filter's ``estimate`` output.
+The controller and the supervisor read the filter's state (a state output port)
+and its known input's inputs, and predict the estimate themselves inside their
+updates; the estimate log records the same (C++ sinks) and predicts after the
+flight.  The controller's and filter's arithmetic is numba kernels
+(:mod:`~quadlab.simulation._kernels`), so their Python updates only read and write.
 
-Rates: controller 200 Hz, motion capture and filter 120 Hz, supervisor and
-projector 50 Hz, logs 100 Hz (all in :class:`~quadlab.simulation.LoopConfig`);
+Rates: controller 200 Hz, motion capture and filter 120 Hz, supervisor 50 Hz,
+projector 5 Hz with the default 1 s hover (:func:`~quadlab.simulation.projector.answer_rate`:
+it answers within the hover, before each sensing), logs 100 Hz (:class:`~quadlab.simulation.LoopConfig`);
 the quadrotor is continuous.  The supervisor hands each new plan to Drake's
 ``TrajectorySource`` (``UpdateTrajectory``), which gives the setpoints.  Motion
 capture is Drake's C++ systems when it has no dropouts and no latency (the same

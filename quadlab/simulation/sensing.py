@@ -206,7 +206,8 @@ class PositionKalmanFilter(LeafSystem):
     estimate : 6-vector, position (3) and velocity (3) at the context time.
     filter_state : with ``params`` only, the discrete state ``(X, P, time stamp, sequence)``
         (a state output port: no Python call); a reader predicts the estimate from it
-        with :meth:`estimate_at` (the exact loop's controller does, inside its own update).
+        with :meth:`predict_into` or :meth:`estimate_at` (the exact loop's controller and
+        supervisor do, inside their own updates).
     """
 
     def __init__(self, config: MocapConfig, initial_position, params=None):
@@ -258,6 +259,15 @@ class PositionKalmanFilter(LeafSystem):
         the port feeding ``acceleration`` or ``propeller_force_attitude``): what ``estimate`` gives."""
         _kernels.filter_estimate(state, t, inputs, self._thrust, self._k_thrust, self._g, self._n, out)
 
+    def predict_rows(self, states, times, inputs) -> np.ndarray:
+        """:meth:`predict_into` for each row of ``states`` (m x state size), ``times`` (m) and
+        ``inputs`` (m x input size): the estimates, m x 6."""
+        out = np.empty((len(times), 6))
+        _kernels.filter_estimates(np.ascontiguousarray(states, dtype=float), np.ascontiguousarray(times, dtype=float),
+                                  np.ascontiguousarray(inputs, dtype=float), self._thrust, self._k_thrust, self._g,
+                                  self._n, out)
+        return out
+
     def estimate_at(self, v, t: float, a) -> tuple:
         """The estimate (6 floats: position, velocity) at time ``t`` from the filter's state
         ``v`` (the ``filter_state`` values) and the known acceleration ``a``."""
@@ -284,7 +294,7 @@ class EstimateLog:
     Python call per sample: C++ sinks log the filter's ``filter_state`` and its known input's
     inputs ``thrust_inputs`` (the port :func:`thrust_input` returns) every ``period``, and
     :meth:`FindLog` predicts the estimates from them with the filter's own arithmetic
-    (:meth:`PositionKalmanFilter.estimate_at`): the values the ``estimate`` port gives at the
+    (:meth:`PositionKalmanFilter.predict_rows`): the values the ``estimate`` port gives at the
     same times.  ``FindLog(context)`` answers as a ``VectorLogSink``'s (``sample_times()``, ``data()``).
     """
 
@@ -303,10 +313,7 @@ class EstimateLog:
     def FindLog(self, context) -> _PredictedLog:  # noqa: N802 - VectorLogSink's name
         states, inputs = self.state_log.FindLog(context), self.input_log.FindLog(context)
         t = states.sample_times()
-        kf = self._kf
-        rows = [kf.estimate_at(v, ti, kf.known_acceleration(w[:4], w[4:7]))
-                for ti, v, w in zip(t.tolist(), np.ascontiguousarray(states.data().T), inputs.data().T.tolist())]
-        return _PredictedLog(t, np.array(rows, dtype=float).reshape(-1, 6).T)
+        return _PredictedLog(t, self._kf.predict_rows(states.data().T, t, inputs.data().T).T)
 
 
 class _PredictedLog:
