@@ -398,6 +398,22 @@ def test_adversarial_projector_gives_the_worst_case_run(env, E):
     assert r.planned_distance == pytest.approx(_policy(env).worst_case, abs=1e-9)
 
 
+@pytest.mark.parametrize("mode", ["adversary", "random"])
+def test_a_projector_answering_within_the_hover_flies_as_one_ticking_with_the_supervisor(env, E, mode, monkeypatch):
+    """The single vehicle's projector ticks every 8th supervisor tick (answer_rate); a flight
+    with the projector at the supervisor's own rate senses the same properties at the same
+    times, and flies the same path to rounding."""
+    from quadlab.simulation import projector
+
+    assert projector.answer_rate(50.0, 1.0) == 50.0 / 8 and projector.answer_rate(50.0, 0.0) == 50.0
+    c = config(mode=mode, seed=2)
+    slow = simulate(env, E, control_automaton(env), c)
+    monkeypatch.setattr(projector, "answer_rate", lambda rate, hover_time: rate)
+    ticking = simulate(env, E, control_automaton(env), c)
+    assert slow.success and slow.events == ticking.events and slow.observations == ticking.observations
+    np.testing.assert_allclose(slow.position, ticking.position, rtol=0, atol=1e-9)
+
+
 def test_random_projector_is_seeded(env, E):
     routes = set()
     for seed in (0, 2):

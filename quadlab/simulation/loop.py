@@ -19,7 +19,7 @@ flight.  The controller's and filter's arithmetic is numba kernels
 (:mod:`~quadlab.simulation._kernels`), so their Python updates only read and write.
 
 Rates: controller 200 Hz, motion capture and filter 120 Hz, supervisor 50 Hz,
-projector 5 Hz with the default 1 s hover (:func:`~quadlab.simulation.projector.answer_rate`:
+projector 6.25 Hz (every 8th supervisor tick) with the default 1 s hover (:func:`~quadlab.simulation.projector.answer_rate`:
 it answers within the hover, before each sensing), logs 100 Hz (:class:`~quadlab.simulation.LoopConfig`);
 the quadrotor is continuous.  The supervisor hands each new plan to Drake's
 ``TrajectorySource`` (``UpdateTrajectory``), which gives the setpoints.  Motion

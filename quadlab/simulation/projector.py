@@ -130,12 +130,15 @@ ANSWER_TIME = 0.2
 
 def answer_rate(supervisor_rate: float, hover_time: float) -> float:
     """The rate of a projector that answers a supervisor ticking at ``supervisor_rate`` before its
-    hover of ``hover_time`` ends: every ``m``-th supervisor tick, ``m`` the most ticks within
-    ``min(hover_time, ANSWER_TIME)`` (at least 1).  The supervisor asks at arrival and senses
-    no earlier than ``hover_time`` later, once the projector has answered; the answer (a function
-    of the region, the visit and the control automaton's state, which only a sensing changes)
-    and so the sensing are the same as with a projector ticking with the supervisor."""
-    return supervisor_rate / max(1, math.floor(min(hover_time, ANSWER_TIME) * supervisor_rate + 1e-9))
+    hover of ``hover_time`` ends: every ``m``-th supervisor tick, ``m`` the largest power of two
+    (at least 1) of ticks within ``min(hover_time, ANSWER_TIME)``.  The supervisor asks at arrival
+    and senses no earlier than ``hover_time`` later, once the projector has answered; the answer (a
+    function of the region, the visit and the control automaton's state, which only a sensing
+    changes) and so the sensing are the same as with a projector ticking with the supervisor.  A
+    power of two, so that the projector's tick times are the supervisor's exactly (``k (2^j p)`` and
+    ``(2^j k) p`` are the same double): no extra integrator stops."""
+    ticks = math.floor(min(hover_time, ANSWER_TIME) * supervisor_rate + 1e-9)
+    return supervisor_rate / (2 ** max(0, ticks.bit_length() - 1) if ticks > 1 else 1)
 
 
 def add_projector(builder, env, config, run, supervisor, rate: float, hover_time: float | None = None) -> Projector:
