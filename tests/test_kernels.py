@@ -110,7 +110,7 @@ def test_pid_kernel_equals_the_nested_loop_in_numpy(blocks):
                                                   g.kp_yaw * _wrap(sp[9] - att[2]) - g.kd_yaw * att[5]])
         cmd = mix_inv @ np.r_[thrust, torque]
         u_new, i_got, cmd_got = u.copy(), integral.copy(), np.zeros(4)
-        _kernels.pid_update(inp, att, sp, t, u_new, i_got, block._p, block._inertia, block._mix_inv, cmd_got)
+        _kernels.pid_update(np.r_[inp, att, sp], t, u_new, i_got, block._p, block._inertia, block._mix_inv, cmd_got)
         np.testing.assert_allclose(i_got, i_new, **TOL)
         np.testing.assert_allclose(cmd_got, cmd, **TOL)
         np.testing.assert_allclose(u_new, np.clip(cmd, 0.0, block._u_max), **TOL)
@@ -133,7 +133,7 @@ def test_lqr_kernel_equals_the_gain_times_the_error_in_numpy(blocks):
                     att[3:6]]
         cmd = np.linalg.norm(f) / (4 * params.kF) - lqr.K @ err
         u_new, cmd_got = u.copy(), np.zeros(4)
-        _kernels.lqr_update(fs, att, sp, t, u_new, lqr._p, lqr._gain, cmd_got)
+        _kernels.lqr_update(np.r_[fs, att, sp], t, u_new, lqr._p, lqr._gain, cmd_got)
         np.testing.assert_allclose(cmd_got, cmd, **TOL)
         np.testing.assert_allclose(u_new, np.clip(cmd, 0.0, lqr._u_max), **TOL)
 

@@ -179,7 +179,8 @@ def test_controller_reading_the_filter_state_commands_as_one_fed_the_estimate(co
     """A controller made with ``estimator`` (input ``filter_state``) predicts the filter's
     estimate itself, with its own held command as the filter's known input: its update
     equals, bit for bit, that of a controller fed the filter's ``estimate`` output
-    (the filter's known input wired from the same command and attitude)."""
+    (the filter's known input wired from the same command and attitude), and so does the
+    exact loop's, reading the filter's state, attitude and setpoint stacked in one input."""
     from pydrake.examples import QuadrotorPlant
 
     from quadlab.simulation.config import LqrWeights, PidGains
@@ -192,12 +193,13 @@ def test_controller_reading_the_filter_state_commands_as_one_fed_the_estimate(co
     kf = PositionKalmanFilter(MocapConfig(), np.zeros(3), params)
     ck = kf.CreateDefaultContext()
 
-    def make(estimator):
+    def make(estimator, stacked=False):
         if controller == "pid":
-            return PidController(params, PidGains(), estimator=estimator)
-        return LqrController(plant, params, LqrWeights(), estimator=estimator)
+            return PidController(params, PidGains(), estimator=estimator, stacked=stacked)
+        return LqrController(plant, params, LqrWeights(), estimator=estimator, stacked=stacked)
 
-    reading, fed = make(kf), make(None)
+    reading, fed, stacked = make(kf), make(None), make(kf, stacked=True)
+    cs = stacked.CreateDefaultContext()
     assert reading.GetInputPort("filter_state").size() == kf.GetOutputPort("filter_state").size()
     cr, cf = reading.CreateDefaultContext(), fed.CreateDefaultContext()
     rng = np.random.default_rng(8)
@@ -208,21 +210,25 @@ def test_controller_reading_the_filter_state_commands_as_one_fed_the_estimate(co
         att = np.r_[rng.uniform(-0.3, 0.3, 3), rng.normal(size=3)]
         sp = rng.normal(size=10)
         integral = rng.normal(scale=0.05, size=3)
-        for c in (ck, cr, cf):
+        for c in (ck, cr, cf, cs):
             c.SetTime(t)
         ck.SetDiscreteState(0, state)
         kf.GetInputPort("propeller_force_attitude").FixValue(ck, np.r_[u, att])
-        for system, c in ((reading, cr), (fed, cf)):
+        for system, c in ((reading, cr), (fed, cf), (stacked, cs)):
             c.SetDiscreteState(0, u)
             if controller == "pid":
                 c.SetDiscreteState(1, integral)
-            system.GetInputPort("attitude").FixValue(c, att)
-            system.GetInputPort("setpoint").FixValue(c, sp)
+            if system is not stacked:
+                system.GetInputPort("attitude").FixValue(c, att)
+                system.GetInputPort("setpoint").FixValue(c, sp)
+        stacked.GetInputPort("inputs").FixValue(cs, np.r_[kf.GetOutputPort("filter_state").Eval(ck), att, sp])
         reading.GetInputPort("filter_state").FixValue(cr, kf.GetOutputPort("filter_state").Eval(ck))
         fed.GetInputPort("estimate").FixValue(cf, kf.GetOutputPort("estimate").Eval(ck))
         got, want = reading.EvalUniquePeriodicDiscreteUpdate(cr), fed.EvalUniquePeriodicDiscreteUpdate(cf)
+        also = stacked.EvalUniquePeriodicDiscreteUpdate(cs)
         for group in range(want.num_groups()):
             np.testing.assert_array_equal(got.get_value(group), want.get_value(group))
+            np.testing.assert_array_equal(also.get_value(group), want.get_value(group))
         assert not np.array_equal(want.get_value(0), u)  # the update did change the command
 
 

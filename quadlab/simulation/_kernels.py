@@ -119,16 +119,21 @@ def _wrap(angle):
     return (angle + math.pi) % (2 * math.pi) - math.pi
 
 
-@_kernel(types.UniTuple(f8, 6)(IN, f8, f8, f8, f8, i8))
-def predict(x, t, a0, a1, a2, n):
-    """The filter's estimate (position, velocity) at ``t`` from its state ``x``
-    (``X`` (n x 3), ``P``, time stamp, sequence) and the known acceleration ``a``."""
+@njit(cache=False)
+def _predict(x, t, a0, a1, a2, n):
     dt = t - x[x.size - 2]
     if n == 3:
         a0, a1, a2 = a0 + x[6], a1 + x[7], a2 + x[8]
     h = 0.5 * dt * dt
     return (x[0] + dt * x[3] + h * a0, x[1] + dt * x[4] + h * a1, x[2] + dt * x[5] + h * a2,
             x[3] + dt * a0, x[4] + dt * a1, x[5] + dt * a2)
+
+
+@_kernel(types.UniTuple(f8, 6)(IN, f8, f8, f8, f8, i8))
+def predict(x, t, a0, a1, a2, n):
+    """The filter's estimate (position, velocity) at ``t`` from its state ``x``
+    (``X`` (n x 3), ``P``, time stamp, sequence) and the known acceleration ``a``."""
+    return _predict(x, t, a0, a1, a2, n)
 
 
 @njit(cache=False)
@@ -144,7 +149,7 @@ def _known_input(w, thrust, k, g):
 def filter_estimate(x, t, w, thrust, k, g, n, out):
     """Write the filter's estimate at ``t`` into ``out`` (6)."""
     a0, a1, a2 = _known_input(w, thrust, k, g)
-    e = predict(x, t, a0, a1, a2, n)
+    e = _predict(x, t, a0, a1, a2, n)
     for i in range(6):
         out[i] = e[i]
 
@@ -155,7 +160,7 @@ def filter_estimates(states, times, inputs, thrust, k, g, n, out):
     ``states[j]`` and the inputs ``inputs[j]`` into ``out[j]`` (a logged flight)."""
     for j in range(times.size):
         a0, a1, a2 = _known_input(inputs[j], thrust, k, g)
-        e = predict(states[j], times[j], a0, a1, a2, n)
+        e = _predict(states[j], times[j], a0, a1, a2, n)
         for i in range(6):
             out[j, i] = e[i]
 
@@ -212,7 +217,15 @@ def _estimate(inp, t, u, att, k, g, n):
     if n == 0:
         return inp[0], inp[1], inp[2], inp[3], inp[4], inp[5]
     a0, a1, a2 = thrust_acceleration(u[0], u[1], u[2], u[3], att[0], att[1], att[2], k, g)
-    return predict(inp, t, a0, a1, a2, n)
+    return _predict(inp, t, a0, a1, a2, n)
+
+
+@njit(cache=False)
+def split_inputs(x):
+    """A controller's inputs, stacked: the estimate (6) or the filter's state, the attitude (6)
+    and the setpoint (10), as three views."""
+    n = x.size - 16
+    return x[:n], x[n:n + 6], x[n + 6:]
 
 
 @njit(cache=False)
@@ -221,11 +234,12 @@ def _saturate(cmd, u, u_max):
         u[i] = min(max(cmd[i], 0.0), u_max)
 
 
-@_kernel(types.void(IN, IN, IN, f8, OUT, OUT, IN, MATRIX, MATRIX, OUT))
-def pid_update(inp, att, sp, t, u, integral, p, inertia, mix_inv, cmd):
+@_kernel(types.void(IN, f8, OUT, OUT, IN, MATRIX, MATRIX, OUT))
+def pid_update(x, t, u, integral, p, inertia, mix_inv, cmd):
     """The nested PID's tick: reads the held command ``u`` and ``integral``, writes the
     new ``integral``, the unsaturated command ``cmd`` and the saturated one into ``u``
-    (``p``: the ``PID_*`` layout; ``inp``: the estimate or the filter's state)."""
+    (``p``: the ``PID_*`` layout; ``x``: the inputs, see :func:`split_inputs`)."""
+    inp, att, sp = split_inputs(x)
     e = _estimate(inp, t, u, att, p[PID_K_THRUST], p[PID_G], int(p[PID_MODEL]))
     dt, lim = p[PID_PERIOD], p[PID_LIMIT]
     acc = np.empty(3)
@@ -254,10 +268,11 @@ def pid_update(inp, att, sp, t, u, integral, p, inertia, mix_inv, cmd):
     _saturate(cmd, u, p[PID_U_MAX])
 
 
-@_kernel(types.void(IN, IN, IN, f8, OUT, IN, MATRIX, OUT))
-def lqr_update(inp, att, sp, t, u, p, gain, cmd):
+@_kernel(types.void(IN, f8, OUT, IN, MATRIX, OUT))
+def lqr_update(x, t, u, p, gain, cmd):
     """The LQR's tick: ``cmd = u_ref - K (x - x_ref)`` (unsaturated), saturated into ``u``
-    (``p``: the ``LQR_*`` layout; ``inp``: the estimate or the filter's state)."""
+    (``p``: the ``LQR_*`` layout; ``x``: the inputs, see :func:`split_inputs`)."""
+    inp, att, sp = split_inputs(x)
     e = _estimate(inp, t, u, att, p[LQR_K_THRUST], p[LQR_G], int(p[LQR_MODEL]))
     fx, fy, fz, roll_d, pitch_d = thrust_attitude(sp[6], sp[7], sp[8], sp[9], p[LQR_M], p[LQR_G], p[LQR_TAN_TILT])
     u_ref = math.sqrt(fx * fx + fy * fy + fz * fz) / p[LQR_FOUR_KF]

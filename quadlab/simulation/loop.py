@@ -47,7 +47,7 @@ from typing import Any
 import numpy as np
 
 from quadlab.simulation.config import FlightConfigError, LqrWeights, PidGains
-from quadlab.simulation.tracking import LqrController, PidController
+from quadlab.simulation.tracking import LqrController, PidController, add_stacked_inputs
 from quadlab.simulation.flight_config import FlightConfig
 from quadlab.simulation.projector import Projector, add_projector
 from quadlab.simulation.sensing import EstimateLog, Imu, PositionKalmanFilter, add_motion_capture, thrust_input
@@ -199,16 +199,16 @@ def add_exact_tracking(builder, config: FlightConfig, plant, drake_plant, params
     imu = add(f"imu{suffix}", Imu(config.imu, max_time + 1.0, seed=seed) if config.imu.noisy else _true_attitude())
     if config.controller == "pid":
         ctrl = add(f"controller{suffix}", PidController(params, config.gains or PidGains(), rate=rates.control_rate,
-                                                        estimator=kf))
+                                                        estimator=kf, stacked=True))
     else:
         ctrl = add(f"controller{suffix}", LqrController(drake_plant, params, config.gains or LqrWeights(),
-                                                        rate=rates.control_rate, estimator=kf))
+                                                        rate=rates.control_rate, estimator=kf, stacked=True))
     connect(state, imu.get_input_port())
     connect(mocap, kf.GetInputPort("sample"))
     thrust_input(builder, kf, ctrl.get_output_port(), imu.get_output_port(), name=f"thrust_inputs{suffix}")
-    connect(kf.GetOutputPort("filter_state"), ctrl.GetInputPort("filter_state"))  # it predicts the estimate
-    connect(imu.get_output_port(), ctrl.GetInputPort("attitude"))
-    connect(setpoint, ctrl.GetInputPort("setpoint"))
+    # the controller predicts the estimate from the filter's state; its inputs in one Eval
+    add_stacked_inputs(builder, ctrl, kf.GetOutputPort("filter_state"), imu.get_output_port(), setpoint,
+                       name=f"controller_inputs{suffix}")
     connect(ctrl.get_output_port(), plant.get_input_port(0))
     return mocap, kf, initialise
 

@@ -11,6 +11,9 @@ estimate : 6-vector, estimated position and velocity (Kalman filter); or, for a
     predicts the same estimate itself inside its update (one Python call, not two).
 attitude : 6-vector, roll, pitch, yaw and their rates (IMU).
 setpoint : 10-vector, desired position, velocity, acceleration and yaw.
+inputs : with ``stacked`` (and ``estimator``), the one input instead of those three:
+    filter_state, attitude and setpoint in one vector (a C++ ``Multiplexer`` gives it:
+    one ``Eval`` per update instead of three, see :func:`add_stacked_inputs`).
 
 Output ports
 ------------
@@ -70,11 +73,13 @@ def thrust_and_attitude(acc, yaw: float, params: QuadrotorParameters, max_tilt: 
 class _RotorController(LeafSystem):
     """Common ports, rate and hold of the two controllers.
 
-    An update reads the three inputs (one ``Eval`` each) and the time, and hands them with
-    numpy views of the ``DiscreteValues`` being updated (pre-set to the current state) to one
-    numba kernel of :mod:`~quadlab.simulation._kernels`, which writes the new state in place."""
+    An update reads the inputs (one ``Eval`` each, or one of the stacked input) and the time,
+    and hands them with numpy views of the ``DiscreteValues`` being updated (pre-set to the
+    current state) to one numba kernel of :mod:`~quadlab.simulation._kernels`, which writes
+    the new state in place."""
 
-    def __init__(self, params: QuadrotorParameters, rate: float, max_thrust_to_weight: float, estimator=None):
+    def __init__(self, params: QuadrotorParameters, rate: float, max_thrust_to_weight: float, estimator=None,
+                 stacked: bool = False):
         super().__init__()
         check_number("controller rate", rate, minimum=10.0, maximum=10000.0)
         check_number("max_thrust_to_weight", max_thrust_to_weight, minimum=1.1, maximum=10.0)
@@ -87,10 +92,16 @@ class _RotorController(LeafSystem):
         self._estimator = estimator
         # the kernels' estimator model: 0 = the input is the estimate, else the filter's n
         self._model = 0 if estimator is None else estimator.model_size
-        self._estimate_port = (self.DeclareVectorInputPort("estimate", 6) if estimator is None else
-                               self.DeclareVectorInputPort("filter_state", estimator.state_size))
-        self._attitude_port = self.DeclareVectorInputPort("attitude", 6)
-        self._setpoint_port = self.DeclareVectorInputPort("setpoint", 10)
+        if stacked and estimator is None:
+            raise ValueError("a controller with stacked inputs reads a filter's state: give its estimator")
+        self._stacked = stacked
+        if stacked:
+            self._inputs_port = self.DeclareVectorInputPort("inputs", estimator.state_size + 16)
+        else:
+            self._estimate_port = (self.DeclareVectorInputPort("estimate", 6) if estimator is None else
+                                   self.DeclareVectorInputPort("filter_state", estimator.state_size))
+            self._attitude_port = self.DeclareVectorInputPort("attitude", 6)
+            self._setpoint_port = self.DeclareVectorInputPort("setpoint", 10)
         self._u = self.DeclareDiscreteState(np.full(4, self._u_hover))
         self._u_group = int(self._u)  # a plain int: pydrake's accessors take it faster than the index
         self._cmd = np.zeros(4)  # the kernels' unsaturated command
@@ -108,6 +119,13 @@ class _RotorController(LeafSystem):
                 discrete_state.set_value(group, context.get_discrete_state(group).CopyToVector())
         self._tick(context, discrete_state, context.get_discrete_state(self._u).CopyToVector())
         return self._cmd.copy()
+
+    def _inputs(self, context) -> np.ndarray:
+        """The kernels' input vector: estimate or filter state, attitude, setpoint."""
+        if self._stacked:
+            return self._inputs_port.Eval(context)
+        return np.concatenate((self._estimate_port.Eval(context), self._attitude_port.Eval(context),
+                               self._setpoint_port.Eval(context)))
 
     def _tick(self, context, discrete_state, u: np.ndarray) -> None:  # pragma: no cover - abstract
         """Compute the command into ``self._cmd`` and its saturation into ``u`` (the held
@@ -128,11 +146,13 @@ class PidController(_RotorController):
         Rotor saturation: the largest total thrust as a multiple of the weight.
     estimator : PositionKalmanFilter, optional
         Read that filter's state (input ``filter_state``) instead of an estimate.
+    stacked : bool
+        With ``estimator``: one input ``inputs`` (filter state, attitude, setpoint) instead of three.
     """
 
     def __init__(self, params: QuadrotorParameters, gains: PidGains = PidGains(), rate: float = 200.0,
-                 max_thrust_to_weight: float = 2.5, estimator=None):
-        super().__init__(params, rate, max_thrust_to_weight, estimator)
+                 max_thrust_to_weight: float = 2.5, estimator=None, stacked: bool = False):
+        super().__init__(params, rate, max_thrust_to_weight, estimator, stacked)
         self.gains = gains
         self._integral = self.DeclareDiscreteState(3)
         self._integral_group = int(self._integral)
@@ -150,10 +170,9 @@ class PidController(_RotorController):
         self._mix_inv = np.ascontiguousarray(np.linalg.inv(params.mixer))
 
     def _tick(self, context, discrete_state, u):
-        _kernels.pid_update(self._estimate_port.Eval(context), self._attitude_port.Eval(context),
-                            self._setpoint_port.Eval(context), context.get_time(), u,
-                            discrete_state.get_mutable_value(self._integral_group), self._p, self._inertia, self._mix_inv,
-                            self._cmd)
+        _kernels.pid_update(self._inputs(context), context.get_time(), u,
+                            discrete_state.get_mutable_value(self._integral_group), self._p, self._inertia,
+                            self._mix_inv, self._cmd)
 
 
 class LqrController(_RotorController):
@@ -175,12 +194,13 @@ class LqrController(_RotorController):
     rate : float
     max_thrust_to_weight : float
     estimator : PositionKalmanFilter, optional
+    stacked : bool
         As :class:`PidController`'s.
     """
 
     def __init__(self, plant: QuadrotorPlant, params: QuadrotorParameters, weights: LqrWeights = LqrWeights(),
-                 rate: float = 200.0, max_thrust_to_weight: float = 2.5, estimator=None):
-        super().__init__(params, rate, max_thrust_to_weight, estimator)
+                 rate: float = 200.0, max_thrust_to_weight: float = 2.5, estimator=None, stacked: bool = False):
+        super().__init__(params, rate, max_thrust_to_weight, estimator, stacked)
         self.weights = weights
         self.K = lqr_gain(plant, params, weights)
         p = np.zeros(_kernels.LQR_SIZE)
@@ -192,8 +212,19 @@ class LqrController(_RotorController):
         self._gain = np.ascontiguousarray(self.K, dtype=float)
 
     def _tick(self, context, discrete_state, u):
-        _kernels.lqr_update(self._estimate_port.Eval(context), self._attitude_port.Eval(context),
-                            self._setpoint_port.Eval(context), context.get_time(), u, self._p, self._gain, self._cmd)
+        _kernels.lqr_update(self._inputs(context), context.get_time(), u, self._p, self._gain, self._cmd)
+
+
+def add_stacked_inputs(builder, controller, filter_state, attitude, setpoint, name: str = "controller_inputs"):
+    """Feed a controller made with ``stacked`` its input from the ports ``filter_state``,
+    ``attitude`` and ``setpoint`` through a C++ ``Multiplexer`` (named ``name``)."""
+    from pydrake.systems.primitives import Multiplexer
+
+    mux = builder.AddNamedSystem(name, Multiplexer([filter_state.size(), 6, 10]))
+    for i, port in enumerate((filter_state, attitude, setpoint)):
+        builder.Connect(port, mux.get_input_port(i))
+    builder.Connect(mux.get_output_port(), controller.GetInputPort("inputs"))
+    return mux
 
 
 def lqr_gain(plant: QuadrotorPlant, params: QuadrotorParameters, weights: LqrWeights) -> np.ndarray:
