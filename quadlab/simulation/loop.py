@@ -143,7 +143,7 @@ def build_closed_loop(env, E, C, config: FlightConfig | None = None, *, meshcat=
     ClosedLoop
     """
     from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import LogVectorOutput
+    from pydrake.systems.primitives import LogVectorOutput, Multiplexer
 
     config = FlightConfig() if config is None else config
     if not isinstance(config, FlightConfig):
@@ -163,8 +163,10 @@ def build_closed_loop(env, E, C, config: FlightConfig | None = None, *, meshcat=
     mocap, kf, initialise = add_exact_tracking(builder, config, plant, drake_plant, params, p0, setpoint, config.seed,
                                                kalman_filter=kf)
     # the supervisor predicts the estimate from the filter's state and inputs (no Python call for it)
-    builder.Connect(kf.GetOutputPort("filter_state"), supervisor.GetInputPort("filter_state"))
-    builder.Connect(kf.thrust_inputs, supervisor.GetInputPort("propeller_force_attitude"))
+    filter_inputs = builder.AddNamedSystem("supervisor_inputs", Multiplexer([kf.state_size, 10]))
+    builder.Connect(kf.GetOutputPort("filter_state"), filter_inputs.get_input_port(0))
+    builder.Connect(kf.thrust_inputs, filter_inputs.get_input_port(1))
+    builder.Connect(filter_inputs.get_output_port(), supervisor.GetInputPort("filter_inputs"))
 
     period = 1.0 / rates.log_rate
     loop = ClosedLoop(

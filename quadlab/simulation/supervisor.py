@@ -119,14 +119,15 @@ class Supervisor(LeafSystem):
         reading is sensed again at the next update, up to ``MAX_ATTEMPTS``
         frames.  Without it the supervisor reads the projector's state.
     estimator : PositionKalmanFilter made with ``params``, optional
-        Read that filter's state and known-input inputs (inputs ``filter_state`` and
-        ``propeller_force_attitude``) instead of ``estimate``, and predict the estimate
+        Read that filter's state and known-input inputs (input ``filter_inputs``: its
+        ``filter_state`` and ``propeller_force_attitude`` stacked, one ``Eval``) instead of
+        ``estimate``, and predict the estimate
         from them inside the update (the exact loop: no Python call for the estimate).
 
     Input ports
     -----------
-    estimate : 6-vector (position, velocity); with ``estimator``, filter_state and
-        propeller_force_attitude instead (the filter's state output and input).
+    estimate : 6-vector (position, velocity); with ``estimator``, filter_inputs instead (the
+        filter's state output and its propeller_force_attitude input, stacked).
     properties : n_regions-vector from the projector.
     acknowledged_visit : 1-vector from the projector.
     frame : ImageRgba8U, the camera's colour image (with ``camera`` only).
@@ -165,8 +166,8 @@ class Supervisor(LeafSystem):
         if estimator is None:
             self._estimate_port = self.DeclareVectorInputPort("estimate", 6)
         else:
-            self._filter_port = self.DeclareVectorInputPort("filter_state", estimator.state_size)
-            self._filter_inputs_port = self.DeclareVectorInputPort("propeller_force_attitude", 10)
+            self._state_size = estimator.state_size
+            self._filter_port = self.DeclareVectorInputPort("filter_inputs", estimator.state_size + 10)
         self._properties_port = self.DeclareVectorInputPort("properties", len(self._ids))
         self._ack_port = self.DeclareVectorInputPort("acknowledged_visit", 1)
         if camera is not None:
@@ -195,7 +196,7 @@ class Supervisor(LeafSystem):
     # ------------------------------------------------------------------ update
     def _update(self, context, state):
         t = context.get_time()
-        s = self.status(context)
+        s = context.get_abstract_state(self._status_group).get_value()
         est = self._read_estimate(context, t)
         new = self._step(t, s, est, context)
         if new is not s:
@@ -210,8 +211,8 @@ class Supervisor(LeafSystem):
     def _read_estimate(self, context, t: float) -> list:
         if self._estimator is None:
             return self._estimate_port.Eval(context).tolist()
-        self._estimator.predict_into(self._filter_port.Eval(context), t, self._filter_inputs_port.Eval(context),
-                                     self._estimate)
+        x, n = self._filter_port.Eval(context), self._state_size
+        self._estimator.predict_into(x[:n], t, x[n:], self._estimate)
         return self._estimate.tolist()
 
     def _distance(self, s: MissionStatus, est) -> float:
