@@ -79,8 +79,7 @@ def test_memoised_filter_equals_a_textbook_kalman_filter(model):
 def test_thrust_acceleration_is_the_plants_and_feeds_the_filter_alike():
     """``thrust_acceleration`` equals QuadrotorPlant's own translational acceleration,
     and a filter made with ``params`` (rotor command and attitude in) updates exactly as
-    one given that acceleration; with its inputs stacked (the exact loop's) it updates and
-    estimates bit for bit as with two inputs."""
+    one given that acceleration."""
     from pydrake.examples import QuadrotorPlant
 
     from quadlab.simulation.quadrotor import quadrotor_parameters, thrust_acceleration
@@ -93,8 +92,7 @@ def test_thrust_acceleration_is_the_plants_and_feeds_the_filter_alike():
     config = MocapConfig()
     with_params = PositionKalmanFilter(config, np.zeros(3), params)
     plain = PositionKalmanFilter(config, np.zeros(3))
-    stacked = PositionKalmanFilter(config, np.zeros(3), params, stacked=True)  # the exact loop's
-    cw, cp, cs = with_params.CreateDefaultContext(), plain.CreateDefaultContext(), stacked.CreateDefaultContext()
+    cw, cp = with_params.CreateDefaultContext(), plain.CreateDefaultContext()
     for _ in range(20):
         x = np.r_[rng.normal(size=3), rng.uniform(-0.5, 0.5, 3), np.zeros(6)]
         u = rng.uniform(0.0, 2.0 * params.hover_input, 4)
@@ -110,13 +108,6 @@ def test_thrust_acceleration_is_the_plants_and_feeds_the_filter_alike():
         plain.GetInputPort("acceleration").FixValue(cp, np.array(a))
         np.testing.assert_allclose(with_params.EvalUniquePeriodicDiscreteUpdate(cw).get_value(0),
                                    plain.EvalUniquePeriodicDiscreteUpdate(cp).get_value(0), rtol=1e-13, atol=1e-15)
-        stacked.GetInputPort("inputs").FixValue(cs, np.r_[sample, u, x[3:6], np.zeros(3)])
-        np.testing.assert_array_equal(stacked.EvalUniquePeriodicDiscreteUpdate(cs).get_value(0),
-                                      with_params.EvalUniquePeriodicDiscreteUpdate(cw).get_value(0))
-        cs.SetTime(0.004)
-        cw.SetTime(0.004)
-        np.testing.assert_array_equal(stacked.GetOutputPort("estimate").Eval(cs),
-                                      with_params.GetOutputPort("estimate").Eval(cw))
 
 
 def test_cxx_motion_capture_gives_the_python_blocks_samples():

@@ -50,8 +50,7 @@ from quadlab.simulation.config import FlightConfigError, LqrWeights, PidGains
 from quadlab.simulation.tracking import LqrController, PidController, add_stacked_inputs
 from quadlab.simulation.flight_config import FlightConfig
 from quadlab.simulation.projector import Projector, add_projector
-from quadlab.simulation.sensing import (EstimateLog, Imu, PositionKalmanFilter, add_motion_capture,
-                                       stacked_filter_inputs, thrust_input)
+from quadlab.simulation.sensing import EstimateLog, Imu, PositionKalmanFilter, add_motion_capture, thrust_input
 from quadlab.simulation.supervisor import Supervisor
 from quadlab.simulation.trajectory import add_plan_source, vertical_plan
 
@@ -143,7 +142,7 @@ def build_closed_loop(env, E, C, config: FlightConfig | None = None, *, meshcat=
     ClosedLoop
     """
     from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import LogVectorOutput, Multiplexer
+    from pydrake.systems.primitives import LogVectorOutput
 
     config = FlightConfig() if config is None else config
     if not isinstance(config, FlightConfig):
@@ -156,17 +155,15 @@ def build_closed_loop(env, E, C, config: FlightConfig | None = None, *, meshcat=
     builder = DiagramBuilder()
     plant, drake_plant, params, p0 = _add_vehicle(builder, env, C, config)
     state = plant.get_output_port(0)
-    kf = PositionKalmanFilter(config.mocap, p0, params, stacked=True)  # known input: u, attitude
+    kf = PositionKalmanFilter(config.mocap, p0, params)  # known input: u, attitude
     mission = _add_mission(builder, env, E, C, config, plant, params, p0, rates.supervisor_rate, yaw=True,
                            estimator=kf)
     run, supervisor, projector, setpoint = mission.run, mission.supervisor, mission.projector, mission.setpoint
     mocap, kf, initialise = add_exact_tracking(builder, config, plant, drake_plant, params, p0, setpoint, config.seed,
                                                kalman_filter=kf)
     # the supervisor predicts the estimate from the filter's state and inputs (no Python call for it)
-    filter_inputs = builder.AddNamedSystem("supervisor_inputs", Multiplexer([kf.state_size, 10]))
-    builder.Connect(kf.GetOutputPort("filter_state"), filter_inputs.get_input_port(0))
-    builder.Connect(kf.thrust_inputs, filter_inputs.get_input_port(1))
-    builder.Connect(filter_inputs.get_output_port(), supervisor.GetInputPort("filter_inputs"))
+    builder.Connect(kf.GetOutputPort("filter_state"), supervisor.GetInputPort("filter_state"))
+    builder.Connect(kf.thrust_inputs, supervisor.GetInputPort("propeller_force_attitude"))
 
     period = 1.0 / rates.log_rate
     loop = ClosedLoop(
@@ -192,13 +189,13 @@ def add_exact_tracking(builder, config: FlightConfig, plant, drake_plant, params
     plant's state, the Kalman filter (its known input from the controller's command and
     the IMU's attitude), the IMU and the PID or LQR tracker following ``setpoint``, which
     drives the plant (the filter ``kalman_filter`` when given: a PositionKalmanFilter made with
-    ``params`` and ``stacked``, not yet in ``builder``).  Returns ``(mocap port, filter, initialise)``;
+    ``params``, not yet in ``builder``).  Returns ``(mocap port, filter, initialise)``;
     ``initialise`` (or None) sets the motion capture's first sample in a fresh context."""
     rates, max_time, add, connect = config.loop, config.max_time, builder.AddNamedSystem, builder.Connect
     state = plant.get_output_port(0)
     mocap, initialise = add_motion_capture(builder, config.mocap, p0, state, max_time + 1.0, seed=seed,
                                            name=f"mocap{suffix}")
-    kf = add(f"kalman_filter{suffix}", kalman_filter or PositionKalmanFilter(config.mocap, p0, params, stacked=True))
+    kf = add(f"kalman_filter{suffix}", kalman_filter or PositionKalmanFilter(config.mocap, p0, params))
     imu = add(f"imu{suffix}", Imu(config.imu, max_time + 1.0, seed=seed) if config.imu.noisy else _true_attitude())
     if config.controller == "pid":
         ctrl = add(f"controller{suffix}", PidController(params, config.gains or PidGains(), rate=rates.control_rate,
@@ -207,8 +204,8 @@ def add_exact_tracking(builder, config: FlightConfig, plant, drake_plant, params
         ctrl = add(f"controller{suffix}", LqrController(drake_plant, params, config.gains or LqrWeights(),
                                                         rate=rates.control_rate, estimator=kf, stacked=True))
     connect(state, imu.get_input_port())
+    connect(mocap, kf.GetInputPort("sample"))
     thrust_input(builder, kf, ctrl.get_output_port(), imu.get_output_port(), name=f"thrust_inputs{suffix}")
-    stacked_filter_inputs(builder, kf, mocap, name=f"kalman_filter_inputs{suffix}")  # sample, u, attitude
     # the controller predicts the estimate from the filter's state; its inputs in one Eval
     add_stacked_inputs(builder, ctrl, kf.GetOutputPort("filter_state"), imu.get_output_port(), setpoint,
                        name=f"controller_inputs{suffix}")

@@ -31,8 +31,7 @@ from quadlab.simulation import _kernels
 from quadlab.simulation.config import ImuConfig, MocapConfig
 from quadlab.simulation.quadrotor import thrust_acceleration
 
-__all__ = ["EstimateLog", "Imu", "MotionCapture", "PositionKalmanFilter", "add_motion_capture", "stacked_filter_inputs",
-           "thrust_input"]
+__all__ = ["EstimateLog", "Imu", "MotionCapture", "PositionKalmanFilter", "add_motion_capture", "thrust_input"]
 
 #: layout of a motion capture sample: time taken, x, y, z, sequence number
 SAMPLE_SIZE = 5
@@ -195,17 +194,12 @@ class PositionKalmanFilter(LeafSystem):
         ``propeller_force_attitude`` instead of ``acceleration`` (one port, so
         one evaluation per use; :func:`thrust_input` feeds it).
 
-    stacked : bool
-        With ``params``: one input ``inputs``, the sample and propeller_force_attitude
-        stacked (one ``Eval`` per update; :func:`stacked_filter_inputs` feeds it).
-
     Input ports
     -----------
     sample : 5-vector from :class:`MotionCapture`.
     acceleration : 3-vector, the known acceleration input (held between updates);
         or, with ``params``, propeller_force_attitude: the rotor command (4) and
         the attitude (6, IMU) in one 10-vector.
-    inputs : with ``stacked``, the one input instead: sample (5) and propeller_force_attitude (10).
 
     Output ports
     ------------
@@ -216,10 +210,8 @@ class PositionKalmanFilter(LeafSystem):
         supervisor do, inside their own updates).
     """
 
-    def __init__(self, config: MocapConfig, initial_position, params=None, stacked: bool = False):
+    def __init__(self, config: MocapConfig, initial_position, params=None):
         super().__init__()
-        if stacked and params is None:
-            raise ValueError("a filter with stacked inputs computes its known input: give it params")
         self.config = config
         n = 2 if config.model == "cv" else 3
         self._n = self.model_size = n  # states per axis (the kernels' model)
@@ -232,16 +224,11 @@ class PositionKalmanFilter(LeafSystem):
         self._nx, self._nP = 3 * n, 3 * n + n * n
         self._state = self.DeclareDiscreteState(np.r_[X0.ravel(), P0.ravel(), 0.0, 0.0])
         self._group = int(self._state)  # a plain int: pydrake's accessors take it faster than the index
+        self._sample_port = self.DeclareVectorInputPort("sample", 5)
         self._k_thrust, self._g = (0.0, 0.0) if params is None else (params.kF / params.m, params.g)
-        self._stacked = stacked
-        if stacked:  # sample and propeller_force_attitude in one input: one Eval per update
-            self._stacked_port = self.DeclareVectorInputPort("inputs", SAMPLE_SIZE + 10)
-            inputs = {self._stacked_port.ticket()}
-        else:
-            self._sample_port = self.DeclareVectorInputPort("sample", SAMPLE_SIZE)
-            self._input_port = (self.DeclareVectorInputPort("acceleration", 3) if params is None else
-                                self.DeclareVectorInputPort("propeller_force_attitude", 10))
-            inputs = {self._input_port.ticket()}
+        self._input_port = (self.DeclareVectorInputPort("acceleration", 3) if params is None else
+                            self.DeclareVectorInputPort("propeller_force_attitude", 10))
+        inputs = {self._input_port.ticket()}
         self._thrust = params is not None
         self.thrust_inputs = None  # the port feeding propeller_force_attitude (thrust_input sets it)
         self.state_size = self._nP + 2
@@ -257,19 +244,14 @@ class PositionKalmanFilter(LeafSystem):
         return thrust_acceleration(propeller_force, attitude, self._k_thrust, self._g)
 
     def _update(self, context, discrete_state):
-        if self._stacked:
-            zw = self._stacked_port.Eval(context)
-            z, w = zw[:SAMPLE_SIZE], zw[SAMPLE_SIZE:]
-        else:
-            z, w = self._sample_port.Eval(context), self._input_port.Eval(context)
         # a held sample (dropped or delayed) leaves the state as it is
-        _kernels.filter_update(discrete_state.get_mutable_value(self._group), z, w, self._thrust, self._k_thrust,
-                               self._g, self._n, self._q, self._r)
+        _kernels.filter_update(discrete_state.get_mutable_value(self._group), self._sample_port.Eval(context),
+                               self._input_port.Eval(context), self._thrust, self._k_thrust, self._g, self._n,
+                               self._q, self._r)
 
     def _calc_estimate(self, context, output):
-        w = (self._stacked_port.Eval(context)[SAMPLE_SIZE:] if self._stacked else self._input_port.Eval(context))
-        self.predict_into(context.get_discrete_state().get_value(self._group), context.get_time(), w,
-                          output.get_mutable_value())
+        self.predict_into(context.get_discrete_state().get_value(self._group), context.get_time(),
+                          self._input_port.Eval(context), output.get_mutable_value())
 
     def predict_into(self, state, t: float, inputs, out) -> None:
         """Write the estimate at ``t`` into ``out`` (6 floats) from the filter's state ``state``
@@ -302,23 +284,9 @@ def thrust_input(builder, kalman_filter, propeller_force, attitude, name: str = 
     mux = builder.AddNamedSystem(name, Multiplexer([4, 6]))
     builder.Connect(propeller_force, mux.get_input_port(0))
     builder.Connect(attitude, mux.get_input_port(1))
-    if kalman_filter.HasInputPort("propeller_force_attitude"):  # else stacked: see stacked_filter_inputs
-        builder.Connect(mux.get_output_port(), kalman_filter.GetInputPort("propeller_force_attitude"))
+    builder.Connect(mux.get_output_port(), kalman_filter.GetInputPort("propeller_force_attitude"))
     kalman_filter.thrust_inputs = mux.get_output_port()
     return mux.get_output_port()
-
-
-def stacked_filter_inputs(builder, kalman_filter, sample, name: str = "kalman_filter_inputs"):
-    """Feed a :class:`PositionKalmanFilter` made with ``stacked`` its one input: the motion capture
-    ``sample`` port and its ``thrust_inputs`` (set by :func:`thrust_input` first) through a C++
-    ``Multiplexer`` named ``name``."""
-    from pydrake.systems.primitives import Multiplexer
-
-    mux = builder.AddNamedSystem(name, Multiplexer([SAMPLE_SIZE, 10]))
-    builder.Connect(sample, mux.get_input_port(0))
-    builder.Connect(kalman_filter.thrust_inputs, mux.get_input_port(1))
-    builder.Connect(mux.get_output_port(), kalman_filter.GetInputPort("inputs"))
-    return mux
 
 
 class EstimateLog:

@@ -119,15 +119,14 @@ class Supervisor(LeafSystem):
         reading is sensed again at the next update, up to ``MAX_ATTEMPTS``
         frames.  Without it the supervisor reads the projector's state.
     estimator : PositionKalmanFilter made with ``params``, optional
-        Read that filter's state and known-input inputs (input ``filter_inputs``: its
-        ``filter_state`` and ``propeller_force_attitude`` stacked, one ``Eval``) instead of
-        ``estimate``, and predict the estimate
+        Read that filter's state and known-input inputs (inputs ``filter_state`` and
+        ``propeller_force_attitude``) instead of ``estimate``, and predict the estimate
         from them inside the update (the exact loop: no Python call for the estimate).
 
     Input ports
     -----------
-    estimate : 6-vector (position, velocity); with ``estimator``, filter_inputs instead (the
-        filter's state output and its propeller_force_attitude input, stacked).
+    estimate : 6-vector (position, velocity); with ``estimator``, filter_state and
+        propeller_force_attitude instead (the filter's state output and input).
     properties : n_regions-vector from the projector.
     acknowledged_visit : 1-vector from the projector.
     frame : ImageRgba8U, the camera's colour image (with ``camera`` only).
@@ -166,8 +165,8 @@ class Supervisor(LeafSystem):
         if estimator is None:
             self._estimate_port = self.DeclareVectorInputPort("estimate", 6)
         else:
-            self._state_size = estimator.state_size
-            self._filter_port = self.DeclareVectorInputPort("filter_inputs", estimator.state_size + 10)
+            self._filter_port = self.DeclareVectorInputPort("filter_state", estimator.state_size)
+            self._filter_inputs_port = self.DeclareVectorInputPort("propeller_force_attitude", 10)
         self._properties_port = self.DeclareVectorInputPort("properties", len(self._ids))
         self._ack_port = self.DeclareVectorInputPort("acknowledged_visit", 1)
         if camera is not None:
@@ -196,7 +195,7 @@ class Supervisor(LeafSystem):
     # ------------------------------------------------------------------ update
     def _update(self, context, state):
         t = context.get_time()
-        s = context.get_abstract_state(self._status_group).get_value()
+        s = self.status(context)
         est = self._read_estimate(context, t)
         new = self._step(t, s, est, context)
         if new is not s:
@@ -211,8 +210,8 @@ class Supervisor(LeafSystem):
     def _read_estimate(self, context, t: float) -> list:
         if self._estimator is None:
             return self._estimate_port.Eval(context).tolist()
-        x, n = self._filter_port.Eval(context), self._state_size
-        self._estimator.predict_into(x[:n], t, x[n:], self._estimate)
+        self._estimator.predict_into(self._filter_port.Eval(context), t, self._filter_inputs_port.Eval(context),
+                                     self._estimate)
         return self._estimate.tolist()
 
     def _distance(self, s: MissionStatus, est) -> float:
