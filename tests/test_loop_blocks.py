@@ -180,7 +180,8 @@ def test_controller_reading_the_filter_state_commands_as_one_fed_the_estimate(co
     estimate itself, with its own held command as the filter's known input: its update
     equals, bit for bit, that of a controller fed the filter's ``estimate`` output
     (the filter's known input wired from the same command and attitude), and so does the
-    exact loop's, reading the filter's state, attitude and setpoint stacked in one input."""
+    exact loop's, reading the filter's state, attitude and setpoint stacked in one input (and,
+    with a setpoint of yaw 0, one reading the 9-vector setpoint without the yaw)."""
     from pydrake.examples import QuadrotorPlant
 
     from quadlab.simulation.config import LqrWeights, PidGains
@@ -193,13 +194,14 @@ def test_controller_reading_the_filter_state_commands_as_one_fed_the_estimate(co
     kf = PositionKalmanFilter(MocapConfig(), np.zeros(3), params)
     ck = kf.CreateDefaultContext()
 
-    def make(estimator, stacked=False):
+    def make(estimator, stacked=False, setpoint_size=10):
         if controller == "pid":
-            return PidController(params, PidGains(), estimator=estimator, stacked=stacked)
-        return LqrController(plant, params, LqrWeights(), estimator=estimator, stacked=stacked)
+            return PidController(params, PidGains(), estimator=estimator, stacked=stacked, setpoint_size=setpoint_size)
+        return LqrController(plant, params, LqrWeights(), estimator=estimator, stacked=stacked,
+                             setpoint_size=setpoint_size)
 
-    reading, fed, stacked = make(kf), make(None), make(kf, stacked=True)
-    cs = stacked.CreateDefaultContext()
+    reading, fed, stacked, no_yaw = make(kf), make(None), make(kf, stacked=True), make(kf, True, 9)
+    cs, cn = stacked.CreateDefaultContext(), no_yaw.CreateDefaultContext()
     assert reading.GetInputPort("filter_state").size() == kf.GetOutputPort("filter_state").size()
     cr, cf = reading.CreateDefaultContext(), fed.CreateDefaultContext()
     rng = np.random.default_rng(8)
@@ -208,27 +210,30 @@ def test_controller_reading_the_filter_state_commands_as_one_fed_the_estimate(co
         state = np.r_[rng.normal(size=9), np.diag([2e-7, 1e-4, 1e-2]).ravel(), t - 0.004 * rng.random(), k]
         u = rng.uniform(0.5, 1.5, 4) * params.hover_input
         att = np.r_[rng.uniform(-0.3, 0.3, 3), rng.normal(size=3)]
-        sp = rng.normal(size=10)
+        sp = np.r_[rng.normal(size=9), rng.normal() if k % 2 else 0.0]  # every other one without yaw
         integral = rng.normal(scale=0.05, size=3)
-        for c in (ck, cr, cf, cs):
+        for c in (ck, cr, cf, cs, cn):
             c.SetTime(t)
         ck.SetDiscreteState(0, state)
         kf.GetInputPort("propeller_force_attitude").FixValue(ck, np.r_[u, att])
-        for system, c in ((reading, cr), (fed, cf), (stacked, cs)):
+        for system, c in ((reading, cr), (fed, cf), (stacked, cs), (no_yaw, cn)):
             c.SetDiscreteState(0, u)
             if controller == "pid":
                 c.SetDiscreteState(1, integral)
-            if system is not stacked:
+            if system is not stacked and system is not no_yaw:
                 system.GetInputPort("attitude").FixValue(c, att)
                 system.GetInputPort("setpoint").FixValue(c, sp)
         stacked.GetInputPort("inputs").FixValue(cs, np.r_[kf.GetOutputPort("filter_state").Eval(ck), att, sp])
+        no_yaw.GetInputPort("inputs").FixValue(cn, np.r_[kf.GetOutputPort("filter_state").Eval(ck), att, sp[:9]])
         reading.GetInputPort("filter_state").FixValue(cr, kf.GetOutputPort("filter_state").Eval(ck))
         fed.GetInputPort("estimate").FixValue(cf, kf.GetOutputPort("estimate").Eval(ck))
         got, want = reading.EvalUniquePeriodicDiscreteUpdate(cr), fed.EvalUniquePeriodicDiscreteUpdate(cf)
-        also = stacked.EvalUniquePeriodicDiscreteUpdate(cs)
+        also, without = stacked.EvalUniquePeriodicDiscreteUpdate(cs), no_yaw.EvalUniquePeriodicDiscreteUpdate(cn)
         for group in range(want.num_groups()):
             np.testing.assert_array_equal(got.get_value(group), want.get_value(group))
             np.testing.assert_array_equal(also.get_value(group), want.get_value(group))
+            if sp[9] == 0.0:
+                np.testing.assert_array_equal(without.get_value(group), want.get_value(group))
         assert not np.array_equal(want.get_value(0), u)  # the update did change the command
 
 

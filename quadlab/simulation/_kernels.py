@@ -38,10 +38,10 @@ MIN_THRUST_FRACTION = 0.1
 # layout of the PID parameter vector
 PID_PERIOD, PID_LIMIT, PID_KP, PID_KD, PID_KI = 0, 1, 2, 5, 8  # kp, kd, ki: x, y, z
 PID_M, PID_G, PID_TAN_TILT, PID_ATTITUDE, PID_U_MAX, PID_K_THRUST, PID_MODEL = 11, 12, 13, 14, 18, 19, 20
-PID_SIZE = 21  # PID_ATTITUDE: kp_att, kd_att, kp_yaw, kd_yaw
+PID_SETPOINT, PID_SIZE = 21, 22  # PID_ATTITUDE: kp_att, kd_att, kp_yaw, kd_yaw; PID_SETPOINT: its size
 # layout of the LQR parameter vector
 LQR_M, LQR_G, LQR_TAN_TILT, LQR_FOUR_KF, LQR_U_MAX, LQR_K_THRUST, LQR_MODEL = 0, 1, 2, 3, 4, 5, 6
-LQR_SIZE = 7
+LQR_SETPOINT, LQR_SIZE = 7, 8  # LQR_SETPOINT: the setpoint's size
 
 _started = time.perf_counter()
 
@@ -221,11 +221,13 @@ def _estimate(inp, t, u, att, k, g, n):
 
 
 @njit(cache=False)
-def split_inputs(x):
+def split_inputs(x, setpoint_size):
     """A controller's inputs, stacked: the estimate (6) or the filter's state, the attitude (6)
-    and the setpoint (10), as three views."""
-    n = x.size - 16
-    return x[:n], x[n:n + 6], x[n + 6:]
+    and the setpoint (``setpoint_size``: 10 with the yaw, 9 without: yaw 0), as three views
+    and the setpoint's yaw."""
+    n = x.size - 6 - setpoint_size
+    sp = x[n + 6:]
+    return x[:n], x[n:n + 6], sp, (sp[9] if setpoint_size == 10 else 0.0)
 
 
 @njit(cache=False)
@@ -239,7 +241,7 @@ def pid_update(x, t, u, integral, p, inertia, mix_inv, cmd):
     """The nested PID's tick: reads the held command ``u`` and ``integral``, writes the
     new ``integral``, the unsaturated command ``cmd`` and the saturated one into ``u``
     (``p``: the ``PID_*`` layout; ``x``: the inputs, see :func:`split_inputs`)."""
-    inp, att, sp = split_inputs(x)
+    inp, att, sp, yaw_sp = split_inputs(x, int(p[PID_SETPOINT]))
     e = _estimate(inp, t, u, att, p[PID_K_THRUST], p[PID_G], int(p[PID_MODEL]))
     dt, lim = p[PID_PERIOD], p[PID_LIMIT]
     acc = np.empty(3)
@@ -248,7 +250,7 @@ def pid_update(x, t, u, integral, p, inertia, mix_inv, cmd):
         integral[i] = min(max(integral[i] + err * dt, -lim), lim)
         acc[i] = sp[6 + i] + p[PID_KP + i] * err + p[PID_KD + i] * (sp[3 + i] - e[3 + i]) + p[PID_KI + i] * integral[i]
     # outer loop -> desired thrust vector and attitude through the model
-    fx, fy, fz, roll_d, pitch_d = thrust_attitude(acc[0], acc[1], acc[2], sp[9], p[PID_M], p[PID_G],
+    fx, fy, fz, roll_d, pitch_d = thrust_attitude(acc[0], acc[1], acc[2], yaw_sp, p[PID_M], p[PID_G],
                                                   p[PID_TAN_TILT])
     roll, pitch, yaw = att[0], att[1], att[2]
     cr, sr, cp, sn = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
@@ -259,7 +261,7 @@ def pid_update(x, t, u, integral, p, inertia, mix_inv, cmd):
     kp_att, kd_att, kp_yaw, kd_yaw = p[PID_ATTITUDE], p[PID_ATTITUDE + 1], p[PID_ATTITUDE + 2], p[PID_ATTITUDE + 3]
     a0 = kp_att * (roll_d - roll) - kd_att * att[3]
     a1 = kp_att * (pitch_d - pitch) - kd_att * att[4]
-    a2 = kp_yaw * _wrap(sp[9] - yaw) - kd_yaw * att[5]
+    a2 = kp_yaw * _wrap(yaw_sp - yaw) - kd_yaw * att[5]
     w = np.empty(3)
     for i in range(3):
         w[i] = inertia[i, 0] * a0 + inertia[i, 1] * a1 + inertia[i, 2] * a2
@@ -272,12 +274,12 @@ def pid_update(x, t, u, integral, p, inertia, mix_inv, cmd):
 def lqr_update(x, t, u, p, gain, cmd):
     """The LQR's tick: ``cmd = u_ref - K (x - x_ref)`` (unsaturated), saturated into ``u``
     (``p``: the ``LQR_*`` layout; ``x``: the inputs, see :func:`split_inputs`)."""
-    inp, att, sp = split_inputs(x)
+    inp, att, sp, yaw_sp = split_inputs(x, int(p[LQR_SETPOINT]))
     e = _estimate(inp, t, u, att, p[LQR_K_THRUST], p[LQR_G], int(p[LQR_MODEL]))
-    fx, fy, fz, roll_d, pitch_d = thrust_attitude(sp[6], sp[7], sp[8], sp[9], p[LQR_M], p[LQR_G], p[LQR_TAN_TILT])
+    fx, fy, fz, roll_d, pitch_d = thrust_attitude(sp[6], sp[7], sp[8], yaw_sp, p[LQR_M], p[LQR_G], p[LQR_TAN_TILT])
     u_ref = math.sqrt(fx * fx + fy * fy + fz * fz) / p[LQR_FOUR_KF]
     err = np.array([e[0] - sp[0], e[1] - sp[1], e[2] - sp[2], att[0] - roll_d, att[1] - pitch_d,
-                    _wrap(att[2] - sp[9]), e[3] - sp[3], e[4] - sp[4], e[5] - sp[5], att[3], att[4], att[5]])
+                    _wrap(att[2] - yaw_sp), e[3] - sp[3], e[4] - sp[4], e[5] - sp[5], att[3], att[4], att[5]])
     for i in range(4):
         s = 0.0
         for j in range(12):

@@ -156,7 +156,8 @@ def build_closed_loop(env, E, C, config: FlightConfig | None = None, *, meshcat=
     plant, drake_plant, params, p0 = _add_vehicle(builder, env, C, config)
     state = plant.get_output_port(0)
     kf = PositionKalmanFilter(config.mocap, p0, params)  # known input: u, attitude
-    mission = _add_mission(builder, env, E, C, config, plant, params, p0, rates.supervisor_rate, yaw=True,
+    # the 9-vector setpoint (yaw 0): no C++ block appending the yaw, evaluated at every integrator stage
+    mission = _add_mission(builder, env, E, C, config, plant, params, p0, rates.supervisor_rate, yaw=False,
                            estimator=kf)
     run, supervisor, projector, setpoint = mission.run, mission.supervisor, mission.projector, mission.setpoint
     mocap, kf, initialise = add_exact_tracking(builder, config, plant, drake_plant, params, p0, setpoint, config.seed,
@@ -197,12 +198,13 @@ def add_exact_tracking(builder, config: FlightConfig, plant, drake_plant, params
                                            name=f"mocap{suffix}")
     kf = add(f"kalman_filter{suffix}", kalman_filter or PositionKalmanFilter(config.mocap, p0, params))
     imu = add(f"imu{suffix}", Imu(config.imu, max_time + 1.0, seed=seed) if config.imu.noisy else _true_attitude())
+    sp = dict(estimator=kf, stacked=True, setpoint_size=setpoint.size())  # 9 (no yaw) or 10
     if config.controller == "pid":
         ctrl = add(f"controller{suffix}", PidController(params, config.gains or PidGains(), rate=rates.control_rate,
-                                                        estimator=kf, stacked=True))
+                                                        **sp))
     else:
         ctrl = add(f"controller{suffix}", LqrController(drake_plant, params, config.gains or LqrWeights(),
-                                                        rate=rates.control_rate, estimator=kf, stacked=True))
+                                                        rate=rates.control_rate, **sp))
     connect(state, imu.get_input_port())
     connect(mocap, kf.GetInputPort("sample"))
     thrust_input(builder, kf, ctrl.get_output_port(), imu.get_output_port(), name=f"thrust_inputs{suffix}")

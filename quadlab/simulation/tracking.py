@@ -13,7 +13,8 @@ attitude : 6-vector, roll, pitch, yaw and their rates (IMU).
 setpoint : 10-vector, desired position, velocity, acceleration and yaw.
 inputs : with ``stacked`` (and ``estimator``), the one input instead of those three:
     filter_state, attitude and setpoint in one vector (a C++ ``Multiplexer`` gives it:
-    one ``Eval`` per update instead of three, see :func:`add_stacked_inputs`).
+    one ``Eval`` per update instead of three, see :func:`add_stacked_inputs`); its setpoint
+    may be the 9-vector without the yaw (``setpoint_size=9``: yaw 0).
 
 Output ports
 ------------
@@ -79,7 +80,7 @@ class _RotorController(LeafSystem):
     the new state in place."""
 
     def __init__(self, params: QuadrotorParameters, rate: float, max_thrust_to_weight: float, estimator=None,
-                 stacked: bool = False):
+                 stacked: bool = False, setpoint_size: int = 10):
         super().__init__()
         check_number("controller rate", rate, minimum=10.0, maximum=10000.0)
         check_number("max_thrust_to_weight", max_thrust_to_weight, minimum=1.1, maximum=10.0)
@@ -95,8 +96,11 @@ class _RotorController(LeafSystem):
         if stacked and estimator is None:
             raise ValueError("a controller with stacked inputs reads a filter's state: give its estimator")
         self._stacked = stacked
+        if setpoint_size not in (9, 10) or (setpoint_size == 9 and not stacked):
+            raise ValueError("the setpoint has 10 entries, or 9 (no yaw) in a controller's stacked input")
+        self._setpoint_size = setpoint_size
         if stacked:
-            self._inputs_port = self.DeclareVectorInputPort("inputs", estimator.state_size + 16)
+            self._inputs_port = self.DeclareVectorInputPort("inputs", estimator.state_size + 6 + setpoint_size)
         else:
             self._estimate_port = (self.DeclareVectorInputPort("estimate", 6) if estimator is None else
                                    self.DeclareVectorInputPort("filter_state", estimator.state_size))
@@ -148,11 +152,13 @@ class PidController(_RotorController):
         Read that filter's state (input ``filter_state``) instead of an estimate.
     stacked : bool
         With ``estimator``: one input ``inputs`` (filter state, attitude, setpoint) instead of three.
+    setpoint_size : int
+        With ``stacked``: 10, or 9 for a setpoint without the yaw (yaw 0).
     """
 
     def __init__(self, params: QuadrotorParameters, gains: PidGains = PidGains(), rate: float = 200.0,
-                 max_thrust_to_weight: float = 2.5, estimator=None, stacked: bool = False):
-        super().__init__(params, rate, max_thrust_to_weight, estimator, stacked)
+                 max_thrust_to_weight: float = 2.5, estimator=None, stacked: bool = False, setpoint_size: int = 10):
+        super().__init__(params, rate, max_thrust_to_weight, estimator, stacked, setpoint_size)
         self.gains = gains
         self._integral = self.DeclareDiscreteState(3)
         self._integral_group = int(self._integral)
@@ -164,7 +170,7 @@ class PidController(_RotorController):
         p[_kernels.PID_M], p[_kernels.PID_G], p[_kernels.PID_TAN_TILT] = params.m, params.g, math.tan(gains.max_tilt)
         p[_kernels.PID_ATTITUDE:_kernels.PID_ATTITUDE + 4] = gains.kp_att, gains.kd_att, gains.kp_yaw, gains.kd_yaw
         p[_kernels.PID_U_MAX], p[_kernels.PID_K_THRUST] = self._u_max, params.kF / params.m
-        p[_kernels.PID_MODEL] = self._model
+        p[_kernels.PID_MODEL], p[_kernels.PID_SETPOINT] = self._model, self._setpoint_size
         self._p = p
         self._inertia = np.ascontiguousarray(params.I, dtype=float)
         self._mix_inv = np.ascontiguousarray(np.linalg.inv(params.mixer))
@@ -195,12 +201,14 @@ class LqrController(_RotorController):
     max_thrust_to_weight : float
     estimator : PositionKalmanFilter, optional
     stacked : bool
+    setpoint_size : int
         As :class:`PidController`'s.
     """
 
     def __init__(self, plant: QuadrotorPlant, params: QuadrotorParameters, weights: LqrWeights = LqrWeights(),
-                 rate: float = 200.0, max_thrust_to_weight: float = 2.5, estimator=None, stacked: bool = False):
-        super().__init__(params, rate, max_thrust_to_weight, estimator, stacked)
+                 rate: float = 200.0, max_thrust_to_weight: float = 2.5, estimator=None, stacked: bool = False,
+                 setpoint_size: int = 10):
+        super().__init__(params, rate, max_thrust_to_weight, estimator, stacked, setpoint_size)
         self.weights = weights
         self.K = lqr_gain(plant, params, weights)
         p = np.zeros(_kernels.LQR_SIZE)
@@ -208,6 +216,7 @@ class LqrController(_RotorController):
         p[_kernels.LQR_TAN_TILT], p[_kernels.LQR_FOUR_KF] = math.tan(FEEDFORWARD_MAX_TILT), 4 * params.kF
         p[_kernels.LQR_U_MAX], p[_kernels.LQR_K_THRUST], p[_kernels.LQR_MODEL] = (self._u_max, params.kF / params.m,
                                                                                 self._model)
+        p[_kernels.LQR_SETPOINT] = self._setpoint_size
         self._p = p
         self._gain = np.ascontiguousarray(self.K, dtype=float)
 
@@ -220,7 +229,7 @@ def add_stacked_inputs(builder, controller, filter_state, attitude, setpoint, na
     ``attitude`` and ``setpoint`` through a C++ ``Multiplexer`` (named ``name``)."""
     from pydrake.systems.primitives import Multiplexer
 
-    mux = builder.AddNamedSystem(name, Multiplexer([filter_state.size(), 6, 10]))
+    mux = builder.AddNamedSystem(name, Multiplexer([filter_state.size(), 6, setpoint.size()]))
     for i, port in enumerate((filter_state, attitude, setpoint)):
         builder.Connect(port, mux.get_input_port(i))
     builder.Connect(mux.get_output_port(), controller.GetInputPort("inputs"))
