@@ -108,9 +108,9 @@ def assert_clean(result, env, E, route):
 
 def test_import_quadlab_does_not_import_drake():
     code = ("import sys, quadlab, quadlab.simulation; from quadlab.simulation import MocapConfig, Gust; "
-            "print('pydrake' in sys.modules)")
+            "print('pydrake' in sys.modules, 'numba' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True)
-    assert out.stdout.strip() == "False"
+    assert out.stdout.strip() == "False False"
 
 
 def test_disturbance_plant_matches_quadrotor_plant():
@@ -396,6 +396,22 @@ def test_adversarial_projector_gives_the_worst_case_run(env, E):
     # at r2 rwd2 and dmg1 are equally bad for the policy; the adversary takes the first
     assert r.regions == ROUTE2 and r.observations == ["base", "rwd2", "rwd2", "rwd3", "base"] and r.success
     assert r.planned_distance == pytest.approx(_policy(env).worst_case, abs=1e-9)
+
+
+@pytest.mark.parametrize("mode", ["adversary", "random"])
+def test_a_projector_answering_within_the_hover_flies_as_one_ticking_with_the_supervisor(env, E, mode, monkeypatch):
+    """The single vehicle's projector ticks every 8th supervisor tick (answer_rate); a flight
+    with the projector at the supervisor's own rate senses the same properties at the same
+    times, and flies the same path to rounding."""
+    from quadlab.simulation import projector
+
+    assert projector.answer_rate(50.0, 1.0) == 50.0 / 8 and projector.answer_rate(50.0, 0.0) == 50.0
+    c = config(mode=mode, seed=2)
+    slow = simulate(env, E, control_automaton(env), c)
+    monkeypatch.setattr(projector, "answer_rate", lambda rate, hover_time: rate)
+    ticking = simulate(env, E, control_automaton(env), c)
+    assert slow.success and slow.events == ticking.events and slow.observations == ticking.observations
+    np.testing.assert_allclose(slow.position, ticking.position, rtol=0, atol=1e-9)
 
 
 def test_random_projector_is_seeded(env, E):

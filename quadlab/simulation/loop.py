@@ -5,19 +5,22 @@ The diagram (one block, one job)::
                   plan                  setpoint            u
     Supervisor ---------> Trajectory ------------> Controller ----+---> Quadrotor --+ state
       |    ^ ^            Source (C++)               ^    ^       |                 |
-      |    | | estimate                 filter state |    | attitude                |
+      |    | | filter state, u, attitude filter state |    | attitude                |
       |    | +------------------------ PositionKalman-+    +------ Imu <-------------+
       |    |                           Filter <-- MotionCapture <-------------------+
       |    | properties                  ^ u, attitude (its known input: the thrust acceleration)
       v    |
     Projector (sensing request / acknowledged visit)
 
-The controller reads the filter's state (a state output port) and predicts the
-estimate itself inside its update; the supervisor and the estimate log read the
-filter's ``estimate`` output.
+The controller and the supervisor read the filter's state (a state output port)
+and its known input's inputs, and predict the estimate themselves inside their
+updates; the estimate log records the same (C++ sinks) and predicts after the
+flight.  The controller's and filter's arithmetic is numba kernels
+(:mod:`~quadlab.simulation._kernels`), so their Python updates only read and write.
 
-Rates: controller 200 Hz, motion capture and filter 120 Hz, supervisor and
-projector 50 Hz, logs 100 Hz (all in :class:`~quadlab.simulation.LoopConfig`);
+Rates: controller 200 Hz, motion capture and filter 120 Hz, supervisor 50 Hz,
+projector 6.25 Hz (every 8th supervisor tick) with the default 1 s hover (:func:`~quadlab.simulation.projector.answer_rate`:
+it answers within the hover, before each sensing), logs 100 Hz (:class:`~quadlab.simulation.LoopConfig`);
 the quadrotor is continuous.  The supervisor hands each new plan to Drake's
 ``TrajectorySource`` (``UpdateTrajectory``), which gives the setpoints.  Motion
 capture is Drake's C++ systems when it has no dropouts and no latency (the same
@@ -44,7 +47,7 @@ from typing import Any
 import numpy as np
 
 from quadlab.simulation.config import FlightConfigError, LqrWeights, PidGains
-from quadlab.simulation.tracking import LqrController, PidController
+from quadlab.simulation.tracking import LqrController, PidController, add_stacked_inputs
 from quadlab.simulation.flight_config import FlightConfig
 from quadlab.simulation.projector import Projector, add_projector
 from quadlab.simulation.sensing import EstimateLog, Imu, PositionKalmanFilter, add_motion_capture, thrust_input
@@ -152,10 +155,16 @@ def build_closed_loop(env, E, C, config: FlightConfig | None = None, *, meshcat=
     builder = DiagramBuilder()
     plant, drake_plant, params, p0 = _add_vehicle(builder, env, C, config)
     state = plant.get_output_port(0)
-    mission = _add_mission(builder, env, E, C, config, plant, params, p0, rates.supervisor_rate, yaw=True)
+    kf = PositionKalmanFilter(config.mocap, p0, params)  # known input: u, attitude
+    # the 9-vector setpoint (yaw 0): no C++ block appending the yaw, evaluated at every integrator stage
+    mission = _add_mission(builder, env, E, C, config, plant, params, p0, rates.supervisor_rate, yaw=False,
+                           estimator=kf)
     run, supervisor, projector, setpoint = mission.run, mission.supervisor, mission.projector, mission.setpoint
-    mocap, kf, initialise = add_exact_tracking(builder, config, plant, drake_plant, params, p0, setpoint, config.seed)
-    builder.Connect(kf.GetOutputPort("estimate"), supervisor.GetInputPort("estimate"))
+    mocap, kf, initialise = add_exact_tracking(builder, config, plant, drake_plant, params, p0, setpoint, config.seed,
+                                               kalman_filter=kf)
+    # the supervisor predicts the estimate from the filter's state and inputs (no Python call for it)
+    builder.Connect(kf.GetOutputPort("filter_state"), supervisor.GetInputPort("filter_state"))
+    builder.Connect(kf.thrust_inputs, supervisor.GetInputPort("propeller_force_attitude"))
 
     period = 1.0 / rates.log_rate
     loop = ClosedLoop(
@@ -175,31 +184,33 @@ def build_closed_loop(env, E, C, config: FlightConfig | None = None, *, meshcat=
 
 
 def add_exact_tracking(builder, config: FlightConfig, plant, drake_plant, params, p0, setpoint, seed: int,
-                       suffix: str = ""):
+                       suffix: str = "", kalman_filter: PositionKalmanFilter | None = None):
     """The exact loop's sensing and tracking of one vehicle, its blocks named ``mocap``,
     ``kalman_filter``, ``imu`` and ``controller`` (plus ``suffix``): motion capture of the
     plant's state, the Kalman filter (its known input from the controller's command and
     the IMU's attitude), the IMU and the PID or LQR tracker following ``setpoint``, which
-    drives the plant.  Returns ``(mocap port, filter, initialise)``; ``initialise`` (or None)
-    sets the motion capture's first sample in a fresh context."""
+    drives the plant (the filter ``kalman_filter`` when given: a PositionKalmanFilter made with
+    ``params``, not yet in ``builder``).  Returns ``(mocap port, filter, initialise)``;
+    ``initialise`` (or None) sets the motion capture's first sample in a fresh context."""
     rates, max_time, add, connect = config.loop, config.max_time, builder.AddNamedSystem, builder.Connect
     state = plant.get_output_port(0)
     mocap, initialise = add_motion_capture(builder, config.mocap, p0, state, max_time + 1.0, seed=seed,
                                            name=f"mocap{suffix}")
-    kf = add(f"kalman_filter{suffix}", PositionKalmanFilter(config.mocap, p0, params))  # known input: u, attitude
+    kf = add(f"kalman_filter{suffix}", kalman_filter or PositionKalmanFilter(config.mocap, p0, params))
     imu = add(f"imu{suffix}", Imu(config.imu, max_time + 1.0, seed=seed) if config.imu.noisy else _true_attitude())
+    sp = dict(estimator=kf, stacked=True, setpoint_size=setpoint.size())  # 9 (no yaw) or 10
     if config.controller == "pid":
         ctrl = add(f"controller{suffix}", PidController(params, config.gains or PidGains(), rate=rates.control_rate,
-                                                        estimator=kf))
+                                                        **sp))
     else:
         ctrl = add(f"controller{suffix}", LqrController(drake_plant, params, config.gains or LqrWeights(),
-                                                        rate=rates.control_rate, estimator=kf))
+                                                        rate=rates.control_rate, **sp))
     connect(state, imu.get_input_port())
     connect(mocap, kf.GetInputPort("sample"))
     thrust_input(builder, kf, ctrl.get_output_port(), imu.get_output_port(), name=f"thrust_inputs{suffix}")
-    connect(kf.GetOutputPort("filter_state"), ctrl.GetInputPort("filter_state"))  # it predicts the estimate
-    connect(imu.get_output_port(), ctrl.GetInputPort("attitude"))
-    connect(setpoint, ctrl.GetInputPort("setpoint"))
+    # the controller predicts the estimate from the filter's state; its inputs in one Eval
+    add_stacked_inputs(builder, ctrl, kf.GetOutputPort("filter_state"), imu.get_output_port(), setpoint,
+                       name=f"controller_inputs{suffix}")
     connect(ctrl.get_output_port(), plant.get_input_port(0))
     return mocap, kf, initialise
 
@@ -240,9 +251,11 @@ def _add_vehicle(builder, env, C, config: FlightConfig):
     return plant, drake_plant, params, p0
 
 
-def _add_mission(builder, env, E, C, config: FlightConfig, plant, params, p0, rate: float, yaw: bool) -> _Mission:
+def _add_mission(builder, env, E, C, config: FlightConfig, plant, params, p0, rate: float, yaw: bool,
+                 estimator: PositionKalmanFilter | None = None) -> _Mission:
     """Trajectory source, supervisor and projector connected (and the camera with
-    ``sensing: camera``); the supervisor's estimate input is left to the loop."""
+    ``sensing: camera``); the supervisor's estimate inputs (``estimate``, or with
+    ``estimator`` that filter's state and inputs) are left to the loop."""
     pr = config.profile
     run = C.start()
     _, setpoint, on_plan = add_plan_source(builder, vertical_plan(p0[:2], 0.0, pr.altitude, 0.0, pr.climb_speed,
@@ -256,8 +269,8 @@ def _add_mission(builder, env, E, C, config: FlightConfig, plant, params, p0, ra
         env, E, run, start=C.initial_region, altitude=pr.altitude, cruise_speed=pr.cruise_speed,
         max_acceleration=pr.max_acceleration, climb_speed=pr.climb_speed, hover_time=pr.hover_time,
         tolerance=pr.tolerance, rest_speed=pr.rest_speed, land=pr.land, max_time=config.max_time,
-        abort_distance=pr.abort_distance, rate=rate, on_plan=on_plan, camera=camera))
-    projector = add_projector(builder, env, config, run, supervisor, rate)
+        abort_distance=pr.abort_distance, rate=rate, on_plan=on_plan, camera=camera, estimator=estimator))
+    projector = add_projector(builder, env, config, run, supervisor, rate, hover_time=pr.hover_time)
     connect = builder.Connect
     mission = _Mission(run, supervisor, projector, setpoint, camera=camera, plant=plant, params=params)
     if camera is not None:  # its scene is a diagram of its own, rendered only when the supervisor senses
