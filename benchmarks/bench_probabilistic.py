@@ -155,6 +155,34 @@ def storm_time(text: str, prop: str, folder: Path):
     return dt, float(res.get_value(model.initial_states[0])), model.nr_transitions
 
 
+_STARTUP = """
+import time
+from benchmarks.bench_probabilistic import grid_structure
+from quadlab.objectives.stochastic import expected_distance, max_probability
+S = grid_structure(4, None)
+t = time.perf_counter(); max_probability(S); expected_distance(S); first = time.perf_counter() - t
+t = time.perf_counter(); max_probability(S); expected_distance(S); second = time.perf_counter() - t
+print(first - second)
+"""
+
+
+def kernel_startup() -> tuple[float, float]:
+    """The one-time cost of the solvers' numba kernels in a fresh process (the
+    first tiny solve less the second): with an empty cache (compiling), then
+    with the cache that run left (loading)."""
+    import os
+    import subprocess
+
+    root = Path(__file__).resolve().parent.parent
+    out = []
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache, "PYTHONPATH": os.pathsep.join([str(root), os.environ.get("PYTHONPATH", "")])}
+        for _ in range(2):
+            run = subprocess.run([sys.executable, "-c", _STARTUP], cwd=root, env=env, capture_output=True, text=True, check=True)
+            out.append(float(run.stdout.split()[-1]))
+    return out[0], out[1]
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[20, 65, 204], help="grid sides N (about 24 N^2 transitions)")
@@ -165,7 +193,11 @@ def main(argv=None) -> int:
     import scipy.sparse.csgraph  # noqa: F401  (imported before timing: not part of a solve)
     import scipy.sparse.linalg  # noqa: F401
 
-    max_probability(grid_structure(4, None))  # warm-up
+    startup = kernel_startup()
+    # warm-up (imports, and the compiled kernels loaded from numba's cache, as a
+    # process's first solve does once; reported above, not part of any timing)
+    max_probability(grid_structure(4, None))
+    expected_distance(grid_structure(4, None))
     try:
         import stormpy  # noqa: F401
         have_storm = True
@@ -174,6 +206,8 @@ def main(argv=None) -> int:
         print("stormpy is not installed: our times only")
     print("command: PYTHONPATH=. .venv/bin/python benchmarks/bench_probabilistic.py --sizes "
           + " ".join(map(str, args.sizes)) + f" --repeat {args.repeat} --objectives " + " ".join(args.objectives))
+    print(f"numba kernels, first solve of a process less its second: {startup[0]:.2f} s compiling (empty cache), "
+          f"{startup[1]:.2f} s loading them from the on-disk cache")
     print(f"{'N':>4} {'objective':<18} {'transitions':>12} {'ours (s)':>9} {'Storm (s)':>9} {'ratio':>6} {'ours':>14} {'Storm':>14}"
           f" {'ours MB':>8} {'Storm MB':>8}")
     with tempfile.TemporaryDirectory() as tmp:

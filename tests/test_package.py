@@ -11,6 +11,7 @@ def test_discrete_core_imports_without_pydrake():
         "import sys, quadlab, quadlab.cli, quadlab.objectives.reference, quadlab.simulation\n"
         "s = quadlab.synthesize('data/surveillance.yaml')\n"
         "assert 'pydrake' not in sys.modules, sorted(m for m in sys.modules if 'drake' in m)\n"
+        "assert 'numba' not in sys.modules  # the solvers' kernels load it when first used\n"
         "print(round(s.policy.worst_case, 3))\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)

@@ -296,9 +296,10 @@ def layered_structure(rng, layers=3, per_layer=5, int_weights=True):
 ENGINE_SETTINGS = {
     "one block, defaults": {},
     "a block per component": {"MIN_BLOCK": 1},
-    "no sweeps, reused factorisations": {"MIN_BLOCK": 1, "MAX_SWEEPS": 0, "ROUND_SWEEPS": 0, "_UPDATE_ROWS": 10**9},
-    "one row per slot (no rank-major matrix)": {"MIN_BLOCK": 1, "RANK_MAJOR_SLOTS": 0},
-    "scipy's public sparse product in the sweeps": {"_csr_matvec": None},
+    "no sweeps, reused factorisations": {"MIN_BLOCK": 1, "MAX_SWEEPS": 0, "EVAL_SWEEPS": 0, "_UPDATE_ROWS": 10**9},
+    "loose value iteration, evaluations by sweeps": {"MIN_BLOCK": 1, "LARGE_BLOCK": 1, "SWEEP_TOL": 1e-2, "EVAL_SWEEPS": 10**6},
+    "every block in sweep order, sweeps first": {"LARGE_BLOCK": 1},
+    "new factorisations only": {"EVAL_SWEEPS": 0, "_UPDATE_ROWS": 0},
 }
 
 
@@ -372,10 +373,10 @@ def test_block_sweeps_reach_the_exact_values_and_change_no_result(seed, monkeypa
     live = win & ~A.final
     engine = components.BlockEngine(A, "distance", allowed, live, strategy)
     V = np.where(A.final, 0.0, np.inf)
-    for k, states in enumerate(engine.blocks):  # value iteration alone, block by block, meets strategy iteration
+    for k in range(len(engine.blocks)):  # value iteration alone, block by block, meets strategy iteration
         blk = engine._block(k)
         blk.fix_exits(V)
-        V[states] = blk.sweeps(np.zeros(len(states)), 20_000, rtol=1e-14)
+        V[blk.states] = blk.sweeps(np.zeros(len(blk.states)), 20_000, rtol=1e-14)
     assert np.allclose(V[win], ed.values[win], rtol=1e-9, atol=1e-9)
     monkeypatch.setattr(components, "MAX_SWEEPS", 0)  # no sweeps: the optimistic start alone
     cold = expected_distance(S)
@@ -433,7 +434,7 @@ def test_mdp_attractor_search_equals_the_step_by_step_attractor(seed):
 
 
 @pytest.mark.parametrize("seed", range(10))
-def test_a_reused_factorisation_with_a_low_rank_update_solves_the_new_chain(seed):
+def test_a_reused_factorisation_with_a_low_rank_update_solves_the_new_chain(seed, monkeypatch):
     # a block's second strategy, a few states switched, is solved through the
     # first one's factorisation (Sherman-Morrison-Woodbury), to the values of a
     # dense solve of its own chain
@@ -445,6 +446,7 @@ def test_a_reused_factorisation_with_a_low_rank_update_solves_the_new_chain(seed
     win, strategy = almost_sure(A)
     live = win & ~A.final
     ok = np.ones(A.n_slots, dtype=bool)
+    monkeypatch.setattr(components, "EVAL_SWEEPS", 0)  # evaluations by factorisation
     engine = components.BlockEngine(A, "probability", ok, live, strategy, min_block=10**6)
     blk = engine._block(0)
     blk.fix_exits(A.final.astype(float))

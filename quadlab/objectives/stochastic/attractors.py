@@ -58,29 +58,15 @@ def attractor(A: Arrays, target: np.ndarray, allowed: np.ndarray | None = None, 
 def _attractor_search(A: Arrays, target: np.ndarray, allowed: np.ndarray | None):
     """:func:`attractor` where every slot that counts needs one successor in (an
     MDP's positive attractor): the rank is the breadth-first distance to the
-    target on the reversed graph (one compiled search instead of a numpy step
-    per rank), and each state's slot is its first with a successor one rank
-    closer."""
-    import scipy.sparse as sp
-    from scipy.sparse.csgraph import dijkstra
+    target on the reverse index, and each state's slot is its first with a
+    successor one rank closer (one compiled search, :mod:`._kernels`, instead
+    of a numpy step per rank)."""
+    from quadlab.objectives.stochastic._kernels import attractor_search
 
-    n = A.n
-    ent = np.arange(len(A.succ)) if allowed is None else np.flatnonzero(allowed[A.entry_slot])
-    slot_of = A.entry_slot[ent]
-    state_of, succ_of = A.slot_state[slot_of], A.succ[ent]
-    seeds = np.flatnonzero(target)
-    rows = np.concatenate([succ_of, np.full(len(seeds), n)])
-    cols = np.concatenate([state_of, seeds])
-    G = sp.csr_matrix((np.ones(len(rows), dtype=np.int8), (rows, cols)), shape=(n + 1, n + 1))
-    d = dijkstra(G, directed=True, indices=n, unweighted=True)[:n] if len(seeds) else np.full(n, np.inf)
-    inside = np.isfinite(d) | target
-    rank = np.where(inside, np.where(target, 0, d - 1), -1).astype(np.int64)
-    slot = np.full(n, -1, dtype=np.int64)
-    good = ~target[state_of] & inside[state_of] & inside[succ_of] & (rank[succ_of] == rank[state_of] - 1)
-    # entries are in slot order, slots in state order: the first per state is its lowest slot
-    st, first = np.unique(state_of[good], return_index=True)
-    slot[st] = slot_of[good][first]
-    return inside, rank, slot
+    ok = np.ones(A.n_slots, dtype=bool) if allowed is None else np.asarray(allowed, dtype=bool)
+    rank, slot = attractor_search(A.slot_ptr, A.succ_ptr, A.succ, A.rev_ptr, A.rev_entry, A.entry_slot, A.slot_state,
+                                  ok, np.asarray(target, dtype=bool))
+    return rank >= 0, rank, slot
 
 
 def _attractor_steps(A: Arrays, target: np.ndarray, allowed: np.ndarray | None, sure: bool):

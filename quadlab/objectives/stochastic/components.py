@@ -7,16 +7,25 @@ components (small ones merged, so that the Python work stays per block, not
 per state) is solved once everything it can reach is solved, with the values
 of its exits fixed:
 
-1. (distance) Jacobi value iteration on the block only, from the optimistic
-   distances (shortest paths, a lower bound), for about 1.5 times as many
-   sweeps as the block is wide in moves; a sweep is one sparse product and one
-   minimum over the block's matrix kept rank-major (the j-th slots of all
-   states together), so no gathers;
+Each large block's states are numbered by increasing key (the optimistic distance
+to acceptance: the block's exits first), its matrix is slot-major CSR, and the
+sweeps are compiled Gauss-Seidel passes in that order (:mod:`._kernels`): a
+state sees its successors' values of the same sweep, so one sweep carries the
+values along every path that makes progress (on the benchmark's grids about a
+fifth of the Jacobi sweeps).
+
+1. (distance) value iteration on the block only, from the optimistic
+   distances (shortest paths, a lower bound), until no value changes by more
+   than :data:`SWEEP_TOL` relative in a sweep (at most :data:`MAX_SWEEPS`);
 2. strategy iteration on the block: the greedy strategy (made to leave the
    block with positive probability from every state, by the progress slots
    where it would not), evaluated exactly, then improved where strictly better;
-3. each evaluation is a sparse LU factorisation of the block's chain
-   ``M = I - P`` (minimum degree on ``M + M^T``, no pivoting: a chain that
+3. each evaluation solves the block's chain ``M x = b``, ``M = I - P``, to
+   rounding: (large blocks) by Gauss-Seidel sweeps of the chain from the last values when
+   two probes of ten sweeps show them reaching rounding within
+   :data:`EVAL_SWEEPS` (accepted only when the residual ``|b - M x|`` is at
+   rounding level); else (and for the rest of the block's rounds) by a sparse
+   LU factorisation (minimum degree on ``M + M^T``, no pivoting: a chain that
    leaves the block makes ``M`` a non-singular M-matrix), reused: a later
    strategy's chain, when at most a few states switched, is solved with the
    factorisation of an earlier one and the Sherman-Morrison-Woodbury formula
@@ -53,30 +62,32 @@ import numpy as np
 
 from quadlab.structure import Arrays, ranges
 
-try:  # scipy's compiled CSR product y += A x (private; the public product otherwise)
-    from scipy.sparse._sparsetools import csr_matvec as _csr_matvec
-except ImportError:  # pragma: no cover - another scipy layout
-    _csr_matvec = None
-
 __all__ = ["BlockEngine", "topological_blocks"]
 
 #: blocks hold at least this many states (consecutive SCCs are merged up to it)
 MIN_BLOCK = 4096
-#: blocks whose states have at most this many slots keep their matrix rank-major
-RANK_MAJOR_SLOTS = 8
-#: value-iteration sweeps per move of a block's width (distance), and their cap
-SWEEPS_PER_MOVE = 1.5
+#: blocks of at least this many states are numbered in their sweep order and
+#: their chains evaluated by Gauss-Seidel sweeps where these converge; smaller
+#: ones keep the state order and the LU factorisation's rounding (4.0, not
+#: 3.9999999999999964, on small hand-made models)
+LARGE_BLOCK = 4096
+#: value iteration (Gauss-Seidel sweeps) stops at this largest relative change
+#: per sweep, or after at most this many sweeps
+SWEEP_TOL = 1e-6
 MAX_SWEEPS = 2000
-#: sweeps after each exact evaluation of the first rounds, before the greedy
-#: improvement (more made the grids' max-probability rounds flip more states)
-ROUND_SWEEPS = 50
-_LOOKAHEAD_ROUNDS = 3
+#: an exact evaluation first tries this many Gauss-Seidel sweeps of the chain
+#: (accepted only when its residual is at rounding level), then factorises
+EVAL_SWEEPS = 200
 #: a later strategy reuses the last factorisation (a low-rank update, k + 1
 #: triangular solves; one costs about a fortieth of a factorisation on the grids)
 #: when at most this many states switched since it was made
 _UPDATE_ROWS = 12
 #: a solution is accepted when ``|b - M x| <= _RESIDUAL * (1 + |x|)`` (max norms)
 _RESIDUAL = 1e-13
+#: a chain's Gauss-Seidel sweeps stop at this largest relative change (rounding)
+_EVAL_TOL = 1e-15
+#: sweeps of each of the two probes that measure a chain's rate of convergence
+_PROBE = 10
 
 
 def topological_blocks(A: Arrays, ok: np.ndarray, live: np.ndarray, min_block: int = MIN_BLOCK) -> list[np.ndarray]:
@@ -111,8 +122,9 @@ def topological_blocks(A: Arrays, ok: np.ndarray, live: np.ndarray, min_block: i
 
 
 class _Block:
-    """One block: its allowed slots, their successors inside (a sparse matrix)
-    and the fixed contribution of those outside, and a reusable factorisation."""
+    """One block: its allowed slots, their successors inside (a slot-major
+    sparse matrix) and the fixed contribution of those outside, and a reusable
+    factorisation."""
 
     def __init__(self, A: Arrays, states: np.ndarray, ok: np.ndarray, kind: str, pos: np.ndarray):
         import scipy.sparse as sp
@@ -127,15 +139,7 @@ class _Block:
         if len(self.first) != len(states):
             raise ValueError("every state of a block needs an allowed slot")
         self.owner = owner
-        count = np.diff(np.r_[self.first, len(sl)])
-        n, most = len(states), int(count.max())
-        # the matrix's rows: rank-major (row j n + i: state i's j-th slot, an empty
-        # pad row where it has fewer) when states have few slots, so that a sweep
-        # is one product and one minimum over a (ranks, states) view; else one
-        # row per slot, in order, and minimum.reduceat
-        self.ranks = most if most <= RANK_MAJOR_SLOTS else 0
-        self.row = (np.arange(len(sl)) - self.first[owner]) * n + owner if self.ranks else np.arange(len(sl))
-        self._pad = np.inf if kind == "distance" else -np.inf
+        self.end = np.r_[self.first[1:], len(sl)]
         ecnt = A.succ_ptr[sl + 1] - A.succ_ptr[sl]
         ent = ranges(A.succ_ptr[sl], ecnt)
         eslot = np.repeat(np.arange(len(sl)), ecnt)
@@ -143,61 +147,65 @@ class _Block:
         tl = pos[t]
         inside = (tl >= 0) & (p > 0)
         out = (tl < 0) & (p > 0)
-        shape = (self.ranks * n if self.ranks else len(sl), n)
-        self.P = sp.csr_matrix((p[inside], (self.row[eslot[inside]], tl[inside])), shape=shape)
+        # one row per slot, in order (the kernels and minimum.reduceat read it so)
+        self.P = sp.csr_matrix((p[inside], (eslot[inside], tl[inside])), shape=(len(sl), len(states)))
         self.out_slot, self.out_succ, self.out_prob = eslot[out], t[out], p[out]
         self.exit = np.bincount(self.out_slot, weights=self.out_prob, minlength=len(sl)) > 0
         self.weight = A.slot_weight[sl] if kind == "distance" else np.zeros(len(sl))
+        # the states are swept in their given order (the engine's key), which is
+        # also their numbering: the kernels then read the arrays front to back
+        self.order = np.arange(len(states))
+        self._sorted = np.argsort(sl, kind="stable")
+        self.sweeping = True  # evaluations try Gauss-Seidel first (until it fails once)
         self.lu: Any = None  # scipy's SuperLU object of the last factorised chain
         self.lu_choice: Any = None  # and the strategy it belongs to
         pos[states] = -1
 
+    def local(self, global_slots: np.ndarray) -> np.ndarray:
+        """The block's index of each global slot (``len(slots)`` or a slot of
+        another number where it has none)."""
+        i = np.searchsorted(self.slots[self._sorted], global_slots)
+        return np.where(i < len(self.slots), self._sorted[np.minimum(i, len(self.slots) - 1)], len(self.slots))
+
     def fix_exits(self, V: np.ndarray) -> None:
-        """The constant part of each slot's value: its distance and its successors
-        outside (``c`` per slot, ``cr`` per row of the matrix, pads at the worst)."""
+        """The constant part of each slot's value ``c``: its distance and its
+        successors outside."""
         self.c = self.weight + np.bincount(self.out_slot, weights=self.out_prob * V[self.out_succ], minlength=len(self.slots))
-        self.cr = np.full(self.P.shape[0], self._pad)
-        self.cr[self.row] = self.c
 
     def chain(self, choice: np.ndarray):
         """The rows of the slots ``choice`` (one per state): the strategy's moves inside."""
-        return self.P[self.row[choice]]
+        return self.P[choice]
 
     def _best_rows(self, R: np.ndarray) -> np.ndarray:
         op = np.minimum if self.kind == "distance" else np.maximum
-        if self.ranks:
-            return op.reduce(R.reshape(self.ranks, len(self.states)), axis=0)
         return op.reduceat(R, self.first)
 
-    def _rows_plus(self, x: np.ndarray, buf: np.ndarray) -> np.ndarray:
-        """``cr + P x`` into ``buf``: scipy's compiled product accumulates into
-        it directly (no zeroed temporary, no second pass), where it exists."""
-        np.copyto(buf, self.cr)
+    def _kernel_args(self, lo: np.ndarray, hi: np.ndarray):
         P = self.P
-        if _csr_matvec is not None and P.dtype == np.float64 and x.dtype == np.float64:
-            _csr_matvec(P.shape[0], P.shape[1], P.indptr, P.indices, P.data, x, buf)
-            return buf
-        return np.add(buf, P @ x, out=buf)
+        return (lo, hi, P.indptr, P.indices, P.data, self.c)
 
     def q(self, x: np.ndarray) -> np.ndarray:
         """Per slot its value given the block's values ``x``."""
-        return (self.cr + self.P @ x)[self.row] if self.ranks else self.c + self.P @ x
+        return self.c + self.P @ x
 
-    def sweeps(self, x: np.ndarray, count: int, rtol: float = 1e-9) -> np.ndarray:
-        buf = np.empty(self.P.shape[0])
-        for k in range(1, count + 1):
-            new = self._best_rows(self._rows_plus(x, buf))
-            if k % 10 == 0 and np.all(np.abs(new - x) <= rtol * (1 + np.abs(new))):
-                return new
-            x = new
+    def sweeps(self, x: np.ndarray, count: int, rtol: float | None = None) -> np.ndarray:
+        """Value iteration from ``x``: up to ``count`` Gauss-Seidel sweeps (compiled,
+        :mod:`._kernels`), until a sweep changes no value by more than ``rtol``
+        (default :data:`SWEEP_TOL`) relative.  Returns the new values (``x`` is
+        not changed)."""
+        from quadlab.objectives.stochastic._kernels import gauss_seidel
+
+        x = np.array(x, dtype=float)
+        if count > 0 and len(x):
+            gauss_seidel(self.order, *self._kernel_args(self.first, self.end), x, self.kind == "distance",
+                         int(count), float(SWEEP_TOL if rtol is None else rtol))
         return x
 
     def greedy(self, x: np.ndarray, choice: np.ndarray | None):
         """Per state the first slot within rounding of the best; with ``choice``,
         only where that is strictly better than the current slot."""
-        R = self.cr + self.P @ x
-        b = self._best_rows(R)
-        Q = R[self.row] if self.ranks else R
+        Q = self.q(x)
+        b = self._best_rows(Q)
         sign = 1.0 if self.kind == "distance" else -1.0
         scale = 1 + np.abs(b)
         near = sign * (Q - b[self.owner]) <= 1e-12 * scale[self.owner]
@@ -230,9 +238,18 @@ class _Block:
         return _backward(len(choice), C.row, C.col, self.exit[choice])
 
     def evaluate(self, choice: np.ndarray, x0: np.ndarray) -> np.ndarray:
+        """The values of the strategy ``choice``: its chain's system ``(I - P) x = c``
+        solved to rounding, by Gauss-Seidel sweeps from ``x0`` where they get its
+        residual to rounding level within :data:`EVAL_SWEEPS`, else by a sparse LU
+        factorisation (or the last one and a low-rank update)."""
         import scipy.sparse as sp
         from scipy.sparse.linalg import splu
 
+        if EVAL_SWEEPS > 0 and len(choice) >= max(LARGE_BLOCK, 1) and self.sweeping:
+            x = self._chain_sweeps(choice, x0)
+            if x is not None:
+                return x
+            self.sweeping = False  # this block's chains converge slowly: factorise from now on
         M = (sp.identity(len(choice), format="csr") - self.chain(choice)).tocsr()
         b = self.c[choice]
         if self.lu is not None:
@@ -249,6 +266,29 @@ class _Block:
                        options={"SymmetricMode": True}, **small)
         self.lu_choice = choice.copy()
         return self.lu.solve(b)
+
+    def _chain_sweeps(self, choice: np.ndarray, x0: np.ndarray) -> np.ndarray | None:
+        """Gauss-Seidel on the chain of ``choice`` until a sweep changes nothing
+        beyond rounding; the values if ``|b - M x| <= _RESIDUAL (1 + |x|)``, else
+        None.  Gives up early (None) when the change per sweep, extrapolated
+        from two probes, would not reach rounding within :data:`EVAL_SWEEPS`."""
+        from quadlab.objectives.stochastic._kernels import bellman_residual, gauss_seidel
+
+        x = np.array(x0, dtype=float)
+        x[~np.isfinite(x)] = 0.0
+        args = self._kernel_args(choice, choice + 1)
+        done, d1 = gauss_seidel(self.order, *args, x, True, _PROBE, _EVAL_TOL)
+        if d1 > _EVAL_TOL:
+            more, d2 = gauss_seidel(self.order, *args, x, True, _PROBE, _EVAL_TOL)
+            done += more
+            if d2 > _EVAL_TOL:
+                rate = (d2 / d1) ** (1.0 / _PROBE) if d1 > 0 else 1.0
+                need = np.log(_EVAL_TOL / d2) / np.log(rate) if 0 < rate < 1 else np.inf
+                if done + 1.5 * need > EVAL_SWEEPS:
+                    return None
+                gauss_seidel(self.order, *args, x, True, int(EVAL_SWEEPS - done), _EVAL_TOL)
+        res = bellman_residual(*args, x, True)
+        return x if np.isfinite(res) and res <= _RESIDUAL * (1 + np.abs(x).max()) else None
 
     def _update(self, M, b: np.ndarray, choice: np.ndarray, rows: np.ndarray) -> np.ndarray | None:
         """``M x = b`` by the last factorisation (of ``M0``) and the
@@ -294,10 +334,12 @@ class BlockEngine:
     """
 
     def __init__(self, A: Arrays, kind: str, ok: np.ndarray, live: np.ndarray, fallback: np.ndarray,
-                 min_block: int = MIN_BLOCK):
+                 min_block: int = MIN_BLOCK, key: np.ndarray | None = None):
         self.A, self.kind, self.ok = A, kind, ok
         self.fallback = fallback
         self.blocks = topological_blocks(A, ok, live, min_block)
+        if key is not None:  # each large block's states by increasing key: its sweep order
+            self.blocks = [b[np.argsort(key[b], kind="stable")] if len(b) >= LARGE_BLOCK else b for b in self.blocks]
         self._pos = np.full(A.n, -1, dtype=np.int64)
         self._made: dict[int, _Block] = {}
 
@@ -307,27 +349,24 @@ class BlockEngine:
         return self._made[i]
 
     def _local(self, blk: _Block, global_slots: np.ndarray) -> np.ndarray:
-        return np.searchsorted(blk.slots, global_slots)
+        return blk.local(global_slots)
 
     def solve(self, V: np.ndarray, start: np.ndarray, h: np.ndarray | None):
         """Optimal values and slots. ``V``: the values of the states that are not
         live (updated in place with the others); ``start``: per state a first
         slot (used where it is ``ok``); ``h``: optimistic distances to start
-        value iteration from (distance), or None (no sweeps).
+        value iteration from (distance), or None (no value iteration: strategy
+        iteration from ``start``).
 
         Returns ``(V, choice, rounds)``, rounds the most any block needed."""
         choice = np.full(self.A.n, -1, dtype=np.int64)
         most = 0
-        w_ok = self.A.slot_weight[self.ok]
-        w_min = float(w_ok[w_ok > 0].min()) if (w_ok > 0).any() else 1.0  # (weight 0: a team's intermediate node)
         for i, states in enumerate(self.blocks):
             blk = self._block(i)
             blk.fix_exits(V)
             fb = self._local(blk, self.fallback[states])
             if h is not None:
-                x = h[states].astype(float)
-                width = (x.max() - x.min()) / max(w_min, 1e-300) if len(x) else 0.0
-                x = blk.sweeps(x, int(min(SWEEPS_PER_MOVE * width + 20, MAX_SWEEPS)))
+                x = blk.sweeps(h[states], MAX_SWEEPS)
                 ch, _ = blk.greedy(x, None)
             else:
                 st = start[states]
@@ -336,23 +375,21 @@ class BlockEngine:
                 valid[valid] = blk.slots[loc[valid]] == st[valid]
                 ch = np.where(valid, loc, fb)
                 x = np.zeros(len(states))
-            rounds = 0
-            while True:
-                rounds += 1
-                ch = blk.proper(ch, fb)
-                x = blk.evaluate(ch, x)
-                improved, changed = blk.greedy(x, ch)
-                if not changed:
-                    break
-                ch = improved
-                if rounds <= _LOOKAHEAD_ROUNDS:
-                    # look further than one step: sweeps from the exact values
-                    # (monotone towards the optimum), then their greedy strategy;
-                    # only in the first rounds (it need not improve, so strategy
-                    # iteration alone has the last word and terminates)
-                    ahead, moved = blk.greedy(blk.sweeps(x, ROUND_SWEEPS, rtol=0.0), ch)
-                    ch = ahead if moved else improved
+            ch, x, rounds = self._iterate(blk, ch, x, fb)
             most = max(most, rounds)
             V[states] = x
             choice[states] = blk.slots[ch]
         return V, choice, most
+
+    @staticmethod
+    def _iterate(blk: _Block, ch: np.ndarray, x: np.ndarray, fb: np.ndarray):
+        """Strategy iteration on one block from ``ch``: ``(slots, values, rounds)``."""
+        rounds = 0
+        while True:
+            rounds += 1
+            ch = blk.proper(ch, fb)
+            x = blk.evaluate(ch, x)
+            improved, changed = blk.greedy(x, ch)
+            if not changed:
+                return ch, x, rounds
+            ch = improved

@@ -143,41 +143,27 @@ def _evaluate(A: Arrays, choice: np.ndarray, kind: str):
 
 def _optimistic(A: Arrays, kind: str, allowed: np.ndarray | None) -> np.ndarray | None:
     """Per state the shortest distance to acceptance when every successor could
-    be chosen (Dijkstra on the reversed graph; for probabilities, the number of
-    moves); unreachable states get a large finite number.  None without final
-    states or slots."""
-    import scipy.sparse as sp
-    from scipy.sparse.csgraph import dijkstra
+    be chosen (Dijkstra on the reverse index, compiled: :mod:`._kernels`; for
+    probabilities, the number of moves); unreachable states get a large finite
+    number.  None without final states or slots."""
+    from quadlab.objectives.stochastic._kernels import shortest_to_target
 
-    n = A.n
     ok = np.ones(A.n_slots, dtype=bool) if allowed is None else allowed
+    if not A.final.any() or not A.n_slots:
+        return None
     ent_ok = ok[A.entry_slot] & (A.prob > 0)
     w = A.slot_weight if kind == "distance" else np.ones(A.n_slots)
-    finals = np.flatnonzero(A.final)
-    if not len(finals) or not A.n_slots:
-        return None
-    # reversed graph: successor -> state, plus a virtual source n -> every final state
-    r = np.concatenate([A.succ[ent_ok], np.full(len(finals), n)])
-    c = np.concatenate([A.slot_state[A.entry_slot[ent_ok]], finals])
-    d = np.concatenate([w[A.entry_slot[ent_ok]], np.full(len(finals), 1e-300)])
-    # one edge per (successor, state) pair, its lightest: scipy sums duplicates,
-    # which would make the distances too long (no longer optimistic)
-    key = r * (n + 1) + c
-    order = np.lexsort((d, key))
-    first = order[np.r_[True, key[order][1:] != key[order][:-1]]] if len(order) else order
-    G = sp.csr_matrix((d[first], (r[first], c[first])), shape=(n + 1, n + 1))
-    h = dijkstra(G, directed=True, indices=n)[:n]
-    h[A.final] = 0.0
+    h = shortest_to_target(A.rev_ptr, A.rev_entry, A.entry_slot, A.slot_state, np.asarray(w, dtype=float), ent_ok,
+                           np.asarray(A.final, dtype=bool))
     big = 2 * np.nanmax(np.where(np.isfinite(h), h, 0)) + 1
     return np.where(np.isfinite(h), h, big)
 
 
-def _heuristic_start(A: Arrays, choice: np.ndarray) -> np.ndarray:
+def _heuristic_start(A: Arrays, choice: np.ndarray, h: np.ndarray | None) -> np.ndarray:
     """A first max-probability strategy close to optimal, so that strategy
     iteration needs few exact evaluations: per state (where ``choice`` has a
     slot) the slot with the fewest expected optimistic moves to go
-    ``1 + sum p h(successor)`` (:func:`_optimistic`)."""
-    h = _optimistic(A, "probability", None)
+    ``1 + sum p h(successor)`` (``h``: :func:`_optimistic`'s moves)."""
     if h is None:
         return choice
     Q = 1.0 + np.add.reduceat(h[A.succ] * A.prob, A.succ_ptr[:-1])
@@ -297,9 +283,10 @@ def max_probability(S, *, max_rounds: int = 100_000) -> StochasticPolicy:
     engine = None
     if not A.adversarial.any():
         # an MDP: component by component (.components)
-        start = np.where(zero, choice, _heuristic_start(A1, choice))
+        moves = _optimistic(A1, "probability", None)
+        start = np.where(zero, choice, _heuristic_start(A1, choice, moves))
         live = ~zero & ~A.final
-        engine = BlockEngine(A, "probability", np.ones(A.n_slots, dtype=bool), live, slot)
+        engine = BlockEngine(A, "probability", np.ones(A.n_slots, dtype=bool), live, slot, key=moves)
         V, found, rounds = engine.solve(A.final.astype(float), start, None)
         choice = np.where(live, found, choice)
         adv = np.full(A.n_slots, -1, dtype=np.int64)
@@ -353,7 +340,7 @@ def expected_distance(S, *, max_rounds: int = 100_000) -> StochasticPolicy:
         # an MDP: component by component (.components), value iteration from
         # the optimistic distances inside each block, then strategy iteration
         h = _optimistic(A, "distance", allowed)
-        engine = BlockEngine(A, "distance", allowed, win & ~A.final, strategy)
+        engine = BlockEngine(A, "distance", allowed, win & ~A.final, strategy, key=h)
         V, choice, rounds = engine.solve(np.where(A.final, 0.0, np.inf), strategy, h)
         adv = np.full(A.n_slots, -1, dtype=np.int64)
     else:

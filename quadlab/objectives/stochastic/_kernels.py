@@ -1,0 +1,185 @@
+"""Compiled kernels of the block engine (:mod:`.components`), with numba.
+
+Imported lazily by the engine (``import quadlab`` does not load numba).  A
+block's matrix is slot-major CSR (one row per allowed slot, the state's slots
+consecutive); ``lo[i]:hi[i]`` are state ``i``'s rows and ``c`` each row's
+constant part (its distance and its successors outside the block).  One pass
+visits each state once, in ``order``, and updates its value in place
+(Gauss-Seidel): a state visited after its successors sees their new values, so
+in the order of increasing distance to the block's exits one sweep carries the
+values across the whole block instead of one move.
+
+``cache=True``: the machine code is kept on disk beside this file (compiled on
+the first call in a fresh checkout, loaded on later processes' first calls).
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+__all__ = ["gauss_seidel", "bellman_residual", "attractor_search", "shortest_to_target"]
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _best(i, lo, hi, indptr, indices, data, c, x, minimise):  # pragma: no cover - compiled
+    if minimise:
+        best = np.inf
+        for s in range(lo[i], hi[i]):
+            v = c[s]
+            for e in range(indptr[s], indptr[s + 1]):
+                v += data[e] * x[indices[e]]
+            best = min(best, v)
+        return best
+    best = -np.inf
+    for s in range(lo[i], hi[i]):
+        v = c[s]
+        for e in range(indptr[s], indptr[s + 1]):
+            v += data[e] * x[indices[e]]
+        best = max(best, v)
+    return best
+
+
+@numba.njit(cache=True, nogil=True)
+def gauss_seidel(order, lo, hi, indptr, indices, data, c, x, minimise, count, tol):  # pragma: no cover - compiled
+    """Up to ``count`` in-place sweeps ``x[i] = opt_s c[s] + sum_e data[e] x[indices[e]]``
+    (``opt`` min or max over the rows ``lo[i]:hi[i]``) over the states in
+    ``order``; stops after a sweep whose largest change ``|new - old| / (1 + |new|)``
+    is at most ``tol``.  Returns ``(sweeps, that change)``."""
+    delta = np.inf
+    for k in range(count):
+        delta = 0.0
+        for i in order:
+            new = _best(i, lo, hi, indptr, indices, data, c, x, minimise)
+            d = abs(new - x[i]) / (1.0 + abs(new))
+            if d > delta:
+                delta = d
+            x[i] = new
+        if delta <= tol:
+            return k + 1, delta
+    return count, delta
+
+
+@numba.njit(cache=True, nogil=True)
+def bellman_residual(lo, hi, indptr, indices, data, c, x, minimise):  # pragma: no cover - compiled
+    """``max_i |opt_s (c[s] + sum_e data[e] x[indices[e]]) - x[i]|`` (no update):
+    with one row per state, the residual ``|b - M x|`` of the chain's system."""
+    out = 0.0
+    for i in range(len(lo)):
+        d = abs(_best(i, lo, hi, indptr, indices, data, c, x, minimise) - x[i])
+        if d > out:
+            out = d
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def attractor_search(slot_ptr, succ_ptr, succ, rev_ptr, rev_entry, entry_slot, slot_state, allowed, target):  # pragma: no cover - compiled
+    """An MDP's positive attractor of ``target`` by one breadth-first search on
+    the reverse index (a state joins once one successor entry of an ``allowed``
+    slot is in): per state its rank (moves to the target; 0 on it, -1 outside)
+    and its first slot with a successor one rank closer (-1 on the target and
+    outside)."""
+    n = len(target)
+    rank = np.full(n, -1, dtype=np.int64)
+    queue = np.empty(n, dtype=np.int64)
+    tail = 0
+    for q in range(n):
+        if target[q]:
+            rank[q] = 0
+            queue[tail] = q
+            tail += 1
+    head = 0
+    while head < tail:
+        t = queue[head]
+        head += 1
+        for k in range(rev_ptr[t], rev_ptr[t + 1]):
+            s = entry_slot[rev_entry[k]]
+            if allowed[s]:
+                q = slot_state[s]
+                if rank[q] < 0:
+                    rank[q] = rank[t] + 1
+                    queue[tail] = q
+                    tail += 1
+    slot = np.full(n, -1, dtype=np.int64)
+    for q in range(n):
+        if rank[q] > 0:
+            for s in range(slot_ptr[q], slot_ptr[q + 1]):
+                if allowed[s]:
+                    for e in range(succ_ptr[s], succ_ptr[s + 1]):
+                        t = succ[e]
+                        if rank[t] >= 0 and rank[t] == rank[q] - 1:
+                            slot[q] = s
+                            break
+                    if slot[q] >= 0:
+                        break
+    return rank, slot
+
+
+@numba.njit(cache=True, nogil=True)
+def shortest_to_target(rev_ptr, rev_entry, entry_slot, slot_state, slot_length, entry_ok, target):  # pragma: no cover - compiled
+    """Per state the shortest distance to ``target`` when every successor
+    could be chosen (Dijkstra from the target states over the reverse index,
+    along the ``entry_ok`` entries, a slot's length its ``slot_length >= 0``);
+    inf where no target is reachable."""
+    n = len(target)
+    dist = np.full(n, np.inf)
+    heap_d = np.empty(len(rev_entry) + n)
+    heap_q = np.empty(len(rev_entry) + n, dtype=np.int64)
+    size = 0
+    for q in range(n):
+        if target[q]:
+            dist[q] = 0.0
+            heap_d[size], heap_q[size] = 0.0, q
+            size += 1
+    done = np.zeros(n, dtype=np.bool_)
+    while size:
+        d, t = heap_d[0], heap_q[0]
+        size -= 1
+        _sift_down(heap_d, heap_q, size)
+        if done[t]:
+            continue
+        done[t] = True
+        for k in range(rev_ptr[t], rev_ptr[t + 1]):
+            e = rev_entry[k]
+            if entry_ok[e]:
+                s = entry_slot[e]
+                q = slot_state[s]
+                nd = d + slot_length[s]
+                if nd < dist[q]:
+                    dist[q] = nd
+                    heap_d[size], heap_q[size] = nd, q
+                    _sift_up(heap_d, heap_q, size)
+                    size += 1
+    return dist
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _sift_up(hd, hq, i):  # pragma: no cover - compiled
+    d, q = hd[i], hq[i]
+    while i > 0:
+        p = (i - 1) >> 1
+        if hd[p] <= d:
+            break
+        hd[i], hq[i] = hd[p], hq[p]
+        i = p
+    hd[i], hq[i] = d, q
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _sift_down(hd, hq, size):  # pragma: no cover - compiled
+    """The heap's last element (at ``size``) moved to the root, sifted down."""
+    if size == 0:
+        return
+    d, q = hd[size], hq[size]
+    i = 0
+    while True:
+        c = 2 * i + 1
+        if c >= size:
+            break
+        if c + 1 < size and hd[c + 1] < hd[c]:
+            c += 1
+        if hd[c] >= d:
+            break
+        hd[i], hq[i] = hd[c], hq[c]
+        i = c
+    hd[i], hq[i] = d, q
