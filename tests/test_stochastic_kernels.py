@@ -42,10 +42,13 @@ def random_block(rng, kind):
             exit_mass = Fraction(int(weights[-1]), total)
             if kind == "distance":
                 w = Fraction(int(rng.integers(0, 4)) if exit_mass == 1 else int(rng.integers(1, 4)))
-                c = w + exit_mass * Fraction(int(rng.integers(0, 5)))
+                exit_value = Fraction(int(rng.integers(0, 5)))
+                c = w + exit_mass * exit_value
             else:
-                c = exit_mass * Fraction(int(rng.integers(0, 3)), 2)
-            rows.append((c, [(s, p) for s, p in zip(succ, probs) if p > 0]))
+                w, exit_value = Fraction(0), Fraction(int(rng.integers(0, 3)), 2)
+                c = exit_mass * exit_value
+            inside = [(s, p) for s, p in zip(succ, probs) if p > 0]
+            rows.append((c, inside, w, exit_value if exit_mass > 0 else None))
         hi.append(len(rows))
     return n, rows, lo, hi
 
@@ -102,7 +105,7 @@ def exact_optimum(n, rows, lo, hi, kind):
 
 def kernel_arrays(n, rows, lo, hi):
     indptr, indices, data = [0], [], []
-    for _, succ in rows:
+    for _, succ, *_ in rows:
         for s, p in succ:
             indices.append(s)
             data.append(float(p))
@@ -147,10 +150,36 @@ def test_the_residual_is_the_bellman_operators_largest_move(seed):
     n, rows, lo, hi = random_block(rng, kind)
     args = kernel_arrays(n, rows, lo, hi)
     x = rng.uniform(0, 5, size=n)
-    q = np.array([float(c) + sum(float(p) * x[s] for s, p in succ) for c, succ in rows])
+    q = np.array([float(c) + sum(float(p) * x[s] for s, p in succ) for c, succ, *_ in rows])
     op = np.minimum if kind == "distance" else np.maximum
     best = np.array([op.reduce(q[lo[i]:hi[i]]) for i in range(n)])
     assert bellman_residual(*args, x, kind == "distance") == pytest.approx(np.abs(best - x).max(), rel=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_the_block_lower_bound_is_the_min_plus_fixed_point_below_the_optimum(seed):
+    # Dijkstra from a block's exits against a plain Bellman-Ford of
+    # d[i] = min over rows of min(length + exit value, length + min d[successor]),
+    # and never above the exact optimal expected distance
+    from quadlab.objectives.stochastic._kernels import block_lower_bound
+
+    rng = np.random.default_rng(7300 + seed)
+    n, rows, lo, hi = random_block(rng, "distance")
+    length = np.array([float(r[2]) for r in rows])
+    base = np.array([float(r[2] + r[3]) if r[3] is not None else np.inf for r in rows])
+    owner = np.repeat(np.arange(n), np.diff(np.r_[lo, len(rows)]))
+    col = [[k for k, r in enumerate(rows) if any(s == j for s, _ in r[1])] for j in range(n)]
+    colptr = np.r_[0, np.cumsum([len(c) for c in col])].astype(np.int32)
+    rows_of = np.array([k for c in col for k in c], dtype=np.int32)
+    got = block_lower_bound(np.array(lo), np.array(hi), colptr, rows_of, owner, length, base)
+    d = np.full(n, np.inf)
+    for _ in range(n + 1):
+        for i in range(n):
+            for k in range(lo[i], hi[i]):
+                d[i] = min(d[i], base[k], min((length[k] + d[s] for s, _ in rows[k][1]), default=np.inf))
+    assert np.array_equal(np.isfinite(got), np.isfinite(d)) and np.allclose(got[np.isfinite(d)], d[np.isfinite(d)], rtol=1e-12)
+    ref = np.array([float(v) for v in exact_optimum(n, rows, lo, hi, "distance")])
+    assert (got <= ref + 1e-9).all()
 
 
 def grid(N, traps):

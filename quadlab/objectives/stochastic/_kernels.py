@@ -18,7 +18,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["gauss_seidel", "bellman_residual", "attractor_search", "shortest_to_target"]
+__all__ = ["gauss_seidel", "bellman_residual", "attractor_search", "shortest_to_target", "block_lower_bound"]
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -183,3 +183,44 @@ def _sift_down(hd, hq, size):  # pragma: no cover - compiled
         hd[i], hq[i] = hd[c], hq[c]
         i = c
     hd[i], hq[i] = d, q
+
+
+@numba.njit(cache=True, nogil=True)
+def block_lower_bound(lo, hi, colptr, rows, owner, length, base):  # pragma: no cover - compiled
+    """Per state of a block the shortest distance to an exit when every
+    successor could be chosen: ``d[i] = min_s min(base[s], length[s] + min_j d[j])``
+    over its rows ``s`` and their successors ``j`` inside (``colptr``/``rows``:
+    per state the rows that reach it, CSC; ``owner``: per row its state;
+    ``base[s]``: the row's length plus its best exit value, inf without
+    exit), by Dijkstra from the exits.  A lower bound of the optimal expected
+    distance when the exits' values are exact."""
+    n = len(lo)
+    dist = np.full(n, np.inf)
+    heap_d = np.empty(len(rows) + n)
+    heap_q = np.empty(len(rows) + n, dtype=np.int64)
+    size = 0
+    for i in range(n):
+        for s in range(lo[i], hi[i]):
+            dist[i] = min(dist[i], base[s])
+        if dist[i] < np.inf:
+            heap_d[size], heap_q[size] = dist[i], i
+            _sift_up(heap_d, heap_q, size)
+            size += 1
+    done = np.zeros(n, dtype=np.bool_)
+    while size:
+        d, j = heap_d[0], heap_q[0]
+        size -= 1
+        _sift_down(heap_d, heap_q, size)
+        if done[j]:
+            continue
+        done[j] = True
+        for k in range(colptr[j], colptr[j + 1]):
+            s = rows[k]
+            i = owner[s]
+            nd = length[s] + d
+            if nd < dist[i]:
+                dist[i] = nd
+                heap_d[size], heap_q[size] = nd, i
+                _sift_up(heap_d, heap_q, size)
+                size += 1
+    return dist

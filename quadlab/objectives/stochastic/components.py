@@ -184,6 +184,19 @@ class _Block:
         P = self.P
         return (lo, hi, P.indptr, P.indices, P.data, self.c)
 
+    def lower_bound(self, V: np.ndarray) -> np.ndarray:
+        """(distance) Per state the shortest path to an exit plus the exit's value
+        ``V`` (every successor could be chosen): below the optimal expected
+        distance, and close to it by a block's exits, unlike a shortest path
+        to acceptance (:mod:`._kernels`' ``block_lower_bound``)."""
+        from quadlab.objectives.stochastic._kernels import block_lower_bound
+
+        base = np.full(len(self.slots), np.inf)
+        np.minimum.at(base, self.out_slot, V[self.out_succ])
+        base += self.weight
+        C = self.P.tocsc()
+        return block_lower_bound(self.first, self.end, C.indptr, C.indices, self.owner, np.asarray(self.weight, dtype=float), base)
+
     def q(self, x: np.ndarray) -> np.ndarray:
         """Per slot its value given the block's values ``x``."""
         return self.c + self.P @ x
@@ -366,7 +379,8 @@ class BlockEngine:
             blk.fix_exits(V)
             fb = self._local(blk, self.fallback[states])
             if h is not None:
-                x = blk.sweeps(h[states], MAX_SWEEPS)
+                lb = blk.lower_bound(V) if self.kind == "distance" else h[states]
+                x = blk.sweeps(np.fmax(h[blk.states], np.where(np.isfinite(lb), lb, -np.inf)), MAX_SWEEPS)
                 ch, _ = blk.greedy(x, None)
             else:
                 st = start[states]
