@@ -26,7 +26,7 @@ def random_block(rng, kind):
     that leave at once (no zero-cost cycle)."""
     n = int(rng.integers(2, 6))
     rows, lo, hi = [], [], []
-    for i in range(n):
+    for _ in range(n):
         lo.append(len(rows))
         for _ in range(int(rng.integers(1, 4))):
             if rows and len(rows) > lo[-1] and rng.random() < 0.25:

@@ -8,6 +8,7 @@ view, :class:`quadlab.structure.Arrays`.
 * :mod:`.components`: MDPs solved component by component (SCCs in topological order);
 * :mod:`.solve`: max-probability and expected-distance policies;
 * :mod:`.components`: the solvers of the MDP objectives block by block (strongly connected components in topological order);
+* :mod:`._kernels`: their compiled (numba) Gauss-Seidel sweeps, attractor and shortest paths, loaded on first use;
 * :mod:`.budget_product`: the product augmented with the distance spent, and the budget policy;
 * :mod:`.sampling`: the policy the control automaton runs, and sampled runs;
 * :mod:`.storm`: the PRISM model and Storm's values, for the tests.

@@ -15,13 +15,24 @@ the first call in a fresh checkout, loaded on later processes' first calls).
 
 from __future__ import annotations
 
+from typing import Any, TypeVar, cast
+from collections.abc import Callable
+
 import numba
 import numpy as np
+
+_F = TypeVar("_F", bound=Callable[..., Any])
+
+
+def _compiled(**options: Any) -> Callable[[_F], _F]:
+    """``numba.njit(cache=True, nogil=True, **options)``, typed as keeping the function's signature."""
+    return cast(Callable[[_F], _F], numba.njit(cache=True, nogil=True, **options))
+
 
 __all__ = ["gauss_seidel", "bellman_residual", "attractor_search", "shortest_to_target", "block_lower_bound"]
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
+@_compiled(inline="always")
 def _best(i, lo, hi, indptr, indices, data, c, x, minimise):  # pragma: no cover - compiled
     if minimise:
         best = np.inf
@@ -40,7 +51,7 @@ def _best(i, lo, hi, indptr, indices, data, c, x, minimise):  # pragma: no cover
     return best
 
 
-@numba.njit(cache=True, nogil=True)
+@_compiled()
 def gauss_seidel(order, lo, hi, indptr, indices, data, c, x, minimise, count, tol):  # pragma: no cover - compiled
     """Up to ``count`` in-place sweeps ``x[i] = opt_s c[s] + sum_e data[e] x[indices[e]]``
     (``opt`` min or max over the rows ``lo[i]:hi[i]``) over the states in
@@ -60,7 +71,7 @@ def gauss_seidel(order, lo, hi, indptr, indices, data, c, x, minimise, count, to
     return count, delta
 
 
-@numba.njit(cache=True, nogil=True)
+@_compiled()
 def bellman_residual(lo, hi, indptr, indices, data, c, x, minimise):  # pragma: no cover - compiled
     """``max_i |opt_s (c[s] + sum_e data[e] x[indices[e]]) - x[i]|`` (no update):
     with one row per state, the residual ``|b - M x|`` of the chain's system."""
@@ -72,7 +83,7 @@ def bellman_residual(lo, hi, indptr, indices, data, c, x, minimise):  # pragma: 
     return out
 
 
-@numba.njit(cache=True, nogil=True)
+@_compiled()
 def attractor_search(slot_ptr, succ_ptr, succ, rev_ptr, rev_entry, entry_slot, slot_state, allowed, target):  # pragma: no cover - compiled
     """An MDP's positive attractor of ``target`` by one breadth-first search on
     the reverse index (a state joins once one successor entry of an ``allowed``
@@ -115,7 +126,7 @@ def attractor_search(slot_ptr, succ_ptr, succ, rev_ptr, rev_entry, entry_slot, s
     return rank, slot
 
 
-@numba.njit(cache=True, nogil=True)
+@_compiled()
 def shortest_to_target(rev_ptr, rev_entry, entry_slot, slot_state, slot_length, entry_ok, target):  # pragma: no cover - compiled
     """Per state the shortest distance to ``target`` when every successor
     could be chosen (Dijkstra from the target states over the reverse index,
@@ -153,7 +164,7 @@ def shortest_to_target(rev_ptr, rev_entry, entry_slot, slot_state, slot_length, 
     return dist
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
+@_compiled(inline="always")
 def _sift_up(hd, hq, i):  # pragma: no cover - compiled
     d, q = hd[i], hq[i]
     while i > 0:
@@ -165,7 +176,7 @@ def _sift_up(hd, hq, i):  # pragma: no cover - compiled
     hd[i], hq[i] = d, q
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
+@_compiled(inline="always")
 def _sift_down(hd, hq, size):  # pragma: no cover - compiled
     """The heap's last element (at ``size``) moved to the root, sifted down."""
     if size == 0:
@@ -185,7 +196,7 @@ def _sift_down(hd, hq, size):  # pragma: no cover - compiled
     hd[i], hq[i] = d, q
 
 
-@numba.njit(cache=True, nogil=True)
+@_compiled()
 def block_lower_bound(lo, hi, colptr, rows, owner, length, base):  # pragma: no cover - compiled
     """Per state of a block the shortest distance to an exit when every
     successor could be chosen: ``d[i] = min_s min(base[s], length[s] + min_j d[j])``

@@ -180,9 +180,20 @@ class _Block:
         op = np.minimum if self.kind == "distance" else np.maximum
         return op.reduceat(R, self.first)
 
-    def _kernel_args(self, lo: np.ndarray, hi: np.ndarray):
+    def _sweep(self, lo: np.ndarray, hi: np.ndarray, x: np.ndarray, minimise: bool, count: int, tol: float):
+        """Gauss-Seidel sweeps over the rows ``lo[i]:hi[i]`` of each state, in place
+        (:func:`._kernels.gauss_seidel`): ``(sweeps, last change)``."""
+        from quadlab.objectives.stochastic._kernels import gauss_seidel
+
         P = self.P
-        return (lo, hi, P.indptr, P.indices, P.data, self.c)
+        return gauss_seidel(self.order, lo, hi, P.indptr, P.indices, P.data, self.c, x, minimise, int(count), float(tol))
+
+    def _chain_residual(self, choice: np.ndarray, x: np.ndarray) -> float:
+        """``max |b - M x|`` of the chain of ``choice``."""
+        from quadlab.objectives.stochastic._kernels import bellman_residual
+
+        P = self.P
+        return float(bellman_residual(choice, choice + 1, P.indptr, P.indices, P.data, self.c, x, True))
 
     def lower_bound(self, V: np.ndarray) -> np.ndarray:
         """(distance) Per state the shortest path to an exit plus the exit's value
@@ -206,12 +217,9 @@ class _Block:
         :mod:`._kernels`), until a sweep changes no value by more than ``rtol``
         (default :data:`SWEEP_TOL`) relative.  Returns the new values (``x`` is
         not changed)."""
-        from quadlab.objectives.stochastic._kernels import gauss_seidel
-
         x = np.array(x, dtype=float)
         if count > 0 and len(x):
-            gauss_seidel(self.order, *self._kernel_args(self.first, self.end), x, self.kind == "distance",
-                         int(count), float(SWEEP_TOL if rtol is None else rtol))
+            self._sweep(self.first, self.end, x, self.kind == "distance", count, SWEEP_TOL if rtol is None else rtol)
         return x
 
     def greedy(self, x: np.ndarray, choice: np.ndarray | None):
@@ -285,22 +293,20 @@ class _Block:
         beyond rounding; the values if ``|b - M x| <= _RESIDUAL (1 + |x|)``, else
         None.  Gives up early (None) when the change per sweep, extrapolated
         from two probes, would not reach rounding within :data:`EVAL_SWEEPS`."""
-        from quadlab.objectives.stochastic._kernels import bellman_residual, gauss_seidel
-
         x = np.array(x0, dtype=float)
         x[~np.isfinite(x)] = 0.0
-        args = self._kernel_args(choice, choice + 1)
-        done, d1 = gauss_seidel(self.order, *args, x, True, _PROBE, _EVAL_TOL)
+        end = choice + 1
+        done, d1 = self._sweep(choice, end, x, True, _PROBE, _EVAL_TOL)
         if d1 > _EVAL_TOL:
-            more, d2 = gauss_seidel(self.order, *args, x, True, _PROBE, _EVAL_TOL)
+            more, d2 = self._sweep(choice, end, x, True, _PROBE, _EVAL_TOL)
             done += more
             if d2 > _EVAL_TOL:
                 rate = (d2 / d1) ** (1.0 / _PROBE) if d1 > 0 else 1.0
                 need = np.log(_EVAL_TOL / d2) / np.log(rate) if 0 < rate < 1 else np.inf
                 if done + 1.5 * need > EVAL_SWEEPS:
                     return None
-                gauss_seidel(self.order, *args, x, True, int(EVAL_SWEEPS - done), _EVAL_TOL)
-        res = bellman_residual(*args, x, True)
+                self._sweep(choice, end, x, True, EVAL_SWEEPS - done, _EVAL_TOL)
+        res = self._chain_residual(choice, x)
         return x if np.isfinite(res) and res <= _RESIDUAL * (1 + np.abs(x).max()) else None
 
     def _update(self, M, b: np.ndarray, choice: np.ndarray, rows: np.ndarray) -> np.ndarray | None:
