@@ -18,12 +18,17 @@ Run::
 
     PYTHONPATH=. .venv/bin/python benchmarks/bench_probabilistic.py            # 10^4 .. 10^6 transitions
     PYTHONPATH=. .venv/bin/python benchmarks/bench_probabilistic.py --sizes 204 646 --repeat 1   # 10^6, 10^7
+    ... --sizes 646 --repeat 1 --objectives max-probability --storm-minutes 25   # Storm stopped after 25 min
 
 Prints one row per (size, objective): transitions, our time, Storm's time, the
 ratio ours/Storm, both values (they must agree to Storm's precision), and the
 memory each used: every run is a forked child process, and its memory is its
 peak resident set less what it had when forked (ours: the solver's working
-memory; Storm's: parsing, building and checking the model).
+memory; Storm's: parsing, building and checking the model).  The solvers'
+numba kernels are compiled (or loaded from numba's on-disk cache) once per
+process, by the warm-up before any timing, as a user's first solve in a
+process pays it once; that one-time cost is measured first, in fresh
+processes, and printed on its own line.
 """
 
 from __future__ import annotations
@@ -124,12 +129,18 @@ def _child(conn, fn, args):
     conn.close()
 
 
-def in_child(fn, *args):
-    """``fn(*args)`` in a forked child process: its result and the child's memory (MB)."""
+def in_child(fn, *args, timeout: float | None = None):
+    """``fn(*args)`` in a forked child process: its result and the child's memory
+    (MB); None when it is not done after ``timeout`` seconds (the child is then
+    stopped)."""
     ctx = multiprocessing.get_context("fork")
     here, there = ctx.Pipe(duplex=False)
     p = ctx.Process(target=_child, args=(there, fn, args))
     p.start()
+    if timeout is not None and not here.poll(timeout):
+        p.terminate()
+        p.join()
+        return None
     out = here.recv()
     p.join()
     return out
@@ -189,6 +200,8 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=3, help="best of this many runs of each solver")
     ap.add_argument("--objectives", nargs="+", choices=["max-probability", "expected-distance"],
                     default=["max-probability", "expected-distance"], help="the objectives to run")
+    ap.add_argument("--storm-minutes", type=float, default=None,
+                    help="stop a Storm run (parsing, building, checking) not done after this many minutes")
     args = ap.parse_args(argv)
     import scipy.sparse.csgraph  # noqa: F401  (imported before timing: not part of a solve)
     import scipy.sparse.linalg  # noqa: F401
@@ -205,7 +218,8 @@ def main(argv=None) -> int:
         have_storm = False
         print("stormpy is not installed: our times only")
     print("command: PYTHONPATH=. .venv/bin/python benchmarks/bench_probabilistic.py --sizes "
-          + " ".join(map(str, args.sizes)) + f" --repeat {args.repeat} --objectives " + " ".join(args.objectives))
+          + " ".join(map(str, args.sizes)) + f" --repeat {args.repeat} --objectives " + " ".join(args.objectives)
+          + ("" if args.storm_minutes is None else f" --storm-minutes {args.storm_minutes:g}"))
     print(f"numba kernels, first solve of a process less its second: {startup[0]:.2f} s compiling (empty cache), "
           f"{startup[1]:.2f} s loading them from the on-disk cache")
     print(f"{'N':>4} {'objective':<18} {'transitions':>12} {'ours (s)':>9} {'Storm (s)':>9} {'ratio':>6} {'ours':>14} {'Storm':>14}"
@@ -222,8 +236,13 @@ def main(argv=None) -> int:
                 runs = [in_child(our_time, solver, S) for _ in range(args.repeat)]
                 best, value = min(r[0][0] for r in runs), runs[0][0][1]
                 mem = max(r[1] for r in runs)
-                if have_storm:
-                    sruns = [in_child(storm_time, grid_prism(N, traps), prop, Path(tmp)) for _ in range(args.repeat)]
+                limit = None if args.storm_minutes is None else 60 * args.storm_minutes
+                sruns = [in_child(storm_time, grid_prism(N, traps), prop, Path(tmp), timeout=limit)
+                         for _ in range(args.repeat)] if have_storm else []
+                if sruns and any(r is None for r in sruns):
+                    print(f"{N:>4} {objective:<18} {len(S.succ):>12} {best:>9.3f} {'-':>9} {'-':>6} {value:>14.9f} {'-':>14} {mem:>8.0f} {'-':>8}"
+                          f"  (Storm not done after {args.storm_minutes:g} min)")
+                elif sruns:
                     st, sv = min(r[0][0] for r in sruns), sruns[0][0][1]
                     smem = max(r[1] for r in sruns)
                     print(f"{N:>4} {objective:<18} {len(S.succ):>12} {best:>9.3f} {st:>9.3f} {best / st:>6.2f} {value:>14.9f} {sv:>14.9f} {mem:>8.0f} {smem:>8.0f}")
