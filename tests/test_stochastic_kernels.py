@@ -161,7 +161,7 @@ def test_the_block_lower_bound_is_the_min_plus_fixed_point_below_the_optimum(see
     # Dijkstra from a block's exits against a plain Bellman-Ford of
     # d[i] = min over rows of min(length + exit value, length + min d[successor]),
     # and never above the exact optimal expected distance
-    from quadlab.objectives.stochastic._kernels import block_lower_bound
+    from quadlab.objectives.stochastic._kernels import dijkstra
 
     rng = np.random.default_rng(7300 + seed)
     n, rows, lo, hi = random_block(rng, "distance")
@@ -171,7 +171,7 @@ def test_the_block_lower_bound_is_the_min_plus_fixed_point_below_the_optimum(see
     col = [[k for k, r in enumerate(rows) if any(s == j for s, _ in r[1])] for j in range(n)]
     colptr = np.r_[0, np.cumsum([len(c) for c in col])].astype(np.int32)
     rows_of = np.array([k for c in col for k in c], dtype=np.int32)
-    got = block_lower_bound(np.array(lo), np.array(hi), colptr, rows_of, owner, length, base)
+    got = dijkstra(colptr, rows_of, owner, length, np.minimum.reduceat(base, np.array(lo)))
     d = np.full(n, np.inf)
     for _ in range(n + 1):
         for i in range(n):

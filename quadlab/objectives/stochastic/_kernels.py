@@ -29,25 +29,17 @@ def _compiled(**options: Any) -> Callable[[_F], _F]:
     return cast(Callable[[_F], _F], numba.njit(cache=True, nogil=True, **options))
 
 
-__all__ = ["gauss_seidel", "bellman_residual", "attractor_search", "shortest_to_target", "block_lower_bound"]
+__all__ = ["gauss_seidel", "bellman_residual", "attractor_search", "dijkstra"]
 
 
 @_compiled(inline="always")
 def _best(i, lo, hi, indptr, indices, data, c, x, minimise):  # pragma: no cover - compiled
-    if minimise:
-        best = np.inf
-        for s in range(lo[i], hi[i]):
-            v = c[s]
-            for e in range(indptr[s], indptr[s + 1]):
-                v += data[e] * x[indices[e]]
-            best = min(best, v)
-        return best
-    best = -np.inf
+    best = np.inf if minimise else -np.inf
     for s in range(lo[i], hi[i]):
         v = c[s]
         for e in range(indptr[s], indptr[s + 1]):
             v += data[e] * x[indices[e]]
-        best = max(best, v)
+        best = min(best, v) if minimise else max(best, v)  # (no branch on the data)
     return best
 
 
@@ -127,40 +119,38 @@ def attractor_search(slot_ptr, succ_ptr, succ, rev_ptr, rev_entry, entry_slot, s
 
 
 @_compiled()
-def shortest_to_target(rev_ptr, rev_entry, entry_slot, slot_state, slot_length, entry_ok, target):  # pragma: no cover - compiled
-    """Per state the shortest distance to ``target`` when every successor
-    could be chosen (Dijkstra from the target states over the reverse index,
-    along the ``entry_ok`` entries, a slot's length its ``slot_length >= 0``);
-    inf where no target is reachable."""
-    n = len(target)
-    dist = np.full(n, np.inf)
-    heap_d = np.empty(len(rev_entry) + n)
-    heap_q = np.empty(len(rev_entry) + n, dtype=np.int64)
+def dijkstra(ptr, rows, owner, length, dist0):  # pragma: no cover - compiled
+    """Shortest distances backwards from given labels: ``d[i] = min(dist0[i],
+    min over rows s of i reaching j of length[s] + d[j])``, where ``ptr``/``rows``
+    list per state ``j`` the rows (slots) that reach it and ``owner[s]`` is a
+    row's state; lengths ``>= 0``; inf where no label is reachable."""
+    n = len(dist0)
+    dist = dist0.copy()
+    heap_d = np.empty(len(rows) + n)
+    heap_q = np.empty(len(rows) + n, dtype=np.int64)
     size = 0
-    for q in range(n):
-        if target[q]:
-            dist[q] = 0.0
-            heap_d[size], heap_q[size] = 0.0, q
+    for i in range(n):
+        if dist[i] < np.inf:
+            heap_d[size], heap_q[size] = dist[i], i
+            _sift_up(heap_d, heap_q, size)
             size += 1
     done = np.zeros(n, dtype=np.bool_)
     while size:
-        d, t = heap_d[0], heap_q[0]
+        d, j = heap_d[0], heap_q[0]
         size -= 1
         _sift_down(heap_d, heap_q, size)
-        if done[t]:
+        if done[j]:
             continue
-        done[t] = True
-        for k in range(rev_ptr[t], rev_ptr[t + 1]):
-            e = rev_entry[k]
-            if entry_ok[e]:
-                s = entry_slot[e]
-                q = slot_state[s]
-                nd = d + slot_length[s]
-                if nd < dist[q]:
-                    dist[q] = nd
-                    heap_d[size], heap_q[size] = nd, q
-                    _sift_up(heap_d, heap_q, size)
-                    size += 1
+        done[j] = True
+        for k in range(ptr[j], ptr[j + 1]):
+            s = rows[k]
+            i = owner[s]
+            nd = length[s] + d
+            if nd < dist[i]:
+                dist[i] = nd
+                heap_d[size], heap_q[size] = nd, i
+                _sift_up(heap_d, heap_q, size)
+                size += 1
     return dist
 
 
@@ -195,43 +185,3 @@ def _sift_down(hd, hq, size):  # pragma: no cover - compiled
         i = c
     hd[i], hq[i] = d, q
 
-
-@_compiled()
-def block_lower_bound(lo, hi, colptr, rows, owner, length, base):  # pragma: no cover - compiled
-    """Per state of a block the shortest distance to an exit when every
-    successor could be chosen: ``d[i] = min_s min(base[s], length[s] + min_j d[j])``
-    over its rows ``s`` and their successors ``j`` inside (``colptr``/``rows``:
-    per state the rows that reach it, CSC; ``owner``: per row its state;
-    ``base[s]``: the row's length plus its best exit value, inf without
-    exit), by Dijkstra from the exits.  A lower bound of the optimal expected
-    distance when the exits' values are exact."""
-    n = len(lo)
-    dist = np.full(n, np.inf)
-    heap_d = np.empty(len(rows) + n)
-    heap_q = np.empty(len(rows) + n, dtype=np.int64)
-    size = 0
-    for i in range(n):
-        for s in range(lo[i], hi[i]):
-            dist[i] = min(dist[i], base[s])
-        if dist[i] < np.inf:
-            heap_d[size], heap_q[size] = dist[i], i
-            _sift_up(heap_d, heap_q, size)
-            size += 1
-    done = np.zeros(n, dtype=np.bool_)
-    while size:
-        d, j = heap_d[0], heap_q[0]
-        size -= 1
-        _sift_down(heap_d, heap_q, size)
-        if done[j]:
-            continue
-        done[j] = True
-        for k in range(colptr[j], colptr[j + 1]):
-            s = rows[k]
-            i = owner[s]
-            nd = length[s] + d
-            if nd < dist[i]:
-                dist[i] = nd
-                heap_d[size], heap_q[size] = nd, i
-                _sift_up(heap_d, heap_q, size)
-                size += 1
-    return dist

@@ -199,14 +199,15 @@ class _Block:
         """(distance) Per state the shortest path to an exit plus the exit's value
         ``V`` (every successor could be chosen): below the optimal expected
         distance, and close to it by a block's exits, unlike a shortest path
-        to acceptance (:mod:`._kernels`' ``block_lower_bound``)."""
-        from quadlab.objectives.stochastic._kernels import block_lower_bound
+        to acceptance (Dijkstra from the exits, :mod:`._kernels`)."""
+        from quadlab.objectives.stochastic._kernels import dijkstra
 
-        base = np.full(len(self.slots), np.inf)
+        base = np.full(len(self.slots), np.inf)  # per slot its length plus its best exit
         np.minimum.at(base, self.out_slot, V[self.out_succ])
         base += self.weight
-        C = self.P.tocsc()
-        return block_lower_bound(self.first, self.end, C.indptr, C.indices, self.owner, np.asarray(self.weight, dtype=float), base)
+        C = self.P.tocsc()  # per state the slots that reach it inside
+        return dijkstra(C.indptr, C.indices, self.owner, np.asarray(self.weight, dtype=float),
+                        np.minimum.reduceat(base, self.first))
 
     def q(self, x: np.ndarray) -> np.ndarray:
         """Per slot its value given the block's values ``x``."""

@@ -146,15 +146,16 @@ def _optimistic(A: Arrays, kind: str, allowed: np.ndarray | None) -> np.ndarray 
     be chosen (Dijkstra on the reverse index, compiled: :mod:`._kernels`; for
     probabilities, the number of moves); unreachable states get a large finite
     number.  None without final states or slots."""
-    from quadlab.objectives.stochastic._kernels import shortest_to_target
+    from quadlab.objectives.stochastic._kernels import dijkstra
 
     ok = np.ones(A.n_slots, dtype=bool) if allowed is None else allowed
     if not A.final.any() or not A.n_slots:
         return None
-    ent_ok = ok[A.entry_slot] & (A.prob > 0)
+    # per state the slots that reach it: the reverse index, its entries of ok slots and positive probability
+    rev = A.rev_entry[(ok[A.entry_slot] & (A.prob > 0))[A.rev_entry]]
+    ptr = np.r_[0, np.cumsum(np.bincount(A.succ[rev], minlength=A.n))]
     w = A.slot_weight if kind == "distance" else np.ones(A.n_slots)
-    h = shortest_to_target(A.rev_ptr, A.rev_entry, A.entry_slot, A.slot_state, np.asarray(w, dtype=float), ent_ok,
-                           np.asarray(A.final, dtype=bool))
+    h = dijkstra(ptr, A.entry_slot[rev], A.slot_state, np.asarray(w, dtype=float), np.where(A.final, 0.0, np.inf))
     big = 2 * np.nanmax(np.where(np.isfinite(h), h, 0)) + 1
     return np.where(np.isfinite(h), h, big)
 
