@@ -262,3 +262,35 @@ def test_ties_unreachable_targets_and_infinite_distances_end_to_end(tmp_path):
     ed = expected_distance(S)
     assert ed.expected_distance is None and ed.reason
     assert math.isinf(storm_value(S, tmp_path / "a.prism", "expected-distance"))
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_the_compiled_dijkstra_equals_scipys_on_dense_random_graphs(seed):
+    # many more improvements than states (the heap grows), several sources,
+    # zero lengths, unreachable states
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import dijkstra as scipy_dijkstra
+
+    from quadlab.objectives.stochastic._kernels import dijkstra
+
+    rng = np.random.default_rng(7400 + seed)
+    n, m = 40, 600
+    owner = rng.integers(0, n, size=m)  # per row (slot) its state, reaching one state each
+    reach = rng.integers(0, n, size=m)
+    length = np.where(rng.random(m) < 0.1, 0.0, rng.uniform(0, 10, size=m))
+    dist0 = np.where(rng.random(n) < 0.1, rng.uniform(0, 5, size=n), np.inf)
+    dist0[n - 5:] = np.inf  # (and states 35..39 reached only if some row leads there)
+    order = np.argsort(reach, kind="stable")
+    ptr = np.r_[0, np.cumsum(np.bincount(reach, minlength=n))]
+    got = dijkstra(ptr, order, owner, length, dist0)
+    # reference: a virtual source n with an edge to each labelled state, edges j -> owner along rows
+    src = np.r_[np.full(np.isfinite(dist0).sum(), n), reach]
+    dst = np.r_[np.flatnonzero(np.isfinite(dist0)), owner]
+    w = np.r_[dist0[np.isfinite(dist0)], length] + 1e-300  # (scipy drops explicit zeros)
+    key = src * (n + 1) + dst
+    first = np.lexsort((w, key))
+    first = first[np.r_[True, key[first][1:] != key[first][:-1]]]
+    G = sp.csr_matrix((w[first], (src[first], dst[first])), shape=(n + 1, n + 1))
+    ref = scipy_dijkstra(G, directed=True, indices=n)[:n]
+    assert np.array_equal(np.isfinite(got), np.isfinite(ref))
+    assert np.allclose(got[np.isfinite(ref)], ref[np.isfinite(ref)], rtol=1e-12, atol=1e-9)

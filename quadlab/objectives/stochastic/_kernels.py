@@ -126,8 +126,8 @@ def dijkstra(ptr, rows, owner, length, dist0):  # pragma: no cover - compiled
     row's state; lengths ``>= 0``; inf where no label is reachable."""
     n = len(dist0)
     dist = dist0.copy()
-    heap_d = np.empty(len(rows) + n)
-    heap_q = np.empty(len(rows) + n, dtype=np.int64)
+    heap_d = np.empty(n + 16)  # (grown when full: it holds at most one entry per improvement)
+    heap_q = np.empty(n + 16, dtype=np.int64)
     size = 0
     for i in range(n):
         if dist[i] < np.inf:
@@ -148,10 +148,19 @@ def dijkstra(ptr, rows, owner, length, dist0):  # pragma: no cover - compiled
             nd = length[s] + d
             if nd < dist[i]:
                 dist[i] = nd
+                if size == len(heap_d):
+                    heap_d, heap_q = _grown(heap_d), _grown(heap_q)
                 heap_d[size], heap_q[size] = nd, i
                 _sift_up(heap_d, heap_q, size)
                 size += 1
     return dist
+
+
+@_compiled()
+def _grown(a):  # pragma: no cover - compiled
+    out = np.empty(2 * len(a), dtype=a.dtype)
+    out[: len(a)] = a
+    return out
 
 
 @_compiled(inline="always")
