@@ -8,8 +8,9 @@ Both solvers are strategy iteration with exact evaluation:
    (attractor rank), improved greedily on optimistic distances;
 2. on an MDP (no adversarial slot) the states are then solved block by block,
    strongly connected components in topological order (:mod:`.components`:
-   value iteration inside a block for distances, then strategy iteration with
-   exact evaluations that reuse the block's LU factorisation);
+   compiled Gauss-Seidel value iteration inside a block for distances, then
+   strategy iteration with exact evaluations, by sweeps of the chain where
+   they reach rounding, else by the block's LU factorisation);
 3. on a game, the strategy is evaluated exactly on the whole structure
    (:func:`.evaluate.chain_values`, against the adversary's best response) and
    each state switches to a strictly better slot, until none is better.
