@@ -400,6 +400,7 @@ class BlockEngine:
             most = max(most, rounds)
             V[states] = x
             choice[states] = blk.slots[ch]
+            self._made.pop(i, None)  # its matrix and factorisation are not needed again
         return V, choice, most
 
     @staticmethod
