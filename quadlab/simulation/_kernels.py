@@ -23,11 +23,11 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
-from typing import Any
 
 import numpy as np
 from numba import njit, types
+
+from quadlab._compiled import compiled
 
 __all__ = ["COMPILE_SECONDS", "ca_model", "cv_model", "filter_estimate", "filter_estimates", "filter_update", "lqr_update",
            "pid_update", "predict", "thrust_acceleration", "thrust_attitude"]
@@ -52,22 +52,7 @@ IN, OUT = types.Array(f8, 1, "C", readonly=True), types.Array(f8, 1, "C")
 MATRIX, ROWS = types.Array(f8, 2, "C", readonly=True), types.Array(f8, 2, "C")
 
 
-def _kernel(signature: Any) -> Callable[[Callable[..., Any]], Any]:
-    """``njit(signature, cache=True)``, or without the cache where numba finds no writable
-    cache directory (it refuses ``cache=True`` with a RuntimeError then)."""
-
-    def compile_it(function: Callable[..., Any]) -> Any:
-        try:
-            return njit(signature, cache=True)(function)
-        except RuntimeError as exc:
-            if "cannot cache" not in str(exc):
-                raise
-            return njit(signature)(function)
-
-    return compile_it
-
-
-@_kernel(types.Tuple((ROWS, ROWS))(f8, f8))
+@compiled(types.Tuple((ROWS, ROWS))(f8, f8))
 def cv_model(dt, q):
     """Constant-velocity model of one axis over ``dt``: ``(F, Q)`` (2 x 2) for white
     acceleration of intensity ``q``."""
@@ -76,7 +61,7 @@ def cv_model(dt, q):
     return F, Q
 
 
-@_kernel(types.Tuple((ROWS, ROWS))(f8, f8))
+@compiled(types.Tuple((ROWS, ROWS))(f8, f8))
 def ca_model(dt, q):
     """Constant-acceleration model of one axis over ``dt``: ``(F, Q)`` (3 x 3) for white
     jerk of intensity ``q``."""
@@ -89,7 +74,7 @@ def ca_model(dt, q):
     return F, Q
 
 
-@_kernel(types.UniTuple(f8, 3)(f8, f8, f8, f8, f8, f8, f8, f8, f8))
+@compiled(types.UniTuple(f8, 3)(f8, f8, f8, f8, f8, f8, f8, f8, f8))
 def thrust_acceleration(u0, u1, u2, u3, roll, pitch, yaw, k, g):
     """``R(roll, pitch, yaw) [0, 0, k sum(u)] - g e_z``: QuadrotorPlant's translational
     acceleration under rotor command ``u`` (``k = kF / m``)."""
@@ -99,7 +84,7 @@ def thrust_acceleration(u0, u1, u2, u3, roll, pitch, yaw, k, g):
     return a * (cy * sp * cr + sy * sr), a * (sy * sp * cr - cy * sr), a * cp * cr - g
 
 
-@_kernel(types.UniTuple(f8, 5)(f8, f8, f8, f8, f8, f8, f8))
+@compiled(types.UniTuple(f8, 5)(f8, f8, f8, f8, f8, f8, f8))
 def thrust_attitude(ax, ay, az, yaw, m, g, tan_tilt):
     """Thrust vector and roll, pitch giving world acceleration ``a`` at ``yaw``:
     ``(fx, fy, fz, roll, pitch)`` (see :func:`~quadlab.simulation.tracking.thrust_and_attitude`)."""
@@ -129,7 +114,7 @@ def _predict(x, t, a0, a1, a2, n):
             x[3] + dt * a0, x[4] + dt * a1, x[5] + dt * a2)
 
 
-@_kernel(types.UniTuple(f8, 6)(IN, f8, f8, f8, f8, i8))
+@compiled(types.UniTuple(f8, 6)(IN, f8, f8, f8, f8, i8))
 def predict(x, t, a0, a1, a2, n):
     """The filter's estimate (position, velocity) at ``t`` from its state ``x``
     (``X`` (n x 3), ``P``, time stamp, sequence) and the known acceleration ``a``."""
@@ -145,7 +130,7 @@ def _known_input(w, thrust, k, g):
     return w[0], w[1], w[2]
 
 
-@_kernel(types.void(IN, f8, IN, b1, f8, f8, i8, OUT))
+@compiled(types.void(IN, f8, IN, b1, f8, f8, i8, OUT))
 def filter_estimate(x, t, w, thrust, k, g, n, out):
     """Write the filter's estimate at ``t`` into ``out`` (6)."""
     a0, a1, a2 = _known_input(w, thrust, k, g)
@@ -154,7 +139,7 @@ def filter_estimate(x, t, w, thrust, k, g, n, out):
         out[i] = e[i]
 
 
-@_kernel(types.void(MATRIX, IN, MATRIX, b1, f8, f8, i8, ROWS))
+@compiled(types.void(MATRIX, IN, MATRIX, b1, f8, f8, i8, ROWS))
 def filter_estimates(states, times, inputs, thrust, k, g, n, out):
     """:func:`filter_estimate` for each row: the estimate at ``times[j]`` from the state
     ``states[j]`` and the inputs ``inputs[j]`` into ``out[j]`` (a logged flight)."""
@@ -165,7 +150,7 @@ def filter_estimates(states, times, inputs, thrust, k, g, n, out):
             out[j, i] = e[i]
 
 
-@_kernel(b1(OUT, IN, IN, b1, f8, f8, i8, f8, f8))
+@compiled(b1(OUT, IN, IN, b1, f8, f8, i8, f8, f8))
 def filter_update(x, z, w, thrust, k, g, n, q, r):
     """One Kalman predict and update of the filter's state ``x`` in place, for the motion
     capture sample ``z`` (time taken, x, y, z, sequence); False (nothing written) when ``z``
@@ -236,7 +221,7 @@ def _saturate(cmd, u, u_max):
         u[i] = min(max(cmd[i], 0.0), u_max)
 
 
-@_kernel(types.void(IN, f8, OUT, OUT, IN, MATRIX, MATRIX, OUT))
+@compiled(types.void(IN, f8, OUT, OUT, IN, MATRIX, MATRIX, OUT))
 def pid_update(x, t, u, integral, p, inertia, mix_inv, cmd):
     """The nested PID's tick: reads the held command ``u`` and ``integral``, writes the
     new ``integral``, the unsaturated command ``cmd`` and the saturated one into ``u``
@@ -270,7 +255,7 @@ def pid_update(x, t, u, integral, p, inertia, mix_inv, cmd):
     _saturate(cmd, u, p[PID_U_MAX])
 
 
-@_kernel(types.void(IN, f8, OUT, IN, MATRIX, OUT))
+@compiled(types.void(IN, f8, OUT, IN, MATRIX, OUT))
 def lqr_update(x, t, u, p, gain, cmd):
     """The LQR's tick: ``cmd = u_ref - K (x - x_ref)`` (unsaturated), saturated into ``u``
     (``p``: the ``LQR_*`` layout; ``x``: the inputs, see :func:`split_inputs`)."""

@@ -9,30 +9,20 @@ visits each state once, in ``order``, and updates its value in place
 in the order of increasing distance to the block's exits one sweep carries the
 values across the whole block instead of one move.
 
-``cache=True``: the machine code is kept on disk beside this file (compiled on
-the first call in a fresh checkout, loaded on later processes' first calls).
+Each is made with :func:`quadlab._compiled.compiled` (``cache=True`` where numba has a writable
+cache directory): compiled on the first call in a fresh checkout, loaded on later processes' first calls.
 """
 
 from __future__ import annotations
 
-from typing import Any, TypeVar, cast
-from collections.abc import Callable
-
-import numba
 import numpy as np
 
-_F = TypeVar("_F", bound=Callable[..., Any])
-
-
-def _compiled(**options: Any) -> Callable[[_F], _F]:
-    """``numba.njit(cache=True, nogil=True, **options)``, typed as keeping the function's signature."""
-    return cast(Callable[[_F], _F], numba.njit(cache=True, nogil=True, **options))
-
+from quadlab._compiled import compiled
 
 __all__ = ["gauss_seidel", "bellman_residual", "attractor_search", "dijkstra"]
 
 
-@_compiled(inline="always")
+@compiled(nogil=True, inline="always")
 def _best(i, lo, hi, indptr, indices, data, c, x, minimise):  # pragma: no cover - compiled
     best = np.inf if minimise else -np.inf
     for s in range(lo[i], hi[i]):
@@ -43,7 +33,7 @@ def _best(i, lo, hi, indptr, indices, data, c, x, minimise):  # pragma: no cover
     return best
 
 
-@_compiled()
+@compiled(nogil=True)
 def gauss_seidel(order, lo, hi, indptr, indices, data, c, x, minimise, count, tol):  # pragma: no cover - compiled
     """Up to ``count`` in-place sweeps ``x[i] = opt_s c[s] + sum_e data[e] x[indices[e]]``
     (``opt`` min or max over the rows ``lo[i]:hi[i]``) over the states in
@@ -63,7 +53,7 @@ def gauss_seidel(order, lo, hi, indptr, indices, data, c, x, minimise, count, to
     return count, delta
 
 
-@_compiled()
+@compiled(nogil=True)
 def bellman_residual(lo, hi, indptr, indices, data, c, x, minimise):  # pragma: no cover - compiled
     """``max_i |opt_s (c[s] + sum_e data[e] x[indices[e]]) - x[i]|`` (no update):
     with one row per state, the residual ``|b - M x|`` of the chain's system."""
@@ -75,7 +65,7 @@ def bellman_residual(lo, hi, indptr, indices, data, c, x, minimise):  # pragma: 
     return out
 
 
-@_compiled()
+@compiled(nogil=True)
 def attractor_search(slot_ptr, succ_ptr, succ, rev_ptr, rev_entry, entry_slot, slot_state, allowed, target):  # pragma: no cover - compiled
     """An MDP's positive attractor of ``target`` by one breadth-first search on
     the reverse index (a state joins once one successor entry of an ``allowed``
@@ -118,7 +108,7 @@ def attractor_search(slot_ptr, succ_ptr, succ, rev_ptr, rev_entry, entry_slot, s
     return rank, slot
 
 
-@_compiled()
+@compiled(nogil=True)
 def dijkstra(ptr, rows, owner, length, dist0):  # pragma: no cover - compiled
     """Shortest distances backwards from given labels: ``d[i] = min(dist0[i],
     min over rows s of i reaching j of length[s] + d[j])``, where ``ptr``/``rows``
@@ -156,14 +146,14 @@ def dijkstra(ptr, rows, owner, length, dist0):  # pragma: no cover - compiled
     return dist
 
 
-@_compiled()
+@compiled(nogil=True)
 def _grown(a):  # pragma: no cover - compiled
     out = np.empty(2 * len(a), dtype=a.dtype)
     out[: len(a)] = a
     return out
 
 
-@_compiled(inline="always")
+@compiled(nogil=True, inline="always")
 def _sift_up(hd, hq, i):  # pragma: no cover - compiled
     d, q = hd[i], hq[i]
     while i > 0:
@@ -175,7 +165,7 @@ def _sift_up(hd, hq, i):  # pragma: no cover - compiled
     hd[i], hq[i] = d, q
 
 
-@_compiled(inline="always")
+@compiled(nogil=True, inline="always")
 def _sift_down(hd, hq, size):  # pragma: no cover - compiled
     """The heap's last element (at ``size``) moved to the root, sifted down."""
     if size == 0:
