@@ -37,7 +37,7 @@ from quadlab.spec.scltl import FormulaError, parse
 from quadlab.synthesis import Synthesis, synthesize
 from quadlab.abstraction.transition_system import TransitionSystem, transition_system
 
-__version__ = "0.4.0"
+__version__ = "0.5.0"
 
 __all__ = [
     "ControlAutomaton",
