@@ -98,7 +98,7 @@ def test_a_disjunction_of_thousands_of_atoms_reaches_a_limit_at_once(capsys):
         fsa_from_formula("F a", props=[f"p{i}" for i in range(MAX_PROPS + 1)])
     assert time.perf_counter() - t0 < 5
     one_line_error(capsys, ["automaton", formula], within=10)
-    assert fsa_from_formula(" | ".join(f"F a{i}" for i in range(MAX_PROPS))).states == 2
+    assert fsa_from_formula(" | ".join(f"F a{i}" for i in range(MAX_PROPS))).number_of_states == 2
 
 
 # --------------------------------------------------------------------------- silent wrong answers
