@@ -5,7 +5,6 @@ view, :class:`quadlab.structure.Arrays`.
 
 * :mod:`.attractors`: attractors, probability-0 and almost-sure sets;
 * :mod:`.evaluate`: exact evaluation of fixed strategies, the adversary's best response;
-* :mod:`.components`: MDPs solved component by component (SCCs in topological order);
 * :mod:`.solve`: max-probability and expected-distance policies;
 * :mod:`.components`: the solvers of the MDP objectives block by block (strongly connected components in topological order);
 * :mod:`._kernels`: their compiled (numba) Gauss-Seidel sweeps, attractor and shortest paths, loaded on first use;
