@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import Self
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -23,11 +24,37 @@ from quadlab.abstraction.environment_graph import edge_path
 from quadlab.simulation.config import check_profile
 from quadlab.simulation.trajectory import FlightPlan, hold_plan, path_plan, vertical_plan
 
-__all__ = ["MissionStatus", "Supervisor"]
+__all__ = ["MissionStatus", "StatusRecord", "Supervisor"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class StatusRecord:
+    """What a supervisor's state records of the mission, for one vehicle
+    (:class:`MissionStatus`) or a team (``team_supervisor.TeamStatus``, a tuple
+    per vehicle in ``regions`` and ``observations``): keyword-only fields after
+    each state's own, immutable (copied as itself), events appended by :meth:`event`.
+    """
+
+    visit: int = 0
+    regions: tuple = ()
+    observations: tuple = ()
+    events: tuple = ()
+    accepted: bool = False
+    failure: str | None = None
+
+    def __deepcopy__(self, memo):
+        return self
+
+    def event(self, t: float, kind: str, detail: str = "") -> Self:
+        """This state with the event ``(t, kind, detail)`` appended."""
+        return replace(self, events=self.events + ((float(t), kind, detail),))
+
+    def times(self, kind: str) -> list[float]:
+        return [t for t, k, _ in self.events if k == kind]
 
 
 @dataclass(frozen=True)
-class MissionStatus:
+class MissionStatus(StatusRecord):
     """The supervisor's state (immutable; each update makes a new one).
 
     Attributes
@@ -59,23 +86,8 @@ class MissionStatus:
     target: str
     plan: FlightPlan
     hover_since: float = math.nan
-    visit: int = 0
-    regions: tuple = ()
-    observations: tuple = ()
-    events: tuple = ()
-    accepted: bool = False
-    failure: str | None = None
     attempts: int = 0
     readings: tuple = ()
-
-    def __deepcopy__(self, memo):
-        return self
-
-    def event(self, t: float, kind: str, detail: str = "") -> MissionStatus:
-        return replace(self, events=self.events + ((float(t), kind, detail),))
-
-    def times(self, kind: str) -> list[float]:
-        return [t for t, k, _ in self.events if k == kind]
 
 
 class Supervisor(LeafSystem):

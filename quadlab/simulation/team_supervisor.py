@@ -27,7 +27,7 @@ from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 from quadlab.abstraction.environment_graph import edge_path
 from quadlab.errors import InputError, ObservationError
 from quadlab.simulation.config import check_profile
-from quadlab.simulation.supervisor import MissionStatus
+from quadlab.simulation.supervisor import StatusRecord
 from quadlab.simulation.trajectory import FlightPlan, hold_plan, path_plan, vertical_plan
 
 __all__ = ["TeamFlightRun", "TeamStatus", "TeamSupervisor", "team_flight_run"]
@@ -128,7 +128,7 @@ def team_dry_run(C, observations) -> dict[str, list[str]]:
 
 
 @dataclass(frozen=True)
-class TeamStatus:
+class TeamStatus(StatusRecord):
     """The team supervisor's state (immutable; each update makes a new one).
 
     ``legs`` per vehicle: 'fly' (flying its leg or taking off), 'hover' (arrived,
@@ -145,16 +145,6 @@ class TeamStatus:
     pending: tuple
     round_observations: tuple = ()
     sensing: int = -1
-    visit: int = 0
-    regions: tuple = ()
-    observations: tuple = ()
-    events: tuple = ()
-    accepted: bool = False
-    failure: str | None = None
-
-    # immutable, copied as itself; events appended as a single vehicle's are
-    __deepcopy__ = MissionStatus.__deepcopy__
-    event = MissionStatus.event
 
     def set(self, i: int, **fields) -> TeamStatus:
         """Change vehicle ``i``'s entries of the per-vehicle tuples."""
