@@ -15,8 +15,9 @@ compile, nothing else changes).
 
 The filter's model matrices (:func:`cv_model`, :func:`ca_model`), the thrust and attitude
 of a desired acceleration (:func:`thrust_attitude`), the plant's thrust acceleration
-(:func:`thrust_acceleration`) and the filter's prediction (:func:`predict`) are kernels
-too, called from Python by the blocks' public helpers, so that each formula exists once.
+(:func:`thrust_acceleration`) and the filter's estimates (:func:`filter_estimate`,
+:func:`filter_estimates`) are kernels too, called from Python by the blocks' public helpers,
+so that each formula exists once.
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ from numba import njit, types
 from quadlab._compiled import compiled
 
 __all__ = ["COMPILE_SECONDS", "ca_model", "cv_model", "filter_estimate", "filter_estimates", "filter_update", "lqr_update",
-           "pid_update", "predict", "thrust_acceleration", "thrust_attitude"]
+           "pid_update", "thrust_acceleration", "thrust_attitude"]
 
 #: The least upward thrust a command may ask for, as a fraction of the weight.
 MIN_THRUST_FRACTION = 0.1
@@ -112,13 +113,6 @@ def _predict(x, t, a0, a1, a2, n):
     h = 0.5 * dt * dt
     return (x[0] + dt * x[3] + h * a0, x[1] + dt * x[4] + h * a1, x[2] + dt * x[5] + h * a2,
             x[3] + dt * a0, x[4] + dt * a1, x[5] + dt * a2)
-
-
-@compiled(types.UniTuple(f8, 6)(IN, f8, f8, f8, f8, i8))
-def predict(x, t, a0, a1, a2, n):
-    """The filter's estimate (position, velocity) at ``t`` from its state ``x``
-    (``X`` (n x 3), ``P``, time stamp, sequence) and the known acceleration ``a``."""
-    return _predict(x, t, a0, a1, a2, n)
 
 
 @njit(cache=False)

@@ -29,7 +29,6 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 
 from quadlab.simulation import _kernels
 from quadlab.simulation.config import ImuConfig, MocapConfig
-from quadlab.simulation.quadrotor import thrust_acceleration
 
 __all__ = ["EstimateLog", "Imu", "MotionCapture", "PositionKalmanFilter", "add_motion_capture", "thrust_input"]
 
@@ -206,7 +205,7 @@ class PositionKalmanFilter(LeafSystem):
     estimate : 6-vector, position (3) and velocity (3) at the context time.
     filter_state : with ``params`` only, the discrete state ``(X, P, time stamp, sequence)``
         (a state output port: no Python call); a reader predicts the estimate from it
-        with :meth:`predict_into` or :meth:`estimate_at` (the exact loop's controller and
+        with :meth:`predict_into` (the exact loop's controller and
         supervisor do, inside their own updates).
     """
 
@@ -238,11 +237,6 @@ class PositionKalmanFilter(LeafSystem):
             self.DeclareStateOutputPort("filter_state", self._state)
         self.DeclarePeriodicDiscreteUpdateEvent(1.0 / config.rate, 0.0, self._update)
 
-    def known_acceleration(self, propeller_force, attitude) -> tuple[float, float, float]:
-        """The known input (made with ``params``) for rotor command ``propeller_force`` (4)
-        at ``attitude`` (roll, pitch, yaw first), as the ``propeller_force_attitude`` input gives it."""
-        return thrust_acceleration(propeller_force, attitude, self._k_thrust, self._g)
-
     def _update(self, context, discrete_state):
         # a held sample (dropped or delayed) leaves the state as it is
         _kernels.filter_update(discrete_state.get_mutable_value(self._group), self._sample_port.Eval(context),
@@ -267,12 +261,6 @@ class PositionKalmanFilter(LeafSystem):
                                   np.ascontiguousarray(inputs, dtype=float), self._thrust, self._k_thrust, self._g,
                                   self._n, out)
         return out
-
-    def estimate_at(self, v, t: float, a) -> tuple:
-        """The estimate (6 floats: position, velocity) at time ``t`` from the filter's state
-        ``v`` (the ``filter_state`` values) and the known acceleration ``a``."""
-        return _kernels.predict(np.ascontiguousarray(v, dtype=float), float(t), float(a[0]), float(a[1]),
-                                float(a[2]), self._n)
 
 
 def thrust_input(builder, kalman_filter, propeller_force, attitude, name: str = "thrust_inputs"):
