@@ -220,7 +220,7 @@ class PositionKalmanFilter(LeafSystem):
         X0[0] = np.asarray(initial_position, dtype=float)
         P0 = np.diag([self._r, 1e-4, 1e-2][:n])
         # one state vector (fewer Drake calls per update): X (n x 3), P (n x n), time stamp, last sequence
-        self._nx, self._nP = 3 * n, 3 * n + n * n
+        self._nP = 3 * n + n * n  # X and P: the time stamp and the sequence follow
         self._state = self.DeclareDiscreteState(np.r_[X0.ravel(), P0.ravel(), 0.0, 0.0])
         self._group = int(self._state)  # a plain int: pydrake's accessors take it faster than the index
         self._sample_port = self.DeclareVectorInputPort("sample", 5)
