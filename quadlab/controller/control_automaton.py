@@ -60,6 +60,16 @@ INITIAL = -1  # q_C^init
 
 
 
+def guaranteed_run_length(policy, product, refusal: str) -> int:
+    """The most steps a run of a guaranteeing ``policy`` on ``product`` takes when the
+    environment chooses: its values fall strictly along the run, so no product state
+    repeats.  Without a guarantee (``policy.realizable`` false) the run may never end:
+    an :class:`InputError` saying ``refusal``."""
+    if not policy.realizable:
+        raise InputError(refusal)
+    return product.number_of_states + 1
+
+
 def _listing(names, limit: int = 12) -> str:
     names = list(names)
     more = f", ... ({len(names)} in all)" if len(names) > limit else ""
@@ -273,10 +283,8 @@ class ControlAutomaton:
             raise InputError(f"run: max_steps must be a non-negative int, got {max_steps!r}")
         limit = max_steps
         if observations is None and limit is None:
-            if not self.policy.realizable:
-                raise InputError("run: no policy guarantees this mission (J* = infinity), so the run may never end; "
-                                 "give observations or max_steps")
-            limit = self.product.number_of_states + 1  # values fall strictly along a run: no state repeats
+            limit = guaranteed_run_length(self.policy, self.product, "run: no policy guarantees this mission "
+                                          "(J* = infinity), so the run may never end; give observations or max_steps")
         run = self.start()
         while run.region is not None and (limit is None or len(run.observations) < limit):
             region, k = run.region, len(run.observations)

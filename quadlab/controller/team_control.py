@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from quadlab.controller.control_automaton import guaranteed_run_length
 from quadlab.errors import InputError
 
 __all__ = ["TeamControlAutomaton", "TeamRun", "TeamVerification", "move_text", "parse_round_key", "round_key", "verify_team"]
@@ -304,10 +305,9 @@ class TeamControlAutomaton:
         """The rounds a run plays when ``max_rounds`` is not given (see :meth:`run`)."""
         if not adversary:
             return MAX_ROUNDS
-        if not self.policy.realizable:
-            raise InputError("run: no joint policy guarantees this mission (J* = infinity), so the adversary's run "
-                             "may never end; give observations, choose or max_rounds")
-        return self.product.number_of_states + 1
+        return guaranteed_run_length(self.policy, self.product, "run: no joint policy guarantees this mission "
+                                     "(J* = infinity), so the adversary's run may never end; give observations, "
+                                     "choose or max_rounds")
 
     def sampler(self, seed=None):
         """``choose`` for :meth:`run`: the round's letter drawn with the product's
